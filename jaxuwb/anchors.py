@@ -1,0 +1,74 @@
+"""Anchor layouts on the AnchorBot, in its body frame B (x forward, y left), metres.
+
+Named layouts (each an ``(N, 2)`` float array):
+
+========  ====  ==============================================================
+name      N     description
+========  ====  ==============================================================
+``IS``    3     isosceles, the source method's layout (SPEC §2)
+``EQ``    3     equilateral, side 0.35 m, centroid at origin, vertex backwards
+``RT``    3     right triangle: two front corners and the rear-left corner of
+                the 0.28 m × 0.35 m footprint (an asymmetric mounting)
+``SQ``    4     one anchor on each corner of the 0.28 m × 0.35 m footprint
+========  ====  ==============================================================
+
+``layout(points)`` validates any other layout of N ≥ 3 anchors.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Relative tolerance for collinearity, scaled by the layout's size.
+COLLINEAR_RTOL = 1e-6
+
+
+def layout(points, *, name: str = "layout") -> np.ndarray:
+    """Validate an anchor layout and return it as a read-only ``(N, 2)`` float64 array.
+
+    Args:
+      points: ``(N, 2)`` anchor positions in metres, N ≥ 3.
+      name: used in error messages.
+
+    Raises:
+      ValueError: wrong shape, fewer than 3 anchors, non-finite values, duplicate
+        anchors, or all anchors on one line (no 2-D fix is possible).
+    """
+    a = np.array(points, dtype=np.float64)
+    if a.ndim != 2 or a.shape[1] != 2:
+        raise ValueError(f"{name}: anchors must have shape (N, 2), got {a.shape}")
+    n = a.shape[0]
+    if n < 3:
+        raise ValueError(f"{name}: need at least 3 anchors for a 2-D fix, got {n}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name}: anchor positions must be finite, got {a.tolist()}")
+    gaps = np.linalg.norm(a[:, None, :] - a[None, :, :], axis=-1)
+    size = float(gaps.max())
+    i, j = np.triu_indices(n, 1)
+    if np.any(gaps[i, j] <= COLLINEAR_RTOL * max(size, 1e-12)):
+        raise ValueError(f"{name}: duplicate anchors in {a.tolist()}")
+    centred = a - a.mean(axis=0)
+    sv = np.linalg.svd(centred, compute_uv=False)
+    if sv[1] <= COLLINEAR_RTOL * size * np.sqrt(n):
+        raise ValueError(f"{name}: anchors {a.tolist()} are collinear; no 2-D fix is possible")
+    a.setflags(write=False)
+    return a
+
+
+_H = 0.35 * np.sqrt(3.0) / 2.0
+
+IS = layout([(0.14, 0.175), (0.14, -0.175), (-0.14, 0.0)], name="IS")
+EQ = layout([(_H / 3, 0.175), (_H / 3, -0.175), (-2 * _H / 3, 0.0)], name="EQ")
+RT = layout([(0.14, 0.175), (0.14, -0.175), (-0.14, 0.175)], name="RT")
+SQ = layout([(0.14, 0.175), (0.14, -0.175), (-0.14, -0.175), (-0.14, 0.175)], name="SQ")
+
+#: Every named layout, by name.
+LAYOUTS: dict[str, np.ndarray] = {"IS": IS, "EQ": EQ, "RT": RT, "SQ": SQ}
+
+
+def get(name: str) -> np.ndarray:
+    """Return the named layout; ``ValueError`` listing the valid names otherwise."""
+    try:
+        return LAYOUTS[name]
+    except KeyError:
+        raise ValueError(f"unknown anchor layout {name!r}; valid: {sorted(LAYOUTS)}") from None

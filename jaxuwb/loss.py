@@ -1,0 +1,115 @@
+"""UWB Relative Localization Loss (SPEC §4).
+
+ℓ(p) = GDOP(p) + α · Σ_i f_e(‖p − a_i‖),  f_e(d) = c1·exp(k1·d),
+
+and the scaled loss ℓ_s = (ℓ − ℓ_min)/(ℓ_max − ℓ_min), with ℓ_min and ℓ_max taken over
+the admissible region (the disk ‖p‖ ≤ r_max minus the collision disk ‖p‖ < d_min) on a
+regular grid, computed once per anchor layout and cached.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxuwb import _checks
+from jaxuwb.gdop import _gdop
+
+
+@dataclasses.dataclass(frozen=True)
+class LossParams:
+    """Weights of ℓ. ``alpha`` dimensionless, ``c1`` dimensionless, ``k1`` in 1/m."""
+
+    alpha: float = 10.0
+    c1: float = 0.51
+    k1: float = -3.152
+
+
+@dataclasses.dataclass(frozen=True)
+class AdmissibleRegion:
+    """Where ℓ is normalised (SPEC §4, *chosen*): d_min ≤ ‖p‖ ≤ r_max on a ``resolution`` grid (m)."""
+
+    d_min: float = 0.35
+    r_max: float = 3.0
+    resolution: float = 0.01
+
+    def __post_init__(self):
+        if not (0 < self.d_min < self.r_max) or self.resolution <= 0:
+            raise ValueError(f"need 0 < d_min < r_max and resolution > 0, got {self}")
+
+    def grid(self) -> np.ndarray:
+        """The admissible grid points, ``(M, 2)`` metres."""
+        ticks = np.arange(-self.r_max, self.r_max + self.resolution / 2, self.resolution)
+        xx, yy = np.meshgrid(ticks, ticks, indexing="ij")
+        r = np.hypot(xx, yy)
+        keep = (r >= self.d_min) & (r <= self.r_max)
+        return np.stack([xx[keep], yy[keep]], axis=-1)
+
+
+class LossBounds(NamedTuple):
+    """ℓ_min, ℓ_max over the admissible region and where ℓ_min is attained (metres)."""
+
+    min: float
+    max: float
+    argmin: tuple[float, float]
+
+
+def short_range_error(d: jax.Array, params: LossParams = LossParams()) -> jax.Array:
+    """f_e(d) = c1·exp(k1·d): the extra UWB error model at range ``d`` (metres)."""
+    return params.c1 * jnp.exp(params.k1 * d)
+
+
+@functools.partial(jax.jit, static_argnames="params")
+def _loss(p: jax.Array, anchors: jax.Array, params: LossParams) -> jax.Array:
+    d = jnp.linalg.norm(p[..., None, :] - anchors, axis=-1)
+    return _gdop(p, anchors) + params.alpha * short_range_error(d, params).sum(-1)
+
+
+def loss(p, anchors, alpha: float = 10.0, c1: float = 0.51, k1: float = -3.152) -> jax.Array:
+    """ℓ at tag positions ``p`` of shape ``(..., 2)`` (metres) → ``(...)``; +inf at an anchor."""
+    params = LossParams(float(alpha), float(c1), float(k1))
+    return _loss(_checks.point_array(p), _checks.anchor_array(anchors), params)
+
+
+@functools.lru_cache(maxsize=64)
+def _bounds_cached(anchor_bytes: bytes, n: int, params: LossParams, region: AdmissibleRegion) -> LossBounds:
+    anchors = np.frombuffer(anchor_bytes, np.float64).reshape(n, 2)
+    pts = region.grid()
+    values = np.asarray(_loss(jnp.asarray(pts, jnp.float32), jnp.asarray(anchors, jnp.float32), params))
+    i = int(np.argmin(values))
+    return LossBounds(float(values[i]), float(values.max()), (float(pts[i, 0]), float(pts[i, 1])))
+
+
+def loss_bounds(anchors, params: LossParams = LossParams(), region: AdmissibleRegion = AdmissibleRegion()) -> LossBounds:
+    """ℓ_min, ℓ_max and the grid argmin over ``region``; cached per (layout, params, region).
+
+    ``anchors`` must be concrete (the bounds are constants of the layout).
+    """
+    if not _checks.is_concrete(anchors):
+        raise ValueError("loss_bounds needs concrete anchors; compute it outside jit and pass `bounds`")
+    a = np.ascontiguousarray(anchors, np.float64)
+    _checks.anchor_array(a)
+    return _bounds_cached(a.tobytes(), a.shape[0], params, region)
+
+
+def scaled_loss(
+    p,
+    anchors,
+    bounds: LossBounds | None = None,
+    params: LossParams = LossParams(),
+    region: AdmissibleRegion = AdmissibleRegion(),
+) -> jax.Array:
+    """ℓ_s(p) = (ℓ(p) − ℓ_min)/(ℓ_max − ℓ_min): 0 at the optimum, 1 at the worst admissible point.
+
+    ``bounds`` defaults to ``loss_bounds(anchors, params, region)`` (needs concrete anchors);
+    pass it explicitly to call this inside ``jit`` with traced anchors.
+    """
+    if bounds is None:
+        bounds = loss_bounds(anchors, params, region)
+    value = _loss(_checks.point_array(p), _checks.anchor_array(anchors), params)
+    return (value - bounds.min) / (bounds.max - bounds.min)

@@ -1,0 +1,146 @@
+"""Monte-Carlo GDOP (SPEC §6): the NLLS estimator's actual spread under range noise.
+
+For each tag location: draw ``n_samples`` noisy range vectors d_i = ‖p − a_i‖ + n_i,
+n_i ~ N(0, σ²), clipped at 0; estimate each with :func:`jaxuwb.nlls.solve_components`;
+report GDOP_mc = sqrt(E‖p̂ − mean p̂‖²)/σ, the bias ‖mean p̂ − p‖ and the MLE E‖p̂ − p‖.
+
+One jitted program per (layout size, sample count, chunking, device count): the points are
+cut into fixed-size chunks, the chunks are sharded across all local JAX devices with
+``shard_map``, and each device walks its chunks with ``lax.map``, so memory stays bounded
+for any grid. Each chunk draws its noise from ``fold_in(key, chunk_index)``; the chunk size
+depends only on ``n_samples``, so results do not depend on how many devices there are.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, PartitionSpec
+
+from jaxuwb import _checks
+from jaxuwb.nlls import DEFAULT_DAMPING, DEFAULT_ITERATIONS, solve_components
+
+#: Solves per chunk. Small chunks keep every intermediate in L1/L2 cache; measured on a
+#: 2-core x86 CPU, 4096 solves per chunk ran ~2× faster than 256k (benchmarks/gdop_mc.py).
+CHUNK_SOLVES = 4096
+
+
+class MonteCarloResult(NamedTuple):
+    """Per-point Monte-Carlo statistics; every field has the points' leading shape.
+
+    ``gdop`` (dimensionless) = sqrt(E‖p̂ − mean p̂‖²)/σ; ``mle`` and ``bias`` in metres;
+    ``converged`` is the fraction of the solves the NLLS flagged as converged.
+    """
+
+    gdop: jax.Array
+    mle: jax.Array
+    bias: jax.Array
+    converged: jax.Array
+
+
+def chunk_points(n_samples: int) -> int:
+    """Points per chunk for ``n_samples`` draws per point."""
+    return max(1, CHUNK_SOLVES // n_samples)
+
+
+def _chunk_stats(key, px, py, anchors, sigma, n_samples, iterations, damping):
+    """Statistics of one chunk: ``px``, ``py`` of shape (C,) → four arrays of shape (C,)."""
+    n = anchors.shape[0]
+    noise = sigma * jax.random.normal(key, (n, px.shape[0], n_samples), px.dtype)
+    d = tuple(
+        jnp.maximum(jnp.hypot(px - anchors[i, 0], py - anchors[i, 1])[:, None] + noise[i], 0.0)
+        for i in range(n)
+    )
+    x, y, ok = solve_components(d, anchors, iterations, damping)
+    ex, ey = x - px[:, None], y - py[:, None]
+    e2 = ex * ex + ey * ey
+    mx, my = ex.mean(1), ey.mean(1)
+    var = jnp.maximum(e2.mean(1) - mx * mx - my * my, 0.0)
+    return (
+        jnp.sqrt(var) / sigma,
+        jnp.sqrt(e2).mean(1),
+        jnp.hypot(mx, my),
+        ok.astype(px.dtype).mean(1),
+    )
+
+
+@functools.partial(jax.jit, static_argnames=("n_samples", "iterations", "mesh"))
+def _program(key, idx, px, py, anchors, sigma, damping, *, n_samples, iterations, mesh):
+    def local(idx, px, py):
+        def body(args):
+            i, x, y = args
+            return _chunk_stats(jax.random.fold_in(key, i), x, y, anchors, sigma, n_samples, iterations, damping)
+
+        return jax.lax.map(body, (idx, px, py))
+
+    spec = PartitionSpec("devices")
+    return jax.shard_map(local, mesh=mesh, in_specs=(spec, spec, spec), out_specs=spec)(idx, px, py)
+
+
+@functools.lru_cache(maxsize=None)
+def _mesh(devices: tuple) -> Mesh:
+    return Mesh(np.array(devices), ("devices",))
+
+
+def monte_carlo_gdop(
+    points,
+    anchors,
+    *,
+    key: jax.Array,
+    sigma: float = 0.05,
+    n_samples: int = 1000,
+    iterations: int = DEFAULT_ITERATIONS,
+    damping: float = DEFAULT_DAMPING,
+) -> MonteCarloResult:
+    """Monte-Carlo GDOP, MLE and bias at ``points`` of shape ``(..., 2)`` (metres).
+
+    Args:
+      points: tag positions in the AnchorBot frame, metres.
+      anchors: ``(N, 2)`` layout, metres.
+      key: a JAX PRNG key (``jax.random.key`` or ``PRNGKey``).
+      sigma: range-noise standard deviation, metres (> 0).
+      n_samples: noisy range vectors per point (≥ 2).
+      iterations, damping: passed to the NLLS solver.
+
+    Returns:
+      :class:`MonteCarloResult`, each field of shape ``points.shape[:-1]``.
+    """
+    a = _checks.anchor_array(anchors)
+    p = np.asarray(_checks.point_array(points, "points"), np.float32)
+    if not (isinstance(sigma, (int, float)) and math.isfinite(sigma) and sigma > 0):
+        raise ValueError(f"sigma must be a positive number of metres, got {sigma!r}")
+    if int(n_samples) != n_samples or n_samples < 2:
+        raise ValueError(f"n_samples must be an integer >= 2, got {n_samples!r}")
+    if iterations < 1:
+        raise ValueError(f"iterations must be >= 1, got {iterations}")
+    lead = p.shape[:-1]
+    flat = p.reshape(-1, 2)
+    m = flat.shape[0]
+    if m == 0:
+        empty = jnp.zeros(lead, jnp.float32)
+        return MonteCarloResult(empty, empty, empty, empty)
+    devices = tuple(jax.local_devices())
+    per_chunk = chunk_points(int(n_samples))
+    n_chunks = -(-m // per_chunk)
+    n_chunks = -(-n_chunks // len(devices)) * len(devices)
+    padded = np.broadcast_to(flat[0], (n_chunks * per_chunk, 2)).copy()
+    padded[:m] = flat
+    grid = padded.reshape(n_chunks, per_chunk, 2)
+    out = _program(
+        key,
+        jnp.arange(n_chunks, dtype=jnp.uint32),
+        grid[..., 0],
+        grid[..., 1],
+        a,
+        jnp.float32(sigma),
+        jnp.float32(damping),
+        n_samples=int(n_samples),
+        iterations=int(iterations),
+        mesh=_mesh(devices),
+    )
+    return MonteCarloResult(*(o.reshape(-1)[:m].reshape(lead) for o in out))
