@@ -1,0 +1,93 @@
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from scipy.optimize import least_squares
+
+import jaxuwb as ju
+
+
+def linear_init_numpy(d, a):
+    """Independent float64 linear-LS initial estimate (subtract anchor 0's equation)."""
+    lhs = 2.0 * (a[1:] - a[0])
+    rhs = (a[1:] ** 2).sum(1) - (a[0] ** 2).sum() + d[:, :1] ** 2 - d[:, 1:] ** 2
+    return np.linalg.lstsq(lhs, rhs.T, rcond=None)[0].T
+
+
+def scipy_nlls(d, a, init):
+    out, ok = np.empty_like(init), np.empty(len(d), bool)
+    for k in range(len(d)):
+        res = least_squares(lambda q: np.linalg.norm(q - a, axis=-1) - d[k], init[k], xtol=1e-12, ftol=1e-12, gtol=1e-12)
+        out[k], ok[k] = res.x, res.success
+    return out, ok
+
+
+def noisy_problem(a, m, seed, r_range=(0.3, 3.0), sigma=0.05):
+    rng = np.random.default_rng(seed)
+    r = rng.uniform(*r_range, m)
+    th = rng.uniform(-np.pi, np.pi, m)
+    p = np.stack([r * np.cos(th), r * np.sin(th)], -1)
+    d = np.maximum(np.linalg.norm(p[:, None] - a, axis=-1) + rng.normal(0, sigma, (m, len(a))), 0.0)
+    return p, d
+
+
+@pytest.mark.parametrize("name", ["IS", "EQ", "SQ"])
+def test_agrees_with_scipy_least_squares(name):
+    a = ju.anchors.LAYOUTS[name]
+    _, d = noisy_problem(a, 1500, seed=hash(name) % 1000)
+    ref, ok = scipy_nlls(d, a, linear_init_numpy(d, a))
+    res = ju.nlls(d, a)
+    err = np.linalg.norm(np.asarray(res.position) - ref, axis=1)
+    conv = np.asarray(res.converged)
+    assert np.all(err[ok & conv] <= 1e-4)
+    assert (ok & conv).mean() > 0.995  # it converges wherever scipy does, bar a handful far out
+    assert np.all(np.isfinite(np.asarray(res.position)))
+
+
+@given(st.floats(0.4, 3.0), st.floats(-np.pi, np.pi))
+def test_noise_free_recovers_position(r, th):
+    p = np.array([r * np.cos(th), r * np.sin(th)])
+    d = np.linalg.norm(p - ju.anchors.IS, axis=-1)
+    res = ju.nlls(d, ju.anchors.IS)
+    np.testing.assert_allclose(res.position, p, atol=1e-4)
+    assert bool(res.converged)
+
+
+def test_initialisation_matches_numpy():
+    from jaxuwb.nlls import linear_init_weights
+
+    _, d = noisy_problem(ju.anchors.SQ, 50, seed=3)
+    w, c = linear_init_weights(jnp.asarray(ju.anchors.SQ))
+    np.testing.assert_allclose(np.asarray(c) + (d**2) @ np.asarray(w).T, linear_init_numpy(d, ju.anchors.SQ), atol=1e-4)
+
+
+def test_batched_shapes_and_vmap():
+    _, d = noisy_problem(ju.anchors.IS, 24, seed=4)
+    res = ju.nlls(d.reshape(2, 3, 4, 3), ju.anchors.IS)
+    assert res.position.shape == (2, 3, 4, 2) and res.converged.shape == (2, 3, 4)
+    v = jax.jit(jax.vmap(lambda r: ju.nlls(r, ju.anchors.IS).position))(jnp.asarray(d))
+    np.testing.assert_allclose(v, np.asarray(res.position).reshape(24, 2), atol=1e-5)
+
+
+@pytest.mark.parametrize("bad, match", [([1.0, -0.1, 1.0], ">= 0"), ([1.0, np.nan, 1.0], "NaN"), ([1.0, np.inf, 1.0], "NaN or inf")])
+def test_invalid_ranges_raise(bad, match):
+    with pytest.raises(ValueError, match=match):
+        ju.nlls(bad, ju.anchors.IS)
+
+
+def test_wrong_shape_raises():
+    with pytest.raises(ValueError, match=r"\(\.\.\., 3\)"):
+        ju.nlls(np.ones((5, 4)), ju.anchors.IS)
+    with pytest.raises(ValueError, match="iterations"):
+        ju.nlls(np.ones(3), ju.anchors.IS, iterations=0)
+
+
+def test_invalid_ranges_inside_jit_are_flagged_not_nan():
+    bad = jnp.array([[1.0, jnp.nan, 1.0], [1.0, -1.0, 1.0], [jnp.inf, 1.0, 1.0], [1e9, 1.0, 1.0], [-jnp.inf, 0.0, 0.0]])
+    good = jnp.array([[0.9, 0.9, 1.1]])
+    res = jax.jit(lambda r: ju.nlls(r, ju.anchors.IS))(jnp.concatenate([bad, good]))
+    assert np.all(np.isfinite(np.asarray(res.position)))
+    assert not np.any(np.asarray(res.converged[:5]))
+    assert bool(res.converged[5])
