@@ -1,0 +1,79 @@
+"""GDOP / loss maps and analytic-vs-Monte-Carlo GDOP curves (SPEC §6).
+
+    python -m experiments.gdop_maps --out figures
+
+Writes ``maps_<LAYOUT>.png`` for every layout in --maps and ``gdop_mc_vs_analytic.png``
+for every layout in --layouts (IS, EQ, RT, SQ by default; see ``jaxuwb.anchors``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+
+import jaxuwb as ju
+from jaxuwb import plots
+
+RADII = (0.50, 0.74, 1.00)
+
+
+def main(argv: list[str] | None = None) -> dict[str, Path]:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", type=Path, default=Path("figures"), help="output directory")
+    ap.add_argument("--maps", nargs="+", default=["IS", "EQ"], help="layouts to map")
+    ap.add_argument("--layouts", nargs="+", default=["IS", "EQ", "RT", "SQ"], help="layouts for the bearing curves")
+    ap.add_argument("--extent", type=float, default=2.0, help="map half-width, metres")
+    ap.add_argument("--resolution", type=float, default=0.01, help="map grid step, metres")
+    ap.add_argument("--bearings", type=int, default=360, help="bearings per circle")
+    ap.add_argument("--samples", type=int, default=1000, help="Monte-Carlo draws per point")
+    ap.add_argument("--sigma", type=float, default=0.05, help="range noise std, metres")
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args(argv)
+    layouts = {n: ju.anchors.get(n) for n in dict.fromkeys(args.maps + args.layouts)}
+    args.out.mkdir(parents=True, exist_ok=True)
+    written: dict[str, Path] = {}
+    t0 = time.perf_counter()
+
+    xs = np.arange(-args.extent, args.extent + args.resolution / 2, args.resolution)
+    grid = np.stack(np.meshgrid(xs, xs, indexing="ij"), -1)
+    for name in args.maps:
+        a = layouts[name]
+        g = np.asarray(ju.gdop(grid, a))
+        loss = np.asarray(ju.loss(grid, a))
+        fig = plots.maps_figure(name, a, xs, xs, g, loss, ju.loss_bounds(a).argmin)
+        path = args.out / f"maps_{name}.png"
+        fig.savefig(path, dpi=120)
+        plots.plt.close(fig)
+        written[f"maps_{name}"] = path
+        print(f"[{time.perf_counter() - t0:6.1f} s] wrote {path}", flush=True)
+
+    bearing = np.linspace(-np.pi, np.pi, args.bearings, endpoint=False)
+    key = jax.random.key(args.seed)
+    curves: dict[str, dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
+    for k, name in enumerate(args.layouts):
+        a = layouts[name]
+        pts = np.stack([np.outer(RADII, np.cos(bearing)), np.outer(RADII, np.sin(bearing))], -1)
+        mc = ju.monte_carlo_gdop(pts, a, key=jax.random.fold_in(key, k), sigma=args.sigma, n_samples=args.samples)
+        analytic = np.asarray(ju.gdop(pts, a))
+        curves[name] = {r: (bearing, analytic[i], np.asarray(mc.gdop)[i]) for i, r in enumerate(RADII)}
+        rel = np.median(np.abs(np.asarray(mc.gdop) / analytic - 1))
+        print(
+            f"[{time.perf_counter() - t0:6.1f} s] {name}: {pts.size // 2} points × {args.samples} draws, "
+            f"median |MC/analytic − 1| = {rel:.3f}  ({k + 1}/{len(args.layouts)})",
+            flush=True,
+        )
+    fig = plots.bearing_figure(curves, args.sigma, args.samples)
+    path = args.out / "gdop_mc_vs_analytic.png"
+    fig.savefig(path, dpi=120)
+    plots.plt.close(fig)
+    written["mc_vs_analytic"] = path
+    print(f"[{time.perf_counter() - t0:6.1f} s] wrote {path}", flush=True)
+    return written
+
+
+if __name__ == "__main__":
+    main()

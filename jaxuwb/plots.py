@@ -1,0 +1,83 @@
+"""Figures (matplotlib, headless ``Agg``): GDOP and loss maps, Monte-Carlo vs analytic curves.
+
+Everything here takes metres and plots metres; nothing here computes numerics beyond
+calling the library, so figures always show what the API returns.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.colors import LogNorm  # noqa: E402
+from matplotlib.patches import Circle, Rectangle  # noqa: E402
+
+#: AnchorBot footprint (x length, y width), metres: the box whose corners carry ``IS``.
+FOOTPRINT = (0.28, 0.35)
+
+
+def draw_robot(ax, anchors: np.ndarray, d_min: float | None = 0.35) -> None:
+    """Draw the AnchorBot footprint, heading arrow, anchors and (optionally) the collision disk."""
+    lx, ly = FOOTPRINT
+    ax.add_patch(Rectangle((-lx / 2, -ly / 2), lx, ly, fill=False, lw=1.2, color="k"))
+    ax.annotate("", xy=(0.22, 0), xytext=(0, 0), arrowprops=dict(arrowstyle="->", color="k", lw=1.2))
+    ax.plot(anchors[:, 0], anchors[:, 1], "o", ms=5, mfc="w", mec="r", mew=1.5, label="anchors")
+    if d_min:
+        ax.add_patch(Circle((0, 0), d_min, fill=False, ls="--", lw=0.8, color="0.3"))
+
+
+def field_panel(ax, xs: np.ndarray, ys: np.ndarray, values: np.ndarray, anchors: np.ndarray, title: str, *, log: bool, label: str):
+    """One 2-D map of ``values[ix, iy]`` over the grid ``xs × ys`` (metres)."""
+    v = np.where(np.isfinite(values), values, np.nan)
+    norm = LogNorm(vmin=np.nanmin(v), vmax=np.nanpercentile(v, 99)) if log else None
+    mesh = ax.pcolormesh(xs, ys, v.T, shading="auto", cmap="viridis_r", norm=norm)
+    ax.contour(xs, ys, v.T, levels=np.nanpercentile(v, [5, 20, 50]), colors="w", linewidths=0.6)
+    draw_robot(ax, anchors)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m, forward)")
+    ax.set_ylabel("y (m, left)")
+    ax.set_title(title)
+    ax.figure.colorbar(mesh, ax=ax, label=label, shrink=0.85)
+
+
+def maps_figure(name: str, anchors: np.ndarray, xs, ys, gdop_values, loss_values, loss_argmin) -> plt.Figure:
+    """GDOP (log scale) and ℓ side by side for one layout, with the ℓ minimum marked."""
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.8), constrained_layout=True)
+    field_panel(axes[0], xs, ys, gdop_values, anchors, f"GDOP — {name}", log=True, label="GDOP")
+    field_panel(axes[1], xs, ys, loss_values, anchors, f"loss ℓ — {name}", log=True, label="ℓ")
+    axes[1].plot(*loss_argmin, "r*", ms=12, label=f"ℓ min ({loss_argmin[0]:.2f}, {loss_argmin[1]:.2f}) m")
+    axes[1].legend(loc="lower left", fontsize=8)
+    return fig
+
+
+def bearing_figure(
+    curves: Mapping[str, Mapping[float, tuple[np.ndarray, np.ndarray, np.ndarray]]],
+    sigma: float,
+    n_samples: int,
+) -> plt.Figure:
+    """Analytic vs Monte-Carlo GDOP against bearing: ``curves[layout][radius] = (bearing_rad, analytic, mc)``."""
+    names: Sequence[str] = list(curves)
+    cols = 2
+    rows = -(-len(names) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(11, 3.6 * rows), constrained_layout=True, squeeze=False)
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for ax, name in zip(axes.flat, names):
+        for c, (radius, (bearing, analytic, mc)) in zip(colors, curves[name].items()):
+            deg = np.degrees(bearing)
+            ax.plot(deg, analytic, "-", color=c, lw=1.5, label=f"analytic, r = {radius:.2f} m")
+            ax.plot(deg, mc, ".", color=c, ms=3, label=f"Monte-Carlo, r = {radius:.2f} m")
+        ax.set_title(name)
+        ax.set_xlabel("bearing (deg)")
+        ax.set_ylabel("GDOP")
+        ax.set_xlim(-180, 180)
+        ax.set_xticks(range(-180, 181, 60))
+        ax.grid(alpha=0.3)
+    for ax in axes.flat[len(names) :]:
+        ax.axis("off")
+    axes.flat[0].legend(fontsize=7, ncol=2)
+    fig.suptitle(f"Analytic vs Monte-Carlo GDOP (σ = {sigma * 100:.0f} cm, {n_samples} draws per point)")
+    return fig
