@@ -1,7 +1,7 @@
 """Monte-Carlo GDOP (SPEC §6): the NLLS estimator's actual spread under range noise.
 
 For each tag location: draw ``n_samples`` noisy range vectors d_i = ‖p − a_i‖ + n_i,
-n_i ~ N(0, σ²), clipped at 0; estimate each with :func:`jaxuwb.nlls.solve_components`;
+n_i ~ N(0, σ²), clipped at 0 (:func:`jaxuwb.ranging.measure`, which also offers NLOS bias); estimate each with :func:`jaxuwb.nlls.solve_components`;
 report GDOP_mc = sqrt(E‖p̂ − mean p̂‖²)/σ, the bias ‖mean p̂ − p‖ and the MLE E‖p̂ − p‖.
 
 One jitted program per (layout size, sample count, chunking, device count): the points are
@@ -24,6 +24,7 @@ from jax.sharding import Mesh, PartitionSpec
 
 from jaxuwb import _checks
 from jaxuwb.nlls import DEFAULT_DAMPING, DEFAULT_ITERATIONS, solve_components
+from jaxuwb.ranging import RangeNoise, measure
 
 #: Solves per chunk. Small chunks keep every intermediate in L1/L2 cache; measured on a
 #: 2-core x86 CPU, 4096 solves per chunk ran ~2× faster than 256k (benchmarks/gdop_mc.py).
@@ -48,33 +49,30 @@ def chunk_points(n_samples: int) -> int:
     return max(1, CHUNK_SOLVES // n_samples)
 
 
-def _chunk_stats(key, px, py, anchors, sigma, n_samples, iterations, damping):
+def _chunk_stats(key, px, py, anchors, noise, n_samples, iterations, damping):
     """Statistics of one chunk: ``px``, ``py`` of shape (C,) → four arrays of shape (C,)."""
     n = anchors.shape[0]
-    noise = sigma * jax.random.normal(key, (n, px.shape[0], n_samples), px.dtype)
-    d = tuple(
-        jnp.maximum(jnp.hypot(px - anchors[i, 0], py - anchors[i, 1])[:, None] + noise[i], 0.0)
-        for i in range(n)
-    )
+    true = jnp.stack([jnp.hypot(px - anchors[i, 0], py - anchors[i, 1]) for i in range(n)])
+    d = tuple(measure(key, true[:, :, None], noise, (n, px.shape[0], n_samples)))
     x, y, ok = solve_components(d, anchors, iterations, damping)
     ex, ey = x - px[:, None], y - py[:, None]
     e2 = ex * ex + ey * ey
     mx, my = ex.mean(1), ey.mean(1)
     var = jnp.maximum(e2.mean(1) - mx * mx - my * my, 0.0)
     return (
-        jnp.sqrt(var) / sigma,
+        jnp.sqrt(var) / noise.sigma,
         jnp.sqrt(e2).mean(1),
         jnp.hypot(mx, my),
         ok.astype(px.dtype).mean(1),
     )
 
 
-@functools.partial(jax.jit, static_argnames=("n_samples", "iterations", "mesh"))
-def _program(key, idx, px, py, anchors, sigma, damping, *, n_samples, iterations, mesh):
+@functools.partial(jax.jit, static_argnames=("noise", "n_samples", "iterations", "mesh"))
+def _program(key, idx, px, py, anchors, damping, *, noise, n_samples, iterations, mesh):
     def local(idx, px, py):
         def body(args):
             i, x, y = args
-            return _chunk_stats(jax.random.fold_in(key, i), x, y, anchors, sigma, n_samples, iterations, damping)
+            return _chunk_stats(jax.random.fold_in(key, i), x, y, anchors, noise, n_samples, iterations, damping)
 
         return jax.lax.map(body, (idx, px, py))
 
@@ -94,6 +92,8 @@ def monte_carlo_gdop(
     key: jax.Array,
     sigma: float = 0.05,
     n_samples: int = 1000,
+    nlos_prob: float = 0.0,
+    nlos_bias: float = 0.3,
     iterations: int = DEFAULT_ITERATIONS,
     damping: float = DEFAULT_DAMPING,
 ) -> MonteCarloResult:
@@ -105,6 +105,8 @@ def monte_carlo_gdop(
       key: a JAX PRNG key (``jax.random.key`` or ``PRNGKey``).
       sigma: range-noise standard deviation, metres (> 0).
       n_samples: noisy range vectors per point (≥ 2).
+      nlos_prob, nlos_bias: optional NLOS bias model of :class:`jaxuwb.ranging.RangeNoise`
+        (off by default). GDOP_mc is still normalised by ``sigma``.
       iterations, damping: passed to the NLLS solver.
 
     Returns:
@@ -137,8 +139,8 @@ def monte_carlo_gdop(
         grid[..., 0],
         grid[..., 1],
         a,
-        jnp.float32(sigma),
         jnp.float32(damping),
+        noise=RangeNoise(float(sigma), float(nlos_prob), float(nlos_bias)),
         n_samples=int(n_samples),
         iterations=int(iterations),
         mesh=_mesh(devices),

@@ -1,0 +1,203 @@
+"""The UWB localization environment as pure functions (SPEC §7), jax + numpy only.
+
+``reset(key, config, motion)`` and ``step(state, action, config)`` are pure, so they
+vmap over episodes and jit as one program; :class:`jaxuwb.env.UWBEnv` wraps them in the
+Brax ``Env`` interface. Frames: the world frame W has the AnchorBot starting at its origin
+with θ = 0; the body frame B (x forward, y left) moves with the AnchorBot. Metres, seconds,
+radians throughout.
+
+Observation (flat, ``3H + 3`` values; H = ``history``):
+
+======================  ======================================================
+entries                 meaning
+======================  ======================================================
+``[3k : 3k + 3]``       the N = 3 measured ranges (m) from k steps ago, k = 0..H−1
+                        (newest first; at reset every slot holds the first reading)
+``[3H]``, ``[3H + 1]``  x_t, y_t: the true tag position in B (m)  — privileged
+``[3H + 2]``            θ: the AnchorBot heading in W, wrapped to (−π, π] (rad) — privileged
+======================  ======================================================
+
+The actor sees only the first 3H entries; the privileged tail is for the critic.
+
+Action (2 values in [−1, 1], clipped): ``[0]`` forward speed v = a0·v_max (m/s),
+``[1]`` turn rate ω = a1·ω_max (rad/s).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Union
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxuwb import anchors as _anchors
+from jaxuwb.loss import AdmissibleRegion, LossBounds, LossParams, _loss, loss_bounds
+from jaxuwb.ranging import RangeNoise, measure, true_ranges
+from jaxuwb.scenarios import Scenario, TagMotion, TrainingMotion, tag_position
+
+Motion = Union[TrainingMotion, Scenario]
+
+
+@dataclasses.dataclass(frozen=True)
+class EnvConfig:
+    """Every parameter of the environment; the defaults are SPEC §7.
+
+    anchors: layout name or ((x, y), …) in B, metres.     t_s: control period, s.
+    v_max (m/s), omega_max (rad/s): action scales.         history: H range triplets observed.
+    noise: range-noise model.                              k_u, k_c: effort and collision weights.
+    d_m: collision distance, m.                            episode_steps: steps per episode.
+    motion: the TagBot (training sinusoid or a scenario).  terminate_on_collision: end episodes
+    r_max: outer radius of ℓ's admissible region, m.       on collision (off in evaluation).
+    loss: weights of ℓ.
+    """
+
+    anchors: Union[str, tuple[tuple[float, float], ...]] = "IS"
+    t_s: float = 0.1
+    v_max: float = 0.5
+    omega_max: float = 2.0
+    history: int = 10
+    noise: RangeNoise = RangeNoise()
+    k_u: float = 0.1
+    k_c: float = 10.0
+    d_m: float = 0.35
+    episode_steps: int = 300
+    motion: Motion = TrainingMotion()
+    terminate_on_collision: bool = True
+    r_max: float = 3.0
+    loss: LossParams = LossParams()
+
+    def __post_init__(self):
+        def positive(name):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"EnvConfig.{name} must be > 0, got {v!r}")
+
+        for name in ("t_s", "v_max", "omega_max", "d_m", "r_max"):
+            positive(name)
+        for name in ("k_u", "k_c"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"EnvConfig.{name} must be >= 0, got {getattr(self, name)!r}")
+        if not (isinstance(self.history, int) and self.history >= 1):
+            raise ValueError(f"EnvConfig.history must be an integer >= 1, got {self.history!r}")
+        if not (isinstance(self.episode_steps, int) and self.episode_steps >= 1):
+            raise ValueError(f"EnvConfig.episode_steps must be an integer >= 1, got {self.episode_steps!r}")
+        if self.d_m >= self.r_max:
+            raise ValueError(f"EnvConfig.d_m ({self.d_m}) must be < r_max ({self.r_max})")
+        if not isinstance(self.motion, (TrainingMotion, Scenario)):
+            raise ValueError(f"EnvConfig.motion must be a TrainingMotion or Scenario, got {self.motion!r}")
+        if isinstance(self.anchors, str):
+            _anchors.get(self.anchors)
+        else:
+            object.__setattr__(self, "anchors", tuple(tuple(float(c) for c in a) for a in self.anchors))
+            _anchors.layout(self.anchors)
+
+    @property
+    def anchor_array(self) -> np.ndarray:
+        """The ``(N, 2)`` anchor layout, metres."""
+        return _anchors.get(self.anchors) if isinstance(self.anchors, str) else _anchors.layout(self.anchors)
+
+    @property
+    def n_anchors(self) -> int:
+        return self.anchor_array.shape[0]
+
+    @property
+    def observation_size(self) -> int:
+        return self.n_anchors * self.history + 3
+
+    @property
+    def actor_observation_size(self) -> int:
+        return self.n_anchors * self.history
+
+    def loss_bounds(self) -> LossBounds:
+        """ℓ_min, ℓ_max over d_m ≤ ‖p‖ ≤ r_max (cached per layout)."""
+        return loss_bounds(self.anchor_array, self.loss, AdmissibleRegion(self.d_m, self.r_max))
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class EnvState:
+    """One episode's state. pose = (x, y, θ) of the AnchorBot in W (m, m, rad, θ unwrapped);
+    step: steps taken; motion: the TagBot's path; history (H, N): ranges, newest first;
+    tag (2,): true tag position in B; key: PRNG key for the range noise."""
+
+    pose: jax.Array
+    step: jax.Array
+    motion: TagMotion
+    history: jax.Array
+    tag: jax.Array
+    key: jax.Array
+
+
+def wrap_angle(theta: jax.Array) -> jax.Array:
+    """Wrap radians to (−π, π]."""
+    return jnp.pi - jnp.mod(jnp.pi - theta, 2 * jnp.pi)
+
+
+def unicycle(pose: jax.Array, action: jax.Array, config: EnvConfig) -> jax.Array:
+    """One Euler step: x += t_s·v·cos θ, y += t_s·v·sin θ, θ += t_s·ω (action clipped to [−1, 1])."""
+    a = jnp.clip(action, -1.0, 1.0)
+    v, w = a[0] * config.v_max, a[1] * config.omega_max
+    x, y, th = pose[0], pose[1], pose[2]
+    return jnp.stack([x + config.t_s * v * jnp.cos(th), y + config.t_s * v * jnp.sin(th), th + config.t_s * w])
+
+
+def to_body(pose: jax.Array, p_world: jax.Array) -> jax.Array:
+    """World point → AnchorBot body frame B."""
+    dx, dy = p_world[0] - pose[0], p_world[1] - pose[1]
+    c, s = jnp.cos(pose[2]), jnp.sin(pose[2])
+    return jnp.stack([c * dx + s * dy, -s * dx + c * dy])
+
+
+def reward(tag: jax.Array, action: jax.Array, config: EnvConfig, bounds: LossBounds) -> tuple[jax.Array, jax.Array]:
+    """SPEC §7 reward and the collision flag for tag position ``tag`` in B and ``action``."""
+    a = jnp.clip(action, -1.0, 1.0)
+    norm_a = jnp.linalg.norm(a)
+    r_u = norm_a / (1.0 + norm_a)
+    ell = _loss(tag, jnp.asarray(config.anchor_array, jnp.float32), config.loss)
+    r_l = jnp.maximum(0.0, 1.0 - (ell - bounds.min) / (bounds.max - bounds.min))
+    in_front = (tag[0] > 0) & (jnp.abs(jnp.arctan2(tag[1], tag[0])) < jnp.pi / 4)
+    collision = jnp.linalg.norm(tag) < config.d_m
+    r = jnp.where(collision, -config.k_c, jnp.where(in_front, r_l, 0.0) - config.k_u * r_u)
+    return r, collision
+
+
+def observe(state: EnvState) -> jax.Array:
+    """The flat observation [history (newest first) | x_t, y_t, θ] (see the module table)."""
+    return jnp.concatenate([state.history.reshape(-1), state.tag, wrap_angle(state.pose[2:3])])
+
+
+def _measure(key: jax.Array, tag: jax.Array, config: EnvConfig) -> jax.Array:
+    return measure(key, true_ranges(tag, jnp.asarray(config.anchor_array, jnp.float32)), config.noise)
+
+
+def reset_with_motion(key: jax.Array, motion: TagMotion, config: EnvConfig) -> EnvState:
+    """A fresh episode for a given TagBot motion: AnchorBot at the origin, θ = 0."""
+    pose = jnp.zeros(3, jnp.float32)
+    tag = to_body(pose, tag_position(motion, jnp.float32(0.0)))
+    key, k = jax.random.split(key)
+    first = _measure(k, tag, config)
+    history = jnp.broadcast_to(first, (config.history, first.shape[0]))
+    return EnvState(pose, jnp.int32(0), motion, history, tag, key)
+
+
+def reset(key: jax.Array, config: EnvConfig) -> EnvState:
+    """A fresh episode with the TagBot motion drawn from ``config.motion``."""
+    k_motion, k_noise = jax.random.split(key)
+    return reset_with_motion(k_noise, config.motion.sample(k_motion), config)
+
+
+def step(state: EnvState, action: jax.Array, config: EnvConfig, bounds: LossBounds) -> tuple[EnvState, jax.Array, jax.Array]:
+    """Advance one control period. Returns ``(state, reward, collision)``."""
+    if jnp.shape(action) != (2,):
+        raise ValueError(f"action must have shape (2,) = (v, ω) in [−1, 1], got {jnp.shape(action)}")
+    pose = unicycle(state.pose, action, config)
+    n = state.step + 1
+    tag = to_body(pose, tag_position(state.motion, n * config.t_s))
+    key, k = jax.random.split(state.key)
+    ranges = _measure(k, tag, config)
+    history = jnp.concatenate([ranges[None], state.history[:-1]], axis=0)
+    r, collision = reward(tag, action, config, bounds)
+    return EnvState(pose, n, state.motion, history, tag, key), r, collision

@@ -1,0 +1,112 @@
+"""Brax interface to the UWB environment: ``UWBEnv`` and its training wrapper.
+
+The dynamics, reward and observation are the pure functions of :mod:`jaxuwb.dynamics`
+(whose docstring tables every observation and action entry); this module only adapts
+them to ``brax.envs.base.Env`` so Brax SAC can train on them.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable, Optional
+
+import jax
+import jax.numpy as jnp
+from brax.envs.base import Env, State, Wrapper
+from brax.envs.wrappers.training import EpisodeWrapper, VmapWrapper
+
+from jaxuwb import dynamics
+from jaxuwb.dynamics import EnvConfig
+
+
+class UWBEnv(Env):
+    """Active UWB relative localization (SPEC §7) as a Brax ``Env``.
+
+    ``reset(rng)`` takes a raw ``PRNGKey`` (uint32 ``(2,)``, as Brax passes them);
+    ``step(state, action)`` takes an action of shape ``(2,)``. ``state.pipeline_state`` is a
+    :class:`jaxuwb.dynamics.EnvState`; ``state.metrics`` holds ``collision`` (0/1) and
+    ``tag_distance`` (m). Episodes end early on collision when
+    ``config.terminate_on_collision``; their length is set by the episode wrapper.
+    """
+
+    def __init__(self, config: EnvConfig = EnvConfig()):
+        self.config = config
+        self.bounds = config.loss_bounds()
+
+    def _state(self, es: dynamics.EnvState, reward, done, collision) -> State:
+        metrics = {"collision": collision.astype(jnp.float32), "tag_distance": jnp.linalg.norm(es.tag)}
+        return State(pipeline_state=es, obs=dynamics.observe(es), reward=reward, done=done, metrics=metrics)
+
+    def reset(self, rng: jax.Array) -> State:
+        es = dynamics.reset(rng, self.config)
+        zero = jnp.float32(0.0)
+        return self._state(es, zero, zero, jnp.bool_(False))
+
+    def step(self, state: State, action: jax.Array) -> State:
+        es, r, collision = dynamics.step(state.pipeline_state, action, self.config, self.bounds)
+        done = collision.astype(jnp.float32) if self.config.terminate_on_collision else jnp.float32(0.0)
+        return self._state(es, r, done, collision).replace(info=state.info)
+
+    @property
+    def observation_size(self) -> int:
+        return self.config.observation_size
+
+    @property
+    def action_size(self) -> int:
+        return 2
+
+    @property
+    def backend(self) -> str:
+        return "jax"
+
+
+class FreshAutoResetWrapper(Wrapper):
+    """Auto-reset to a *fresh* random episode on ``done``.
+
+    Brax's stock ``AutoResetWrapper`` restores the batch's cached first state, so every
+    episode of an env replays the same spawn and TagBot path (SPEC §7). This wrapper keeps
+    a reset key per env in ``info['reset_rng']`` and, where ``done``, swaps in the
+    ``pipeline_state`` and ``obs`` of a new ``reset`` drawn with it. ``info`` (step counts,
+    episode metrics) is left to the episode wrapper, as with Brax's wrapper.
+    """
+
+    def reset(self, rng: jax.Array) -> State:
+        state = self.env.reset(rng)
+        state.info["reset_rng"] = jax.vmap(lambda k: jax.random.fold_in(k, 0x5EED))(rng)
+        return state
+
+    def step(self, state: State, action: jax.Array) -> State:
+        if "steps" in state.info:
+            state.info["steps"] = jnp.where(state.done, jnp.zeros_like(state.info["steps"]), state.info["steps"])
+        state = state.replace(done=jnp.zeros_like(state.done))
+        state = self.env.step(state, action)
+        keys = jax.vmap(jax.random.split)(state.info["reset_rng"])
+        fresh = jax.vmap(self.env.unwrapped.reset)(keys[:, 0])
+        done = state.done.astype(bool)
+
+        def where_done(new, old):
+            return jnp.where(done.reshape(done.shape + (1,) * (old.ndim - 1)), new, old)
+
+        pipeline_state = jax.tree.map(where_done, fresh.pipeline_state, state.pipeline_state)
+        obs = where_done(fresh.obs, state.obs)
+        state.info["reset_rng"] = keys[:, 1]
+        return state.replace(pipeline_state=pipeline_state, obs=obs)
+
+
+def wrap_for_training(
+    env: Env,
+    episode_length: Optional[int] = None,
+    action_repeat: int = 1,
+    randomization_fn: Optional[Callable[..., Any]] = None,
+) -> Wrapper:
+    """Vmapped, episode-limited, fresh-auto-resetting env; usable as Brax SAC's ``wrap_env_fn``.
+
+    ``reset`` takes a batch of raw keys ``(B, 2)``; ``episode_length`` defaults to
+    ``env.config.episode_steps``.
+    """
+    if randomization_fn is not None:
+        raise ValueError("UWBEnv has no physics System to randomize; vary EnvConfig instead")
+    if episode_length is None:
+        episode_length = env.unwrapped.config.episode_steps
+    if episode_length < 1 or action_repeat < 1:
+        raise ValueError(f"episode_length and action_repeat must be >= 1, got {episode_length}, {action_repeat}")
+    return FreshAutoResetWrapper(EpisodeWrapper(VmapWrapper(env), episode_length, action_repeat))

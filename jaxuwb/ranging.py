@@ -1,0 +1,49 @@
+"""Simulated UWB range measurements (SPEC §5), with an optional NLOS model.
+
+d_i = ‖p − a_i‖ + n_i + b_i, clipped at 0, with n_i ~ N(0, σ²) and, with probability
+``nlos_prob`` per range, a positive non-line-of-sight bias b_i ~ Exponential(mean
+``nlos_bias``) (b_i = 0 otherwise). An exponential excess delay is the usual first model
+of NLOS ranging error: always positive, mostly small, occasionally large.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import jax
+import jax.numpy as jnp
+
+
+@dataclasses.dataclass(frozen=True)
+class RangeNoise:
+    """Range-noise model: ``sigma`` and ``nlos_bias`` in metres, ``nlos_prob`` in [0, 1]."""
+
+    sigma: float = 0.05
+    nlos_prob: float = 0.0
+    nlos_bias: float = 0.3
+
+    def __post_init__(self):
+        if not (math.isfinite(self.sigma) and self.sigma >= 0):
+            raise ValueError(f"sigma must be a finite number of metres >= 0, got {self.sigma!r}")
+        if not (0.0 <= self.nlos_prob <= 1.0):
+            raise ValueError(f"nlos_prob must be in [0, 1], got {self.nlos_prob!r}")
+        if not (math.isfinite(self.nlos_bias) and self.nlos_bias >= 0):
+            raise ValueError(f"nlos_bias must be a finite number of metres >= 0, got {self.nlos_bias!r}")
+
+
+def true_ranges(p: jax.Array, anchors: jax.Array) -> jax.Array:
+    """‖p − a_i‖ for tag positions ``p`` (..., 2) → (..., N), metres."""
+    return jnp.linalg.norm(p[..., None, :] - anchors, axis=-1)
+
+
+def measure(key: jax.Array, ranges: jax.Array, noise: RangeNoise, shape: tuple[int, ...] | None = None) -> jax.Array:
+    """Noisy ranges: ``ranges`` (true, metres) broadcast to ``shape`` plus noise, clipped at 0."""
+    shape = jnp.shape(ranges) if shape is None else shape
+    dtype = jnp.result_type(ranges, jnp.float32)
+    k_gauss, k_mask, k_bias = jax.random.split(key, 3)
+    out = ranges + noise.sigma * jax.random.normal(k_gauss, shape, dtype)
+    if noise.nlos_prob > 0 and noise.nlos_bias > 0:
+        hit = jax.random.bernoulli(k_mask, noise.nlos_prob, shape)
+        out = out + jnp.where(hit, noise.nlos_bias * jax.random.exponential(k_bias, shape, dtype), 0.0)
+    return jnp.maximum(out, 0.0)
