@@ -121,7 +121,8 @@ class EnvConfig:
 class EnvState:
     """One episode's state. pose = (x, y, θ) of the AnchorBot in W (m, m, rad, θ unwrapped);
     step: steps taken; motion: the TagBot's path; history (H, N): ranges, newest first;
-    tag (2,): true tag position in B; key: PRNG key for the range noise."""
+    tag (2,): true tag position in B; key: the episode's noise key (step n draws its ranges
+    with ``fold_in(key, n)``)."""
 
     pose: jax.Array
     step: jax.Array
@@ -177,8 +178,7 @@ def reset_with_motion(key: jax.Array, motion: TagMotion, config: EnvConfig) -> E
     """A fresh episode for a given TagBot motion: AnchorBot at the origin, θ = 0."""
     pose = jnp.zeros(3, jnp.float32)
     tag = to_body(pose, tag_position(motion, jnp.float32(0.0)))
-    key, k = jax.random.split(key)
-    first = _measure(k, tag, config)
+    first = _measure(jax.random.fold_in(key, 0), tag, config)
     history = jnp.broadcast_to(first, (config.history, first.shape[0]))
     return EnvState(pose, jnp.int32(0), motion, history, tag, key)
 
@@ -196,8 +196,7 @@ def step(state: EnvState, action: jax.Array, config: EnvConfig, bounds: LossBoun
     pose = unicycle(state.pose, action, config)
     n = state.step + 1
     tag = to_body(pose, tag_position(state.motion, n * config.t_s))
-    key, k = jax.random.split(state.key)
-    ranges = _measure(k, tag, config)
+    ranges = _measure(jax.random.fold_in(state.key, n), tag, config)
     history = jnp.concatenate([ranges[None], state.history[:-1]], axis=0)
     r, collision = reward(tag, action, config, bounds)
-    return EnvState(pose, n, state.motion, history, tag, key), r, collision
+    return EnvState(pose, n, state.motion, history, tag, state.key), r, collision

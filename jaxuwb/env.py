@@ -65,7 +65,9 @@ class FreshAutoResetWrapper(Wrapper):
     Brax's stock ``AutoResetWrapper`` restores the batch's cached first state, so every
     episode of an env replays the same spawn and TagBot path (SPEC §7). This wrapper keeps
     a reset key per env in ``info['reset_rng']`` and, where ``done``, swaps in the
-    ``pipeline_state`` and ``obs`` of a new ``reset`` drawn with it. ``info`` (step counts,
+    ``pipeline_state`` and ``obs`` of a new ``reset`` drawn with it. Only the done envs are
+    reset (up to 1/16 of the batch per step through a static-size gather/scatter; more
+    than that falls back to resetting the whole batch). ``info`` (step counts,
     episode metrics) is left to the episode wrapper, as with Brax's wrapper.
     """
 
@@ -80,14 +82,31 @@ class FreshAutoResetWrapper(Wrapper):
         state = state.replace(done=jnp.zeros_like(state.done))
         state = self.env.step(state, action)
         keys = jax.vmap(jax.random.split)(state.info["reset_rng"])
-        fresh = jax.vmap(self.env.unwrapped.reset)(keys[:, 0])
         done = state.done.astype(bool)
+        n = done.shape[0]
+        k = max(1, n // 16)
+        reset = jax.vmap(self.env.unwrapped.reset)
 
-        def where_done(new, old):
-            return jnp.where(done.reshape(done.shape + (1,) * (old.ndim - 1)), new, old)
+        def all_envs(pipeline_state, obs):
+            fresh = reset(keys[:, 0])
 
-        pipeline_state = jax.tree.map(where_done, fresh.pipeline_state, state.pipeline_state)
-        obs = where_done(fresh.obs, state.obs)
+            def where_done(new, old):
+                return jnp.where(done.reshape(done.shape + (1,) * (old.ndim - 1)), new, old)
+
+            return jax.tree.map(where_done, fresh.pipeline_state, pipeline_state), where_done(fresh.obs, obs)
+
+        def few_envs(pipeline_state, obs):
+            # only the (at most k) done envs are reset; padding indices fall outside and are dropped
+            idx = jnp.nonzero(done, size=k, fill_value=n)[0]
+            fresh = reset(keys[jnp.minimum(idx, n - 1), 0])
+
+            def scatter(new, old):
+                return old.at[idx].set(new, mode="drop")
+
+            return jax.tree.map(scatter, fresh.pipeline_state, pipeline_state), scatter(fresh.obs, obs)
+
+        # resets cost as much as a step: compute them only for the envs that need one
+        pipeline_state, obs = jax.lax.cond(jnp.sum(done) > k, all_envs, few_envs, state.pipeline_state, state.obs)
         state.info["reset_rng"] = keys[:, 1]
         return state.replace(pipeline_state=pipeline_state, obs=obs)
 

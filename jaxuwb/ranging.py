@@ -41,9 +41,10 @@ def measure(key: jax.Array, ranges: jax.Array, noise: RangeNoise, shape: tuple[i
     """Noisy ranges: ``ranges`` (true, metres) broadcast to ``shape`` plus noise, clipped at 0."""
     shape = jnp.shape(ranges) if shape is None else shape
     dtype = jnp.result_type(ranges, jnp.float32)
-    k_gauss, k_mask, k_bias = jax.random.split(key, 3)
+    nlos = noise.nlos_prob > 0 and noise.nlos_bias > 0
+    k_gauss, k_mask, k_bias = jax.random.split(key, 3) if nlos else (key, None, None)
     out = ranges + noise.sigma * jax.random.normal(k_gauss, shape, dtype)
-    if noise.nlos_prob > 0 and noise.nlos_bias > 0:
+    if nlos:
         hit = jax.random.bernoulli(k_mask, noise.nlos_prob, shape)
         out = out + jnp.where(hit, noise.nlos_bias * jax.random.exponential(k_bias, shape, dtype), 0.0)
     return jnp.maximum(out, 0.0)

@@ -61,7 +61,9 @@ def tag_position(motion: TagMotion, t: jax.Array) -> jax.Array:
     """World position (2,) of the TagBot at time ``t`` (seconds) for one motion."""
     tp = jnp.maximum(t - motion.still, 0.0)
     wave = motion.amplitude * (jnp.sin(2 * jnp.pi * motion.frequency * tp + motion.phase) - jnp.sin(motion.phase))
-    poly = jnp.stack([jnp.interp(t, motion.times, motion.waypoints[:, k]) for k in range(2)])
+    # piecewise-linear interpolation as a sum over segments (no search; holds at both ends)
+    frac = jnp.clip((t - motion.times[:-1]) / (motion.times[1:] - motion.times[:-1]), 0.0, 1.0)
+    poly = motion.waypoints[0] + frac @ (motion.waypoints[1:] - motion.waypoints[:-1])
     return motion.origin + wave + poly
 
 
@@ -124,16 +126,18 @@ class TrainingMotion:
 
     def sample(self, key: jax.Array) -> TagMotion:
         """Draw one random training motion."""
-        kr, kb, ka, kf, kp = jax.random.split(key, 5)
-        r = jax.random.uniform(kr, (), minval=self.spawn[0], maxval=self.spawn[1])
-        bearing = jax.random.uniform(kb, (), minval=-jnp.pi, maxval=jnp.pi)
+        # one draw of 8 uniforms: distance, bearing, amplitude (2), frequency (2), phase (2)
+        u = jax.random.uniform(key, (8,))
+        lerp = lambda lo_hi, v: lo_hi[0] + (lo_hi[1] - lo_hi[0]) * v  # noqa: E731
+        r = lerp(self.spawn, u[0])
+        bearing = jnp.pi * (2.0 * u[1] - 1.0)
         base = _motion((0.0, 0.0))
         return dataclasses.replace(
             base,
             origin=r * jnp.stack([jnp.cos(bearing), jnp.sin(bearing)]),
-            amplitude=jax.random.uniform(ka, (2,), minval=self.amplitude[0], maxval=self.amplitude[1]),
-            frequency=jax.random.uniform(kf, (2,), minval=self.frequency[0], maxval=self.frequency[1]),
-            phase=jax.random.uniform(kp, (2,), minval=0.0, maxval=2 * jnp.pi),
+            amplitude=lerp(self.amplitude, u[2:4]),
+            frequency=lerp(self.frequency, u[4:6]),
+            phase=2.0 * jnp.pi * u[6:8],
             still=jnp.float32(self.still),
         )
 
