@@ -32,8 +32,10 @@ class UWBEnv(Env):
         self.config = config
         self.bounds = config.loss_bounds()
 
-    def _state(self, es: dynamics.EnvState, reward, done, collision) -> State:
-        metrics = {"collision": collision.astype(jnp.float32), "tag_distance": jnp.linalg.norm(es.tag)}
+    def _state(self, es: dynamics.EnvState, reward, done, collision, metrics=None) -> State:
+        # keep metrics that wrappers added (Brax's EvalWrapper adds "reward")
+        metrics = dict(metrics or {})
+        metrics.update(collision=collision.astype(jnp.float32), tag_distance=jnp.linalg.norm(es.tag))
         return State(pipeline_state=es, obs=dynamics.observe(es), reward=reward, done=done, metrics=metrics)
 
     def reset(self, rng: jax.Array) -> State:
@@ -44,7 +46,7 @@ class UWBEnv(Env):
     def step(self, state: State, action: jax.Array) -> State:
         es, r, collision = dynamics.step(state.pipeline_state, action, self.config, self.bounds)
         done = collision.astype(jnp.float32) if self.config.terminate_on_collision else jnp.float32(0.0)
-        return self._state(es, r, done, collision).replace(info=state.info)
+        return self._state(es, r, done, collision, state.metrics).replace(info=state.info)
 
     @property
     def observation_size(self) -> int:
