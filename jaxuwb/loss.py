@@ -80,7 +80,8 @@ def loss(p, anchors, alpha: float = 10.0, c1: float = 0.51, k1: float = -3.152) 
 def _bounds_cached(anchor_bytes: bytes, n: int, params: LossParams, region: AdmissibleRegion) -> LossBounds:
     anchors = np.frombuffer(anchor_bytes, np.float64).reshape(n, 2)
     pts = region.grid()
-    values = np.asarray(_loss(jnp.asarray(pts, jnp.float32), jnp.asarray(anchors, jnp.float32), params))
+    with jax.ensure_compile_time_eval():  # constants of the layout, even when first asked for inside a trace
+        values = np.asarray(_loss(jnp.asarray(pts, jnp.float32), jnp.asarray(anchors, jnp.float32), params))
     i = int(np.argmin(values))
     return LossBounds(float(values[i]), float(values.max()), (float(pts[i, 0]), float(pts[i, 1])))
 

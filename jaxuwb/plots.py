@@ -81,3 +81,18 @@ def bearing_figure(
     axes.flat[0].legend(fontsize=7, ncol=2)
     fig.suptitle(f"Analytic vs Monte-Carlo GDOP (σ = {sigma * 100:.0f} cm, {n_samples} draws per point)")
     return fig
+
+
+def training_curve(steps, returns, stds, seconds, title: str = "training") -> plt.Figure:
+    """Evaluation return (mean ± std over eval episodes) against env steps, wall-clock on top."""
+    steps, returns, stds = np.asarray(steps), np.asarray(returns, float), np.asarray(stds, float)
+    fig, ax = plt.subplots(figsize=(7, 4), constrained_layout=True)
+    ax.plot(steps, returns, "o-", ms=3)
+    ax.fill_between(steps, returns - stds, returns + stds, alpha=0.25)
+    ax.set_xlabel("env steps")
+    ax.set_ylabel("evaluation episode return")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    top = ax.secondary_xaxis("top", functions=(lambda s: np.interp(s, steps, seconds), lambda t: np.interp(t, seconds, steps)))
+    top.set_xlabel("wall-clock (s)")
+    return fig

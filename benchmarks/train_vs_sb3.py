@@ -1,0 +1,141 @@
+"""Training speed: jaxuwb (Brax SAC on device) vs Stable-Baselines3 SAC (the source method's stack).
+
+    pip install -e ".[bench]"   # stable-baselines3, gymnasium, torch (CPU build)
+    python -m benchmarks.train_vs_sb3 [--threshold 270] [--max-minutes 20]
+
+Both train on the same environment (``UWBEnv``, default ``EnvConfig``): jaxuwb with its
+default preset; SB3 with the paper's settings (3×256 ReLU, Adam 3e-4, γ 0.99, batch 256,
+one update per env step) on ``UWBEnv`` exposed as a gymnasium env (one env, jitted step).
+Both are scored the same way — mean deterministic-policy return over fresh random
+episodes — and the script prints the wall-clock each needed to reach ``--threshold``
+(compile included), and the ratio. SB3's actor sees the whole observation, privileged part
+included (SB3 SAC has no asymmetric actor-critic), which if anything helps it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+
+import gymnasium as gym
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxuwb.env import UWBEnv
+from jaxuwb.training import TrainConfig, train
+
+
+class UWBGymEnv(gym.Env):
+    """``UWBEnv`` as a single gymnasium env (numpy in and out), episodes of ``episode_steps``."""
+
+    metadata: dict = {"render_modes": []}
+
+    def __init__(self, env: UWBEnv | None = None, seed: int = 0):
+        self.env = env or UWBEnv()
+        n = self.env.observation_size
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (n,), np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
+        self._reset = jax.jit(self.env.reset)
+        self._step = jax.jit(self.env.step)
+        self._key = jax.random.PRNGKey(seed)
+        self._state = None
+        self._t = 0
+
+    def reset(self, *, seed=None, options=None):
+        if seed is not None:
+            self._key = jax.random.PRNGKey(seed)
+        self._key, k = jax.random.split(self._key)
+        self._state = self._reset(k)
+        self._t = 0
+        return np.asarray(self._state.obs), {}
+
+    def step(self, action):
+        self._state = self._step(self._state, jnp.asarray(action, jnp.float32))
+        self._t += 1
+        terminated = bool(self._state.done)
+        truncated = self._t >= self.env.config.episode_steps
+        return np.asarray(self._state.obs), float(self._state.reward), terminated, truncated, {}
+
+
+def sb3_time_to_threshold(threshold: float, max_seconds: float, eval_every: int, n_eval: int, seed: int):
+    from stable_baselines3 import SAC
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    env, eval_env = UWBGymEnv(seed=seed), UWBGymEnv(seed=seed + 1000)
+    t0 = time.perf_counter()
+    log: list[tuple[int, float, float]] = []
+
+    def evaluate(model) -> float:
+        total = 0.0
+        for _ in range(n_eval):
+            obs, _ = eval_env.reset()
+            done = False
+            while not done:
+                a, _ = model.predict(obs, deterministic=True)
+                obs, r, term, trunc, _ = eval_env.step(a)
+                total += r
+                done = term or trunc
+        return total / n_eval
+
+    class Stop(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.num_timesteps % eval_every:
+                return True
+            ret = evaluate(self.model)
+            log.append((self.num_timesteps, time.perf_counter() - t0, ret))
+            print(f"  SB3  step {self.num_timesteps:>8,}  {log[-1][1]:7.1f} s  eval return {ret:7.1f}", flush=True)
+            return ret < threshold and time.perf_counter() - t0 < max_seconds
+
+    model = SAC("MlpPolicy", env, learning_rate=3e-4, gamma=0.99, batch_size=256, buffer_size=1_000_000, learning_starts=1000,
+                policy_kwargs=dict(net_arch=[256, 256, 256]), seed=seed, verbose=0)
+    model.learn(total_timesteps=10**9, callback=Stop())
+    hit = [(s, t) for s, t, r in log if r >= threshold]
+    return (hit[0] if hit else None), log, time.perf_counter() - t0
+
+
+def jaxuwb_time_to_threshold(threshold: float, seed: int):
+    cfg = dataclasses.replace(TrainConfig.preset("default"), num_evals=32, seed=seed)
+    log: list[tuple[int, float, float]] = []
+
+    def progress(step, seconds, m):
+        log.append((step, seconds, m["eval/episode_reward"]))
+        print(f"  jaxuwb step {step:>8,}  {seconds:7.1f} s  eval return {m['eval/episode_reward']:7.1f}", flush=True)
+
+    res = train(cfg, progress)
+    hit = [(s, t) for s, t, r in log if r >= threshold]
+    return (hit[0] if hit else None), log, res.seconds
+
+
+def main(argv: list[str] | None = None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--threshold", type=float, default=270.0, help="eval episode return to reach (max ≈ 300)")
+    ap.add_argument("--max-minutes", type=float, default=20.0, help="cap on SB3's wall-clock")
+    ap.add_argument("--eval-every", type=int, default=5000, help="SB3 env steps between evaluations")
+    ap.add_argument("--eval-episodes", type=int, default=10)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args(argv)
+    import torch
+
+    print(f"threshold: eval return {args.threshold}; torch {torch.__version__} with {torch.get_num_threads()} threads; jax {jax.__version__}")
+    print("jaxuwb (Brax SAC, default preset):", flush=True)
+    ours, _, ours_total = jaxuwb_time_to_threshold(args.threshold, args.seed)
+    print("Stable-Baselines3 SAC (paper settings):", flush=True)
+    theirs, log, theirs_total = sb3_time_to_threshold(args.threshold, 60 * args.max_minutes, args.eval_every, args.eval_episodes, args.seed)
+
+    print(f"\n{'method':<34}{'env steps':>12}{'wall-clock (s)':>16}")
+    print(f"{'jaxuwb Brax SAC (default preset)':<34}{ours[0] if ours else '—':>12}{(f'{ours[1]:.1f}' if ours else 'not reached'):>16}")
+    if theirs:
+        print(f"{'SB3 SAC (paper settings)':<34}{theirs[0]:>12}{theirs[1]:>16.1f}")
+    else:
+        best = max((r for _, _, r in log), default=float("nan"))
+        print(f"{'SB3 SAC (paper settings)':<34}{log[-1][0] if log else 0:>12}{'> ' + f'{theirs_total:.0f}':>16}   (not reached; best return {best:.1f})")
+    if ours:
+        bound = theirs[1] if theirs else theirs_total
+        print(f"jaxuwb reaches the threshold {bound / ours[1]:.1f}× {'faster' if theirs else 'faster at least (SB3 stopped at the cap)'}")
+    return {"jaxuwb": ours, "sb3": theirs, "sb3_log": log}
+
+
+if __name__ == "__main__":
+    main()

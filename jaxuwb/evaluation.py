@@ -1,0 +1,133 @@
+"""Evaluation of localization methods on the paper's scenarios (SPEC §8).
+
+Each realization: the AnchorBot starts at the origin with θ = 0, the TagBot follows the
+scenario for 30 s (300 steps), and at every step — including the first reading at t = 0 —
+the tag is estimated with the NLLS from that step's noisy ranges. The MLE of a cell is
+the mean of ‖p̂ − p‖ over all steps of all realizations (reported with its standard
+deviation, in cm). Episodes do not end on collision; the fraction of steps in collision
+is reported. All realizations run in one jitted, vmapped ``lax.scan``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from pathlib import Path
+from typing import Any, Callable, NamedTuple, Union
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxuwb import dynamics
+from jaxuwb.dynamics import EnvConfig
+from jaxuwb.nlls import nlls
+from jaxuwb.scenarios import SCENARIOS, TagMotion, scenario
+
+#: Method names (SPEC §1): static (SUL) or learned active (AUL), equilateral or isosceles.
+METHODS: tuple[str, ...] = ("SUL-EQ", "SUL-IS", "AUL-EQ", "AUL-IS")
+DISTANCES_M: tuple[float, ...] = (0.70, 0.85, 1.00, 1.50, 2.00)
+
+#: act(params, actor_obs (3H,)) → action (2,)
+Act = Callable[[Any, jax.Array], jax.Array]
+
+
+class Controller(NamedTuple):
+    """How a method drives the AnchorBot: its env (anchors, limits), ``act`` and ``act``'s params."""
+
+    name: str
+    env: EnvConfig
+    act: Act
+    params: Any
+
+
+def _still(params, obs):
+    del params
+    return jnp.zeros(obs.shape[:-1] + (2,), obs.dtype)
+
+
+def controller(method: Union[str, Path]) -> Controller:
+    """The controller for a method name of :data:`METHODS` or a policy checkpoint path."""
+    eval_env = dict(terminate_on_collision=False)
+    if isinstance(method, str) and method in METHODS:
+        kind, layout = method.split("-")
+        if kind == "SUL":
+            return Controller(method, EnvConfig(anchors=layout, **eval_env), _still, None)
+        source: Union[str, Path] = f"aul-{layout.lower()}"
+    elif isinstance(method, Path) or (isinstance(method, str) and method.endswith(".npz")):
+        source = method
+    else:
+        raise ValueError(f"unknown method {method!r}; valid: {', '.join(METHODS)} or a checkpoint path (.npz)")
+    from jaxuwb import policy as _policy
+
+    pol = _policy.load(source)
+    return Controller(str(method), pol.spec.env_config(**eval_env), pol.apply, pol.params)
+
+
+class Rollout(NamedTuple):
+    """Per realization and time step (R, T+1, …): true tag and estimate in B (m), AnchorBot pose in W,
+    collision flag, NLLS converged flag."""
+
+    tag: jax.Array
+    estimate: jax.Array
+    pose: jax.Array
+    collision: jax.Array
+    converged: jax.Array
+
+    @property
+    def error(self) -> jax.Array:
+        return jnp.linalg.norm(self.estimate - self.tag, axis=-1)
+
+
+@functools.partial(jax.jit, static_argnames=("env", "act", "steps"))
+def _rollout(params, motion: TagMotion, keys: jax.Array, *, env: EnvConfig, act: Act, steps: int) -> Rollout:
+    bounds = env.loss_bounds()
+    anchors = jnp.asarray(env.anchor_array, jnp.float32)
+
+    def one(key):
+        s0 = dynamics.reset_with_motion(key, motion, env)
+
+        def body(s, _):
+            a = act(params, s.history.reshape(-1))
+            s, _, col = dynamics.step(s, a, env, bounds)
+            return s, (s.tag, s.history[0], s.pose, col)
+
+        _, (tag, ranges, pose, col) = jax.lax.scan(body, s0, None, length=steps)
+        cat = lambda first, rest: jnp.concatenate([first[None], rest])  # noqa: E731
+        col0 = jnp.linalg.norm(s0.tag) < env.d_m
+        return cat(s0.tag, tag), cat(s0.history[0], ranges), cat(s0.pose, pose), cat(col0, col)
+
+    tag, ranges, pose, col = jax.vmap(one)(keys)
+    est = nlls(ranges, anchors)
+    return Rollout(tag, est.position, pose, col, est.converged)
+
+
+def rollout(ctrl: Controller, motion: TagMotion, n_realizations: int, seed: int = 0) -> Rollout:
+    """Run ``n_realizations`` noisy realizations of one motion under ``ctrl``."""
+    keys = jax.random.split(jax.random.PRNGKey(seed), n_realizations)
+    return _rollout(ctrl.params, motion, keys, env=ctrl.env, act=ctrl.act, steps=ctrl.env.episode_steps)
+
+
+@dataclasses.dataclass(frozen=True)
+class EvalResult:
+    """One table cell: MLE mean and std (cm), fraction of steps in collision."""
+
+    method: str
+    scenario: str
+    distance: float
+    mu_cm: float
+    sigma_cm: float
+    collision_fraction: float
+    n_realizations: int
+
+
+def evaluate(method: Union[str, Path], scenario_name: str, distance: float, n_realizations: int = 1000, seed: int = 0) -> EvalResult:
+    """MLE of ``method`` on scenario ``scenario_name`` at spawn ``distance`` metres (SPEC §5, §8)."""
+    if scenario_name not in SCENARIOS:
+        raise ValueError(f"unknown scenario {scenario_name!r}; valid: {', '.join(SCENARIOS)}")
+    if not (isinstance(n_realizations, int) and n_realizations >= 1):
+        raise ValueError(f"n_realizations must be an integer >= 1, got {n_realizations!r}")
+    ctrl = controller(method)
+    r = rollout(ctrl, scenario(scenario_name, distance), n_realizations, seed)
+    err = np.asarray(r.error)
+    return EvalResult(str(method), scenario_name, float(distance), 100 * float(err.mean()), 100 * float(err.std()), float(np.mean(np.asarray(r.collision))), n_realizations)

@@ -1,0 +1,176 @@
+"""Brax SAC with an asymmetric actor-critic (SPEC §9).
+
+The flat observation is [actor part (3H ranges) | privileged part (x_t, y_t, θ)]. Brax SAC
+has no dict observations, so :func:`make_networks` — a ``network_factory`` for
+``brax.training.agents.sac.train`` — splits it inside the networks: the policy reads only
+the actor slice, the Q networks only the privileged slice (plus the action).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import time
+from typing import Any, Callable, Optional
+
+import jax
+import jax.numpy as jnp
+from brax.training import networks
+from brax.training import types
+from brax.training.agents.sac import networks as sac_networks
+from brax.training.agents.sac import train as sac
+from flax import linen
+
+from jaxuwb.dynamics import EnvConfig
+from jaxuwb.env import UWBEnv, wrap_for_training
+
+
+def _sliced(net: networks.FeedForwardNetwork, lo: int, hi: Optional[int], with_action: bool) -> networks.FeedForwardNetwork:
+    """A network whose ``apply`` sees only ``obs[..., lo:hi]``."""
+    if with_action:
+        apply = lambda proc, params, obs, act: net.apply(proc, params, obs[..., lo:hi], act)  # noqa: E731
+    else:
+        apply = lambda proc, params, obs: net.apply(proc, params, obs[..., lo:hi])  # noqa: E731
+    return networks.FeedForwardNetwork(init=net.init, apply=apply)
+
+
+def make_networks(
+    observation_size: int,
+    action_size: int,
+    preprocess_observations_fn: types.PreprocessObservationFn = types.identity_observation_preprocessor,
+    *,
+    actor_size: int,
+    policy_hidden: tuple[int, ...] = (128, 128),
+    q_hidden: tuple[int, ...] = (128, 128),
+) -> sac_networks.SACNetworks:
+    """SAC networks with the policy on ``obs[:actor_size]`` and the Q networks on ``obs[actor_size:]``.
+
+    Bind ``actor_size`` (and the hidden sizes) with ``functools.partial`` to get a Brax
+    ``network_factory``. ReLU MLPs, tanh-normal policy as in Brax's own SAC networks.
+    """
+    if not 0 < actor_size < observation_size:
+        raise ValueError(f"actor_size must be in (0, {observation_size}), got {actor_size}")
+    dist = sac_networks.distribution.NormalTanhDistribution(event_size=action_size)
+    policy = networks.make_policy_network(
+        dist.param_size,
+        actor_size,
+        preprocess_observations_fn=preprocess_observations_fn,
+        hidden_layer_sizes=policy_hidden,
+        activation=linen.relu,
+    )
+    q = networks.make_q_network(
+        observation_size - actor_size,
+        action_size,
+        preprocess_observations_fn=preprocess_observations_fn,
+        hidden_layer_sizes=q_hidden,
+        activation=linen.relu,
+    )
+    return sac_networks.SACNetworks(
+        policy_network=_sliced(policy, 0, actor_size, with_action=False),
+        q_network=_sliced(q, actor_size, None, with_action=True),
+        parametric_action_distribution=dist,
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    """Everything one training run needs. Build presets with :meth:`preset`.
+
+    Sizes are counts; ``num_timesteps`` counts env steps (over all envs); learning rate
+    and γ as in Brax SAC.
+    """
+
+    env: EnvConfig = EnvConfig()
+    num_timesteps: int = 320_000
+    num_envs: int = 128
+    policy_hidden: tuple[int, ...] = (128, 128)
+    q_hidden: tuple[int, ...] = (128, 128)
+    learning_rate: float = 3e-4
+    discounting: float = 0.99
+    batch_size: int = 256
+    grad_updates_per_step: int = 32
+    min_replay_size: int = 8192
+    max_replay_size: int = 1_000_000
+    reward_scaling: float = 1.0
+    tau: float = 0.005
+    num_evals: int = 16
+    num_eval_envs: int = 128
+    seed: int = 0
+
+    PRESETS = ("default", "paper")
+
+    def __post_init__(self):
+        for name in ("num_timesteps", "num_envs", "batch_size", "grad_updates_per_step", "num_evals", "num_eval_envs"):
+            v = getattr(self, name)
+            if not (isinstance(v, int) and v >= 1):
+                raise ValueError(f"TrainConfig.{name} must be an integer >= 1, got {v!r}")
+        if not (0 < self.discounting <= 1) or self.learning_rate <= 0:
+            raise ValueError("TrainConfig needs 0 < discounting <= 1 and learning_rate > 0")
+        if not self.policy_hidden or not self.q_hidden:
+            raise ValueError("hidden layer sizes must not be empty")
+
+    @classmethod
+    def preset(cls, name: str = "default", **overrides: Any) -> "TrainConfig":
+        """``default``: sized for a 2-core CPU (2×128 ReLU, 128 envs, 32 updates per env step).
+        ``paper``: the source method's 3×256 ReLU networks, Adam 3e-4, γ 0.99, batch 256."""
+        if name == "default":
+            base = cls()
+        elif name == "paper":
+            base = cls(policy_hidden=(256, 256, 256), q_hidden=(256, 256, 256), num_envs=16, grad_updates_per_step=4)
+        else:
+            raise ValueError(f"unknown preset {name!r}; valid: {', '.join(cls.PRESETS)}")
+        return dataclasses.replace(base, **overrides)
+
+    def network_factory(self) -> Callable[..., sac_networks.SACNetworks]:
+        return functools.partial(
+            make_networks,
+            actor_size=self.env.actor_observation_size,
+            policy_hidden=tuple(self.policy_hidden),
+            q_hidden=tuple(self.q_hidden),
+        )
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainResult:
+    """``params`` = (normalizer params, policy params) as Brax returns them; ``history`` of
+    (env steps, wall seconds, metrics) per evaluation."""
+
+    params: Any
+    history: list
+    seconds: float
+
+
+def train(config: TrainConfig, progress: Optional[Callable[[int, float, dict], None]] = None) -> TrainResult:
+    """Train a policy with Brax SAC. ``progress(step, seconds, metrics)`` is called at each eval."""
+    env = UWBEnv(config.env)
+    history: list = []
+    t0 = time.perf_counter()
+
+    def progress_fn(step: int, metrics: dict) -> None:
+        m = {k: float(v) for k, v in metrics.items() if jnp.ndim(v) == 0}
+        history.append((int(step), time.perf_counter() - t0, m))
+        if progress is not None:
+            progress(int(step), time.perf_counter() - t0, m)
+
+    _, params, _ = sac.train(
+        environment=env,
+        num_timesteps=config.num_timesteps,
+        episode_length=config.env.episode_steps,
+        wrap_env_fn=wrap_for_training,
+        num_envs=config.num_envs,
+        num_eval_envs=config.num_eval_envs,
+        learning_rate=config.learning_rate,
+        discounting=config.discounting,
+        seed=config.seed,
+        batch_size=config.batch_size,
+        num_evals=config.num_evals,
+        reward_scaling=config.reward_scaling,
+        tau=config.tau,
+        min_replay_size=config.min_replay_size,
+        max_replay_size=config.max_replay_size,
+        grad_updates_per_step=config.grad_updates_per_step,
+        deterministic_eval=True,
+        network_factory=config.network_factory(),
+        progress_fn=progress_fn,
+    )
+    return TrainResult(jax.device_get(params), history, time.perf_counter() - t0)

@@ -1,0 +1,109 @@
+import dataclasses
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxuwb import policy
+from jaxuwb.dynamics import EnvConfig
+from jaxuwb.training import TrainConfig, make_networks, train
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = dict(num_timesteps=600, num_envs=4, batch_size=16, min_replay_size=64, max_replay_size=2000, grad_updates_per_step=2, num_evals=2, num_eval_envs=4, env=EnvConfig(episode_steps=50))
+
+
+def test_factory_isolates_slices():
+    nets = make_networks(33, 2, actor_size=30)
+    kp, kq, ko = jax.random.split(jax.random.PRNGKey(0), 3)
+    pp, qp = nets.policy_network.init(kp), nets.q_network.init(kq)
+    obs = jax.random.normal(ko, (8, 33))
+    act = jnp.tanh(obs[:, :2])
+    other_priv = obs.at[:, 30:].set(jax.random.normal(kq, (8, 3)))
+    other_actor = obs.at[:, :30].set(jax.random.normal(kp, (8, 30)))
+    pol = lambda o: nets.policy_network.apply(None, pp, o)  # noqa: E731
+    q = lambda o: nets.q_network.apply(None, qp, o, act)  # noqa: E731
+    np.testing.assert_array_equal(pol(obs), pol(other_priv))
+    np.testing.assert_array_equal(q(obs), q(other_actor))
+    # and each does read its own slice
+    assert not np.allclose(pol(obs), pol(other_actor))
+    assert not np.allclose(q(obs), q(other_priv))
+    with pytest.raises(ValueError):
+        make_networks(33, 2, actor_size=33)
+
+
+def test_presets():
+    paper = TrainConfig.preset("paper")
+    assert paper.policy_hidden == paper.q_hidden == (256, 256, 256)
+    assert paper.learning_rate == 3e-4 and paper.discounting == 0.99 and paper.batch_size == 256
+    assert TrainConfig.preset("default").policy_hidden == (128, 128)
+    with pytest.raises(ValueError, match="default, paper"):
+        TrainConfig.preset("huge")
+    with pytest.raises(ValueError):
+        TrainConfig(num_envs=0)
+
+
+def test_same_seed_same_parameters():
+    cfg = TrainConfig(**TINY)
+    a, b = train(cfg), train(cfg)
+    for x, y in zip(jax.tree.leaves(a.params), jax.tree.leaves(b.params)):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    c = train(dataclasses.replace(cfg, seed=1))
+    assert not all(np.array_equal(np.asarray(x), np.asarray(y)) for x, y in zip(jax.tree.leaves(a.params), jax.tree.leaves(c.params)))
+    assert all(np.isfinite(m["eval/episode_reward"]) for _, _, m in a.history)
+
+
+def test_cli_tiny_run_writes_loadable_checkpoint(tmp_path):
+    from experiments import train as cli
+
+    out = cli.main(["--smoke", "--out", str(tmp_path / "run"), "--summary-realizations", "4"])
+    for name in ("config.json", "policy.npz", "metrics.jsonl", "metrics.csv", "training_curve.png", "summary.md", "summary.json"):
+        assert (out / name).is_file(), name
+    pol = policy.load(out / "policy.npz")
+    a = pol(np.ones(30))
+    assert a.shape == (2,) and np.all(np.abs(np.asarray(a)) <= 1)
+    lines = (out / "metrics.jsonl").read_text().splitlines()
+    assert len(lines) >= 2
+
+
+def test_two_host_devices_tiny_run():
+    code = (
+        "import jax; assert len(jax.devices()) == 2\n"
+        "from jaxuwb.dynamics import EnvConfig\n"
+        "from jaxuwb.training import TrainConfig, train\n"
+        "r = train(TrainConfig(num_timesteps=600, num_envs=4, batch_size=16, min_replay_size=64, max_replay_size=2000,"
+        " grad_updates_per_step=2, num_evals=2, num_eval_envs=4, env=EnvConfig(episode_steps=50)))\n"
+        "import math; assert all(math.isfinite(m['eval/episode_reward']) for _, _, m in r.history)\n"
+    )
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", PYTHONPATH=str(ROOT))
+    subprocess.run([sys.executable, "-c", code], env=env, check=True, timeout=600)
+
+
+def test_missing_and_corrupt_checkpoints(tmp_path):
+    with pytest.raises(FileNotFoundError):
+        policy.load(tmp_path / "nope.npz")
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"not a checkpoint")
+    with pytest.raises(ValueError, match="not a valid"):
+        policy.load(bad)
+    # right format, wrong shapes
+    spec = policy.PolicySpec("IS", 10, 0.1, 0.5, 2.0, (8, 8))
+    pol = policy.Policy(spec, None)
+    params = pol.init_params(jax.random.PRNGKey(0))
+    good = policy.save(tmp_path / "good.npz", spec, params)
+    assert policy.load(good)(np.zeros(30)).shape == (2,)
+    wrong = policy.save(tmp_path / "wrong.npz", dataclasses.replace(spec, hidden=(16, 16)), params)
+    with pytest.raises(ValueError, match="do not match"):
+        policy.load(wrong)
+
+
+def test_wrong_observation_size():
+    spec = policy.PolicySpec("IS", 10, 0.1, 0.5, 2.0, (8, 8))
+    pol = policy.Policy(spec, policy.Policy(spec, None).init_params(jax.random.PRNGKey(0)))
+    with pytest.raises(ValueError, match=r"\(\.\.\., 30\)"):
+        pol(np.zeros(33))
+    assert pol(np.zeros((5, 30))).shape == (5, 2)
