@@ -6,10 +6,11 @@
 Both train on the same environment (``UWBEnv``, default ``EnvConfig``): jaxuwb with its
 default preset; SB3 with the paper's settings (3×256 ReLU, Adam 3e-4, γ 0.99, batch 256,
 one update per env step) on ``UWBEnv`` exposed as a gymnasium env (one env, jitted step).
-Both are scored the same way — mean deterministic-policy return over fresh random
-episodes — and the script prints the wall-clock each needed to reach ``--threshold``
-(compile included), and the ratio. SB3's actor sees the whole observation, privileged part
-included (SB3 SAC has no asymmetric actor-critic), which if anything helps it.
+Both use the same asymmetric actor-critic: SB3's policy is given slicing feature
+extractors, so its actor reads only the 30 ranges and its critics only the privileged
+(x_t, y_t, θ) — as the source method did. Both are scored the same way — mean
+deterministic-policy return over fresh random episodes — and the script prints the
+wall-clock each needed to reach ``--threshold`` (compile included), and the ratio.
 """
 
 from __future__ import annotations
@@ -59,6 +60,29 @@ class UWBGymEnv(gym.Env):
         return np.asarray(self._state.obs), float(self._state.reward), terminated, truncated, {}
 
 
+def asymmetric_sac_policy(actor_size: int):
+    """An SB3 ``SACPolicy`` whose actor sees ``obs[:, :actor_size]`` and critics ``obs[:, actor_size:]``."""
+    from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+    from stable_baselines3.sac.policies import SACPolicy
+
+    class Slice(BaseFeaturesExtractor):
+        def __init__(self, observation_space, lo: int, hi: int):
+            super().__init__(observation_space, hi - lo)
+            self.lo, self.hi = lo, hi
+
+        def forward(self, obs):
+            return obs[:, self.lo : self.hi]
+
+    class AsymmetricSACPolicy(SACPolicy):
+        def make_actor(self, features_extractor=None):
+            return super().make_actor(Slice(self.observation_space, 0, actor_size))
+
+        def make_critic(self, features_extractor=None):
+            return super().make_critic(Slice(self.observation_space, actor_size, self.observation_space.shape[0]))
+
+    return AsymmetricSACPolicy
+
+
 def sb3_time_to_threshold(threshold: float, max_seconds: float, eval_every: int, n_eval: int, seed: int):
     from stable_baselines3 import SAC
     from stable_baselines3.common.callbacks import BaseCallback
@@ -88,8 +112,10 @@ def sb3_time_to_threshold(threshold: float, max_seconds: float, eval_every: int,
             print(f"  SB3  step {self.num_timesteps:>8,}  {log[-1][1]:7.1f} s  eval return {ret:7.1f}", flush=True)
             return ret < threshold and time.perf_counter() - t0 < max_seconds
 
-    model = SAC("MlpPolicy", env, learning_rate=3e-4, gamma=0.99, batch_size=256, buffer_size=1_000_000, learning_starts=1000,
-                policy_kwargs=dict(net_arch=[256, 256, 256]), seed=seed, verbose=0)
+    policy_cls = asymmetric_sac_policy(env.env.config.actor_observation_size)
+    model = SAC(policy_cls, env, learning_rate=3e-4, gamma=0.99, batch_size=256, buffer_size=1_000_000, learning_starts=1000,
+                policy_kwargs=dict(net_arch=[256, 256, 256], share_features_extractor=False), seed=seed, verbose=0)
+    assert model.actor.features_extractor.hi == env.env.config.actor_observation_size  # the split is in place
     model.learn(total_timesteps=10**9, callback=Stop())
     hit = [(s, t) for s, t, r in log if r >= threshold]
     return (hit[0] if hit else None), log, time.perf_counter() - t0

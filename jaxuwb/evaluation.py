@@ -24,8 +24,9 @@ from jaxuwb.dynamics import EnvConfig
 from jaxuwb.nlls import nlls
 from jaxuwb.scenarios import SCENARIOS, TagMotion, scenario
 
-#: Method names (SPEC §1): static (SUL) or learned active (AUL), equilateral or isosceles.
-METHODS: tuple[str, ...] = ("SUL-EQ", "SUL-IS", "AUL-EQ", "AUL-IS")
+#: Method names (SPEC §1): static (SUL) or learned active (AUL), equilateral or isosceles;
+#: plus GEO-IS, the geometric active baseline of :mod:`jaxuwb.geometric` (not in the paper).
+METHODS: tuple[str, ...] = ("SUL-EQ", "SUL-IS", "AUL-EQ", "AUL-IS", "GEO-IS")
 DISTANCES_M: tuple[float, ...] = (0.70, 0.85, 1.00, 1.50, 2.00)
 
 #: act(params, actor_obs (3H,)) → action (2,)
@@ -46,13 +47,22 @@ def _still(params, obs):
     return jnp.zeros(obs.shape[:-1] + (2,), obs.dtype)
 
 
+@functools.lru_cache(maxsize=32)
 def controller(method: Union[str, Path]) -> Controller:
-    """The controller for a method name of :data:`METHODS` or a policy checkpoint path."""
+    """The controller for a method name of :data:`METHODS` or a policy checkpoint path.
+
+    Cached, so repeated evaluations of one method reuse one compiled rollout.
+    """
     eval_env = dict(terminate_on_collision=False)
     if isinstance(method, str) and method in METHODS:
         kind, layout = method.split("-")
+        env = EnvConfig(anchors=layout, **eval_env)
         if kind == "SUL":
-            return Controller(method, EnvConfig(anchors=layout, **eval_env), _still, None)
+            return Controller(method, env, _still, None)
+        if kind == "GEO":
+            from jaxuwb import geometric
+
+            return Controller(method, env, geometric.make_act(env, geometric.default_params(env)), None)
         source: Union[str, Path] = f"aul-{layout.lower()}"
     elif isinstance(method, Path) or (isinstance(method, str) and method.endswith(".npz")):
         source = method
@@ -80,11 +90,12 @@ class Rollout(NamedTuple):
 
 
 @functools.partial(jax.jit, static_argnames=("env", "act", "steps"))
-def _rollout(params, motion: TagMotion, keys: jax.Array, *, env: EnvConfig, act: Act, steps: int) -> Rollout:
+def _rollout(params, motions: TagMotion, keys: jax.Array, *, env: EnvConfig, act: Act, steps: int) -> Rollout:
+    """Realizations batched over a leading axis of ``motions`` and ``keys``."""
     bounds = env.loss_bounds()
     anchors = jnp.asarray(env.anchor_array, jnp.float32)
 
-    def one(key):
+    def one(motion, key):
         s0 = dynamics.reset_with_motion(key, motion, env)
 
         def body(s, _):
@@ -97,15 +108,27 @@ def _rollout(params, motion: TagMotion, keys: jax.Array, *, env: EnvConfig, act:
         col0 = jnp.linalg.norm(s0.tag) < env.d_m
         return cat(s0.tag, tag), cat(s0.history[0], ranges), cat(s0.pose, pose), cat(col0, col)
 
-    tag, ranges, pose, col = jax.vmap(one)(keys)
+    tag, ranges, pose, col = jax.vmap(one)(motions, keys)
     est = nlls(ranges, anchors)
     return Rollout(tag, est.position, pose, col, est.converged)
 
 
+def rollout_cells(ctrl: Controller, motions: list[TagMotion], n_realizations: int, seed: int = 0) -> Rollout:
+    """``n_realizations`` of each motion in one program → fields shaped (len(motions), R, T+1, …).
+
+    Every cell uses the same noise keys, ``split(PRNGKey(seed), n_realizations)`` (common
+    random numbers), so a cell's numbers do not depend on which other cells run with it.
+    """
+    m = len(motions)
+    keys = jax.random.split(jax.random.PRNGKey(seed), n_realizations)
+    stacked = jax.tree.map(lambda *xs: jnp.repeat(jnp.stack(xs), n_realizations, axis=0), *motions)
+    r = _rollout(ctrl.params, stacked, jnp.tile(keys, (m, 1)), env=ctrl.env, act=ctrl.act, steps=ctrl.env.episode_steps)
+    return Rollout(*(x.reshape((m, n_realizations) + x.shape[1:]) for x in r))
+
+
 def rollout(ctrl: Controller, motion: TagMotion, n_realizations: int, seed: int = 0) -> Rollout:
     """Run ``n_realizations`` noisy realizations of one motion under ``ctrl``."""
-    keys = jax.random.split(jax.random.PRNGKey(seed), n_realizations)
-    return _rollout(ctrl.params, motion, keys, env=ctrl.env, act=ctrl.act, steps=ctrl.env.episode_steps)
+    return Rollout(*(x[0] for x in rollout_cells(ctrl, [motion], n_realizations, seed)))
 
 
 @dataclasses.dataclass(frozen=True)

@@ -96,3 +96,84 @@ def training_curve(steps, returns, stds, seconds, title: str = "training") -> pl
     top = ax.secondary_xaxis("top", functions=(lambda s: np.interp(s, steps, seconds), lambda t: np.interp(t, seconds, steps)))
     top.set_xlabel("wall-clock (s)")
     return fig
+
+
+def _to_world(pose: np.ndarray, p_body: np.ndarray) -> np.ndarray:
+    """Body-frame points (..., 2) → world, for AnchorBot poses (..., 3)."""
+    c, s = np.cos(pose[..., 2]), np.sin(pose[..., 2])
+    x, y = p_body[..., 0], p_body[..., 1]
+    return np.stack([pose[..., 0] + c * x - s * y, pose[..., 1] + s * x + c * y], -1)
+
+
+def trajectories_figure(panels, gdop_fn, anchors_by_panel, extent: float = 3.5) -> plt.Figure:
+    """One realization per panel: ``panels`` = [(title, tag (T, 2) in B, estimate (T, 2) in B, pose (T, 3))].
+
+    Draws the TagBot's true path and the estimates in the world frame, the AnchorBot's path,
+    and the GDOP field around the AnchorBot at its final pose (``gdop_fn(points_B, anchors)``).
+    """
+    n = len(panels)
+    cols = 2
+    rows = -(-n // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(11, 5 * rows), constrained_layout=True, squeeze=False)
+    for ax, (title, tag, est, pose), anchors in zip(axes.flat, panels, anchors_by_panel):
+        tag_w, est_w = _to_world(pose, tag), _to_world(pose, est)
+        xs = np.linspace(-extent, extent, 141)
+        grid_w = np.stack(np.meshgrid(xs, xs, indexing="ij"), -1)
+        final = pose[-1]
+        c, s = np.cos(final[2]), np.sin(final[2])
+        d = grid_w - final[:2]
+        grid_b = np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], -1)
+        g = np.asarray(gdop_fn(grid_b, anchors))
+        g = np.where(np.isfinite(g), g, np.nan)
+        mesh = ax.pcolormesh(xs, xs, g.T, shading="auto", cmap="Greys", norm=LogNorm(vmin=1.2, vmax=20), alpha=0.55)
+        ax.plot(est_w[:, 0], est_w[:, 1], ".", ms=2, color="tab:orange", alpha=0.6, label="estimates")
+        ax.plot(tag_w[:, 0], tag_w[:, 1], "-", lw=2, color="tab:blue", label="TagBot (true)")
+        ax.plot(pose[:, 0], pose[:, 1], "-", lw=2, color="tab:red", label="AnchorBot")
+        ax.plot(*pose[0, :2], "o", color="tab:red")
+        ax.plot(*tag_w[0], "o", color="tab:blue")
+        aw = _to_world(np.broadcast_to(final, (len(anchors), 3)), np.asarray(anchors))
+        ax.plot(aw[:, 0], aw[:, 1], "^", color="k", ms=5)
+        ax.set_aspect("equal")
+        ax.set_xlim(-extent, extent)
+        ax.set_ylim(-extent, extent)
+        ax.set_title(title)
+        ax.set_xlabel("x (m, world)")
+        ax.set_ylabel("y (m, world)")
+        ax.legend(loc="lower left", fontsize=8)
+        fig.colorbar(mesh, ax=ax, label="GDOP around the final AnchorBot pose", shrink=0.8)
+    for ax in axes.flat[n:]:
+        ax.axis("off")
+    return fig
+
+
+def error_over_time_figure(curves, t_s: float, title: str) -> plt.Figure:
+    """``curves[scenario][method] = mean error (T,) in metres``; plotted in cm against seconds."""
+    names = list(curves)
+    fig, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 3.6), constrained_layout=True, squeeze=False)
+    for ax, name in zip(axes.flat, names):
+        for method, err in curves[name].items():
+            ax.plot(np.arange(len(err)) * t_s, 100 * np.asarray(err), lw=1.4, label=method)
+        ax.set_title(name)
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel("mean localization error (cm)")
+        ax.grid(alpha=0.3)
+    axes.flat[0].legend(fontsize=8)
+    fig.suptitle(title)
+    return fig
+
+
+def reduction_figure(reductions, title: str) -> plt.Figure:
+    """``reductions[pair][scenario] = %`` error reduction of an active method over its static twin."""
+    pairs = list(reductions)
+    scen = list(next(iter(reductions.values())))
+    fig, ax = plt.subplots(figsize=(9, 3.8), constrained_layout=True)
+    width = 0.8 / len(pairs)
+    for k, pair in enumerate(pairs):
+        ax.bar(np.arange(len(scen)) + (k - (len(pairs) - 1) / 2) * width, [reductions[pair][s] for s in scen], width, label=pair)
+    ax.set_xticks(range(len(scen)), scen)
+    ax.set_ylabel("error reduction (%)")
+    ax.axhline(0, color="k", lw=0.8)
+    ax.grid(axis="y", alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(title)
+    return fig

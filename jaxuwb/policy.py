@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import zipfile
 from importlib import resources
 from pathlib import Path
 from typing import Any, Union
@@ -112,7 +113,7 @@ def read(path: Union[str, Path]) -> tuple[PolicySpec, list[np.ndarray], dict]:
         if header.get("format") != FORMAT:
             raise ValueError(f"unknown format {header.get('format')!r}")
         spec = _spec_from_dict(header["spec"])
-    except (OSError, KeyError, ValueError, TypeError, json.JSONDecodeError, EOFError) as e:
+    except (OSError, KeyError, ValueError, TypeError, EOFError, zipfile.BadZipFile) as e:
         raise ValueError(f"{path} is not a valid jaxuwb policy checkpoint: {e}") from e
     return spec, leaves, header.get("extra", {})
 

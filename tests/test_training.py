@@ -14,7 +14,9 @@ from jaxuwb.dynamics import EnvConfig
 from jaxuwb.training import TrainConfig, make_networks, train
 
 ROOT = Path(__file__).resolve().parents[1]
-TINY = dict(num_timesteps=600, num_envs=4, batch_size=16, min_replay_size=64, max_replay_size=2000, grad_updates_per_step=2, num_evals=2, num_eval_envs=4, env=EnvConfig(episode_steps=50))
+from experiments.train import SMOKE
+
+TINY = dict(SMOKE, env=EnvConfig(episode_steps=50))
 
 
 def test_factory_isolates_slices():
@@ -75,8 +77,8 @@ def test_two_host_devices_tiny_run():
         "import jax; assert len(jax.devices()) == 2\n"
         "from jaxuwb.dynamics import EnvConfig\n"
         "from jaxuwb.training import TrainConfig, train\n"
-        "r = train(TrainConfig(num_timesteps=600, num_envs=4, batch_size=16, min_replay_size=64, max_replay_size=2000,"
-        " grad_updates_per_step=2, num_evals=2, num_eval_envs=4, env=EnvConfig(episode_steps=50)))\n"
+        "from experiments.train import SMOKE\n"
+        "r = train(TrainConfig(**SMOKE, env=EnvConfig(episode_steps=50)))\n"
         "import math; assert all(math.isfinite(m['eval/episode_reward']) for _, _, m in r.history)\n"
     )
     env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", PYTHONPATH=str(ROOT))
@@ -90,12 +92,17 @@ def test_missing_and_corrupt_checkpoints(tmp_path):
     bad.write_bytes(b"not a checkpoint")
     with pytest.raises(ValueError, match="not a valid"):
         policy.load(bad)
+
     # right format, wrong shapes
     spec = policy.PolicySpec("IS", 10, 0.1, 0.5, 2.0, (8, 8))
     pol = policy.Policy(spec, None)
     params = pol.init_params(jax.random.PRNGKey(0))
     good = policy.save(tmp_path / "good.npz", spec, params)
     assert policy.load(good)(np.zeros(30)).shape == (2,)
+    truncated = tmp_path / "truncated.npz"
+    truncated.write_bytes(good.read_bytes()[:200])
+    with pytest.raises(ValueError, match="not a valid"):
+        policy.load(truncated)
     wrong = policy.save(tmp_path / "wrong.npz", dataclasses.replace(spec, hidden=(16, 16)), params)
     with pytest.raises(ValueError, match="do not match"):
         policy.load(wrong)

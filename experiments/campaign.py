@@ -1,0 +1,167 @@
+"""The paper's evaluation table (Table I) in one command, with figures.
+
+    python -m experiments.campaign [--realizations 1000] [--out DIR] [--methods …] [--distances 70 85 …]
+
+Every method × scenario × spawn distance (distances given in cm), ``--realizations`` noisy
+realizations per cell, each cell vectorized (all distances of a scenario run in one jitted
+program). Writes ``results.csv`` (method, scenario, distance_cm, mu_cm, sigma_cm,
+n_realizations, collision_fraction), ``results.md`` (the paper's layout, best per cell in
+bold, plus the error reduction of each active method over its static twin) and figures:
+``trajectories.png``, ``error_over_time.png``, ``reduction.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import time
+from pathlib import Path
+
+import numpy as np
+
+import jaxuwb as ju
+from jaxuwb import evaluation, plots
+from jaxuwb.scenarios import SCENARIOS, scenario
+
+DISTANCES_CM = (70, 85, 100, 150, 200)
+COLUMNS = ("method", "scenario", "distance_cm", "mu_cm", "sigma_cm", "n_realizations", "collision_fraction")
+#: active method → its static twin
+TWINS = {"AUL-IS": "SUL-IS", "AUL-EQ": "SUL-EQ", "GEO-IS": "SUL-IS"}
+
+
+def parse_distances(values) -> list[float]:
+    out = []
+    for v in values:
+        d = float(v)
+        if not (np.isfinite(d) and d > 0):
+            raise ValueError(f"distances are positive numbers of cm, got {v!r}")
+        out.append(d)
+    return out
+
+
+def run_cells(methods, distances_cm, n_realizations, seed=0, log=print):
+    """All cells → list of row dicts (see COLUMNS)."""
+    for m in methods:
+        evaluation.controller(m)  # validate names up front
+    rows = []
+    total = len(methods) * len(SCENARIOS)
+    t0 = time.perf_counter()
+    done = 0
+    for m in methods:
+        ctrl = evaluation.controller(m)
+        for name in SCENARIOS:
+            r = evaluation.rollout_cells(ctrl, [scenario(name, d / 100) for d in distances_cm], n_realizations, seed)
+            err = np.asarray(r.error)
+            col = np.asarray(r.collision)
+            for i, d in enumerate(distances_cm):
+                rows.append(dict(method=m, scenario=name, distance_cm=d, mu_cm=100 * err[i].mean(), sigma_cm=100 * err[i].std(), n_realizations=n_realizations, collision_fraction=col[i].mean()))
+            done += 1
+            el = time.perf_counter() - t0
+            log(f"[{el:6.1f} s] {m:7s} {name:7s} done ({done}/{total}, ETA {el / done * (total - done):5.0f} s)")
+    return rows
+
+
+def write_csv(rows, path: Path) -> None:
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=COLUMNS)
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (f"{r[k]:.4f}" if isinstance(r[k], float) else r[k]) for k in COLUMNS})
+
+
+def markdown(rows, methods, distances_cm) -> str:
+    cell = {(r["method"], r["scenario"], r["distance_cm"]): r for r in rows}
+    head = "| D (cm) | method | " + " | ".join(SCENARIOS) + " |"
+    lines = ["## MLE μ / σ (cm); best μ per distance and scenario in bold", "", head, "|---|---|" + "---:|" * len(SCENARIOS)]
+    for d in distances_cm:
+        best = {s: min(cell[(m, s, d)]["mu_cm"] for m in methods) for s in SCENARIOS}
+        for m in methods:
+            parts = []
+            for s in SCENARIOS:
+                r = cell[(m, s, d)]
+                txt = f"{r['mu_cm']:.1f} / {r['sigma_cm']:.1f}"
+                parts.append(f"**{txt}**" if r["mu_cm"] == best[s] else txt)
+            lines.append(f"| {d:g} | {m} | " + " | ".join(parts) + " |")
+    pairs = [(a, s) for a, s in TWINS.items() if a in methods and s in methods]
+    if pairs:
+        lines += ["", "## Error reduction of each active method over its static twin (%)", "", "| D (cm) | method | " + " | ".join(SCENARIOS) + " |", "|---|---|" + "---:|" * len(SCENARIOS)]
+        for d in distances_cm:
+            for a, st in pairs:
+                red = [100 * (1 - cell[(a, s, d)]["mu_cm"] / cell[(st, s, d)]["mu_cm"]) for s in SCENARIOS]
+                lines.append(f"| {d:g} | {a} vs {st} | " + " | ".join(f"{v:.0f}" for v in red) + " |")
+    coll = max(r["collision_fraction"] for r in rows)
+    lines += ["", f"Largest fraction of steps in collision over all cells: {coll:.4f}."]
+    return "\n".join(lines) + "\n"
+
+
+def figures(rows, methods, distances_cm, out: Path, seed: int = 0) -> list[Path]:
+    paths = []
+    traj_methods = [m for m in ("SUL-EQ", "AUL-IS") if m in methods]
+    d85 = 85.0 if 85.0 in distances_cm else distances_cm[0]
+    if traj_methods:
+        panels, layouts = [], []
+        for name in ("line", "circle"):
+            for m in traj_methods:
+                ctrl = evaluation.controller(m)
+                r = evaluation.rollout(ctrl, scenario(name, d85 / 100), 1, seed)
+                panels.append((f"{m} — {name}, {d85:g} cm", np.asarray(r.tag[0]), np.asarray(r.estimate[0]), np.asarray(r.pose[0])))
+                layouts.append(ctrl.env.anchor_array)
+        fig = plots.trajectories_figure(panels, ju.gdop, layouts)
+        paths.append(out / "trajectories.png")
+        fig.savefig(paths[-1], dpi=110)
+        plots.plt.close(fig)
+    curves = {}
+    for name in ("line", "circle", "square"):
+        curves[name] = {}
+        for m in methods:
+            r = evaluation.rollout(evaluation.controller(m), scenario(name, d85 / 100), 200, seed)
+            curves[name][m] = np.asarray(r.error).mean(0)
+    fig = plots.error_over_time_figure(curves, 0.1, f"Mean error over time, spawn at {d85:g} cm, 200 realizations")
+    paths.append(out / "error_over_time.png")
+    fig.savefig(paths[-1], dpi=110)
+    plots.plt.close(fig)
+    cell = {(r["method"], r["scenario"], r["distance_cm"]): r["mu_cm"] for r in rows}
+    red = {f"{a} vs {s}": {sc: float(np.mean([100 * (1 - cell[(a, sc, d)] / cell[(s, sc, d)]) for d in distances_cm])) for sc in SCENARIOS} for a, s in TWINS.items() if a in methods and s in methods}
+    if red:
+        fig = plots.reduction_figure(red, "Error reduction over the static twin, mean over spawn distances")
+        paths.append(out / "reduction.png")
+        fig.savefig(paths[-1], dpi=110)
+        plots.plt.close(fig)
+    return paths
+
+
+def main(argv: list[str] | None = None) -> Path:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--realizations", type=int, default=1000)
+    ap.add_argument("--out", type=Path, default=Path("campaign"))
+    ap.add_argument("--methods", nargs="+", default=list(evaluation.METHODS))
+    ap.add_argument("--distances", nargs="+", default=[str(d) for d in DISTANCES_CM], help="spawn distances in cm")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--no-figures", action="store_true")
+    args = ap.parse_args(argv)
+    if args.realizations < 1:
+        raise SystemExit("--realizations must be >= 1")
+    try:
+        distances = parse_distances(args.distances)
+        for m in args.methods:
+            evaluation.controller(m)
+    except ValueError as e:
+        raise SystemExit(f"error: {e}")
+    args.out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    rows = run_cells(args.methods, distances, args.realizations, args.seed)
+    table_s = time.perf_counter() - t0
+    write_csv(rows, args.out / "results.csv")
+    md = markdown(rows, args.methods, distances)
+    md += f"\n{len(rows)} cells × {args.realizations} realizations in {table_s:.0f} s (wall-clock, compile included).\n"
+    (args.out / "results.md").write_text(md)
+    print("\n" + md)
+    if not args.no_figures:
+        for p in figures(rows, args.methods, distances, args.out, args.seed):
+            print(f"wrote {p}")
+    print(f"campaign done in {time.perf_counter() - t0:.0f} s → {args.out}")
+    return args.out
+
+
+if __name__ == "__main__":
+    main()
