@@ -40,8 +40,8 @@ def make_networks(
     preprocess_observations_fn: types.PreprocessObservationFn = types.identity_observation_preprocessor,
     *,
     actor_size: int,
-    policy_hidden: tuple[int, ...] = (128, 128),
-    q_hidden: tuple[int, ...] = (128, 128),
+    policy_hidden: tuple[int, ...] = (64, 64),
+    q_hidden: tuple[int, ...] = (64, 64),
 ) -> sac_networks.SACNetworks:
     """SAC networks with the policy on ``obs[:actor_size]`` and the Q networks on ``obs[actor_size:]``.
 
@@ -81,15 +81,15 @@ class TrainConfig:
     """
 
     env: EnvConfig = EnvConfig()
-    num_timesteps: int = 320_000
-    num_envs: int = 128
-    policy_hidden: tuple[int, ...] = (128, 128)
-    q_hidden: tuple[int, ...] = (128, 128)
-    learning_rate: float = 3e-4
+    num_timesteps: int = 200_000
+    num_envs: int = 64
+    policy_hidden: tuple[int, ...] = (64, 64)
+    q_hidden: tuple[int, ...] = (64, 64)
+    learning_rate: float = 1e-3
     discounting: float = 0.99
     batch_size: int = 256
     grad_updates_per_step: int = 32
-    min_replay_size: int = 8192
+    min_replay_size: int = 2048
     max_replay_size: int = 1_000_000
     reward_scaling: float = 1.0
     tau: float = 0.005
@@ -111,12 +111,16 @@ class TrainConfig:
 
     @classmethod
     def preset(cls, name: str = "default", **overrides: Any) -> "TrainConfig":
-        """``default``: sized for a 2-core CPU (2×128 ReLU, 128 envs, 32 updates per env step).
+        """``default``: sized for a 2-core CPU by measurement — 2×64 ReLU, Adam 1e-3, 64 envs,
+        32 updates per 64 env steps, 200 k env steps (benchmarks/train_vs_sb3.py, README).
         ``paper``: the source method's 3×256 ReLU networks, Adam 3e-4, γ 0.99, batch 256."""
         if name == "default":
             base = cls()
         elif name == "paper":
-            base = cls(policy_hidden=(256, 256, 256), q_hidden=(256, 256, 256), num_envs=16, grad_updates_per_step=4)
+            base = cls(
+                policy_hidden=(256, 256, 256), q_hidden=(256, 256, 256), learning_rate=3e-4, discounting=0.99,
+                batch_size=256, num_envs=16, grad_updates_per_step=4, min_replay_size=8192,
+            )
         else:
             raise ValueError(f"unknown preset {name!r}; valid: {', '.join(cls.PRESETS)}")
         return dataclasses.replace(base, **overrides)

@@ -42,7 +42,7 @@ def test_presets():
     paper = TrainConfig.preset("paper")
     assert paper.policy_hidden == paper.q_hidden == (256, 256, 256)
     assert paper.learning_rate == 3e-4 and paper.discounting == 0.99 and paper.batch_size == 256
-    assert TrainConfig.preset("default").policy_hidden == (128, 128)
+    assert TrainConfig.preset("default").policy_hidden == (64, 64)
     with pytest.raises(ValueError, match="default, paper"):
         TrainConfig.preset("huge")
     with pytest.raises(ValueError):
