@@ -10,7 +10,9 @@ Both use the same asymmetric actor-critic: SB3's policy is given slicing feature
 extractors, so its actor reads only the 30 ranges and its critics only the privileged
 (x_t, y_t, θ) — as the source method did. Both are scored the same way — mean
 deterministic-policy return over fresh random episodes — and the script prints the
-wall-clock each needed to reach ``--threshold`` (compile included), and the ratio.
+wall-clock each needed to reach ``--threshold`` (compile included), and the ratio. SB3 is
+evaluated every 1000 env steps and its evaluation time is not counted; jaxuwb's (Brax's
+in-loop evaluations, 32 per run) is.
 """
 
 from __future__ import annotations
@@ -90,8 +92,10 @@ def sb3_time_to_threshold(threshold: float, max_seconds: float, eval_every: int,
     env, eval_env = UWBGymEnv(seed=seed), UWBGymEnv(seed=seed + 1000)
     t0 = time.perf_counter()
     log: list[tuple[int, float, float]] = []
+    eval_seconds = [0.0]  # SB3's evaluation time is not counted against it
 
     def evaluate(model) -> float:
+        t_eval = time.perf_counter()
         total = 0.0
         for _ in range(n_eval):
             obs, _ = eval_env.reset()
@@ -101,6 +105,7 @@ def sb3_time_to_threshold(threshold: float, max_seconds: float, eval_every: int,
                 obs, r, term, trunc, _ = eval_env.step(a)
                 total += r
                 done = term or trunc
+        eval_seconds[0] += time.perf_counter() - t_eval
         return total / n_eval
 
     class Stop(BaseCallback):
@@ -108,7 +113,7 @@ def sb3_time_to_threshold(threshold: float, max_seconds: float, eval_every: int,
             if self.num_timesteps % eval_every:
                 return True
             ret = evaluate(self.model)
-            log.append((self.num_timesteps, time.perf_counter() - t0, ret))
+            log.append((self.num_timesteps, time.perf_counter() - t0 - eval_seconds[0], ret))
             print(f"  SB3  step {self.num_timesteps:>8,}  {log[-1][1]:7.1f} s  eval return {ret:7.1f}", flush=True)
             return ret < threshold and time.perf_counter() - t0 < max_seconds
 
@@ -118,7 +123,7 @@ def sb3_time_to_threshold(threshold: float, max_seconds: float, eval_every: int,
     assert model.actor.features_extractor.hi == env.env.config.actor_observation_size  # the split is in place
     model.learn(total_timesteps=10**9, callback=Stop())
     hit = [(s, t) for s, t, r in log if r >= threshold]
-    return (hit[0] if hit else None), log, time.perf_counter() - t0
+    return (hit[0] if hit else None), log, time.perf_counter() - t0 - eval_seconds[0]
 
 
 def jaxuwb_time_to_threshold(threshold: float, seed: int):
@@ -138,7 +143,7 @@ def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--threshold", type=float, default=270.0, help="eval episode return to reach (max ≈ 300)")
     ap.add_argument("--max-minutes", type=float, default=20.0, help="cap on SB3's wall-clock")
-    ap.add_argument("--eval-every", type=int, default=5000, help="SB3 env steps between evaluations")
+    ap.add_argument("--eval-every", type=int, default=1000, help="SB3 env steps between evaluations (not timed)")
     ap.add_argument("--eval-episodes", type=int, default=10)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
