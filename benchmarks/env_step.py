@@ -15,8 +15,8 @@ import time
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
+from benchmarks.timing import best_time
 from jaxuwb.env import UWBEnv, wrap_for_training
 
 
@@ -37,16 +37,6 @@ def scan_rollout(env, n_envs: int, n_steps: int):
         return state.obs.sum() + rewards.sum()
 
     return jax.jit(run)
-
-
-def time_call(fn, *args, repeats=3) -> float:
-    jax.block_until_ready(fn(*args))
-    best = np.inf
-    for _ in range(repeats):
-        t = time.perf_counter()
-        jax.block_until_ready(fn(*args))
-        best = min(best, time.perf_counter() - t)
-    return best
 
 
 def python_loop_rate(env: UWBEnv, n_steps: int) -> float:
@@ -75,9 +65,9 @@ def main(argv: list[str] | None = None) -> dict:
     print(f"{'envs':>6}{'wrapped (SAC) steps/s':>24}{'bare vmapped steps/s':>24}{'wrapped vs loop':>18}")
     out = {"python_loop": loop}
     for n in args.envs:
-        wrapped = args.steps * n / time_call(scan_rollout(wrap_for_training(base), n, args.steps), jax.random.PRNGKey(0))
+        wrapped = args.steps * n / best_time(scan_rollout(wrap_for_training(base), n, args.steps), jax.random.PRNGKey(0), warmup=True)
         bare_env = _BareVmap(base)
-        bare = args.steps * n / time_call(scan_rollout(bare_env, n, args.steps), jax.random.PRNGKey(0))
+        bare = args.steps * n / best_time(scan_rollout(bare_env, n, args.steps), jax.random.PRNGKey(0), warmup=True)
         out[n] = {"wrapped": wrapped, "bare": bare}
         print(f"{n:>6}{wrapped:>24,.0f}{bare:>24,.0f}{wrapped / loop:>17.0f}×")
     return out

@@ -25,6 +25,7 @@ import numpy as np  # noqa: E402
 
 import jaxuwb as ju  # noqa: E402
 from benchmarks.baselines import numpy_monte_carlo, numpy_nlls, numpy_nlls_components, scipy_solve  # noqa: E402
+from benchmarks.timing import best_time  # noqa: E402
 
 
 def grid_points(n: int, extent: float = 2.0, d_min: float = 0.35) -> np.ndarray:
@@ -32,15 +33,6 @@ def grid_points(n: int, extent: float = 2.0, d_min: float = 0.35) -> np.ndarray:
     xs = np.linspace(-extent, extent, n)
     p = np.stack(np.meshgrid(xs, xs, indexing="ij"), -1).reshape(-1, 2)
     return p[np.linalg.norm(p, axis=1) >= d_min].astype(np.float32)
-
-
-def best_time(fn, repeats: int) -> float:
-    best = np.inf
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t)
-    return best
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -67,7 +59,7 @@ def main(argv: list[str] | None = None) -> dict:
     t = time.perf_counter()
     ours = run_jax()
     compile_s = time.perf_counter() - t
-    rows = {"jaxuwb": best_time(run_jax, args.repeats)}
+    rows = {"jaxuwb": best_time(run_jax, repeats=args.repeats)}
 
     ref = {}
     for name, solver in [("numpy, array style", numpy_nlls), ("numpy, per component", numpy_nlls_components)]:

@@ -23,7 +23,7 @@ import jaxuwb as ju
 from jaxuwb import evaluation, plots
 from jaxuwb.scenarios import SCENARIOS, scenario
 
-DISTANCES_CM = (70, 85, 100, 150, 200)
+DISTANCES_CM = tuple(round(100 * d) for d in evaluation.DISTANCES_M)
 COLUMNS = ("method", "scenario", "distance_cm", "mu_cm", "sigma_cm", "n_realizations", "collision_fraction")
 #: active method → its static twin
 TWINS = {"AUL-IS": "SUL-IS", "AUL-EQ": "SUL-EQ", "GEO-IS": "SUL-IS"}

@@ -152,6 +152,11 @@ def to_body(pose: jax.Array, p_world: jax.Array) -> jax.Array:
     return jnp.stack([c * dx + s * dy, -s * dx + c * dy])
 
 
+def in_collision(tag: jax.Array, config: EnvConfig) -> jax.Array:
+    """True where the tag (in B, metres) is inside the collision distance d_m."""
+    return jnp.linalg.norm(tag, axis=-1) < config.d_m
+
+
 def reward(tag: jax.Array, action: jax.Array, config: EnvConfig, bounds: LossBounds) -> tuple[jax.Array, jax.Array]:
     """SPEC §7 reward and the collision flag for tag position ``tag`` in B and ``action``."""
     a = jnp.clip(action, -1.0, 1.0)
@@ -160,7 +165,7 @@ def reward(tag: jax.Array, action: jax.Array, config: EnvConfig, bounds: LossBou
     ell = _loss(tag, jnp.asarray(config.anchor_array, jnp.float32), config.loss)
     r_l = jnp.maximum(0.0, 1.0 - (ell - bounds.min) / (bounds.max - bounds.min))
     in_front = (tag[0] > 0) & (jnp.abs(jnp.arctan2(tag[1], tag[0])) < jnp.pi / 4)
-    collision = jnp.linalg.norm(tag) < config.d_m
+    collision = in_collision(tag, config)
     r = jnp.where(collision, -config.k_c, jnp.where(in_front, r_l, 0.0) - config.k_u * r_u)
     return r, collision
 

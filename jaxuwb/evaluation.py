@@ -105,8 +105,7 @@ def _rollout(params, motions: TagMotion, keys: jax.Array, *, env: EnvConfig, act
 
         _, (tag, ranges, pose, col) = jax.lax.scan(body, s0, None, length=steps)
         cat = lambda first, rest: jnp.concatenate([first[None], rest])  # noqa: E731
-        col0 = jnp.linalg.norm(s0.tag) < env.d_m
-        return cat(s0.tag, tag), cat(s0.history[0], ranges), cat(s0.pose, pose), cat(col0, col)
+        return cat(s0.tag, tag), cat(s0.history[0], ranges), cat(s0.pose, pose), cat(dynamics.in_collision(s0.tag, env), col)
 
     tag, ranges, pose, col = jax.vmap(one)(motions, keys)
     est = nlls(ranges, anchors)
