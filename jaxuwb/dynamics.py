@@ -34,8 +34,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxuwb import anchors as _anchors
+from jaxuwb import threefry
 from jaxuwb.loss import AdmissibleRegion, LossBounds, LossParams, _loss, loss_bounds
-from jaxuwb.ranging import RangeNoise, measure, true_ranges
+from jaxuwb.ranging import RangeNoise, draws_per_range, perturb, true_ranges
 from jaxuwb.scenarios import Scenario, TagMotion, TrainingMotion, tag_position
 
 Motion = Union[TrainingMotion, Scenario]
@@ -121,8 +122,8 @@ class EnvConfig:
 class EnvState:
     """One episode's state. pose = (x, y, θ) of the AnchorBot in W (m, m, rad, θ unwrapped);
     step: steps taken; motion: the TagBot's path; history (H, N): ranges, newest first;
-    tag (2,): true tag position in B; key: the episode's noise key (step n draws its ranges
-    with ``fold_in(key, n)``)."""
+    tag (2,): true tag position in B; key: the raw key (uint32 (2,)) the next step draws
+    its range noise with (each draw also yields the key after it, see :func:`draw`)."""
 
     pose: jax.Array
     step: jax.Array
@@ -175,23 +176,48 @@ def observe(state: EnvState) -> jax.Array:
     return jnp.concatenate([state.history.reshape(-1), state.tag, wrap_angle(state.pose[2:3])])
 
 
-def _measure(key: jax.Array, tag: jax.Array, config: EnvConfig) -> jax.Array:
-    return measure(key, true_ranges(tag, jnp.asarray(config.anchor_array, jnp.float32)), config.noise)
+def draw(key: jax.Array, n: int) -> tuple[jax.Array, jax.Array]:
+    """``(next_key, u)``: a fresh raw key and ``n`` uniforms in [0, 1), from ONE threefry call.
+
+    Each random draw costs compile time (see :mod:`jaxuwb.threefry`), so the environment
+    draws all it needs for a step — and the key for the next — at once, as
+    ``jax.random.split`` does for keys: words 0–1 of ``jax.random.bits(key)`` become the
+    next key, the rest become floats by jax.random.uniform's own mantissa trick.
+    """
+    bits = threefry.bits(key, 2 + n)
+    u = jax.lax.bitcast_convert_type((bits[2 : 2 + n] >> 9) | np.uint32(0x3F800000), jnp.float32) - 1.0
+    return bits[:2], u
 
 
-def reset_with_motion(key: jax.Array, motion: TagMotion, config: EnvConfig) -> EnvState:
-    """A fresh episode for a given TagBot motion: AnchorBot at the origin, θ = 0."""
+def _noise_uniforms(config: EnvConfig) -> int:
+    return draws_per_range(config.noise) * config.n_anchors
+
+
+def _ranges(u: jax.Array, tag: jax.Array, config: EnvConfig) -> jax.Array:
+    """Measured ranges (N,) at tag position ``tag`` (B, m) from the step's noise uniforms."""
+    true = true_ranges(tag, jnp.asarray(config.anchor_array, jnp.float32))
+    return perturb(u.reshape(-1, config.n_anchors), true, config.noise)
+
+
+def _start(key: jax.Array, motion: TagMotion, u: jax.Array, config: EnvConfig) -> EnvState:
     pose = jnp.zeros(3, jnp.float32)
     tag = to_body(pose, tag_position(motion, jnp.float32(0.0)))
-    first = _measure(jax.random.fold_in(key, 0), tag, config)
+    first = _ranges(u, tag, config)
     history = jnp.broadcast_to(first, (config.history, first.shape[0]))
     return EnvState(pose, jnp.int32(0), motion, history, tag, key)
 
 
+def reset_with_motion(key: jax.Array, motion: TagMotion, config: EnvConfig) -> EnvState:
+    """A fresh episode for a given TagBot motion: AnchorBot at the origin, θ = 0."""
+    key, u = draw(key, _noise_uniforms(config))
+    return _start(key, motion, u, config)
+
+
 def reset(key: jax.Array, config: EnvConfig) -> EnvState:
-    """A fresh episode with the TagBot motion drawn from ``config.motion``."""
-    k_motion, k_noise = jax.random.split(key)
-    return reset_with_motion(k_noise, config.motion.sample(k_motion), config)
+    """A fresh episode with the TagBot motion drawn from ``config.motion`` (one random draw)."""
+    m = config.motion.n_uniforms
+    key, u = draw(key, m + _noise_uniforms(config))
+    return _start(key, config.motion.from_uniform(u[:m]), u[m:], config)
 
 
 def step(state: EnvState, action: jax.Array, config: EnvConfig, bounds: LossBounds) -> tuple[EnvState, jax.Array, jax.Array]:
@@ -201,7 +227,8 @@ def step(state: EnvState, action: jax.Array, config: EnvConfig, bounds: LossBoun
     pose = unicycle(state.pose, action, config)
     n = state.step + 1
     tag = to_body(pose, tag_position(state.motion, n * config.t_s))
-    ranges = _measure(jax.random.fold_in(state.key, n), tag, config)
+    key, u = draw(state.key, _noise_uniforms(config))
+    ranges = _ranges(u, tag, config)
     history = jnp.concatenate([ranges[None], state.history[:-1]], axis=0)
     r, collision = reward(tag, action, config, bounds)
-    return EnvState(pose, n, state.motion, history, tag, state.key), r, collision
+    return EnvState(pose, n, state.motion, history, tag, key), r, collision

@@ -65,52 +65,55 @@ class FreshAutoResetWrapper(Wrapper):
     """Auto-reset to a *fresh* random episode on ``done``.
 
     Brax's stock ``AutoResetWrapper`` restores the batch's cached first state, so every
-    episode of an env replays the same spawn and TagBot path (SPEC §7). This wrapper keeps
-    a reset key per env in ``info['reset_rng']`` and, where ``done``, swaps in the
-    ``pipeline_state`` and ``obs`` of a new ``reset`` drawn with it. Only the done envs are
-    reset (up to 1/16 of the batch per step through a static-size gather/scatter; more
-    than that falls back to resetting the whole batch). ``info`` (step counts,
-    episode metrics) is left to the episode wrapper, as with Brax's wrapper.
+    episode of an env replays the same spawn and TagBot path (SPEC §7). This wrapper, where
+    ``done``, swaps in the ``pipeline_state`` and ``obs`` of a new ``reset`` drawn with the
+    episode's own next key (``pipeline_state.key``, which the finished episode will not use).
+    Steps where no env is done skip the reset (a ``lax.cond``). Batches of up to
+    ``GATHER_ABOVE`` envs then reset the whole batch and keep the done ones (the least to
+    compile); larger ones reset only the done envs, ``n // 16`` at a time through a
+    static-size gather/scatter in a ``while_loop`` (the least to run). ``info`` (step
+    counts, episode metrics) is left to the episode wrapper, as with Brax's.
     """
 
-    def reset(self, rng: jax.Array) -> State:
-        state = self.env.reset(rng)
-        state.info["reset_rng"] = jax.vmap(lambda k: jax.random.fold_in(k, 0x5EED))(rng)
-        return state
+    #: batch size above which only the done envs are reset (measured: benchmarks/env_step.py)
+    GATHER_ABOVE = 128
 
     def step(self, state: State, action: jax.Array) -> State:
         if "steps" in state.info:
             state.info["steps"] = jnp.where(state.done, jnp.zeros_like(state.info["steps"]), state.info["steps"])
         state = state.replace(done=jnp.zeros_like(state.done))
         state = self.env.step(state, action)
-        keys = jax.vmap(jax.random.split)(state.info["reset_rng"])
         done = state.done.astype(bool)
         n = done.shape[0]
-        k = max(1, n // 16)
         reset = jax.vmap(self.env.unwrapped.reset)
 
-        def all_envs(pipeline_state, obs):
-            fresh = reset(keys[:, 0])
+        def reset_all(ps, obs):
+            new = reset(ps.key)
 
-            def where_done(new, old):
-                return jnp.where(done.reshape(done.shape + (1,) * (old.ndim - 1)), new, old)
+            def where_done(a, b):
+                return jnp.where(done.reshape(done.shape + (1,) * (b.ndim - 1)), a, b)
 
-            return jax.tree.map(where_done, fresh.pipeline_state, pipeline_state), where_done(fresh.obs, obs)
+            return jax.tree.map(where_done, new.pipeline_state, ps), where_done(new.obs, obs)
 
-        def few_envs(pipeline_state, obs):
-            # only the (at most k) done envs are reset; padding indices fall outside and are dropped
-            idx = jnp.nonzero(done, size=k, fill_value=n)[0]
-            fresh = reset(keys[jnp.minimum(idx, n - 1), 0])
+        def reset_done(ps, obs):
+            k = max(1, n // 16)
 
-            def scatter(new, old):
-                return old.at[idx].set(new, mode="drop")
+            def some(carry):
+                # up to k of the still-pending envs; padding indices fall outside and are dropped
+                pending, ps, obs = carry
+                idx = jnp.nonzero(pending, size=k, fill_value=n)[0]
+                new = reset(ps.key[jnp.minimum(idx, n - 1)])
 
-            return jax.tree.map(scatter, fresh.pipeline_state, pipeline_state), scatter(fresh.obs, obs)
+                def scatter(a, b):
+                    return b.at[idx].set(a, mode="drop")
 
-        # resets cost as much as a step: compute them only for the envs that need one
-        pipeline_state, obs = jax.lax.cond(jnp.sum(done) > k, all_envs, few_envs, state.pipeline_state, state.obs)
-        state.info["reset_rng"] = keys[:, 1]
-        return state.replace(pipeline_state=pipeline_state, obs=obs)
+                return pending.at[idx].set(False, mode="drop"), jax.tree.map(scatter, new.pipeline_state, ps), scatter(new.obs, obs)
+
+            return jax.lax.while_loop(lambda c: jnp.any(c[0]), some, (done, ps, obs))[1:]
+
+        fresh = reset_all if n <= self.GATHER_ABOVE else reset_done
+        ps, obs = jax.lax.cond(jnp.any(done), fresh, lambda ps, obs: (ps, obs), state.pipeline_state, state.obs)
+        return state.replace(pipeline_state=ps, obs=obs)
 
 
 def wrap_for_training(

@@ -13,6 +13,7 @@ import math
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 
 @dataclasses.dataclass(frozen=True)
@@ -37,14 +38,29 @@ def true_ranges(p: jax.Array, anchors: jax.Array) -> jax.Array:
     return jnp.linalg.norm(p[..., None, :] - anchors, axis=-1)
 
 
+def draws_per_range(noise: RangeNoise) -> int:
+    """Uniform draws each range needs: 1 (Gaussian), 3 with NLOS (Gaussian, hit, bias)."""
+    return 3 if noise.nlos_prob > 0 and noise.nlos_bias > 0 else 1
+
+
+def perturb(u: jax.Array, ranges: jax.Array, noise: RangeNoise) -> jax.Array:
+    """Noisy ranges from uniforms ``u`` in [0, 1) of shape ``(draws_per_range(noise), *shape)``.
+
+    ``ranges`` (true, metres) broadcasts to ``shape``. The transforms are jax.random's own:
+    N(0, 1) = √2·erfinv(2u − 1), Bernoulli = u < p, Exponential = −log1p(−u).
+    """
+    if u.shape[0] != draws_per_range(noise):
+        raise ValueError(f"perturb needs {draws_per_range(noise)} uniforms per range, got {u.shape[0]}")
+    lo = np.nextafter(np.array(-1.0, u.dtype), np.array(0.0, u.dtype))
+    gauss = np.array(np.sqrt(2.0), u.dtype) * jax.lax.erf_inv(jnp.maximum(lo, u[0] * (1.0 - lo) + lo))
+    out = ranges + noise.sigma * gauss
+    if u.shape[0] == 3:
+        out = out + jnp.where(u[1] < noise.nlos_prob, -noise.nlos_bias * jnp.log1p(-u[2]), 0.0)
+    return jnp.maximum(out, 0.0)
+
+
 def measure(key: jax.Array, ranges: jax.Array, noise: RangeNoise, shape: tuple[int, ...] | None = None) -> jax.Array:
     """Noisy ranges: ``ranges`` (true, metres) broadcast to ``shape`` plus noise, clipped at 0."""
-    shape = jnp.shape(ranges) if shape is None else shape
+    shape = jnp.shape(ranges) if shape is None else tuple(shape)
     dtype = jnp.result_type(ranges, jnp.float32)
-    nlos = noise.nlos_prob > 0 and noise.nlos_bias > 0
-    k_gauss, k_mask, k_bias = jax.random.split(key, 3) if nlos else (key, None, None)
-    out = ranges + noise.sigma * jax.random.normal(k_gauss, shape, dtype)
-    if nlos:
-        hit = jax.random.bernoulli(k_mask, noise.nlos_prob, shape)
-        out = out + jnp.where(hit, noise.nlos_bias * jax.random.exponential(k_bias, shape, dtype), 0.0)
-    return jnp.maximum(out, 0.0)
+    return perturb(jax.random.uniform(key, (draws_per_range(noise),) + shape, dtype), ranges, noise)

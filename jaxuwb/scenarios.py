@@ -124,10 +124,15 @@ class TrainingMotion:
         if self.still < 0:
             raise ValueError(f"still must be >= 0 s, got {self.still}")
 
+    #: uniforms one motion is drawn from: distance, bearing, amplitude (2), frequency (2), phase (2)
+    n_uniforms = 8
+
     def sample(self, key: jax.Array) -> TagMotion:
         """Draw one random training motion."""
-        # one draw of 8 uniforms: distance, bearing, amplitude (2), frequency (2), phase (2)
-        u = jax.random.uniform(key, (8,))
+        return self.from_uniform(jax.random.uniform(key, (self.n_uniforms,)))
+
+    def from_uniform(self, u: jax.Array) -> TagMotion:
+        """The training motion for ``n_uniforms`` uniforms in [0, 1) (what :meth:`sample` draws)."""
         lerp = lambda lo_hi, v: lo_hi[0] + (lo_hi[1] - lo_hi[0]) * v  # noqa: E731
         r = lerp(self.spawn, u[0])
         bearing = jnp.pi * (2.0 * u[1] - 1.0)
@@ -153,7 +158,14 @@ class Scenario:
     def __post_init__(self):
         scenario(self.name, self.distance, self.duration)  # validates
 
+    n_uniforms = 0
+
     def sample(self, key: jax.Array) -> TagMotion:
         """The scenario's motion (deterministic: ``key`` is unused)."""
         del key
+        return self.from_uniform(None)
+
+    def from_uniform(self, u) -> TagMotion:
+        """The scenario's motion (it needs no random draws: ``u`` is unused)."""
+        del u
         return scenario(self.name, self.distance, self.duration)

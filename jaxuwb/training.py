@@ -8,6 +8,7 @@ the actor slice, the Q networks only the privileged slice (plus the action).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import time
@@ -15,7 +16,8 @@ from typing import Any, Callable, Optional
 
 import jax
 import jax.numpy as jnp
-from brax.training import networks
+import numpy as np
+from brax.training import acting, networks
 from brax.training import types
 from brax.training.agents.sac import networks as sac_networks
 from brax.training.agents.sac import train as sac
@@ -25,13 +27,39 @@ from jaxuwb.dynamics import EnvConfig
 from jaxuwb.env import UWBEnv, wrap_for_training
 
 
+def _lecun_uniform_init(net: networks.FeedForwardNetwork) -> Callable[[jax.Array], Any]:
+    """``net.init`` as ONE jitted random draw: Brax's initialisation of its MLPs (LeCun-uniform
+    kernels, zero biases) without flax's per-layer key plumbing.
+
+    On XLA:CPU each random draw and key split compiles to a loop of its own; flax's eager
+    init of the two Q networks compiled a dozen of them (≈ 1.5 s for both networks, against
+    ≈ 0.3 s now). Same tree, same distribution (tested).
+    """
+    shapes = jax.eval_shape(net.init, jax.random.PRNGKey(0))
+    paths, treedef = jax.tree_util.tree_flatten_with_path(shapes)
+    kinds = [getattr(path[-1], "key", None) for path, _ in paths]
+    if any(k not in ("kernel", "bias") for k in kinds) or any(leaf.ndim != (2 if k == "kernel" else 1) for k, (_, leaf) in zip(kinds, paths)):
+        raise ValueError(f"not a plain MLP (kernels and biases only): {[jax.tree_util.keystr(p) for p, _ in paths]}")
+    sizes = [leaf.size for (_, leaf), k in zip(paths, kinds) if k == "kernel"]
+
+    def init(key: jax.Array) -> Any:
+        parts = iter(jnp.split(jax.random.uniform(key, (sum(sizes),), jnp.float32, -1.0, 1.0), np.cumsum(sizes)[:-1]))
+        leaves = [
+            next(parts).reshape(leaf.shape) * np.float32(np.sqrt(3.0 / leaf.shape[0])) if k == "kernel" else jnp.zeros(leaf.shape, leaf.dtype)
+            for (_, leaf), k in zip(paths, kinds)
+        ]
+        return jax.tree_util.tree_unflatten(treedef, leaves)
+
+    return jax.jit(init)
+
+
 def _sliced(net: networks.FeedForwardNetwork, lo: int, hi: Optional[int], with_action: bool) -> networks.FeedForwardNetwork:
-    """A network whose ``apply`` sees only ``obs[..., lo:hi]``."""
+    """``net`` whose ``apply`` sees only ``obs[..., lo:hi]`` (and whose init is one draw)."""
     if with_action:
         apply = lambda proc, params, obs, act: net.apply(proc, params, obs[..., lo:hi], act)  # noqa: E731
     else:
         apply = lambda proc, params, obs: net.apply(proc, params, obs[..., lo:hi])  # noqa: E731
-    return networks.FeedForwardNetwork(init=net.init, apply=apply)
+    return networks.FeedForwardNetwork(init=_lecun_uniform_init(net), apply=apply)
 
 
 def make_networks(
@@ -144,6 +172,30 @@ class TrainResult:
     seconds: float
 
 
+class _CommittedEvaluator(acting.Evaluator):
+    """Brax's ``Evaluator`` with its first eval state committed to the device.
+
+    Brax builds the first state from uncommitted arrays, and every later one is the
+    (committed) output of the eval program, so the program compiled twice (≈ 1.5 s each
+    on this CPU). Committing the first state makes every call hit one compiled program.
+    """
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._eval_state_to_donate = jax.device_put(self._eval_state_to_donate, jax.local_devices()[0])
+
+
+@contextlib.contextmanager
+def _one_eval_program():
+    """Let ``sac.train`` build :class:`_CommittedEvaluator` instead of Brax's (restored after)."""
+    saved = acting.Evaluator
+    acting.Evaluator = _CommittedEvaluator
+    try:
+        yield
+    finally:
+        acting.Evaluator = saved
+
+
 def train(config: TrainConfig, progress: Optional[Callable[[int, float, dict], None]] = None) -> TrainResult:
     """Train a policy with Brax SAC. ``progress(step, seconds, metrics)`` is called at each eval."""
     env = UWBEnv(config.env)
@@ -156,25 +208,26 @@ def train(config: TrainConfig, progress: Optional[Callable[[int, float, dict], N
         if progress is not None:
             progress(int(step), time.perf_counter() - t0, m)
 
-    _, params, _ = sac.train(
-        environment=env,
-        num_timesteps=config.num_timesteps,
-        episode_length=config.env.episode_steps,
-        wrap_env_fn=wrap_for_training,
-        num_envs=config.num_envs,
-        num_eval_envs=config.num_eval_envs,
-        learning_rate=config.learning_rate,
-        discounting=config.discounting,
-        seed=config.seed,
-        batch_size=config.batch_size,
-        num_evals=config.num_evals,
-        reward_scaling=config.reward_scaling,
-        tau=config.tau,
-        min_replay_size=config.min_replay_size,
-        max_replay_size=config.max_replay_size,
-        grad_updates_per_step=config.grad_updates_per_step,
-        deterministic_eval=True,
-        network_factory=config.network_factory(),
-        progress_fn=progress_fn,
-    )
+    with _one_eval_program():
+        _, params, _ = sac.train(
+            environment=env,
+            num_timesteps=config.num_timesteps,
+            episode_length=config.env.episode_steps,
+            wrap_env_fn=wrap_for_training,
+            num_envs=config.num_envs,
+            num_eval_envs=config.num_eval_envs,
+            learning_rate=config.learning_rate,
+            discounting=config.discounting,
+            seed=config.seed,
+            batch_size=config.batch_size,
+            num_evals=config.num_evals,
+            reward_scaling=config.reward_scaling,
+            tau=config.tau,
+            min_replay_size=config.min_replay_size,
+            max_replay_size=config.max_replay_size,
+            grad_updates_per_step=config.grad_updates_per_step,
+            deterministic_eval=True,
+            network_factory=config.network_factory(),
+            progress_fn=progress_fn,
+        )
     return TrainResult(jax.device_get(params), history, time.perf_counter() - t0)

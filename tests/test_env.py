@@ -8,8 +8,8 @@ import pytest
 import jaxuwb as ju
 from jaxuwb import dynamics as D
 from jaxuwb import scenarios as S
-from jaxuwb.env import UWBEnv, wrap_for_training
-from jaxuwb.ranging import RangeNoise, measure
+from jaxuwb.env import FreshAutoResetWrapper, UWBEnv, wrap_for_training
+from jaxuwb.ranging import RangeNoise, measure, perturb
 
 CFG = D.EnvConfig()
 
@@ -102,14 +102,14 @@ def rollout(env, key, n_envs, n_steps):
     return jax.jit(run)(key)
 
 
-def test_fresh_auto_resets():
+@pytest.mark.parametrize("n", [64, 256])  # ≤ GATHER_ABOVE: reset-all-and-select; above: gather in a loop
+def test_fresh_auto_resets(n):
     env = wrap_for_training(UWBEnv(dataclasses.replace(CFG, episode_steps=20)))
-    n = 64
     k_reset = jax.random.split(jax.random.PRNGKey(0))[0]  # as rollout() draws it
     first = np.asarray(env.reset(jax.random.split(k_reset, n)).pipeline_state.motion.origin)
     _, (_, _, done, origin) = rollout(env, jax.random.PRNGKey(0), n, 45)
     done, origin = np.asarray(done).astype(bool), np.asarray(origin)
-    # synchronised ends (step 20, 40): the whole-batch path; every env gets a new spawn
+    # synchronised ends (step 20, 40): every env gets a new spawn (for n = 256: 16 gathers of 16)
     assert done[19].all() and done[39].all()
     # the state returned with done = 1 already holds the next episode
     assert np.all(np.linalg.norm(origin[19] - first, axis=1) > 1e-4)
@@ -119,14 +119,16 @@ def test_fresh_auto_resets():
     np.testing.assert_allclose(origin[18][alive], first[alive], atol=1e-6)
 
 
-def test_fresh_auto_resets_few_at_a_time():
-    """Collisions end single envs: the gather/scatter path resets exactly those."""
+@pytest.mark.parametrize("n", [64, 256])
+def test_fresh_auto_resets_few_at_a_time(n):
+    """Collisions end single envs: exactly those are reset, on both paths."""
+    assert 64 <= FreshAutoResetWrapper.GATHER_ABOVE < 256
     cfg = dataclasses.replace(CFG, motion=S.TrainingMotion(spawn=(0.36, 0.6)))
     env = wrap_for_training(UWBEnv(cfg))
-    _, (_, reward, done, origin) = rollout(env, jax.random.PRNGKey(3), 64, 60)
+    _, (_, reward, done, origin) = rollout(env, jax.random.PRNGKey(3), n, 60)
     done, origin = np.asarray(done).astype(bool), np.asarray(origin)
     counts = done.sum(1)
-    assert counts.sum() > 0 and counts.max() <= 64 // 16
+    assert counts.sum() > 0 and 0 < counts.max() < n
     steps, envs = np.nonzero(done[1:])
     moved = np.linalg.norm(origin[steps + 1, envs] - origin[steps, envs], axis=1)
     assert np.all(moved > 1e-4)
@@ -155,6 +157,41 @@ def test_nlos_bias_is_positive_with_given_rate():
     env = UWBEnv(dataclasses.replace(CFG, noise=noise, motion=S.Scenario("front", 1.0)))
     s = env.reset(jax.random.PRNGKey(0))
     assert np.all(np.isfinite(np.asarray(s.obs)))
+
+
+def test_threefry_bits_equal_jax_random_bits():
+    from jaxuwb.threefry import bits
+
+    for seed in (0, 1, 12345, 2**31 - 1):
+        key = jax.random.PRNGKey(seed)
+        for n in (1, 2, 5, 16, 33):
+            np.testing.assert_array_equal(np.asarray(bits(key, n)), np.asarray(jax.random.bits(key, (n,))))
+    np.testing.assert_array_equal(jax.jit(jax.vmap(lambda k: bits(k, 7)))(jax.random.split(jax.random.PRNGKey(3), 4)),
+                                  jax.vmap(lambda k: jax.random.bits(k, (7,)))(jax.random.split(jax.random.PRNGKey(3), 4)))
+    with pytest.raises(ValueError, match="raw threefry key"):
+        bits(jnp.zeros(3, jnp.uint32), 4)
+
+
+def test_draw_gives_uniforms_and_a_new_key():
+    key = jax.random.PRNGKey(0)
+    k1, u = D.draw(key, 20000)
+    u = np.asarray(u)
+    assert u.shape == (20000,) and u.min() >= 0.0 and u.max() < 1.0
+    assert abs(u.mean() - 0.5) < 0.01 and abs(u.std() - np.sqrt(1 / 12)) < 0.01
+    assert k1.dtype == jnp.uint32 and k1.shape == (2,) and not np.array_equal(k1, key)
+    k2, u2 = D.draw(k1, 20000)
+    assert not np.array_equal(k2, k1) and abs(np.corrcoef(u, np.asarray(u2))[0, 1]) < 0.03
+    np.testing.assert_array_equal(D.draw(key, 5)[1], u[:5])  # a prefix of the same stream
+
+
+def test_perturb_checks_its_draws():
+    with pytest.raises(ValueError, match="uniforms per range"):
+        perturb(jnp.full((1, 3), 0.5), jnp.ones(3), RangeNoise(nlos_prob=0.1))
+    # u = 1/2 is zero noise; the Gaussian part is jax.random.normal's transform
+    np.testing.assert_allclose(perturb(jnp.full((1, 3), 0.5), jnp.ones(3), RangeNoise()), np.ones(3), atol=1e-6)
+    key = jax.random.PRNGKey(4)
+    np.testing.assert_allclose(measure(key, jnp.zeros(1000), RangeNoise(sigma=1.0)),
+                               np.maximum(np.asarray(jax.random.normal(key, (1000,))), 0.0), rtol=1e-6, atol=1e-7)
 
 
 @pytest.mark.parametrize(

@@ -1,4 +1,5 @@
 import dataclasses
+import functools
 import os
 import subprocess
 import sys
@@ -36,6 +37,49 @@ def test_factory_isolates_slices():
     assert not np.allclose(q(obs), q(other_priv))
     with pytest.raises(ValueError):
         make_networks(33, 2, actor_size=33)
+
+
+def test_one_draw_init_is_brax_lecun_uniform():
+    """Same tree, shapes and distribution as flax's init of Brax's MLPs: kernels uniform in
+    ±√(3/fan_in), biases zero."""
+    from brax.training import networks
+
+    nets = make_networks(33, 2, actor_size=30)
+    flax_q = networks.make_q_network(3, 2, hidden_layer_sizes=(64, 64))
+    ours, theirs = nets.q_network.init(jax.random.PRNGKey(0)), flax_q.init(jax.random.PRNGKey(0))
+    assert jax.tree.structure(ours) == jax.tree.structure(theirs)
+    for (path, w), v in zip(jax.tree_util.tree_flatten_with_path(ours)[0], jax.tree.leaves(theirs)):
+        assert w.shape == v.shape and w.dtype == v.dtype
+        if path[-1].key == "bias":
+            assert not np.any(np.asarray(w))
+        else:
+            limit = np.sqrt(3.0 / w.shape[0])
+            assert np.abs(w).max() <= limit and np.abs(w).max() > 0.9 * limit
+            if w.size >= 4096:
+                assert np.std(w) == pytest.approx(limit / np.sqrt(3), rel=0.05)
+    p1, p2 = nets.policy_network.init(jax.random.PRNGKey(1)), nets.policy_network.init(jax.random.PRNGKey(2))
+    assert not np.array_equal(p1["params"]["hidden_0"]["kernel"], p2["params"]["hidden_0"]["kernel"])
+
+
+def test_evaluator_compiles_once():
+    """Brax's first eval state is uncommitted; ours is committed, so later evals reuse the program."""
+    from brax.training import acting
+    from brax.training.agents.sac import networks as sac_networks
+
+    from jaxuwb.env import UWBEnv, wrap_for_training
+    from jaxuwb.training import _CommittedEvaluator, _one_eval_program
+
+    with _one_eval_program():
+        assert acting.Evaluator is _CommittedEvaluator
+    assert acting.Evaluator is not _CommittedEvaluator
+    env = UWBEnv(EnvConfig(episode_steps=5))
+    nets = make_networks(33, 2, actor_size=30)
+    make_policy = functools.partial(sac_networks.make_inference_fn(nets), deterministic=True)
+    ev = _CommittedEvaluator(wrap_for_training(env), make_policy, num_eval_envs=4, episode_length=5, action_repeat=1, key=jax.random.PRNGKey(0))
+    params = jax.device_put((None, nets.policy_network.init(jax.random.PRNGKey(1))), jax.devices()[0])
+    for _ in range(3):
+        ev.run_evaluation(params, {})
+    assert ev._generate_eval_unroll._cache_size() == 1
 
 
 def test_presets():
