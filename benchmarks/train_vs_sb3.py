@@ -1,24 +1,26 @@
 """Training speed: jaxuwb (Brax SAC on device) vs Stable-Baselines3 SAC (the source method's stack).
 
     pip install -e ".[bench]"   # stable-baselines3, gymnasium, torch (CPU build)
-    python -m benchmarks.train_vs_sb3 [--threshold 270] [--max-minutes 20]
+    python -m benchmarks.train_vs_sb3 [--threshold 270] [--seeds 0,1,2] [--max-minutes 20]
 
 Both train on the same environment (``UWBEnv``, default ``EnvConfig``): jaxuwb with its
-default preset; SB3 with the paper's settings (3×256 ReLU, Adam 3e-4, γ 0.99, batch 256,
+default preset's hyperparameters (in runs of ``--jaxuwb-steps`` env steps); SB3 with the paper's settings (3×256 ReLU, Adam 3e-4, γ 0.99, batch 256,
 one update per env step) on ``UWBEnv`` exposed as a gymnasium env (one env, jitted step).
 Both use the same asymmetric actor-critic: SB3's policy is given slicing feature
 extractors, so its actor reads only the 30 ranges and its critics only the privileged
 (x_t, y_t, θ) — as the source method did. Both are scored the same way — mean
 deterministic-policy return over fresh random episodes — and the script prints the
-wall-clock each needed to reach ``--threshold`` (compile included), and the ratio. SB3 is
-evaluated every 1000 env steps and its evaluation time is not counted; jaxuwb's (Brax's
-in-loop evaluations, 32 per run) is.
+wall-clock each needed to reach ``--threshold`` (compile included) for every seed, and the
+ratio of the medians. Both are evaluated every ``--eval-every`` (1000) env steps; SB3's
+evaluation time is not counted, jaxuwb's (Brax's in-loop evaluations) is.
 """
 
 from __future__ import annotations
 
 import argparse
+import concurrent.futures
 import dataclasses
+import multiprocessing
 import time
 
 import gymnasium as gym
@@ -126,8 +128,9 @@ def sb3_time_to_threshold(threshold: float, max_seconds: float, eval_every: int,
     return (hit[0] if hit else None), log, time.perf_counter() - t0 - eval_seconds[0]
 
 
-def jaxuwb_time_to_threshold(threshold: float, seed: int):
-    cfg = dataclasses.replace(TrainConfig.preset("default"), num_evals=32, seed=seed)
+def jaxuwb_time_to_threshold(threshold: float, seed: int, steps: int, eval_every: int):
+    # the default preset's hyperparameters; only the run length and the evaluation interval differ
+    cfg = dataclasses.replace(TrainConfig.preset("default"), num_timesteps=steps, num_evals=steps // eval_every, seed=seed)
     log: list[tuple[int, float, float]] = []
 
     def progress(step, seconds, m):
@@ -139,33 +142,52 @@ def jaxuwb_time_to_threshold(threshold: float, seed: int):
     return (hit[0] if hit else None), log, res.seconds
 
 
+def _fresh_process(fn, *args):
+    """``fn(*args)`` in a new (spawned) Python process."""
+    with concurrent.futures.ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        return pool.submit(fn, *args).result()
+
+
 def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--threshold", type=float, default=270.0, help="eval episode return to reach (max ≈ 300)")
-    ap.add_argument("--max-minutes", type=float, default=20.0, help="cap on SB3's wall-clock")
-    ap.add_argument("--eval-every", type=int, default=1000, help="SB3 env steps between evaluations (not timed)")
-    ap.add_argument("--eval-episodes", type=int, default=10)
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--max-minutes", type=float, default=20.0, help="cap on SB3's wall-clock per seed")
+    ap.add_argument("--eval-every", type=int, default=1000, help="env steps between evaluations (SB3's not timed)")
+    ap.add_argument("--eval-episodes", type=int, default=10, help="SB3 evaluation episodes (jaxuwb: 128 in one batch)")
+    ap.add_argument("--jaxuwb-steps", type=int, default=40_000, help="length of each jaxuwb run (env steps)")
+    ap.add_argument("--seeds", default="0,1,2", help="comma-separated seeds; each method runs once per seed")
     args = ap.parse_args(argv)
     import torch
 
-    print(f"threshold: eval return {args.threshold}; torch {torch.__version__} with {torch.get_num_threads()} threads; jax {jax.__version__}")
-    print("jaxuwb (Brax SAC, default preset):", flush=True)
-    ours, _, ours_total = jaxuwb_time_to_threshold(args.threshold, args.seed)
-    print("Stable-Baselines3 SAC (paper settings):", flush=True)
-    theirs, log, theirs_total = sb3_time_to_threshold(args.threshold, 60 * args.max_minutes, args.eval_every, args.eval_episodes, args.seed)
+    seeds = [int(s) for s in args.seeds.split(",")]
+    print(f"threshold: eval return {args.threshold}; torch {torch.__version__} with {torch.get_num_threads()} threads; jax {jax.__version__}; seeds {seeds}")
+    rows = []
+    for seed in seeds:
+        # every run in a fresh interpreter: nothing compiled or cached by an earlier run helps it
+        print(f"seed {seed}: jaxuwb (Brax SAC, default preset)", flush=True)
+        ours, _, ours_total = _fresh_process(jaxuwb_time_to_threshold, args.threshold, seed, args.jaxuwb_steps, args.eval_every)
+        print(f"seed {seed}: Stable-Baselines3 SAC (paper settings)", flush=True)
+        theirs, _, theirs_total = _fresh_process(sb3_time_to_threshold, args.threshold, 60 * args.max_minutes, args.eval_every, args.eval_episodes, seed)
+        rows.append((seed, ours, ours_total, theirs, theirs_total))
 
-    print(f"\n{'method':<34}{'env steps':>12}{'wall-clock (s)':>16}")
-    print(f"{'jaxuwb Brax SAC (default preset)':<34}{ours[0] if ours else '—':>12}{(f'{ours[1]:.1f}' if ours else 'not reached'):>16}")
-    if theirs:
-        print(f"{'SB3 SAC (paper settings)':<34}{theirs[0]:>12}{theirs[1]:>16.1f}")
+    def cell(hit, total):
+        return f"{hit[0]:>9,} {hit[1]:>8.1f}" if hit else f"{'—':>9} {'> ' + format(total, '.0f'):>8}"
+
+    print(f"\n{'seed':>4}  {'jaxuwb steps':>12} {'s':>8}  {'SB3 steps':>9} {'s':>8}  {'ratio':>6}")
+    ratios = []
+    for seed, ours, ours_total, theirs, theirs_total in rows:
+        ratio = (theirs[1] if theirs else theirs_total) / ours[1] if ours else float("nan")
+        ratios.append(ratio)
+        mark = "" if theirs else "  (SB3 did not reach it: a lower bound)"
+        print(f"{seed:>4}  {cell(ours, ours_total):>21}  {cell(theirs, theirs_total):>18}  {ratio:>5.1f}×{mark}")
+    t_ours = [r[1][1] for r in rows if r[1]]
+    t_theirs = [r[3][1] if r[3] else r[4] for r in rows]
+    if len(t_ours) == len(rows):
+        print(f"median wall-clock to {args.threshold:g}: jaxuwb {np.median(t_ours):.1f} s, SB3 {np.median(t_theirs):.1f} s "
+              f"→ jaxuwb is {np.median(t_theirs) / np.median(t_ours):.1f}× faster (per-seed ratios {', '.join(f'{r:.1f}' for r in ratios)})")
     else:
-        best = max((r for _, _, r in log), default=float("nan"))
-        print(f"{'SB3 SAC (paper settings)':<34}{log[-1][0] if log else 0:>12}{'> ' + f'{theirs_total:.0f}':>16}   (not reached; best return {best:.1f})")
-    if ours:
-        bound = theirs[1] if theirs else theirs_total
-        print(f"jaxuwb reaches the threshold {bound / ours[1]:.1f}× {'faster' if theirs else 'faster at least (SB3 stopped at the cap)'}")
-    return {"jaxuwb": ours, "sb3": theirs, "sb3_log": log}
+        print("jaxuwb did not reach the threshold in every run")
+    return {"rows": rows, "ratios": ratios}
 
 
 if __name__ == "__main__":

@@ -115,11 +115,11 @@ class TrainConfig:
     q_hidden: tuple[int, ...] = (64, 64)
     learning_rate: float = 1e-3
     discounting: float = 0.99
-    batch_size: int = 256
+    batch_size: int = 128
     grad_updates_per_step: int = 32
     min_replay_size: int = 2048
     max_replay_size: int = 1_000_000
-    reward_scaling: float = 1.0
+    reward_scaling: float = 10.0
     tau: float = 0.005
     num_evals: int = 16
     num_eval_envs: int = 128
@@ -139,15 +139,16 @@ class TrainConfig:
 
     @classmethod
     def preset(cls, name: str = "default", **overrides: Any) -> "TrainConfig":
-        """``default``: sized for a 2-core CPU by measurement — 2×64 ReLU, Adam 1e-3, 64 envs,
-        32 updates per 64 env steps, 200 k env steps (benchmarks/train_vs_sb3.py, README).
-        ``paper``: the source method's 3×256 ReLU networks, Adam 3e-4, γ 0.99, batch 256."""
+        """``default``: sized for a 2-core CPU by measurement — 2×64 ReLU, Adam 1e-3, batch 128,
+        rewards scaled ×10, 64 envs, 32 updates per 64 env steps, 200 k env steps
+        (benchmarks/train_vs_sb3.py, README). ``paper``: the source method's 3×256 ReLU
+        networks, Adam 3e-4, γ 0.99, batch 256, unscaled rewards."""
         if name == "default":
             base = cls()
         elif name == "paper":
             base = cls(
                 policy_hidden=(256, 256, 256), q_hidden=(256, 256, 256), learning_rate=3e-4, discounting=0.99,
-                batch_size=256, num_envs=16, grad_updates_per_step=4, min_replay_size=8192,
+                batch_size=256, num_envs=16, grad_updates_per_step=4, min_replay_size=8192, reward_scaling=1.0,
             )
         else:
             raise ValueError(f"unknown preset {name!r}; valid: {', '.join(cls.PRESETS)}")
