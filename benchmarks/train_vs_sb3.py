@@ -1,7 +1,7 @@
 """Training speed: jaxuwb (Brax SAC on device) vs Stable-Baselines3 SAC (the source method's stack).
 
     pip install -e ".[bench]"   # stable-baselines3, gymnasium, torch (CPU build)
-    python -m benchmarks.train_vs_sb3 [--threshold 270] [--seeds 0,1,2] [--max-minutes 20]
+    python -m benchmarks.train_vs_sb3 [--threshold 270] [--seeds 0,1,2,3,4] [--max-minutes 20]
 
 Both train on the same environment (``UWBEnv``, default ``EnvConfig``): jaxuwb with its
 default preset's hyperparameters (in runs of ``--jaxuwb-steps`` env steps); SB3 with the paper's settings (3×256 ReLU, Adam 3e-4, γ 0.99, batch 256,
@@ -155,7 +155,7 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--eval-every", type=int, default=1000, help="env steps between evaluations (SB3's not timed)")
     ap.add_argument("--eval-episodes", type=int, default=10, help="SB3 evaluation episodes (jaxuwb: 128 in one batch)")
     ap.add_argument("--jaxuwb-steps", type=int, default=40_000, help="length of each jaxuwb run (env steps)")
-    ap.add_argument("--seeds", default="0,1,2", help="comma-separated seeds; each method runs once per seed")
+    ap.add_argument("--seeds", default="0,1,2,3,4", help="comma-separated seeds; each method runs once per seed")
     args = ap.parse_args(argv)
     import torch
 
