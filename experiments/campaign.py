@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import time
 from pathlib import Path
 
@@ -24,7 +25,8 @@ from jaxuwb import evaluation, plots
 from jaxuwb.scenarios import SCENARIOS, scenario
 
 DISTANCES_CM = tuple(round(100 * d) for d in evaluation.DISTANCES_M)
-COLUMNS = ("method", "scenario", "distance_cm", "mu_cm", "sigma_cm", "n_realizations", "collision_fraction")
+COLUMNS = ("method", "scenario", "distance_cm", "mu_cm", "sigma_cm", "median_cm", "p95_cm", "n_realizations",
+           "collision_fraction", "nonconverged_fraction")
 #: active method → its static twin
 TWINS = {"AUL-IS": "SUL-IS", "AUL-EQ": "SUL-EQ", "GEO-IS": "SUL-IS"}
 
@@ -51,10 +53,10 @@ def run_cells(methods, distances_cm, n_realizations, seed=0, log=print):
         ctrl = evaluation.controller(m)
         for name in SCENARIOS:
             r = evaluation.rollout_cells(ctrl, [scenario(name, d / 100) for d in distances_cm], n_realizations, seed)
-            err = np.asarray(r.error)
-            col = np.asarray(r.collision)
+            err, col, conv = np.asarray(r.error), np.asarray(r.collision), np.asarray(r.converged)
             for i, d in enumerate(distances_cm):
-                rows.append(dict(method=m, scenario=name, distance_cm=d, mu_cm=100 * err[i].mean(), sigma_cm=100 * err[i].std(), n_realizations=n_realizations, collision_fraction=col[i].mean()))
+                stats = evaluation.CellStats.of(err[i], col[i], conv[i])
+                rows.append(dict(method=m, scenario=name, distance_cm=d, n_realizations=n_realizations, **dataclasses.asdict(stats)))
             done += 1
             el = time.perf_counter() - t0
             log(f"[{el:6.1f} s] {m:7s} {name:7s} done ({done}/{total}, ETA {el / done * (total - done):5.0f} s)")
@@ -82,6 +84,11 @@ def markdown(rows, methods, distances_cm) -> str:
                 txt = f"{r['mu_cm']:.1f} / {r['sigma_cm']:.1f}"
                 parts.append(f"**{txt}**" if r["mu_cm"] == best[s] else txt)
             lines.append(f"| {d:g} | {m} | " + " | ".join(parts) + " |")
+    lines += ["", "## Error median / 95th percentile (cm)", "", head, "|---|---|" + "---:|" * len(SCENARIOS)]
+    for d in distances_cm:
+        for m in methods:
+            parts = [f"{cell[(m, s, d)]['median_cm']:.1f} / {cell[(m, s, d)]['p95_cm']:.1f}" for s in SCENARIOS]
+            lines.append(f"| {d:g} | {m} | " + " | ".join(parts) + " |")
     pairs = [(a, s) for a, s in TWINS.items() if a in methods and s in methods]
     if pairs:
         lines += ["", "## Error reduction of each active method over its static twin (%)", "", "| D (cm) | method | " + " | ".join(SCENARIOS) + " |", "|---|---|" + "---:|" * len(SCENARIOS)]
@@ -90,7 +97,9 @@ def markdown(rows, methods, distances_cm) -> str:
                 red = [100 * (1 - cell[(a, s, d)]["mu_cm"] / cell[(st, s, d)]["mu_cm"]) for s in SCENARIOS]
                 lines.append(f"| {d:g} | {a} vs {st} | " + " | ".join(f"{v:.0f}" for v in red) + " |")
     coll = max(r["collision_fraction"] for r in rows)
-    lines += ["", f"Largest fraction of steps in collision over all cells: {coll:.4f}."]
+    nonconv = max(r["nonconverged_fraction"] for r in rows)
+    lines += ["", f"Largest fraction of steps in collision over all cells: {coll:.4f}.",
+              f"Largest fraction of NLLS fixes flagged not converged over all cells: {nonconv:.4f}."]
     return "\n".join(lines) + "\n"
 
 

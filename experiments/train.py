@@ -1,40 +1,38 @@
 """Train the active localization policy (AUL) with Brax SAC — the project's main job.
 
-    python -m experiments.train [--anchors IS|EQ] [--preset default|paper] [--steps N] [--seed S] [--out DIR]
+    python -m experiments.train [--anchors IS|EQ] [--preset default|paper] [--reward aligned|paper]
+                                [--steps N] [--seeds S [S ...]] [--out DIR]
 
 Prints live progress (env steps, evaluation return, steps/s, ETA) and writes a run directory:
 ``config.json``, ``policy.npz`` (load with ``jaxuwb.policy.load``), ``metrics.jsonl`` and
 ``metrics.csv`` (one row per evaluation), ``training_curve.png`` and ``summary.md`` — the
 policy's MLE on the 85 cm scenarios next to the static baseline.
+
+With several ``--seeds`` every seed trains in this one process (later seeds reuse the
+compiled programs) into ``DIR/s<seed>/``, and ``DIR/seeds.csv`` / ``DIR/seeds.md`` give each
+seed's MLE on the six 85 cm scenarios with mean ± std and min–max over seeds, plus the
+seed selected by :func:`select_seed` — the median final training-env evaluation return,
+a rule that never looks at the evaluation scenarios.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
-import dataclasses
+import io
 import json
 import time
 from pathlib import Path
 
 import numpy as np
 
-from jaxuwb import evaluation, plots, policy
-from jaxuwb.dynamics import EnvConfig
+from jaxuwb import configio, evaluation, fileio, plots, policy
+from jaxuwb.dynamics import REWARDS, EnvConfig
 from jaxuwb.scenarios import SCENARIOS
 from jaxuwb.training import TrainConfig, train
 
-
 #: ``--smoke``: the smallest run that exercises every stage.
 SMOKE = dict(num_timesteps=600, num_envs=4, batch_size=16, min_replay_size=64, max_replay_size=2000, grad_updates_per_step=2, num_evals=2, num_eval_envs=4)
-
-
-def _jsonable(obj):
-    if dataclasses.is_dataclass(obj):
-        return {"type": type(obj).__name__, **{f.name: _jsonable(getattr(obj, f.name)) for f in dataclasses.fields(obj)}}
-    if isinstance(obj, (tuple, list)):
-        return [_jsonable(v) for v in obj]
-    return obj
 
 
 def fmt_time(seconds: float) -> str:
@@ -52,31 +50,22 @@ def summarize(checkpoint: Path, anchors: str, distance: float = 0.85, n_realizat
     return rows
 
 
-def main(argv: list[str] | None = None) -> Path:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--anchors", choices=["IS", "EQ"], default="IS")
-    ap.add_argument("--preset", choices=list(TrainConfig.PRESETS), default="default")
-    ap.add_argument("--steps", type=int, default=None, help="env steps (default: the preset's)")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--evals", type=int, default=None, help="evaluations during training (progress lines)")
-    ap.add_argument("--out", type=Path, default=None, help="run directory (default runs/<anchors>-<preset>-s<seed>)")
-    ap.add_argument("--summary-realizations", type=int, default=200)
-    ap.add_argument("--smoke", action="store_true", help="tiny envs/batches/episodes: checks the pipeline end to end in seconds (CI)")
-    args = ap.parse_args(argv)
+def _csv_text(rows: list[dict]) -> str:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
+    w.writeheader()
+    w.writerows(rows)
+    return buf.getvalue()
 
-    overrides = dict(env=EnvConfig(anchors=args.anchors), seed=args.seed)
-    if args.smoke:
-        overrides.update(SMOKE, env=EnvConfig(anchors=args.anchors, episode_steps=50))
-    if args.steps is not None:
-        overrides["num_timesteps"] = args.steps
-    if args.evals is not None:
-        overrides["num_evals"] = args.evals
-    cfg = TrainConfig.preset(args.preset, **overrides)
-    out = args.out or Path("runs") / f"{args.anchors}-{args.preset}-s{args.seed}"
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "config.json").write_text(json.dumps({"preset": args.preset, "train": _jsonable(cfg)}, indent=2))
-    print(f"training AUL-{args.anchors} ({args.preset} preset): {cfg.num_timesteps:,} env steps, {cfg.num_envs} envs, "
-          f"networks {cfg.policy_hidden}/{cfg.q_hidden}, {cfg.grad_updates_per_step} updates per env step → {out}", flush=True)
+
+def run(cfg: TrainConfig, out: Path, label: str, summary_realizations: int) -> dict:
+    """Train ``cfg`` into run directory ``out``; returns the run's record (seed, return, MLE per scenario)."""
+    anchors = cfg.env.anchors if isinstance(cfg.env.anchors, str) else "custom"
+    fileio.write_text(out / "config.json", json.dumps({"preset": label, "train": configio.to_dict(cfg)}, indent=2))
+    updates_per_env_step = cfg.grad_updates_per_step / cfg.num_envs
+    print(f"training AUL-{anchors} ({label}, seed {cfg.seed}): {cfg.num_timesteps:,} env steps, {cfg.num_envs} envs, "
+          f"networks {cfg.policy_hidden}/{cfg.q_hidden}, {cfg.grad_updates_per_step} gradient updates per {cfg.num_envs} env steps "
+          f"({updates_per_env_step:g} per env step) → {out}", flush=True)
 
     rows: list[dict] = []
     last = {"step": 0, "t": 0.0}
@@ -87,34 +76,128 @@ def main(argv: list[str] | None = None) -> Path:
         last.update(step=step, t=seconds)
         row = {"step": step, "seconds": round(seconds, 2), "eval_return": m.get("eval/episode_reward"), "eval_return_std": m.get("eval/episode_reward_std"), "eval_episode_length": m.get("eval/avg_episode_length"), "steps_per_s": rate}
         rows.append(row)
-        eta_s = fmt_time(eta) if np.isfinite(eta) else "compiling"
-        print(f"[{fmt_time(seconds)}] step {step:>9,}/{cfg.num_timesteps:,}  eval return {row['eval_return']:7.1f} ± {row['eval_return_std'] or 0:5.1f}  "
+        eta_s = fmt_time(max(eta, 0.0)) if np.isfinite(eta) else "compiling"
+        shown = min(step, cfg.num_timesteps)
+        print(f"[{fmt_time(seconds)}] step {shown:>9,}/{cfg.num_timesteps:,}  eval return {row['eval_return']:7.1f} ± {row['eval_return_std'] or 0:5.1f}  "
               f"{rate:8,.0f} steps/s  ETA {eta_s}", flush=True)
 
     result = train(cfg, progress)
-    ckpt = policy.save(out / "policy.npz", policy.PolicySpec.from_env(cfg.env, cfg.policy_hidden), result.params[1], extra={"train_seconds": result.seconds, "steps": cfg.num_timesteps, "seed": cfg.seed, "preset": args.preset})
-    with open(out / "metrics.jsonl", "w") as f:
-        for r in rows:
-            f.write(json.dumps(r) + "\n")
-    with open(out / "metrics.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    fig = plots.training_curve([r["step"] for r in rows], [r["eval_return"] for r in rows], [r["eval_return_std"] or 0 for r in rows], [r["seconds"] for r in rows], title=f"AUL-{args.anchors}, {args.preset} preset")
-    fig.savefig(out / "training_curve.png", dpi=120)
+    ckpt = policy.save(out / "policy.npz", policy.PolicySpec.from_env(cfg.env, cfg.policy_hidden), result.params[1],
+                       extra={"train_seconds": result.seconds, "steps": cfg.num_timesteps, "seed": cfg.seed, "preset": label})
+    fileio.write_text(out / "metrics.jsonl", "".join(json.dumps(r) + "\n" for r in rows))
+    fileio.write_text(out / "metrics.csv", _csv_text(rows))
+    fig = plots.training_curve([r["step"] for r in rows], [r["eval_return"] for r in rows], [r["eval_return_std"] or 0 for r in rows], [r["seconds"] for r in rows], title=f"AUL-{anchors}, {label}, seed {cfg.seed}")
+    fileio.atomic_write(out / "training_curve.png", lambda f: fig.savefig(f, format="png", dpi=120))
     plots.plt.close(fig)
     print(f"trained in {fmt_time(result.seconds)} (compile included); checkpoint {ckpt}", flush=True)
 
-    summary = summarize(ckpt, args.anchors, n_realizations=args.summary_realizations)
-    lines = [f"# AUL-{args.anchors} ({args.preset}, seed {args.seed}): MLE at 85 cm, {args.summary_realizations} realizations", "",
-             f"| scenario | AUL-{args.anchors} μ ± σ (cm) | SUL-{args.anchors} μ ± σ (cm) | reduction |", "|---|---:|---:|---:|"]
+    summary = summarize(ckpt, anchors if anchors in ("IS", "EQ") else "IS", n_realizations=summary_realizations)
+    lines = [f"# AUL-{anchors} ({label}, seed {cfg.seed}): MLE at 85 cm, {summary_realizations} realizations", "",
+             f"| scenario | AUL-{anchors} μ ± σ (cm) | SUL static twin μ ± σ (cm) | reduction |", "|---|---:|---:|---:|"]
     for r in summary:
         red = 100 * (1 - r["policy_mu_cm"] / r["static_mu_cm"])
         lines.append(f"| {r['scenario']} | {r['policy_mu_cm']:.1f} ± {r['policy_sigma_cm']:.1f} | {r['static_mu_cm']:.1f} ± {r['static_sigma_cm']:.1f} | {red:.0f} % |")
     text = "\n".join(lines) + f"\n\ntraining time {fmt_time(result.seconds)} (compile included)\n"
-    (out / "summary.md").write_text(text)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    fileio.write_text(out / "summary.md", text)
+    fileio.write_text(out / "summary.json", json.dumps(summary, indent=2))
     print("\n" + text, flush=True)
+    record = {"seed": cfg.seed, "train_seconds": round(result.seconds, 1), "final_eval_return": rows[-1]["eval_return"]}
+    record.update({f"{r['scenario']}_cm": r["policy_mu_cm"] for r in summary})
+    record["max_collision_fraction"] = max(r["policy_collision_fraction"] for r in summary)
+    return record
+
+
+def select_seed(records: list[dict]) -> int:
+    """The shipping rule: the seed whose final training-env evaluation return is the median
+    (the lower median for an even count). It never looks at the evaluation scenarios."""
+    ranked = sorted(records, key=lambda r: (r["final_eval_return"], r["seed"]))
+    return ranked[(len(ranked) - 1) // 2]["seed"]
+
+
+def seeds_report(records: list[dict], label: str, wall_seconds: float) -> tuple[str, str]:
+    """``seeds.csv`` and ``seeds.md`` texts for the per-seed records of :func:`run`."""
+    cols = [f"{s}_cm" for s in SCENARIOS]
+    chosen = select_seed(records)
+    md = [f"# {label}: {len(records)} seeds, MLE (cm) at 85 cm", "",
+          "| seed | final eval return | " + " | ".join(SCENARIOS) + " | max collision fraction | train time |",
+          "|---:|---:|" + "---:|" * len(SCENARIOS) + "---:|---:|"]
+    for r in records:
+        mark = " (selected)" if r["seed"] == chosen else ""
+        md.append(f"| {r['seed']}{mark} | {r['final_eval_return']:.1f} | " + " | ".join(f"{r[c]:.2f}" for c in cols)
+                  + f" | {r['max_collision_fraction']:.4f} | {fmt_time(r['train_seconds'])} |")
+    vals = np.array([[r[c] for c in cols] for r in records])
+    md.append("| **mean ± std** | | " + " | ".join(f"**{m:.2f} ± {s:.2f}**" for m, s in zip(vals.mean(0), vals.std(0))) + " | | |")
+    md.append("| min – max | | " + " | ".join(f"{lo:.2f} – {hi:.2f}" for lo, hi in zip(vals.min(0), vals.max(0))) + " | | |")
+    md.append("| spread (max − min) | | " + " | ".join(f"{hi - lo:.2f}" for lo, hi in zip(vals.min(0), vals.max(0))) + " | | |")
+    md += ["", f"Selected for shipping: seed {chosen} — the median final training-env evaluation return "
+           "(a rule that never looks at the evaluation scenarios).",
+           f"Wall-clock for all {len(records)} seeds in one process: {fmt_time(wall_seconds)}."]
+    summary_rows = [dict(seed="mean", **{c: float(vals[:, i].mean()) for i, c in enumerate(cols)}),
+                    dict(seed="std", **{c: float(vals[:, i].std()) for i, c in enumerate(cols)}),
+                    dict(seed="min", **{c: float(vals[:, i].min()) for i, c in enumerate(cols)}),
+                    dict(seed="max", **{c: float(vals[:, i].max()) for i, c in enumerate(cols)})]
+    fields = ["seed", "final_eval_return", "train_seconds", *cols, "max_collision_fraction", "selected"]
+    csv_rows = [dict(r, selected=int(r["seed"] == chosen)) for r in records] + summary_rows
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=fields, lineterminator="\n", restval="")
+    w.writeheader()
+    w.writerows({k: (f"{v:.4f}" if isinstance(v, float) else v) for k, v in row.items()} for row in csv_rows)
+    return buf.getvalue(), "\n".join(md) + "\n"
+
+
+def main(argv: list[str] | None = None) -> Path:
+    ap = argparse.ArgumentParser(prog="python -m experiments.train", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--anchors", choices=["IS", "EQ"], default="IS", help="anchor layout (default: %(default)s)")
+    ap.add_argument("--preset", choices=list(TrainConfig.PRESETS), default="default", help="training preset (default: %(default)s)")
+    ap.add_argument("--reward", choices=list(REWARDS), default=None,
+                    help="reward objective (default: the preset's — aligned for default, paper for paper)")
+    ap.add_argument("--steps", type=int, default=None, help="env steps (default: the preset's)")
+    ap.add_argument("--seed", type=int, default=None, help="one seed (default: 0)")
+    ap.add_argument("--seeds", type=int, nargs="+", default=None, help="several seeds, trained one after another in this process")
+    ap.add_argument("--evals", type=int, default=None, help="evaluations during training (progress lines)")
+    ap.add_argument("--out", type=Path, default=None, help="run directory (default runs/<anchors>-<preset>[-<reward>]-s<seed>, or …-seeds)")
+    ap.add_argument("--summary-realizations", type=int, default=200, help="realizations per 85 cm scenario in the summary (default: %(default)s)")
+    ap.add_argument("--smoke", action="store_true", help="tiny envs/batches/episodes: checks the pipeline end to end in seconds (CI)")
+    args = ap.parse_args(argv)
+    if args.seed is not None and args.seeds is not None:
+        ap.error("give --seed or --seeds, not both")
+    seeds = args.seeds if args.seeds is not None else [0 if args.seed is None else args.seed]
+    if len(set(seeds)) != len(seeds) or any(not 0 <= s < 2**32 for s in seeds):
+        ap.error("seeds must be distinct integers in [0, 2**32)")
+    if args.summary_realizations < 1:
+        ap.error("--summary-realizations must be >= 1")
+
+    overrides: dict = dict(env=EnvConfig(anchors=args.anchors))
+    if args.smoke:
+        overrides.update(SMOKE, env=EnvConfig(anchors=args.anchors, episode_steps=50))
+    if args.steps is not None:
+        overrides["num_timesteps"] = args.steps
+    if args.evals is not None:
+        overrides["num_evals"] = args.evals
+    try:
+        configs = [TrainConfig.preset(args.preset, reward=args.reward, seed=s, **overrides) for s in seeds]
+    except ValueError as e:
+        ap.error(str(e))
+    reward = args.reward or TrainConfig.PRESET_REWARDS[args.preset]
+    label = args.preset if reward == TrainConfig.PRESET_REWARDS[args.preset] else f"{args.preset} preset, {reward} reward"
+    stem = f"{args.anchors}-{args.preset}" + ("" if reward == TrainConfig.PRESET_REWARDS[args.preset] else f"-{reward}")
+    if len(seeds) == 1:
+        out = args.out or Path("runs") / f"{stem}-s{seeds[0]}"
+        run(configs[0], out, label, args.summary_realizations)
+        return out
+
+    out = args.out or Path("runs") / f"{stem}-seeds"
+    t0 = time.perf_counter()
+    records = []
+    for i, cfg in enumerate(configs):
+        print(f"=== seed {cfg.seed} ({i + 1}/{len(configs)}) ===", flush=True)
+        records.append(run(cfg, out / f"s{cfg.seed}", label, args.summary_realizations))
+    wall = time.perf_counter() - t0
+    csv_text, md = seeds_report(records, f"AUL-{args.anchors} ({label})", wall)
+    fileio.write_text(out / "seeds.csv", csv_text)
+    fileio.write_text(out / "seeds.md", md)
+    print("\n" + md, flush=True)
     return out
 
 

@@ -6,6 +6,8 @@ argument is concrete, since a traced value cannot raise.
 
 from __future__ import annotations
 
+import math
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -36,3 +38,33 @@ def point_array(p, name: str = "p") -> jax.Array:
     if is_concrete(p) and not np.all(np.isfinite(np.asarray(p))):
         raise ValueError(f"{name} contains NaN or inf")
     return jnp.asarray(p, jnp.result_type(float))
+
+
+def number(name: str, value, *, minimum: float | None = None, maximum: float | None = None,
+           strict: bool = False, finite: bool = True) -> float:
+    """``value`` as a Python float: accepts Python and NumPy real scalars (not bools), rejects
+    None, strings, complex, NaN and (``finite``) ±inf, and values outside ``[minimum, maximum]``
+    (``strict``: outside ``(minimum, maximum)``). Raises ``ValueError`` naming ``name``."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} must be a real number, got {value!r}")
+    v = float(value)
+    if math.isnan(v) or (finite and math.isinf(v)):
+        raise ValueError(f"{name} must be a finite number, got {value!r}")
+    lo_bad = minimum is not None and (v <= minimum if strict else v < minimum)
+    hi_bad = maximum is not None and (v >= maximum if strict else v > maximum)
+    if lo_bad or hi_bad:
+        lo = "-inf" if minimum is None else f"{minimum:g}"
+        hi = "inf" if maximum is None else f"{maximum:g}"
+        interval = f"({lo}, {hi})" if strict else f"[{lo}, {hi}]"
+        raise ValueError(f"{name} must be in {interval}, got {value!r}")
+    return v
+
+
+def integer(name: str, value, *, minimum: int | None = None) -> int:
+    """``value`` as a Python int: accepts Python and NumPy integers (not bools or floats)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{name} must be an integer, got {value!r}")
+    v = int(value)
+    if minimum is not None and v < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return v

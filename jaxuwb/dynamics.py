@@ -26,20 +26,29 @@ Action (2 values in [−1, 1], clipped): ``[0]`` forward speed v = a0·v_max (m/
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Union
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxuwb import _checks, configio
 from jaxuwb import anchors as _anchors
 from jaxuwb import threefry
-from jaxuwb.loss import AdmissibleRegion, LossBounds, LossParams, _loss, loss_bounds
+from jaxuwb.loss import AdmissibleRegion, LossBounds, LossParams, _loss, alpha_for_minimum, loss_bounds
 from jaxuwb.ranging import RangeNoise, draws_per_range, perturb, true_ranges
 from jaxuwb.scenarios import Scenario, TagMotion, TrainingMotion, tag_position
 
 Motion = Union[TrainingMotion, Scenario]
+
+#: Named reward objectives for :meth:`EnvConfig.with_reward`.
+REWARDS: tuple[str, ...] = ("aligned", "paper")
+#: Where the ``aligned`` reward's ℓ has its minimum: metres in front of the AnchorBot.
+#: The closest 5 cm grid point that a controller holding the tag there keeps ≥ 5 cm clear of
+#: the collision disk over 256 training-distribution episodes (experiments.choose_objective).
+ALIGNED_HOLD_DISTANCE = 0.60
+#: Outer radius (m) of the region the ``aligned`` reward normalises ℓ over.
+ALIGNED_R_MAX = 1.5
 
 
 @dataclasses.dataclass(frozen=True)
@@ -71,29 +80,52 @@ class EnvConfig:
     loss: LossParams = LossParams()
 
     def __post_init__(self):
-        def positive(name):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ValueError(f"EnvConfig.{name} must be > 0, got {v!r}")
-
         for name in ("t_s", "v_max", "omega_max", "d_m", "r_max"):
-            positive(name)
+            object.__setattr__(self, name, _checks.number(f"EnvConfig.{name}", getattr(self, name), minimum=0.0, strict=True))
         for name in ("k_u", "k_c"):
-            if not getattr(self, name) >= 0:
-                raise ValueError(f"EnvConfig.{name} must be >= 0, got {getattr(self, name)!r}")
-        if not (isinstance(self.history, int) and self.history >= 1):
-            raise ValueError(f"EnvConfig.history must be an integer >= 1, got {self.history!r}")
-        if not (isinstance(self.episode_steps, int) and self.episode_steps >= 1):
-            raise ValueError(f"EnvConfig.episode_steps must be an integer >= 1, got {self.episode_steps!r}")
+            object.__setattr__(self, name, _checks.number(f"EnvConfig.{name}", getattr(self, name), minimum=0.0))
+        for name in ("history", "episode_steps"):
+            object.__setattr__(self, name, _checks.integer(f"EnvConfig.{name}", getattr(self, name), minimum=1))
         if self.d_m >= self.r_max:
             raise ValueError(f"EnvConfig.d_m ({self.d_m}) must be < r_max ({self.r_max})")
-        if not isinstance(self.motion, (TrainingMotion, Scenario)):
-            raise ValueError(f"EnvConfig.motion must be a TrainingMotion or Scenario, got {self.motion!r}")
+        for name, kind in (("noise", RangeNoise), ("loss", LossParams), ("motion", (TrainingMotion, Scenario))):
+            if not isinstance(getattr(self, name), kind):
+                valid = " or ".join(k.__name__ for k in (kind if isinstance(kind, tuple) else (kind,)))
+                raise ValueError(f"EnvConfig.{name} must be a {valid}, got {getattr(self, name)!r}")
+        if not isinstance(self.terminate_on_collision, (bool, np.bool_)):
+            raise ValueError(f"EnvConfig.terminate_on_collision must be a bool, got {self.terminate_on_collision!r}")
+        object.__setattr__(self, "terminate_on_collision", bool(self.terminate_on_collision))
         if isinstance(self.anchors, str):
             _anchors.get(self.anchors)
         else:
             object.__setattr__(self, "anchors", tuple(tuple(float(c) for c in a) for a in self.anchors))
             _anchors.layout(self.anchors)
+
+    def with_reward(self, name: str) -> "EnvConfig":
+        """This config with the named reward objective (:data:`REWARDS`).
+
+        ``"paper"``: SPEC §7 as published — α = 10 (ℓ's minimum at 0.85 m for IS) and ℓ
+        normalised over 0.35–3 m. ``"aligned"``: the same reward form, with α solved so that
+        ℓ's minimum lies at :data:`ALIGNED_HOLD_DISTANCE` in front (where the simulated error
+        is lowest with a collision margin; see the README's "Choosing the objective") and ℓ
+        normalised over ``d_m``–:data:`ALIGNED_R_MAX`, which makes the reward 2.7× steeper
+        around that minimum than the effort penalty is.
+        """
+        if name == "paper":
+            return dataclasses.replace(self, loss=LossParams(), r_max=3.0)
+        if name == "aligned":
+            alpha = alpha_for_minimum(self.anchor_array, ALIGNED_HOLD_DISTANCE)
+            return dataclasses.replace(self, loss=LossParams(alpha=round(alpha, 4)), r_max=ALIGNED_R_MAX)
+        raise ValueError(f"unknown reward {name!r}; valid: {', '.join(REWARDS)}")
+
+    def to_dict(self) -> dict:
+        """JSON-ready form (see :mod:`jaxuwb.configio`)."""
+        return configio.to_dict(self)
+
+    @staticmethod
+    def from_dict(data: dict) -> "EnvConfig":
+        """Inverse of :meth:`to_dict`; ``ValueError`` for anything that is not a valid EnvConfig."""
+        return configio.from_dict(data, expect="EnvConfig")
 
     @property
     def anchor_array(self) -> np.ndarray:
@@ -138,9 +170,22 @@ def wrap_angle(theta: jax.Array) -> jax.Array:
     return jnp.pi - jnp.mod(jnp.pi - theta, 2 * jnp.pi)
 
 
+def clean_action(action: jax.Array) -> jax.Array:
+    """The action the robot executes: clipped to [−1, 1]; a NaN entry becomes 0 (stop that
+    wheel command), since ``jnp.clip`` would pass NaN on and poison the whole episode."""
+    return jnp.where(jnp.isnan(action), 0.0, jnp.clip(action, -1.0, 1.0))
+
+
+def safe_norm(x: jax.Array) -> jax.Array:
+    """‖x‖ over the last axis with a finite gradient (0) at x = 0, where ``jnp.linalg.norm``'s is NaN."""
+    sq = jnp.sum(x * x, axis=-1)
+    pos = sq > 0
+    return jnp.where(pos, jnp.sqrt(jnp.where(pos, sq, 1.0)), 0.0)
+
+
 def unicycle(pose: jax.Array, action: jax.Array, config: EnvConfig) -> jax.Array:
-    """One Euler step: x += t_s·v·cos θ, y += t_s·v·sin θ, θ += t_s·ω (action clipped to [−1, 1])."""
-    a = jnp.clip(action, -1.0, 1.0)
+    """One Euler step: x += t_s·v·cos θ, y += t_s·v·sin θ, θ += t_s·ω (action through :func:`clean_action`)."""
+    a = clean_action(action)
     v, w = a[0] * config.v_max, a[1] * config.omega_max
     x, y, th = pose[0], pose[1], pose[2]
     return jnp.stack([x + config.t_s * v * jnp.cos(th), y + config.t_s * v * jnp.sin(th), th + config.t_s * w])
@@ -160,8 +205,7 @@ def in_collision(tag: jax.Array, config: EnvConfig) -> jax.Array:
 
 def reward(tag: jax.Array, action: jax.Array, config: EnvConfig, bounds: LossBounds) -> tuple[jax.Array, jax.Array]:
     """SPEC §7 reward and the collision flag for tag position ``tag`` in B and ``action``."""
-    a = jnp.clip(action, -1.0, 1.0)
-    norm_a = jnp.linalg.norm(a)
+    norm_a = safe_norm(clean_action(action))
     r_u = norm_a / (1.0 + norm_a)
     ell = _loss(tag, jnp.asarray(config.anchor_array, jnp.float32), config.loss)
     r_l = jnp.maximum(0.0, 1.0 - (ell - bounds.min) / (bounds.max - bounds.min))

@@ -24,7 +24,8 @@ class UWBEnv(Env):
     ``reset(rng)`` takes a raw ``PRNGKey`` (uint32 ``(2,)``, as Brax passes them);
     ``step(state, action)`` takes an action of shape ``(2,)``. ``state.pipeline_state`` is a
     :class:`jaxuwb.dynamics.EnvState`; ``state.metrics`` holds ``collision`` (0/1) and
-    ``tag_distance`` (m). Episodes end early on collision when
+    ``tag_distance`` (m) and ``nan_action`` (1 where the action had a NaN, which the robot
+    executes as 0, see :func:`jaxuwb.dynamics.clean_action`). Episodes end early on collision when
     ``config.terminate_on_collision``; their length is set by the episode wrapper.
     """
 
@@ -32,10 +33,11 @@ class UWBEnv(Env):
         self.config = config
         self.bounds = config.loss_bounds()
 
-    def _state(self, es: dynamics.EnvState, reward, done, collision, metrics=None) -> State:
+    def _state(self, es: dynamics.EnvState, reward, done, collision, metrics=None, nan_action=None) -> State:
         # keep metrics that wrappers added (Brax's EvalWrapper adds "reward")
         metrics = dict(metrics or {})
-        metrics.update(collision=collision.astype(jnp.float32), tag_distance=jnp.linalg.norm(es.tag))
+        nan_action = jnp.float32(0.0) if nan_action is None else nan_action.astype(jnp.float32)
+        metrics.update(collision=collision.astype(jnp.float32), tag_distance=jnp.linalg.norm(es.tag), nan_action=nan_action)
         return State(pipeline_state=es, obs=dynamics.observe(es), reward=reward, done=done, metrics=metrics)
 
     def reset(self, rng: jax.Array) -> State:
@@ -46,7 +48,8 @@ class UWBEnv(Env):
     def step(self, state: State, action: jax.Array) -> State:
         es, r, collision = dynamics.step(state.pipeline_state, action, self.config, self.bounds)
         done = collision.astype(jnp.float32) if self.config.terminate_on_collision else jnp.float32(0.0)
-        return self._state(es, r, done, collision, state.metrics).replace(info=state.info)
+        nan_action = jnp.any(jnp.isnan(action))
+        return self._state(es, r, done, collision, state.metrics, nan_action).replace(info=state.info)
 
     @property
     def observation_size(self) -> int:

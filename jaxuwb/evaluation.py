@@ -19,7 +19,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxuwb import dynamics
+from jaxuwb import _checks, dynamics
 from jaxuwb.dynamics import EnvConfig
 from jaxuwb.nlls import nlls
 from jaxuwb.scenarios import SCENARIOS, TagMotion, scenario
@@ -28,6 +28,8 @@ from jaxuwb.scenarios import SCENARIOS, TagMotion, scenario
 #: plus GEO-IS, the geometric active baseline of :mod:`jaxuwb.geometric` (not in the paper).
 METHODS: tuple[str, ...] = ("SUL-EQ", "SUL-IS", "AUL-EQ", "AUL-IS", "GEO-IS")
 DISTANCES_M: tuple[float, ...] = (0.70, 0.85, 1.00, 1.50, 2.00)
+#: Length of every evaluation episode (SPEC §8), seconds.
+DURATION_S = 30.0
 
 #: act(params, actor_obs (3H,)) → action (2,)
 Act = Callable[[Any, jax.Array], jax.Array]
@@ -47,14 +49,28 @@ def _still(params, obs):
     return jnp.zeros(obs.shape[:-1] + (2,), obs.dtype)
 
 
-@functools.lru_cache(maxsize=32)
 def controller(method: Union[str, Path]) -> Controller:
-    """The controller for a method name of :data:`METHODS` or a policy checkpoint path.
+    """The controller for a method name of :data:`METHODS` (any case) or a policy checkpoint path.
 
-    Cached, so repeated evaluations of one method reuse one compiled rollout.
+    A checkpoint's controller runs in the checkpoint's own :class:`EnvConfig` (with
+    collisions not ending the episode). Cached — by name, or by path together with the
+    file's size and modification time, so a rewritten checkpoint is read again — and
+    repeated evaluations of one method reuse one compiled rollout.
     """
+    if isinstance(method, str) and method.upper() in METHODS:
+        return _controller(method.upper(), None)
+    if isinstance(method, Path) or (isinstance(method, str) and method.endswith(".npz")):
+        path = Path(method)
+        st = path.stat() if path.is_file() else None
+        return _controller(str(method), None if st is None else (st.st_size, st.st_mtime_ns, st.st_ino))
+    raise ValueError(f"unknown method {method!r}; valid: {', '.join(METHODS)} or a checkpoint path (.npz)")
+
+
+@functools.lru_cache(maxsize=32)
+def _controller(method: str, identity) -> Controller:
+    del identity  # part of the cache key only
     eval_env = dict(terminate_on_collision=False)
-    if isinstance(method, str) and method in METHODS:
+    if method in METHODS:
         kind, layout = method.split("-")
         env = EnvConfig(anchors=layout, **eval_env)
         if kind == "SUL":
@@ -63,11 +79,9 @@ def controller(method: Union[str, Path]) -> Controller:
             from jaxuwb import geometric
 
             return Controller(method, env, geometric.make_act(env, geometric.default_params(env)), None)
-        source: Union[str, Path] = f"aul-{layout.lower()}"
-    elif isinstance(method, Path) or (isinstance(method, str) and method.endswith(".npz")):
-        source = method
+        source = f"aul-{layout.lower()}"
     else:
-        raise ValueError(f"unknown method {method!r}; valid: {', '.join(METHODS)} or a checkpoint path (.npz)")
+        source = method
     from jaxuwb import policy as _policy
 
     pol = _policy.load(source)
@@ -112,8 +126,19 @@ def _rollout(params, motions: TagMotion, keys: jax.Array, *, env: EnvConfig, act
     return Rollout(tag, est.position, pose, col, est.converged)
 
 
-def rollout_cells(ctrl: Controller, motions: list[TagMotion], n_realizations: int, seed: int = 0) -> Rollout:
-    """``n_realizations`` of each motion in one program → fields shaped (len(motions), R, T+1, …).
+def steps_for(duration: float, t_s: float) -> int:
+    """Control steps in ``duration`` seconds at period ``t_s`` (a rollout has this many plus t = 0)."""
+    duration = _checks.number("duration", duration, minimum=0.0, strict=True)
+    steps = int(round(duration / t_s))
+    if steps < 1:
+        raise ValueError(f"duration {duration} s is shorter than one control period ({t_s} s)")
+    return steps
+
+
+def rollout_cells(ctrl: Controller, motions: list[TagMotion], n_realizations: int, seed: int = 0,
+                  duration: float = DURATION_S) -> Rollout:
+    """``n_realizations`` of each motion in one program → fields shaped (len(motions), R, T+1, …),
+    T = ``duration`` / the controller's t_s.
 
     Every cell uses the same noise keys, ``split(PRNGKey(seed), n_realizations)`` (common
     random numbers), so a cell's numbers do not depend on which other cells run with it.
@@ -121,35 +146,55 @@ def rollout_cells(ctrl: Controller, motions: list[TagMotion], n_realizations: in
     m = len(motions)
     keys = jax.random.split(jax.random.PRNGKey(seed), n_realizations)
     stacked = jax.tree.map(lambda *xs: jnp.repeat(jnp.stack(xs), n_realizations, axis=0), *motions)
-    r = _rollout(ctrl.params, stacked, jnp.tile(keys, (m, 1)), env=ctrl.env, act=ctrl.act, steps=ctrl.env.episode_steps)
+    steps = steps_for(duration, ctrl.env.t_s)
+    r = _rollout(ctrl.params, stacked, jnp.tile(keys, (m, 1)), env=ctrl.env, act=ctrl.act, steps=steps)
     return Rollout(*(x.reshape((m, n_realizations) + x.shape[1:]) for x in r))
 
 
-def rollout(ctrl: Controller, motion: TagMotion, n_realizations: int, seed: int = 0) -> Rollout:
-    """Run ``n_realizations`` noisy realizations of one motion under ``ctrl``."""
-    return Rollout(*(x[0] for x in rollout_cells(ctrl, [motion], n_realizations, seed)))
+def rollout(ctrl: Controller, motion: TagMotion, n_realizations: int, seed: int = 0, duration: float = DURATION_S) -> Rollout:
+    """Run ``n_realizations`` noisy realizations of one motion under ``ctrl`` for ``duration`` s."""
+    return Rollout(*(x[0] for x in rollout_cells(ctrl, [motion], n_realizations, seed, duration)))
 
 
 @dataclasses.dataclass(frozen=True)
-class EvalResult:
-    """One table cell: MLE mean and std (cm), fraction of steps in collision."""
+class CellStats:
+    """Statistics of one cell's localization error over all steps of all realizations (cm),
+    the fraction of steps in collision and of NLLS fixes flagged not converged."""
 
-    method: str
-    scenario: str
-    distance: float
     mu_cm: float
     sigma_cm: float
+    median_cm: float
+    p95_cm: float
     collision_fraction: float
-    n_realizations: int
+    nonconverged_fraction: float
+
+    @classmethod
+    def of(cls, error, collision, converged) -> "CellStats":
+        """From one cell's error (m), collision and converged flags (any matching shapes)."""
+        e = 100 * np.asarray(error, np.float64)
+        return cls(float(e.mean()), float(e.std()), float(np.median(e)), float(np.percentile(e, 95)),
+                   float(np.mean(np.asarray(collision))), float(1.0 - np.mean(np.asarray(converged))))
 
 
-def evaluate(method: Union[str, Path], scenario_name: str, distance: float, n_realizations: int = 1000, seed: int = 0) -> EvalResult:
-    """MLE of ``method`` on scenario ``scenario_name`` at spawn ``distance`` metres (SPEC §5, §8)."""
+@dataclasses.dataclass(frozen=True)
+class EvalResult(CellStats):
+    """One table cell: :class:`CellStats` of ``method`` on ``scenario`` at ``distance`` m."""
+
+    method: str = ""
+    scenario: str = ""
+    distance: float = 0.0
+    n_realizations: int = 0
+
+
+def evaluate(method: Union[str, Path], scenario_name: str, distance: float, n_realizations: int = 1000, seed: int = 0,
+             duration: float = DURATION_S) -> EvalResult:
+    """MLE of ``method`` on scenario ``scenario_name`` at spawn ``distance`` metres over
+    ``duration`` seconds (SPEC §5, §8)."""
     if scenario_name not in SCENARIOS:
         raise ValueError(f"unknown scenario {scenario_name!r}; valid: {', '.join(SCENARIOS)}")
-    if not (isinstance(n_realizations, int) and n_realizations >= 1):
-        raise ValueError(f"n_realizations must be an integer >= 1, got {n_realizations!r}")
+    n_realizations = _checks.integer("n_realizations", n_realizations, minimum=1)
     ctrl = controller(method)
-    r = rollout(ctrl, scenario(scenario_name, distance), n_realizations, seed)
-    err = np.asarray(r.error)
-    return EvalResult(str(method), scenario_name, float(distance), 100 * float(err.mean()), 100 * float(err.std()), float(np.mean(np.asarray(r.collision))), n_realizations)
+    r = rollout(ctrl, scenario(scenario_name, distance, duration), n_realizations, seed, duration)
+    stats = CellStats.of(r.error, r.collision, r.converged)
+    return EvalResult(**dataclasses.asdict(stats), method=str(method), scenario=scenario_name, distance=float(distance),
+                      n_realizations=n_realizations)

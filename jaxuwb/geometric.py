@@ -6,16 +6,21 @@ using only what the policy sees, the last H range triplets:
 1. estimate: the NLLS fix of each of the last ``smooth`` readings, averaged (a 1 s moving
    average at the defaults; the readings' frames differ by the robot's motion over that
    window, which is small at these speeds);
-2. control: drive the estimate to the loss minimum p* of SPEC §4 (in front, on the x axis)
-   with a proportional unicycle law: γ = atan2(ŷ − y*, x̂), v = k_v·(x̂ − x*)·max(cos γ, 0),
+2. control: drive the estimate to a target p* in front, on the x axis, with a proportional unicycle law: γ = atan2(ŷ − y*, x̂), v = k_v·(x̂ − x*)·max(cos γ, 0),
    ω = k_ω·γ, clipped to the same limits as the policy (the action is normalised by v_max
    and ω_max). The cos γ gate turns the robot in place before it drives when the tag is
    behind, instead of reversing into it.
+
+The target is tuned as carefully as the learned policy's objective, and by the same rule
+(:func:`tune_target`, never looking at the evaluation scenarios): the closest point in
+front that GEO holds while keeping the tag ``margin`` clear of the collision disk over
+episodes of the *training* TagBot distribution.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -35,10 +40,52 @@ class GeoParams:
     smooth: int = 10
 
 
+#: The target distance :func:`tune_target` chose for IS with the defaults (m); the
+#: ``aligned`` reward puts ℓ's minimum here too (``dynamics.ALIGNED_HOLD_DISTANCE``).
+TUNED_TARGET_X = 0.60
+#: Candidate target distances for :func:`tune_target`, metres in front.
+TARGETS = tuple(round(0.40 + 0.05 * i, 2) for i in range(10))
+
+
 def default_params(env: EnvConfig) -> GeoParams:
-    """Hold the tag at the layout's loss minimum."""
-    x, y = env.loss_bounds().argmin
-    return GeoParams((float(x), float(y)), smooth=env.history)
+    """Hold the tag at the tuned target distance, straight ahead."""
+    return GeoParams((TUNED_TARGET_X, 0.0), smooth=env.history)
+
+
+class TargetTrial(NamedTuple):
+    """One candidate of :func:`tune_target`: target x (m), MLE (cm), closest approach (m) and
+    fraction of steps in collision over the tuning episodes."""
+
+    x: float
+    mle_cm: float
+    closest_m: float
+    collision_fraction: float
+
+
+def tune_target(env: EnvConfig, targets: tuple[float, ...] = TARGETS, n_episodes: int = 256, seed: int = 123,
+                margin: float = 0.05) -> tuple[float, list[TargetTrial]]:
+    """The closest target x (m) whose closest approach over ``n_episodes`` episodes of
+    ``env.motion`` (the training TagBot) stays ≥ ``env.d_m + margin``, and every trial.
+
+    Episodes use ``env``'s own noise; they do not end on collision. The evaluation
+    scenarios are not used.
+    """
+    from jaxuwb import evaluation  # evaluation imports this module
+
+    env = dataclasses.replace(env, terminate_on_collision=False)
+    keys = jax.random.split(jax.random.PRNGKey(seed), n_episodes)
+    batch = jax.vmap(env.motion.sample)(keys)
+    motions = [jax.tree.map(lambda x, i=i: x[i], batch) for i in range(n_episodes)]
+    trials = []
+    for x in sorted(targets):
+        ctrl = evaluation.Controller(f"GEO@{x}", env, make_act(env, GeoParams((x, 0.0), smooth=env.history)), None)
+        r = evaluation.rollout_cells(ctrl, motions, 1, seed)
+        dist = np.linalg.norm(np.asarray(r.tag), axis=-1)
+        trials.append(TargetTrial(float(x), 100 * float(np.asarray(r.error).mean()), float(dist.min()), float(np.asarray(r.collision).mean())))
+    ok = [t.x for t in trials if t.closest_m >= env.d_m + margin]
+    if not ok:
+        raise ValueError(f"no target in {targets} keeps the tag {margin} m clear of the collision disk")
+    return ok[0], trials
 
 
 def make_act(env: EnvConfig, params: GeoParams):

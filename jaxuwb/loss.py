@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 from typing import NamedTuple
 
 import jax
@@ -29,6 +30,11 @@ class LossParams:
     c1: float = 0.51
     k1: float = -3.152
 
+    def __post_init__(self):
+        object.__setattr__(self, "alpha", _checks.number("LossParams.alpha", self.alpha, minimum=0.0))
+        object.__setattr__(self, "c1", _checks.number("LossParams.c1", self.c1))
+        object.__setattr__(self, "k1", _checks.number("LossParams.k1", self.k1))
+
 
 @dataclasses.dataclass(frozen=True)
 class AdmissibleRegion:
@@ -39,7 +45,9 @@ class AdmissibleRegion:
     resolution: float = 0.01
 
     def __post_init__(self):
-        if not (0 < self.d_min < self.r_max) or self.resolution <= 0:
+        for name in ("d_min", "r_max", "resolution"):
+            object.__setattr__(self, name, _checks.number(f"AdmissibleRegion.{name}", getattr(self, name), minimum=0.0, strict=True))
+        if not self.d_min < self.r_max:
             raise ValueError(f"need 0 < d_min < r_max and resolution > 0, got {self}")
 
     def grid(self) -> np.ndarray:
@@ -52,11 +60,33 @@ class AdmissibleRegion:
 
 
 class LossBounds(NamedTuple):
-    """ℓ_min, ℓ_max over the admissible region and where ℓ_min is attained (metres)."""
+    """ℓ_min, ℓ_max over the admissible region, and ``argmin``: where ℓ is smallest inside the
+    reward's front sector (x > 0, |bearing| < π/4), metres. For layouts with several symmetric
+    minima (EQ has three) that is the one the reward asks the policy to hold the tag at."""
 
     min: float
     max: float
     argmin: tuple[float, float]
+
+
+def alpha_for_minimum(anchors, distance: float, c1: float = 0.51, k1: float = -3.152) -> float:
+    """The weight α that puts ℓ's minimum along the robot's x axis at ``distance`` metres.
+
+    Along the ray p = (x, 0), ℓ(x) = GDOP(x) + α·F(x) with F(x) = Σ_i f_e(‖p − a_i‖); the
+    minimum sits where GDOP'(x) + α·F'(x) = 0, so α = −GDOP'(x)/F'(x) (derivatives by
+    autodiff). Raises ``ValueError`` where no positive α does it (GDOP already decreasing
+    there is needed: closer than the GDOP-only minimum).
+    """
+    d = _checks.number("distance", distance, minimum=0.0, strict=True)
+    a = jnp.asarray(_checks.anchor_array(anchors), jnp.float64 if jax.config.jax_enable_x64 else jnp.float32)
+    params = LossParams(1.0, float(c1), float(k1))
+    point = lambda x: jnp.stack([x, jnp.zeros_like(x)])[None]  # noqa: E731
+    g = jax.grad(lambda x: _gdop(point(x), a)[0])(jnp.asarray(d, a.dtype))
+    f = jax.grad(lambda x: short_range_error(jnp.linalg.norm(point(x) - a, axis=-1), params).sum())(jnp.asarray(d, a.dtype))
+    alpha = float(-g / f)
+    if not (math.isfinite(alpha) and alpha > 0):
+        raise ValueError(f"no positive α puts ℓ's minimum at x = {d} m for these anchors")
+    return alpha
 
 
 def short_range_error(d: jax.Array, params: LossParams = LossParams()) -> jax.Array:
@@ -82,8 +112,13 @@ def _bounds_cached(anchor_bytes: bytes, n: int, params: LossParams, region: Admi
     pts = region.grid()
     with jax.ensure_compile_time_eval():  # constants of the layout, even when first asked for inside a trace
         values = np.asarray(_loss(jnp.asarray(pts, jnp.float32), jnp.asarray(anchors, jnp.float32), params))
-    i = int(np.argmin(values))
-    return LossBounds(float(values[i]), float(values.max()), (float(pts[i, 0]), float(pts[i, 1])))
+    if not np.all(np.isfinite(values)):
+        raise ValueError(
+            f"ℓ is infinite on the admissible region {region} (an anchor lies inside it): "
+            f"raise d_min above the anchors' distance from the centre ({np.hypot(*anchors.T).max():.3f} m)")
+    front = (pts[:, 0] > 0) & (np.abs(np.arctan2(pts[:, 1], pts[:, 0])) < np.pi / 4)
+    i = int(np.flatnonzero(front)[np.argmin(values[front])]) if front.any() else int(np.argmin(values))
+    return LossBounds(float(values.min()), float(values.max()), (float(pts[i, 0]), float(pts[i, 1])))
 
 
 def loss_bounds(anchors, params: LossParams = LossParams(), region: AdmissibleRegion = AdmissibleRegion()) -> LossBounds:

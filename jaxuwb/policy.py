@@ -19,16 +19,20 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxuwb import configio, fileio
 from jaxuwb.dynamics import EnvConfig
 
-FORMAT = "jaxuwb-policy-v1"
+FORMAT = "jaxuwb-policy-v2"
+#: older formats still read (v1 stored no EnvConfig: its env is rebuilt from the spec's fields)
+READS = ("jaxuwb-policy-v1", FORMAT)
 SHIPPED = {"aul-is": "aul_is.npz", "aul-eq": "aul_eq.npz"}
 
 
 @dataclasses.dataclass(frozen=True)
 class PolicySpec:
     """What a checkpoint says about its policy: anchors (layout name or points, m), history H,
-    control period t_s (s), v_max (m/s), omega_max (rad/s), hidden layer sizes."""
+    control period t_s (s), v_max (m/s), omega_max (rad/s), hidden layer sizes, and ``env``:
+    the full :class:`EnvConfig` it was trained in (``None`` for v1 checkpoints)."""
 
     anchors: Union[str, tuple[tuple[float, float], ...]]
     history: int
@@ -36,13 +40,17 @@ class PolicySpec:
     v_max: float
     omega_max: float
     hidden: tuple[int, ...]
+    env: EnvConfig | None = None
 
     @classmethod
     def from_env(cls, env: EnvConfig, hidden: tuple[int, ...]) -> "PolicySpec":
-        return cls(env.anchors, env.history, env.t_s, env.v_max, env.omega_max, tuple(hidden))
+        return cls(env.anchors, env.history, env.t_s, env.v_max, env.omega_max, tuple(hidden), env)
 
     def env_config(self, **overrides: Any) -> EnvConfig:
-        """An :class:`EnvConfig` matching the policy (other fields default)."""
+        """The policy's training :class:`EnvConfig` with ``overrides`` (a v1 checkpoint's is
+        rebuilt from the spec's fields, the others default)."""
+        if self.env is not None:
+            return dataclasses.replace(self.env, **overrides)
         return EnvConfig(anchors=self.anchors, history=self.history, t_s=self.t_s, v_max=self.v_max, omega_max=self.omega_max, **overrides)
 
     @property
@@ -85,20 +93,24 @@ class Policy:
 
 
 def save(path: Union[str, Path], spec: PolicySpec, params: Any, extra: dict | None = None) -> Path:
-    """Write ``params`` (the policy network's) and ``spec`` to ``path`` (.npz)."""
+    """Write ``params`` (the policy network's) and ``spec`` to ``path`` (.npz), atomically:
+    the file is written beside ``path`` and renamed over it, so a failure leaves any
+    existing checkpoint intact."""
     path = Path(path)
     leaves = jax.tree.leaves(jax.device_get(params))
-    header = {"format": FORMAT, "spec": dataclasses.asdict(spec), "extra": extra or {}}
+    fields = {f.name: getattr(spec, f.name) for f in dataclasses.fields(spec) if f.name != "env"}
+    env = spec.env if spec.env is not None else spec.env_config()
+    header = {"format": FORMAT, "spec": fields, "env": env.to_dict(), "extra": extra or {}}
     arrays = {f"leaf_{i:03d}": np.asarray(x) for i, x in enumerate(leaves)}
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "wb") as f:
-        np.savez(f, header=np.frombuffer(json.dumps(header).encode(), np.uint8), **arrays)
-    return path
+    blob = np.frombuffer(json.dumps(header).encode(), np.uint8)
+    return fileio.atomic_write(path, lambda f: np.savez(f, header=blob, **arrays))
 
 
-def _spec_from_dict(d: dict) -> PolicySpec:
+def _spec_from_dict(d: dict, env: dict | None) -> PolicySpec:
     anchors = d["anchors"] if isinstance(d["anchors"], str) else tuple(tuple(a) for a in d["anchors"])
-    return PolicySpec(anchors, int(d["history"]), float(d["t_s"]), float(d["v_max"]), float(d["omega_max"]), tuple(int(h) for h in d["hidden"]))
+    env_config = None if env is None else EnvConfig.from_dict(env)
+    return PolicySpec(anchors, int(d["history"]), float(d["t_s"]), float(d["v_max"]), float(d["omega_max"]),
+                      tuple(int(h) for h in d["hidden"]), env_config)
 
 
 def read(path: Union[str, Path]) -> tuple[PolicySpec, list[np.ndarray], dict]:
@@ -110,9 +122,9 @@ def read(path: Union[str, Path]) -> tuple[PolicySpec, list[np.ndarray], dict]:
         with np.load(path, allow_pickle=False) as z:
             header = json.loads(bytes(z["header"]).decode())
             leaves = [z[k] for k in sorted(k for k in z.files if k.startswith("leaf_"))]
-        if header.get("format") != FORMAT:
-            raise ValueError(f"unknown format {header.get('format')!r}")
-        spec = _spec_from_dict(header["spec"])
+        if not isinstance(header, dict) or header.get("format") not in READS:
+            raise ValueError(f"unknown format {header.get('format') if isinstance(header, dict) else header!r}")
+        spec = _spec_from_dict(header["spec"], header.get("env"))
     except (OSError, KeyError, ValueError, TypeError, EOFError, zipfile.BadZipFile) as e:
         raise ValueError(f"{path} is not a valid jaxuwb policy checkpoint: {e}") from e
     return spec, leaves, header.get("extra", {})

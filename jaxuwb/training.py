@@ -18,6 +18,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from brax.training import acting, networks
+from brax.training.acme import running_statistics
 from brax.training import types
 from brax.training.agents.sac import networks as sac_networks
 from brax.training.agents.sac import train as sac
@@ -78,6 +79,11 @@ def make_networks(
     """
     if not 0 < actor_size < observation_size:
         raise ValueError(f"actor_size must be in (0, {observation_size}), got {actor_size}")
+    if preprocess_observations_fn is running_statistics.normalize:
+        # Brax's normalizer spans the full observation, but each network sees a slice of it,
+        # and a checkpoint stores no normalizer: reject instead of mis-normalising.
+        raise ValueError("normalize_observations=True is not supported by the asymmetric (sliced) networks; "
+                         "train with normalize_observations=False (the observations are ranges and poses in metres)")
     dist = sac_networks.distribution.NormalTanhDistribution(event_size=action_size)
     policy = networks.make_policy_network(
         dist.param_size,
@@ -126,6 +132,8 @@ class TrainConfig:
     seed: int = 0
 
     PRESETS = ("default", "paper")
+    #: the reward objective (``EnvConfig.with_reward``) each preset trains on unless told otherwise
+    PRESET_REWARDS = {"default": "aligned", "paper": "paper"}
 
     def __post_init__(self):
         for name in ("num_timesteps", "num_envs", "batch_size", "grad_updates_per_step", "num_evals", "num_eval_envs"):
@@ -138,11 +146,20 @@ class TrainConfig:
             raise ValueError("hidden layer sizes must not be empty")
 
     @classmethod
-    def preset(cls, name: str = "default", **overrides: Any) -> "TrainConfig":
+    def preset(cls, name: str = "default", reward: Optional[str] = None, **overrides: Any) -> "TrainConfig":
         """``default``: sized for a 2-core CPU by measurement — 2×64 ReLU, Adam 1e-3, batch 128,
         rewards scaled ×10, 64 envs, 32 updates per 64 env steps, 200 k env steps
-        (benchmarks/train_vs_sb3.py, README). ``paper``: the source method's 3×256 ReLU
-        networks, Adam 3e-4, γ 0.99, batch 256, unscaled rewards."""
+        (benchmarks/train_vs_sb3.py, README), on the ``aligned`` reward. ``paper``: the source
+        method's 3×256 ReLU networks, Adam 3e-4, γ 0.99, batch 256, unscaled rewards, on the
+        ``paper`` reward.
+
+        ``reward`` (``"aligned"`` | ``"paper"``) overrides the preset's objective; it is
+        applied to ``overrides["env"]`` when one is given (its layout, noise, … are kept).
+        """
+        if name not in cls.PRESETS:
+            raise ValueError(f"unknown preset {name!r}; valid: {', '.join(cls.PRESETS)}")
+        env = overrides.pop("env", EnvConfig())
+        overrides["env"] = env.with_reward(reward or cls.PRESET_REWARDS[name])
         if name == "default":
             base = cls()
         elif name == "paper":
@@ -150,8 +167,6 @@ class TrainConfig:
                 policy_hidden=(256, 256, 256), q_hidden=(256, 256, 256), learning_rate=3e-4, discounting=0.99,
                 batch_size=256, num_envs=16, grad_updates_per_step=4, min_replay_size=8192, reward_scaling=1.0,
             )
-        else:
-            raise ValueError(f"unknown preset {name!r}; valid: {', '.join(cls.PRESETS)}")
         return dataclasses.replace(base, **overrides)
 
     def network_factory(self) -> Callable[..., sac_networks.SACNetworks]:

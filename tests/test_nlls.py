@@ -33,10 +33,10 @@ def noisy_problem(a, m, seed, r_range=(0.3, 3.0), sigma=0.05):
     return p, d
 
 
-@pytest.mark.parametrize("name", ["IS", "EQ", "SQ"])
-def test_agrees_with_scipy_least_squares(name):
+@pytest.mark.parametrize("name, seed", [("IS", 11), ("EQ", 12), ("SQ", 14)])
+def test_agrees_with_scipy_least_squares(name, seed):
     a = ju.anchors.LAYOUTS[name]
-    _, d = noisy_problem(a, 1500, seed=hash(name) % 1000)
+    _, d = noisy_problem(a, 1500, seed=seed)  # fixed seeds: hash() changes with PYTHONHASHSEED
     ref, ok = scipy_nlls(d, a, linear_init_numpy(d, a))
     res = ju.nlls(d, a)
     err = np.linalg.norm(np.asarray(res.position) - ref, axis=1)

@@ -1,0 +1,79 @@
+"""How the ``aligned`` reward's numbers were chosen, measured again in one command.
+
+    python -m experiments.choose_objective [--episodes 256] [--samples 20000] [--out DIR]
+
+1. The simulated error profile in front of the layout (Monte-Carlo NLLS, σ = 5 cm): the
+   closer the tag, the lower the error, down to the collision disk.
+2. The hold distance, by the rule GEO-IS is tuned with (:func:`jaxuwb.geometric.tune_target`):
+   the closest target that a controller holding the tag there keeps ≥ 5 cm clear of the
+   collision disk over episodes of the *training* TagBot (never the evaluation scenarios).
+3. α that puts ℓ's minimum at that distance (:func:`jaxuwb.loss.alpha_for_minimum`), and how
+   flat each reward is around its optimum: the band of distances where r_l stays within 1 %
+   and 5 % of its maximum (narrower = the reward tells holding points apart).
+
+Writes ``objective.md`` to ``--out`` (default ``out/objective``) and prints it.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import jax
+import numpy as np
+
+import jaxuwb as ju
+from jaxuwb import fileio, geometric
+from jaxuwb.dynamics import ALIGNED_HOLD_DISTANCE, EnvConfig
+from jaxuwb.loss import alpha_for_minimum
+
+
+def reward_band(env: EnvConfig, within: float, xs: np.ndarray) -> tuple[float, float]:
+    """The distances along the x axis where r_l = 1 − ℓ_s stays within ``within`` of its max."""
+    b = env.loss_bounds()
+    pts = np.stack([xs, np.zeros_like(xs)], -1)
+    ell = np.asarray(ju.loss(pts, env.anchor_array, env.loss.alpha, env.loss.c1, env.loss.k1))
+    r = np.maximum(0.0, 1.0 - (ell - b.min) / (b.max - b.min))
+    ok = xs[r >= r.max() - within]
+    return float(ok.min()), float(ok.max())
+
+
+def main(argv: list[str] | None = None) -> Path:
+    ap = argparse.ArgumentParser(prog="python -m experiments.choose_objective", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--episodes", type=int, default=256, help="training-distribution episodes per target (default: %(default)s)")
+    ap.add_argument("--samples", type=int, default=20000, help="Monte-Carlo draws per point (default: %(default)s)")
+    ap.add_argument("--out", type=Path, default=Path("out/objective"), help="output directory (default: %(default)s)")
+    args = ap.parse_args(argv)
+    if args.episodes < 1 or args.samples < 2:
+        ap.error("--episodes must be >= 1 and --samples >= 2")
+
+    lines = ["# Choosing the aligned objective (IS layout)", ""]
+    xs = np.round(np.arange(0.40, 1.001, 0.05), 2)
+    mc = ju.monte_carlo_gdop(np.stack([xs, 0 * xs], -1), ju.anchors.IS, key=jax.random.key(0), n_samples=args.samples)
+    lines += ["## 1. Simulated NLLS error straight ahead (σ = 5 cm)", "", "| x (m) | " + " | ".join(f"{x:.2f}" for x in xs) + " |",
+              "|---|" + "---:|" * len(xs), "| MLE (cm) | " + " | ".join(f"{100 * v:.1f}" for v in np.asarray(mc.mle)) + " |", ""]
+
+    env = EnvConfig()
+    chosen, trials = geometric.tune_target(env, n_episodes=args.episodes)
+    lines += [f"## 2. Hold distance: closest target kept ≥ 5 cm clear of d_m = {env.d_m} m ({args.episodes} training episodes)", "",
+              "| target x (m) | MLE (cm) | closest approach (m) | steps in collision |", "|---:|---:|---:|---:|"]
+    lines += [f"| {t.x:.2f} | {t.mle_cm:.2f} | {t.closest_m:.3f} | {t.collision_fraction:.5f} |" for t in trials]
+    lines += ["", f"Chosen: **{chosen:.2f} m** (shipped constant: {ALIGNED_HOLD_DISTANCE:.2f} m; GEO-IS target: {geometric.TUNED_TARGET_X:.2f} m).", ""]
+
+    fine = np.round(np.arange(0.36, 3.0, 0.01), 2)
+    lines += ["## 3. α and reward flatness", "", "| reward | layout | α | ℓ minimum at (m) | r_l within 1 % of max | within 5 % |", "|---|---|---:|---:|---:|---:|"]
+    for name in ("paper", "aligned"):
+        for layout in ("IS", "EQ"):
+            e = EnvConfig(anchors=layout).with_reward(name)
+            b1, b5 = reward_band(e, 0.01, fine), reward_band(e, 0.05, fine)
+            lines.append(f"| {name} | {layout} | {e.loss.alpha:.3f} | {e.loss_bounds().argmin[0]:.2f} | {b1[0]:.2f}–{b1[1]:.2f} | {b5[0]:.2f}–{b5[1]:.2f} |")
+    lines += ["", f"α for the chosen distance, solved: IS {alpha_for_minimum(ju.anchors.IS, chosen):.4f}, EQ {alpha_for_minimum(ju.anchors.EQ, chosen):.4f}."]
+    text = "\n".join(lines) + "\n"
+    fileio.write_text(args.out / "objective.md", text)
+    print(text)
+    return args.out
+
+
+if __name__ == "__main__":
+    main()
