@@ -4,7 +4,7 @@
     python -m benchmarks.train_vs_sb3 [--threshold 270] [--seeds 0,1,2,3,4] [--max-minutes 20]
 
 Both train on the same environment (``UWBEnv``, default ``EnvConfig``): jaxuwb with its
-default preset's hyperparameters (in runs of ``--jaxuwb-steps`` env steps); SB3 with the paper's settings (3×256 ReLU, Adam 3e-4, γ 0.99, batch 256,
+default preset's hyperparameters on the paper reward (in runs of ``--jaxuwb-steps`` env steps); SB3 with the paper's settings (3×256 ReLU, Adam 3e-4, γ 0.99, batch 256,
 one update per env step) on ``UWBEnv`` exposed as a gymnasium env (one env, jitted step).
 Both use the same asymmetric actor-critic: SB3's policy is given slicing feature
 extractors, so its actor reads only the 30 ranges and its critics only the privileged
@@ -129,8 +129,9 @@ def sb3_time_to_threshold(threshold: float, max_seconds: float, eval_every: int,
 
 
 def jaxuwb_time_to_threshold(threshold: float, seed: int, steps: int, eval_every: int):
-    # the default preset's hyperparameters; only the run length and the evaluation interval differ
-    cfg = dataclasses.replace(TrainConfig.preset("default"), num_timesteps=steps, num_evals=steps // eval_every, seed=seed)
+    # the default preset's hyperparameters on the paper reward (the default EnvConfig SB3 trains on);
+    # only the run length and the evaluation interval differ
+    cfg = dataclasses.replace(TrainConfig.preset("default", reward="paper"), num_timesteps=steps, num_evals=steps // eval_every, seed=seed)
     log: list[tuple[int, float, float]] = []
 
     def progress(step, seconds, m):

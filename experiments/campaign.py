@@ -15,14 +15,15 @@ from __future__ import annotations
 import argparse
 import csv
 import dataclasses
+import io
 import time
 from pathlib import Path
 
 import numpy as np
 
 import jaxuwb as ju
-from jaxuwb import evaluation, plots
-from jaxuwb.scenarios import SCENARIOS, scenario
+from jaxuwb import evaluation, fileio, plots
+from jaxuwb.scenarios import MAX_DISTANCE, SCENARIOS, scenario
 
 DISTANCES_CM = tuple(round(100 * d) for d in evaluation.DISTANCES_M)
 COLUMNS = ("method", "scenario", "distance_cm", "mu_cm", "sigma_cm", "median_cm", "p95_cm", "n_realizations",
@@ -31,12 +32,18 @@ COLUMNS = ("method", "scenario", "distance_cm", "mu_cm", "sigma_cm", "median_cm"
 TWINS = {"AUL-IS": "SUL-IS", "AUL-EQ": "SUL-EQ", "GEO-IS": "SUL-IS"}
 
 
-def parse_distances(values) -> list[float]:
+def parse_distances(values, d_m_cm: float = 35.0) -> list[float]:
+    """Spawn distances in cm; each must lie outside the ``d_m_cm`` collision disk (a value in
+    metres, such as 0.85, would spawn the tag inside the robot) and within 1 km."""
     out = []
     for v in values:
-        d = float(v)
-        if not (np.isfinite(d) and d > 0):
-            raise ValueError(f"distances are positive numbers of cm, got {v!r}")
+        try:
+            d = float(v)
+        except ValueError:
+            raise ValueError(f"distances are numbers of cm, got {v!r}") from None
+        if not (np.isfinite(d) and d_m_cm < d <= 100 * MAX_DISTANCE):
+            raise ValueError(f"distances are cm in ({d_m_cm:g}, {100 * MAX_DISTANCE:g}] — outside the {d_m_cm:g} cm collision "
+                             f"disk (metres given as cm would spawn the tag inside the robot), got {v!r}")
         out.append(d)
     return out
 
@@ -64,11 +71,12 @@ def run_cells(methods, distances_cm, n_realizations, seed=0, log=print):
 
 
 def write_csv(rows, path: Path) -> None:
-    with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=COLUMNS)
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: (f"{r[k]:.4f}" if isinstance(r[k], float) else r[k]) for k in COLUMNS})
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: (f"{r[k]:.4f}" if isinstance(r[k], float) else r[k]) for k in COLUMNS})
+    fileio.write_text(path, buf.getvalue())
 
 
 def markdown(rows, methods, distances_cm) -> str:
@@ -117,8 +125,7 @@ def figures(rows, methods, distances_cm, out: Path, seed: int = 0) -> list[Path]
                 layouts.append(ctrl.env.anchor_array)
         fig = plots.trajectories_figure(panels, ju.gdop, layouts)
         paths.append(out / "trajectories.png")
-        fig.savefig(paths[-1], dpi=110)
-        plots.plt.close(fig)
+        plots.save(fig, paths[-1], dpi=110)
     curves = {}
     for name in ("line", "circle", "square"):
         curves[name] = {}
@@ -127,49 +134,58 @@ def figures(rows, methods, distances_cm, out: Path, seed: int = 0) -> list[Path]
             curves[name][m] = np.asarray(r.error).mean(0)
     fig = plots.error_over_time_figure(curves, 0.1, f"Mean error over time, spawn at {d85:g} cm, 200 realizations")
     paths.append(out / "error_over_time.png")
-    fig.savefig(paths[-1], dpi=110)
-    plots.plt.close(fig)
+    plots.save(fig, paths[-1], dpi=110)
     cell = {(r["method"], r["scenario"], r["distance_cm"]): r["mu_cm"] for r in rows}
     red = {f"{a} vs {s}": {sc: float(np.mean([100 * (1 - cell[(a, sc, d)] / cell[(s, sc, d)]) for d in distances_cm])) for sc in SCENARIOS} for a, s in TWINS.items() if a in methods and s in methods}
     if red:
         fig = plots.reduction_figure(red, "Error reduction over the static twin, mean over spawn distances")
         paths.append(out / "reduction.png")
-        fig.savefig(paths[-1], dpi=110)
-        plots.plt.close(fig)
+        plots.save(fig, paths[-1], dpi=110)
     return paths
 
 
 def main(argv: list[str] | None = None) -> Path:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--realizations", type=int, default=1000)
-    ap.add_argument("--out", type=Path, default=Path("campaign"))
-    ap.add_argument("--methods", nargs="+", default=list(evaluation.METHODS))
-    ap.add_argument("--distances", nargs="+", default=[str(d) for d in DISTANCES_CM], help="spawn distances in cm")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--no-figures", action="store_true")
+    ap = argparse.ArgumentParser(prog="python -m experiments.campaign", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--realizations", type=int, default=1000, help="noisy realizations per cell (default: %(default)s)")
+    ap.add_argument("--out", type=Path, default=Path("campaign"), help="output directory, new unless --overwrite (default: %(default)s)")
+    ap.add_argument("--overwrite", action="store_true", help="replace the results already in --out (default: refuse)")
+    ap.add_argument("--methods", nargs="+", default=list(evaluation.METHODS),
+                    help="method names (any case) or policy checkpoints (default: %(default)s)")
+    ap.add_argument("--distances", nargs="+", default=[str(d) for d in DISTANCES_CM], help="spawn distances in cm (default: %(default)s)")
+    ap.add_argument("--seed", type=int, default=0, help="noise seed (default: %(default)s)")
+    ap.add_argument("--no-figures", action="store_true", help="write the tables only")
     args = ap.parse_args(argv)
-    if args.realizations < 1:
-        raise SystemExit("--realizations must be >= 1")
+    if not 1 <= args.realizations <= evaluation.MAX_REALIZATIONS // 5:
+        ap.error(f"--realizations must be in [1, {evaluation.MAX_REALIZATIONS // 5:,}], got {args.realizations}")
+    if not 0 <= args.seed < 2**32:
+        ap.error(f"--seed must be in [0, 2**32), got {args.seed}")
     try:
         distances = parse_distances(args.distances)
-        for m in args.methods:
-            evaluation.controller(m)
-    except ValueError as e:
-        raise SystemExit(f"error: {e}")
-    args.out.mkdir(parents=True, exist_ok=True)
+        methods = [evaluation.controller(m).name for m in args.methods]
+    except (ValueError, OSError) as e:
+        ap.error(str(e))
+    try:
+        with fileio.claim_dir(args.out, overwrite=args.overwrite):
+            _campaign(methods, distances, args)
+    except fileio.RunDirError as e:
+        ap.error(str(e))
+    return args.out
+
+
+def _campaign(methods: list[str], distances: list[float], args) -> None:
     t0 = time.perf_counter()
-    rows = run_cells(args.methods, distances, args.realizations, args.seed)
+    rows = run_cells(methods, distances, args.realizations, args.seed)
     table_s = time.perf_counter() - t0
     write_csv(rows, args.out / "results.csv")
-    md = markdown(rows, args.methods, distances)
+    md = markdown(rows, methods, distances)
     md += f"\n{len(rows)} cells × {args.realizations} realizations in {table_s:.0f} s (wall-clock, compile included).\n"
-    (args.out / "results.md").write_text(md)
+    fileio.write_text(args.out / "results.md", md)
     print("\n" + md)
     if not args.no_figures:
-        for p in figures(rows, args.methods, distances, args.out, args.seed):
+        for p in figures(rows, methods, distances, args.out, args.seed):
             print(f"wrote {p}")
     print(f"campaign done in {time.perf_counter() - t0:.0f} s → {args.out}")
-    return args.out
 
 
 if __name__ == "__main__":

@@ -9,7 +9,8 @@
    collision disk over episodes of the *training* TagBot (never the evaluation scenarios).
 3. α that puts ℓ's minimum at that distance (:func:`jaxuwb.loss.alpha_for_minimum`), and how
    flat each reward is around its optimum: the band of distances where r_l stays within 1 %
-   and 5 % of its maximum (narrower = the reward tells holding points apart).
+   and 5 % of its maximum (narrower = the reward tells holding points apart), for the paper's
+   r_l = 1 − ℓ_s and the aligned r_l = 1 − √ℓ_s.
 
 Writes ``objective.md`` to ``--out`` (default ``out/objective``) and prints it.
 """
@@ -29,11 +30,11 @@ from jaxuwb.loss import alpha_for_minimum
 
 
 def reward_band(env: EnvConfig, within: float, xs: np.ndarray) -> tuple[float, float]:
-    """The distances along the x axis where r_l = 1 − ℓ_s stays within ``within`` of its max."""
+    """The distances along the x axis where r_l = max(0, 1 − ℓ_s^p) stays within ``within`` of its max."""
     b = env.loss_bounds()
     pts = np.stack([xs, np.zeros_like(xs)], -1)
     ell = np.asarray(ju.loss(pts, env.anchor_array, env.loss.alpha, env.loss.c1, env.loss.k1))
-    r = np.maximum(0.0, 1.0 - (ell - b.min) / (b.max - b.min))
+    r = np.maximum(0.0, 1.0 - np.maximum((ell - b.min) / (b.max - b.min), 0.0) ** env.reward_power)
     ok = xs[r >= r.max() - within]
     return float(ok.min()), float(ok.max())
 
@@ -62,12 +63,14 @@ def main(argv: list[str] | None = None) -> Path:
     lines += ["", f"Chosen: **{chosen:.2f} m** (shipped constant: {ALIGNED_HOLD_DISTANCE:.2f} m; GEO-IS target: {geometric.TUNED_TARGET_X:.2f} m).", ""]
 
     fine = np.round(np.arange(0.36, 3.0, 0.01), 2)
-    lines += ["## 3. α and reward flatness", "", "| reward | layout | α | ℓ minimum at (m) | r_l within 1 % of max | within 5 % |", "|---|---|---:|---:|---:|---:|"]
+    lines += ["## 3. α and reward flatness", "", "| reward | layout | α | r_max (m) | p | ℓ minimum at (m) | r_l within 1 % of max | within 5 % |",
+              "|---|---|---:|---:|---:|---:|---:|---:|"]
     for name in ("paper", "aligned"):
         for layout in ("IS", "EQ"):
             e = EnvConfig(anchors=layout).with_reward(name)
             b1, b5 = reward_band(e, 0.01, fine), reward_band(e, 0.05, fine)
-            lines.append(f"| {name} | {layout} | {e.loss.alpha:.3f} | {e.loss_bounds().argmin[0]:.2f} | {b1[0]:.2f}–{b1[1]:.2f} | {b5[0]:.2f}–{b5[1]:.2f} |")
+            lines.append(f"| {name} | {layout} | {e.loss.alpha:.3f} | {e.r_max:g} | {e.reward_power:g} | {e.loss_bounds().argmin[0]:.2f} "
+                         f"| {b1[0]:.2f}–{b1[1]:.2f} | {b5[0]:.2f}–{b5[1]:.2f} |")
     lines += ["", f"α for the chosen distance, solved: IS {alpha_for_minimum(ju.anchors.IS, chosen):.4f}, EQ {alpha_for_minimum(ju.anchors.EQ, chosen):.4f}."]
     text = "\n".join(lines) + "\n"
     fileio.write_text(args.out / "objective.md", text)

@@ -33,6 +33,15 @@ def main(argv: list[str] | None = None) -> dict[str, Path]:
     ap.add_argument("--sigma", type=float, default=0.05, help="range noise std, metres")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
+    checks = [(args.extent, "--extent", 0.0, 100.0), (args.resolution, "--resolution", 0.0, args.extent), (args.sigma, "--sigma", 0.0, 10.0)]
+    for value, flag, lo, hi in checks:
+        if not (np.isfinite(value) and lo < value <= hi):
+            ap.error(f"{flag} must be in ({lo:g}, {hi:g}], got {value}")
+    if args.bearings < 1 or args.samples < 2:
+        ap.error(f"--bearings must be >= 1 and --samples >= 2, got {args.bearings}, {args.samples}")
+    for name in {*args.maps, *args.layouts}:
+        if name not in ju.anchors.LAYOUTS:
+            ap.error(f"unknown layout {name!r}; valid: {', '.join(ju.anchors.LAYOUTS)}")
     layouts = {n: ju.anchors.get(n) for n in dict.fromkeys(args.maps + args.layouts)}
     args.out.mkdir(parents=True, exist_ok=True)
     written: dict[str, Path] = {}
@@ -46,8 +55,7 @@ def main(argv: list[str] | None = None) -> dict[str, Path]:
         loss = np.asarray(ju.loss(grid, a))
         fig = plots.maps_figure(name, a, xs, xs, g, loss, ju.loss_bounds(a).argmin)
         path = args.out / f"maps_{name}.png"
-        fig.savefig(path, dpi=120)
-        plots.plt.close(fig)
+        plots.save(fig, path, dpi=120)
         written[f"maps_{name}"] = path
         print(f"[{time.perf_counter() - t0:6.1f} s] wrote {path}", flush=True)
 
@@ -68,8 +76,7 @@ def main(argv: list[str] | None = None) -> dict[str, Path]:
         )
     fig = plots.bearing_figure(curves, args.sigma, args.samples)
     path = args.out / "gdop_mc_vs_analytic.png"
-    fig.savefig(path, dpi=120)
-    plots.plt.close(fig)
+    plots.save(fig, path, dpi=120)
     written["mc_vs_analytic"] = path
     print(f"[{time.perf_counter() - t0:6.1f} s] wrote {path}", flush=True)
     return written

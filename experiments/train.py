@@ -21,6 +21,7 @@ import argparse
 import csv
 import io
 import json
+import signal
 import time
 from pathlib import Path
 
@@ -81,14 +82,38 @@ def run(cfg: TrainConfig, out: Path, label: str, summary_realizations: int) -> d
         print(f"[{fmt_time(seconds)}] step {shown:>9,}/{cfg.num_timesteps:,}  eval return {row['eval_return']:7.1f} ± {row['eval_return_std'] or 0:5.1f}  "
               f"{rate:8,.0f} steps/s  ETA {eta_s}", flush=True)
 
-    result = train(cfg, progress)
-    ckpt = policy.save(out / "policy.npz", policy.PolicySpec.from_env(cfg.env, cfg.policy_hidden), result.params[1],
-                       extra={"train_seconds": result.seconds, "steps": cfg.num_timesteps, "seed": cfg.seed, "preset": label})
-    fileio.write_text(out / "metrics.jsonl", "".join(json.dumps(r) + "\n" for r in rows))
-    fileio.write_text(out / "metrics.csv", _csv_text(rows))
+    spec = policy.PolicySpec.from_env(cfg.env, cfg.policy_hidden)
+    t0 = time.perf_counter()
+
+    def write_state(step: int, params, state: str) -> Path:
+        """The policy just evaluated, the metrics up to it and the run's state, each atomically:
+        an interrupt at any point leaves a consistent run directory."""
+        ckpt = policy.save(out / "policy.npz", spec, params, extra={
+            "train_seconds": time.perf_counter() - t0, "steps": step, "seed": cfg.seed, "preset": label, "state": state})
+        fileio.write_text(out / "metrics.jsonl", "".join(json.dumps(r) + "\n" for r in rows))
+        if rows:
+            fileio.write_text(out / "metrics.csv", _csv_text(rows))
+        fileio.write_text(out / "status.json", json.dumps({"state": state, "step": step, "seconds": round(time.perf_counter() - t0, 2)}))
+        return ckpt
+
+    latest: dict = {}  # the policy params of the latest evaluation (train's checkpoint hook)
+
+    def progress_and_save(step: int, seconds: float, m: dict) -> None:
+        progress(step, seconds, m)
+        write_state(step, latest["params"], "running")
+
+    fileio.write_text(out / "status.json", json.dumps({"state": "starting", "step": 0}))
+    try:
+        result = train(cfg, progress_and_save, lambda step, params: latest.update(params=params))
+    except KeyboardInterrupt:
+        if latest:
+            write_state(rows[-1]["step"] if rows else 0, latest["params"], "interrupted")
+        print(f"interrupted: {out} holds the policy and metrics of the last evaluation "
+              f"(step {rows[-1]['step'] if rows else 0:,})", flush=True)
+        raise
+    ckpt = write_state(rows[-1]["step"], result.params[1], "trained")
     fig = plots.training_curve([r["step"] for r in rows], [r["eval_return"] for r in rows], [r["eval_return_std"] or 0 for r in rows], [r["seconds"] for r in rows], title=f"AUL-{anchors}, {label}, seed {cfg.seed}")
-    fileio.atomic_write(out / "training_curve.png", lambda f: fig.savefig(f, format="png", dpi=120))
-    plots.plt.close(fig)
+    plots.save(fig, out / "training_curve.png")
     print(f"trained in {fmt_time(result.seconds)} (compile included); checkpoint {ckpt}", flush=True)
 
     summary = summarize(ckpt, anchors if anchors in ("IS", "EQ") else "IS", n_realizations=summary_realizations)
@@ -100,8 +125,10 @@ def run(cfg: TrainConfig, out: Path, label: str, summary_realizations: int) -> d
     text = "\n".join(lines) + f"\n\ntraining time {fmt_time(result.seconds)} (compile included)\n"
     fileio.write_text(out / "summary.md", text)
     fileio.write_text(out / "summary.json", json.dumps(summary, indent=2))
+    fileio.write_text(out / "status.json", json.dumps({"state": "complete", "step": rows[-1]["step"], "seconds": round(result.seconds, 2)}))
     print("\n" + text, flush=True)
-    record = {"seed": cfg.seed, "train_seconds": round(result.seconds, 1), "final_eval_return": rows[-1]["eval_return"]}
+    record = {"seed": cfg.seed, "train_seconds": round(result.seconds, 1), "final_eval_return": rows[-1]["eval_return"],
+              "curve": ([r["step"] for r in rows], [r["eval_return"] for r in rows])}
     record.update({f"{r['scenario']}_cm": r["policy_mu_cm"] for r in summary})
     record["max_collision_fraction"] = max(r["policy_collision_fraction"] for r in summary)
     return record
@@ -131,13 +158,16 @@ def seeds_report(records: list[dict], label: str, wall_seconds: float) -> tuple[
     md.append("| spread (max − min) | | " + " | ".join(f"{hi - lo:.2f}" for lo, hi in zip(vals.min(0), vals.max(0))) + " | | |")
     md += ["", f"Selected for shipping: seed {chosen} — the median final training-env evaluation return "
            "(a rule that never looks at the evaluation scenarios).",
-           f"Wall-clock for all {len(records)} seeds in one process: {fmt_time(wall_seconds)}."]
+           f"Wall-clock for all {len(records)} seeds in one process: {fmt_time(wall_seconds)} (training, compile and "
+           f"the 85 cm summaries); the first seed alone, what a one-seed run costs: {fmt_time(records[0]['train_seconds'])} of "
+           f"training" + (f", later seeds {fmt_time(np.mean([r['train_seconds'] for r in records[1:]]))} on average "
+                          "(they reuse compiled programs)." if len(records) > 1 else ".")]
     summary_rows = [dict(seed="mean", **{c: float(vals[:, i].mean()) for i, c in enumerate(cols)}),
                     dict(seed="std", **{c: float(vals[:, i].std()) for i, c in enumerate(cols)}),
                     dict(seed="min", **{c: float(vals[:, i].min()) for i, c in enumerate(cols)}),
                     dict(seed="max", **{c: float(vals[:, i].max()) for i, c in enumerate(cols)})]
     fields = ["seed", "final_eval_return", "train_seconds", *cols, "max_collision_fraction", "selected"]
-    csv_rows = [dict(r, selected=int(r["seed"] == chosen)) for r in records] + summary_rows
+    csv_rows = [{k: v for k, v in r.items() if k in fields} | {"selected": int(r["seed"] == chosen)} for r in records] + summary_rows
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=fields, lineterminator="\n", restval="")
     w.writeheader()
@@ -158,6 +188,7 @@ def main(argv: list[str] | None = None) -> Path:
     ap.add_argument("--evals", type=int, default=None, help="evaluations during training (progress lines)")
     ap.add_argument("--out", type=Path, default=None, help="run directory (default runs/<anchors>-<preset>[-<reward>]-s<seed>, or …-seeds)")
     ap.add_argument("--summary-realizations", type=int, default=200, help="realizations per 85 cm scenario in the summary (default: %(default)s)")
+    ap.add_argument("--overwrite", action="store_true", help="replace the results already in --out (default: refuse)")
     ap.add_argument("--smoke", action="store_true", help="tiny envs/batches/episodes: checks the pipeline end to end in seconds (CI)")
     args = ap.parse_args(argv)
     if args.seed is not None and args.seeds is not None:
@@ -179,26 +210,68 @@ def main(argv: list[str] | None = None) -> Path:
         configs = [TrainConfig.preset(args.preset, reward=args.reward, seed=s, **overrides) for s in seeds]
     except ValueError as e:
         ap.error(str(e))
+    for cfg in configs[:1]:
+        problem = run_length_problem(cfg)
+        if problem:
+            ap.error(problem)
     reward = args.reward or TrainConfig.PRESET_REWARDS[args.preset]
     label = args.preset if reward == TrainConfig.PRESET_REWARDS[args.preset] else f"{args.preset} preset, {reward} reward"
     stem = f"{args.anchors}-{args.preset}" + ("" if reward == TrainConfig.PRESET_REWARDS[args.preset] else f"-{reward}")
-    if len(seeds) == 1:
-        out = args.out or Path("runs") / f"{stem}-s{seeds[0]}"
-        run(configs[0], out, label, args.summary_realizations)
-        return out
+    out = args.out or Path("runs") / (f"{stem}-s{seeds[0]}" if len(seeds) == 1 else f"{stem}-seeds")
+    previous = signal.signal(signal.SIGTERM, _interrupt)  # SIGTERM ends a run as Ctrl-C does
+    try:
+        with fileio.claim_dir(out, overwrite=args.overwrite):
+            if len(seeds) == 1:
+                run(configs[0], out, label, args.summary_realizations)
+            else:
+                _run_seeds(configs, out, label, args)
+    except fileio.RunDirError as e:
+        ap.error(str(e))
+    except KeyboardInterrupt:
+        raise SystemExit(130) from None
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    return out
 
-    out = args.out or Path("runs") / f"{stem}-seeds"
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def run_length_problem(cfg: TrainConfig) -> str | None:
+    """Why Brax SAC would not run ``cfg`` as asked (``None`` if it would): the warm-up must fit
+    in the run, and evaluations must not stretch it (Brax rounds each evaluation interval
+    up to whole batch steps)."""
+    prefill = -(-cfg.min_replay_size // cfg.num_envs) * cfg.num_envs
+    if cfg.num_timesteps <= prefill:
+        return (f"--steps {cfg.num_timesteps:,} must exceed the replay warm-up of {prefill:,} env steps "
+                f"(min_replay_size {cfg.min_replay_size:,} rounded up to {cfg.num_envs} envs)")
+    intervals = max(cfg.num_evals - 1, 1)
+    per_interval = -(-(cfg.num_timesteps - prefill) // (intervals * cfg.num_envs)) * cfg.num_envs
+    actual = prefill + intervals * per_interval
+    if actual > 1.1 * cfg.num_timesteps:
+        most = max(1, (cfg.num_timesteps - prefill) // cfg.num_envs) + 1
+        return (f"--evals {cfg.num_evals} is too many for --steps {cfg.num_timesteps:,}: every evaluation interval needs "
+                f"at least one batch step of {cfg.num_envs} envs, so Brax would run {actual:,} steps; use --evals <= {most}")
+    return None
+
+
+def _run_seeds(configs: list[TrainConfig], out: Path, label: str, args) -> None:
     t0 = time.perf_counter()
     records = []
     for i, cfg in enumerate(configs):
         print(f"=== seed {cfg.seed} ({i + 1}/{len(configs)}) ===", flush=True)
-        records.append(run(cfg, out / f"s{cfg.seed}", label, args.summary_realizations))
+        sub = out / f"s{cfg.seed}"
+        sub.mkdir()
+        records.append(run(cfg, sub, label, args.summary_realizations))
     wall = time.perf_counter() - t0
     csv_text, md = seeds_report(records, f"AUL-{args.anchors} ({label})", wall)
     fileio.write_text(out / "seeds.csv", csv_text)
     fileio.write_text(out / "seeds.md", md)
+    steps = records[0]["curve"][0]
+    fig = plots.seeds_training_curve(steps, {r["seed"]: r["curve"][1] for r in records}, title=f"AUL-{args.anchors}, {label}")
+    plots.save(fig, out / "training_curves.png")
     print("\n" + md, flush=True)
-    return out
 
 
 if __name__ == "__main__":

@@ -15,6 +15,10 @@ import numpy as np
 from jaxuwb import anchors as _anchors
 
 
+#: Largest position coordinate accepted (m): squared distances stay far inside float32.
+MAX_COORDINATE = 1e6
+
+
 def is_concrete(x) -> bool:
     """True when ``x`` holds actual values (not a tracer inside ``jit``/``vmap``)."""
     return not isinstance(x, jax.core.Tracer)
@@ -35,8 +39,12 @@ def point_array(p, name: str = "p") -> jax.Array:
     shape = np.shape(p)
     if len(shape) < 1 or shape[-1] != 2:
         raise ValueError(f"{name} must have shape (..., 2) (x, y in metres), got {shape}")
-    if is_concrete(p) and not np.all(np.isfinite(np.asarray(p))):
-        raise ValueError(f"{name} contains NaN or inf")
+    if is_concrete(p):
+        v = np.asarray(p)
+        if not np.all(np.isfinite(v)):
+            raise ValueError(f"{name} contains NaN or inf")
+        if v.size and np.abs(v).max() > MAX_COORDINATE:
+            raise ValueError(f"{name} has coordinates beyond ±{MAX_COORDINATE:g} m (float32 geometry overflows), got {np.abs(v).max():g}")
     return jnp.asarray(p, jnp.result_type(float))
 
 

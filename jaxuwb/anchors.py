@@ -55,6 +55,22 @@ def layout(points, *, name: str = "layout") -> np.ndarray:
     return a
 
 
+def nondegenerate(anchors) -> "jax.Array":
+    """Traceable twin of :func:`layout`'s checks: True where ``anchors`` (N, 2) are finite,
+    distinct and not collinear (a 2-D fix exists). For use inside ``jit``, where
+    :func:`layout` cannot raise; same tolerances."""
+    import jax.numpy as jnp
+
+    a = jnp.asarray(anchors)
+    n = a.shape[0]
+    gaps = jnp.linalg.norm(a[:, None, :] - a[None, :, :], axis=-1)
+    size = jnp.max(gaps)
+    i, j = np.triu_indices(n, 1)
+    sv = jnp.linalg.svd(a - a.mean(axis=0), compute_uv=False)
+    tol = COLLINEAR_RTOL * jnp.maximum(size, 1e-12)
+    return jnp.all(jnp.isfinite(a)) & jnp.all(gaps[i, j] > tol) & (sv[1] > tol * np.sqrt(n))
+
+
 _H = 0.35 * np.sqrt(3.0) / 2.0
 
 IS = layout([(0.14, 0.175), (0.14, -0.175), (-0.14, 0.0)], name="IS")

@@ -49,6 +49,8 @@ REWARDS: tuple[str, ...] = ("aligned", "paper")
 ALIGNED_HOLD_DISTANCE = 0.60
 #: Outer radius (m) of the region the ``aligned`` reward normalises ℓ over.
 ALIGNED_R_MAX = 1.5
+#: The ``aligned`` reward's p in r_l = max(0, 1 − ℓ_s^p).
+ALIGNED_REWARD_POWER = 0.5
 
 
 @dataclasses.dataclass(frozen=True)
@@ -61,7 +63,8 @@ class EnvConfig:
     d_m: collision distance, m.                            episode_steps: steps per episode.
     motion: the TagBot (training sinusoid or a scenario).  terminate_on_collision: end episodes
     r_max: outer radius of ℓ's admissible region, m.       on collision (off in evaluation).
-    loss: weights of ℓ.
+    loss: weights of ℓ.                                    reward_power: p in r_l = max(0, 1 − ℓ_s^p)
+                                                           (1: SPEC §7; < 1 sharpens the optimum).
     """
 
     anchors: Union[str, tuple[tuple[float, float], ...]] = "IS"
@@ -78,10 +81,14 @@ class EnvConfig:
     terminate_on_collision: bool = True
     r_max: float = 3.0
     loss: LossParams = LossParams()
+    reward_power: float = 1.0
 
     def __post_init__(self):
         for name in ("t_s", "v_max", "omega_max", "d_m", "r_max"):
             object.__setattr__(self, name, _checks.number(f"EnvConfig.{name}", getattr(self, name), minimum=0.0, strict=True))
+        object.__setattr__(self, "reward_power", _checks.number("EnvConfig.reward_power", self.reward_power, minimum=0.0, maximum=1.0, strict=False))
+        if self.reward_power == 0:
+            raise ValueError("EnvConfig.reward_power must be in (0, 1], got 0")
         for name in ("k_u", "k_c"):
             object.__setattr__(self, name, _checks.number(f"EnvConfig.{name}", getattr(self, name), minimum=0.0))
         for name in ("history", "episode_steps"):
@@ -104,18 +111,21 @@ class EnvConfig:
     def with_reward(self, name: str) -> "EnvConfig":
         """This config with the named reward objective (:data:`REWARDS`).
 
-        ``"paper"``: SPEC §7 as published — α = 10 (ℓ's minimum at 0.85 m for IS) and ℓ
-        normalised over 0.35–3 m. ``"aligned"``: the same reward form, with α solved so that
-        ℓ's minimum lies at :data:`ALIGNED_HOLD_DISTANCE` in front (where the simulated error
-        is lowest with a collision margin; see the README's "Choosing the objective") and ℓ
-        normalised over ``d_m``–:data:`ALIGNED_R_MAX`, which makes the reward 2.7× steeper
-        around that minimum than the effort penalty is.
+        ``"paper"``: SPEC §7 as published — α = 10 (ℓ's minimum at 0.85 m for IS), ℓ
+        normalised over 0.35–3 m, r_l = max(0, 1 − ℓ_s). ``"aligned"``: the same terms with
+        α solved so that ℓ's minimum lies at :data:`ALIGNED_HOLD_DISTANCE` in front (where the
+        simulated error is lowest with a collision margin), ℓ normalised over
+        d_m–:data:`ALIGNED_R_MAX`, and r_l = max(0, 1 − √ℓ_s) (:data:`ALIGNED_REWARD_POWER`):
+        ℓ is quadratic at its minimum, so the paper's r_l barely tells holding points apart
+        (1.5 % for 10 cm); the square root makes it a cusp (≈ 12 % for 10 cm). The README's
+        "Choosing the objective" gives the measurements.
         """
         if name == "paper":
-            return dataclasses.replace(self, loss=LossParams(), r_max=3.0)
+            return dataclasses.replace(self, loss=LossParams(), r_max=3.0, reward_power=1.0)
         if name == "aligned":
             alpha = alpha_for_minimum(self.anchor_array, ALIGNED_HOLD_DISTANCE)
-            return dataclasses.replace(self, loss=LossParams(alpha=round(alpha, 4)), r_max=ALIGNED_R_MAX)
+            return dataclasses.replace(self, loss=LossParams(alpha=round(alpha, 4)), r_max=ALIGNED_R_MAX,
+                                       reward_power=ALIGNED_REWARD_POWER)
         raise ValueError(f"unknown reward {name!r}; valid: {', '.join(REWARDS)}")
 
     def to_dict(self) -> dict:
@@ -208,7 +218,10 @@ def reward(tag: jax.Array, action: jax.Array, config: EnvConfig, bounds: LossBou
     norm_a = safe_norm(clean_action(action))
     r_u = norm_a / (1.0 + norm_a)
     ell = _loss(tag, jnp.asarray(config.anchor_array, jnp.float32), config.loss)
-    r_l = jnp.maximum(0.0, 1.0 - (ell - bounds.min) / (bounds.max - bounds.min))
+    ell_s = (ell - bounds.min) / (bounds.max - bounds.min)
+    if config.reward_power != 1.0:  # ℓ_s can dip just below 0 between grid points: clamp before the power
+        ell_s = jnp.maximum(ell_s, 0.0) ** config.reward_power
+    r_l = jnp.maximum(0.0, 1.0 - ell_s)
     in_front = (tag[0] > 0) & (jnp.abs(jnp.arctan2(tag[1], tag[0])) < jnp.pi / 4)
     collision = in_collision(tag, config)
     r = jnp.where(collision, -config.k_c, jnp.where(in_front, r_l, 0.0) - config.k_u * r_u)

@@ -11,11 +11,16 @@ from typing import Any, Callable, Optional
 
 import jax
 import jax.numpy as jnp
-from brax.envs.base import Env, State, Wrapper
-from brax.envs.wrappers.training import EpisodeWrapper, VmapWrapper
 
-from jaxuwb import dynamics
-from jaxuwb.dynamics import EnvConfig
+from jaxuwb._quiet import import_brax
+
+import_brax()
+
+from brax.envs.base import Env, State, Wrapper  # noqa: E402
+from brax.envs.wrappers.training import EpisodeWrapper, VmapWrapper  # noqa: E402
+
+from jaxuwb import dynamics  # noqa: E402
+from jaxuwb.dynamics import EnvConfig  # noqa: E402
 
 
 class UWBEnv(Env):

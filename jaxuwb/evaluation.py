@@ -30,6 +30,10 @@ METHODS: tuple[str, ...] = ("SUL-EQ", "SUL-IS", "AUL-EQ", "AUL-IS", "GEO-IS")
 DISTANCES_M: tuple[float, ...] = (0.70, 0.85, 1.00, 1.50, 2.00)
 #: Length of every evaluation episode (SPEC §8), seconds.
 DURATION_S = 30.0
+#: :func:`evaluate` runs at most this many realizations per program call (bounded memory) …
+CHUNK = 2048
+#: … and at most this many in all (their per-step errors are kept: ≈ 120 MB at 30 s).
+MAX_REALIZATIONS = 100_000
 
 #: act(params, actor_obs (3H,)) → action (2,)
 Act = Callable[[Any, jax.Array], jax.Array]
@@ -146,9 +150,14 @@ def rollout_cells(ctrl: Controller, motions: list[TagMotion], n_realizations: in
     m = len(motions)
     keys = jax.random.split(jax.random.PRNGKey(seed), n_realizations)
     stacked = jax.tree.map(lambda *xs: jnp.repeat(jnp.stack(xs), n_realizations, axis=0), *motions)
-    steps = steps_for(duration, ctrl.env.t_s)
-    r = _rollout(ctrl.params, stacked, jnp.tile(keys, (m, 1)), env=ctrl.env, act=ctrl.act, steps=steps)
+    r = rollout_batch(ctrl, stacked, jnp.tile(keys, (m, 1)), duration)
     return Rollout(*(x.reshape((m, n_realizations) + x.shape[1:]) for x in r))
+
+
+def rollout_batch(ctrl: Controller, motions: TagMotion, keys: jax.Array, duration: float = DURATION_S) -> Rollout:
+    """One realization per (motion, key) pair: ``motions`` batched on a leading axis (B, …),
+    ``keys`` raw noise keys (B, 2) → fields shaped (B, T+1, …)."""
+    return _rollout(ctrl.params, motions, keys, env=ctrl.env, act=ctrl.act, steps=steps_for(duration, ctrl.env.t_s))
 
 
 def rollout(ctrl: Controller, motion: TagMotion, n_realizations: int, seed: int = 0, duration: float = DURATION_S) -> Rollout:
@@ -193,8 +202,22 @@ def evaluate(method: Union[str, Path], scenario_name: str, distance: float, n_re
     if scenario_name not in SCENARIOS:
         raise ValueError(f"unknown scenario {scenario_name!r}; valid: {', '.join(SCENARIOS)}")
     n_realizations = _checks.integer("n_realizations", n_realizations, minimum=1)
+    if n_realizations > MAX_REALIZATIONS:
+        raise ValueError(f"n_realizations must be <= {MAX_REALIZATIONS:,} (errors of every step are kept for the "
+                         f"median and 95th percentile), got {n_realizations:,}")
     ctrl = controller(method)
-    r = rollout(ctrl, scenario(scenario_name, distance, duration), n_realizations, seed, duration)
-    stats = CellStats.of(r.error, r.collision, r.converged)
+    motion = scenario(scenario_name, distance, duration)
+    keys = jax.random.split(jax.random.PRNGKey(seed), n_realizations)
+    steps = steps_for(duration, ctrl.env.t_s)
+    parts = []
+    for lo in range(0, n_realizations, CHUNK):  # bounded device memory: CHUNK realizations per program call
+        k = keys[lo : lo + CHUNK]
+        n = k.shape[0]
+        k = jnp.concatenate([k, jnp.repeat(k[-1:], CHUNK - n, axis=0)]) if n_realizations > CHUNK else k
+        batch = jax.tree.map(lambda x: jnp.repeat(x[None], k.shape[0], axis=0), motion)
+        r = _rollout(ctrl.params, batch, k, env=ctrl.env, act=ctrl.act, steps=steps)
+        parts.append((np.asarray(r.error[:n], np.float32), np.asarray(r.collision[:n]), np.asarray(r.converged[:n])))
+    error, collision, converged = (np.concatenate(p) for p in zip(*parts))
+    stats = CellStats.of(error, collision, converged)
     return EvalResult(**dataclasses.asdict(stats), method=str(method), scenario=scenario_name, distance=float(distance),
                       n_realizations=n_realizations)

@@ -67,19 +67,18 @@ def tune_target(env: EnvConfig, targets: tuple[float, ...] = TARGETS, n_episodes
     """The closest target x (m) whose closest approach over ``n_episodes`` episodes of
     ``env.motion`` (the training TagBot) stays ≥ ``env.d_m + margin``, and every trial.
 
-    Episodes use ``env``'s own noise; they do not end on collision. The evaluation
-    scenarios are not used.
+    Each episode draws its own motion and noise (``env``'s model); episodes do not end on
+    collision. The evaluation scenarios are not used.
     """
     from jaxuwb import evaluation  # evaluation imports this module
 
     env = dataclasses.replace(env, terminate_on_collision=False)
-    keys = jax.random.split(jax.random.PRNGKey(seed), n_episodes)
-    batch = jax.vmap(env.motion.sample)(keys)
-    motions = [jax.tree.map(lambda x, i=i: x[i], batch) for i in range(n_episodes)]
+    motion_keys, noise_keys = jnp.split(jax.random.split(jax.random.PRNGKey(seed), 2 * n_episodes), 2)
+    motions = jax.vmap(env.motion.sample)(motion_keys)
     trials = []
     for x in sorted(targets):
         ctrl = evaluation.Controller(f"GEO@{x}", env, make_act(env, GeoParams((x, 0.0), smooth=env.history)), None)
-        r = evaluation.rollout_cells(ctrl, motions, 1, seed)
+        r = evaluation.rollout_batch(ctrl, motions, noise_keys)
         dist = np.linalg.norm(np.asarray(r.tag), axis=-1)
         trials.append(TargetTrial(float(x), 100 * float(np.asarray(r.error).mean()), float(dist.min()), float(np.asarray(r.collision).mean())))
     ok = [t.x for t in trials if t.closest_m >= env.d_m + margin]

@@ -14,7 +14,6 @@ depends only on ``n_samples``, so results do not depend on how many devices ther
 from __future__ import annotations
 
 import functools
-import math
 from typing import NamedTuple
 
 import jax
@@ -114,12 +113,11 @@ def monte_carlo_gdop(
     """
     a = _checks.anchor_array(anchors)
     p = np.asarray(_checks.point_array(points, "points"), np.float32)
-    if not (isinstance(sigma, (int, float)) and math.isfinite(sigma) and sigma > 0):
-        raise ValueError(f"sigma must be a positive number of metres, got {sigma!r}")
-    if int(n_samples) != n_samples or n_samples < 2:
-        raise ValueError(f"n_samples must be an integer >= 2, got {n_samples!r}")
-    if iterations < 1:
-        raise ValueError(f"iterations must be >= 1, got {iterations}")
+    sigma = _checks.number("sigma (m)", sigma, minimum=0.0, strict=True)
+    n_samples = _checks.integer("n_samples", n_samples, minimum=2)
+    iterations = _checks.integer("iterations", iterations, minimum=1)
+    nlos_prob = _checks.number("nlos_prob", nlos_prob, minimum=0.0, maximum=1.0)
+    nlos_bias = _checks.number("nlos_bias (m)", nlos_bias, minimum=0.0)
     lead = p.shape[:-1]
     flat = p.reshape(-1, 2)
     m = flat.shape[0]

@@ -21,6 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxuwb import _checks
+from jaxuwb import anchors as _anchors
 from jaxuwb.gdop import SINGULAR_DET, normal_matrix
 
 #: Gauss–Newton steps after the linear initialisation.
@@ -121,7 +122,7 @@ def _nlls(ranges: jax.Array, anchors: jax.Array, iterations: int, damping: float
     x, y, ok = solve_components(d, anchors, iterations, damping)
     finite = jnp.isfinite(x) & jnp.isfinite(y)
     position = jnp.stack([jnp.where(finite, x, 0.0), jnp.where(finite, y, 0.0)], axis=-1)
-    return NLLSResult(position, ok & valid)
+    return NLLSResult(position, ok & valid & _anchors.nondegenerate(anchors))
 
 
 def nlls(
@@ -141,8 +142,8 @@ def nlls(
     shape = np.shape(ranges)
     if len(shape) < 1 or shape[-1] != a.shape[0]:
         raise ValueError(f"ranges must have shape (..., {a.shape[0]}) for {a.shape[0]} anchors, got {shape}")
-    if iterations < 1:
-        raise ValueError(f"iterations must be >= 1, got {iterations}")
+    iterations = _checks.integer("iterations", iterations, minimum=1)
+    damping = _checks.number("damping", damping, minimum=0.0)
     if _checks.is_concrete(ranges):
         r = np.asarray(ranges, np.float64)
         if not np.all(np.isfinite(r)):

@@ -16,9 +16,23 @@ import numpy as np  # noqa: E402
 from matplotlib.colors import LogNorm  # noqa: E402
 from matplotlib.patches import Circle, Rectangle  # noqa: E402
 
+from jaxuwb import fileio  # noqa: E402
+
 #: AnchorBot footprint (x length, y width), metres: the box whose corners carry ``IS``.
 FOOTPRINT = (0.28, 0.35)
 
+
+
+#: tick labels in thousands ("150 k")
+_THOUSANDS = matplotlib.ticker.FuncFormatter(lambda v, _: f"{v / 1000:g} k" if v else "0")
+
+
+def save(fig: plt.Figure, path, dpi: int = 120):
+    """Write ``fig`` as PNG to ``path`` atomically (see :mod:`jaxuwb.fileio`) and close it."""
+    try:
+        return fileio.atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=dpi))
+    finally:
+        plt.close(fig)
 
 def draw_robot(ax, anchors: np.ndarray, d_min: float | None = 0.35) -> None:
     """Draw the AnchorBot footprint, heading arrow, anchors and (optionally) the collision disk."""
@@ -90,11 +104,31 @@ def training_curve(steps, returns, stds, seconds, title: str = "training") -> pl
     ax.plot(steps, returns, "o-", ms=3)
     ax.fill_between(steps, returns - stds, returns + stds, alpha=0.25)
     ax.set_xlabel("env steps")
+    ax.xaxis.set_major_formatter(_THOUSANDS)
     ax.set_ylabel("evaluation episode return")
-    ax.set_title(title)
+    ax.set_title(title + " (band: ± std over evaluation episodes)")
     ax.grid(alpha=0.3)
     top = ax.secondary_xaxis("top", functions=(lambda s: np.interp(s, steps, seconds), lambda t: np.interp(t, seconds, steps)))
     top.set_xlabel("wall-clock (s)")
+    return fig
+
+
+def seeds_training_curve(steps, returns_by_seed: dict, title: str = "training") -> plt.Figure:
+    """Evaluation return of several seeds against env steps: the mean, the min–max band over
+    seeds, and each seed thin. ``returns_by_seed`` maps seed → returns at ``steps``."""
+    steps = np.asarray(steps)
+    vals = np.array([np.asarray(v, float) for v in returns_by_seed.values()])
+    fig, ax = plt.subplots(figsize=(7, 4), constrained_layout=True)
+    for seed, v in returns_by_seed.items():
+        ax.plot(steps, v, "-", lw=0.8, alpha=0.5, label=f"seed {seed}")
+    ax.fill_between(steps, vals.min(0), vals.max(0), alpha=0.2, color="k", label="min–max over seeds")
+    ax.plot(steps, vals.mean(0), "k-", lw=2, label=f"mean of {len(vals)} seeds")
+    ax.set_xlabel("env steps")
+    ax.xaxis.set_major_formatter(_THOUSANDS)
+    ax.set_ylabel("evaluation episode return (deterministic policy, training TagBot)")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
     return fig
 
 

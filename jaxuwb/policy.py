@@ -58,29 +58,61 @@ class PolicySpec:
         return self.env_config().actor_observation_size
 
 
+def param_shapes(spec: PolicySpec) -> dict:
+    """The policy network's parameter tree, as shapes: Brax's MLP layout (``hidden_0`` …
+    ``hidden_L``, each ``kernel`` (in, out) and ``bias`` (out,)), ReLU between layers, the
+    last layer giving the tanh-normal's (loc, scale) for the 2 actions."""
+    sizes = [spec.actor_size, *spec.hidden, 4]
+    return {"params": {f"hidden_{i}": {"bias": (sizes[i + 1],), "kernel": (sizes[i], sizes[i + 1])} for i in range(len(sizes) - 1)}}
+
+
+def lecun_uniform(key: jax.Array, shapes: Any) -> Any:
+    """Brax's MLP initialisation as ONE random draw: every ``kernel`` uniform in ±√(3/fan_in)
+    (LeCun uniform), every ``bias`` zero. ``shapes``: a tree of shape tuples or arrays."""
+    paths, treedef = jax.tree_util.tree_flatten_with_path(shapes, is_leaf=lambda x: isinstance(x, tuple))
+    shape = [tuple(np.shape(leaf)) if not isinstance(leaf, tuple) else leaf for _, leaf in paths]
+    kinds = [getattr(path[-1], "key", None) for path, _ in paths]
+    if any(k not in ("kernel", "bias") for k in kinds) or any(len(sh) != (2 if k == "kernel" else 1) for k, sh in zip(kinds, shape)):
+        raise ValueError(f"not a plain MLP (kernels and biases only): {[jax.tree_util.keystr(p) for p, _ in paths]}")
+    sizes = [int(np.prod(sh)) for sh, k in zip(shape, kinds) if k == "kernel"]
+    parts = iter(jnp.split(jax.random.uniform(key, (sum(sizes),), jnp.float32, -1.0, 1.0), np.cumsum(sizes)[:-1]))
+    leaves = [next(parts).reshape(sh) * np.float32(np.sqrt(3.0 / sh[0])) if k == "kernel" else jnp.zeros(sh, jnp.float32)
+              for sh, k in zip(shape, kinds)]
+    return jax.tree_util.tree_unflatten(treedef, leaves)
+
+
+def mode_action(params: Any, actor_obs: jax.Array, xp: Any = jnp) -> jax.Array:
+    """The deterministic action tanh(loc) of the policy network ``params`` at ``actor_obs``
+    (…, 3H) → (…, 2); ``xp`` = ``jax.numpy`` or ``numpy`` (the same arithmetic)."""
+    layers = params["params"]
+    x = actor_obs
+    for i in range(len(layers)):
+        layer = layers[f"hidden_{i}"]
+        x = x @ layer["kernel"] + layer["bias"]
+        if i < len(layers) - 1:
+            x = xp.maximum(x, 0)
+    return xp.tanh(x[..., :2])
+
+
 class Policy:
     """A deterministic policy: actor observation (…, 3H) of ranges in metres → action (…, 2) in [−1, 1].
 
     Calling it is jitted; ``policy.apply(params, obs)`` is the pure function for use inside
-    other jitted code (with ``policy.params``).
+    other jitted code (with ``policy.params``). Needs neither brax nor the training code.
     """
 
     def __init__(self, spec: PolicySpec, params: Any):
-        from jaxuwb.training import make_networks  # brax/flax only when a policy is used
-
         self.spec = spec
         self.params = params
-        env = spec.env_config()
-        nets = make_networks(env.observation_size, 2, actor_size=spec.actor_size, policy_hidden=spec.hidden, q_hidden=spec.hidden)
-        self._nets = nets
         self._call = jax.jit(self.apply)
 
-    def apply(self, params: Any, actor_obs: jax.Array) -> jax.Array:
-        logits = self._nets.policy_network.apply(None, params, actor_obs)
-        return self._nets.parametric_action_distribution.mode(logits)
+    @staticmethod
+    def apply(params: Any, actor_obs: jax.Array) -> jax.Array:
+        return mode_action(params, actor_obs)
 
     def init_params(self, key: jax.Array) -> Any:
-        return self._nets.policy_network.init(key)
+        """Fresh parameters (Brax's initialisation) for this spec."""
+        return lecun_uniform(key, param_shapes(self.spec))
 
     def __call__(self, actor_obs) -> jax.Array:
         obs = jnp.asarray(actor_obs, jnp.float32)
@@ -113,19 +145,54 @@ def _spec_from_dict(d: dict, env: dict | None) -> PolicySpec:
                       tuple(int(h) for h in d["hidden"]), env_config)
 
 
+#: limits on what :func:`read` will decompress: members, bytes per member, bytes in all
+MAX_MEMBERS, MAX_MEMBER_BYTES, MAX_TOTAL_BYTES = 256, 64 << 20, 256 << 20
+
+
+def _check_members(path: Path) -> None:
+    """Reject oversized or ill-typed npz members from their zip and .npy headers alone,
+    before anything is decompressed in bulk (a crafted file cannot exhaust memory)."""
+    with zipfile.ZipFile(path) as zf:
+        infos = zf.infolist()
+        if len(infos) > MAX_MEMBERS:
+            raise ValueError(f"{len(infos)} members (at most {MAX_MEMBERS})")
+        if sum(i.file_size for i in infos) > MAX_TOTAL_BYTES:
+            raise ValueError(f"members total over {MAX_TOTAL_BYTES >> 20} MiB uncompressed")
+        for info in infos:
+            if info.file_size > MAX_MEMBER_BYTES:
+                raise ValueError(f"member {info.filename} is {info.file_size} bytes (at most {MAX_MEMBER_BYTES})")
+            with zf.open(info) as f:
+                version = np.lib.format.read_magic(f)
+                read_header = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+                shape, _, dtype = read_header(f, max_header_size=10_000)
+            want = (np.dtype(np.uint8),) if info.filename == "header.npy" else (np.dtype(np.float32), np.dtype(np.float64))
+            if dtype not in want:
+                raise ValueError(f"member {info.filename} has dtype {dtype}; expected {' or '.join(w.name for w in want)}")
+            n = int(np.prod(shape, dtype=object))
+            if n * dtype.itemsize > info.file_size:
+                raise ValueError(f"member {info.filename} declares {shape} {dtype}, more than it holds")
+
+
 def read(path: Union[str, Path]) -> tuple[PolicySpec, list[np.ndarray], dict]:
-    """Read a checkpoint's spec, parameter leaves and extra metadata; ``ValueError`` if corrupt."""
+    """Read a checkpoint's spec, parameter leaves and extra metadata; ``ValueError`` if corrupt,
+    oversized, or holding anything but finite float parameters."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no policy checkpoint at {path}")
     try:
+        _check_members(path)
         with np.load(path, allow_pickle=False) as z:
             header = json.loads(bytes(z["header"]).decode())
             leaves = [z[k] for k in sorted(k for k in z.files if k.startswith("leaf_"))]
         if not isinstance(header, dict) or header.get("format") not in READS:
             raise ValueError(f"unknown format {header.get('format') if isinstance(header, dict) else header!r}")
         spec = _spec_from_dict(header["spec"], header.get("env"))
-    except (OSError, KeyError, ValueError, TypeError, EOFError, zipfile.BadZipFile) as e:
+        for i, leaf in enumerate(leaves):
+            if not np.all(np.isfinite(leaf)):
+                raise ValueError(f"parameter leaf {i} holds NaN or inf")
+        if not isinstance(header.get("extra", {}), dict):
+            raise ValueError("its 'extra' metadata is not an object")
+    except (OSError, KeyError, ValueError, TypeError, EOFError, zipfile.BadZipFile, MemoryError) as e:
         raise ValueError(f"{path} is not a valid jaxuwb policy checkpoint: {e}") from e
     return spec, leaves, header.get("extra", {})
 
@@ -138,10 +205,7 @@ def load(name_or_path: Union[str, Path]) -> Policy:
             spec, leaves, _ = read(p)
     else:
         spec, leaves, _ = read(name_or_path)
-    template = Policy(spec, None)
-    skeleton = template.init_params(jax.random.PRNGKey(0))
-    ref_leaves, treedef = jax.tree.flatten(skeleton)
-    if len(ref_leaves) != len(leaves) or any(np.shape(a) != np.shape(b) for a, b in zip(ref_leaves, leaves)):
+    shapes, treedef = jax.tree.flatten(param_shapes(spec), is_leaf=lambda x: isinstance(x, tuple))
+    if len(shapes) != len(leaves) or any(tuple(sh) != np.shape(b) for sh, b in zip(shapes, leaves)):
         raise ValueError(f"{name_or_path}: checkpoint parameters do not match its network spec {spec}")
-    template.params = jax.tree.unflatten(treedef, [jnp.asarray(x) for x in leaves])
-    return template
+    return Policy(spec, jax.tree.unflatten(treedef, [jnp.asarray(x, jnp.float32) for x in leaves]))

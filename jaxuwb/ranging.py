@@ -9,11 +9,12 @@ of NLOS ranging error: always positive, mostly small, occasionally large.
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+
+from jaxuwb import _checks
 
 
 @dataclasses.dataclass(frozen=True)
@@ -25,12 +26,9 @@ class RangeNoise:
     nlos_bias: float = 0.3
 
     def __post_init__(self):
-        if not (math.isfinite(self.sigma) and self.sigma >= 0):
-            raise ValueError(f"sigma must be a finite number of metres >= 0, got {self.sigma!r}")
-        if not (0.0 <= self.nlos_prob <= 1.0):
-            raise ValueError(f"nlos_prob must be in [0, 1], got {self.nlos_prob!r}")
-        if not (math.isfinite(self.nlos_bias) and self.nlos_bias >= 0):
-            raise ValueError(f"nlos_bias must be a finite number of metres >= 0, got {self.nlos_bias!r}")
+        object.__setattr__(self, "sigma", _checks.number("sigma (m)", self.sigma, minimum=0.0))
+        object.__setattr__(self, "nlos_prob", _checks.number("nlos_prob", self.nlos_prob, minimum=0.0, maximum=1.0))
+        object.__setattr__(self, "nlos_bias", _checks.number("nlos_bias (m)", self.nlos_bias, minimum=0.0))
 
 
 def true_ranges(p: jax.Array, anchors: jax.Array) -> jax.Array:

@@ -25,14 +25,20 @@ square     1 m-side square from (D, 0), counter-clockwise: +x, +y, −x, −y
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxuwb import _checks
+
 #: Waypoints per motion (fixed, so every motion has the same shapes and batches).
 N_WAYPOINTS = 5
+
+#: Largest spawn distance a scenario takes (m) — far beyond UWB range, well inside float32.
+MAX_DISTANCE = 1000.0
+#: Longest scenario (s).
+MAX_DURATION = 86400.0
 
 SCENARIOS: tuple[str, ...] = ("front", "side", "behind", "line", "circle", "square")
 STATIC_SCENARIOS: tuple[str, ...] = ("front", "side", "behind")
@@ -85,11 +91,8 @@ def scenario(name: str, distance: float, duration: float = 30.0) -> TagMotion:
     """The evaluation scenario ``name`` at spawn ``distance`` metres (SPEC §8)."""
     if name not in SCENARIOS:
         raise ValueError(f"unknown scenario {name!r}; valid: {', '.join(SCENARIOS)}")
-    if not (math.isfinite(distance) and distance > 0):
-        raise ValueError(f"distance must be a positive number of metres, got {distance!r}")
-    if not (math.isfinite(duration) and duration > 0):
-        raise ValueError(f"duration must be positive seconds, got {duration!r}")
-    d = float(distance)
+    d = _checks.number("distance (m)", distance, minimum=0.0, maximum=MAX_DISTANCE, strict=True)
+    duration = _checks.number("duration (s)", duration, minimum=0.0, maximum=MAX_DURATION, strict=True)
     if name == "front":
         return _motion((d, 0.0), duration=duration)
     if name == "side":

@@ -17,41 +17,35 @@ from typing import Any, Callable, Optional
 import jax
 import jax.numpy as jnp
 import numpy as np
-from brax.training import acting, networks
-from brax.training.acme import running_statistics
-from brax.training import types
-from brax.training.agents.sac import networks as sac_networks
-from brax.training.agents.sac import train as sac
-from flax import linen
 
-from jaxuwb.dynamics import EnvConfig
-from jaxuwb.env import UWBEnv, wrap_for_training
+from jaxuwb._quiet import import_brax
+
+import_brax()
+
+from brax.training import acting, networks  # noqa: E402
+from brax.training import types  # noqa: E402
+from brax.training.acme import running_statistics  # noqa: E402
+from brax.training.agents.sac import networks as sac_networks  # noqa: E402
+from brax.training.agents.sac import train as sac  # noqa: E402
+
+from jaxuwb import _checks  # noqa: E402
+from jaxuwb.dynamics import EnvConfig  # noqa: E402
+from jaxuwb.env import UWBEnv, wrap_for_training  # noqa: E402
+from jaxuwb.policy import lecun_uniform  # noqa: E402
 
 
 def _lecun_uniform_init(net: networks.FeedForwardNetwork) -> Callable[[jax.Array], Any]:
-    """``net.init`` as ONE jitted random draw: Brax's initialisation of its MLPs (LeCun-uniform
-    kernels, zero biases) without flax's per-layer key plumbing.
+    """``net.init`` as ONE jitted random draw (:func:`jaxuwb.policy.lecun_uniform`): Brax's
+    initialisation of its MLPs (LeCun-uniform kernels, zero biases) without flax's per-layer
+    key plumbing.
 
     On XLA:CPU each random draw and key split compiles to a loop of its own; flax's eager
     init of the two Q networks compiled a dozen of them (≈ 1.5 s for both networks, against
     ≈ 0.3 s now). Same tree, same distribution (tested).
     """
     shapes = jax.eval_shape(net.init, jax.random.PRNGKey(0))
-    paths, treedef = jax.tree_util.tree_flatten_with_path(shapes)
-    kinds = [getattr(path[-1], "key", None) for path, _ in paths]
-    if any(k not in ("kernel", "bias") for k in kinds) or any(leaf.ndim != (2 if k == "kernel" else 1) for k, (_, leaf) in zip(kinds, paths)):
-        raise ValueError(f"not a plain MLP (kernels and biases only): {[jax.tree_util.keystr(p) for p, _ in paths]}")
-    sizes = [leaf.size for (_, leaf), k in zip(paths, kinds) if k == "kernel"]
-
-    def init(key: jax.Array) -> Any:
-        parts = iter(jnp.split(jax.random.uniform(key, (sum(sizes),), jnp.float32, -1.0, 1.0), np.cumsum(sizes)[:-1]))
-        leaves = [
-            next(parts).reshape(leaf.shape) * np.float32(np.sqrt(3.0 / leaf.shape[0])) if k == "kernel" else jnp.zeros(leaf.shape, leaf.dtype)
-            for (_, leaf), k in zip(paths, kinds)
-        ]
-        return jax.tree_util.tree_unflatten(treedef, leaves)
-
-    return jax.jit(init)
+    lecun_uniform(jax.random.PRNGKey(0), shapes)  # validates: a plain MLP
+    return jax.jit(lambda key: lecun_uniform(key, shapes))
 
 
 def _sliced(net: networks.FeedForwardNetwork, lo: int, hi: Optional[int], with_action: bool) -> networks.FeedForwardNetwork:
@@ -90,14 +84,14 @@ def make_networks(
         actor_size,
         preprocess_observations_fn=preprocess_observations_fn,
         hidden_layer_sizes=policy_hidden,
-        activation=linen.relu,
+        activation=jax.nn.relu,
     )
     q = networks.make_q_network(
         observation_size - actor_size,
         action_size,
         preprocess_observations_fn=preprocess_observations_fn,
         hidden_layer_sizes=q_hidden,
-        activation=linen.relu,
+        activation=jax.nn.relu,
     )
     return sac_networks.SACNetworks(
         policy_network=_sliced(policy, 0, actor_size, with_action=False),
@@ -115,7 +109,7 @@ class TrainConfig:
     """
 
     env: EnvConfig = EnvConfig()
-    num_timesteps: int = 200_000
+    num_timesteps: int = 400_000
     num_envs: int = 64
     policy_hidden: tuple[int, ...] = (64, 64)
     q_hidden: tuple[int, ...] = (64, 64)
@@ -137,18 +131,26 @@ class TrainConfig:
 
     def __post_init__(self):
         for name in ("num_timesteps", "num_envs", "batch_size", "grad_updates_per_step", "num_evals", "num_eval_envs"):
-            v = getattr(self, name)
-            if not (isinstance(v, int) and v >= 1):
-                raise ValueError(f"TrainConfig.{name} must be an integer >= 1, got {v!r}")
-        if not (0 < self.discounting <= 1) or self.learning_rate <= 0:
-            raise ValueError("TrainConfig needs 0 < discounting <= 1 and learning_rate > 0")
+            object.__setattr__(self, name, _checks.integer(f"TrainConfig.{name}", getattr(self, name), minimum=1))
+        for name in ("min_replay_size", "max_replay_size", "seed"):
+            object.__setattr__(self, name, _checks.integer(f"TrainConfig.{name}", getattr(self, name), minimum=0))
+        if self.seed >= 2**32:
+            raise ValueError(f"TrainConfig.seed must be < 2**32, got {self.seed}")
+        object.__setattr__(self, "learning_rate", _checks.number("TrainConfig.learning_rate", self.learning_rate, minimum=0.0, strict=True))
+        object.__setattr__(self, "discounting", _checks.number("TrainConfig.discounting", self.discounting, minimum=0.0, maximum=1.0))
+        object.__setattr__(self, "reward_scaling", _checks.number("TrainConfig.reward_scaling", self.reward_scaling, minimum=0.0, strict=True))
+        object.__setattr__(self, "tau", _checks.number("TrainConfig.tau", self.tau, minimum=0.0, maximum=1.0))
+        if self.discounting == 0:
+            raise ValueError("TrainConfig needs 0 < discounting <= 1")
+        if not isinstance(self.env, EnvConfig):
+            raise ValueError(f"TrainConfig.env must be an EnvConfig, got {self.env!r}")
         if not self.policy_hidden or not self.q_hidden:
             raise ValueError("hidden layer sizes must not be empty")
 
     @classmethod
     def preset(cls, name: str = "default", reward: Optional[str] = None, **overrides: Any) -> "TrainConfig":
         """``default``: sized for a 2-core CPU by measurement — 2×64 ReLU, Adam 1e-3, batch 128,
-        rewards scaled ×10, 64 envs, 32 updates per 64 env steps, 200 k env steps
+        rewards scaled ×10, 64 envs, 32 updates per 64 env steps, 400 k env steps
         (benchmarks/train_vs_sb3.py, README), on the ``aligned`` reward. ``paper``: the source
         method's 3×256 ReLU networks, Adam 3e-4, γ 0.99, batch 256, unscaled rewards, on the
         ``paper`` reward.
@@ -196,9 +198,16 @@ class _CommittedEvaluator(acting.Evaluator):
     on this CPU). Committing the first state makes every call hit one compiled program.
     """
 
+    #: the (normalizer, policy) params of the latest evaluation (what :func:`train` checkpoints)
+    latest_params: Any = None
+
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
         self._eval_state_to_donate = jax.device_put(self._eval_state_to_donate, jax.local_devices()[0])
+
+    def run_evaluation(self, policy_params, training_metrics, aggregate_episodes: bool = True):
+        type(self).latest_params = policy_params
+        return super().run_evaluation(policy_params, training_metrics, aggregate_episodes)
 
 
 @contextlib.contextmanager
@@ -206,14 +215,18 @@ def _one_eval_program():
     """Let ``sac.train`` build :class:`_CommittedEvaluator` instead of Brax's (restored after)."""
     saved = acting.Evaluator
     acting.Evaluator = _CommittedEvaluator
+    _CommittedEvaluator.latest_params = None
     try:
         yield
     finally:
         acting.Evaluator = saved
+        _CommittedEvaluator.latest_params = None
 
 
-def train(config: TrainConfig, progress: Optional[Callable[[int, float, dict], None]] = None) -> TrainResult:
-    """Train a policy with Brax SAC. ``progress(step, seconds, metrics)`` is called at each eval."""
+def train(config: TrainConfig, progress: Optional[Callable[[int, float, dict], None]] = None,
+          checkpoint: Optional[Callable[[int, Any], None]] = None) -> TrainResult:
+    """Train a policy with Brax SAC. At each evaluation, ``checkpoint(step, policy_params)``
+    (the parameters just evaluated) is called first, then ``progress(step, seconds, metrics)``."""
     env = UWBEnv(config.env)
     history: list = []
     t0 = time.perf_counter()
@@ -221,6 +234,8 @@ def train(config: TrainConfig, progress: Optional[Callable[[int, float, dict], N
     def progress_fn(step: int, metrics: dict) -> None:
         m = {k: float(v) for k, v in metrics.items() if jnp.ndim(v) == 0}
         history.append((int(step), time.perf_counter() - t0, m))
+        if checkpoint is not None and _CommittedEvaluator.latest_params is not None:
+            checkpoint(int(step), jax.device_get(_CommittedEvaluator.latest_params[1]))
         if progress is not None:
             progress(int(step), time.perf_counter() - t0, m)
 

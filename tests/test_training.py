@@ -158,3 +158,43 @@ def test_wrong_observation_size():
     with pytest.raises(ValueError, match=r"\(\.\.\., 30\)"):
         pol(np.zeros(33))
     assert pol(np.zeros((5, 30))).shape == (5, 2)
+
+
+def test_cli_several_seeds_write_a_seed_report(tmp_path):
+    import csv
+
+    from experiments import train as cli
+
+    out = cli.main(["--smoke", "--seeds", "3", "1", "--out", str(tmp_path / "many"), "--summary-realizations", "2"])
+    for s in (3, 1):
+        assert (out / f"s{s}" / "policy.npz").is_file() and (out / f"s{s}" / "summary.md").is_file()
+    with open(out / "seeds.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [r["seed"] for r in rows] == ["3", "1", "mean", "std", "min", "max"]
+    assert sum(r["selected"] == "1" for r in rows) == 1
+    for col in ("front_cm", "side_cm", "behind_cm", "line_cm", "circle_cm", "square_cm"):
+        vals = [float(r[col]) for r in rows[:2]]
+        assert float(rows[2][col]) == pytest.approx(np.mean(vals), abs=1e-3)
+        assert float(rows[4][col]) == pytest.approx(min(vals), abs=1e-3)
+    md = (out / "seeds.md").read_text()
+    assert "mean ± std" in md and "min – max" in md and "Selected for shipping" in md
+
+
+def test_shipping_rule_is_the_median_training_return():
+    from experiments.train import select_seed
+
+    recs = [dict(seed=s, final_eval_return=r, line_cm=m) for s, r, m in [(0, 280.0, 9.0), (1, 290.0, 12.0), (2, 285.0, 8.0), (3, 270.0, 7.0), (4, 288.0, 11.0)]]
+    assert select_seed(recs) == 2  # median return, whatever the evaluation numbers say
+    assert select_seed(recs[:4]) == 0  # even count: the lower median (270, **280**, 285, 290)
+    assert select_seed(recs[:1]) == 0
+
+
+def test_paper_reward_stays_available():
+    from experiments import train as cli
+
+    cfg = TrainConfig.preset("default", reward="paper")
+    assert cfg.env == EnvConfig() and cfg.env.loss.alpha == 10.0 and cfg.env.r_max == 3.0
+    with pytest.raises(SystemExit):
+        cli.main(["--reward", "nope"])
+    with pytest.raises(SystemExit):
+        cli.main(["--seed", "1", "--seeds", "2", "3"])
