@@ -113,7 +113,7 @@ def markdown(rows, methods, distances_cm) -> str:
 
 def figures(rows, methods, distances_cm, out: Path, seed: int = 0) -> list[Path]:
     paths = []
-    traj_methods = [m for m in ("SUL-EQ", "AUL-IS") if m in methods]
+    traj_methods = [m for m in ("SUL-IS", "AUL-IS") if m in methods]  # like for like: the same layout, static vs active
     d85 = 85.0 if 85.0 in distances_cm else distances_cm[0]
     if traj_methods:
         panels, layouts = [], []

@@ -27,12 +27,28 @@ FOOTPRINT = (0.28, 0.35)
 _THOUSANDS = matplotlib.ticker.FuncFormatter(lambda v, _: f"{v / 1000:g} k" if v else "0")
 
 
+def _num(v: float, digits: int = 2) -> str:
+    """``v`` to ``digits`` decimals, never "−0.00"."""
+    return f"{round(float(v), digits) + 0.0:.{digits}f}"
+
+
+def _plain_ticks(cbar, log: bool) -> None:
+    """Colour-bar ticks as plain numbers (2, 5, 10 — not 2×10⁰) on log scales."""
+    if log:
+        lo, hi = cbar.mappable.norm.vmin, cbar.mappable.norm.vmax
+        ticks = [t for t in (1, 1.2, 1.5, 2, 3, 5, 7, 10, 15, 20, 30, 50, 100, 200, 500) if lo <= t <= hi]
+        cbar.set_ticks(ticks)
+        cbar.set_ticklabels([f"{t:g}" for t in ticks])
+        cbar.ax.minorticks_off()
+
+
 def save(fig: plt.Figure, path, dpi: int = 120):
     """Write ``fig`` as PNG to ``path`` atomically (see :mod:`jaxuwb.fileio`) and close it."""
     try:
         return fileio.atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=dpi))
     finally:
         plt.close(fig)
+
 
 def draw_robot(ax, anchors: np.ndarray, d_min: float | None = 0.35) -> None:
     """Draw the AnchorBot footprint, heading arrow, anchors and (optionally) the collision disk."""
@@ -55,7 +71,7 @@ def field_panel(ax, xs: np.ndarray, ys: np.ndarray, values: np.ndarray, anchors:
     ax.set_xlabel("x (m, forward)")
     ax.set_ylabel("y (m, left)")
     ax.set_title(title)
-    ax.figure.colorbar(mesh, ax=ax, label=label, shrink=0.85)
+    _plain_ticks(ax.figure.colorbar(mesh, ax=ax, label=label, shrink=0.85), log)
 
 
 def maps_figure(name: str, anchors: np.ndarray, xs, ys, gdop_values, loss_values, loss_argmin) -> plt.Figure:
@@ -63,7 +79,7 @@ def maps_figure(name: str, anchors: np.ndarray, xs, ys, gdop_values, loss_values
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.8), constrained_layout=True)
     field_panel(axes[0], xs, ys, gdop_values, anchors, f"GDOP — {name}", log=True, label="GDOP")
     field_panel(axes[1], xs, ys, loss_values, anchors, f"loss ℓ — {name}", log=True, label="ℓ")
-    axes[1].plot(*loss_argmin, "r*", ms=12, label=f"ℓ min ({loss_argmin[0]:.2f}, {loss_argmin[1]:.2f}) m")
+    axes[1].plot(*loss_argmin, "r*", ms=12, label=f"ℓ min ({_num(loss_argmin[0])}, {_num(loss_argmin[1])}) m")
     axes[1].legend(loc="lower left", fontsize=8)
     return fig
 
@@ -125,8 +141,8 @@ def seeds_training_curve(steps, returns_by_seed: dict, title: str = "training") 
     ax.plot(steps, vals.mean(0), "k-", lw=2, label=f"mean of {len(vals)} seeds")
     ax.set_xlabel("env steps")
     ax.xaxis.set_major_formatter(_THOUSANDS)
-    ax.set_ylabel("evaluation episode return (deterministic policy, training TagBot)")
-    ax.set_title(title)
+    ax.set_ylabel("evaluation episode return")
+    ax.set_title(f"{title}: deterministic policy on fresh training-distribution episodes", fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="lower right")
     return fig
@@ -174,7 +190,7 @@ def trajectories_figure(panels, gdop_fn, anchors_by_panel, extent: float = 3.5) 
         ax.set_xlabel("x (m, world)")
         ax.set_ylabel("y (m, world)")
         ax.legend(loc="lower left", fontsize=8)
-        fig.colorbar(mesh, ax=ax, label="GDOP around the final AnchorBot pose", shrink=0.8)
+        _plain_ticks(fig.colorbar(mesh, ax=ax, label="GDOP around the final AnchorBot pose", shrink=0.8), True)
     for ax in axes.flat[n:]:
         ax.axis("off")
     return fig

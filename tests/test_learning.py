@@ -1,8 +1,11 @@
 """A short default-preset training run must learn (issue 9): CI's guard on the reward, the
 observation slicing and the SAC wiring together.
 
-About 15 k env steps (≈ 25 s here, compile included). The thresholds sit far below what the
-run reaches and far above what a broken pipeline reaches (both measured, see the README).
+About 15 k env steps (≈ 20 s here, compile included). Measured on this 2-core CPU: the run
+reaches a final return of 254 / 268 and 9.7 / 9.4 cm on `line` at 85 cm (seeds 0 / 1), against
+28.5 cm for the static twin. Broken pipelines fail it: with the reward zeroed the return is 0
+(and 46–51 cm on `line`); with an actor that sees only the oldest range triplet instead of its
+whole slice, the return is 193–201 and `line` 34–58 cm.
 """
 
 import pytest
@@ -10,8 +13,8 @@ import pytest
 from jaxuwb import evaluation, policy
 from jaxuwb.training import TrainConfig, train
 
-#: final training-env evaluation return the short run must beat (a still robot gets ≈ 70)
-MIN_RETURN = 200.0
+#: final training-env evaluation return the short run must beat (of ≈ 300 possible)
+MIN_RETURN = 230.0
 
 
 @pytest.fixture(scope="module")
