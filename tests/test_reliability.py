@@ -205,3 +205,37 @@ def test_sigterm_leaves_a_consistent_run_directory(tmp_path):
     assert extra["steps"] == status["step"] and extra["state"] == "interrupted"
     assert policy.load(out / "policy.npz")(np.zeros(30)).shape == (2,)
     assert not (out / ".lock").exists() and not [p for p in os.listdir(out) if p.endswith(".tmp")]
+
+
+@pytest.mark.parametrize("argv, says", [
+    (["--summary-realizations", "0"], "--summary-realizations"),
+    (["--seed", str(2**64)], "seeds must be"),
+    (["--steps", "30000", "--evals", "1000"], "--evals 1000 is too many"),
+    (["--steps", "1000"], "replay warm-up"),
+    (["--steps", "0"], "num_timesteps"),
+])
+def test_train_cli_validates_before_writing_anything(argv, says, tmp_path, capsys):
+    from experiments import train as cli
+
+    with pytest.raises(SystemExit) as e:
+        cli.main(argv + ["--out", str(tmp_path / "run")])
+    assert e.value.code == 2 and says in capsys.readouterr().err
+    assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize("distance", ["0.85", "1e30", "35", "nan"])
+def test_campaign_rejects_distances_outside_the_valid_range(distance, tmp_path, capsys):
+    from experiments import campaign
+
+    with pytest.raises(SystemExit) as e:
+        campaign.main(["--distances", distance, "--out", str(tmp_path / "c"), "--realizations", "2"])
+    assert e.value.code == 2 and "collision" in capsys.readouterr().err
+    assert not (tmp_path / "c").exists()
+
+
+def test_float32_overflowing_positions_are_rejected():
+    import jaxuwb as ju
+
+    with pytest.raises(ValueError, match="float32"):
+        ju.gdop([1e40, 0.0], ju.anchors.IS)
+    assert np.isfinite(float(ju.gdop([1e5, 0.0], ju.anchors.IS)))
