@@ -23,7 +23,7 @@ import numpy as np
 
 import jaxuwb as ju
 from jaxuwb import evaluation, fileio, plots
-from jaxuwb.scenarios import MAX_DISTANCE, SCENARIOS, scenario
+from jaxuwb.scenarios import HELDOUT_SCENARIOS, MAX_DISTANCE, SCENARIOS, STATIC_SCENARIOS, scenario
 
 DISTANCES_CM = tuple(round(100 * d) for d in evaluation.DISTANCES_M)
 COLUMNS = ("method", "scenario", "distance_cm", "mu_cm", "sigma_cm", "median_cm", "p95_cm", "n_realizations",
@@ -48,17 +48,17 @@ def parse_distances(values, d_m_cm: float = 35.0) -> list[float]:
     return out
 
 
-def run_cells(methods, distances_cm, n_realizations, seed=0, log=print):
+def run_cells(methods, distances_cm, n_realizations, seed=0, log=print, scenarios=SCENARIOS):
     """All cells → list of row dicts (see COLUMNS)."""
     for m in methods:
         evaluation.controller(m)  # validate names up front
     rows = []
-    total = len(methods) * len(SCENARIOS)
+    total = len(methods) * len(scenarios)
     t0 = time.perf_counter()
     done = 0
     for m in methods:
         ctrl = evaluation.controller(m)
-        for name in SCENARIOS:
+        for name in scenarios:
             r = evaluation.rollout_cells(ctrl, [scenario(name, d / 100) for d in distances_cm], n_realizations, seed)
             err, col, conv = np.asarray(r.error), np.asarray(r.collision), np.asarray(r.converged)
             for i, d in enumerate(distances_cm):
@@ -81,29 +81,35 @@ def write_csv(rows, path: Path) -> None:
 
 def markdown(rows, methods, distances_cm) -> str:
     cell = {(r["method"], r["scenario"], r["distance_cm"]): r for r in rows}
-    head = "| D (cm) | method | " + " | ".join(SCENARIOS) + " |"
-    lines = ["## MLE μ / σ (cm); best μ per distance and scenario in bold", "", head, "|---|---|" + "---:|" * len(SCENARIOS)]
+    scen = list(dict.fromkeys(r["scenario"] for r in rows))  # the scenarios run, in order
+    head = "| D (cm) | method | " + " | ".join(scen) + " |"
+    lines = ["## MLE μ / σ (cm); best μ per distance and scenario in bold", "", head, "|---|---|" + "---:|" * len(scen)]
     for d in distances_cm:
-        best = {s: min(cell[(m, s, d)]["mu_cm"] for m in methods) for s in SCENARIOS}
+        best = {s: min(cell[(m, s, d)]["mu_cm"] for m in methods) for s in scen}
         for m in methods:
             parts = []
-            for s in SCENARIOS:
+            for s in scen:
                 r = cell[(m, s, d)]
                 txt = f"{r['mu_cm']:.1f} / {r['sigma_cm']:.1f}"
                 parts.append(f"**{txt}**" if r["mu_cm"] == best[s] else txt)
             lines.append(f"| {d:g} | {m} | " + " | ".join(parts) + " |")
-    lines += ["", "## Error median / 95th percentile (cm)", "", head, "|---|---|" + "---:|" * len(SCENARIOS)]
+    lines += ["", "## Error median / 95th percentile (cm)", "", head, "|---|---|" + "---:|" * len(scen)]
     for d in distances_cm:
         for m in methods:
-            parts = [f"{cell[(m, s, d)]['median_cm']:.1f} / {cell[(m, s, d)]['p95_cm']:.1f}" for s in SCENARIOS]
+            parts = [f"{cell[(m, s, d)]['median_cm']:.1f} / {cell[(m, s, d)]['p95_cm']:.1f}" for s in scen]
             lines.append(f"| {d:g} | {m} | " + " | ".join(parts) + " |")
     pairs = [(a, s) for a, s in TWINS.items() if a in methods and s in methods]
     if pairs:
-        lines += ["", "## Error reduction of each active method over its static twin (%)", "", "| D (cm) | method | " + " | ".join(SCENARIOS) + " |", "|---|---|" + "---:|" * len(SCENARIOS)]
+        lines += ["", "## Error reduction of each active method over its static twin (%)", "", "| D (cm) | method | " + " | ".join(scen) + " |", "|---|---|" + "---:|" * len(scen)]
         for d in distances_cm:
             for a, st in pairs:
-                red = [100 * (1 - cell[(a, s, d)]["mu_cm"] / cell[(st, s, d)]["mu_cm"]) for s in SCENARIOS]
+                red = [100 * (1 - cell[(a, s, d)]["mu_cm"] / cell[(st, s, d)]["mu_cm"]) for s in scen]
                 lines.append(f"| {d:g} | {a} vs {st} | " + " | ".join(f"{v:.0f}" for v in red) + " |")
+    lines += ["", "## Fraction of steps in collision (‖p_t‖ < 35 cm), the largest over the distances run", "",
+              "| method | " + " | ".join(scen) + " |", "|---|" + "---:|" * len(scen)]
+    for m in methods:
+        worst = [max(cell[(m, s, d)]["collision_fraction"] for d in distances_cm) for s in scen]
+        lines.append(f"| {m} | " + " | ".join(f"{v:.4f}" for v in worst) + " |")
     coll = max(r["collision_fraction"] for r in rows)
     nonconv = max(r["nonconverged_fraction"] for r in rows)
     lines += ["", f"Largest fraction of steps in collision over all cells: {coll:.4f}.",
@@ -113,11 +119,13 @@ def markdown(rows, methods, distances_cm) -> str:
 
 def figures(rows, methods, distances_cm, out: Path, seed: int = 0) -> list[Path]:
     paths = []
+    scen = list(dict.fromkeys(r["scenario"] for r in rows))  # the scenarios run, in order
+    moving = [name for name in scen if name not in STATIC_SCENARIOS] or scen
     traj_methods = [m for m in ("SUL-IS", "AUL-IS") if m in methods]  # like for like: the same layout, static vs active
     d85 = 85.0 if 85.0 in distances_cm else distances_cm[0]
     if traj_methods:
         panels, layouts = [], []
-        for name in ("line", "circle"):
+        for name in moving[:2]:
             for m in traj_methods:
                 ctrl = evaluation.controller(m)
                 r = evaluation.rollout(ctrl, scenario(name, d85 / 100), 1, seed)
@@ -127,7 +135,7 @@ def figures(rows, methods, distances_cm, out: Path, seed: int = 0) -> list[Path]
         paths.append(out / "trajectories.png")
         plots.save(fig, paths[-1], dpi=110)
     curves = {}
-    for name in ("line", "circle", "square"):
+    for name in moving[:3]:
         curves[name] = {}
         for m in methods:
             r = evaluation.rollout(evaluation.controller(m), scenario(name, d85 / 100), 200, seed)
@@ -136,7 +144,7 @@ def figures(rows, methods, distances_cm, out: Path, seed: int = 0) -> list[Path]
     paths.append(out / "error_over_time.png")
     plots.save(fig, paths[-1], dpi=110)
     cell = {(r["method"], r["scenario"], r["distance_cm"]): r["mu_cm"] for r in rows}
-    red = {f"{a} vs {s}": {sc: float(np.mean([100 * (1 - cell[(a, sc, d)] / cell[(s, sc, d)]) for d in distances_cm])) for sc in SCENARIOS} for a, s in TWINS.items() if a in methods and s in methods}
+    red = {f"{a} vs {s}": {sc: float(np.mean([100 * (1 - cell[(a, sc, d)] / cell[(s, sc, d)]) for d in distances_cm])) for sc in scen} for a, s in TWINS.items() if a in methods and s in methods}
     if red:
         fig = plots.reduction_figure(red, "Error reduction over the static twin, mean over spawn distances")
         paths.append(out / "reduction.png")
@@ -153,6 +161,8 @@ def main(argv: list[str] | None = None) -> Path:
     ap.add_argument("--methods", nargs="+", default=list(evaluation.METHODS),
                     help="method names (any case) or policy checkpoints (default: %(default)s)")
     ap.add_argument("--distances", nargs="+", default=[str(d) for d in DISTANCES_CM], help="spawn distances in cm (default: %(default)s)")
+    ap.add_argument("--scenarios", nargs="+", default=list(SCENARIOS), choices=list(SCENARIOS + HELDOUT_SCENARIOS),
+                    metavar="NAME", help="scenarios: the paper's and/or the held-out " + ", ".join(HELDOUT_SCENARIOS) + " (default: the paper's six)")
     ap.add_argument("--seed", type=int, default=0, help="noise seed (default: %(default)s)")
     ap.add_argument("--no-figures", action="store_true", help="write the tables only")
     args = ap.parse_args(argv)
@@ -175,7 +185,7 @@ def main(argv: list[str] | None = None) -> Path:
 
 def _campaign(methods: list[str], distances: list[float], args) -> None:
     t0 = time.perf_counter()
-    rows = run_cells(methods, distances, args.realizations, args.seed)
+    rows = run_cells(methods, distances, args.realizations, args.seed, scenarios=args.scenarios)
     table_s = time.perf_counter() - t0
     write_csv(rows, args.out / "results.csv")
     md = markdown(rows, methods, distances)

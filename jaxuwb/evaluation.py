@@ -22,7 +22,7 @@ import numpy as np
 from jaxuwb import _checks, dynamics
 from jaxuwb.dynamics import EnvConfig
 from jaxuwb.nlls import nlls
-from jaxuwb.scenarios import SCENARIOS, TagMotion, scenario
+from jaxuwb.scenarios import HELDOUT_SCENARIOS, SCENARIOS, TagMotion, scenario
 
 #: Method names (SPEC §1): static (SUL) or learned active (AUL), equilateral or isosceles;
 #: plus GEO-IS, the geometric active baseline of :mod:`jaxuwb.geometric` (not in the paper).
@@ -199,8 +199,8 @@ def evaluate(method: Union[str, Path], scenario_name: str, distance: float, n_re
              duration: float = DURATION_S) -> EvalResult:
     """MLE of ``method`` on scenario ``scenario_name`` at spawn ``distance`` metres over
     ``duration`` seconds (SPEC §5, §8)."""
-    if scenario_name not in SCENARIOS:
-        raise ValueError(f"unknown scenario {scenario_name!r}; valid: {', '.join(SCENARIOS)}")
+    if scenario_name not in SCENARIOS + HELDOUT_SCENARIOS:
+        raise ValueError(f"unknown scenario {scenario_name!r}; valid: {', '.join(SCENARIOS + HELDOUT_SCENARIOS)}")
     n_realizations = _checks.integer("n_realizations", n_realizations, minimum=1)
     if n_realizations > MAX_REALIZATIONS:
         raise ValueError(f"n_realizations must be <= {MAX_REALIZATIONS:,} (errors of every step are kept for the "

@@ -87,12 +87,83 @@ def _motion(origin, amplitude=(0.0, 0.0), frequency=(0.0, 0.0), phase=(0.0, 0.0)
     return TagMotion(f32(origin), f32(amplitude), f32(frequency), f32(phase), f32(still), f32(waypoints), f32(times))
 
 
+def _pair(name: str, v, minimum: float | None = None) -> tuple[float, float]:
+    if np.shape(v) != (2,):
+        raise ValueError(f"{name} must be a pair (x, y), got shape {np.shape(v)}")
+    return tuple(_checks.number(f"{name}[{i}]", v[i], minimum=minimum, maximum=MAX_DISTANCE) for i in range(2))
+
+
+def custom(origin, waypoints=None, times=None, amplitude=(0.0, 0.0), frequency=(0.0, 0.0), phase=(0.0, 0.0),
+           still: float = 0.0, duration: float = 30.0) -> TagMotion:
+    """A TagBot motion from the formula every scenario uses (world frame, metres, seconds, radians):
+
+        p(t) = origin + A ⊙ (sin(2π f t′ + φ) − sin φ) + polyline(t),   t′ = max(t − still, 0)
+
+    ``waypoints`` (K, 2) are offsets from ``origin`` reached at ``times`` (K,), strictly
+    increasing, ≥ 0 (K ≤ :data:`N_WAYPOINTS`; the path holds its last point afterwards, and
+    before ``times[0]`` its first). ``amplitude`` (m), ``frequency`` (Hz, ≥ 0) and ``phase``
+    (rad) are per-axis pairs. Raises ``ValueError`` on anything malformed.
+    """
+    origin = _pair("origin", origin)
+    amplitude = _pair("amplitude", amplitude, minimum=-MAX_DISTANCE)
+    frequency = _pair("frequency", frequency, minimum=0.0)
+    phase = _pair("phase", phase, minimum=-MAX_DISTANCE)
+    still = _checks.number("still (s)", still, minimum=0.0, maximum=MAX_DURATION)
+    duration = _checks.number("duration (s)", duration, minimum=0.0, maximum=MAX_DURATION, strict=True)
+    if (waypoints is None) != (times is None):
+        raise ValueError("give waypoints and times together")
+    if waypoints is not None:
+        w = np.asarray(waypoints, np.float64)
+        t = np.asarray(times, np.float64)
+        if w.ndim != 2 or w.shape[1] != 2 or not 1 <= w.shape[0] <= N_WAYPOINTS:
+            raise ValueError(f"waypoints must have shape (K, 2) with 1 <= K <= {N_WAYPOINTS}, got {w.shape}")
+        if t.shape != (w.shape[0],):
+            raise ValueError(f"times must have shape ({w.shape[0]},) to match the waypoints, got {t.shape}")
+        if not (np.all(np.isfinite(w)) and np.all(np.isfinite(t))) or np.abs(w).max() > MAX_DISTANCE:
+            raise ValueError("waypoints and times must be finite (and waypoints within ±1 km)")
+        if t[0] < 0 or np.any(np.diff(t) <= 0) or t[-1] > MAX_DURATION:
+            raise ValueError(f"times must be >= 0 and strictly increasing, got {t.tolist()}")
+        waypoints, times = w, t
+    return _motion(origin, amplitude, frequency, phase, still, waypoints, times, duration)
+
+
+#: Held-out motions (never trained on, not in the paper): name → (motion at spawn distance D,
+#: what it tests). All start at (D, 0) unless said.
+HELDOUT_SCENARIOS: tuple[str, ...] = ("figure8", "zigzag", "approach", "fast_circle", "far")
+HELDOUT_DESCRIPTIONS = {
+    "figure8": "a figure-eight of 1 m × 0.5 m half-widths around (D, 0), one loop per 20 s (up to 0.4 m/s)",
+    "zigzag": "from (D, 0), four 0.85 m legs at ±45° outward, 0.11 m/s",
+    "approach": "from (D + 1 m, 0) straight through the AnchorBot's start to (−2 m, 0) in 15 s (0.26 m/s at D = 85 cm), then still",
+    "fast_circle": "two counter-clockwise revolutions of radius D around the start in 30 s (0.36 m/s at D = 85 cm)",
+    "far": "spawned 2.5 m away behind-left, at (−1.77 m, 1.77 m), then 1 m towards +y over 30 s",
+}
+
+
+def _heldout(name: str, d: float, duration: float) -> TagMotion:
+    if name == "figure8":
+        f = 1.0 / 20.0
+        return custom((d, 0.0), amplitude=(1.0, 0.5), frequency=(f, 2 * f), duration=duration)
+    if name == "zigzag":
+        legs = [(0.0, 0.0), (0.6, 0.6), (1.2, 0.0), (1.8, 0.6), (2.4, 0.0)]
+        return custom((d, 0.0), waypoints=legs, times=np.linspace(0.0, duration, 5), duration=duration)
+    if name == "approach":
+        return custom((d + 1.0, 0.0), waypoints=[(0.0, 0.0), (-(d + 3.0), 0.0)], times=[0.0, min(15.0, duration)], duration=duration)
+    if name == "fast_circle":
+        f = 2.0 / duration
+        return custom((d, 0.0), amplitude=(d, d), frequency=(f, f), phase=(np.pi / 2, 0.0), duration=duration)
+    r = 2.5 / np.sqrt(2.0)
+    return custom((-r, r), waypoints=[(0.0, 0.0), (0.0, 1.0)], times=[0.0, duration], duration=duration)
+
+
 def scenario(name: str, distance: float, duration: float = 30.0) -> TagMotion:
-    """The evaluation scenario ``name`` at spawn ``distance`` metres (SPEC §8)."""
-    if name not in SCENARIOS:
-        raise ValueError(f"unknown scenario {name!r}; valid: {', '.join(SCENARIOS)}")
+    """The evaluation scenario ``name`` at spawn ``distance`` metres (SPEC §8), or a held-out
+    motion of :data:`HELDOUT_SCENARIOS` (``far`` ignores ``distance``)."""
+    if name not in SCENARIOS + HELDOUT_SCENARIOS:
+        raise ValueError(f"unknown scenario {name!r}; valid: {', '.join(SCENARIOS + HELDOUT_SCENARIOS)}")
     d = _checks.number("distance (m)", distance, minimum=0.0, maximum=MAX_DISTANCE, strict=True)
     duration = _checks.number("duration (s)", duration, minimum=0.0, maximum=MAX_DURATION, strict=True)
+    if name in HELDOUT_SCENARIOS:
+        return _heldout(name, d, duration)
     if name == "front":
         return _motion((d, 0.0), duration=duration)
     if name == "side":

@@ -48,12 +48,12 @@ def test_paths_hold_after_the_episode():
 
 def test_unknown_scenario_and_bad_distance():
     with pytest.raises(ValueError, match="front, side, behind, line, circle, square"):
-        S.scenario("zigzag", 1.0)
+        S.scenario("spiral", 1.0)
     for bad in (0.0, -1.0, float("nan")):
         with pytest.raises(ValueError, match="distance"):
             S.scenario("front", bad)
     with pytest.raises(ValueError):
-        S.Scenario("zigzag")
+        S.Scenario("spiral")
 
 
 def test_training_motion_parameter_ranges_and_continuity():
@@ -79,3 +79,42 @@ def test_bad_training_motion():
         S.TrainingMotion(spawn=(1.0, 0.5))
     with pytest.raises(ValueError):
         S.TrainingMotion(still=-1.0)
+
+
+def test_custom_motion_is_the_scenario_formula():
+    import jax.numpy as jnp
+
+    from jaxuwb.scenarios import custom, scenario, tag_position
+
+    # the line scenario, rebuilt through the public constructor
+    line = custom((0.85, 0.0), waypoints=[(0, 0), (2.0, 0)], times=[0.0, 30.0])
+    ref = scenario("line", 0.85)
+    for t in (0.0, 7.5, 30.0, 40.0):
+        np.testing.assert_allclose(tag_position(line, jnp.float32(t)), tag_position(ref, jnp.float32(t)), atol=1e-6)
+    wave = custom((1.0, 0.0), amplitude=(0.5, 0.2), frequency=(0.1, 0.2), phase=(0.3, 0.0), still=2.0)
+    t = 5.0
+    expect = np.array([1.0, 0.0]) + np.array([0.5, 0.2]) * (np.sin(2 * np.pi * np.array([0.1, 0.2]) * (t - 2.0) + np.array([0.3, 0.0])) - np.sin([0.3, 0.0]))
+    np.testing.assert_allclose(tag_position(wave, jnp.float32(t)), expect, atol=1e-5)
+
+
+@pytest.mark.parametrize("kwargs", [
+    dict(origin=(0.0,)), dict(origin=(np.nan, 0.0)), dict(origin=(1.0, 0.0), frequency=(-0.1, 0.0)),
+    dict(origin=(1.0, 0.0), waypoints=[(0, 0), (1, 0)]), dict(origin=(1.0, 0.0), waypoints=[(0, 0), (1, 0)], times=[1.0, 1.0]),
+    dict(origin=(1.0, 0.0), waypoints=[(0, 0)] * 9, times=list(range(9))), dict(origin=(1.0, 0.0), still=-1.0),
+    dict(origin=(1.0, 0.0), duration=0.0), dict(origin=None),
+])
+def test_custom_motion_rejects_bad_input(kwargs):
+    from jaxuwb.scenarios import custom
+
+    with pytest.raises(ValueError):
+        custom(**kwargs)
+
+
+@pytest.mark.parametrize("name", ["figure8", "zigzag", "approach", "fast_circle", "far"])
+def test_shipped_policies_never_collide_on_heldout_motions(name):
+    from jaxuwb import evaluation
+
+    for method in ("AUL-IS", "AUL-EQ"):
+        r = evaluation.evaluate(method, name, 0.85, n_realizations=50)
+        assert r.collision_fraction == 0.0, (method, name)
+        assert r.mu_cm < 0.7 * evaluation.evaluate(f"SUL-{method[-2:]}", name, 0.85, n_realizations=50).mu_cm
