@@ -48,16 +48,16 @@ def parse_distances(values, d_m_cm: float = 35.0) -> list[float]:
     return out
 
 
-def run_cells(methods, distances_cm, n_realizations, seed=0, log=print, scenarios=SCENARIOS):
-    """All cells → list of row dicts (see COLUMNS)."""
+def run_cells(methods, distances_cm, n_realizations, seed=0, log=print, scenarios=SCENARIOS, noise=None):
+    """All cells → list of row dicts (see COLUMNS), under ranging model ``noise`` (None: each method's own)."""
     for m in methods:
-        evaluation.controller(m)  # validate names up front
+        evaluation.controller(m, noise)  # validate names up front
     rows = []
     total = len(methods) * len(scenarios)
     t0 = time.perf_counter()
     done = 0
     for m in methods:
-        ctrl = evaluation.controller(m)
+        ctrl = evaluation.controller(m, noise)
         for name in scenarios:
             r = evaluation.rollout_cells(ctrl, [scenario(name, d / 100) for d in distances_cm], n_realizations, seed)
             err, col, conv = np.asarray(r.error), np.asarray(r.collision), np.asarray(r.converged)
@@ -117,7 +117,7 @@ def markdown(rows, methods, distances_cm) -> str:
     return "\n".join(lines) + "\n"
 
 
-def figures(rows, methods, distances_cm, out: Path, seed: int = 0) -> list[Path]:
+def figures(rows, methods, distances_cm, out: Path, seed: int = 0, noise=None) -> list[Path]:
     paths = []
     scen = list(dict.fromkeys(r["scenario"] for r in rows))  # the scenarios run, in order
     moving = [name for name in scen if name not in STATIC_SCENARIOS] or scen
@@ -127,7 +127,7 @@ def figures(rows, methods, distances_cm, out: Path, seed: int = 0) -> list[Path]
         panels, layouts = [], []
         for name in moving[:2]:
             for m in traj_methods:
-                ctrl = evaluation.controller(m)
+                ctrl = evaluation.controller(m, noise)
                 r = evaluation.rollout(ctrl, scenario(name, d85 / 100), 1, seed)
                 panels.append((f"{m} — {name}, {d85:g} cm", np.asarray(r.tag[0]), np.asarray(r.estimate[0]), np.asarray(r.pose[0])))
                 layouts.append(ctrl.env.anchor_array)
@@ -138,7 +138,7 @@ def figures(rows, methods, distances_cm, out: Path, seed: int = 0) -> list[Path]
     for name in moving[:3]:
         curves[name] = {}
         for m in methods:
-            r = evaluation.rollout(evaluation.controller(m), scenario(name, d85 / 100), 200, seed)
+            r = evaluation.rollout(evaluation.controller(m, noise), scenario(name, d85 / 100), 200, seed)
             curves[name][m] = np.asarray(r.error).mean(0)
     fig = plots.error_over_time_figure(curves, 0.1, f"Mean error over time, spawn at {d85:g} cm, 200 realizations")
     paths.append(out / "error_over_time.png")
@@ -163,6 +163,8 @@ def main(argv: list[str] | None = None) -> Path:
     ap.add_argument("--distances", nargs="+", default=[str(d) for d in DISTANCES_CM], help="spawn distances in cm (default: %(default)s)")
     ap.add_argument("--scenarios", nargs="+", default=list(SCENARIOS), choices=list(SCENARIOS + HELDOUT_SCENARIOS),
                     metavar="NAME", help="scenarios: the paper's and/or the held-out " + ", ".join(HELDOUT_SCENARIOS) + " (default: the paper's six)")
+    ap.add_argument("--noise", choices=["paper", "realistic"], default=None,
+                    help="ranging model for every method (default: each method's own — the paper's for the shipped ones)")
     ap.add_argument("--seed", type=int, default=0, help="noise seed (default: %(default)s)")
     ap.add_argument("--no-figures", action="store_true", help="write the tables only")
     args = ap.parse_args(argv)
@@ -185,15 +187,17 @@ def main(argv: list[str] | None = None) -> Path:
 
 def _campaign(methods: list[str], distances: list[float], args) -> None:
     t0 = time.perf_counter()
-    rows = run_cells(methods, distances, args.realizations, args.seed, scenarios=args.scenarios)
+    rows = run_cells(methods, distances, args.realizations, args.seed, scenarios=args.scenarios, noise=args.noise)
     table_s = time.perf_counter() - t0
     write_csv(rows, args.out / "results.csv")
     md = markdown(rows, methods, distances)
-    md += f"\n{len(rows)} cells × {args.realizations} realizations in {table_s:.0f} s (wall-clock, compile included).\n"
+    model = args.noise or "each method's own (the paper's for the shipped policies)"
+    md += (f"\nRanging model: {model}.\n"
+           f"\n{len(rows)} cells × {args.realizations} realizations in {table_s:.0f} s (wall-clock, compile included).\n")
     fileio.write_text(args.out / "results.md", md)
     print("\n" + md)
     if not args.no_figures:
-        for p in figures(rows, methods, distances, args.out, args.seed):
+        for p in figures(rows, methods, distances, args.out, args.seed, args.noise):
             print(f"wrote {p}")
     print(f"campaign done in {time.perf_counter() - t0:.0f} s → {args.out}")
 

@@ -15,14 +15,14 @@ from typing import Any
 def _types() -> dict[str, type]:
     from jaxuwb.dynamics import EnvConfig
     from jaxuwb.loss import LossParams
-    from jaxuwb.ranging import RangeNoise
+    from jaxuwb.ranging import RangeNoise, RealisticNoise
     from jaxuwb.scenarios import Scenario, TrainingMotion
 
-    return {c.__name__: c for c in (EnvConfig, LossParams, RangeNoise, Scenario, TrainingMotion)}
+    return {c.__name__: c for c in (EnvConfig, LossParams, RangeNoise, RealisticNoise, Scenario, TrainingMotion)}
 
 
 #: the config classes :func:`from_dict` rebuilds
-TYPES = ("EnvConfig", "LossParams", "RangeNoise", "Scenario", "TrainingMotion")
+TYPES = ("EnvConfig", "LossParams", "RangeNoise", "RealisticNoise", "Scenario", "TrainingMotion")
 
 
 def to_dict(obj: Any) -> Any:

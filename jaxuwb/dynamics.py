@@ -36,7 +36,7 @@ from jaxuwb import _checks, configio
 from jaxuwb import anchors as _anchors
 from jaxuwb import threefry
 from jaxuwb.loss import AdmissibleRegion, LossBounds, LossParams, _loss, alpha_for_minimum, loss_bounds
-from jaxuwb.ranging import RangeNoise, draws_per_range, perturb, true_ranges
+from jaxuwb.ranging import RangeNoise, RealisticNoise, _gauss, draws_per_range, line_of_sight_blocked, noise_model, perturb, perturb_realistic
 from jaxuwb.scenarios import Scenario, TagMotion, TrainingMotion, tag_position
 
 Motion = Union[TrainingMotion, Scenario]
@@ -59,7 +59,7 @@ class EnvConfig:
 
     anchors: layout name or ((x, y), …) in B, metres.     t_s: control period, s.
     v_max (m/s), omega_max (rad/s): action scales.         history: H range triplets observed.
-    noise: range-noise model.                              k_u, k_c: effort and collision weights.
+    noise: range model ("paper" | "realistic" or one).    k_u, k_c: effort and collision weights.
     d_m: collision distance, m.                            episode_steps: steps per episode.
     motion: the TagBot (training sinusoid or a scenario).  terminate_on_collision: end episodes
     r_max: outer radius of ℓ's admissible region, m.       on collision (off in evaluation).
@@ -72,7 +72,7 @@ class EnvConfig:
     v_max: float = 0.5
     omega_max: float = 2.0
     history: int = 10
-    noise: RangeNoise = RangeNoise()
+    noise: Union[RangeNoise, RealisticNoise] = RangeNoise()
     k_u: float = 0.1
     k_c: float = 10.0
     d_m: float = 0.35
@@ -95,7 +95,9 @@ class EnvConfig:
             object.__setattr__(self, name, _checks.integer(f"EnvConfig.{name}", getattr(self, name), minimum=1))
         if self.d_m >= self.r_max:
             raise ValueError(f"EnvConfig.d_m ({self.d_m}) must be < r_max ({self.r_max})")
-        for name, kind in (("noise", RangeNoise), ("loss", LossParams), ("motion", (TrainingMotion, Scenario))):
+        if isinstance(self.noise, str):
+            object.__setattr__(self, "noise", noise_model(self.noise))
+        for name, kind in (("noise", (RangeNoise, RealisticNoise)), ("loss", LossParams), ("motion", (TrainingMotion, Scenario))):
             if not isinstance(getattr(self, name), kind):
                 valid = " or ".join(k.__name__ for k in (kind if isinstance(kind, tuple) else (kind,)))
                 raise ValueError(f"EnvConfig.{name} must be a {valid}, got {getattr(self, name)!r}")
@@ -165,7 +167,9 @@ class EnvState:
     """One episode's state. pose = (x, y, θ) of the AnchorBot in W (m, m, rad, θ unwrapped);
     step: steps taken; motion: the TagBot's path; history (H, N): ranges, newest first;
     tag (2,): true tag position in B; key: the raw key (uint32 (2,)) the next step draws
-    its range noise with (each draw also yields the key after it, see :func:`draw`)."""
+    its range noise with (each draw also yields the key after it, see :func:`draw`);
+    offsets (N,): the episode's per-anchor range offsets (m; 0 under the paper's noise);
+    dropped (N,): True where the newest reading was lost and history[0] holds the last valid one."""
 
     pose: jax.Array
     step: jax.Array
@@ -173,6 +177,8 @@ class EnvState:
     history: jax.Array
     tag: jax.Array
     key: jax.Array
+    offsets: jax.Array
+    dropped: jax.Array
 
 
 def wrap_angle(theta: jax.Array) -> jax.Array:
@@ -250,31 +256,59 @@ def _noise_uniforms(config: EnvConfig) -> int:
     return draws_per_range(config.noise) * config.n_anchors
 
 
-def _ranges(u: jax.Array, tag: jax.Array, config: EnvConfig) -> jax.Array:
-    """Measured ranges (N,) at tag position ``tag`` (B, m) from the step's noise uniforms."""
-    true = true_ranges(tag, jnp.asarray(config.anchor_array, jnp.float32))
-    return perturb(u.reshape(-1, config.n_anchors), true, config.noise)
+def _offset_uniforms(config: EnvConfig) -> int:
+    """Uniforms a reset draws for the per-anchor offsets (none under the paper's noise)."""
+    return config.n_anchors if isinstance(config.noise, RealisticNoise) else 0
+
+
+def _ranges(u: jax.Array, tags: jax.Array, offsets: jax.Array, config: EnvConfig) -> tuple[jax.Array, jax.Array]:
+    """Measured ranges (N,) and their valid flags from the step's noise uniforms; ``tags`` is the
+    tag in B (2,), or (N, 2): where it was when each anchor ranged."""
+    anchors = jnp.asarray(config.anchor_array, jnp.float32)
+    n = config.n_anchors
+    true = jnp.linalg.norm(tags - anchors, axis=-1)
+    if isinstance(config.noise, RealisticNoise):
+        blocked = line_of_sight_blocked(jnp.broadcast_to(tags, (n, 2)), anchors)
+        return perturb_realistic(u.reshape(-1, n), true, blocked, offsets, config.noise)
+    return perturb(u.reshape(-1, n), true, config.noise), jnp.ones(n, bool)
 
 
 def _start(key: jax.Array, motion: TagMotion, u: jax.Array, config: EnvConfig) -> EnvState:
+    n = config.n_anchors
+    k = _offset_uniforms(config)
+    offsets = config.noise.offset_sigma * _gauss(u[:k]) if k else jnp.zeros(n, jnp.float32)
     pose = jnp.zeros(3, jnp.float32)
     tag = to_body(pose, tag_position(motion, jnp.float32(0.0)))
-    first = _ranges(u, tag, config)
+    first, _ = _ranges(u[k:], tag, offsets, config)  # the first reading is never dropped
     history = jnp.broadcast_to(first, (config.history, first.shape[0]))
-    return EnvState(pose, jnp.int32(0), motion, history, tag, key)
+    return EnvState(pose, jnp.int32(0), motion, history, tag, key, offsets, jnp.zeros(n, bool))
 
 
 def reset_with_motion(key: jax.Array, motion: TagMotion, config: EnvConfig) -> EnvState:
     """A fresh episode for a given TagBot motion: AnchorBot at the origin, θ = 0."""
-    key, u = draw(key, _noise_uniforms(config))
+    key, u = draw(key, _offset_uniforms(config) + _noise_uniforms(config))
     return _start(key, motion, u, config)
 
 
 def reset(key: jax.Array, config: EnvConfig) -> EnvState:
     """A fresh episode with the TagBot motion drawn from ``config.motion`` (one random draw)."""
     m = config.motion.n_uniforms
-    key, u = draw(key, m + _noise_uniforms(config))
+    key, u = draw(key, m + _offset_uniforms(config) + _noise_uniforms(config))
     return _start(key, config.motion.from_uniform(u[:m]), u[m:], config)
+
+
+def _ranging_tags(state: EnvState, pose: jax.Array, tag: jax.Array, config: EnvConfig) -> jax.Array:
+    """Where the tag was (in B) when each anchor ranged during the step: all at its end, or —
+    sequential ranging — anchor k at (k + 1)/N of the period, the robot's pose interpolated
+    along its (straight, Euler) step."""
+    if not (isinstance(config.noise, RealisticNoise) and config.noise.sequential):
+        return tag
+    n = config.n_anchors
+    frac = (jnp.arange(n, dtype=jnp.float32) + 1.0) / n
+    poses = state.pose + frac[:, None] * (pose - state.pose)
+    times = (state.step + frac) * config.t_s
+    world = jax.vmap(lambda t: tag_position(state.motion, t))(times)
+    return jax.vmap(to_body)(poses, world)
 
 
 def step(state: EnvState, action: jax.Array, config: EnvConfig, bounds: LossBounds) -> tuple[EnvState, jax.Array, jax.Array]:
@@ -285,7 +319,8 @@ def step(state: EnvState, action: jax.Array, config: EnvConfig, bounds: LossBoun
     n = state.step + 1
     tag = to_body(pose, tag_position(state.motion, n * config.t_s))
     key, u = draw(state.key, _noise_uniforms(config))
-    ranges = _ranges(u, tag, config)
+    measured, valid = _ranges(u, _ranging_tags(state, pose, tag, config), state.offsets, config)
+    ranges = jnp.where(valid, measured, state.history[0])  # a dropped range holds the last valid one
     history = jnp.concatenate([ranges[None], state.history[:-1]], axis=0)
     r, collision = reward(tag, action, config, bounds)
-    return EnvState(pose, n, state.motion, history, tag, key), r, collision
+    return EnvState(pose, n, state.motion, history, tag, key, state.offsets, ~valid), r, collision

@@ -29,8 +29,9 @@ class UWBEnv(Env):
     ``reset(rng)`` takes a raw ``PRNGKey`` (uint32 ``(2,)``, as Brax passes them);
     ``step(state, action)`` takes an action of shape ``(2,)``. ``state.pipeline_state`` is a
     :class:`jaxuwb.dynamics.EnvState`; ``state.metrics`` holds ``collision`` (0/1) and
-    ``tag_distance`` (m) and ``nan_action`` (1 where the action had a NaN, which the robot
-    executes as 0, see :func:`jaxuwb.dynamics.clean_action`). Episodes end early on collision when
+    ``tag_distance`` (m), ``nan_action`` (1 where the action had a NaN, which the robot
+    executes as 0, see :func:`jaxuwb.dynamics.clean_action`) and ``dropped_ranges`` (ranges
+    lost this step, held at their last valid value). Episodes end early on collision when
     ``config.terminate_on_collision``; their length is set by the episode wrapper.
     """
 
@@ -42,7 +43,8 @@ class UWBEnv(Env):
         # keep metrics that wrappers added (Brax's EvalWrapper adds "reward")
         metrics = dict(metrics or {})
         nan_action = jnp.float32(0.0) if nan_action is None else nan_action.astype(jnp.float32)
-        metrics.update(collision=collision.astype(jnp.float32), tag_distance=jnp.linalg.norm(es.tag), nan_action=nan_action)
+        metrics.update(collision=collision.astype(jnp.float32), tag_distance=jnp.linalg.norm(es.tag), nan_action=nan_action,
+                       dropped_ranges=jnp.sum(es.dropped).astype(jnp.float32))
         return State(pipeline_state=es, obs=dynamics.observe(es), reward=reward, done=done, metrics=metrics)
 
     def reset(self, rng: jax.Array) -> State:

@@ -1,9 +1,15 @@
-"""Simulated UWB range measurements (SPEC §5), with an optional NLOS model.
+"""Simulated UWB range measurements: the paper's model and a realistic one.
 
-d_i = ‖p − a_i‖ + n_i + b_i, clipped at 0, with n_i ~ N(0, σ²) and, with probability
-``nlos_prob`` per range, a positive non-line-of-sight bias b_i ~ Exponential(mean
-``nlos_bias``) (b_i = 0 otherwise). An exponential excess delay is the usual first model
-of NLOS ranging error: always positive, mostly small, occasionally large.
+``RangeNoise`` (name ``"paper"``, SPEC §5): d_i = ‖p − a_i‖ + n_i + b_i, clipped at 0, with
+n_i ~ N(0, σ²) and, with probability ``nlos_prob`` per range, a positive non-line-of-sight
+bias b_i ~ Exponential(mean ``nlos_bias``) (b_i = 0 otherwise). An exponential excess delay
+is the usual first model of NLOS ranging error: always positive, mostly small, occasionally
+large.
+
+``RealisticNoise`` (name ``"realistic"``): DW1000/DWM1001-class two-way ranging as seen on
+real robots — distance-dependent bias and σ, per-anchor offsets constant over an episode,
+body-shadowing NLOS, outliers, dropped ranges and ranges taken one after another within a
+control step (the fields' docstring gives each value's source).
 """
 
 from __future__ import annotations
@@ -31,13 +37,124 @@ class RangeNoise:
         object.__setattr__(self, "nlos_bias", _checks.number("nlos_bias (m)", self.nlos_bias, minimum=0.0))
 
 
+#: DW1000 range-bias table (64 MHz PRF, channel 5; the vendor's application note on
+#: range-bias correction): distance (m) → bias (m), measured − true; flat beyond the ends.
+BIAS_TABLE_M = ((0.35, 0.5, 1.0, 2.0, 3.0, 5.0), (-0.17, -0.14, -0.11, -0.08, -0.06, 0.0))
+#: The AnchorBot's footprint (length along x, width along y), metres, centred on B's origin.
+FOOTPRINT = (0.28, 0.35)
+
+
+@dataclasses.dataclass(frozen=True)
+class RealisticNoise:
+    """A realistic UWB ranging model (metres and probabilities). Defaults and their sources:
+
+    - ``sigma`` 0.05: base σ, the paper's and the DWM1001 datasheet's order (±5 cm).
+    - ``sigma_short`` 0.10, ``short_range`` 0.25: σ grows to sigma + sigma_short as the range
+      → 0, decaying over ``short_range`` — the paper's "larger errors and variance between
+      10 and 25 cm".
+    - ``bias_scale`` 0.3: bias = bias_scale × :data:`BIAS_TABLE_M` (−17 cm at ≤ 0.35 m to 0 at
+      5 m, fastest change at short range); 1 is an uncorrected unit, 0.3 the residual of a few
+      cm left after the usual calibration.
+    - ``offset_sigma`` 0.05: a per-anchor constant offset ~ N(0, offset_sigma²) drawn per
+      episode (antenna orientation and delay calibration: ±5–10 cm).
+    - ``shadow_prob`` 0.5, ``shadow_mean`` 0.3: when the anchor–tag line of sight crosses the
+      AnchorBot's footprint, with this probability an Exponential excess of this mean (body
+      NLOS: positive, heavy-tailed, tens of cm).
+    - ``outlier_prob`` 0.02, ``outlier_mean`` 1.0: any range, an Exponential excess of 1 m mean
+      (published simulators' 2 % outliers with 1 m mean).
+    - ``dropout_prob`` 0.005: a range is lost (0.5 % at 10 Hz, ibid.); the robot holds the
+      last valid value and flags it.
+    - ``sequential`` True: the N ranges of a step are taken one after another, at 1/N, 2/N, …,
+      1 of the control period (two-way ranging polls the anchors in turn).
+    """
+
+    sigma: float = 0.05
+    sigma_short: float = 0.10
+    short_range: float = 0.25
+    bias_scale: float = 0.3
+    offset_sigma: float = 0.05
+    shadow_prob: float = 0.5
+    shadow_mean: float = 0.3
+    outlier_prob: float = 0.02
+    outlier_mean: float = 1.0
+    dropout_prob: float = 0.005
+    sequential: bool = True
+
+    def __post_init__(self):
+        for name in ("sigma", "sigma_short", "bias_scale", "offset_sigma", "shadow_mean", "outlier_mean"):
+            object.__setattr__(self, name, _checks.number(f"RealisticNoise.{name} (m)", getattr(self, name), minimum=0.0))
+        object.__setattr__(self, "short_range", _checks.number("RealisticNoise.short_range (m)", self.short_range, minimum=0.0, strict=True))
+        for name in ("shadow_prob", "outlier_prob", "dropout_prob"):
+            object.__setattr__(self, name, _checks.number(f"RealisticNoise.{name}", getattr(self, name), minimum=0.0, maximum=1.0))
+        if not isinstance(self.sequential, (bool, np.bool_)):
+            raise ValueError(f"RealisticNoise.sequential must be a bool, got {self.sequential!r}")
+        object.__setattr__(self, "sequential", bool(self.sequential))
+
+    #: uniforms per range per step: Gaussian, shadow hit, shadow excess, outlier hit, outlier excess, dropout
+    draws = 6
+
+
+#: Noise models by name.
+NOISE_MODELS = {"paper": RangeNoise(), "realistic": RealisticNoise()}
+
+
+def noise_model(noise) -> "RangeNoise | RealisticNoise":
+    """A noise model from a name of :data:`NOISE_MODELS` (any case) or a model instance."""
+    if isinstance(noise, (RangeNoise, RealisticNoise)):
+        return noise
+    if isinstance(noise, str) and noise.lower() in NOISE_MODELS:
+        return NOISE_MODELS[noise.lower()]
+    raise ValueError(f"unknown noise model {noise!r}; valid: {', '.join(NOISE_MODELS)} or a RangeNoise/RealisticNoise")
+
+
+def _gauss(u: jax.Array) -> jax.Array:
+    """N(0, 1) from uniforms in [0, 1) by jax.random.normal's own transform."""
+    lo = np.nextafter(np.array(-1.0, u.dtype), np.array(0.0, u.dtype))
+    return np.array(np.sqrt(2.0), u.dtype) * jax.lax.erf_inv(jnp.maximum(lo, u * (1.0 - lo) + lo))
+
+
+def line_of_sight_blocked(p: jax.Array, anchors: jax.Array, footprint: tuple[float, float] = FOOTPRINT,
+                          margin: float = 0.01) -> jax.Array:
+    """True where the segment anchor i → tag ``p`` (B, metres; ``p`` (..., N, 2) or (..., 2))
+    passes through the AnchorBot's footprint (shrunk by ``margin``, so an anchor on its edge
+    is not blocked by the edge itself). Slab test on the axis-aligned box."""
+    lo = -np.asarray(footprint, np.float32) / 2 + margin
+    hi = -lo
+    d = p - anchors  # (..., N, 2)
+    safe = jnp.where(jnp.abs(d) > 1e-9, d, 1e-9)
+    t1, t2 = (lo - anchors) / safe, (hi - anchors) / safe
+    inside = (anchors >= lo) & (anchors <= hi)
+    tmin = jnp.where(jnp.abs(d) > 1e-9, jnp.minimum(t1, t2), jnp.where(inside, -jnp.inf, jnp.inf))
+    tmax = jnp.where(jnp.abs(d) > 1e-9, jnp.maximum(t1, t2), jnp.where(inside, jnp.inf, -jnp.inf))
+    enter = jnp.maximum(jnp.max(tmin, axis=-1), 0.0)
+    leave = jnp.minimum(jnp.min(tmax, axis=-1), 1.0)
+    return enter < leave
+
+
+def perturb_realistic(u: jax.Array, ranges: jax.Array, blocked: jax.Array, offsets: jax.Array,
+                      noise: RealisticNoise) -> tuple[jax.Array, jax.Array]:
+    """Realistic ranges from uniforms ``u`` (6, N) at true ``ranges`` (N,) with line-of-sight
+    ``blocked`` (N,) and the episode's per-anchor ``offsets`` (N,) → (measured (N,) clipped
+    at 0, valid (N,): False where the range was dropped)."""
+    bias = noise.bias_scale * jnp.interp(ranges, jnp.asarray(BIAS_TABLE_M[0], jnp.float32), jnp.asarray(BIAS_TABLE_M[1], jnp.float32))
+    sigma = noise.sigma + noise.sigma_short * jnp.exp(-ranges / noise.short_range)
+    excess = lambda mean, v: -mean * jnp.log1p(-v)  # noqa: E731 — Exponential(mean) from a uniform
+    out = ranges + bias + offsets + sigma * _gauss(u[0])
+    out = out + jnp.where(blocked & (u[1] < noise.shadow_prob), excess(noise.shadow_mean, u[2]), 0.0)
+    out = out + jnp.where(u[3] < noise.outlier_prob, excess(noise.outlier_mean, u[4]), 0.0)
+    return jnp.maximum(out, 0.0), u[5] >= noise.dropout_prob
+
+
 def true_ranges(p: jax.Array, anchors: jax.Array) -> jax.Array:
     """‖p − a_i‖ for tag positions ``p`` (..., 2) → (..., N), metres."""
     return jnp.linalg.norm(p[..., None, :] - anchors, axis=-1)
 
 
-def draws_per_range(noise: RangeNoise) -> int:
-    """Uniform draws each range needs: 1 (Gaussian), 3 with NLOS (Gaussian, hit, bias)."""
+def draws_per_range(noise: "RangeNoise | RealisticNoise") -> int:
+    """Uniform draws each range needs: paper 1 (Gaussian), 3 with NLOS (Gaussian, hit, bias);
+    realistic :attr:`RealisticNoise.draws`."""
+    if isinstance(noise, RealisticNoise):
+        return RealisticNoise.draws
     return 3 if noise.nlos_prob > 0 and noise.nlos_bias > 0 else 1
 
 
@@ -49,9 +166,7 @@ def perturb(u: jax.Array, ranges: jax.Array, noise: RangeNoise) -> jax.Array:
     """
     if u.shape[0] != draws_per_range(noise):
         raise ValueError(f"perturb needs {draws_per_range(noise)} uniforms per range, got {u.shape[0]}")
-    lo = np.nextafter(np.array(-1.0, u.dtype), np.array(0.0, u.dtype))
-    gauss = np.array(np.sqrt(2.0), u.dtype) * jax.lax.erf_inv(jnp.maximum(lo, u[0] * (1.0 - lo) + lo))
-    out = ranges + noise.sigma * gauss
+    out = ranges + noise.sigma * _gauss(u[0])
     if u.shape[0] == 3:
         out = out + jnp.where(u[1] < noise.nlos_prob, -noise.nlos_bias * jnp.log1p(-u[2]), 0.0)
     return jnp.maximum(out, 0.0)

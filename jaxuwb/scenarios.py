@@ -37,8 +37,8 @@ N_WAYPOINTS = 5
 
 #: Largest spawn distance a scenario takes (m) — far beyond UWB range, well inside float32.
 MAX_DISTANCE = 1000.0
-#: Longest scenario (s).
-MAX_DURATION = 86400.0
+#: Longest and shortest scenario (s).
+MAX_DURATION, MIN_DURATION = 86400.0, 0.01
 
 SCENARIOS: tuple[str, ...] = ("front", "side", "behind", "line", "circle", "square")
 STATIC_SCENARIOS: tuple[str, ...] = ("front", "side", "behind")
@@ -109,7 +109,7 @@ def custom(origin, waypoints=None, times=None, amplitude=(0.0, 0.0), frequency=(
     frequency = _pair("frequency", frequency, minimum=0.0)
     phase = _pair("phase", phase, minimum=-MAX_DISTANCE)
     still = _checks.number("still (s)", still, minimum=0.0, maximum=MAX_DURATION)
-    duration = _checks.number("duration (s)", duration, minimum=0.0, maximum=MAX_DURATION, strict=True)
+    duration = _checks.number("duration (s)", duration, minimum=MIN_DURATION, maximum=MAX_DURATION)
     if (waypoints is None) != (times is None):
         raise ValueError("give waypoints and times together")
     if waypoints is not None:
@@ -161,7 +161,7 @@ def scenario(name: str, distance: float, duration: float = 30.0) -> TagMotion:
     if name not in SCENARIOS + HELDOUT_SCENARIOS:
         raise ValueError(f"unknown scenario {name!r}; valid: {', '.join(SCENARIOS + HELDOUT_SCENARIOS)}")
     d = _checks.number("distance (m)", distance, minimum=0.0, maximum=MAX_DISTANCE, strict=True)
-    duration = _checks.number("duration (s)", duration, minimum=0.0, maximum=MAX_DURATION, strict=True)
+    duration = _checks.number("duration (s)", duration, minimum=MIN_DURATION, maximum=MAX_DURATION)
     if name in HELDOUT_SCENARIOS:
         return _heldout(name, d, duration)
     if name == "front":

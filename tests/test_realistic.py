@@ -1,0 +1,122 @@
+"""The realistic ranging model (issue 10): named selection, each effect, and the paper model untouched."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxuwb import dynamics as D
+from jaxuwb import evaluation
+from jaxuwb.ranging import BIAS_TABLE_M, RangeNoise, RealisticNoise, line_of_sight_blocked, perturb_realistic
+from jaxuwb.scenarios import custom
+
+QUIET = RealisticNoise(sigma=0.0, sigma_short=0.0, bias_scale=0.0, offset_sigma=0.0, shadow_prob=0.0, outlier_prob=0.0, dropout_prob=0.0)
+
+
+def test_models_by_name():
+    assert D.EnvConfig(noise="realistic").noise == RealisticNoise()
+    assert D.EnvConfig(noise="PAPER").noise == RangeNoise() == D.EnvConfig().noise
+    with pytest.raises(ValueError, match="paper, realistic"):
+        D.EnvConfig(noise="fancy")
+    for bad in (dict(sigma=-1.0), dict(dropout_prob=1.5), dict(short_range=0.0), dict(sequential=None), dict(outlier_mean=np.nan)):
+        with pytest.raises(ValueError):
+            RealisticNoise(**bad)
+    env = D.EnvConfig(noise=RealisticNoise(outlier_prob=0.1))
+    assert D.EnvConfig.from_dict(env.to_dict()) == env
+
+
+def test_paper_model_is_the_published_formula():
+    """Under the paper's noise a step's ranges are exactly true + σ·N(u) from that step's uniforms."""
+    from jaxuwb.ranging import _gauss
+
+    env = D.EnvConfig()
+    s = D.reset(jax.random.PRNGKey(3), env)
+    assert not np.any(np.asarray(s.offsets)) and not np.any(np.asarray(s.dropped))
+    _, u = D.draw(s.key, 3)
+    s2, _, _ = D.step(s, jnp.array([0.2, 0.1]), env, env.loss_bounds())
+    true = jnp.linalg.norm(s2.tag - jnp.asarray(env.anchor_array, jnp.float32), axis=-1)
+    np.testing.assert_array_equal(np.asarray(s2.history[0]), np.asarray(jnp.maximum(true + 0.05 * _gauss(u), 0.0)))
+
+
+def test_bias_and_sigma_follow_distance():
+    d = jnp.full((200_000,), 0.5, jnp.float32)
+    u = jax.random.uniform(jax.random.PRNGKey(0), (6, d.shape[0]))
+    model = RealisticNoise(offset_sigma=0.0, shadow_prob=0.0, outlier_prob=0.0, dropout_prob=0.0)
+    out, valid = perturb_realistic(u, d, jnp.zeros(d.shape, bool), jnp.zeros(d.shape), model)
+    err = np.asarray(out - d)
+    assert err.mean() == pytest.approx(0.3 * BIAS_TABLE_M[1][1], abs=1e-3)
+    assert err.std() == pytest.approx(0.05 + 0.10 * np.exp(-0.5 / 0.25), rel=0.02)
+    assert bool(np.all(np.asarray(valid)))
+
+
+def test_outliers_shadowing_and_dropouts():
+    n = 200_000
+    d = jnp.full((n,), 1.0, jnp.float32)
+    u = jax.random.uniform(jax.random.PRNGKey(1), (6, n))
+    m = RealisticNoise(sigma=0.0, sigma_short=0.0, bias_scale=0.0, shadow_prob=0.5, shadow_mean=0.3, outlier_prob=0.02, dropout_prob=0.005)
+    clear, valid = perturb_realistic(u, d, jnp.zeros(n, bool), jnp.zeros(n), m)
+    shadow, _ = perturb_realistic(u, d, jnp.ones(n, bool), jnp.zeros(n), m)
+    excess_clear = np.asarray(clear - d)
+    assert np.all(excess_clear >= 0) and (excess_clear > 0).mean() == pytest.approx(0.02, rel=0.05)
+    assert excess_clear[excess_clear > 0].mean() == pytest.approx(1.0, rel=0.05)
+    extra = np.asarray(shadow - clear)
+    assert (extra > 0).mean() == pytest.approx(0.5, rel=0.02) and extra[extra > 0].mean() == pytest.approx(0.3, rel=0.03)
+    assert 1 - np.asarray(valid).mean() == pytest.approx(0.005, rel=0.1)
+
+
+def test_line_of_sight_through_the_footprint():
+    a = jnp.asarray(D.EnvConfig().anchor_array, jnp.float32)  # front pair at x = 0.14, rear at x = −0.14
+    behind = line_of_sight_blocked(jnp.broadcast_to(jnp.array([-1.0, 0.0]), (3, 2)), a)
+    ahead = line_of_sight_blocked(jnp.broadcast_to(jnp.array([1.0, 0.0]), (3, 2)), a)
+    assert np.asarray(behind).tolist() == [True, True, False]
+    assert np.asarray(ahead).tolist() == [False, False, True]
+
+
+def test_dropped_ranges_hold_the_last_valid_value():
+    env = D.EnvConfig(noise=RealisticNoise(dropout_prob=0.3))
+    s = D.reset(jax.random.PRNGKey(2), env)
+    b = env.loss_bounds()
+    seen = 0
+    for _ in range(40):
+        prev = np.asarray(s.history[0])
+        s, _, _ = D.step(s, jnp.zeros(2), env, b)
+        dropped = np.asarray(s.dropped)
+        np.testing.assert_array_equal(np.asarray(s.history[0])[dropped], prev[dropped])
+        seen += dropped.sum()
+    assert seen > 0
+
+
+def test_sequential_ranging_times():
+    """With every error off, anchor k's range is the true range at (k + 1)/N of the step."""
+    from jaxuwb.scenarios import tag_position
+
+    motion = custom((1.0, 0.0), waypoints=[(0.0, 0.0), (3.0, 0.0)], times=[0.0, 3.0])  # +x at 1 m/s
+    env = D.EnvConfig(noise=QUIET)
+    s = D.reset_with_motion(jax.random.PRNGKey(0), motion, env)
+    s, _, _ = D.step(s, jnp.zeros(2), env, env.loss_bounds())
+    a = env.anchor_array
+    for k in range(3):
+        p = np.asarray(tag_position(motion, jnp.float32((k + 1) / 3 * 0.1)))
+        assert float(s.history[0][k]) == pytest.approx(np.linalg.norm(p - a[k]), abs=1e-6)
+    together = D.EnvConfig(noise=RealisticNoise(**{**QUIET.__dict__, "sequential": False}))
+    s = D.reset_with_motion(jax.random.PRNGKey(0), motion, together)
+    s, _, _ = D.step(s, jnp.zeros(2), together, together.loss_bounds())
+    np.testing.assert_allclose(np.asarray(s.history[0]), np.linalg.norm(np.asarray(s.tag) - a, axis=1), atol=1e-6)
+
+
+def test_offsets_are_constant_over_an_episode_and_fresh_per_episode():
+    env = D.EnvConfig(noise="realistic")
+    s1, s2 = D.reset(jax.random.PRNGKey(0), env), D.reset(jax.random.PRNGKey(1), env)
+    assert not np.allclose(np.asarray(s1.offsets), np.asarray(s2.offsets))
+    s, _, _ = D.step(s1, jnp.zeros(2), env, env.loss_bounds())
+    np.testing.assert_array_equal(np.asarray(s.offsets), np.asarray(s1.offsets))
+
+
+def test_evaluation_takes_the_model_by_name():
+    paper = evaluation.evaluate("AUL-IS", "line", 0.85, n_realizations=20)
+    real = evaluation.evaluate("AUL-IS", "line", 0.85, n_realizations=20, noise="realistic")
+    assert real.mu_cm > paper.mu_cm and np.isfinite(real.mu_cm)
+    assert evaluation.controller("aul-is", "realistic").env.noise == RealisticNoise()
+    assert evaluation.controller("AUL-IS").env.noise == RangeNoise()
+    with pytest.raises(ValueError, match="paper, realistic"):
+        evaluation.evaluate("AUL-IS", "line", 0.85, n_realizations=2, noise="nope")
