@@ -54,6 +54,46 @@ ALIGNED_REWARD_POWER = 0.5
 
 
 @dataclasses.dataclass(frozen=True)
+class Actuation:
+    """How the AnchorBot executes its commands. The defaults are the paper's ideal robot.
+
+    - ``lag`` (s): first-order velocity lag, v ← v + (v_cmd − v)·(1 − e^(−t_s/lag)); 0: instant.
+    - ``accel_max`` (m/s²), ``alpha_max`` (rad/s²): limits on the change of v and ω per
+      second; 0: none.
+    - ``slip`` (dimensionless): the executed v and ω are the intended ones × (1 + slip·N(0, 1)),
+      drawn every step — wheel slip that the robot's own dead-reckoning (which integrates the
+      commands) does not see.
+    - ``latency`` (steps, 0 or 1): a command is executed this many control periods after it
+      was issued.
+
+    :data:`ACTUATIONS` names ``"ideal"`` (these defaults) and ``"realistic"``: a GoPiGo3-class
+    differential-drive base — 0.15 s lag, 1 m/s² and 4 rad/s², 3 % slip ("a few % of the
+    commanded displacement"), one period of latency (a 10 Hz control loop over a serial link).
+    """
+
+    lag: float = 0.0
+    accel_max: float = 0.0
+    alpha_max: float = 0.0
+    slip: float = 0.0
+    latency: int = 0
+
+    def __post_init__(self):
+        for name in ("lag", "accel_max", "alpha_max", "slip"):
+            object.__setattr__(self, name, _checks.number(f"Actuation.{name}", getattr(self, name), minimum=0.0, maximum=1e3))
+        object.__setattr__(self, "latency", _checks.integer("Actuation.latency", self.latency, minimum=0))
+        if self.latency > 1:
+            raise ValueError(f"Actuation.latency must be 0 or 1 steps, got {self.latency}")
+
+    @property
+    def ideal(self) -> bool:
+        return self == Actuation()
+
+
+#: Actuation models by name.
+ACTUATIONS = {"ideal": Actuation(), "realistic": Actuation(lag=0.15, accel_max=1.0, alpha_max=4.0, slip=0.03, latency=1)}
+
+
+@dataclasses.dataclass(frozen=True)
 class EnvConfig:
     """Every parameter of the environment; the defaults are SPEC §7.
 
@@ -65,6 +105,7 @@ class EnvConfig:
     r_max: outer radius of ℓ's admissible region, m.       on collision (off in evaluation).
     loss: weights of ℓ.                                    reward_power: p in r_l = max(0, 1 − ℓ_s^p)
                                                            (1: SPEC §7; < 1 sharpens the optimum).
+    actuation: how the robot executes commands ("ideal" | "realistic" or an :class:`Actuation`).
     """
 
     anchors: Union[str, tuple[tuple[float, float], ...]] = "IS"
@@ -82,6 +123,7 @@ class EnvConfig:
     r_max: float = 3.0
     loss: LossParams = LossParams()
     reward_power: float = 1.0
+    actuation: Actuation = Actuation()
 
     def __post_init__(self):
         for name in ("t_s", "v_max", "omega_max", "d_m", "r_max"):
@@ -97,7 +139,12 @@ class EnvConfig:
             raise ValueError(f"EnvConfig.d_m ({self.d_m}) must be < r_max ({self.r_max})")
         if isinstance(self.noise, str):
             object.__setattr__(self, "noise", noise_model(self.noise))
-        for name, kind in (("noise", (RangeNoise, RealisticNoise)), ("loss", LossParams), ("motion", (TrainingMotion, Scenario))):
+        if isinstance(self.actuation, str):
+            if self.actuation.lower() not in ACTUATIONS:
+                raise ValueError(f"unknown actuation {self.actuation!r}; valid: {', '.join(ACTUATIONS)} or an Actuation")
+            object.__setattr__(self, "actuation", ACTUATIONS[self.actuation.lower()])
+        for name, kind in (("noise", (RangeNoise, RealisticNoise)), ("loss", LossParams), ("motion", (TrainingMotion, Scenario)),
+                           ("actuation", Actuation)):
             if not isinstance(getattr(self, name), kind):
                 valid = " or ".join(k.__name__ for k in (kind if isinstance(kind, tuple) else (kind,)))
                 raise ValueError(f"EnvConfig.{name} must be a {valid}, got {getattr(self, name)!r}")
@@ -169,7 +216,9 @@ class EnvState:
     tag (2,): true tag position in B; key: the raw key (uint32 (2,)) the next step draws
     its range noise with (each draw also yields the key after it, see :func:`draw`);
     offsets (N,): the episode's per-anchor range offsets (m; 0 under the paper's noise);
-    dropped (N,): True where the newest reading was lost and history[0] holds the last valid one."""
+    dropped (N,): True where the newest reading was lost and history[0] holds the last valid one;
+    velocity (2,): the executed (v, ω) of the last step (m/s, rad/s); pending (2,): the command
+    issued last step, executed this step under one period of latency."""
 
     pose: jax.Array
     step: jax.Array
@@ -179,6 +228,8 @@ class EnvState:
     key: jax.Array
     offsets: jax.Array
     dropped: jax.Array
+    velocity: jax.Array
+    pending: jax.Array
 
 
 def wrap_angle(theta: jax.Array) -> jax.Array:
@@ -202,9 +253,29 @@ def safe_norm(x: jax.Array) -> jax.Array:
 def unicycle(pose: jax.Array, action: jax.Array, config: EnvConfig) -> jax.Array:
     """One Euler step: x += t_s·v·cos θ, y += t_s·v·sin θ, θ += t_s·ω (action through :func:`clean_action`)."""
     a = clean_action(action)
-    v, w = a[0] * config.v_max, a[1] * config.omega_max
-    x, y, th = pose[0], pose[1], pose[2]
-    return jnp.stack([x + config.t_s * v * jnp.cos(th), y + config.t_s * v * jnp.sin(th), th + config.t_s * w])
+    return _integrate(pose, jnp.stack([a[0] * config.v_max, a[1] * config.omega_max]), config.t_s)
+
+
+def actuate(state: EnvState, action: jax.Array, u: jax.Array, config: EnvConfig) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """The step's motion under ``config.actuation``: ``(pose, velocity, pending)``; ``u``: two
+    uniforms for the slip (unused without slip). The ideal robot is exactly :func:`unicycle`."""
+    act = config.actuation
+    a = clean_action(action)
+    if act.ideal:
+        return unicycle(state.pose, a, config), state.velocity, state.pending
+    issued = state.pending if act.latency else a
+    cmd = issued * jnp.array([config.v_max, config.omega_max], jnp.float32)
+    vel = state.velocity + (cmd - state.velocity) * np.float32(1.0 - np.exp(-config.t_s / act.lag)) if act.lag > 0 else cmd
+    limits = np.array([act.accel_max or np.inf, act.alpha_max or np.inf], np.float32) * config.t_s
+    vel = state.velocity + jnp.clip(vel - state.velocity, -limits, limits)
+    executed = vel * (1.0 + act.slip * _gauss(u)) if act.slip > 0 else vel
+    return _integrate(state.pose, executed, config.t_s), vel, a
+
+
+def _integrate(pose: jax.Array, velocity: jax.Array, t_s: float) -> jax.Array:
+    """One Euler step of the unicycle at executed (v, ω) — not clipped: the actuation model decides."""
+    v, w = velocity[0], velocity[1]
+    return jnp.stack([pose[0] + t_s * v * jnp.cos(pose[2]), pose[1] + t_s * v * jnp.sin(pose[2]), pose[2] + t_s * w])
 
 
 def to_body(pose: jax.Array, p_world: jax.Array) -> jax.Array:
@@ -281,7 +352,8 @@ def _start(key: jax.Array, motion: TagMotion, u: jax.Array, config: EnvConfig) -
     tag = to_body(pose, tag_position(motion, jnp.float32(0.0)))
     first, _ = _ranges(u[k:], tag, offsets, config)  # the first reading is never dropped
     history = jnp.broadcast_to(first, (config.history, first.shape[0]))
-    return EnvState(pose, jnp.int32(0), motion, history, tag, key, offsets, jnp.zeros(n, bool))
+    zero2 = jnp.zeros(2, jnp.float32)
+    return EnvState(pose, jnp.int32(0), motion, history, tag, key, offsets, jnp.zeros(n, bool), zero2, zero2)
 
 
 def reset_with_motion(key: jax.Array, motion: TagMotion, config: EnvConfig) -> EnvState:
@@ -315,12 +387,13 @@ def step(state: EnvState, action: jax.Array, config: EnvConfig, bounds: LossBoun
     """Advance one control period. Returns ``(state, reward, collision)``."""
     if jnp.shape(action) != (2,):
         raise ValueError(f"action must have shape (2,) = (v, ω) in [−1, 1], got {jnp.shape(action)}")
-    pose = unicycle(state.pose, action, config)
+    slip = 2 if config.actuation.slip > 0 else 0
+    key, u = draw(state.key, _noise_uniforms(config) + slip)
+    pose, velocity, pending = actuate(state, action, u[:slip], config)
     n = state.step + 1
     tag = to_body(pose, tag_position(state.motion, n * config.t_s))
-    key, u = draw(state.key, _noise_uniforms(config))
-    measured, valid = _ranges(u, _ranging_tags(state, pose, tag, config), state.offsets, config)
+    measured, valid = _ranges(u[slip:], _ranging_tags(state, pose, tag, config), state.offsets, config)
     ranges = jnp.where(valid, measured, state.history[0])  # a dropped range holds the last valid one
     history = jnp.concatenate([ranges[None], state.history[:-1]], axis=0)
     r, collision = reward(tag, action, config, bounds)
-    return EnvState(pose, n, state.motion, history, tag, key, state.offsets, ~valid), r, collision
+    return EnvState(pose, n, state.motion, history, tag, key, state.offsets, ~valid, velocity, pending), r, collision

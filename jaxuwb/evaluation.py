@@ -54,17 +54,22 @@ def _still(params, obs):
     return jnp.zeros(obs.shape[:-1] + (2,), obs.dtype)
 
 
-def controller(method: Union[str, Path], noise=None) -> Controller:
+def controller(method: Union[str, Path], noise=None, actuation=None) -> Controller:
     """The controller for a method name of :data:`METHODS` (any case) or a policy checkpoint
-    path; ``noise`` (``"paper"``, ``"realistic"`` or a model) replaces the ranging model it is
-    evaluated under (default: the method's own — the paper's, or the checkpoint's).
+    path; ``noise`` (``"paper"``, ``"realistic"`` or a model) and ``actuation`` (``"ideal"``,
+    ``"realistic"`` or an :class:`~jaxuwb.dynamics.Actuation`) replace the ranging and
+    actuation models it is evaluated under (default: the method's own — the paper's, or the
+    checkpoint's).
 
     A checkpoint's controller runs in the checkpoint's own :class:`EnvConfig` (with
     collisions not ending the episode). Cached — by name, or by path together with the
     file's size and modification time, so a rewritten checkpoint is read again — and
     repeated evaluations of one method reuse one compiled rollout.
     """
-    model = None if noise is None else noise_model(noise)
+    overrides = {} if noise is None else dict(noise=noise_model(noise))
+    if actuation is not None:
+        overrides["actuation"] = dataclasses.replace(EnvConfig(), actuation=actuation).actuation  # validated by name
+    model = tuple(sorted(overrides.items()))
     if isinstance(method, str) and method.upper() in METHODS:
         return _controller(method.upper(), None, model)
     if isinstance(method, Path) or (isinstance(method, str) and method.endswith(".npz")):
@@ -75,9 +80,9 @@ def controller(method: Union[str, Path], noise=None) -> Controller:
 
 
 @functools.lru_cache(maxsize=64)
-def _controller(method: str, identity, noise) -> Controller:
+def _controller(method: str, identity, overrides: tuple) -> Controller:
     del identity  # part of the cache key only
-    eval_env = dict(terminate_on_collision=False) | ({} if noise is None else dict(noise=noise))
+    eval_env = dict(terminate_on_collision=False) | dict(overrides)
     if method in METHODS:
         kind, layout = method.split("-")
         env = EnvConfig(anchors=layout, **eval_env)
@@ -200,17 +205,17 @@ class EvalResult(CellStats):
 
 
 def evaluate(method: Union[str, Path], scenario_name: str, distance: float, n_realizations: int = 1000, seed: int = 0,
-             duration: float = DURATION_S, noise=None) -> EvalResult:
+             duration: float = DURATION_S, noise=None, actuation=None) -> EvalResult:
     """MLE of ``method`` on scenario ``scenario_name`` at spawn ``distance`` metres over
-    ``duration`` seconds (SPEC §5, §8), under ranging model ``noise`` (``"paper"``,
-    ``"realistic"``, a model, or ``None``: the method's own)."""
+    ``duration`` seconds (SPEC §5, §8), under ranging model ``noise`` and robot model
+    ``actuation`` (names or models; ``None``: the method's own, see :func:`controller`)."""
     if scenario_name not in SCENARIOS + HELDOUT_SCENARIOS:
         raise ValueError(f"unknown scenario {scenario_name!r}; valid: {', '.join(SCENARIOS + HELDOUT_SCENARIOS)}")
     n_realizations = _checks.integer("n_realizations", n_realizations, minimum=1)
     if n_realizations > MAX_REALIZATIONS:
         raise ValueError(f"n_realizations must be <= {MAX_REALIZATIONS:,} (errors of every step are kept for the "
                          f"median and 95th percentile), got {n_realizations:,}")
-    ctrl = controller(method, noise)
+    ctrl = controller(method, noise, actuation)
     motion = scenario(scenario_name, distance, duration)
     keys = jax.random.split(jax.random.PRNGKey(seed), n_realizations)
     steps = steps_for(duration, ctrl.env.t_s)

@@ -120,3 +120,50 @@ def test_evaluation_takes_the_model_by_name():
     assert evaluation.controller("AUL-IS").env.noise == RangeNoise()
     with pytest.raises(ValueError, match="paper, realistic"):
         evaluation.evaluate("AUL-IS", "line", 0.85, n_realizations=2, noise="nope")
+
+
+def test_ideal_actuation_is_the_unicycle_and_realistic_adds_latency_lag_and_slip():
+    ideal = D.EnvConfig()
+    s = D.reset(jax.random.PRNGKey(0), ideal)
+    s1, _, _ = D.step(s, jnp.array([1.0, 0.5]), ideal, ideal.loss_bounds())
+    np.testing.assert_array_equal(np.asarray(s1.pose), np.asarray(D.unicycle(s.pose, jnp.array([1.0, 0.5]), ideal)))
+
+    act = D.Actuation(latency=1)
+    env = D.EnvConfig(actuation=act)
+    s = D.reset(jax.random.PRNGKey(0), env)
+    s1, _, _ = D.step(s, jnp.array([1.0, 0.0]), env, env.loss_bounds())
+    assert float(s1.pose[0]) == 0.0  # executed one period late
+    s2, _, _ = D.step(s1, jnp.array([0.0, 0.0]), env, env.loss_bounds())
+    assert float(s2.pose[0]) == pytest.approx(0.05)
+
+    env = D.EnvConfig(actuation=D.Actuation(accel_max=1.0))
+    s = D.reset(jax.random.PRNGKey(0), env)
+    for k in range(1, 4):
+        s, _, _ = D.step(s, jnp.array([1.0, 0.0]), env, env.loss_bounds())
+        assert float(s.velocity[0]) == pytest.approx(0.1 * k)  # 1 m/s² · 0.1 s per step
+
+    env = D.EnvConfig(actuation=D.Actuation(lag=0.2))
+    s, _, _ = D.step(D.reset(jax.random.PRNGKey(0), env), jnp.array([1.0, 0.0]), env, env.loss_bounds())
+    assert float(s.velocity[0]) == pytest.approx(0.5 * (1 - np.exp(-0.5)), rel=1e-5)
+
+    env = D.EnvConfig(actuation=D.Actuation(slip=0.05))
+    b = env.loss_bounds()
+    step = jax.jit(lambda s: D.step(s, jnp.array([1.0, 0.0]), env, b)[0])
+    moves = []
+    for k in range(300):
+        s0 = D.reset(jax.random.PRNGKey(k), env)
+        moves.append(float(step(s0).pose[0]))
+    assert np.mean(moves) == pytest.approx(0.05, rel=0.01) and np.std(moves) / 0.05 == pytest.approx(0.05, rel=0.2)
+
+
+def test_actuation_by_name_and_in_evaluation():
+    assert D.EnvConfig(actuation="realistic").actuation == D.ACTUATIONS["realistic"]
+    with pytest.raises(ValueError, match="ideal, realistic"):
+        D.EnvConfig(actuation="wobbly")
+    for bad in (dict(latency=2), dict(slip=-0.1), dict(lag=np.inf)):
+        with pytest.raises(ValueError):
+            D.Actuation(**bad)
+    env = D.EnvConfig(actuation="realistic", noise="realistic")
+    assert D.EnvConfig.from_dict(env.to_dict()) == env
+    r = evaluation.evaluate("AUL-IS", "circle", 0.85, n_realizations=10, actuation="realistic")
+    assert np.isfinite(r.mu_cm) and r.collision_fraction == 0.0
