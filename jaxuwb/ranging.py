@@ -42,6 +42,8 @@ class RangeNoise:
 BIAS_TABLE_M = ((0.35, 0.5, 1.0, 2.0, 3.0, 5.0), (-0.17, -0.14, -0.11, -0.08, -0.06, 0.0))
 #: The AnchorBot's footprint (length along x, width along y), metres, centred on B's origin.
 FOOTPRINT = (0.28, 0.35)
+#: How far inside the footprint's outline the body that shadows a range begins (m).
+SHADOW_MARGIN = 0.03
 
 
 @dataclasses.dataclass(frozen=True)
@@ -114,10 +116,11 @@ def _gauss(u: jax.Array) -> jax.Array:
 
 
 def line_of_sight_blocked(p: jax.Array, anchors: jax.Array, footprint: tuple[float, float] = FOOTPRINT,
-                          margin: float = 0.01) -> jax.Array:
+                          margin: float = SHADOW_MARGIN) -> jax.Array:
     """True where the segment anchor i → tag ``p`` (B, metres; ``p`` (..., N, 2) or (..., 2))
-    passes through the AnchorBot's footprint (shrunk by ``margin``, so an anchor on its edge
-    is not blocked by the edge itself). Slab test on the axis-aligned box."""
+    passes through the AnchorBot's body: its footprint shrunk by ``margin`` on every side, so
+    a line that only grazes the outline (an anchor mounted on the edge looking past a corner)
+    is not blocked. Slab test on the axis-aligned box."""
     lo = -np.asarray(footprint, np.float32) / 2 + margin
     hi = -lo
     d = p - anchors  # (..., N, 2)

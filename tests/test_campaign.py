@@ -50,3 +50,17 @@ def test_geo_is_is_active_and_collision_free():
     assert geo.mu_cm < static.mu_cm
     assert geo.collision_fraction == 0.0
     assert np.isfinite(geo.sigma_cm)
+
+
+def test_robustness_experiment_writes_its_table_and_figure(tmp_path):
+    from experiments import robustness
+
+    out = robustness.main(["--methods", "SUL-IS", "AUL-IS", "--realizations", "4", "--out", str(tmp_path / "r")])
+    with open(out / "robustness.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 2 * len(robustness.PERTURBATIONS) * 3
+    cell = {(r["method"], r["perturbation"], r["scenario"]): float(r["mu_cm"]) for r in rows}
+    # the static robot does not move, so actuation perturbations cannot change its numbers
+    assert cell[("SUL-IS", "latency 1 step", "line")] == pytest.approx(cell[("SUL-IS", "nominal", "line")])
+    assert cell[("SUL-IS", "σ × 2", "line")] > 1.5 * cell[("SUL-IS", "nominal", "line")]
+    assert (out / "robustness.png").stat().st_size > 10_000 and "one perturbation at a time" in (out / "robustness.md").read_text()

@@ -1,0 +1,128 @@
+"""How each method holds up when one thing about the robot or its ranging is not ideal.
+
+    python -m experiments.robustness [--methods SUL-IS GEO-IS AUL-IS] [--realizations 500] [--out DIR]
+
+Every method runs the 85 cm `line`, `circle` and `square` scenarios under the paper's model
+with ONE perturbation at a time (:data:`PERTURBATIONS`), plus the full realistic model
+(ranging and actuation together). Writes ``robustness.csv`` (method, perturbation, scenario,
+μ, σ, median, p95, collision fraction), ``robustness.md`` (μ per cell and the mean over the
+three scenarios) and ``robustness.png`` (that mean, per perturbation and method).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import io
+import time
+from pathlib import Path
+
+import numpy as np
+
+from jaxuwb import evaluation, fileio, plots
+from jaxuwb.dynamics import ACTUATIONS, Actuation
+from jaxuwb.ranging import RangeNoise, RealisticNoise
+from jaxuwb.scenarios import scenario
+
+#: each of the realistic model's effects alone, everything else off
+_OFF = RealisticNoise(sigma=0.05, sigma_short=0.0, bias_scale=0.0, offset_sigma=0.0, shadow_prob=0.0, outlier_prob=0.0,
+                      dropout_prob=0.0, sequential=False)
+#: name → (ranging model, actuation model)
+PERTURBATIONS: dict[str, tuple] = {
+    "nominal": (RangeNoise(), Actuation()),
+    "σ × 2": (RangeNoise(sigma=0.10), Actuation()),
+    "NLOS 10 %": (RangeNoise(nlos_prob=0.1, nlos_bias=0.3), Actuation()),
+    "NLOS 30 %": (RangeNoise(nlos_prob=0.3, nlos_bias=0.3), Actuation()),
+    "anchor offsets": (dataclasses.replace(_OFF, offset_sigma=0.05), Actuation()),
+    "dropouts 10 %": (dataclasses.replace(_OFF, dropout_prob=0.10), Actuation()),
+    "latency 1 step": (RangeNoise(), Actuation(latency=1)),
+    "slip 5 %": (RangeNoise(), Actuation(slip=0.05)),
+    "realistic (all)": (RealisticNoise(), ACTUATIONS["realistic"]),
+}
+SCENARIOS = ("line", "circle", "square")
+COLUMNS = ("method", "perturbation", "scenario", "mu_cm", "sigma_cm", "median_cm", "p95_cm", "collision_fraction")
+
+
+def run(methods: list[str], n_realizations: int, distance: float = 0.85, seed: int = 0, log=print) -> list[dict]:
+    """Every method × perturbation × scenario → rows (see COLUMNS)."""
+    motions = [scenario(s, distance) for s in SCENARIOS]
+    rows, t0 = [], time.perf_counter()
+    for i, (name, (noise, actuation)) in enumerate(PERTURBATIONS.items()):
+        for m in methods:
+            r = evaluation.rollout_cells(evaluation.controller(m, noise, actuation), motions, n_realizations, seed)
+            err, col, conv = np.asarray(r.error), np.asarray(r.collision), np.asarray(r.converged)
+            for j, s in enumerate(SCENARIOS):
+                st = evaluation.CellStats.of(err[j], col[j], conv[j])
+                rows.append(dict(method=m, perturbation=name, scenario=s, mu_cm=st.mu_cm, sigma_cm=st.sigma_cm, median_cm=st.median_cm,
+                                 p95_cm=st.p95_cm, collision_fraction=st.collision_fraction))
+        el = time.perf_counter() - t0
+        log(f"[{el:5.0f} s] {name} done ({i + 1}/{len(PERTURBATIONS)}, ETA {el / (i + 1) * (len(PERTURBATIONS) - i - 1):4.0f} s)")
+    return rows
+
+
+def markdown(rows: list[dict], methods: list[str]) -> str:
+    cell = {(r["method"], r["perturbation"], r["scenario"]): r for r in rows}
+    head = "| perturbation | " + " | ".join(f"{m} {s}" for m in methods for s in SCENARIOS) + " | " + " | ".join(f"{m} mean" for m in methods) + " |"
+    lines = ["## MLE μ (cm) at 85 cm, one perturbation at a time", "", head, "|---|" + "---:|" * (len(methods) * (len(SCENARIOS) + 1))]
+    for p in PERTURBATIONS:
+        vals = [f"{cell[(m, p, s)]['mu_cm']:.1f}" for m in methods for s in SCENARIOS]
+        means = [f"**{np.mean([cell[(m, p, s)]['mu_cm'] for s in SCENARIOS]):.1f}**" for m in methods]
+        lines.append(f"| {p} | " + " | ".join(vals + means) + " |")
+    coll = max(r["collision_fraction"] for r in rows)
+    lines += ["", f"Largest fraction of steps in collision over all cells: {coll:.4f}."]
+    return "\n".join(lines) + "\n"
+
+
+def figure(rows: list[dict], methods: list[str]):
+    cell = {(r["method"], r["perturbation"], r["scenario"]): r["mu_cm"] for r in rows}
+    names = list(PERTURBATIONS)
+    fig, ax = plots.plt.subplots(figsize=(10, 4.2), constrained_layout=True)
+    width = 0.8 / len(methods)
+    for k, m in enumerate(methods):
+        means = [np.mean([cell[(m, p, s)] for s in SCENARIOS]) for p in names]
+        ax.bar(np.arange(len(names)) + (k - (len(methods) - 1) / 2) * width, means, width, label=m)
+    ax.set_xticks(np.arange(len(names)), names, rotation=20, ha="right")
+    ax.set_ylabel("MLE (cm), mean of line / circle / square at 85 cm")
+    ax.set_title("One perturbation at a time (each on top of the paper's ideal model)")
+    ax.grid(axis="y", alpha=0.3)
+    ax.legend(fontsize=9)
+    return fig
+
+
+def main(argv: list[str] | None = None) -> Path:
+    ap = argparse.ArgumentParser(prog="python -m experiments.robustness", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--methods", nargs="+", default=["SUL-IS", "GEO-IS", "AUL-IS"],
+                    help="method names or policy checkpoints (default: %(default)s)")
+    ap.add_argument("--realizations", type=int, default=500, help="realizations per cell (default: %(default)s)")
+    ap.add_argument("--out", type=Path, default=Path("robustness"), help="output directory, new unless --overwrite (default: %(default)s)")
+    ap.add_argument("--overwrite", action="store_true", help="replace the results already in --out")
+    ap.add_argument("--seed", type=int, default=0, help="noise seed (default: %(default)s)")
+    args = ap.parse_args(argv)
+    if not 1 <= args.realizations <= evaluation.MAX_REALIZATIONS // len(SCENARIOS):
+        ap.error(f"--realizations must be in [1, {evaluation.MAX_REALIZATIONS // len(SCENARIOS):,}]")
+    try:
+        methods = [evaluation.controller(m).name for m in args.methods]
+    except (ValueError, OSError) as e:
+        ap.error(str(e))
+    try:
+        with fileio.claim_dir(args.out, overwrite=args.overwrite):
+            t0 = time.perf_counter()
+            rows = run(methods, args.realizations, seed=args.seed)
+            buf = io.StringIO()
+            w = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
+            w.writeheader()
+            w.writerows({k: (f"{v:.4f}" if isinstance(v, float) else v) for k, v in r.items()} for r in rows)
+            fileio.write_text(args.out / "robustness.csv", buf.getvalue())
+            md = markdown(rows, methods) + f"\n{len(rows)} cells × {args.realizations} realizations in {time.perf_counter() - t0:.0f} s.\n"
+            fileio.write_text(args.out / "robustness.md", md)
+            plots.save(figure(rows, methods), args.out / "robustness.png", dpi=110)
+            print("\n" + md)
+    except fileio.RunDirError as e:
+        ap.error(str(e))
+    return args.out
+
+
+if __name__ == "__main__":
+    main()
