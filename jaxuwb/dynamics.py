@@ -36,7 +36,19 @@ from jaxuwb import _checks, configio
 from jaxuwb import anchors as _anchors
 from jaxuwb import threefry
 from jaxuwb.loss import AdmissibleRegion, LossBounds, LossParams, _loss, alpha_for_minimum, loss_bounds
-from jaxuwb.ranging import RangeNoise, RealisticNoise, _gauss, draws_per_range, line_of_sight_blocked, noise_model, perturb, perturb_realistic
+from jaxuwb.ranging import (
+    REALISTIC_FIELDS,
+    EpisodeNoise,
+    RandomizedNoise,
+    RangeNoise,
+    RealisticNoise,
+    _gauss,
+    draws_per_range,
+    line_of_sight_blocked,
+    noise_model,
+    perturb,
+    perturb_realistic,
+)
 from jaxuwb.scenarios import Scenario, TagMotion, TrainingMotion, tag_position
 
 Motion = Union[TrainingMotion, Scenario]
@@ -113,7 +125,7 @@ class EnvConfig:
     v_max: float = 0.5
     omega_max: float = 2.0
     history: int = 10
-    noise: Union[RangeNoise, RealisticNoise] = RangeNoise()
+    noise: Union[RangeNoise, RealisticNoise, RandomizedNoise] = RangeNoise()
     k_u: float = 0.1
     k_c: float = 10.0
     d_m: float = 0.35
@@ -143,7 +155,7 @@ class EnvConfig:
             if self.actuation.lower() not in ACTUATIONS:
                 raise ValueError(f"unknown actuation {self.actuation!r}; valid: {', '.join(ACTUATIONS)} or an Actuation")
             object.__setattr__(self, "actuation", ACTUATIONS[self.actuation.lower()])
-        for name, kind in (("noise", (RangeNoise, RealisticNoise)), ("loss", LossParams), ("motion", (TrainingMotion, Scenario)),
+        for name, kind in (("noise", (RangeNoise, RealisticNoise, RandomizedNoise)), ("loss", LossParams), ("motion", (TrainingMotion, Scenario)),
                            ("actuation", Actuation)):
             if not isinstance(getattr(self, name), kind):
                 valid = " or ".join(k.__name__ for k in (kind if isinstance(kind, tuple) else (kind,)))
@@ -218,7 +230,8 @@ class EnvState:
     offsets (N,): the episode's per-anchor range offsets (m; 0 under the paper's noise);
     dropped (N,): True where the newest reading was lost and history[0] holds the last valid one;
     velocity (2,): the executed (v, ω) of the last step (m/s, rad/s); pending (2,): the command
-    issued last step, executed this step under one period of latency."""
+    issued last step, executed this step under one period of latency; episode_noise (K,): the
+    episode's ranging numbers under :class:`~jaxuwb.ranging.RandomizedNoise` (K = 0 otherwise)."""
 
     pose: jax.Array
     step: jax.Array
@@ -230,6 +243,7 @@ class EnvState:
     dropped: jax.Array
     velocity: jax.Array
     pending: jax.Array
+    episode_noise: jax.Array
 
 
 def wrap_angle(theta: jax.Array) -> jax.Array:
@@ -327,45 +341,58 @@ def _noise_uniforms(config: EnvConfig) -> int:
     return draws_per_range(config.noise) * config.n_anchors
 
 
-def _offset_uniforms(config: EnvConfig) -> int:
-    """Uniforms a reset draws for the per-anchor offsets (none under the paper's noise)."""
+def _episode_uniforms(config: EnvConfig) -> int:
+    """Uniforms a reset draws for the episode's own numbers: the randomised ranging parameters
+    and the per-anchor offsets (none under the paper's noise)."""
+    if isinstance(config.noise, RandomizedNoise):
+        return RandomizedNoise.n_params + config.n_anchors
     return config.n_anchors if isinstance(config.noise, RealisticNoise) else 0
 
 
-def _ranges(u: jax.Array, tags: jax.Array, offsets: jax.Array, config: EnvConfig) -> tuple[jax.Array, jax.Array]:
+def _ranges(u: jax.Array, tags: jax.Array, offsets: jax.Array, episode_noise: jax.Array,
+            config: EnvConfig) -> tuple[jax.Array, jax.Array]:
     """Measured ranges (N,) and their valid flags from the step's noise uniforms; ``tags`` is the
     tag in B (2,), or (N, 2): where it was when each anchor ranged."""
     anchors = jnp.asarray(config.anchor_array, jnp.float32)
     n = config.n_anchors
     true = jnp.linalg.norm(tags - anchors, axis=-1)
-    if isinstance(config.noise, RealisticNoise):
+    if isinstance(config.noise, (RealisticNoise, RandomizedNoise)):
         blocked = line_of_sight_blocked(jnp.broadcast_to(tags, (n, 2)), anchors)
-        return perturb_realistic(u.reshape(-1, n), true, blocked, offsets, config.noise)
+        model = EpisodeNoise.from_vector(episode_noise) if isinstance(config.noise, RandomizedNoise) else config.noise
+        return perturb_realistic(u.reshape(-1, n), true, blocked, offsets, model)
     return perturb(u.reshape(-1, n), true, config.noise), jnp.ones(n, bool)
 
 
 def _start(key: jax.Array, motion: TagMotion, u: jax.Array, config: EnvConfig) -> EnvState:
     n = config.n_anchors
-    k = _offset_uniforms(config)
-    offsets = config.noise.offset_sigma * _gauss(u[:k]) if k else jnp.zeros(n, jnp.float32)
+    k = _episode_uniforms(config)
+    noise = config.noise
+    episode_noise = jnp.zeros(0, jnp.float32)
+    if isinstance(noise, RandomizedNoise):
+        episode_noise = noise.episode(u[: noise.n_params])
+        offsets = episode_noise[REALISTIC_FIELDS.index("offset_sigma")] * _gauss(u[noise.n_params : k])
+    elif isinstance(noise, RealisticNoise):
+        offsets = noise.offset_sigma * _gauss(u[:k])
+    else:
+        offsets = jnp.zeros(n, jnp.float32)
     pose = jnp.zeros(3, jnp.float32)
     tag = to_body(pose, tag_position(motion, jnp.float32(0.0)))
-    first, _ = _ranges(u[k:], tag, offsets, config)  # the first reading is never dropped
+    first, _ = _ranges(u[k:], tag, offsets, episode_noise, config)  # the first reading is never dropped
     history = jnp.broadcast_to(first, (config.history, first.shape[0]))
     zero2 = jnp.zeros(2, jnp.float32)
-    return EnvState(pose, jnp.int32(0), motion, history, tag, key, offsets, jnp.zeros(n, bool), zero2, zero2)
+    return EnvState(pose, jnp.int32(0), motion, history, tag, key, offsets, jnp.zeros(n, bool), zero2, zero2, episode_noise)
 
 
 def reset_with_motion(key: jax.Array, motion: TagMotion, config: EnvConfig) -> EnvState:
     """A fresh episode for a given TagBot motion: AnchorBot at the origin, θ = 0."""
-    key, u = draw(key, _offset_uniforms(config) + _noise_uniforms(config))
+    key, u = draw(key, _episode_uniforms(config) + _noise_uniforms(config))
     return _start(key, motion, u, config)
 
 
 def reset(key: jax.Array, config: EnvConfig) -> EnvState:
     """A fresh episode with the TagBot motion drawn from ``config.motion`` (one random draw)."""
     m = config.motion.n_uniforms
-    key, u = draw(key, m + _offset_uniforms(config) + _noise_uniforms(config))
+    key, u = draw(key, m + _episode_uniforms(config) + _noise_uniforms(config))
     return _start(key, config.motion.from_uniform(u[:m]), u[m:], config)
 
 
@@ -373,7 +400,7 @@ def _ranging_tags(state: EnvState, pose: jax.Array, tag: jax.Array, config: EnvC
     """Where the tag was (in B) when each anchor ranged during the step: all at its end, or —
     sequential ranging — anchor k at (k + 1)/N of the period, the robot's pose interpolated
     along its (straight, Euler) step."""
-    if not (isinstance(config.noise, RealisticNoise) and config.noise.sequential):
+    if not (isinstance(config.noise, (RealisticNoise, RandomizedNoise)) and config.noise.sequential):
         return tag
     n = config.n_anchors
     frac = (jnp.arange(n, dtype=jnp.float32) + 1.0) / n
@@ -392,8 +419,9 @@ def step(state: EnvState, action: jax.Array, config: EnvConfig, bounds: LossBoun
     pose, velocity, pending = actuate(state, action, u[:slip], config)
     n = state.step + 1
     tag = to_body(pose, tag_position(state.motion, n * config.t_s))
-    measured, valid = _ranges(u[slip:], _ranging_tags(state, pose, tag, config), state.offsets, config)
+    measured, valid = _ranges(u[slip:], _ranging_tags(state, pose, tag, config), state.offsets, state.episode_noise, config)
     ranges = jnp.where(valid, measured, state.history[0])  # a dropped range holds the last valid one
     history = jnp.concatenate([ranges[None], state.history[:-1]], axis=0)
     r, collision = reward(tag, action, config, bounds)
-    return EnvState(pose, n, state.motion, history, tag, key, state.offsets, ~valid, velocity, pending), r, collision
+    return (EnvState(pose, n, state.motion, history, tag, key, state.offsets, ~valid, velocity, pending, state.episode_noise),
+            r, collision)

@@ -96,17 +96,76 @@ class RealisticNoise:
     draws = 6
 
 
+#: The numeric fields of :class:`RealisticNoise`, in the order of an episode's parameter vector.
+REALISTIC_FIELDS = ("sigma", "sigma_short", "short_range", "bias_scale", "offset_sigma", "shadow_prob", "shadow_mean",
+                    "outlier_prob", "outlier_mean", "dropout_prob")
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class EpisodeNoise:
+    """One episode's :class:`RealisticNoise` numbers as traced arrays (a pytree), drawn at reset
+    by :class:`RandomizedNoise`; the fields of :data:`REALISTIC_FIELDS`."""
+
+    sigma: jax.Array
+    sigma_short: jax.Array
+    short_range: jax.Array
+    bias_scale: jax.Array
+    offset_sigma: jax.Array
+    shadow_prob: jax.Array
+    shadow_mean: jax.Array
+    outlier_prob: jax.Array
+    outlier_mean: jax.Array
+    dropout_prob: jax.Array
+
+    @classmethod
+    def from_vector(cls, v: jax.Array) -> "EpisodeNoise":
+        return cls(*(v[i] for i in range(len(REALISTIC_FIELDS))))
+
+
+@dataclasses.dataclass(frozen=True)
+class RandomizedNoise:
+    """Domain randomisation: every episode draws each :class:`RealisticNoise` number uniformly
+    between ``low`` and ``high`` (independently). The defaults span the paper's ideal ranging
+    (σ 3 cm, every other effect off) to a harsher-than-realistic one (about 1.5–2× the
+    :class:`RealisticNoise` defaults), so one policy meets both."""
+
+    low: RealisticNoise = RealisticNoise(sigma=0.03, sigma_short=0.0, bias_scale=0.0, offset_sigma=0.0, shadow_prob=0.0,
+                                         outlier_prob=0.0, dropout_prob=0.0)
+    high: RealisticNoise = RealisticNoise(sigma=0.10, sigma_short=0.15, bias_scale=0.6, offset_sigma=0.08, shadow_prob=0.7,
+                                          shadow_mean=0.4, outlier_prob=0.04, outlier_mean=1.0, dropout_prob=0.02)
+    sequential: bool = True
+
+    def __post_init__(self):
+        if not (isinstance(self.low, RealisticNoise) and isinstance(self.high, RealisticNoise)):
+            raise ValueError("RandomizedNoise.low and .high must be RealisticNoise models")
+        if any(getattr(self.low, f) > getattr(self.high, f) for f in REALISTIC_FIELDS):
+            raise ValueError("RandomizedNoise needs low <= high in every field")
+        if not isinstance(self.sequential, (bool, np.bool_)):
+            raise ValueError(f"RandomizedNoise.sequential must be a bool, got {self.sequential!r}")
+
+    draws = RealisticNoise.draws
+    #: uniforms a reset draws for the episode's numbers
+    n_params = len(REALISTIC_FIELDS)
+
+    def episode(self, u: jax.Array) -> jax.Array:
+        """The episode's parameter vector (:data:`REALISTIC_FIELDS` order) from ``n_params`` uniforms."""
+        lo = np.array([getattr(self.low, f) for f in REALISTIC_FIELDS], np.float32)
+        hi = np.array([getattr(self.high, f) for f in REALISTIC_FIELDS], np.float32)
+        return lo + u * (hi - lo)
+
+
 #: Noise models by name.
-NOISE_MODELS = {"paper": RangeNoise(), "realistic": RealisticNoise()}
+NOISE_MODELS = {"paper": RangeNoise(), "realistic": RealisticNoise(), "randomized": RandomizedNoise()}
 
 
 def noise_model(noise) -> "RangeNoise | RealisticNoise":
     """A noise model from a name of :data:`NOISE_MODELS` (any case) or a model instance."""
-    if isinstance(noise, (RangeNoise, RealisticNoise)):
+    if isinstance(noise, (RangeNoise, RealisticNoise, RandomizedNoise)):
         return noise
     if isinstance(noise, str) and noise.lower() in NOISE_MODELS:
         return NOISE_MODELS[noise.lower()]
-    raise ValueError(f"unknown noise model {noise!r}; valid: {', '.join(NOISE_MODELS)} or a RangeNoise/RealisticNoise")
+    raise ValueError(f"unknown noise model {noise!r}; valid: {', '.join(NOISE_MODELS)} or a RangeNoise/RealisticNoise/RandomizedNoise")
 
 
 def _gauss(u: jax.Array) -> jax.Array:
@@ -135,10 +194,11 @@ def line_of_sight_blocked(p: jax.Array, anchors: jax.Array, footprint: tuple[flo
 
 
 def perturb_realistic(u: jax.Array, ranges: jax.Array, blocked: jax.Array, offsets: jax.Array,
-                      noise: RealisticNoise) -> tuple[jax.Array, jax.Array]:
+                      noise: "RealisticNoise | EpisodeNoise") -> tuple[jax.Array, jax.Array]:
     """Realistic ranges from uniforms ``u`` (6, N) at true ``ranges`` (N,) with line-of-sight
     ``blocked`` (N,) and the episode's per-anchor ``offsets`` (N,) → (measured (N,) clipped
-    at 0, valid (N,): False where the range was dropped)."""
+    at 0, valid (N,): False where the range was dropped). ``noise``: a model (static numbers)
+    or an :class:`EpisodeNoise` (traced, per episode)."""
     bias = noise.bias_scale * jnp.interp(ranges, jnp.asarray(BIAS_TABLE_M[0], jnp.float32), jnp.asarray(BIAS_TABLE_M[1], jnp.float32))
     sigma = noise.sigma + noise.sigma_short * jnp.exp(-ranges / noise.short_range)
     excess = lambda mean, v: -mean * jnp.log1p(-v)  # noqa: E731 — Exponential(mean) from a uniform
@@ -153,10 +213,10 @@ def true_ranges(p: jax.Array, anchors: jax.Array) -> jax.Array:
     return jnp.linalg.norm(p[..., None, :] - anchors, axis=-1)
 
 
-def draws_per_range(noise: "RangeNoise | RealisticNoise") -> int:
+def draws_per_range(noise: "RangeNoise | RealisticNoise | RandomizedNoise") -> int:
     """Uniform draws each range needs: paper 1 (Gaussian), 3 with NLOS (Gaussian, hit, bias);
     realistic :attr:`RealisticNoise.draws`."""
-    if isinstance(noise, RealisticNoise):
+    if isinstance(noise, (RealisticNoise, RandomizedNoise)):
         return RealisticNoise.draws
     return 3 if noise.nlos_prob > 0 and noise.nlos_bias > 0 else 1
 

@@ -30,6 +30,8 @@ from brax.training.agents.sac import train as sac  # noqa: E402
 
 from jaxuwb import _checks  # noqa: E402
 from jaxuwb.dynamics import EnvConfig  # noqa: E402
+from jaxuwb.ranging import RandomizedNoise  # noqa: E402
+from jaxuwb.scenarios import TrainingMotion  # noqa: E402
 from jaxuwb.env import UWBEnv, wrap_for_training  # noqa: E402
 from jaxuwb.policy import lecun_uniform  # noqa: E402
 
@@ -100,6 +102,11 @@ def make_networks(
     )
 
 
+#: The robust preset's training TagBot: spawns 0.6–2.5 m away; sinusoids up to 2π·0.02·2.5 =
+#: 0.31 m/s per axis (0.44 m/s together) — random smooth paths, none of the evaluation scenarios.
+ROBUST_MOTION = TrainingMotion(spawn=(0.6, 2.5), frequency=(0.008, 0.02))
+
+
 @dataclasses.dataclass(frozen=True)
 class TrainConfig:
     """Everything one training run needs. Build presets with :meth:`preset`.
@@ -125,9 +132,9 @@ class TrainConfig:
     num_eval_envs: int = 128
     seed: int = 0
 
-    PRESETS = ("default", "paper")
+    PRESETS = ("default", "paper", "robust")
     #: the reward objective (``EnvConfig.with_reward``) each preset trains on unless told otherwise
-    PRESET_REWARDS = {"default": "aligned", "paper": "paper"}
+    PRESET_REWARDS = {"default": "aligned", "paper": "paper", "robust": "aligned"}
 
     def __post_init__(self):
         for name in ("num_timesteps", "num_envs", "batch_size", "grad_updates_per_step", "num_evals", "num_eval_envs"):
@@ -155,14 +162,23 @@ class TrainConfig:
         method's 3×256 ReLU networks, Adam 3e-4, γ 0.99, batch 256, unscaled rewards, on the
         ``paper`` reward.
 
+        ``robust``: the default preset's hyperparameters on an environment that randomises the
+        ranging model per episode between the paper's and a harsher-than-realistic one
+        (:class:`~jaxuwb.ranging.RandomizedNoise`), with the realistic actuation (lag, limits,
+        slip, latency) and a TagBot spawned 0.6–2.5 m away moving up to 0.45 m/s
+        (:data:`ROBUST_MOTION`).
+
         ``reward`` (``"aligned"`` | ``"paper"``) overrides the preset's objective; it is
-        applied to ``overrides["env"]`` when one is given (its layout, noise, … are kept).
+        applied to ``overrides["env"]`` when one is given (its layout, noise, … are kept, except
+        what the robust preset sets).
         """
         if name not in cls.PRESETS:
             raise ValueError(f"unknown preset {name!r}; valid: {', '.join(cls.PRESETS)}")
         env = overrides.pop("env", EnvConfig())
+        if name == "robust":
+            env = dataclasses.replace(env, noise=RandomizedNoise(), actuation="realistic", motion=ROBUST_MOTION)
         overrides["env"] = env.with_reward(reward or cls.PRESET_REWARDS[name])
-        if name == "default":
+        if name in ("default", "robust"):
             base = cls()
         elif name == "paper":
             base = cls(

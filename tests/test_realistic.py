@@ -167,3 +167,35 @@ def test_actuation_by_name_and_in_evaluation():
     assert D.EnvConfig.from_dict(env.to_dict()) == env
     r = evaluation.evaluate("AUL-IS", "circle", 0.85, n_realizations=10, actuation="realistic")
     assert np.isfinite(r.mu_cm) and r.collision_fraction == 0.0
+
+
+def test_randomized_noise_draws_numbers_per_episode_within_bounds():
+    from jaxuwb.ranging import REALISTIC_FIELDS, RandomizedNoise
+
+    env = D.EnvConfig(noise="randomized")
+    model = env.noise
+    vecs = np.stack([np.asarray(D.reset(jax.random.PRNGKey(k), env).episode_noise) for k in range(64)])
+    lo = np.array([getattr(model.low, f) for f in REALISTIC_FIELDS])
+    hi = np.array([getattr(model.high, f) for f in REALISTIC_FIELDS])
+    assert np.all(vecs >= lo - 1e-6) and np.all(vecs <= hi + 1e-6)
+    varied = hi > lo
+    assert np.all(vecs[:, varied].std(0) > 0.2 * (hi - lo)[varied])  # spread over the range, not stuck
+    s = D.reset(jax.random.PRNGKey(0), env)
+    s2, _, _ = D.step(s, jnp.zeros(2), env, env.loss_bounds())
+    np.testing.assert_array_equal(np.asarray(s2.episode_noise), np.asarray(s.episode_noise))  # constant within an episode
+    assert np.all(np.isfinite(np.asarray(s2.history)))
+    with pytest.raises(ValueError, match="low <= high"):
+        RandomizedNoise(low=RealisticNoise(sigma=0.2), high=RealisticNoise(sigma=0.1))
+    assert D.EnvConfig.from_dict(env.to_dict()) == env
+
+
+def test_robust_preset():
+    from jaxuwb.ranging import RandomizedNoise
+    from jaxuwb.training import ROBUST_MOTION, TrainConfig
+
+    cfg = TrainConfig.preset("robust")
+    assert isinstance(cfg.env.noise, RandomizedNoise) and cfg.env.actuation == D.ACTUATIONS["realistic"]
+    assert cfg.env.motion == ROBUST_MOTION and ROBUST_MOTION.spawn == (0.6, 2.5)
+    peak = 2 * np.pi * ROBUST_MOTION.frequency[1] * ROBUST_MOTION.amplitude[1]
+    assert np.hypot(peak, peak) <= 0.45
+    assert cfg.env.loss_bounds().argmin[0] == pytest.approx(D.ALIGNED_HOLD_DISTANCE, abs=0.011)
