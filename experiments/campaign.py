@@ -29,7 +29,7 @@ DISTANCES_CM = tuple(round(100 * d) for d in evaluation.DISTANCES_M)
 COLUMNS = ("method", "scenario", "distance_cm", "mu_cm", "sigma_cm", "median_cm", "p95_cm", "n_realizations",
            "collision_fraction", "nonconverged_fraction")
 #: active method → its static twin
-TWINS = {"AUL-IS": "SUL-IS", "AUL-EQ": "SUL-EQ", "GEO-IS": "SUL-IS"}
+TWINS = {"AUL-IS": "SUL-IS", "AUL-EQ": "SUL-EQ", "GEO-IS": "SUL-IS", "AUL-IS-robust": "SUL-IS"}
 
 
 def parse_distances(values, d_m_cm: float = 35.0) -> list[float]:
@@ -48,8 +48,8 @@ def parse_distances(values, d_m_cm: float = 35.0) -> list[float]:
     return out
 
 
-def run_cells(methods, distances_cm, n_realizations, seed=0, log=print, scenarios=SCENARIOS, noise=None):
-    """All cells → list of row dicts (see COLUMNS), under ranging model ``noise`` (None: each method's own)."""
+def run_cells(methods, distances_cm, n_realizations, seed=0, log=print, scenarios=SCENARIOS, noise="paper"):
+    """All cells → list of row dicts (see COLUMNS), every method under ranging model ``noise``."""
     for m in methods:
         evaluation.controller(m, noise)  # validate names up front
     rows = []
@@ -117,7 +117,7 @@ def markdown(rows, methods, distances_cm) -> str:
     return "\n".join(lines) + "\n"
 
 
-def figures(rows, methods, distances_cm, out: Path, seed: int = 0, noise=None) -> list[Path]:
+def figures(rows, methods, distances_cm, out: Path, seed: int = 0, noise="paper") -> list[Path]:
     paths = []
     scen = list(dict.fromkeys(r["scenario"] for r in rows))  # the scenarios run, in order
     moving = [name for name in scen if name not in STATIC_SCENARIOS] or scen
@@ -163,8 +163,8 @@ def main(argv: list[str] | None = None) -> Path:
     ap.add_argument("--distances", nargs="+", default=[str(d) for d in DISTANCES_CM], help="spawn distances in cm (default: %(default)s)")
     ap.add_argument("--scenarios", nargs="+", default=list(SCENARIOS), choices=list(SCENARIOS + HELDOUT_SCENARIOS),
                     metavar="NAME", help="scenarios: the paper's and/or the held-out " + ", ".join(HELDOUT_SCENARIOS) + " (default: the paper's six)")
-    ap.add_argument("--noise", choices=["paper", "realistic"], default=None,
-                    help="ranging model for every method (default: each method's own — the paper's for the shipped ones)")
+    ap.add_argument("--noise", choices=["paper", "realistic", "randomized"], default="paper",
+                    help="ranging model every method is evaluated under (default: %(default)s)")
     ap.add_argument("--seed", type=int, default=0, help="noise seed (default: %(default)s)")
     ap.add_argument("--no-figures", action="store_true", help="write the tables only")
     args = ap.parse_args(argv)
@@ -174,7 +174,7 @@ def main(argv: list[str] | None = None) -> Path:
         ap.error(f"--seed must be in [0, 2**32), got {args.seed}")
     try:
         distances = parse_distances(args.distances)
-        methods = [evaluation.controller(m).name for m in args.methods]
+        methods = [evaluation.controller(m, args.noise).name for m in args.methods]
     except (ValueError, OSError) as e:
         ap.error(str(e))
     try:
@@ -191,8 +191,7 @@ def _campaign(methods: list[str], distances: list[float], args) -> None:
     table_s = time.perf_counter() - t0
     write_csv(rows, args.out / "results.csv")
     md = markdown(rows, methods, distances)
-    model = args.noise or "each method's own (the paper's for the shipped policies)"
-    md += (f"\nRanging model: {model}.\n"
+    md += (f"\nRanging model: {args.noise}.\n"
            f"\n{len(rows)} cells × {args.realizations} realizations in {table_s:.0f} s (wall-clock, compile included).\n")
     fileio.write_text(args.out / "results.md", md)
     print("\n" + md)

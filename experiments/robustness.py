@@ -1,6 +1,6 @@
 """How each method holds up when one thing about the robot or its ranging is not ideal.
 
-    python -m experiments.robustness [--methods SUL-IS GEO-IS AUL-IS] [--realizations 500] [--out DIR]
+    python -m experiments.robustness [--methods SUL-IS GEO-IS AUL-IS AUL-IS-robust] [--realizations 500] [--out DIR]
 
 Every method runs the 85 cm `line`, `circle` and `square` scenarios under the paper's model
 with ONE perturbation at a time (:data:`PERTURBATIONS`), plus the full realistic model
@@ -93,7 +93,7 @@ def figure(rows: list[dict], methods: list[str]):
 def main(argv: list[str] | None = None) -> Path:
     ap = argparse.ArgumentParser(prog="python -m experiments.robustness", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--methods", nargs="+", default=["SUL-IS", "GEO-IS", "AUL-IS"],
+    ap.add_argument("--methods", nargs="+", default=["SUL-IS", "GEO-IS", "AUL-IS", "AUL-IS-robust"],
                     help="method names or policy checkpoints (default: %(default)s)")
     ap.add_argument("--realizations", type=int, default=500, help="realizations per cell (default: %(default)s)")
     ap.add_argument("--out", type=Path, default=Path("robustness"), help="output directory, new unless --overwrite (default: %(default)s)")

@@ -41,12 +41,14 @@ def fmt_time(seconds: float) -> str:
     return f"{seconds // 60}:{seconds % 60:02d}"
 
 
-def summarize(checkpoint: Path, anchors: str, distance: float = 0.85, n_realizations: int = 200) -> list[dict]:
-    """MLE (cm) of the trained policy and of the static twin on every scenario at ``distance``."""
+def summarize(checkpoint: Path, anchors: str, distance: float = 0.85, n_realizations: int = 200, noise="paper") -> list[dict]:
+    """MLE (cm) of the trained policy and of the static twin on every scenario at ``distance``,
+    both under ranging model ``noise`` (the paper's by default, whatever the policy trained on,
+    so every run's summary is comparable)."""
     rows = []
     for name in SCENARIOS:
-        ours = evaluation.evaluate(checkpoint, name, distance, n_realizations)
-        static = evaluation.evaluate(f"SUL-{anchors}", name, distance, n_realizations)
+        ours = evaluation.evaluate(checkpoint, name, distance, n_realizations, noise=noise)
+        static = evaluation.evaluate(f"SUL-{anchors}", name, distance, n_realizations, noise=noise)
         rows.append({"scenario": name, "policy_mu_cm": ours.mu_cm, "policy_sigma_cm": ours.sigma_cm, "static_mu_cm": static.mu_cm, "static_sigma_cm": static.sigma_cm, "policy_collision_fraction": ours.collision_fraction})
     return rows
 
@@ -117,7 +119,7 @@ def run(cfg: TrainConfig, out: Path, label: str, summary_realizations: int) -> d
     print(f"trained in {fmt_time(result.seconds)} (compile included); checkpoint {ckpt}", flush=True)
 
     summary = summarize(ckpt, anchors if anchors in ("IS", "EQ") else "IS", n_realizations=summary_realizations)
-    lines = [f"# AUL-{anchors} ({label}, seed {cfg.seed}): MLE at 85 cm, {summary_realizations} realizations", "",
+    lines = [f"# AUL-{anchors} ({label}, seed {cfg.seed}): MLE at 85 cm under the paper's ranging model, {summary_realizations} realizations", "",
              f"| scenario | AUL-{anchors} μ ± σ (cm) | SUL static twin μ ± σ (cm) | reduction |", "|---|---:|---:|---:|"]
     for r in summary:
         red = 100 * (1 - r["policy_mu_cm"] / r["static_mu_cm"])

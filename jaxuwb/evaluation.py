@@ -27,7 +27,8 @@ from jaxuwb.scenarios import HELDOUT_SCENARIOS, SCENARIOS, TagMotion, scenario
 
 #: Method names (SPEC §1): static (SUL) or learned active (AUL), equilateral or isosceles;
 #: plus GEO-IS, the geometric active baseline of :mod:`jaxuwb.geometric` (not in the paper).
-METHODS: tuple[str, ...] = ("SUL-EQ", "SUL-IS", "AUL-EQ", "AUL-IS", "GEO-IS")
+METHODS: tuple[str, ...] = ("SUL-EQ", "SUL-IS", "AUL-EQ", "AUL-IS", "GEO-IS", "AUL-IS-robust")
+_BY_UPPER = {m.upper(): m for m in METHODS}
 DISTANCES_M: tuple[float, ...] = (0.70, 0.85, 1.00, 1.50, 2.00)
 #: Length of every evaluation episode (SPEC §8), seconds.
 DURATION_S = 30.0
@@ -54,12 +55,13 @@ def _still(params, obs):
     return jnp.zeros(obs.shape[:-1] + (2,), obs.dtype)
 
 
-def controller(method: Union[str, Path], noise=None, actuation=None) -> Controller:
+def controller(method: Union[str, Path], noise="paper", actuation=None) -> Controller:
     """The controller for a method name of :data:`METHODS` (any case) or a policy checkpoint
-    path; ``noise`` (``"paper"``, ``"realistic"`` or a model) and ``actuation`` (``"ideal"``,
-    ``"realistic"`` or an :class:`~jaxuwb.dynamics.Actuation`) replace the ranging and
-    actuation models it is evaluated under (default: the method's own — the paper's, or the
-    checkpoint's).
+    path, evaluated under ranging model ``noise`` (``"paper"`` — SPEC §8's evaluation, the
+    default whatever a policy trained on — ``"realistic"``, ``"randomized"``, a model, or
+    ``None``: the checkpoint's training model) and ``actuation`` (``"ideal"``, ``"realistic"``,
+    an :class:`~jaxuwb.dynamics.Actuation`, or ``None``: the method's own). Everything else —
+    anchors, limits, t_s, history — is the method's (a checkpoint's stored ``EnvConfig``).
 
     A checkpoint's controller runs in the checkpoint's own :class:`EnvConfig` (with
     collisions not ending the episode). Cached — by name, or by path together with the
@@ -70,8 +72,8 @@ def controller(method: Union[str, Path], noise=None, actuation=None) -> Controll
     if actuation is not None:
         overrides["actuation"] = dataclasses.replace(EnvConfig(), actuation=actuation).actuation  # validated by name
     model = tuple(sorted(overrides.items()))
-    if isinstance(method, str) and method.upper() in METHODS:
-        return _controller(method.upper(), None, model)
+    if isinstance(method, str) and method.upper() in _BY_UPPER:
+        return _controller(_BY_UPPER[method.upper()], None, model)
     if isinstance(method, Path) or (isinstance(method, str) and method.endswith(".npz")):
         path = Path(method)
         st = path.stat() if path.is_file() else None
@@ -84,7 +86,7 @@ def _controller(method: str, identity, overrides: tuple) -> Controller:
     del identity  # part of the cache key only
     eval_env = dict(terminate_on_collision=False) | dict(overrides)
     if method in METHODS:
-        kind, layout = method.split("-")
+        kind, layout = method.split("-")[:2]
         env = EnvConfig(anchors=layout, **eval_env)
         if kind == "SUL":
             return Controller(method, env, _still, None)
@@ -92,7 +94,7 @@ def _controller(method: str, identity, overrides: tuple) -> Controller:
             from jaxuwb import geometric
 
             return Controller(method, env, geometric.make_act(env, geometric.default_params(env)), None)
-        source = f"aul-{layout.lower()}"
+        source = method.lower()  # a shipped policy: aul-is, aul-eq, aul-is-robust
     else:
         source = method
     from jaxuwb import policy as _policy
@@ -205,10 +207,10 @@ class EvalResult(CellStats):
 
 
 def evaluate(method: Union[str, Path], scenario_name: str, distance: float, n_realizations: int = 1000, seed: int = 0,
-             duration: float = DURATION_S, noise=None, actuation=None) -> EvalResult:
+             duration: float = DURATION_S, noise="paper", actuation=None) -> EvalResult:
     """MLE of ``method`` on scenario ``scenario_name`` at spawn ``distance`` metres over
-    ``duration`` seconds (SPEC §5, §8), under ranging model ``noise`` and robot model
-    ``actuation`` (names or models; ``None``: the method's own, see :func:`controller`)."""
+    ``duration`` seconds (SPEC §5, §8), under ranging model ``noise`` (default the paper's) and
+    robot model ``actuation`` (default the method's own; see :func:`controller`)."""
     if scenario_name not in SCENARIOS + HELDOUT_SCENARIOS:
         raise ValueError(f"unknown scenario {scenario_name!r}; valid: {', '.join(SCENARIOS + HELDOUT_SCENARIOS)}")
     n_realizations = _checks.integer("n_realizations", n_realizations, minimum=1)

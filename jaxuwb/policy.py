@@ -25,7 +25,7 @@ from jaxuwb.dynamics import EnvConfig
 FORMAT = "jaxuwb-policy-v2"
 #: older formats still read (v1 stored no EnvConfig: its env is rebuilt from the spec's fields)
 READS = ("jaxuwb-policy-v1", FORMAT)
-SHIPPED = {"aul-is": "aul_is.npz", "aul-eq": "aul_eq.npz"}
+SHIPPED = {"aul-is": "aul_is.npz", "aul-eq": "aul_eq.npz", "aul-is-robust": "aul_is_robust.npz"}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -198,7 +198,8 @@ def read(path: Union[str, Path]) -> tuple[PolicySpec, list[np.ndarray], dict]:
 
 
 def load(name_or_path: Union[str, Path]) -> Policy:
-    """``"aul-is"``, ``"aul-eq"`` (shipped with the package) or a checkpoint path → :class:`Policy`."""
+    """``"aul-is"``, ``"aul-eq"``, ``"aul-is-robust"`` (shipped with the package; any case) or a
+    checkpoint path → :class:`Policy`."""
     if isinstance(name_or_path, str) and name_or_path.lower() in SHIPPED:
         ref = resources.files("jaxuwb") / "policies" / SHIPPED[name_or_path.lower()]
         with resources.as_file(ref) as p:

@@ -164,9 +164,10 @@ class TrainConfig:
 
         ``robust``: the default preset's hyperparameters on an environment that randomises the
         ranging model per episode between the paper's and a harsher-than-realistic one
-        (:class:`~jaxuwb.ranging.RandomizedNoise`), with the realistic actuation (lag, limits,
-        slip, latency) and a TagBot spawned 0.6–2.5 m away moving up to 0.45 m/s
-        (:data:`ROBUST_MOTION`).
+        (:class:`~jaxuwb.ranging.RandomizedNoise`), with a TagBot spawned 0.6–2.5 m away moving
+        up to 0.45 m/s (:data:`ROBUST_MOTION`). The robot's actuation stays ideal: trained with
+        the realistic one (lag, limits, slip, latency) the same 400 k steps reached a return of
+        69 instead of 241 and an MLE 15–25 % worse (seed 0, measured).
 
         ``reward`` (``"aligned"`` | ``"paper"``) overrides the preset's objective; it is
         applied to ``overrides["env"]`` when one is given (its layout, noise, … are kept, except
@@ -176,7 +177,7 @@ class TrainConfig:
             raise ValueError(f"unknown preset {name!r}; valid: {', '.join(cls.PRESETS)}")
         env = overrides.pop("env", EnvConfig())
         if name == "robust":
-            env = dataclasses.replace(env, noise=RandomizedNoise(), actuation="realistic", motion=ROBUST_MOTION)
+            env = dataclasses.replace(env, noise=RandomizedNoise(), motion=ROBUST_MOTION)
         overrides["env"] = env.with_reward(reward or cls.PRESET_REWARDS[name])
         if name in ("default", "robust"):
             base = cls()

@@ -6,9 +6,9 @@ from jaxuwb import policy
 
 
 def test_shipped_policies_load_and_act():
-    for name in ("aul-is", "aul-eq"):
+    for name in ("aul-is", "aul-eq", "AUL-IS-robust"):
         pol = policy.load(name)
-        assert pol.spec.anchors == name[-2:].upper()
+        assert pol.spec.anchors == name.split("-")[1].upper()
         a = np.asarray(pol(np.full((4, 30), 0.9)))
         assert a.shape == (4, 2) and np.all(np.abs(a) <= 1)
 

@@ -194,7 +194,7 @@ def test_robust_preset():
     from jaxuwb.training import ROBUST_MOTION, TrainConfig
 
     cfg = TrainConfig.preset("robust")
-    assert isinstance(cfg.env.noise, RandomizedNoise) and cfg.env.actuation == D.ACTUATIONS["realistic"]
+    assert isinstance(cfg.env.noise, RandomizedNoise) and cfg.env.actuation == D.Actuation()
     assert cfg.env.motion == ROBUST_MOTION and ROBUST_MOTION.spawn == (0.6, 2.5)
     peak = 2 * np.pi * ROBUST_MOTION.frequency[1] * ROBUST_MOTION.amplitude[1]
     assert np.hypot(peak, peak) <= 0.45

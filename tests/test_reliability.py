@@ -239,3 +239,18 @@ def test_float32_overflowing_positions_are_rejected():
     with pytest.raises(ValueError, match="float32"):
         ju.gdop([1e40, 0.0], ju.anchors.IS)
     assert np.isfinite(float(ju.gdop([1e5, 0.0], ju.anchors.IS)))
+
+
+def test_two_train_runs_in_one_process_report_their_own_policies(tmp_path):
+    """Run 2 into run 1's directory (--overwrite): its summary is run 2's policy's, not a cached run 1."""
+    from experiments import train as cli
+    from jaxuwb import evaluation
+
+    out = tmp_path / "run"
+    cli.main(["--smoke", "--out", str(out), "--summary-realizations", "3", "--seed", "0"])
+    first = json.loads((out / "summary.json").read_text())
+    cli.main(["--smoke", "--out", str(out), "--summary-realizations", "3", "--seed", "1", "--overwrite"])
+    second = json.loads((out / "summary.json").read_text())
+    assert first != second
+    again = evaluation.evaluate(out / "policy.npz", "line", 0.85, n_realizations=3)
+    assert next(r for r in second if r["scenario"] == "line")["policy_mu_cm"] == pytest.approx(again.mu_cm)

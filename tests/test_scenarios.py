@@ -114,7 +114,8 @@ def test_custom_motion_rejects_bad_input(kwargs):
 def test_shipped_policies_never_collide_on_heldout_motions(name):
     from jaxuwb import evaluation
 
-    for method in ("AUL-IS", "AUL-EQ"):
+    for method in ("AUL-IS", "AUL-EQ", "AUL-IS-robust"):
         r = evaluation.evaluate(method, name, 0.85, n_realizations=50)
         assert r.collision_fraction == 0.0, (method, name)
-        assert r.mu_cm < 0.7 * evaluation.evaluate(f"SUL-{method[-2:]}", name, 0.85, n_realizations=50).mu_cm
+        layout = method.split("-")[1]
+        assert r.mu_cm < 0.7 * evaluation.evaluate(f"SUL-{layout}", name, 0.85, n_realizations=50).mu_cm
