@@ -75,11 +75,12 @@ def run(cfg: TrainConfig, out: Path, label: str, summary_realizations: int) -> d
 
     def progress(step: int, seconds: float, m: dict) -> None:
         rate = (step - last["step"]) / max(seconds - last["t"], 1e-9) if step else 0.0
-        eta = (cfg.num_timesteps - step) / rate if rate > 0 else float("nan")
+        # the first interval also compiles the training programs: its rate would inflate the ETA
+        eta = (cfg.num_timesteps - step) / rate if rate > 0 and last["step"] > 0 else float("nan")
         last.update(step=step, t=seconds)
         row = {"step": step, "seconds": round(seconds, 2), "eval_return": m.get("eval/episode_reward"), "eval_return_std": m.get("eval/episode_reward_std"), "eval_episode_length": m.get("eval/avg_episode_length"), "steps_per_s": rate}
         rows.append(row)
-        eta_s = fmt_time(max(eta, 0.0)) if np.isfinite(eta) else "compiling"
+        eta_s = fmt_time(max(eta, 0.0)) if np.isfinite(eta) else ("compiling" if step == 0 else "measuring")
         shown = min(step, cfg.num_timesteps)
         print(f"[{fmt_time(seconds)}] step {shown:>9,}/{cfg.num_timesteps:,}  eval return {row['eval_return']:7.1f} ± {row['eval_return_std'] or 0:5.1f}  "
               f"{rate:8,.0f} steps/s  ETA {eta_s}", flush=True)
