@@ -77,7 +77,7 @@ def alpha_for_minimum(anchors, distance: float, c1: float = 0.51, k1: float = -3
     autodiff). Raises ``ValueError`` where no positive α does it (GDOP already decreasing
     there is needed: closer than the GDOP-only minimum).
     """
-    d = _checks.number("distance", distance, minimum=0.0, strict=True)
+    d = _checks.number("distance (m)", distance, minimum=0.0, maximum=_checks.MAX_COORDINATE, strict=True)
     a = jnp.asarray(_checks.anchor_array(anchors), jnp.float64 if jax.config.jax_enable_x64 else jnp.float32)
     params = LossParams(1.0, float(c1), float(k1))
     point = lambda x: jnp.stack([x, jnp.zeros_like(x)])[None]  # noqa: E731

@@ -239,6 +239,8 @@ def test_float32_overflowing_positions_are_rejected():
     with pytest.raises(ValueError, match="float32"):
         ju.gdop([1e40, 0.0], ju.anchors.IS)
     assert np.isfinite(float(ju.gdop([1e5, 0.0], ju.anchors.IS)))
+    with pytest.raises(ValueError, match="float32"):
+        ju.nlls(np.array([1e40, 1.0, 1.0]), ju.anchors.IS)
 
 
 def test_two_train_runs_in_one_process_report_their_own_policies(tmp_path):
