@@ -1,4 +1,4 @@
-"""GDOP / loss maps and analytic-vs-Monte-Carlo GDOP curves (SPEC §6).
+"""GDOP / loss maps and analytic-vs-Monte-Carlo GDOP curves (design §6).
 
     python -m experiments.gdop_maps --out figures
 

@@ -4,7 +4,7 @@ Core numerics (pure JAX + numpy; metres throughout)::
 
     import jaxuwb as ju
     ju.gdop(p, ju.anchors.IS)              # GDOP at tag positions p (..., 2)
-    ju.loss(p, ju.anchors.IS)              # localization loss ℓ (SPEC §4)
+    ju.loss(p, ju.anchors.IS)              # localization loss ℓ (design §4)
     ju.scaled_loss(p, ju.anchors.IS)       # ℓ scaled to [0, 1] on the admissible region
     ju.nlls(ranges, ju.anchors.IS)         # batched NLLS trilateration → position, converged
     ju.monte_carlo_gdop(points, ju.anchors.IS, key=jax.random.key(0))

@@ -5,7 +5,7 @@ Named layouts (each an ``(N, 2)`` float array):
 ========  ====  ==============================================================
 name      N     description
 ========  ====  ==============================================================
-``IS``    3     isosceles, the source method's layout (SPEC §2)
+``IS``    3     isosceles, the source method's layout (design §2)
 ``EQ``    3     equilateral, side 0.35 m, centroid at origin, vertex backwards
 ``RT``    3     right triangle: two front corners and the rear-left corner of
                 the 0.28 m × 0.35 m footprint (an asymmetric mounting)

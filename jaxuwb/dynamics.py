@@ -1,4 +1,4 @@
-"""The UWB localization environment as pure functions (SPEC §7), jax + numpy only.
+"""The UWB localization environment as pure functions (design §7), jax + numpy only.
 
 ``reset(key, config, motion)`` and ``step(state, action, config)`` are pure, so they
 vmap over episodes and jit as one program; :class:`jaxuwb.env.UWBEnv` wraps them in the
@@ -107,7 +107,7 @@ ACTUATIONS = {"ideal": Actuation(), "realistic": Actuation(lag=0.15, accel_max=1
 
 @dataclasses.dataclass(frozen=True)
 class EnvConfig:
-    """Every parameter of the environment; the defaults are SPEC §7.
+    """Every parameter of the environment; the defaults are design §7.
 
     anchors: layout name or ((x, y), …) in B, metres.     t_s: control period, s.
     v_max (m/s), omega_max (rad/s): action scales.         history: H range triplets observed.
@@ -116,7 +116,7 @@ class EnvConfig:
     motion: the TagBot (training sinusoid or a scenario).  terminate_on_collision: end episodes
     r_max: outer radius of ℓ's admissible region, m.       on collision (off in evaluation).
     loss: weights of ℓ.                                    reward_power: p in r_l = max(0, 1 − ℓ_s^p)
-                                                           (1: SPEC §7; < 1 sharpens the optimum).
+                                                           (1: design §7; < 1 sharpens the optimum).
     actuation: how the robot executes commands ("ideal" | "realistic" or an :class:`Actuation`).
     """
 
@@ -172,7 +172,7 @@ class EnvConfig:
     def with_reward(self, name: str) -> "EnvConfig":
         """This config with the named reward objective (:data:`REWARDS`).
 
-        ``"paper"``: SPEC §7 as published — α = 10 (ℓ's minimum at 0.85 m for IS), ℓ
+        ``"paper"``: design §7 as published — α = 10 (ℓ's minimum at 0.85 m for IS), ℓ
         normalised over 0.35–3 m, r_l = max(0, 1 − ℓ_s). ``"aligned"``: the same terms with
         α solved so that ℓ's minimum lies at :data:`ALIGNED_HOLD_DISTANCE` in front (where the
         simulated error is lowest with a collision margin), ℓ normalised over
@@ -305,7 +305,7 @@ def in_collision(tag: jax.Array, config: EnvConfig) -> jax.Array:
 
 
 def reward(tag: jax.Array, action: jax.Array, config: EnvConfig, bounds: LossBounds) -> tuple[jax.Array, jax.Array]:
-    """SPEC §7 reward and the collision flag for tag position ``tag`` in B and ``action``."""
+    """design §7 reward and the collision flag for tag position ``tag`` in B and ``action``."""
     norm_a = safe_norm(clean_action(action))
     r_u = norm_a / (1.0 + norm_a)
     ell = _loss(tag, jnp.asarray(config.anchor_array, jnp.float32), config.loss)

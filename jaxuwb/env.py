@@ -24,7 +24,7 @@ from jaxuwb.dynamics import EnvConfig  # noqa: E402
 
 
 class UWBEnv(Env):
-    """Active UWB relative localization (SPEC §7) as a Brax ``Env``.
+    """Active UWB relative localization (design §7) as a Brax ``Env``.
 
     ``reset(rng)`` takes a raw ``PRNGKey`` (uint32 ``(2,)``, as Brax passes them);
     ``step(state, action)`` takes an action of shape ``(2,)``. ``state.pipeline_state`` is a
@@ -75,7 +75,7 @@ class FreshAutoResetWrapper(Wrapper):
     """Auto-reset to a *fresh* random episode on ``done``.
 
     Brax's stock ``AutoResetWrapper`` restores the batch's cached first state, so every
-    episode of an env replays the same spawn and TagBot path (SPEC §7). This wrapper, where
+    episode of an env replays the same spawn and TagBot path (design §7). This wrapper, where
     ``done``, swaps in the ``pipeline_state`` and ``obs`` of a new ``reset`` drawn with the
     episode's own next key (``pipeline_state.key``, which the finished episode will not use).
     Steps where no env is done skip the reset (a ``lax.cond``). Batches of up to

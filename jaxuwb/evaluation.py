@@ -1,4 +1,4 @@
-"""Evaluation of localization methods on the paper's scenarios (SPEC §8).
+"""Evaluation of localization methods on the paper's scenarios (design §8).
 
 Each realization: the AnchorBot starts at the origin with θ = 0, the TagBot follows the
 scenario for 30 s (300 steps), and at every step — including the first reading at t = 0 —
@@ -25,12 +25,12 @@ from jaxuwb.nlls import nlls
 from jaxuwb.ranging import noise_model
 from jaxuwb.scenarios import HELDOUT_SCENARIOS, SCENARIOS, TagMotion, scenario
 
-#: Method names (SPEC §1): static (SUL) or learned active (AUL), equilateral or isosceles;
+#: Method names (design §1): static (SUL) or learned active (AUL), equilateral or isosceles;
 #: plus GEO-IS, the geometric active baseline of :mod:`jaxuwb.geometric` (not in the paper).
 METHODS: tuple[str, ...] = ("SUL-EQ", "SUL-IS", "AUL-EQ", "AUL-IS", "GEO-IS", "AUL-IS-robust")
 _BY_UPPER = {m.upper(): m for m in METHODS}
 DISTANCES_M: tuple[float, ...] = (0.70, 0.85, 1.00, 1.50, 2.00)
-#: Length of every evaluation episode (SPEC §8), seconds.
+#: Length of every evaluation episode (design §8), seconds.
 DURATION_S = 30.0
 #: :func:`evaluate` runs at most this many realizations per program call (bounded memory) …
 CHUNK = 2048
@@ -57,7 +57,7 @@ def _still(params, obs):
 
 def controller(method: Union[str, Path], noise="paper", actuation=None) -> Controller:
     """The controller for a method name of :data:`METHODS` (any case) or a policy checkpoint
-    path, evaluated under ranging model ``noise`` (``"paper"`` — SPEC §8's evaluation, the
+    path, evaluated under ranging model ``noise`` (``"paper"`` — design §8's evaluation, the
     default whatever a policy trained on — ``"realistic"``, ``"randomized"``, a model, or
     ``None``: the checkpoint's training model) and ``actuation`` (``"ideal"``, ``"realistic"``,
     an :class:`~jaxuwb.dynamics.Actuation`, or ``None``: the method's own). Everything else —
@@ -209,7 +209,7 @@ class EvalResult(CellStats):
 def evaluate(method: Union[str, Path], scenario_name: str, distance: float, n_realizations: int = 1000, seed: int = 0,
              duration: float = DURATION_S, noise="paper", actuation=None) -> EvalResult:
     """MLE of ``method`` on scenario ``scenario_name`` at spawn ``distance`` metres over
-    ``duration`` seconds (SPEC §5, §8), under ranging model ``noise`` (default the paper's) and
+    ``duration`` seconds (design §5, §8), under ranging model ``noise`` (default the paper's) and
     robot model ``actuation`` (default the method's own; see :func:`controller`)."""
     if scenario_name not in SCENARIOS + HELDOUT_SCENARIOS:
         raise ValueError(f"unknown scenario {scenario_name!r}; valid: {', '.join(SCENARIOS + HELDOUT_SCENARIOS)}")

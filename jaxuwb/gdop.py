@@ -1,4 +1,4 @@
-"""Geometric dilution of precision (Levanon) for range-only 2-D positioning (SPEC §3).
+"""Geometric dilution of precision (Levanon) for range-only 2-D positioning (design §3).
 
 The rows of H are the unit vectors u_i = (p − a_i)/‖p − a_i‖ and
 GDOP(p) = sqrt(trace((HᵀH)⁻¹)). For N anchors in 2-D, GDOP ≥ 2/√N.

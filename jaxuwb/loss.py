@@ -1,4 +1,4 @@
-"""UWB Relative Localization Loss (SPEC §4).
+"""UWB Relative Localization Loss (design §4).
 
 ℓ(p) = GDOP(p) + α · Σ_i f_e(‖p − a_i‖),  f_e(d) = c1·exp(k1·d),
 
@@ -38,7 +38,7 @@ class LossParams:
 
 @dataclasses.dataclass(frozen=True)
 class AdmissibleRegion:
-    """Where ℓ is normalised (SPEC §4, *chosen*): d_min ≤ ‖p‖ ≤ r_max on a ``resolution`` grid (m)."""
+    """Where ℓ is normalised (design §4, *chosen*): d_min ≤ ‖p‖ ≤ r_max on a ``resolution`` grid (m)."""
 
     d_min: float = 0.35
     r_max: float = 3.0

@@ -1,4 +1,4 @@
-"""Monte-Carlo GDOP (SPEC §6): the NLLS estimator's actual spread under range noise.
+"""Monte-Carlo GDOP (design §6): the NLLS estimator's actual spread under range noise.
 
 For each tag location: draw ``n_samples`` noisy range vectors d_i = ‖p − a_i‖ + n_i,
 n_i ~ N(0, σ²), clipped at 0 (:func:`jaxuwb.ranging.measure`, which also offers NLOS bias); estimate each with :func:`jaxuwb.nlls.solve_components`;

@@ -1,4 +1,4 @@
-"""Batched NLLS trilateration (SPEC §5): minimise Σ_i (‖p − a_i‖ − d_i)².
+"""Batched NLLS trilateration (design §5): minimise Σ_i (‖p − a_i‖ − d_i)².
 
 Closed-form linear least-squares initialisation (each anchor's squared-range equation
 minus the first one's), then a fixed number of damped Newton steps on the NLLS cost: the

@@ -1,6 +1,6 @@
 """Simulated UWB range measurements: the paper's model and a realistic one.
 
-``RangeNoise`` (name ``"paper"``, SPEC §5): d_i = ‖p − a_i‖ + n_i + b_i, clipped at 0, with
+``RangeNoise`` (name ``"paper"``, design §5): d_i = ‖p − a_i‖ + n_i + b_i, clipped at 0, with
 n_i ~ N(0, σ²) and, with probability ``nlos_prob`` per range, a positive non-line-of-sight
 bias b_i ~ Exponential(mean ``nlos_bias``) (b_i = 0 otherwise). An exponential excess delay
 is the usual first model of NLOS ranging error: always positive, mostly small, occasionally

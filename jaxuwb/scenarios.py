@@ -1,4 +1,4 @@
-"""TagBot motions as data (SPEC §7–8): one formula, many parameter sets.
+"""TagBot motions as data (design §7–8): one formula, many parameter sets.
 
 Every motion — the randomised training sinusoid and each evaluation scenario — is a
 :class:`TagMotion`, and :func:`tag_position` is the only place a motion is evaluated:
@@ -156,7 +156,7 @@ def _heldout(name: str, d: float, duration: float) -> TagMotion:
 
 
 def scenario(name: str, distance: float, duration: float = 30.0) -> TagMotion:
-    """The evaluation scenario ``name`` at spawn ``distance`` metres (SPEC §8), or a held-out
+    """The evaluation scenario ``name`` at spawn ``distance`` metres (design §8), or a held-out
     motion of :data:`HELDOUT_SCENARIOS` (``far`` ignores ``distance``)."""
     if name not in SCENARIOS + HELDOUT_SCENARIOS:
         raise ValueError(f"unknown scenario {name!r}; valid: {', '.join(SCENARIOS + HELDOUT_SCENARIOS)}")
@@ -181,7 +181,7 @@ def scenario(name: str, distance: float, duration: float = 30.0) -> TagMotion:
 
 @dataclasses.dataclass(frozen=True)
 class TrainingMotion:
-    """The randomised training TagBot (SPEC §7): spawn at a uniform distance in
+    """The randomised training TagBot (design §7): spawn at a uniform distance in
     ``spawn`` (m) and uniform bearing; still for ``still`` s; then a per-axis sinusoid with
     amplitude in ``amplitude`` (m), frequency in ``frequency`` (Hz), phase in [0, 2π)."""
 

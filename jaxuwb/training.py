@@ -1,4 +1,4 @@
-"""Brax SAC with an asymmetric actor-critic (SPEC §9).
+"""Brax SAC with an asymmetric actor-critic (design §9).
 
 The flat observation is [actor part (3H ranges) | privileged part (x_t, y_t, θ)]. Brax SAC
 has no dict observations, so :func:`make_networks` — a ``network_factory`` for

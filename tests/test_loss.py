@@ -19,7 +19,7 @@ def test_is_minimum_unique_and_in_front():
     b = ju.loss_bounds(ju.anchors.IS)
     x, y = b.argmin
     assert x > 0 and abs(y) < 0.01
-    assert 0.8 <= x <= 0.9  # SPEC §4: about 0.85 m
+    assert 0.8 <= x <= 0.9  # design §4: about 0.85 m
     np.testing.assert_allclose(ju.gdop([x, y], ju.anchors.IS), 3.0, atol=0.05)
     # unique: of the grid's local minima, only the global one is within 0.1 of ℓ_min
     # (the next basins, behind-left and behind-right, are ~0.15 higher)
@@ -55,7 +55,7 @@ def test_bounds_cached_per_layout():
 
 
 def test_mle_floor_at_loss_minimum():
-    """SPEC §4: holding the tag at the IS optimum gives an MLE of about 12.4 cm at σ = 5 cm."""
+    """design §4: holding the tag at the IS optimum gives an MLE of about 12.4 cm at σ = 5 cm."""
     import jax
 
     b = ju.loss_bounds(ju.anchors.IS)

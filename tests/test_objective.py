@@ -26,7 +26,7 @@ def test_alpha_for_minimum_places_the_grid_minimum(layout, distance):
 
 
 def test_alpha_for_minimum_matches_the_paper_value():
-    # SPEC §4: α = 10 puts the IS minimum at about 0.85 m
+    # design §4: α = 10 puts the IS minimum at about 0.85 m
     assert alpha_for_minimum(ju.anchors.IS, 0.85) == pytest.approx(10.0, rel=0.02)
     # farther minima need a heavier short-range term
     alphas = [alpha_for_minimum(ju.anchors.IS, x) for x in (0.5, 0.6, 0.7, 0.85)]
@@ -38,7 +38,7 @@ def test_alpha_for_minimum_matches_the_paper_value():
 
 def test_aligned_reward_peaks_at_the_hold_distance_and_is_steeper():
     paper, aligned = D.EnvConfig().with_reward("paper"), D.EnvConfig().with_reward("aligned")
-    assert paper == D.EnvConfig()  # the SPEC §7 defaults are the paper reward
+    assert paper == D.EnvConfig()  # the design §7 defaults are the paper reward
     assert aligned.loss_bounds().argmin[0] == pytest.approx(D.ALIGNED_HOLD_DISTANCE, abs=0.011)
     assert D.ALIGNED_HOLD_DISTANCE == geometric.TUNED_TARGET_X
 
