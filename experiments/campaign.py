@@ -13,9 +13,7 @@ bold, plus the error reduction of each active method over its static twin) and f
 from __future__ import annotations
 
 import argparse
-import csv
 import dataclasses
-import io
 import time
 from pathlib import Path
 
@@ -71,12 +69,7 @@ def run_cells(methods, distances_cm, n_realizations, seed=0, log=print, scenario
 
 
 def write_csv(rows, path: Path) -> None:
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
-    w.writeheader()
-    for r in rows:
-        w.writerow({k: (f"{r[k]:.4f}" if isinstance(r[k], float) else r[k]) for k in COLUMNS})
-    fileio.write_text(path, buf.getvalue())
+    fileio.write_text(path, fileio.csv_text(rows, COLUMNS, ".4f"))
 
 
 def markdown(rows, methods, distances_cm) -> str:

@@ -12,9 +12,7 @@ three scenarios) and ``robustness.png`` (that mean, per perturbation and method)
 from __future__ import annotations
 
 import argparse
-import csv
 import dataclasses
-import io
 import time
 from pathlib import Path
 
@@ -110,11 +108,7 @@ def main(argv: list[str] | None = None) -> Path:
         with fileio.claim_dir(args.out, overwrite=args.overwrite):
             t0 = time.perf_counter()
             rows = run(methods, args.realizations, seed=args.seed)
-            buf = io.StringIO()
-            w = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
-            w.writeheader()
-            w.writerows({k: (f"{v:.4f}" if isinstance(v, float) else v) for k, v in r.items()} for r in rows)
-            fileio.write_text(args.out / "robustness.csv", buf.getvalue())
+            fileio.write_text(args.out / "robustness.csv", fileio.csv_text(rows, COLUMNS, ".4f"))
             md = markdown(rows, methods) + f"\n{len(rows)} cells × {args.realizations} realizations in {time.perf_counter() - t0:.0f} s.\n"
             fileio.write_text(args.out / "robustness.md", md)
             plots.save(figure(rows, methods), args.out / "robustness.png", dpi=110)

@@ -18,8 +18,6 @@ a rule that never looks at the evaluation scenarios.
 from __future__ import annotations
 
 import argparse
-import csv
-import io
 import json
 import signal
 import time
@@ -51,14 +49,6 @@ def summarize(checkpoint: Path, anchors: str, distance: float = 0.85, n_realizat
         static = evaluation.evaluate(f"SUL-{anchors}", name, distance, n_realizations, noise=noise)
         rows.append({"scenario": name, "policy_mu_cm": ours.mu_cm, "policy_sigma_cm": ours.sigma_cm, "static_mu_cm": static.mu_cm, "static_sigma_cm": static.sigma_cm, "policy_collision_fraction": ours.collision_fraction})
     return rows
-
-
-def _csv_text(rows: list[dict]) -> str:
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
-    w.writeheader()
-    w.writerows(rows)
-    return buf.getvalue()
 
 
 def run(cfg: TrainConfig, out: Path, label: str, summary_realizations: int) -> dict:
@@ -95,7 +85,7 @@ def run(cfg: TrainConfig, out: Path, label: str, summary_realizations: int) -> d
             "train_seconds": time.perf_counter() - t0, "steps": step, "seed": cfg.seed, "preset": label, "state": state})
         fileio.write_text(out / "metrics.jsonl", "".join(json.dumps(r) + "\n" for r in rows))
         if rows:
-            fileio.write_text(out / "metrics.csv", _csv_text(rows))
+            fileio.write_text(out / "metrics.csv", fileio.csv_text(rows, rows[0]))
         fileio.write_text(out / "status.json", json.dumps({"state": state, "step": step, "seconds": round(time.perf_counter() - t0, 2)}))
         return ckpt
 
@@ -165,17 +155,11 @@ def seeds_report(records: list[dict], label: str, wall_seconds: float) -> tuple[
            f"the 85 cm summaries); the first seed alone, what a one-seed run costs: {fmt_time(records[0]['train_seconds'])} of "
            f"training" + (f", later seeds {fmt_time(np.mean([r['train_seconds'] for r in records[1:]]))} on average "
                           "(they reuse compiled programs)." if len(records) > 1 else ".")]
-    summary_rows = [dict(seed="mean", **{c: float(vals[:, i].mean()) for i, c in enumerate(cols)}),
-                    dict(seed="std", **{c: float(vals[:, i].std()) for i, c in enumerate(cols)}),
-                    dict(seed="min", **{c: float(vals[:, i].min()) for i, c in enumerate(cols)}),
-                    dict(seed="max", **{c: float(vals[:, i].max()) for i, c in enumerate(cols)})]
+    summary_rows = [dict(seed=name, **{c: float(v) for c, v in zip(cols, stat(vals, axis=0))})
+                    for name, stat in (("mean", np.mean), ("std", np.std), ("min", np.min), ("max", np.max))]
     fields = ["seed", "final_eval_return", "train_seconds", *cols, "max_collision_fraction", "selected"]
-    csv_rows = [{k: v for k, v in r.items() if k in fields} | {"selected": int(r["seed"] == chosen)} for r in records] + summary_rows
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=fields, lineterminator="\n", restval="")
-    w.writeheader()
-    w.writerows({k: (f"{v:.4f}" if isinstance(v, float) else v) for k, v in row.items()} for row in csv_rows)
-    return buf.getvalue(), "\n".join(md) + "\n"
+    csv_rows = [r | {"selected": int(r["seed"] == chosen)} for r in records] + summary_rows
+    return fileio.csv_text(csv_rows, fields, ".4f"), "\n".join(md) + "\n"
 
 
 def main(argv: list[str] | None = None) -> Path:
@@ -218,8 +202,9 @@ def main(argv: list[str] | None = None) -> Path:
         if problem:
             ap.error(problem)
     reward = args.reward or TrainConfig.PRESET_REWARDS[args.preset]
-    label = args.preset if reward == TrainConfig.PRESET_REWARDS[args.preset] else f"{args.preset} preset, {reward} reward"
-    stem = f"{args.anchors}-{args.preset}" + ("" if reward == TrainConfig.PRESET_REWARDS[args.preset] else f"-{reward}")
+    own_reward = reward == TrainConfig.PRESET_REWARDS[args.preset]
+    label = args.preset if own_reward else f"{args.preset} preset, {reward} reward"
+    stem = f"{args.anchors}-{args.preset}" + ("" if own_reward else f"-{reward}")
     out = args.out or Path("runs") / (f"{stem}-s{seeds[0]}" if len(seeds) == 1 else f"{stem}-seeds")
     previous = signal.signal(signal.SIGTERM, _interrupt)  # SIGTERM ends a run as Ctrl-C does
     try:

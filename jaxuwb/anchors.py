@@ -17,7 +17,12 @@ name      N     description
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
+
+if TYPE_CHECKING:
+    import jax
 
 #: Relative tolerance for collinearity, scaled by the layout's size.
 COLLINEAR_RTOL = 1e-6
@@ -55,7 +60,7 @@ def layout(points, *, name: str = "layout") -> np.ndarray:
     return a
 
 
-def nondegenerate(anchors) -> "jax.Array":
+def nondegenerate(anchors) -> jax.Array:
     """Traceable twin of :func:`layout`'s checks: True where ``anchors`` (N, 2) are finite,
     distinct and not collinear (a 2-D fix exists). For use inside ``jit``, where
     :func:`layout` cannot raise; same tolerances."""

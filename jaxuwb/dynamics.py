@@ -105,6 +105,15 @@ class Actuation:
 ACTUATIONS = {"ideal": Actuation(), "realistic": Actuation(lag=0.15, accel_max=1.0, alpha_max=4.0, slip=0.03, latency=1)}
 
 
+def actuation_model(actuation) -> Actuation:
+    """An actuation model from a name of :data:`ACTUATIONS` (any case) or an :class:`Actuation`."""
+    if isinstance(actuation, Actuation):
+        return actuation
+    if isinstance(actuation, str) and actuation.lower() in ACTUATIONS:
+        return ACTUATIONS[actuation.lower()]
+    raise ValueError(f"unknown actuation {actuation!r}; valid: {', '.join(ACTUATIONS)} or an Actuation")
+
+
 @dataclasses.dataclass(frozen=True)
 class EnvConfig:
     """Every parameter of the environment; the defaults are design §7.
@@ -152,9 +161,7 @@ class EnvConfig:
         if isinstance(self.noise, str):
             object.__setattr__(self, "noise", noise_model(self.noise))
         if isinstance(self.actuation, str):
-            if self.actuation.lower() not in ACTUATIONS:
-                raise ValueError(f"unknown actuation {self.actuation!r}; valid: {', '.join(ACTUATIONS)} or an Actuation")
-            object.__setattr__(self, "actuation", ACTUATIONS[self.actuation.lower()])
+            object.__setattr__(self, "actuation", actuation_model(self.actuation))
         for name, kind in (("noise", (RangeNoise, RealisticNoise, RandomizedNoise)), ("loss", LossParams), ("motion", (TrainingMotion, Scenario)),
                            ("actuation", Actuation)):
             if not isinstance(getattr(self, name), kind):

@@ -70,7 +70,7 @@ def controller(method: Union[str, Path], noise="paper", actuation=None) -> Contr
     """
     overrides = {} if noise is None else dict(noise=noise_model(noise))
     if actuation is not None:
-        overrides["actuation"] = dataclasses.replace(EnvConfig(), actuation=actuation).actuation  # validated by name
+        overrides["actuation"] = dynamics.actuation_model(actuation)
     model = tuple(sorted(overrides.items()))
     if isinstance(method, str) and method.upper() in _BY_UPPER:
         return _controller(_BY_UPPER[method.upper()], None, model)
@@ -220,14 +220,13 @@ def evaluate(method: Union[str, Path], scenario_name: str, distance: float, n_re
     ctrl = controller(method, noise, actuation)
     motion = scenario(scenario_name, distance, duration)
     keys = jax.random.split(jax.random.PRNGKey(seed), n_realizations)
-    steps = steps_for(duration, ctrl.env.t_s)
     parts = []
     for lo in range(0, n_realizations, CHUNK):  # bounded device memory: CHUNK realizations per program call
         k = keys[lo : lo + CHUNK]
         n = k.shape[0]
         k = jnp.concatenate([k, jnp.repeat(k[-1:], CHUNK - n, axis=0)]) if n_realizations > CHUNK else k
         batch = jax.tree.map(lambda x: jnp.repeat(x[None], k.shape[0], axis=0), motion)
-        r = _rollout(ctrl.params, batch, k, env=ctrl.env, act=ctrl.act, steps=steps)
+        r = rollout_batch(ctrl, batch, k, duration)
         parts.append((np.asarray(r.error[:n], np.float32), np.asarray(r.collision[:n]), np.asarray(r.converged[:n])))
     error, collision, converged = (np.concatenate(p) for p in zip(*parts))
     stats = CellStats.of(error, collision, converged)

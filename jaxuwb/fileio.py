@@ -7,6 +7,8 @@ interrupt, a full disk or an exception while writing leaves any existing file in
 from __future__ import annotations
 
 import contextlib
+import csv
+import io
 import os
 import shutil
 from pathlib import Path
@@ -27,6 +29,17 @@ def atomic_write(path: Union[str, Path], write: Callable[[BinaryIO], None]) -> P
     finally:
         tmp.unlink(missing_ok=True)
     return path
+
+
+def csv_text(rows, fieldnames, float_format: str | None = None) -> str:
+    """``rows`` (dicts) as CSV text with the columns ``fieldnames`` (missing keys left empty,
+    extra keys ignored); floats formatted with ``float_format`` (e.g. ``".4f"``) if given."""
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(fieldnames), lineterminator="\n", restval="", extrasaction="ignore")
+    w.writeheader()
+    for row in rows:
+        w.writerow({k: format(v, float_format) if float_format and isinstance(v, float) else v for k, v in row.items()})
+    return buf.getvalue()
 
 
 def write_text(path: Union[str, Path], text: str) -> Path:

@@ -26,7 +26,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxuwb.dynamics import EnvConfig
+from jaxuwb.dynamics import ALIGNED_HOLD_DISTANCE, EnvConfig
 from jaxuwb.nlls import nlls
 
 
@@ -40,9 +40,10 @@ class GeoParams:
     smooth: int = 10
 
 
-#: The target distance :func:`tune_target` chose for IS with the defaults (m); the
-#: ``aligned`` reward puts ℓ's minimum here too (``dynamics.ALIGNED_HOLD_DISTANCE``).
-TUNED_TARGET_X = 0.60
+#: The target distance :func:`tune_target` chose for IS with the defaults (m): the same rule
+#: and the same number as the ``aligned`` reward's minimum, so one constant serves both
+#: (tests/test_objective.py re-runs the rule).
+TUNED_TARGET_X = ALIGNED_HOLD_DISTANCE
 #: Candidate target distances for :func:`tune_target`, metres in front.
 TARGETS = tuple(round(0.40 + 0.05 * i, 2) for i in range(10))
 

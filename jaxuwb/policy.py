@@ -19,7 +19,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxuwb import configio, fileio
+from jaxuwb import fileio
 from jaxuwb.dynamics import EnvConfig
 
 FORMAT = "jaxuwb-policy-v2"

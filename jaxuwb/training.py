@@ -16,7 +16,6 @@ from typing import Any, Callable, Optional
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from jaxuwb._quiet import import_brax
 

@@ -40,7 +40,6 @@ def test_aligned_reward_peaks_at_the_hold_distance_and_is_steeper():
     paper, aligned = D.EnvConfig().with_reward("paper"), D.EnvConfig().with_reward("aligned")
     assert paper == D.EnvConfig()  # the design §7 defaults are the paper reward
     assert aligned.loss_bounds().argmin[0] == pytest.approx(D.ALIGNED_HOLD_DISTANCE, abs=0.011)
-    assert D.ALIGNED_HOLD_DISTANCE == geometric.TUNED_TARGET_X
 
     def r_l(env, x):
         b = env.loss_bounds()
