@@ -35,7 +35,8 @@ import numpy as np
 from jaxuwb import _checks, configio
 from jaxuwb import anchors as _anchors
 from jaxuwb import threefry
-from jaxuwb.loss import AdmissibleRegion, LossBounds, LossParams, _loss, alpha_for_minimum, loss_bounds
+from jaxuwb.loss import AdmissibleRegion, LossBounds, LossParams, alpha_for_minimum, loss_bounds, loss_value
+from jaxuwb.params import ActuationParams, EnvParams, LossArrays
 from jaxuwb.ranging import (
     REALISTIC_FIELDS,
     EpisodeNoise,
@@ -99,6 +100,17 @@ class Actuation:
     @property
     def ideal(self) -> bool:
         return self == Actuation()
+
+    def params(self, t_s: float) -> ActuationParams:
+        """The numbers one step of period ``t_s`` (s) uses (see :class:`~jaxuwb.params.ActuationParams`)."""
+        f = np.float32
+        gain = 1.0 - np.exp(-t_s / self.lag) if self.lag > 0 else 1.0
+        return ActuationParams(f(gain), f(self.accel_max * t_s if self.accel_max else np.inf),
+                               f(self.alpha_max * t_s if self.alpha_max else np.inf), f(self.slip), f(self.latency))
+
+    def skeleton(self) -> "Actuation":
+        """Structure alone: ideal, or not (every non-ideal model runs one program)."""
+        return self if self.ideal else ACTUATIONS["realistic"]
 
 
 #: Actuation models by name.
@@ -196,6 +208,33 @@ class EnvConfig:
                                        reward_power=ALIGNED_REWARD_POWER)
         raise ValueError(f"unknown reward {name!r}; valid: {', '.join(REWARDS)}")
 
+    def params(self) -> EnvParams:
+        """Every number of this config as float32 arrays (:class:`~jaxuwb.params.EnvParams`):
+        what the dynamics read, and what jitted code takes as a traced argument."""
+        f = np.float32
+        b = self.loss_bounds()
+        return EnvParams(t_s=f(self.t_s), v_max=f(self.v_max), omega_max=f(self.omega_max), k_u=f(self.k_u), k_c=f(self.k_c),
+                         d_m=f(self.d_m), reward_power=f(self.reward_power),
+                         loss=LossArrays(f(self.loss.alpha), f(self.loss.c1), f(self.loss.k1)), ell_min=f(b.min), ell_max=f(b.max),
+                         noise=self.noise.params(), actuation=self.actuation.params(self.t_s))
+
+    def skeleton(self, with_motion: bool = True) -> "EnvConfig":
+        """This config's structure alone — layout, H, episode length, the ranging and actuation
+        models' kinds, the training motion (dropped with ``with_motion=False``) — with every number
+        of :meth:`params` set to ``None``. Configs that differ only in numbers have equal
+        skeletons, so a program jitted on ``(skeleton, params)`` compiles once for all of them.
+        A skeleton is for the dynamics' structure only: read its numbers and you get ``None``."""
+        sk = object.__new__(EnvConfig)
+        for f in dataclasses.fields(self):
+            object.__setattr__(sk, f.name, getattr(self, f.name))
+        for name in ("t_s", "v_max", "omega_max", "k_u", "k_c", "d_m", "r_max", "loss", "reward_power"):
+            object.__setattr__(sk, name, None)
+        object.__setattr__(sk, "noise", self.noise.skeleton())
+        object.__setattr__(sk, "actuation", self.actuation.skeleton())
+        if not with_motion:
+            object.__setattr__(sk, "motion", TrainingMotion())
+        return sk
+
     def to_dict(self) -> dict:
         """JSON-ready form (see :mod:`jaxuwb.configio`)."""
         return configio.to_dict(self)
@@ -271,26 +310,45 @@ def safe_norm(x: jax.Array) -> jax.Array:
     return jnp.where(pos, jnp.sqrt(jnp.where(pos, sq, 1.0)), 0.0)
 
 
-def unicycle(pose: jax.Array, action: jax.Array, config: EnvConfig) -> jax.Array:
-    """One Euler step: x += t_s·v·cos θ, y += t_s·v·sin θ, θ += t_s·ω (action through :func:`clean_action`)."""
-    a = clean_action(action)
-    return _integrate(pose, jnp.stack([a[0] * config.v_max, a[1] * config.omega_max]), config.t_s)
+def _params(config: EnvConfig, params: EnvParams | None) -> EnvParams:
+    if params is None:
+        return config.params()
+    if not isinstance(params, EnvParams):
+        raise ValueError(f"params must be an EnvParams (config.params(), which holds ℓ's bounds too), got {type(params).__name__}")
+    return params
 
 
-def actuate(state: EnvState, action: jax.Array, u: jax.Array, config: EnvConfig) -> tuple[jax.Array, jax.Array, jax.Array]:
-    """The step's motion under ``config.actuation``: ``(pose, velocity, pending)``; ``u``: two
-    uniforms for the slip (unused without slip). The ideal robot is exactly :func:`unicycle`."""
-    act = config.actuation
+def unicycle(pose: jax.Array, action: jax.Array, config: EnvConfig, params: EnvParams | None = None) -> jax.Array:
+    """One Euler step: x += t_s·v·cos θ, y += t_s·v·sin θ, θ += t_s·ω (action through :func:`clean_action`).
+
+    ``params`` (default ``config.params()``): the numbers; ``config`` gives only the structure,
+    so it may be a :meth:`EnvConfig.skeleton`. The same holds for every function below."""
+    p = _params(config, params)
     a = clean_action(action)
-    if act.ideal:
-        return unicycle(state.pose, a, config), state.velocity, state.pending
-    issued = state.pending if act.latency else a
-    cmd = issued * jnp.array([config.v_max, config.omega_max], jnp.float32)
-    vel = state.velocity + (cmd - state.velocity) * np.float32(1.0 - np.exp(-config.t_s / act.lag)) if act.lag > 0 else cmd
-    limits = np.array([act.accel_max or np.inf, act.alpha_max or np.inf], np.float32) * config.t_s
+    return _integrate(pose, jnp.stack([a[0] * p.v_max, a[1] * p.omega_max]), p.t_s)
+
+
+#: uniforms a step of a non-ideal robot draws for its slip
+SLIP_DRAWS = 2
+
+
+def actuate(state: EnvState, action: jax.Array, u: jax.Array, config: EnvConfig,
+            params: EnvParams | None = None) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """The step's motion under the actuation model: ``(pose, velocity, pending)``; ``u``:
+    :data:`SLIP_DRAWS` uniforms for the slip (none for the ideal robot, which is exactly
+    :func:`unicycle`)."""
+    p = _params(config, params)
+    a = clean_action(action)
+    if config.actuation.ideal:
+        return unicycle(state.pose, a, config, p), state.velocity, state.pending
+    ap = p.actuation
+    issued = jnp.where(ap.latency > 0, state.pending, a)
+    cmd = issued * jnp.stack([p.v_max, p.omega_max])
+    vel = jnp.where(ap.gain >= 1.0, cmd, state.velocity + (cmd - state.velocity) * ap.gain)
+    limits = jnp.stack([ap.dv_max, ap.dw_max])
     vel = state.velocity + jnp.clip(vel - state.velocity, -limits, limits)
-    executed = vel * (1.0 + act.slip * _gauss(u)) if act.slip > 0 else vel
-    return _integrate(state.pose, executed, config.t_s), vel, a
+    executed = vel * (1.0 + ap.slip * _gauss(u))
+    return _integrate(state.pose, executed, p.t_s), vel, a
 
 
 def _integrate(pose: jax.Array, velocity: jax.Array, t_s: float) -> jax.Array:
@@ -306,23 +364,24 @@ def to_body(pose: jax.Array, p_world: jax.Array) -> jax.Array:
     return jnp.stack([c * dx + s * dy, -s * dx + c * dy])
 
 
-def in_collision(tag: jax.Array, config: EnvConfig) -> jax.Array:
-    """True where the tag (in B, metres) is inside the collision distance d_m."""
-    return jnp.linalg.norm(tag, axis=-1) < config.d_m
+def in_collision(tag: jax.Array, params: "EnvParams | EnvConfig") -> jax.Array:
+    """True where the tag (in B, metres) is inside the collision distance ``params.d_m``."""
+    return jnp.linalg.norm(tag, axis=-1) < params.d_m
 
 
-def reward(tag: jax.Array, action: jax.Array, config: EnvConfig, bounds: LossBounds) -> tuple[jax.Array, jax.Array]:
+def reward(tag: jax.Array, action: jax.Array, config: EnvConfig, params: EnvParams | None = None) -> tuple[jax.Array, jax.Array]:
     """design §7 reward and the collision flag for tag position ``tag`` in B and ``action``."""
+    p = _params(config, params)
     norm_a = safe_norm(clean_action(action))
     r_u = norm_a / (1.0 + norm_a)
-    ell = _loss(tag, jnp.asarray(config.anchor_array, jnp.float32), config.loss)
-    ell_s = (ell - bounds.min) / (bounds.max - bounds.min)
-    if config.reward_power != 1.0:  # ℓ_s can dip just below 0 between grid points: clamp before the power
-        ell_s = jnp.maximum(ell_s, 0.0) ** config.reward_power
+    ell = loss_value(tag, jnp.asarray(config.anchor_array, jnp.float32), p.loss)
+    ell_s = (ell - p.ell_min) / (p.ell_max - p.ell_min)
+    # ℓ_s can dip just below 0 between grid points: clamp before the power (p = 1: ℓ_s as it is)
+    ell_s = jnp.where(p.reward_power == 1.0, ell_s, jnp.maximum(ell_s, 0.0) ** p.reward_power)
     r_l = jnp.maximum(0.0, 1.0 - ell_s)
     in_front = (tag[0] > 0) & (jnp.abs(jnp.arctan2(tag[1], tag[0])) < jnp.pi / 4)
-    collision = in_collision(tag, config)
-    r = jnp.where(collision, -config.k_c, jnp.where(in_front, r_l, 0.0) - config.k_u * r_u)
+    collision = in_collision(tag, p)
+    r = jnp.where(collision, -p.k_c, jnp.where(in_front, r_l, 0.0) - p.k_u * r_u)
     return r, collision
 
 
@@ -357,7 +416,7 @@ def _episode_uniforms(config: EnvConfig) -> int:
 
 
 def _ranges(u: jax.Array, tags: jax.Array, offsets: jax.Array, episode_noise: jax.Array,
-            config: EnvConfig) -> tuple[jax.Array, jax.Array]:
+            config: EnvConfig, params: EnvParams) -> tuple[jax.Array, jax.Array]:
     """Measured ranges (N,) and their valid flags from the step's noise uniforms; ``tags`` is the
     tag in B (2,), or (N, 2): where it was when each anchor ranged."""
     anchors = jnp.asarray(config.anchor_array, jnp.float32)
@@ -365,45 +424,45 @@ def _ranges(u: jax.Array, tags: jax.Array, offsets: jax.Array, episode_noise: ja
     true = jnp.linalg.norm(tags - anchors, axis=-1)
     if isinstance(config.noise, (RealisticNoise, RandomizedNoise)):
         blocked = line_of_sight_blocked(jnp.broadcast_to(tags, (n, 2)), anchors)
-        model = EpisodeNoise.from_vector(episode_noise) if isinstance(config.noise, RandomizedNoise) else config.noise
+        model = EpisodeNoise.from_vector(episode_noise) if isinstance(config.noise, RandomizedNoise) else params.noise
         return perturb_realistic(u.reshape(-1, n), true, blocked, offsets, model)
-    return perturb(u.reshape(-1, n), true, config.noise), jnp.ones(n, bool)
+    return perturb(u.reshape(-1, n), true, params.noise), jnp.ones(n, bool)
 
 
-def _start(key: jax.Array, motion: TagMotion, u: jax.Array, config: EnvConfig) -> EnvState:
+def _start(key: jax.Array, motion: TagMotion, u: jax.Array, config: EnvConfig, params: EnvParams) -> EnvState:
     n = config.n_anchors
     k = _episode_uniforms(config)
     noise = config.noise
     episode_noise = jnp.zeros(0, jnp.float32)
     if isinstance(noise, RandomizedNoise):
-        episode_noise = noise.episode(u[: noise.n_params])
+        episode_noise = RandomizedNoise.episode(u[: noise.n_params], params.noise)
         offsets = episode_noise[REALISTIC_FIELDS.index("offset_sigma")] * _gauss(u[noise.n_params : k])
     elif isinstance(noise, RealisticNoise):
-        offsets = noise.offset_sigma * _gauss(u[:k])
+        offsets = params.noise.offset_sigma * _gauss(u[:k])
     else:
         offsets = jnp.zeros(n, jnp.float32)
     pose = jnp.zeros(3, jnp.float32)
     tag = to_body(pose, tag_position(motion, jnp.float32(0.0)))
-    first, _ = _ranges(u[k:], tag, offsets, episode_noise, config)  # the first reading is never dropped
+    first, _ = _ranges(u[k:], tag, offsets, episode_noise, config, params)  # the first reading is never dropped
     history = jnp.broadcast_to(first, (config.history, first.shape[0]))
     zero2 = jnp.zeros(2, jnp.float32)
     return EnvState(pose, jnp.int32(0), motion, history, tag, key, offsets, jnp.zeros(n, bool), zero2, zero2, episode_noise)
 
 
-def reset_with_motion(key: jax.Array, motion: TagMotion, config: EnvConfig) -> EnvState:
+def reset_with_motion(key: jax.Array, motion: TagMotion, config: EnvConfig, params: EnvParams | None = None) -> EnvState:
     """A fresh episode for a given TagBot motion: AnchorBot at the origin, θ = 0."""
     key, u = draw(key, _episode_uniforms(config) + _noise_uniforms(config))
-    return _start(key, motion, u, config)
+    return _start(key, motion, u, config, _params(config, params))
 
 
-def reset(key: jax.Array, config: EnvConfig) -> EnvState:
+def reset(key: jax.Array, config: EnvConfig, params: EnvParams | None = None) -> EnvState:
     """A fresh episode with the TagBot motion drawn from ``config.motion`` (one random draw)."""
     m = config.motion.n_uniforms
     key, u = draw(key, m + _episode_uniforms(config) + _noise_uniforms(config))
-    return _start(key, config.motion.from_uniform(u[:m]), u[m:], config)
+    return _start(key, config.motion.from_uniform(u[:m]), u[m:], config, _params(config, params))
 
 
-def _ranging_tags(state: EnvState, pose: jax.Array, tag: jax.Array, config: EnvConfig) -> jax.Array:
+def _ranging_tags(state: EnvState, pose: jax.Array, tag: jax.Array, config: EnvConfig, params: EnvParams) -> jax.Array:
     """Where the tag was (in B) when each anchor ranged during the step: all at its end, or —
     sequential ranging — anchor k at (k + 1)/N of the period, the robot's pose interpolated
     along its (straight, Euler) step."""
@@ -412,23 +471,27 @@ def _ranging_tags(state: EnvState, pose: jax.Array, tag: jax.Array, config: EnvC
     n = config.n_anchors
     frac = (jnp.arange(n, dtype=jnp.float32) + 1.0) / n
     poses = state.pose + frac[:, None] * (pose - state.pose)
-    times = (state.step + frac) * config.t_s
+    times = (state.step + frac) * params.t_s
     world = jax.vmap(lambda t: tag_position(state.motion, t))(times)
     return jax.vmap(to_body)(poses, world)
 
 
-def step(state: EnvState, action: jax.Array, config: EnvConfig, bounds: LossBounds) -> tuple[EnvState, jax.Array, jax.Array]:
-    """Advance one control period. Returns ``(state, reward, collision)``."""
+def step(state: EnvState, action: jax.Array, config: EnvConfig,
+         params: EnvParams | None = None) -> tuple[EnvState, jax.Array, jax.Array]:
+    """Advance one control period. Returns ``(state, reward, collision)``. ``config``: the
+    structure (an :class:`EnvConfig` or its :meth:`~EnvConfig.skeleton`); ``params``: the
+    numbers (default ``config.params()``; traced under ``jit``, batched under ``vmap``)."""
     if jnp.shape(action) != (2,):
         raise ValueError(f"action must have shape (2,) = (v, ω) in [−1, 1], got {jnp.shape(action)}")
-    slip = 2 if config.actuation.slip > 0 else 0
+    p = _params(config, params)
+    slip = 0 if config.actuation.ideal else SLIP_DRAWS
     key, u = draw(state.key, _noise_uniforms(config) + slip)
-    pose, velocity, pending = actuate(state, action, u[:slip], config)
+    pose, velocity, pending = actuate(state, action, u[:slip], config, p)
     n = state.step + 1
-    tag = to_body(pose, tag_position(state.motion, n * config.t_s))
-    measured, valid = _ranges(u[slip:], _ranging_tags(state, pose, tag, config), state.offsets, state.episode_noise, config)
+    tag = to_body(pose, tag_position(state.motion, n * p.t_s))
+    measured, valid = _ranges(u[slip:], _ranging_tags(state, pose, tag, config, p), state.offsets, state.episode_noise, config, p)
     ranges = jnp.where(valid, measured, state.history[0])  # a dropped range holds the last valid one
     history = jnp.concatenate([ranges[None], state.history[:-1]], axis=0)
-    r, collision = reward(tag, action, config, bounds)
+    r, collision = reward(tag, action, config, p)
     return (EnvState(pose, n, state.motion, history, tag, key, state.offsets, ~valid, velocity, pending, state.episode_noise),
             r, collision)

@@ -37,7 +37,7 @@ class UWBEnv(Env):
 
     def __init__(self, config: EnvConfig = EnvConfig()):
         self.config = config
-        self.bounds = config.loss_bounds()
+        self.params = config.params()
 
     def _state(self, es: dynamics.EnvState, reward, done, collision, metrics=None, nan_action=None) -> State:
         # keep metrics that wrappers added (Brax's EvalWrapper adds "reward")
@@ -48,12 +48,12 @@ class UWBEnv(Env):
         return State(pipeline_state=es, obs=dynamics.observe(es), reward=reward, done=done, metrics=metrics)
 
     def reset(self, rng: jax.Array) -> State:
-        es = dynamics.reset(rng, self.config)
+        es = dynamics.reset(rng, self.config, self.params)
         zero = jnp.float32(0.0)
         return self._state(es, zero, zero, jnp.bool_(False))
 
     def step(self, state: State, action: jax.Array) -> State:
-        es, r, collision = dynamics.step(state.pipeline_state, action, self.config, self.bounds)
+        es, r, collision = dynamics.step(state.pipeline_state, action, self.config, self.params)
         done = collision.astype(jnp.float32) if self.config.terminate_on_collision else jnp.float32(0.0)
         nan_action = jnp.any(jnp.isnan(action))
         return self._state(es, r, done, collision, state.metrics, nan_action).replace(info=state.info)

@@ -22,6 +22,7 @@ import numpy as np
 from jaxuwb import _checks, dynamics
 from jaxuwb.dynamics import EnvConfig
 from jaxuwb.nlls import nlls
+from jaxuwb.params import EnvParams
 from jaxuwb.ranging import noise_model
 from jaxuwb.scenarios import HELDOUT_SCENARIOS, SCENARIOS, TagMotion, scenario
 
@@ -118,25 +119,26 @@ class Rollout(NamedTuple):
         return jnp.linalg.norm(self.estimate - self.tag, axis=-1)
 
 
-@functools.partial(jax.jit, static_argnames=("env", "act", "steps"))
-def _rollout(params, motions: TagMotion, keys: jax.Array, *, env: EnvConfig, act: Act, steps: int) -> Rollout:
-    """Realizations batched over a leading axis of ``motions`` and ``keys``."""
-    bounds = env.loss_bounds()
+@functools.partial(jax.jit, static_argnames=("env", "act", "steps", "batched"))
+def _rollout(params, env_params: EnvParams, motions: TagMotion, keys: jax.Array, *, env: EnvConfig, act: Act, steps: int,
+             batched: bool) -> Rollout:
+    """Realizations batched over a leading axis of ``motions`` and ``keys`` (and of
+    ``env_params`` where ``batched``). ``env`` is a skeleton: one program per structure."""
     anchors = jnp.asarray(env.anchor_array, jnp.float32)
 
-    def one(motion, key):
-        s0 = dynamics.reset_with_motion(key, motion, env)
+    def one(motion, key, p):
+        s0 = dynamics.reset_with_motion(key, motion, env, p)
 
         def body(s, _):
             a = act(params, s.history.reshape(-1))
-            s, _, col = dynamics.step(s, a, env, bounds)
+            s, _, col = dynamics.step(s, a, env, p)
             return s, (s.tag, s.history[0], s.pose, col)
 
         _, (tag, ranges, pose, col) = jax.lax.scan(body, s0, None, length=steps)
         cat = lambda first, rest: jnp.concatenate([first[None], rest])  # noqa: E731
-        return cat(s0.tag, tag), cat(s0.history[0], ranges), cat(s0.pose, pose), cat(dynamics.in_collision(s0.tag, env), col)
+        return cat(s0.tag, tag), cat(s0.history[0], ranges), cat(s0.pose, pose), cat(dynamics.in_collision(s0.tag, p), col)
 
-    tag, ranges, pose, col = jax.vmap(one)(motions, keys)
+    tag, ranges, pose, col = jax.vmap(one, in_axes=(0, 0, 0 if batched else None))(motions, keys, env_params)
     est = nlls(ranges, anchors)
     return Rollout(tag, est.position, pose, col, est.converged)
 
@@ -165,10 +167,34 @@ def rollout_cells(ctrl: Controller, motions: list[TagMotion], n_realizations: in
     return Rollout(*(x.reshape((m, n_realizations) + x.shape[1:]) for x in r))
 
 
-def rollout_batch(ctrl: Controller, motions: TagMotion, keys: jax.Array, duration: float = DURATION_S) -> Rollout:
+def rollout_batch(ctrl: Controller, motions: TagMotion, keys: jax.Array, duration: float = DURATION_S,
+                  env_params: EnvParams | None = None) -> Rollout:
     """One realization per (motion, key) pair: ``motions`` batched on a leading axis (B, …),
-    ``keys`` raw noise keys (B, 2) → fields shaped (B, T+1, …)."""
-    return _rollout(ctrl.params, motions, keys, env=ctrl.env, act=ctrl.act, steps=steps_for(duration, ctrl.env.t_s))
+    ``keys`` raw noise keys (B, 2) → fields shaped (B, T+1, …).
+
+    The environment's numbers are ``ctrl.env.params()`` unless ``env_params`` is given: one
+    :class:`~jaxuwb.params.EnvParams` for all, or a batch of them (leading axis B, see
+    :func:`jaxuwb.params.stack`) of the controller's structure — a sweep in one program. The
+    program is compiled once per structure (``ctrl.env.skeleton()``), so changing only numbers
+    (σ, NLOS rates, limits, …) reuses it. The duration is counted in ``ctrl.env.t_s``."""
+    batched = False
+    if env_params is None:
+        env_params = ctrl.env.params()
+    else:
+        if not isinstance(env_params, EnvParams):
+            raise ValueError(f"env_params must be an EnvParams (EnvConfig.params()), got {type(env_params).__name__}")
+        ref = jax.tree.structure(ctrl.env.params())
+        if jax.tree.structure(env_params) != ref:
+            raise ValueError("env_params do not match the controller's structure (its ranging model kind); "
+                             "build them with the same kind of EnvConfig")
+        ndim = {np.ndim(x) for x in jax.tree.leaves(env_params)}
+        batched = ndim == {1}
+        if not (batched or ndim == {0}):
+            raise ValueError("env_params must be scalars, or all batched on one leading axis")
+        if batched and np.shape(env_params.t_s)[0] != keys.shape[0]:
+            raise ValueError(f"batched env_params have {np.shape(env_params.t_s)[0]} entries for {keys.shape[0]} realizations")
+    return _rollout(ctrl.params, env_params, motions, keys, env=ctrl.env.skeleton(with_motion=False), act=ctrl.act,
+                    steps=steps_for(duration, ctrl.env.t_s), batched=batched)
 
 
 def rollout(ctrl: Controller, motion: TagMotion, n_realizations: int, seed: int = 0, duration: float = DURATION_S) -> Rollout:

@@ -94,10 +94,15 @@ def short_range_error(d: jax.Array, params: LossParams = LossParams()) -> jax.Ar
     return params.c1 * jnp.exp(params.k1 * d)
 
 
-@functools.partial(jax.jit, static_argnames="params")
-def _loss(p: jax.Array, anchors: jax.Array, params: LossParams) -> jax.Array:
+def loss_value(p: jax.Array, anchors: jax.Array, params) -> jax.Array:
+    """ℓ at ``p`` (..., 2) for ``anchors`` (N, 2), metres; ``params``: a :class:`LossParams` or
+    anything with traced ``alpha``, ``c1``, ``k1`` (the environment's :class:`~jaxuwb.params.EnvParams`
+    ``.loss``). The one formula of ℓ every caller uses."""
     d = jnp.linalg.norm(p[..., None, :] - anchors, axis=-1)
     return _gdop(p, anchors) + params.alpha * short_range_error(d, params).sum(-1)
+
+
+_loss = jax.jit(loss_value, static_argnames="params")
 
 
 def loss(p, anchors, alpha: float = 10.0, c1: float = 0.51, k1: float = -3.152) -> jax.Array:

@@ -36,6 +36,29 @@ class RangeNoise:
         object.__setattr__(self, "nlos_prob", _checks.number("nlos_prob", self.nlos_prob, minimum=0.0, maximum=1.0))
         object.__setattr__(self, "nlos_bias", _checks.number("nlos_bias (m)", self.nlos_bias, minimum=0.0))
 
+    @property
+    def nlos(self) -> bool:
+        """Structure, not a number: whether ranges draw an NLOS excess at all."""
+        return self.nlos_prob > 0 and self.nlos_bias > 0
+
+    def params(self) -> "PaperNoiseParams":
+        """This model's numbers as traced arrays."""
+        return PaperNoiseParams(*(np.float32(getattr(self, f)) for f in ("sigma", "nlos_prob", "nlos_bias")))
+
+    def skeleton(self) -> "RangeNoise":
+        """The model's structure alone: equal for every model that compiles to one program."""
+        return RangeNoise(nlos_prob=0.1 if self.nlos else 0.0)
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class PaperNoiseParams:
+    """:class:`RangeNoise`'s numbers as traced arrays (m, probability, m)."""
+
+    sigma: jax.Array
+    nlos_prob: jax.Array
+    nlos_bias: jax.Array
+
 
 #: DW1000 range-bias table (64 MHz PRF, channel 5; the vendor's application note on
 #: range-bias correction): distance (m) → bias (m), measured − true; flat beyond the ends.
@@ -95,6 +118,14 @@ class RealisticNoise:
     #: uniforms per range per step: Gaussian, shadow hit, shadow excess, outlier hit, outlier excess, dropout
     draws = 6
 
+    def params(self) -> "EpisodeNoise":
+        """This model's numbers as traced arrays."""
+        return EpisodeNoise(*(np.float32(getattr(self, f)) for f in REALISTIC_FIELDS))
+
+    def skeleton(self) -> "RealisticNoise":
+        """The model's structure alone (``sequential``): equal for every model that compiles to one program."""
+        return RealisticNoise(sequential=self.sequential)
+
 
 #: The numeric fields of :class:`RealisticNoise`, in the order of an episode's parameter vector.
 REALISTIC_FIELDS = ("sigma", "sigma_short", "short_range", "bias_scale", "offset_sigma", "shadow_prob", "shadow_mean",
@@ -122,6 +153,19 @@ class EpisodeNoise:
     def from_vector(cls, v: jax.Array) -> "EpisodeNoise":
         return cls(*(v[i] for i in range(len(REALISTIC_FIELDS))))
 
+    def vector(self) -> jax.Array:
+        """The numbers in :data:`REALISTIC_FIELDS` order, (10,)."""
+        return jnp.stack([getattr(self, f) for f in REALISTIC_FIELDS])
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class RandomizedParams:
+    """:class:`RandomizedNoise`'s numbers as traced arrays: the ``low`` and ``high`` ends."""
+
+    low: EpisodeNoise
+    high: EpisodeNoise
+
 
 @dataclasses.dataclass(frozen=True)
 class RandomizedNoise:
@@ -148,10 +192,18 @@ class RandomizedNoise:
     #: uniforms a reset draws for the episode's numbers
     n_params = len(REALISTIC_FIELDS)
 
-    def episode(self, u: jax.Array) -> jax.Array:
+    def params(self) -> RandomizedParams:
+        """This model's numbers as traced arrays."""
+        return RandomizedParams(self.low.params(), self.high.params())
+
+    def skeleton(self) -> "RandomizedNoise":
+        """The model's structure alone (``sequential``): equal for every model that compiles to one program."""
+        return RandomizedNoise(sequential=self.sequential)
+
+    @staticmethod
+    def episode(u: jax.Array, params: RandomizedParams) -> jax.Array:
         """The episode's parameter vector (:data:`REALISTIC_FIELDS` order) from ``n_params`` uniforms."""
-        lo = np.array([getattr(self.low, f) for f in REALISTIC_FIELDS], np.float32)
-        hi = np.array([getattr(self.high, f) for f in REALISTIC_FIELDS], np.float32)
+        lo, hi = params.low.vector(), params.high.vector()
         return lo + u * (hi - lo)
 
 
@@ -218,17 +270,19 @@ def draws_per_range(noise: "RangeNoise | RealisticNoise | RandomizedNoise") -> i
     realistic :attr:`RealisticNoise.draws`."""
     if isinstance(noise, (RealisticNoise, RandomizedNoise)):
         return RealisticNoise.draws
-    return 3 if noise.nlos_prob > 0 and noise.nlos_bias > 0 else 1
+    return 3 if noise.nlos else 1
 
 
-def perturb(u: jax.Array, ranges: jax.Array, noise: RangeNoise) -> jax.Array:
-    """Noisy ranges from uniforms ``u`` in [0, 1) of shape ``(draws_per_range(noise), *shape)``.
+def perturb(u: jax.Array, ranges: jax.Array, noise: "RangeNoise | PaperNoiseParams") -> jax.Array:
+    """Noisy ranges from uniforms ``u`` in [0, 1) of shape ``(draws_per_range(noise), *shape)``
+    (1: Gaussian only; 3: with the NLOS excess); ``noise``: a model or its traced numbers.
 
     ``ranges`` (true, metres) broadcasts to ``shape``. The transforms are jax.random's own:
     N(0, 1) = √2·erfinv(2u − 1), Bernoulli = u < p, Exponential = −log1p(−u).
     """
-    if u.shape[0] != draws_per_range(noise):
-        raise ValueError(f"perturb needs {draws_per_range(noise)} uniforms per range, got {u.shape[0]}")
+    want = draws_per_range(noise) if isinstance(noise, RangeNoise) else u.shape[0]
+    if u.shape[0] != want or want not in (1, 3):
+        raise ValueError(f"perturb needs {want if want in (1, 3) else '1 or 3'} uniforms per range, got {u.shape[0]}")
     out = ranges + noise.sigma * _gauss(u[0])
     if u.shape[0] == 3:
         out = out + jnp.where(u[1] < noise.nlos_prob, -noise.nlos_bias * jnp.log1p(-u[2]), 0.0)

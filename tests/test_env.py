@@ -61,20 +61,20 @@ def test_reward_branches():
     b = CFG.loss_bounds()
     zero = jnp.zeros(2)
     # front sector at the loss minimum, no effort: r = 1
-    r, col = D.reward(jnp.array(b.argmin, jnp.float32), zero, CFG, b)
+    r, col = D.reward(jnp.array(b.argmin, jnp.float32), zero, CFG)
     assert float(r) == pytest.approx(1.0, abs=1e-5) and not bool(col)
     # front sector elsewhere: r = 1 − ℓ_s − k_u·r_u
     p = jnp.array([1.5, 0.5])
     a = jnp.array([0.6, 0.8])  # ‖a‖ = 1 → r_u = 0.5
     ell_s = float(ju.scaled_loss(p, CFG.anchor_array, b))
-    r, col = D.reward(p, a, CFG, b)
+    r, col = D.reward(p, a, CFG)
     assert float(r) == pytest.approx(max(0.0, 1 - ell_s) - 0.1 * 0.5, abs=1e-5)
     # outside the sector (behind, and in front but |γ| ≥ π/4): only the effort penalty
     for q in (jnp.array([-1.0, 0.0]), jnp.array([0.5, 0.6])):
-        r, col = D.reward(q, a, CFG, b)
+        r, col = D.reward(q, a, CFG)
         assert float(r) == pytest.approx(-0.05, abs=1e-6) and not bool(col)
     # collision: −k_c and done
-    r, col = D.reward(jnp.array([0.2, 0.1]), a, CFG, b)
+    r, col = D.reward(jnp.array([0.2, 0.1]), a, CFG)
     assert float(r) == -10.0 and bool(col)
     env = UWBEnv(dataclasses.replace(CFG, motion=S.Scenario("front", 0.36)))
     s = env.step(env.reset(jax.random.PRNGKey(0)), jnp.array([1.0, 0.0]))  # drives into the tag

@@ -42,8 +42,7 @@ def test_aligned_reward_peaks_at_the_hold_distance_and_is_steeper():
     assert aligned.loss_bounds().argmin[0] == pytest.approx(D.ALIGNED_HOLD_DISTANCE, abs=0.011)
 
     def r_l(env, x):
-        b = env.loss_bounds()
-        r, _ = D.reward(jnp.array([x, 0.0]), jnp.zeros(2), env, b)
+        r, _ = D.reward(jnp.array([x, 0.0]), jnp.zeros(2), env)
         return float(r)
 
     x0 = D.ALIGNED_HOLD_DISTANCE
@@ -82,8 +81,7 @@ def test_region_touching_an_anchor_is_rejected():
 
 def test_effort_gradient_is_finite_at_zero_action():
     env = D.EnvConfig()
-    b = env.loss_bounds()
-    g = jax.grad(lambda a: D.reward(jnp.array([0.6, 0.1]), a, env, b)[0])(jnp.zeros(2))
+    g = jax.grad(lambda a: D.reward(jnp.array([0.6, 0.1]), a, env)[0])(jnp.zeros(2))
     assert np.all(np.isfinite(np.asarray(g)))
     assert float(D.safe_norm(jnp.array([3.0, 4.0]))) == pytest.approx(5.0)
 
@@ -93,7 +91,7 @@ def test_nan_action_is_executed_as_zero():
     pose = D.unicycle(jnp.zeros(3), jnp.array([jnp.nan, 0.5]), env)
     np.testing.assert_allclose(pose, [0.0, 0.0, 0.1], atol=1e-6)
     s = D.reset(jax.random.PRNGKey(0), env)
-    s2, r, _ = D.step(s, jnp.array([jnp.nan, jnp.nan]), env, env.loss_bounds())
+    s2, r, _ = D.step(s, jnp.array([jnp.nan, jnp.nan]), env)
     assert np.all(np.isfinite(np.asarray(s2.history))) and np.isfinite(float(r))
 
 

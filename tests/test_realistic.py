@@ -33,7 +33,7 @@ def test_paper_model_is_the_published_formula():
     s = D.reset(jax.random.PRNGKey(3), env)
     assert not np.any(np.asarray(s.offsets)) and not np.any(np.asarray(s.dropped))
     _, u = D.draw(s.key, 3)
-    s2, _, _ = D.step(s, jnp.array([0.2, 0.1]), env, env.loss_bounds())
+    s2, _, _ = D.step(s, jnp.array([0.2, 0.1]), env)
     true = jnp.linalg.norm(s2.tag - jnp.asarray(env.anchor_array, jnp.float32), axis=-1)
     np.testing.assert_array_equal(np.asarray(s2.history[0]), np.asarray(jnp.maximum(true + 0.05 * _gauss(u), 0.0)))
 
@@ -75,11 +75,10 @@ def test_line_of_sight_through_the_footprint():
 def test_dropped_ranges_hold_the_last_valid_value():
     env = D.EnvConfig(noise=RealisticNoise(dropout_prob=0.3))
     s = D.reset(jax.random.PRNGKey(2), env)
-    b = env.loss_bounds()
     seen = 0
     for _ in range(40):
         prev = np.asarray(s.history[0])
-        s, _, _ = D.step(s, jnp.zeros(2), env, b)
+        s, _, _ = D.step(s, jnp.zeros(2), env)
         dropped = np.asarray(s.dropped)
         np.testing.assert_array_equal(np.asarray(s.history[0])[dropped], prev[dropped])
         seen += dropped.sum()
@@ -93,14 +92,14 @@ def test_sequential_ranging_times():
     motion = custom((1.0, 0.0), waypoints=[(0.0, 0.0), (3.0, 0.0)], times=[0.0, 3.0])  # +x at 1 m/s
     env = D.EnvConfig(noise=QUIET)
     s = D.reset_with_motion(jax.random.PRNGKey(0), motion, env)
-    s, _, _ = D.step(s, jnp.zeros(2), env, env.loss_bounds())
+    s, _, _ = D.step(s, jnp.zeros(2), env)
     a = env.anchor_array
     for k in range(3):
         p = np.asarray(tag_position(motion, jnp.float32((k + 1) / 3 * 0.1)))
         assert float(s.history[0][k]) == pytest.approx(np.linalg.norm(p - a[k]), abs=1e-6)
     together = D.EnvConfig(noise=RealisticNoise(**{**QUIET.__dict__, "sequential": False}))
     s = D.reset_with_motion(jax.random.PRNGKey(0), motion, together)
-    s, _, _ = D.step(s, jnp.zeros(2), together, together.loss_bounds())
+    s, _, _ = D.step(s, jnp.zeros(2), together)
     np.testing.assert_allclose(np.asarray(s.history[0]), np.linalg.norm(np.asarray(s.tag) - a, axis=1), atol=1e-6)
 
 
@@ -108,7 +107,7 @@ def test_offsets_are_constant_over_an_episode_and_fresh_per_episode():
     env = D.EnvConfig(noise="realistic")
     s1, s2 = D.reset(jax.random.PRNGKey(0), env), D.reset(jax.random.PRNGKey(1), env)
     assert not np.allclose(np.asarray(s1.offsets), np.asarray(s2.offsets))
-    s, _, _ = D.step(s1, jnp.zeros(2), env, env.loss_bounds())
+    s, _, _ = D.step(s1, jnp.zeros(2), env)
     np.testing.assert_array_equal(np.asarray(s.offsets), np.asarray(s1.offsets))
 
 
@@ -125,30 +124,29 @@ def test_evaluation_takes_the_model_by_name():
 def test_ideal_actuation_is_the_unicycle_and_realistic_adds_latency_lag_and_slip():
     ideal = D.EnvConfig()
     s = D.reset(jax.random.PRNGKey(0), ideal)
-    s1, _, _ = D.step(s, jnp.array([1.0, 0.5]), ideal, ideal.loss_bounds())
+    s1, _, _ = D.step(s, jnp.array([1.0, 0.5]), ideal)
     np.testing.assert_array_equal(np.asarray(s1.pose), np.asarray(D.unicycle(s.pose, jnp.array([1.0, 0.5]), ideal)))
 
     act = D.Actuation(latency=1)
     env = D.EnvConfig(actuation=act)
     s = D.reset(jax.random.PRNGKey(0), env)
-    s1, _, _ = D.step(s, jnp.array([1.0, 0.0]), env, env.loss_bounds())
+    s1, _, _ = D.step(s, jnp.array([1.0, 0.0]), env)
     assert float(s1.pose[0]) == 0.0  # executed one period late
-    s2, _, _ = D.step(s1, jnp.array([0.0, 0.0]), env, env.loss_bounds())
+    s2, _, _ = D.step(s1, jnp.array([0.0, 0.0]), env)
     assert float(s2.pose[0]) == pytest.approx(0.05)
 
     env = D.EnvConfig(actuation=D.Actuation(accel_max=1.0))
     s = D.reset(jax.random.PRNGKey(0), env)
     for k in range(1, 4):
-        s, _, _ = D.step(s, jnp.array([1.0, 0.0]), env, env.loss_bounds())
+        s, _, _ = D.step(s, jnp.array([1.0, 0.0]), env)
         assert float(s.velocity[0]) == pytest.approx(0.1 * k)  # 1 m/s² · 0.1 s per step
 
     env = D.EnvConfig(actuation=D.Actuation(lag=0.2))
-    s, _, _ = D.step(D.reset(jax.random.PRNGKey(0), env), jnp.array([1.0, 0.0]), env, env.loss_bounds())
+    s, _, _ = D.step(D.reset(jax.random.PRNGKey(0), env), jnp.array([1.0, 0.0]), env)
     assert float(s.velocity[0]) == pytest.approx(0.5 * (1 - np.exp(-0.5)), rel=1e-5)
 
     env = D.EnvConfig(actuation=D.Actuation(slip=0.05))
-    b = env.loss_bounds()
-    step = jax.jit(lambda s: D.step(s, jnp.array([1.0, 0.0]), env, b)[0])
+    step = jax.jit(lambda s: D.step(s, jnp.array([1.0, 0.0]), env)[0])
     moves = []
     for k in range(300):
         s0 = D.reset(jax.random.PRNGKey(k), env)
@@ -181,7 +179,7 @@ def test_randomized_noise_draws_numbers_per_episode_within_bounds():
     varied = hi > lo
     assert np.all(vecs[:, varied].std(0) > 0.2 * (hi - lo)[varied])  # spread over the range, not stuck
     s = D.reset(jax.random.PRNGKey(0), env)
-    s2, _, _ = D.step(s, jnp.zeros(2), env, env.loss_bounds())
+    s2, _, _ = D.step(s, jnp.zeros(2), env)
     np.testing.assert_array_equal(np.asarray(s2.episode_noise), np.asarray(s.episode_noise))  # constant within an episode
     assert np.all(np.isfinite(np.asarray(s2.history)))
     with pytest.raises(ValueError, match="low <= high"):

@@ -1,0 +1,111 @@
+"""How low can any controller's error go? The per-step NLLS error with the tag held still at
+each relative position, under a ranging model.
+
+    python -m experiments.placement_bound [--noise paper realistic] [--realizations 200] [--out DIR]
+
+A controller only chooses where the tag sits relative to the AnchorBot; if it kept the tag
+exactly at one point p of the body frame for the whole episode (a perfect tracker), every step
+would see the ranging model at p. So the smallest MLE over p is a floor for every method that
+estimates with the per-step NLLS, learned or geometric: this script measures it on a grid in
+front of the robot, through the evaluation's own rollout (offsets per episode, dropouts,
+shadowing, sequential ranging: everything but the robot's motion). Writes ``bound.csv`` (noise,
+x_m, y_m, mu_cm, …), ``bound.md`` (the floor, the error along the x axis) and ``bound.png``
+(the error map per model, with the collision disk).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+from jaxuwb import evaluation, fileio, plots
+from jaxuwb.ranging import NOISE_MODELS
+from jaxuwb.scenarios import custom
+
+XS = tuple(float(v) + 0.0 for v in np.round(np.arange(0.40, 1.501, 0.05), 2))
+YS = tuple(float(v) + 0.0 for v in np.round(np.arange(-0.40, 0.401, 0.10), 2))
+COLUMNS = ("noise", "x_m", "y_m", "mu_cm", "sigma_cm", "median_cm", "p95_cm", "nonconverged_fraction")
+#: every relative position is held for this long (s): enough steps for the statistics
+DURATION_S = 10.0
+
+
+def run(noises: list[str], n_realizations: int, seed: int = 0, log=print) -> list[dict]:
+    """Every (noise model, grid point) → a row of COLUMNS; each point is one motion (the tag still there)."""
+    points = [(x, y) for x in XS for y in YS if np.hypot(x, y) >= 0.40]
+    motions = [custom(origin=p, duration=DURATION_S) for p in points]
+    rows, t0 = [], time.perf_counter()
+    for noise in noises:
+        r = evaluation.rollout_cells(evaluation.controller("SUL-IS", noise), motions, n_realizations, seed, DURATION_S)
+        err, col, conv = np.asarray(r.error), np.asarray(r.collision), np.asarray(r.converged)
+        for j, (x, y) in enumerate(points):
+            st = evaluation.CellStats.of(err[j], col[j], conv[j])
+            rows.append(dict(noise=noise, x_m=x, y_m=y, mu_cm=st.mu_cm, sigma_cm=st.sigma_cm, median_cm=st.median_cm, p95_cm=st.p95_cm,
+                             nonconverged_fraction=st.nonconverged_fraction))
+        log(f"[{time.perf_counter() - t0:5.0f} s] {noise}: {len(points)} positions × {n_realizations} realizations")
+    return rows
+
+
+def markdown(rows: list[dict], noises: list[str]) -> str:
+    lines = ["## The floor: MLE (cm) with the tag held still at a relative position (per-step NLLS)", "",
+             "| noise | lowest MLE | at (x, y) m | on the x axis: " + " | ".join(f"{x:.2f}" for x in XS[::2]) + " |",
+             "|---|---:|---|" + "---:|" * len(XS[::2])]
+    for noise in noises:
+        mine = [r for r in rows if r["noise"] == noise]
+        best = min(mine, key=lambda r: r["mu_cm"])
+        axis = {r["x_m"]: r["mu_cm"] for r in mine if r["y_m"] == 0.0}
+        lines.append(f"| {noise} | **{best['mu_cm']:.1f}** | ({best['x_m']:.2f}, {best['y_m']:.2f}) | "
+                     + " | ".join(f"{axis[x]:.1f}" for x in XS[::2]) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def figure(rows: list[dict], noises: list[str]):
+    fig, axes = plots.plt.subplots(1, len(noises), figsize=(5.2 * len(noises), 3.6), constrained_layout=True, squeeze=False)
+    for ax, noise in zip(axes[0], noises):
+        grid = np.full((len(YS), len(XS)), np.nan)
+        for r in rows:
+            if r["noise"] == noise:
+                grid[YS.index(r["y_m"]), XS.index(r["x_m"])] = r["mu_cm"]
+        im = ax.imshow(grid, origin="lower", aspect="equal", cmap="viridis",
+                       extent=(XS[0] - 0.025, XS[-1] + 0.025, YS[0] - 0.05, YS[-1] + 0.05))
+        fig.colorbar(im, ax=ax, label="MLE (cm)", format="%.0f")
+        t = np.linspace(-np.pi / 3, np.pi / 3, 100)
+        ax.plot(0.35 * np.cos(t), 0.35 * np.sin(t), "r--", lw=1, label="collision distance")
+        ax.set_xlim(XS[0] - 0.1, XS[-1] + 0.025)
+        ax.set_title(f"{noise} ranging: tag held still")
+        ax.set_xlabel("x in the AnchorBot frame (m)")
+        ax.set_ylabel("y (m)")
+        ax.legend(fontsize=8, loc="upper right")
+    return fig
+
+
+def main(argv: list[str] | None = None) -> Path:
+    ap = argparse.ArgumentParser(prog="python -m experiments.placement_bound", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--noise", nargs="+", default=["paper", "realistic"], choices=list(NOISE_MODELS),
+                    help="ranging models (default: %(default)s)")
+    ap.add_argument("--realizations", type=int, default=200, help="realizations per position (default: %(default)s)")
+    ap.add_argument("--seed", type=int, default=0, help="noise seed (default: %(default)s)")
+    ap.add_argument("--out", type=Path, default=Path("placement-bound"), help="output directory, new unless --overwrite (default: %(default)s)")
+    ap.add_argument("--overwrite", action="store_true", help="replace the results already in --out")
+    args = ap.parse_args(argv)
+    if not 1 <= args.realizations <= 2000:
+        ap.error("--realizations must be in [1, 2000]")
+    try:
+        with fileio.claim_dir(args.out, overwrite=args.overwrite):
+            t0 = time.perf_counter()
+            rows = run(args.noise, args.realizations, args.seed)
+            fileio.write_text(args.out / "bound.csv", fileio.csv_text(rows, COLUMNS, ".4f"))
+            md = markdown(rows, args.noise) + f"\n{len(rows)} positions × {args.realizations} realizations of {DURATION_S:g} s in {time.perf_counter() - t0:.0f} s.\n"
+            fileio.write_text(args.out / "bound.md", md)
+            plots.save(figure(rows, args.noise), args.out / "bound.png", dpi=110)
+            print("\n" + md)
+    except fileio.RunDirError as e:
+        ap.error(str(e))
+    return args.out
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,86 @@
+"""The environment's numbers as a pytree (gymnax ``EnvParams`` style).
+
+An :class:`~jaxuwb.dynamics.EnvConfig` mixes two kinds of setting:
+
+- *structure* — anchor layout (N and positions), history H, episode length, which ranging
+  model (paper, with or without NLOS; realistic or randomised, sequential or not) and whether
+  the robot's actuation is ideal. Changing it changes the program: it stays static;
+- *numbers* — control limits, t_s, reward weights and ℓ's bounds, every ranging and actuation
+  parameter. :meth:`EnvConfig.params` gives them as an :class:`EnvParams` of float32 arrays,
+  which the dynamics read and jitted code takes as an ordinary (traced) argument.
+
+So one compiled rollout serves every config of one structure (``EnvConfig.skeleton()``), a
+sweep can ``vmap`` over a batch of params, and a domain-randomised env can draw them per
+episode. Units: metres, seconds, radians; probabilities in [0, 1].
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Union
+
+import jax
+import jax.numpy as jnp
+
+from jaxuwb.ranging import EpisodeNoise, PaperNoiseParams, RandomizedParams
+
+NoiseParams = Union[PaperNoiseParams, EpisodeNoise, RandomizedParams]
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class LossArrays:
+    """ℓ's weights as traced arrays: ``alpha``, ``c1`` (dimensionless), ``k1`` (1/m)."""
+
+    alpha: jax.Array
+    c1: jax.Array
+    k1: jax.Array
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class ActuationParams:
+    """:class:`~jaxuwb.dynamics.Actuation`'s numbers in the form one step uses: ``gain`` =
+    1 − e^(−t_s/lag) (1 without lag), ``dv_max`` / ``dw_max`` the largest change of v (m/s) and
+    ω (rad/s) in one step (inf without a limit), ``slip`` (dimensionless) and ``latency``
+    (0 or 1 steps, as a float)."""
+
+    gain: jax.Array
+    dv_max: jax.Array
+    dw_max: jax.Array
+    slip: jax.Array
+    latency: jax.Array
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class EnvParams:
+    """Every number the dynamics use (float32 scalars unless noted).
+
+    t_s (s) · v_max (m/s) · omega_max (rad/s) · k_u, k_c (reward weights) · d_m (m) ·
+    reward_power · loss (ℓ's weights) · ell_min, ell_max (ℓ's bounds on the admissible region) ·
+    noise (the ranging model's numbers) · actuation (the robot's).
+    """
+
+    t_s: jax.Array
+    v_max: jax.Array
+    omega_max: jax.Array
+    k_u: jax.Array
+    k_c: jax.Array
+    d_m: jax.Array
+    reward_power: jax.Array
+    loss: LossArrays
+    ell_min: jax.Array
+    ell_max: jax.Array
+    noise: NoiseParams
+    actuation: ActuationParams
+
+    def replace(self, **changes) -> "EnvParams":
+        """A copy with ``changes`` (arrays or floats) — for sweeps."""
+        return dataclasses.replace(self, **{k: jnp.asarray(v, jnp.float32) if not hasattr(v, "__dataclass_fields__") else v
+                                            for k, v in changes.items()})
+
+
+def stack(params: list[EnvParams]) -> EnvParams:
+    """A batch of params (one structure) → one EnvParams with a leading axis, for ``vmap``."""
+    return jax.tree.map(lambda *xs: jnp.stack(xs), *params)

@@ -1,0 +1,115 @@
+"""The environment's numbers as a traced pytree: skeletons, sweeps, one program per structure."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from jaxuwb import dynamics as D
+from jaxuwb import evaluation, params
+from jaxuwb.ranging import RandomizedNoise, RangeNoise, RealisticNoise
+from jaxuwb.scenarios import scenario
+
+
+def test_skeleton_keeps_structure_and_drops_numbers():
+    a = D.EnvConfig(v_max=0.3, noise=RangeNoise(sigma=0.02), actuation=D.Actuation(lag=0.2)).with_reward("aligned")
+    b = D.EnvConfig(v_max=0.7, k_u=0.3, noise=RangeNoise(sigma=0.2), actuation=D.Actuation(slip=0.1, latency=1))
+    assert a.skeleton() == b.skeleton() and hash(a.skeleton()) == hash(b.skeleton())
+    assert a.skeleton().v_max is None and a.skeleton().loss is None
+    for other in (D.EnvConfig(noise=RangeNoise(nlos_prob=0.1)), D.EnvConfig(noise="realistic"), D.EnvConfig(noise="randomized"),
+                  D.EnvConfig(history=5), D.EnvConfig(anchors="EQ"), D.EnvConfig(noise=RealisticNoise(sequential=False))):
+        assert other.skeleton() != D.EnvConfig().skeleton()
+    assert D.EnvConfig(actuation=D.Actuation()).skeleton() != b.skeleton()  # ideal is structure
+    assert D.EnvConfig(noise=RangeNoise(nlos_prob=0.1)).skeleton() == D.EnvConfig(noise=RangeNoise(nlos_prob=0.4)).skeleton()
+
+
+def test_params_are_float32_leaves():
+    for cfg in (D.EnvConfig(), D.EnvConfig(noise="realistic", actuation="realistic"), D.EnvConfig(noise="randomized")):
+        leaves = jax.tree.leaves(cfg.params())
+        assert leaves and all(np.asarray(x).dtype == np.float32 and np.ndim(x) == 0 for x in leaves)
+    p = D.EnvConfig(actuation=D.Actuation(lag=0.1, accel_max=2.0)).params().actuation
+    assert float(p.gain) == pytest.approx(1 - np.exp(-1.0)) and float(p.dv_max) == pytest.approx(0.2) and np.isinf(p.dw_max)
+
+
+def test_step_rejects_loss_bounds_for_params():
+    env = D.EnvConfig()
+    s = D.reset(jax.random.PRNGKey(0), env)
+    with pytest.raises(ValueError, match="EnvParams"):
+        D.step(s, jnp.zeros(2), env, env.loss_bounds())
+
+
+_NOISES = st.sampled_from(["paper", "nlos", "realistic", "randomized"])
+
+
+def _config(kind, sigma, v_max, k_u, lag, slip, latency):
+    noise = {"paper": RangeNoise(sigma=sigma), "nlos": RangeNoise(sigma=sigma, nlos_prob=0.3, nlos_bias=0.2),
+             "realistic": RealisticNoise(sigma=sigma, dropout_prob=0.2, outlier_prob=0.1),
+             "randomized": RandomizedNoise(high=RealisticNoise(sigma=sigma + 0.1, dropout_prob=0.1))}[kind]
+    return D.EnvConfig(noise=noise, v_max=v_max, k_u=k_u, actuation=D.Actuation(lag=lag, slip=slip, latency=latency)).with_reward("aligned")
+
+
+@settings(max_examples=12, deadline=None)
+@given(kind=_NOISES, sigma=st.floats(0.0, 0.3), v_max=st.floats(0.1, 1.0), k_u=st.floats(0.0, 1.0), lag=st.floats(0.0, 0.5),
+       slip=st.floats(0.0, 0.1), latency=st.integers(0, 1), seed=st.integers(0, 2**31 - 1))
+def test_skeleton_with_params_is_the_config(kind, sigma, v_max, k_u, lag, slip, latency, seed):
+    """Every number reaches the dynamics through params: the skeleton (whose numbers are None or
+    canonical) plus params steps exactly as the full config does."""
+    cfg = _config(kind, sigma, v_max, k_u, lag, slip, latency)
+    sk, p = cfg.skeleton(), cfg.params()
+    s_full = s_sk = D.reset(jax.random.PRNGKey(seed), cfg)
+    np.testing.assert_array_equal(np.asarray(D.reset(jax.random.PRNGKey(seed), sk, p).history), np.asarray(s_full.history))
+    for i in range(4):
+        a = jnp.array([np.sin(i + seed % 7), np.cos(2.0 * i)], jnp.float32)
+        s_full, r1, c1 = D.step(s_full, a, cfg)
+        s_sk, r2, c2 = D.step(s_sk, a, sk, p)
+        for x, y in zip(jax.tree.leaves((s_full, r1, c1)), jax.tree.leaves((s_sk, r2, c2))):
+            np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+
+
+def test_one_program_serves_every_number():
+    """Changing σ, NLOS rates, limits or weights reuses the compiled rollout; only a new structure compiles."""
+    motions = [scenario("circle", 0.85)]
+    ctrl = evaluation.controller("SUL-IS")
+    evaluation.rollout_cells(ctrl, motions, 4, duration=1.0)
+    before = evaluation._rollout._cache_size()
+    for noise in (RangeNoise(sigma=0.1), RangeNoise(sigma=0.01)):
+        evaluation.rollout_cells(evaluation.controller("SUL-IS", noise), motions, 4, duration=1.0)
+    assert evaluation._rollout._cache_size() == before
+    evaluation.rollout_cells(evaluation.controller("SUL-IS", RangeNoise(nlos_prob=0.1)), motions, 4, duration=1.0)
+    assert evaluation._rollout._cache_size() == before + 1  # NLOS draws more uniforms: a new structure
+
+
+def test_batched_sweep_matches_one_at_a_time():
+    """A σ sweep in one program (params batched along the realizations) equals separate runs, and
+    the error grows with σ."""
+    ctrl = evaluation.controller("AUL-IS")
+    sigmas = [0.02, 0.05, 0.1]
+    cfgs = [dataclasses.replace(ctrl.env, noise=RangeNoise(sigma=s)) for s in sigmas]
+    n = 16
+    keys = jax.random.split(jax.random.PRNGKey(1), n)
+    motion = scenario("line", 0.85, 5.0)
+    batch = jax.tree.map(lambda x: jnp.repeat(x[None], n * len(sigmas), axis=0), motion)
+    sweep = params.stack([c.params() for c in cfgs for _ in range(n)])
+    r = evaluation.rollout_batch(ctrl, batch, jnp.tile(keys, (len(sigmas), 1)), 5.0, env_params=sweep)
+    err = np.asarray(r.error).reshape(len(sigmas), n, -1)
+    for i, c in enumerate(cfgs):
+        one = evaluation.rollout_batch(ctrl._replace(env=c), jax.tree.map(lambda x: x[:n], batch), keys, 5.0)
+        np.testing.assert_allclose(err[i], np.asarray(one.error), atol=1e-5)
+    means = err.mean(axis=(1, 2))
+    assert means[0] < means[1] < means[2]
+
+
+def test_sweep_params_are_checked():
+    ctrl = evaluation.controller("SUL-IS")
+    motion = jax.tree.map(lambda x: x[None], scenario("front", 0.85, 1.0))
+    keys = jax.random.split(jax.random.PRNGKey(0), 1)
+    with pytest.raises(ValueError, match="structure"):
+        evaluation.rollout_batch(ctrl, motion, keys, 1.0, env_params=D.EnvConfig(noise="realistic").params())
+    with pytest.raises(ValueError, match="EnvParams"):
+        evaluation.rollout_batch(ctrl, motion, keys, 1.0, env_params={"sigma": 0.1})
+    with pytest.raises(ValueError, match="entries"):
+        evaluation.rollout_batch(ctrl, motion, keys, 1.0, env_params=params.stack([ctrl.env.params()] * 3))
