@@ -50,7 +50,9 @@ def numpy_nlls(ranges: np.ndarray, anchors: np.ndarray, iterations: int = 8, dam
     return p
 
 
-def numpy_nlls_components(ranges: np.ndarray, anchors: np.ndarray, iterations: int = 8, damping: float = 1e-4) -> np.ndarray:
+def numpy_nlls_components(
+    ranges: np.ndarray, anchors: np.ndarray, iterations: int = 8, damping: float = 1e-4
+) -> np.ndarray:
     """The same solver hand-scalarised for numpy: one 1-D array per coordinate, no (K, N, 2) temporaries.
 
     About 7× faster than :func:`numpy_nlls` here: the strongest numpy version we could write.

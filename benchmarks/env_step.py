@@ -59,13 +59,20 @@ def main(argv: list[str] | None = None) -> dict:
     args = ap.parse_args(argv)
 
     base = UWBEnv()
-    print(f"jax {jax.__version__}, {len(jax.devices())} {jax.devices()[0].platform} device(s); {args.steps} steps per scan")
+    print(
+        f"jax {jax.__version__}, {len(jax.devices())} {jax.devices()[0].platform} device(s); {args.steps} steps per "
+        "scan"
+    )
     loop = python_loop_rate(base, args.loop_steps)
     print(f"baseline: 1 env, jitted step from a Python loop: {loop:,.0f} steps/s\n")
     print(f"{'envs':>6}{'wrapped (SAC) steps/s':>24}{'bare vmapped steps/s':>24}{'wrapped vs loop':>18}")
     out = {"python_loop": loop}
     for n in args.envs:
-        wrapped = args.steps * n / best_time(scan_rollout(wrap_for_training(base), n, args.steps), jax.random.PRNGKey(0), warmup=True)
+        wrapped = (
+            args.steps
+            * n
+            / best_time(scan_rollout(wrap_for_training(base), n, args.steps), jax.random.PRNGKey(0), warmup=True)
+        )
         bare_env = _BareVmap(base)
         bare = args.steps * n / best_time(scan_rollout(bare_env, n, args.steps), jax.random.PRNGKey(0), warmup=True)
         out[n] = {"wrapped": wrapped, "bare": bare}

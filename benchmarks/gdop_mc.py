@@ -48,7 +48,9 @@ def main(argv: list[str] | None = None) -> dict:
     a = ju.anchors.IS
     pts = grid_points(args.grid)
     n = len(pts) * args.samples
-    print(f"grid {args.grid}×{args.grid} minus collision disk = {len(pts)} points × {args.samples} draws = {n:,} solves")
+    print(
+        f"grid {args.grid}×{args.grid} minus collision disk = {len(pts)} points × {args.samples} draws = {n:,} solves"
+    )
     print(f"jax {jax.__version__}, {len(jax.devices())} {jax.devices()[0].platform} device(s), {os.cpu_count()} cores")
 
     key = jax.random.key(0)

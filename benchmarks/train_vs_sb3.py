@@ -4,7 +4,8 @@
     python -m benchmarks.train_vs_sb3 [--threshold 270] [--seeds 0,1,2,3,4] [--max-minutes 20]
 
 Both train on the same environment (``UWBEnv``, default ``EnvConfig``): jaxuwb with its
-default preset's hyperparameters on the paper reward (in runs of ``--jaxuwb-steps`` env steps); SB3 with the paper's settings (3×256 ReLU, Adam 3e-4, γ 0.99, batch 256,
+default preset's hyperparameters on the paper reward (in runs of ``--jaxuwb-steps`` env steps);
+SB3 with the paper's settings (3×256 ReLU, Adam 3e-4, γ 0.99, batch 256,
 one update per env step) on ``UWBEnv`` exposed as a gymnasium env (one env, jitted step).
 Both use the same asymmetric actor-critic: SB3's policy is given slicing feature
 extractors, so its actor reads only the 30 ranges and its critics only the privileged
@@ -120,8 +121,18 @@ def sb3_time_to_threshold(threshold: float, max_seconds: float, eval_every: int,
             return ret < threshold and time.perf_counter() - t0 < max_seconds
 
     policy_cls = asymmetric_sac_policy(env.env.config.actor_observation_size)
-    model = SAC(policy_cls, env, learning_rate=3e-4, gamma=0.99, batch_size=256, buffer_size=1_000_000, learning_starts=1000,
-                policy_kwargs=dict(net_arch=[256, 256, 256], share_features_extractor=False), seed=seed, verbose=0)
+    model = SAC(
+        policy_cls,
+        env,
+        learning_rate=3e-4,
+        gamma=0.99,
+        batch_size=256,
+        buffer_size=1_000_000,
+        learning_starts=1000,
+        policy_kwargs=dict(net_arch=[256, 256, 256], share_features_extractor=False),
+        seed=seed,
+        verbose=0,
+    )
     assert model.actor.features_extractor.hi == env.env.config.actor_observation_size  # the split is in place
     model.learn(total_timesteps=10**9, callback=Stop())
     hit = [(s, t) for s, t, r in log if r >= threshold]
@@ -131,7 +142,9 @@ def sb3_time_to_threshold(threshold: float, max_seconds: float, eval_every: int,
 def jaxuwb_time_to_threshold(threshold: float, seed: int, steps: int, eval_every: int):
     # the default preset's hyperparameters on the paper reward (the default EnvConfig SB3 trains on);
     # only the run length and the evaluation interval differ
-    cfg = dataclasses.replace(TrainConfig.preset("default", reward="paper"), num_timesteps=steps, num_evals=steps // eval_every, seed=seed)
+    cfg = dataclasses.replace(
+        TrainConfig.preset("default", reward="paper"), num_timesteps=steps, num_evals=steps // eval_every, seed=seed
+    )
     log: list[tuple[int, float, float]] = []
 
     def progress(step, seconds, m):
@@ -161,14 +174,21 @@ def main(argv: list[str] | None = None) -> dict:
     import torch
 
     seeds = [int(s) for s in args.seeds.split(",")]
-    print(f"threshold: eval return {args.threshold}; torch {torch.__version__} with {torch.get_num_threads()} threads; jax {jax.__version__}; seeds {seeds}")
+    print(
+        f"threshold: eval return {args.threshold}; torch {torch.__version__} with {torch.get_num_threads()} threads; "
+        f"jax {jax.__version__}; seeds {seeds}"
+    )
     rows = []
     for seed in seeds:
         # every run in a fresh interpreter: nothing compiled or cached by an earlier run helps it
         print(f"seed {seed}: jaxuwb (Brax SAC, default preset)", flush=True)
-        ours, _, ours_total = _fresh_process(jaxuwb_time_to_threshold, args.threshold, seed, args.jaxuwb_steps, args.eval_every)
+        ours, _, ours_total = _fresh_process(
+            jaxuwb_time_to_threshold, args.threshold, seed, args.jaxuwb_steps, args.eval_every
+        )
         print(f"seed {seed}: Stable-Baselines3 SAC (paper settings)", flush=True)
-        theirs, _, theirs_total = _fresh_process(sb3_time_to_threshold, args.threshold, 60 * args.max_minutes, args.eval_every, args.eval_episodes, seed)
+        theirs, _, theirs_total = _fresh_process(
+            sb3_time_to_threshold, args.threshold, 60 * args.max_minutes, args.eval_every, args.eval_episodes, seed
+        )
         rows.append((seed, ours, ours_total, theirs, theirs_total))
 
     def cell(hit, total):
@@ -184,8 +204,12 @@ def main(argv: list[str] | None = None) -> dict:
     t_ours = [r[1][1] for r in rows if r[1]]
     t_theirs = [r[3][1] if r[3] else r[4] for r in rows]
     if len(t_ours) == len(rows):
-        print(f"median wall-clock to {args.threshold:g}: jaxuwb {np.median(t_ours):.1f} s, SB3 {np.median(t_theirs):.1f} s "
-              f"→ jaxuwb is {np.median(t_theirs) / np.median(t_ours):.1f}× faster (per-seed ratios {', '.join(f'{r:.1f}' for r in ratios)})")
+        print(
+            f"median wall-clock to {args.threshold:g}: jaxuwb {np.median(t_ours):.1f} s, SB3 "
+            f"{np.median(t_theirs):.1f} s "
+            f"→ jaxuwb is {np.median(t_theirs) / np.median(t_ours):.1f}× faster (per-seed ratios "
+            f"{', '.join(f'{r:.1f}' for r in ratios)})"
+        )
     else:
         print("jaxuwb did not reach the threshold in every run")
     return {"rows": rows, "ratios": ratios}

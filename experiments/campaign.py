@@ -24,8 +24,18 @@ from jaxuwb import evaluation, fileio, plots
 from jaxuwb.scenarios import HELDOUT_SCENARIOS, MAX_DISTANCE, SCENARIOS, STATIC_SCENARIOS, scenario
 
 DISTANCES_CM = tuple(round(100 * d) for d in evaluation.DISTANCES_M)
-COLUMNS = ("method", "scenario", "distance_cm", "mu_cm", "sigma_cm", "median_cm", "p95_cm", "n_realizations",
-           "collision_fraction", "nonconverged_fraction")
+COLUMNS = (
+    "method",
+    "scenario",
+    "distance_cm",
+    "mu_cm",
+    "sigma_cm",
+    "median_cm",
+    "p95_cm",
+    "n_realizations",
+    "collision_fraction",
+    "nonconverged_fraction",
+)
 #: active method → its static twin
 TWINS = {"AUL-IS": "SUL-IS", "AUL-EQ": "SUL-EQ", "GEO-IS": "SUL-IS", "AUL-IS-robust": "SUL-IS"}
 
@@ -40,8 +50,10 @@ def parse_distances(values, d_m_cm: float = 35.0) -> list[float]:
         except ValueError:
             raise ValueError(f"distances are numbers of cm, got {v!r}") from None
         if not (np.isfinite(d) and d_m_cm < d <= 100 * MAX_DISTANCE):
-            raise ValueError(f"distances are cm in ({d_m_cm:g}, {100 * MAX_DISTANCE:g}] — outside the {d_m_cm:g} cm collision "
-                             f"disk (metres given as cm would spawn the tag inside the robot), got {v!r}")
+            raise ValueError(
+                f"distances are cm in ({d_m_cm:g}, {100 * MAX_DISTANCE:g}] — outside the {d_m_cm:g} cm collision "
+                f"disk (metres given as cm would spawn the tag inside the robot), got {v!r}"
+            )
         out.append(d)
     return out
 
@@ -61,7 +73,15 @@ def run_cells(methods, distances_cm, n_realizations, seed=0, log=print, scenario
             err, col, conv = np.asarray(r.error), np.asarray(r.collision), np.asarray(r.converged)
             for i, d in enumerate(distances_cm):
                 stats = evaluation.CellStats.of(err[i], col[i], conv[i])
-                rows.append(dict(method=m, scenario=name, distance_cm=d, n_realizations=n_realizations, **dataclasses.asdict(stats)))
+                rows.append(
+                    dict(
+                        method=m,
+                        scenario=name,
+                        distance_cm=d,
+                        n_realizations=n_realizations,
+                        **dataclasses.asdict(stats),
+                    )
+                )
             done += 1
             el = time.perf_counter() - t0
             log(f"[{el:6.1f} s] {m:7s} {name:7s} done ({done}/{total}, ETA {el / done * (total - done):5.0f} s)")
@@ -93,20 +113,34 @@ def markdown(rows, methods, distances_cm) -> str:
             lines.append(f"| {d:g} | {m} | " + " | ".join(parts) + " |")
     pairs = [(a, s) for a, s in TWINS.items() if a in methods and s in methods]
     if pairs:
-        lines += ["", "## Error reduction of each active method over its static twin (%)", "", "| D (cm) | method | " + " | ".join(scen) + " |", "|---|---|" + "---:|" * len(scen)]
+        lines += [
+            "",
+            "## Error reduction of each active method over its static twin (%)",
+            "",
+            "| D (cm) | method | " + " | ".join(scen) + " |",
+            "|---|---|" + "---:|" * len(scen),
+        ]
         for d in distances_cm:
             for a, st in pairs:
                 red = [100 * (1 - cell[(a, s, d)]["mu_cm"] / cell[(st, s, d)]["mu_cm"]) for s in scen]
                 lines.append(f"| {d:g} | {a} vs {st} | " + " | ".join(f"{v:.0f}" for v in red) + " |")
-    lines += ["", "## Fraction of steps in collision (‖p_t‖ < 35 cm), the largest over the distances run", "",
-              "| method | " + " | ".join(scen) + " |", "|---|" + "---:|" * len(scen)]
+    lines += [
+        "",
+        "## Fraction of steps in collision (‖p_t‖ < 35 cm), the largest over the distances run",
+        "",
+        "| method | " + " | ".join(scen) + " |",
+        "|---|" + "---:|" * len(scen),
+    ]
     for m in methods:
         worst = [max(cell[(m, s, d)]["collision_fraction"] for d in distances_cm) for s in scen]
         lines.append(f"| {m} | " + " | ".join(f"{v:.4f}" for v in worst) + " |")
     coll = max(r["collision_fraction"] for r in rows)
     nonconv = max(r["nonconverged_fraction"] for r in rows)
-    lines += ["", f"Largest fraction of steps in collision over all cells: {coll:.4f}.",
-              f"Largest fraction of NLLS fixes flagged not converged over all cells: {nonconv:.4f}."]
+    lines += [
+        "",
+        f"Largest fraction of steps in collision over all cells: {coll:.4f}.",
+        f"Largest fraction of NLLS fixes flagged not converged over all cells: {nonconv:.4f}.",
+    ]
     return "\n".join(lines) + "\n"
 
 
@@ -122,7 +156,14 @@ def figures(rows, methods, distances_cm, out: Path, seed: int = 0, noise="paper"
             for m in traj_methods:
                 ctrl = evaluation.controller(m, noise)
                 r = evaluation.rollout(ctrl, scenario(name, d85 / 100), 1, seed)
-                panels.append((f"{m} — {name}, {d85:g} cm", np.asarray(r.tag[0]), np.asarray(r.estimate[0]), np.asarray(r.pose[0])))
+                panels.append(
+                    (
+                        f"{m} — {name}, {d85:g} cm",
+                        np.asarray(r.tag[0]),
+                        np.asarray(r.estimate[0]),
+                        np.asarray(r.pose[0]),
+                    )
+                )
                 layouts.append(ctrl.env.anchor_array)
         fig = plots.trajectories_figure(panels, ju.gdop, layouts)
         paths.append(out / "trajectories.png")
@@ -137,7 +178,13 @@ def figures(rows, methods, distances_cm, out: Path, seed: int = 0, noise="paper"
     paths.append(out / "error_over_time.png")
     plots.save(fig, paths[-1], dpi=110)
     cell = {(r["method"], r["scenario"], r["distance_cm"]): r["mu_cm"] for r in rows}
-    red = {f"{a} vs {s}": {sc: float(np.mean([100 * (1 - cell[(a, sc, d)] / cell[(s, sc, d)]) for d in distances_cm])) for sc in scen} for a, s in TWINS.items() if a in methods and s in methods}
+    red = {
+        f"{a} vs {s}": {
+            sc: float(np.mean([100 * (1 - cell[(a, sc, d)] / cell[(s, sc, d)]) for d in distances_cm])) for sc in scen
+        }
+        for a, s in TWINS.items()
+        if a in methods and s in methods
+    }
     if red:
         fig = plots.reduction_figure(red, "Error reduction over the static twin, mean over spawn distances")
         paths.append(out / "reduction.png")
@@ -146,18 +193,45 @@ def figures(rows, methods, distances_cm, out: Path, seed: int = 0, noise="paper"
 
 
 def main(argv: list[str] | None = None) -> Path:
-    ap = argparse.ArgumentParser(prog="python -m experiments.campaign", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        prog="python -m experiments.campaign", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("--realizations", type=int, default=1000, help="noisy realizations per cell (default: %(default)s)")
-    ap.add_argument("--out", type=Path, default=Path("campaign"), help="output directory, new unless --overwrite (default: %(default)s)")
+    ap.add_argument(
+        "--out",
+        type=Path,
+        default=Path("campaign"),
+        help="output directory, new unless --overwrite (default: %(default)s)",
+    )
     ap.add_argument("--overwrite", action="store_true", help="replace the results already in --out (default: refuse)")
-    ap.add_argument("--methods", nargs="+", default=list(evaluation.METHODS),
-                    help="method names (any case) or policy checkpoints (default: %(default)s)")
-    ap.add_argument("--distances", nargs="+", default=[str(d) for d in DISTANCES_CM], help="spawn distances in cm (default: %(default)s)")
-    ap.add_argument("--scenarios", nargs="+", default=list(SCENARIOS), choices=list(SCENARIOS + HELDOUT_SCENARIOS),
-                    metavar="NAME", help="scenarios: the paper's and/or the held-out " + ", ".join(HELDOUT_SCENARIOS) + " (default: the paper's six)")
-    ap.add_argument("--noise", choices=["paper", "realistic", "randomized"], default="paper",
-                    help="ranging model every method is evaluated under (default: %(default)s)")
+    ap.add_argument(
+        "--methods",
+        nargs="+",
+        default=list(evaluation.METHODS),
+        help="method names (any case) or policy checkpoints (default: %(default)s)",
+    )
+    ap.add_argument(
+        "--distances",
+        nargs="+",
+        default=[str(d) for d in DISTANCES_CM],
+        help="spawn distances in cm (default: %(default)s)",
+    )
+    ap.add_argument(
+        "--scenarios",
+        nargs="+",
+        default=list(SCENARIOS),
+        choices=list(SCENARIOS + HELDOUT_SCENARIOS),
+        metavar="NAME",
+        help="scenarios: the paper's and/or the held-out "
+        + ", ".join(HELDOUT_SCENARIOS)
+        + " (default: the paper's six)",
+    )
+    ap.add_argument(
+        "--noise",
+        choices=["paper", "realistic", "randomized"],
+        default="paper",
+        help="ranging model every method is evaluated under (default: %(default)s)",
+    )
     ap.add_argument("--seed", type=int, default=0, help="noise seed (default: %(default)s)")
     ap.add_argument("--no-figures", action="store_true", help="write the tables only")
     args = ap.parse_args(argv)
@@ -184,8 +258,10 @@ def _campaign(methods: list[str], distances: list[float], args) -> None:
     table_s = time.perf_counter() - t0
     write_csv(rows, args.out / "results.csv")
     md = markdown(rows, methods, distances)
-    md += (f"\nRanging model: {args.noise}.\n"
-           f"\n{len(rows)} cells × {args.realizations} realizations in {table_s:.0f} s (wall-clock, compile included).\n")
+    md += (
+        f"\nRanging model: {args.noise}.\n"
+        f"\n{len(rows)} cells × {args.realizations} realizations in {table_s:.0f} s (wall-clock, compile included).\n"
+    )
     fileio.write_text(args.out / "results.md", md)
     print("\n" + md)
     if not args.no_figures:

@@ -40,9 +40,14 @@ def reward_band(env: EnvConfig, within: float, xs: np.ndarray) -> tuple[float, f
 
 
 def main(argv: list[str] | None = None) -> Path:
-    ap = argparse.ArgumentParser(prog="python -m experiments.choose_objective", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--episodes", type=int, default=256, help="training-distribution episodes per target (default: %(default)s)")
+    ap = argparse.ArgumentParser(
+        prog="python -m experiments.choose_objective",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    ap.add_argument(
+        "--episodes", type=int, default=256, help="training-distribution episodes per target (default: %(default)s)"
+    )
     ap.add_argument("--samples", type=int, default=20000, help="Monte-Carlo draws per point (default: %(default)s)")
     ap.add_argument("--out", type=Path, default=Path("out/objective"), help="output directory (default: %(default)s)")
     args = ap.parse_args(argv)
@@ -52,26 +57,53 @@ def main(argv: list[str] | None = None) -> Path:
     lines = ["# Choosing the aligned objective (IS layout)", ""]
     xs = np.round(np.arange(0.40, 1.001, 0.05), 2)
     mc = ju.monte_carlo_gdop(np.stack([xs, 0 * xs], -1), ju.anchors.IS, key=jax.random.key(0), n_samples=args.samples)
-    lines += ["## 1. Simulated NLLS error straight ahead (σ = 5 cm)", "", "| x (m) | " + " | ".join(f"{x:.2f}" for x in xs) + " |",
-              "|---|" + "---:|" * len(xs), "| MLE (cm) | " + " | ".join(f"{100 * v:.1f}" for v in np.asarray(mc.mle)) + " |", ""]
+    lines += [
+        "## 1. Simulated NLLS error straight ahead (σ = 5 cm)",
+        "",
+        "| x (m) | " + " | ".join(f"{x:.2f}" for x in xs) + " |",
+        "|---|" + "---:|" * len(xs),
+        "| MLE (cm) | " + " | ".join(f"{100 * v:.1f}" for v in np.asarray(mc.mle)) + " |",
+        "",
+    ]
 
     env = EnvConfig()
     chosen, trials = geometric.tune_target(env, n_episodes=args.episodes)
-    lines += [f"## 2. Hold distance: closest target kept ≥ 5 cm clear of d_m = {env.d_m} m ({args.episodes} training episodes)", "",
-              "| target x (m) | MLE (cm) | closest approach (m) | steps in collision |", "|---:|---:|---:|---:|"]
+    lines += [
+        f"## 2. Hold distance: closest target kept ≥ 5 cm clear of d_m = {env.d_m} m ({args.episodes} training "
+        "episodes)",
+        "",
+        "| target x (m) | MLE (cm) | closest approach (m) | steps in collision |",
+        "|---:|---:|---:|---:|",
+    ]
     lines += [f"| {t.x:.2f} | {t.mle_cm:.2f} | {t.closest_m:.3f} | {t.collision_fraction:.5f} |" for t in trials]
-    lines += ["", f"Chosen: **{chosen:.2f} m** (shipped constant: {ALIGNED_HOLD_DISTANCE:.2f} m; GEO-IS target: {geometric.TUNED_TARGET_X:.2f} m).", ""]
+    lines += [
+        "",
+        f"Chosen: **{chosen:.2f} m** (shipped constant: {ALIGNED_HOLD_DISTANCE:.2f} m; GEO-IS target: "
+        f"{geometric.TUNED_TARGET_X:.2f} m).",
+        "",
+    ]
 
     fine = np.round(np.arange(0.36, 3.0, 0.01), 2)
-    lines += ["## 3. α and reward flatness", "", "| reward | layout | α | r_max (m) | p | ℓ minimum at (m) | r_l within 1 % of max | within 5 % |",
-              "|---|---|---:|---:|---:|---:|---:|---:|"]
+    lines += [
+        "## 3. α and reward flatness",
+        "",
+        "| reward | layout | α | r_max (m) | p | ℓ minimum at (m) | r_l within 1 % of max | within 5 % |",
+        "|---|---|---:|---:|---:|---:|---:|---:|",
+    ]
     for name in ("paper", "aligned"):
         for layout in ("IS", "EQ"):
             e = EnvConfig(anchors=layout).with_reward(name)
             b1, b5 = reward_band(e, 0.01, fine), reward_band(e, 0.05, fine)
-            lines.append(f"| {name} | {layout} | {e.loss.alpha:.3f} | {e.r_max:g} | {e.reward_power:g} | {e.loss_bounds().argmin[0]:.2f} "
-                         f"| {b1[0]:.2f}–{b1[1]:.2f} | {b5[0]:.2f}–{b5[1]:.2f} |")
-    lines += ["", f"α for the chosen distance, solved: IS {alpha_for_minimum(ju.anchors.IS, chosen):.4f}, EQ {alpha_for_minimum(ju.anchors.EQ, chosen):.4f}."]
+            lines.append(
+                f"| {name} | {layout} | {e.loss.alpha:.3f} | {e.r_max:g} | {e.reward_power:g} | "
+                f"{e.loss_bounds().argmin[0]:.2f} "
+                f"| {b1[0]:.2f}–{b1[1]:.2f} | {b5[0]:.2f}–{b5[1]:.2f} |"
+            )
+    lines += [
+        "",
+        f"α for the chosen distance, solved: IS {alpha_for_minimum(ju.anchors.IS, chosen):.4f}, EQ "
+        f"{alpha_for_minimum(ju.anchors.EQ, chosen):.4f}.",
+    ]
     text = "\n".join(lines) + "\n"
     fileio.write_text(args.out / "objective.md", text)
     print(text)

@@ -22,10 +22,19 @@ RADII = (0.50, 0.74, 1.00)
 
 
 def main(argv: list[str] | None = None) -> dict[str, Path]:
-    ap = argparse.ArgumentParser(prog="python -m experiments.gdop_maps", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        prog="python -m experiments.gdop_maps",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     ap.add_argument("--out", type=Path, default=Path("figures"), help="output directory (default: %(default)s)")
     ap.add_argument("--maps", nargs="+", default=["IS", "EQ"], help="layouts to map (default: %(default)s)")
-    ap.add_argument("--layouts", nargs="+", default=["IS", "EQ", "RT", "SQ"], help="layouts for the bearing curves (default: %(default)s)")
+    ap.add_argument(
+        "--layouts",
+        nargs="+",
+        default=["IS", "EQ", "RT", "SQ"],
+        help="layouts for the bearing curves (default: %(default)s)",
+    )
     ap.add_argument("--extent", type=float, default=2.0, help="map half-width, metres (default: %(default)s)")
     ap.add_argument("--resolution", type=float, default=0.01, help="map grid step, metres (default: %(default)s)")
     ap.add_argument("--bearings", type=int, default=360, help="bearings per circle (default: %(default)s)")
@@ -33,7 +42,11 @@ def main(argv: list[str] | None = None) -> dict[str, Path]:
     ap.add_argument("--sigma", type=float, default=0.05, help="range noise std, metres (default: %(default)s)")
     ap.add_argument("--seed", type=int, default=0, help="Monte-Carlo seed (default: %(default)s)")
     args = ap.parse_args(argv)
-    checks = [(args.extent, "--extent", 0.0, 100.0), (args.resolution, "--resolution", 0.0, args.extent), (args.sigma, "--sigma", 0.0, 10.0)]
+    checks = [
+        (args.extent, "--extent", 0.0, 100.0),
+        (args.resolution, "--resolution", 0.0, args.extent),
+        (args.sigma, "--sigma", 0.0, 10.0),
+    ]
     for value, flag, lo, hi in checks:
         if not (np.isfinite(value) and lo < value <= hi):
             ap.error(f"{flag} must be in ({lo:g}, {hi:g}], got {value}")

@@ -42,34 +42,57 @@ def run(noises: list[str], n_realizations: int, seed: int = 0, log=print) -> lis
         err, col, conv = np.asarray(r.error), np.asarray(r.collision), np.asarray(r.converged)
         for j, (x, y) in enumerate(points):
             st = evaluation.CellStats.of(err[j], col[j], conv[j])
-            rows.append(dict(noise=noise, x_m=x, y_m=y, mu_cm=st.mu_cm, sigma_cm=st.sigma_cm, median_cm=st.median_cm, p95_cm=st.p95_cm,
-                             nonconverged_fraction=st.nonconverged_fraction))
+            rows.append(
+                dict(
+                    noise=noise,
+                    x_m=x,
+                    y_m=y,
+                    mu_cm=st.mu_cm,
+                    sigma_cm=st.sigma_cm,
+                    median_cm=st.median_cm,
+                    p95_cm=st.p95_cm,
+                    nonconverged_fraction=st.nonconverged_fraction,
+                )
+            )
         log(f"[{time.perf_counter() - t0:5.0f} s] {noise}: {len(points)} positions × {n_realizations} realizations")
     return rows
 
 
 def markdown(rows: list[dict], noises: list[str]) -> str:
-    lines = ["## The floor: MLE (cm) with the tag held still at a relative position (per-step NLLS)", "",
-             "| noise | lowest MLE | at (x, y) m | on the x axis: " + " | ".join(f"{x:.2f}" for x in XS[::2]) + " |",
-             "|---|---:|---|" + "---:|" * len(XS[::2])]
+    lines = [
+        "## The floor: MLE (cm) with the tag held still at a relative position (per-step NLLS)",
+        "",
+        "| noise | lowest MLE | at (x, y) m | on the x axis: " + " | ".join(f"{x:.2f}" for x in XS[::2]) + " |",
+        "|---|---:|---|" + "---:|" * len(XS[::2]),
+    ]
     for noise in noises:
         mine = [r for r in rows if r["noise"] == noise]
         best = min(mine, key=lambda r: r["mu_cm"])
         axis = {r["x_m"]: r["mu_cm"] for r in mine if r["y_m"] == 0.0}
-        lines.append(f"| {noise} | **{best['mu_cm']:.1f}** | ({best['x_m']:.2f}, {best['y_m']:.2f}) | "
-                     + " | ".join(f"{axis[x]:.1f}" for x in XS[::2]) + " |")
+        lines.append(
+            f"| {noise} | **{best['mu_cm']:.1f}** | ({best['x_m']:.2f}, {best['y_m']:.2f}) | "
+            + " | ".join(f"{axis[x]:.1f}" for x in XS[::2])
+            + " |"
+        )
     return "\n".join(lines) + "\n"
 
 
 def figure(rows: list[dict], noises: list[str]):
-    fig, axes = plots.plt.subplots(1, len(noises), figsize=(5.2 * len(noises), 3.6), constrained_layout=True, squeeze=False)
+    fig, axes = plots.plt.subplots(
+        1, len(noises), figsize=(5.2 * len(noises), 3.6), constrained_layout=True, squeeze=False
+    )
     for ax, noise in zip(axes[0], noises):
         grid = np.full((len(YS), len(XS)), np.nan)
         for r in rows:
             if r["noise"] == noise:
                 grid[YS.index(r["y_m"]), XS.index(r["x_m"])] = r["mu_cm"]
-        im = ax.imshow(grid, origin="lower", aspect="equal", cmap="viridis",
-                       extent=(XS[0] - 0.025, XS[-1] + 0.025, YS[0] - 0.05, YS[-1] + 0.05))
+        im = ax.imshow(
+            grid,
+            origin="lower",
+            aspect="equal",
+            cmap="viridis",
+            extent=(XS[0] - 0.025, XS[-1] + 0.025, YS[0] - 0.05, YS[-1] + 0.05),
+        )
         fig.colorbar(im, ax=ax, label="MLE (cm)", format="%.0f")
         t = np.linspace(-np.pi / 3, np.pi / 3, 100)
         ax.plot(0.35 * np.cos(t), 0.35 * np.sin(t), "r--", lw=1, label="collision distance")
@@ -82,13 +105,26 @@ def figure(rows: list[dict], noises: list[str]):
 
 
 def main(argv: list[str] | None = None) -> Path:
-    ap = argparse.ArgumentParser(prog="python -m experiments.placement_bound", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--noise", nargs="+", default=["paper", "realistic"], choices=list(NOISE_MODELS),
-                    help="ranging models (default: %(default)s)")
+    ap = argparse.ArgumentParser(
+        prog="python -m experiments.placement_bound",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    ap.add_argument(
+        "--noise",
+        nargs="+",
+        default=["paper", "realistic"],
+        choices=list(NOISE_MODELS),
+        help="ranging models (default: %(default)s)",
+    )
     ap.add_argument("--realizations", type=int, default=200, help="realizations per position (default: %(default)s)")
     ap.add_argument("--seed", type=int, default=0, help="noise seed (default: %(default)s)")
-    ap.add_argument("--out", type=Path, default=Path("placement-bound"), help="output directory, new unless --overwrite (default: %(default)s)")
+    ap.add_argument(
+        "--out",
+        type=Path,
+        default=Path("placement-bound"),
+        help="output directory, new unless --overwrite (default: %(default)s)",
+    )
     ap.add_argument("--overwrite", action="store_true", help="replace the results already in --out")
     args = ap.parse_args(argv)
     if not 1 <= args.realizations <= 2000:
@@ -98,7 +134,11 @@ def main(argv: list[str] | None = None) -> Path:
             t0 = time.perf_counter()
             rows = run(args.noise, args.realizations, args.seed)
             fileio.write_text(args.out / "bound.csv", fileio.csv_text(rows, COLUMNS, ".4f"))
-            md = markdown(rows, args.noise) + f"\n{len(rows)} positions × {args.realizations} realizations of {DURATION_S:g} s in {time.perf_counter() - t0:.0f} s.\n"
+            md = (
+                markdown(rows, args.noise)
+                + f"\n{len(rows)} positions × {args.realizations} realizations of {DURATION_S:g} s in "
+                f"{time.perf_counter() - t0:.0f} s.\n"
+            )
             fileio.write_text(args.out / "bound.md", md)
             plots.save(figure(rows, args.noise), args.out / "bound.png", dpi=110)
             print("\n" + md)

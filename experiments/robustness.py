@@ -24,8 +24,16 @@ from jaxuwb.ranging import RangeNoise, RealisticNoise
 from jaxuwb.scenarios import scenario
 
 #: each of the realistic model's effects alone, everything else off
-_OFF = RealisticNoise(sigma=0.05, sigma_short=0.0, bias_scale=0.0, offset_sigma=0.0, shadow_prob=0.0, outlier_prob=0.0,
-                      dropout_prob=0.0, sequential=False)
+_OFF = RealisticNoise(
+    sigma=0.05,
+    sigma_short=0.0,
+    bias_scale=0.0,
+    offset_sigma=0.0,
+    shadow_prob=0.0,
+    outlier_prob=0.0,
+    dropout_prob=0.0,
+    sequential=False,
+)
 #: name → (ranging model, actuation model)
 PERTURBATIONS: dict[str, tuple] = {
     "nominal": (RangeNoise(), Actuation()),
@@ -52,17 +60,41 @@ def run(methods: list[str], n_realizations: int, distance: float = 0.85, seed: i
             err, col, conv = np.asarray(r.error), np.asarray(r.collision), np.asarray(r.converged)
             for j, s in enumerate(SCENARIOS):
                 st = evaluation.CellStats.of(err[j], col[j], conv[j])
-                rows.append(dict(method=m, perturbation=name, scenario=s, mu_cm=st.mu_cm, sigma_cm=st.sigma_cm, median_cm=st.median_cm,
-                                 p95_cm=st.p95_cm, collision_fraction=st.collision_fraction))
+                rows.append(
+                    dict(
+                        method=m,
+                        perturbation=name,
+                        scenario=s,
+                        mu_cm=st.mu_cm,
+                        sigma_cm=st.sigma_cm,
+                        median_cm=st.median_cm,
+                        p95_cm=st.p95_cm,
+                        collision_fraction=st.collision_fraction,
+                    )
+                )
         el = time.perf_counter() - t0
-        log(f"[{el:5.0f} s] {name} done ({i + 1}/{len(PERTURBATIONS)}, ETA {el / (i + 1) * (len(PERTURBATIONS) - i - 1):4.0f} s)")
+        log(
+            f"[{el:5.0f} s] {name} done ({i + 1}/{len(PERTURBATIONS)}, ETA "
+            f"{el / (i + 1) * (len(PERTURBATIONS) - i - 1):4.0f} s)"
+        )
     return rows
 
 
 def markdown(rows: list[dict], methods: list[str]) -> str:
     cell = {(r["method"], r["perturbation"], r["scenario"]): r for r in rows}
-    head = "| perturbation | " + " | ".join(f"{m} {s}" for m in methods for s in SCENARIOS) + " | " + " | ".join(f"{m} mean" for m in methods) + " |"
-    lines = ["## MLE μ (cm) at 85 cm, one perturbation at a time", "", head, "|---|" + "---:|" * (len(methods) * (len(SCENARIOS) + 1))]
+    head = (
+        "| perturbation | "
+        + " | ".join(f"{m} {s}" for m in methods for s in SCENARIOS)
+        + " | "
+        + " | ".join(f"{m} mean" for m in methods)
+        + " |"
+    )
+    lines = [
+        "## MLE μ (cm) at 85 cm, one perturbation at a time",
+        "",
+        head,
+        "|---|" + "---:|" * (len(methods) * (len(SCENARIOS) + 1)),
+    ]
     for p in PERTURBATIONS:
         vals = [f"{cell[(m, p, s)]['mu_cm']:.1f}" for m in methods for s in SCENARIOS]
         means = [f"**{np.mean([cell[(m, p, s)]['mu_cm'] for s in SCENARIOS]):.1f}**" for m in methods]
@@ -89,12 +121,24 @@ def figure(rows: list[dict], methods: list[str]):
 
 
 def main(argv: list[str] | None = None) -> Path:
-    ap = argparse.ArgumentParser(prog="python -m experiments.robustness", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--methods", nargs="+", default=["SUL-IS", "GEO-IS", "AUL-IS", "AUL-IS-robust"],
-                    help="method names or policy checkpoints (default: %(default)s)")
+    ap = argparse.ArgumentParser(
+        prog="python -m experiments.robustness",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    ap.add_argument(
+        "--methods",
+        nargs="+",
+        default=["SUL-IS", "GEO-IS", "AUL-IS", "AUL-IS-robust"],
+        help="method names or policy checkpoints (default: %(default)s)",
+    )
     ap.add_argument("--realizations", type=int, default=500, help="realizations per cell (default: %(default)s)")
-    ap.add_argument("--out", type=Path, default=Path("robustness"), help="output directory, new unless --overwrite (default: %(default)s)")
+    ap.add_argument(
+        "--out",
+        type=Path,
+        default=Path("robustness"),
+        help="output directory, new unless --overwrite (default: %(default)s)",
+    )
     ap.add_argument("--overwrite", action="store_true", help="replace the results already in --out")
     ap.add_argument("--seed", type=int, default=0, help="noise seed (default: %(default)s)")
     args = ap.parse_args(argv)
@@ -109,7 +153,10 @@ def main(argv: list[str] | None = None) -> Path:
             t0 = time.perf_counter()
             rows = run(methods, args.realizations, seed=args.seed)
             fileio.write_text(args.out / "robustness.csv", fileio.csv_text(rows, COLUMNS, ".4f"))
-            md = markdown(rows, methods) + f"\n{len(rows)} cells × {args.realizations} realizations in {time.perf_counter() - t0:.0f} s.\n"
+            md = (
+                markdown(rows, methods)
+                + f"\n{len(rows)} cells × {args.realizations} realizations in {time.perf_counter() - t0:.0f} s.\n"
+            )
             fileio.write_text(args.out / "robustness.md", md)
             plots.save(figure(rows, methods), args.out / "robustness.png", dpi=110)
             print("\n" + md)

@@ -31,7 +31,16 @@ from jaxuwb.scenarios import SCENARIOS
 from jaxuwb.training import TrainConfig, train
 
 #: ``--smoke``: the smallest run that exercises every stage.
-SMOKE = dict(num_timesteps=600, num_envs=4, batch_size=16, min_replay_size=64, max_replay_size=2000, grad_updates_per_step=2, num_evals=2, num_eval_envs=4)
+SMOKE = dict(
+    num_timesteps=600,
+    num_envs=4,
+    batch_size=16,
+    min_replay_size=64,
+    max_replay_size=2000,
+    grad_updates_per_step=2,
+    num_evals=2,
+    num_eval_envs=4,
+)
 
 
 def fmt_time(seconds: float) -> str:
@@ -39,7 +48,9 @@ def fmt_time(seconds: float) -> str:
     return f"{seconds // 60}:{seconds % 60:02d}"
 
 
-def summarize(checkpoint: Path, anchors: str, distance: float = 0.85, n_realizations: int = 200, noise="paper") -> list[dict]:
+def summarize(
+    checkpoint: Path, anchors: str, distance: float = 0.85, n_realizations: int = 200, noise="paper"
+) -> list[dict]:
     """MLE (cm) of the trained policy and of the static twin on every scenario at ``distance``,
     both under ranging model ``noise`` (the paper's by default, whatever the policy trained on,
     so every run's summary is comparable)."""
@@ -47,7 +58,16 @@ def summarize(checkpoint: Path, anchors: str, distance: float = 0.85, n_realizat
     for name in SCENARIOS:
         ours = evaluation.evaluate(checkpoint, name, distance, n_realizations, noise=noise)
         static = evaluation.evaluate(f"SUL-{anchors}", name, distance, n_realizations, noise=noise)
-        rows.append({"scenario": name, "policy_mu_cm": ours.mu_cm, "policy_sigma_cm": ours.sigma_cm, "static_mu_cm": static.mu_cm, "static_sigma_cm": static.sigma_cm, "policy_collision_fraction": ours.collision_fraction})
+        rows.append(
+            {
+                "scenario": name,
+                "policy_mu_cm": ours.mu_cm,
+                "policy_sigma_cm": ours.sigma_cm,
+                "static_mu_cm": static.mu_cm,
+                "static_sigma_cm": static.sigma_cm,
+                "policy_collision_fraction": ours.collision_fraction,
+            }
+        )
     return rows
 
 
@@ -56,9 +76,13 @@ def run(cfg: TrainConfig, out: Path, label: str, summary_realizations: int) -> d
     anchors = cfg.env.anchors if isinstance(cfg.env.anchors, str) else "custom"
     fileio.write_text(out / "config.json", json.dumps({"preset": label, "train": configio.to_dict(cfg)}, indent=2))
     updates_per_env_step = cfg.grad_updates_per_step / cfg.num_envs
-    print(f"training AUL-{anchors} ({label}, seed {cfg.seed}): {cfg.num_timesteps:,} env steps, {cfg.num_envs} envs, "
-          f"networks {cfg.policy_hidden}/{cfg.q_hidden}, {cfg.grad_updates_per_step} gradient updates per {cfg.num_envs} env steps "
-          f"({updates_per_env_step:g} per env step) → {out}", flush=True)
+    print(
+        f"training AUL-{anchors} ({label}, seed {cfg.seed}): {cfg.num_timesteps:,} env steps, {cfg.num_envs} envs, "
+        f"networks {cfg.policy_hidden}/{cfg.q_hidden}, {cfg.grad_updates_per_step} gradient updates per "
+        f"{cfg.num_envs} env steps "
+        f"({updates_per_env_step:g} per env step) → {out}",
+        flush=True,
+    )
 
     rows: list[dict] = []
     last = {"step": 0, "t": 0.0}
@@ -68,12 +92,23 @@ def run(cfg: TrainConfig, out: Path, label: str, summary_realizations: int) -> d
         # the first interval also compiles the training programs: its rate would inflate the ETA
         eta = (cfg.num_timesteps - step) / rate if rate > 0 and last["step"] > 0 else float("nan")
         last.update(step=step, t=seconds)
-        row = {"step": step, "seconds": round(seconds, 2), "eval_return": m.get("eval/episode_reward"), "eval_return_std": m.get("eval/episode_reward_std"), "eval_episode_length": m.get("eval/avg_episode_length"), "steps_per_s": rate}
+        row = {
+            "step": step,
+            "seconds": round(seconds, 2),
+            "eval_return": m.get("eval/episode_reward"),
+            "eval_return_std": m.get("eval/episode_reward_std"),
+            "eval_episode_length": m.get("eval/avg_episode_length"),
+            "steps_per_s": rate,
+        }
         rows.append(row)
         eta_s = fmt_time(max(eta, 0.0)) if np.isfinite(eta) else ("compiling" if step == 0 else "measuring")
         shown = min(step, cfg.num_timesteps)
-        print(f"[{fmt_time(seconds)}] step {shown:>9,}/{cfg.num_timesteps:,}  eval return {row['eval_return']:7.1f} ± {row['eval_return_std'] or 0:5.1f}  "
-              f"{rate:8,.0f} steps/s  ETA {eta_s}", flush=True)
+        print(
+            f"[{fmt_time(seconds)}] step {shown:>9,}/{cfg.num_timesteps:,}  eval return {row['eval_return']:7.1f} ± "
+            f"{row['eval_return_std'] or 0:5.1f}  "
+            f"{rate:8,.0f} steps/s  ETA {eta_s}",
+            flush=True,
+        )
 
     spec = policy.PolicySpec.from_env(cfg.env, cfg.policy_hidden)
     t0 = time.perf_counter()
@@ -81,12 +116,25 @@ def run(cfg: TrainConfig, out: Path, label: str, summary_realizations: int) -> d
     def write_state(step: int, params, state: str) -> Path:
         """The policy just evaluated, the metrics up to it and the run's state, each atomically:
         an interrupt at any point leaves a consistent run directory."""
-        ckpt = policy.save(out / "policy.npz", spec, params, extra={
-            "train_seconds": time.perf_counter() - t0, "steps": step, "seed": cfg.seed, "preset": label, "state": state})
+        ckpt = policy.save(
+            out / "policy.npz",
+            spec,
+            params,
+            extra={
+                "train_seconds": time.perf_counter() - t0,
+                "steps": step,
+                "seed": cfg.seed,
+                "preset": label,
+                "state": state,
+            },
+        )
         fileio.write_text(out / "metrics.jsonl", "".join(json.dumps(r) + "\n" for r in rows))
         if rows:
             fileio.write_text(out / "metrics.csv", fileio.csv_text(rows, rows[0]))
-        fileio.write_text(out / "status.json", json.dumps({"state": state, "step": step, "seconds": round(time.perf_counter() - t0, 2)}))
+        fileio.write_text(
+            out / "status.json",
+            json.dumps({"state": state, "step": step, "seconds": round(time.perf_counter() - t0, 2)}),
+        )
         return ckpt
 
     latest: dict = {}  # the policy params of the latest evaluation (train's checkpoint hook)
@@ -101,27 +149,51 @@ def run(cfg: TrainConfig, out: Path, label: str, summary_realizations: int) -> d
     except KeyboardInterrupt:
         if latest:
             write_state(rows[-1]["step"] if rows else 0, latest["params"], "interrupted")
-        print(f"interrupted: {out} holds the policy and metrics of the last evaluation "
-              f"(step {rows[-1]['step'] if rows else 0:,})", flush=True)
+        print(
+            f"interrupted: {out} holds the policy and metrics of the last evaluation "
+            f"(step {rows[-1]['step'] if rows else 0:,})",
+            flush=True,
+        )
         raise
     ckpt = write_state(rows[-1]["step"], result.params[1], "trained")
-    fig = plots.training_curve([r["step"] for r in rows], [r["eval_return"] for r in rows], [r["eval_return_std"] or 0 for r in rows], [r["seconds"] for r in rows], title=f"AUL-{anchors}, {label}, seed {cfg.seed}")
+    fig = plots.training_curve(
+        [r["step"] for r in rows],
+        [r["eval_return"] for r in rows],
+        [r["eval_return_std"] or 0 for r in rows],
+        [r["seconds"] for r in rows],
+        title=f"AUL-{anchors}, {label}, seed {cfg.seed}",
+    )
     plots.save(fig, out / "training_curve.png")
     print(f"trained in {fmt_time(result.seconds)} (compile included); checkpoint {ckpt}", flush=True)
 
     summary = summarize(ckpt, anchors if anchors in ("IS", "EQ") else "IS", n_realizations=summary_realizations)
-    lines = [f"# AUL-{anchors} ({label}, seed {cfg.seed}): MLE at 85 cm under the paper's ranging model, {summary_realizations} realizations", "",
-             f"| scenario | AUL-{anchors} μ ± σ (cm) | SUL static twin μ ± σ (cm) | reduction |", "|---|---:|---:|---:|"]
+    lines = [
+        f"# AUL-{anchors} ({label}, seed {cfg.seed}): MLE at 85 cm under the paper's ranging model, "
+        f"{summary_realizations} realizations",
+        "",
+        f"| scenario | AUL-{anchors} μ ± σ (cm) | SUL static twin μ ± σ (cm) | reduction |",
+        "|---|---:|---:|---:|",
+    ]
     for r in summary:
         red = 100 * (1 - r["policy_mu_cm"] / r["static_mu_cm"])
-        lines.append(f"| {r['scenario']} | {r['policy_mu_cm']:.1f} ± {r['policy_sigma_cm']:.1f} | {r['static_mu_cm']:.1f} ± {r['static_sigma_cm']:.1f} | {red:.0f} % |")
+        lines.append(
+            f"| {r['scenario']} | {r['policy_mu_cm']:.1f} ± {r['policy_sigma_cm']:.1f} | {r['static_mu_cm']:.1f} ± "
+            f"{r['static_sigma_cm']:.1f} | {red:.0f} % |"
+        )
     text = "\n".join(lines) + f"\n\ntraining time {fmt_time(result.seconds)} (compile included)\n"
     fileio.write_text(out / "summary.md", text)
     fileio.write_text(out / "summary.json", json.dumps(summary, indent=2))
-    fileio.write_text(out / "status.json", json.dumps({"state": "complete", "step": rows[-1]["step"], "seconds": round(result.seconds, 2)}))
+    fileio.write_text(
+        out / "status.json",
+        json.dumps({"state": "complete", "step": rows[-1]["step"], "seconds": round(result.seconds, 2)}),
+    )
     print("\n" + text, flush=True)
-    record = {"seed": cfg.seed, "train_seconds": round(result.seconds, 1), "final_eval_return": rows[-1]["eval_return"],
-              "curve": ([r["step"] for r in rows], [r["eval_return"] for r in rows])}
+    record = {
+        "seed": cfg.seed,
+        "train_seconds": round(result.seconds, 1),
+        "final_eval_return": rows[-1]["eval_return"],
+        "curve": ([r["step"] for r in rows], [r["eval_return"] for r in rows]),
+    }
     record.update({f"{r['scenario']}_cm": r["policy_mu_cm"] for r in summary})
     record["max_collision_fraction"] = max(r["policy_collision_fraction"] for r in summary)
     return record
@@ -138,45 +210,95 @@ def seeds_report(records: list[dict], label: str, wall_seconds: float) -> tuple[
     """``seeds.csv`` and ``seeds.md`` texts for the per-seed records of :func:`run`."""
     cols = [f"{s}_cm" for s in SCENARIOS]
     chosen = select_seed(records)
-    md = [f"# {label}: {len(records)} seeds, MLE (cm) at 85 cm", "",
-          "| seed | final eval return | " + " | ".join(SCENARIOS) + " | max collision fraction | train time |",
-          "|---:|---:|" + "---:|" * len(SCENARIOS) + "---:|---:|"]
+    md = [
+        f"# {label}: {len(records)} seeds, MLE (cm) at 85 cm",
+        "",
+        "| seed | final eval return | " + " | ".join(SCENARIOS) + " | max collision fraction | train time |",
+        "|---:|---:|" + "---:|" * len(SCENARIOS) + "---:|---:|",
+    ]
     for r in records:
         mark = " (selected)" if r["seed"] == chosen else ""
-        md.append(f"| {r['seed']}{mark} | {r['final_eval_return']:.1f} | " + " | ".join(f"{r[c]:.2f}" for c in cols)
-                  + f" | {r['max_collision_fraction']:.4f} | {fmt_time(r['train_seconds'])} |")
+        md.append(
+            f"| {r['seed']}{mark} | {r['final_eval_return']:.1f} | "
+            + " | ".join(f"{r[c]:.2f}" for c in cols)
+            + f" | {r['max_collision_fraction']:.4f} | {fmt_time(r['train_seconds'])} |"
+        )
     vals = np.array([[r[c] for c in cols] for r in records])
-    md.append("| **mean ± std** | | " + " | ".join(f"**{m:.2f} ± {s:.2f}**" for m, s in zip(vals.mean(0), vals.std(0))) + " | | |")
-    md.append("| min – max | | " + " | ".join(f"{lo:.2f} – {hi:.2f}" for lo, hi in zip(vals.min(0), vals.max(0))) + " | | |")
-    md.append("| spread (max − min) | | " + " | ".join(f"{hi - lo:.2f}" for lo, hi in zip(vals.min(0), vals.max(0))) + " | | |")
-    md += ["", f"Selected for shipping: seed {chosen} — the median final training-env evaluation return "
-           "(a rule that never looks at the evaluation scenarios).",
-           f"Wall-clock for all {len(records)} seeds in one process: {fmt_time(wall_seconds)} (training, compile and "
-           f"the 85 cm summaries); the first seed alone, what a one-seed run costs: {fmt_time(records[0]['train_seconds'])} of "
-           f"training" + (f", later seeds {fmt_time(np.mean([r['train_seconds'] for r in records[1:]]))} on average "
-                          "(they reuse compiled programs)." if len(records) > 1 else ".")]
-    summary_rows = [dict(seed=name, **{c: float(v) for c, v in zip(cols, stat(vals, axis=0))})
-                    for name, stat in (("mean", np.mean), ("std", np.std), ("min", np.min), ("max", np.max))]
+    md.append(
+        "| **mean ± std** | | "
+        + " | ".join(f"**{m:.2f} ± {s:.2f}**" for m, s in zip(vals.mean(0), vals.std(0)))
+        + " | | |"
+    )
+    md.append(
+        "| min – max | | " + " | ".join(f"{lo:.2f} – {hi:.2f}" for lo, hi in zip(vals.min(0), vals.max(0))) + " | | |"
+    )
+    md.append(
+        "| spread (max − min) | | "
+        + " | ".join(f"{hi - lo:.2f}" for lo, hi in zip(vals.min(0), vals.max(0)))
+        + " | | |"
+    )
+    md += [
+        "",
+        f"Selected for shipping: seed {chosen} — the median final training-env evaluation return "
+        "(a rule that never looks at the evaluation scenarios).",
+        f"Wall-clock for all {len(records)} seeds in one process: {fmt_time(wall_seconds)} (training, compile and "
+        "the 85 cm summaries); the first seed alone, what a one-seed run costs: "
+        f"{fmt_time(records[0]['train_seconds'])} of "
+        f"training"
+        + (
+            f", later seeds {fmt_time(np.mean([r['train_seconds'] for r in records[1:]]))} on average "
+            "(they reuse compiled programs)."
+            if len(records) > 1
+            else "."
+        ),
+    ]
+    summary_rows = [
+        dict(seed=name, **{c: float(v) for c, v in zip(cols, stat(vals, axis=0))})
+        for name, stat in (("mean", np.mean), ("std", np.std), ("min", np.min), ("max", np.max))
+    ]
     fields = ["seed", "final_eval_return", "train_seconds", *cols, "max_collision_fraction", "selected"]
     csv_rows = [r | {"selected": int(r["seed"] == chosen)} for r in records] + summary_rows
     return fileio.csv_text(csv_rows, fields, ".4f"), "\n".join(md) + "\n"
 
 
 def main(argv: list[str] | None = None) -> Path:
-    ap = argparse.ArgumentParser(prog="python -m experiments.train", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        prog="python -m experiments.train", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("--anchors", choices=["IS", "EQ"], default="IS", help="anchor layout (default: %(default)s)")
-    ap.add_argument("--preset", choices=list(TrainConfig.PRESETS), default="default", help="training preset (default: %(default)s)")
-    ap.add_argument("--reward", choices=list(REWARDS), default=None,
-                    help="reward objective (default: the preset's — aligned for default, paper for paper)")
+    ap.add_argument(
+        "--preset", choices=list(TrainConfig.PRESETS), default="default", help="training preset (default: %(default)s)"
+    )
+    ap.add_argument(
+        "--reward",
+        choices=list(REWARDS),
+        default=None,
+        help="reward objective (default: the preset's — aligned for default, paper for paper)",
+    )
     ap.add_argument("--steps", type=int, default=None, help="env steps (default: the preset's)")
     ap.add_argument("--seed", type=int, default=None, help="one seed (default: 0)")
-    ap.add_argument("--seeds", type=int, nargs="+", default=None, help="several seeds, trained one after another in this process")
+    ap.add_argument(
+        "--seeds", type=int, nargs="+", default=None, help="several seeds, trained one after another in this process"
+    )
     ap.add_argument("--evals", type=int, default=None, help="evaluations during training (progress lines)")
-    ap.add_argument("--out", type=Path, default=None, help="run directory (default runs/<anchors>-<preset>[-<reward>]-s<seed>, or …-seeds)")
-    ap.add_argument("--summary-realizations", type=int, default=200, help="realizations per 85 cm scenario in the summary (default: %(default)s)")
+    ap.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="run directory (default runs/<anchors>-<preset>[-<reward>]-s<seed>, or …-seeds)",
+    )
+    ap.add_argument(
+        "--summary-realizations",
+        type=int,
+        default=200,
+        help="realizations per 85 cm scenario in the summary (default: %(default)s)",
+    )
     ap.add_argument("--overwrite", action="store_true", help="replace the results already in --out (default: refuse)")
-    ap.add_argument("--smoke", action="store_true", help="tiny envs/batches/episodes: checks the pipeline end to end in seconds (CI)")
+    ap.add_argument(
+        "--smoke",
+        action="store_true",
+        help="tiny envs/batches/episodes: checks the pipeline end to end in seconds (CI)",
+    )
     args = ap.parse_args(argv)
     if args.seed is not None and args.seeds is not None:
         ap.error("give --seed or --seeds, not both")
@@ -232,15 +354,19 @@ def run_length_problem(cfg: TrainConfig) -> str | None:
     up to whole batch steps)."""
     prefill = -(-cfg.min_replay_size // cfg.num_envs) * cfg.num_envs
     if cfg.num_timesteps <= prefill:
-        return (f"--steps {cfg.num_timesteps:,} must exceed the replay warm-up of {prefill:,} env steps "
-                f"(min_replay_size {cfg.min_replay_size:,} rounded up to {cfg.num_envs} envs)")
+        return (
+            f"--steps {cfg.num_timesteps:,} must exceed the replay warm-up of {prefill:,} env steps "
+            f"(min_replay_size {cfg.min_replay_size:,} rounded up to {cfg.num_envs} envs)"
+        )
     intervals = max(cfg.num_evals - 1, 1)
     per_interval = -(-(cfg.num_timesteps - prefill) // (intervals * cfg.num_envs)) * cfg.num_envs
     actual = prefill + intervals * per_interval
     if actual > 1.1 * cfg.num_timesteps:
         most = max(1, (cfg.num_timesteps - prefill) // cfg.num_envs) + 1
-        return (f"--evals {cfg.num_evals} is too many for --steps {cfg.num_timesteps:,}: every evaluation interval needs "
-                f"at least one batch step of {cfg.num_envs} envs, so Brax would run {actual:,} steps; use --evals <= {most}")
+        return (
+            f"--evals {cfg.num_evals} is too many for --steps {cfg.num_timesteps:,}: every evaluation interval needs "
+            f"at least one batch step of {cfg.num_envs} envs, so Brax would run {actual:,} steps; use --evals <= {most}"
+        )
     return None
 
 
@@ -257,7 +383,9 @@ def _run_seeds(configs: list[TrainConfig], out: Path, label: str, args) -> None:
     fileio.write_text(out / "seeds.csv", csv_text)
     fileio.write_text(out / "seeds.md", md)
     steps = records[0]["curve"][0]
-    fig = plots.seeds_training_curve(steps, {r["seed"]: r["curve"][1] for r in records}, title=f"AUL-{args.anchors}, {label}")
+    fig = plots.seeds_training_curve(
+        steps, {r["seed"]: r["curve"][1] for r in records}, title=f"AUL-{args.anchors}, {label}"
+    )
     plots.save(fig, out / "training_curves.png")
     print("\n" + md, flush=True)
 

@@ -14,7 +14,6 @@ import numpy as np
 
 from jaxuwb import anchors as _anchors
 
-
 #: Largest position coordinate accepted (m): squared distances stay far inside float32.
 MAX_COORDINATE = 1e6
 
@@ -44,12 +43,22 @@ def point_array(p, name: str = "p") -> jax.Array:
         if not np.all(np.isfinite(v)):
             raise ValueError(f"{name} contains NaN or inf")
         if v.size and np.abs(v).max() > MAX_COORDINATE:
-            raise ValueError(f"{name} has coordinates beyond ±{MAX_COORDINATE:g} m (float32 geometry overflows), got {np.abs(v).max():g}")
+            raise ValueError(
+                f"{name} has coordinates beyond ±{MAX_COORDINATE:g} m (float32 geometry overflows), got "
+                f"{np.abs(v).max():g}"
+            )
     return jnp.asarray(p, jnp.result_type(float))
 
 
-def number(name: str, value, *, minimum: float | None = None, maximum: float | None = None,
-           strict: bool = False, finite: bool = True) -> float:
+def number(
+    name: str,
+    value,
+    *,
+    minimum: float | None = None,
+    maximum: float | None = None,
+    strict: bool = False,
+    finite: bool = True,
+) -> float:
     """``value`` as a Python float: accepts Python and NumPy real scalars (not bools), rejects
     None, strings, complex, NaN and (``finite``) ±inf, and values outside ``[minimum, maximum]``
     (``strict``: outside ``(minimum, maximum)``). Raises ``ValueError`` naming ``name``."""

@@ -18,11 +18,32 @@ def _types() -> dict[str, type]:
     from jaxuwb.ranging import RandomizedNoise, RangeNoise, RealisticNoise
     from jaxuwb.scenarios import Scenario, TrainingMotion
 
-    return {c.__name__: c for c in (Actuation, EnvConfig, LossParams, RandomizedNoise, RangeNoise, RealisticNoise, Scenario, TrainingMotion)}
+    return {
+        c.__name__: c
+        for c in (
+            Actuation,
+            EnvConfig,
+            LossParams,
+            RandomizedNoise,
+            RangeNoise,
+            RealisticNoise,
+            Scenario,
+            TrainingMotion,
+        )
+    }
 
 
 #: the config classes :func:`from_dict` rebuilds
-TYPES = ("Actuation", "EnvConfig", "LossParams", "RandomizedNoise", "RangeNoise", "RealisticNoise", "Scenario", "TrainingMotion")
+TYPES = (
+    "Actuation",
+    "EnvConfig",
+    "LossParams",
+    "RandomizedNoise",
+    "RangeNoise",
+    "RealisticNoise",
+    "Scenario",
+    "TrainingMotion",
+)
 
 
 def to_dict(obj: Any) -> Any:

@@ -32,9 +32,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxuwb import _checks, configio
+from jaxuwb import _checks, configio, threefry
 from jaxuwb import anchors as _anchors
-from jaxuwb import threefry
 from jaxuwb.loss import AdmissibleRegion, LossBounds, LossParams, alpha_for_minimum, loss_bounds, loss_value
 from jaxuwb.params import ActuationParams, EnvParams, LossArrays
 from jaxuwb.ranging import (
@@ -92,7 +91,9 @@ class Actuation:
 
     def __post_init__(self):
         for name in ("lag", "accel_max", "alpha_max", "slip"):
-            object.__setattr__(self, name, _checks.number(f"Actuation.{name}", getattr(self, name), minimum=0.0, maximum=1e3))
+            object.__setattr__(
+                self, name, _checks.number(f"Actuation.{name}", getattr(self, name), minimum=0.0, maximum=1e3)
+            )
         object.__setattr__(self, "latency", _checks.integer("Actuation.latency", self.latency, minimum=0))
         if self.latency > 1:
             raise ValueError(f"Actuation.latency must be 0 or 1 steps, got {self.latency}")
@@ -105,8 +106,13 @@ class Actuation:
         """The numbers one step of period ``t_s`` (s) uses (see :class:`~jaxuwb.params.ActuationParams`)."""
         f = np.float32
         gain = 1.0 - np.exp(-t_s / self.lag) if self.lag > 0 else 1.0
-        return ActuationParams(f(gain), f(self.accel_max * t_s if self.accel_max else np.inf),
-                               f(self.alpha_max * t_s if self.alpha_max else np.inf), f(self.slip), f(self.latency))
+        return ActuationParams(
+            f(gain),
+            f(self.accel_max * t_s if self.accel_max else np.inf),
+            f(self.alpha_max * t_s if self.alpha_max else np.inf),
+            f(self.slip),
+            f(self.latency),
+        )
 
     def skeleton(self) -> "Actuation":
         """Structure alone: ideal, or not (every non-ideal model runs one program)."""
@@ -114,7 +120,10 @@ class Actuation:
 
 
 #: Actuation models by name.
-ACTUATIONS = {"ideal": Actuation(), "realistic": Actuation(lag=0.15, accel_max=1.0, alpha_max=4.0, slip=0.03, latency=1)}
+ACTUATIONS = {
+    "ideal": Actuation(),
+    "realistic": Actuation(lag=0.15, accel_max=1.0, alpha_max=4.0, slip=0.03, latency=1),
+}
 
 
 def actuation_model(actuation) -> Actuation:
@@ -160,8 +169,14 @@ class EnvConfig:
 
     def __post_init__(self):
         for name in ("t_s", "v_max", "omega_max", "d_m", "r_max"):
-            object.__setattr__(self, name, _checks.number(f"EnvConfig.{name}", getattr(self, name), minimum=0.0, strict=True))
-        object.__setattr__(self, "reward_power", _checks.number("EnvConfig.reward_power", self.reward_power, minimum=0.0, maximum=1.0, strict=False))
+            object.__setattr__(
+                self, name, _checks.number(f"EnvConfig.{name}", getattr(self, name), minimum=0.0, strict=True)
+            )
+        object.__setattr__(
+            self,
+            "reward_power",
+            _checks.number("EnvConfig.reward_power", self.reward_power, minimum=0.0, maximum=1.0, strict=False),
+        )
         if self.reward_power == 0:
             raise ValueError("EnvConfig.reward_power must be in (0, 1], got 0")
         for name in ("k_u", "k_c"):
@@ -174,8 +189,12 @@ class EnvConfig:
             object.__setattr__(self, "noise", noise_model(self.noise))
         if isinstance(self.actuation, str):
             object.__setattr__(self, "actuation", actuation_model(self.actuation))
-        for name, kind in (("noise", (RangeNoise, RealisticNoise, RandomizedNoise)), ("loss", LossParams), ("motion", (TrainingMotion, Scenario)),
-                           ("actuation", Actuation)):
+        for name, kind in (
+            ("noise", (RangeNoise, RealisticNoise, RandomizedNoise)),
+            ("loss", LossParams),
+            ("motion", (TrainingMotion, Scenario)),
+            ("actuation", Actuation),
+        ):
             if not isinstance(getattr(self, name), kind):
                 valid = " or ".join(k.__name__ for k in (kind if isinstance(kind, tuple) else (kind,)))
                 raise ValueError(f"EnvConfig.{name} must be a {valid}, got {getattr(self, name)!r}")
@@ -204,8 +223,9 @@ class EnvConfig:
             return dataclasses.replace(self, loss=LossParams(), r_max=3.0, reward_power=1.0)
         if name == "aligned":
             alpha = alpha_for_minimum(self.anchor_array, ALIGNED_HOLD_DISTANCE)
-            return dataclasses.replace(self, loss=LossParams(alpha=round(alpha, 4)), r_max=ALIGNED_R_MAX,
-                                       reward_power=ALIGNED_REWARD_POWER)
+            return dataclasses.replace(
+                self, loss=LossParams(alpha=round(alpha, 4)), r_max=ALIGNED_R_MAX, reward_power=ALIGNED_REWARD_POWER
+            )
         raise ValueError(f"unknown reward {name!r}; valid: {', '.join(REWARDS)}")
 
     def params(self) -> EnvParams:
@@ -213,10 +233,20 @@ class EnvConfig:
         what the dynamics read, and what jitted code takes as a traced argument."""
         f = np.float32
         b = self.loss_bounds()
-        return EnvParams(t_s=f(self.t_s), v_max=f(self.v_max), omega_max=f(self.omega_max), k_u=f(self.k_u), k_c=f(self.k_c),
-                         d_m=f(self.d_m), reward_power=f(self.reward_power),
-                         loss=LossArrays(f(self.loss.alpha), f(self.loss.c1), f(self.loss.k1)), ell_min=f(b.min), ell_max=f(b.max),
-                         noise=self.noise.params(), actuation=self.actuation.params(self.t_s))
+        return EnvParams(
+            t_s=f(self.t_s),
+            v_max=f(self.v_max),
+            omega_max=f(self.omega_max),
+            k_u=f(self.k_u),
+            k_c=f(self.k_c),
+            d_m=f(self.d_m),
+            reward_power=f(self.reward_power),
+            loss=LossArrays(f(self.loss.alpha), f(self.loss.c1), f(self.loss.k1)),
+            ell_min=f(b.min),
+            ell_max=f(b.max),
+            noise=self.noise.params(),
+            actuation=self.actuation.params(self.t_s),
+        )
 
     def skeleton(self, with_motion: bool = True) -> "EnvConfig":
         """This config's structure alone — layout, H, episode length, the ranging and actuation
@@ -314,7 +344,9 @@ def _params(config: EnvConfig, params: EnvParams | None) -> EnvParams:
     if params is None:
         return config.params()
     if not isinstance(params, EnvParams):
-        raise ValueError(f"params must be an EnvParams (config.params(), which holds ℓ's bounds too), got {type(params).__name__}")
+        raise ValueError(
+            f"params must be an EnvParams (config.params(), which holds ℓ's bounds too), got {type(params).__name__}"
+        )
     return params
 
 
@@ -332,8 +364,9 @@ def unicycle(pose: jax.Array, action: jax.Array, config: EnvConfig, params: EnvP
 SLIP_DRAWS = 2
 
 
-def actuate(state: EnvState, action: jax.Array, u: jax.Array, config: EnvConfig,
-            params: EnvParams | None = None) -> tuple[jax.Array, jax.Array, jax.Array]:
+def actuate(
+    state: EnvState, action: jax.Array, u: jax.Array, config: EnvConfig, params: EnvParams | None = None
+) -> tuple[jax.Array, jax.Array, jax.Array]:
     """The step's motion under the actuation model: ``(pose, velocity, pending)``; ``u``:
     :data:`SLIP_DRAWS` uniforms for the slip (none for the ideal robot, which is exactly
     :func:`unicycle`)."""
@@ -369,7 +402,9 @@ def in_collision(tag: jax.Array, params: "EnvParams | EnvConfig") -> jax.Array:
     return jnp.linalg.norm(tag, axis=-1) < params.d_m
 
 
-def reward(tag: jax.Array, action: jax.Array, config: EnvConfig, params: EnvParams | None = None) -> tuple[jax.Array, jax.Array]:
+def reward(
+    tag: jax.Array, action: jax.Array, config: EnvConfig, params: EnvParams | None = None
+) -> tuple[jax.Array, jax.Array]:
     """design §7 reward and the collision flag for tag position ``tag`` in B and ``action``."""
     p = _params(config, params)
     norm_a = safe_norm(clean_action(action))
@@ -415,8 +450,9 @@ def _episode_uniforms(config: EnvConfig) -> int:
     return config.n_anchors if isinstance(config.noise, RealisticNoise) else 0
 
 
-def _ranges(u: jax.Array, tags: jax.Array, offsets: jax.Array, episode_noise: jax.Array,
-            config: EnvConfig, params: EnvParams) -> tuple[jax.Array, jax.Array]:
+def _ranges(
+    u: jax.Array, tags: jax.Array, offsets: jax.Array, episode_noise: jax.Array, config: EnvConfig, params: EnvParams
+) -> tuple[jax.Array, jax.Array]:
     """Measured ranges (N,) and their valid flags from the step's noise uniforms; ``tags`` is the
     tag in B (2,), or (N, 2): where it was when each anchor ranged."""
     anchors = jnp.asarray(config.anchor_array, jnp.float32)
@@ -446,10 +482,14 @@ def _start(key: jax.Array, motion: TagMotion, u: jax.Array, config: EnvConfig, p
     first, _ = _ranges(u[k:], tag, offsets, episode_noise, config, params)  # the first reading is never dropped
     history = jnp.broadcast_to(first, (config.history, first.shape[0]))
     zero2 = jnp.zeros(2, jnp.float32)
-    return EnvState(pose, jnp.int32(0), motion, history, tag, key, offsets, jnp.zeros(n, bool), zero2, zero2, episode_noise)
+    return EnvState(
+        pose, jnp.int32(0), motion, history, tag, key, offsets, jnp.zeros(n, bool), zero2, zero2, episode_noise
+    )
 
 
-def reset_with_motion(key: jax.Array, motion: TagMotion, config: EnvConfig, params: EnvParams | None = None) -> EnvState:
+def reset_with_motion(
+    key: jax.Array, motion: TagMotion, config: EnvConfig, params: EnvParams | None = None
+) -> EnvState:
     """A fresh episode for a given TagBot motion: AnchorBot at the origin, θ = 0."""
     key, u = draw(key, _episode_uniforms(config) + _noise_uniforms(config))
     return _start(key, motion, u, config, _params(config, params))
@@ -476,8 +516,9 @@ def _ranging_tags(state: EnvState, pose: jax.Array, tag: jax.Array, config: EnvC
     return jax.vmap(to_body)(poses, world)
 
 
-def step(state: EnvState, action: jax.Array, config: EnvConfig,
-         params: EnvParams | None = None) -> tuple[EnvState, jax.Array, jax.Array]:
+def step(
+    state: EnvState, action: jax.Array, config: EnvConfig, params: EnvParams | None = None
+) -> tuple[EnvState, jax.Array, jax.Array]:
     """Advance one control period. Returns ``(state, reward, collision)``. ``config``: the
     structure (an :class:`EnvConfig` or its :meth:`~EnvConfig.skeleton`); ``params``: the
     numbers (default ``config.params()``; traced under ``jit``, batched under ``vmap``)."""
@@ -489,9 +530,16 @@ def step(state: EnvState, action: jax.Array, config: EnvConfig,
     pose, velocity, pending = actuate(state, action, u[:slip], config, p)
     n = state.step + 1
     tag = to_body(pose, tag_position(state.motion, n * p.t_s))
-    measured, valid = _ranges(u[slip:], _ranging_tags(state, pose, tag, config, p), state.offsets, state.episode_noise, config, p)
+    measured, valid = _ranges(
+        u[slip:], _ranging_tags(state, pose, tag, config, p), state.offsets, state.episode_noise, config, p
+    )
     ranges = jnp.where(valid, measured, state.history[0])  # a dropped range holds the last valid one
     history = jnp.concatenate([ranges[None], state.history[:-1]], axis=0)
     r, collision = reward(tag, action, config, p)
-    return (EnvState(pose, n, state.motion, history, tag, key, state.offsets, ~valid, velocity, pending, state.episode_noise),
-            r, collision)
+    return (
+        EnvState(
+            pose, n, state.motion, history, tag, key, state.offsets, ~valid, velocity, pending, state.episode_noise
+        ),
+        r,
+        collision,
+    )

@@ -35,7 +35,8 @@ class UWBEnv(Env):
     ``config.terminate_on_collision``; their length is set by the episode wrapper.
     """
 
-    def __init__(self, config: EnvConfig = EnvConfig()):
+    def __init__(self, config: EnvConfig | None = None):
+        config = EnvConfig() if config is None else config
         self.config = config
         self.params = config.params()
 
@@ -43,8 +44,12 @@ class UWBEnv(Env):
         # keep metrics that wrappers added (Brax's EvalWrapper adds "reward")
         metrics = dict(metrics or {})
         nan_action = jnp.float32(0.0) if nan_action is None else nan_action.astype(jnp.float32)
-        metrics.update(collision=collision.astype(jnp.float32), tag_distance=jnp.linalg.norm(es.tag), nan_action=nan_action,
-                       dropped_ranges=jnp.sum(es.dropped).astype(jnp.float32))
+        metrics.update(
+            collision=collision.astype(jnp.float32),
+            tag_distance=jnp.linalg.norm(es.tag),
+            nan_action=nan_action,
+            dropped_ranges=jnp.sum(es.dropped).astype(jnp.float32),
+        )
         return State(pipeline_state=es, obs=dynamics.observe(es), reward=reward, done=done, metrics=metrics)
 
     def reset(self, rng: jax.Array) -> State:
@@ -117,7 +122,11 @@ class FreshAutoResetWrapper(Wrapper):
                 def scatter(a, b):
                     return b.at[idx].set(a, mode="drop")
 
-                return pending.at[idx].set(False, mode="drop"), jax.tree.map(scatter, new.pipeline_state, ps), scatter(new.obs, obs)
+                return (
+                    pending.at[idx].set(False, mode="drop"),
+                    jax.tree.map(scatter, new.pipeline_state, ps),
+                    scatter(new.obs, obs),
+                )
 
             return jax.lax.while_loop(lambda c: jnp.any(c[0]), some, (done, ps, obs))[1:]
 

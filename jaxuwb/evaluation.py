@@ -120,8 +120,17 @@ class Rollout(NamedTuple):
 
 
 @functools.partial(jax.jit, static_argnames=("env", "act", "steps", "batched"))
-def _rollout(params, env_params: EnvParams, motions: TagMotion, keys: jax.Array, *, env: EnvConfig, act: Act, steps: int,
-             batched: bool) -> Rollout:
+def _rollout(
+    params,
+    env_params: EnvParams,
+    motions: TagMotion,
+    keys: jax.Array,
+    *,
+    env: EnvConfig,
+    act: Act,
+    steps: int,
+    batched: bool,
+) -> Rollout:
     """Realizations batched over a leading axis of ``motions`` and ``keys`` (and of
     ``env_params`` where ``batched``). ``env`` is a skeleton: one program per structure."""
     anchors = jnp.asarray(env.anchor_array, jnp.float32)
@@ -136,7 +145,12 @@ def _rollout(params, env_params: EnvParams, motions: TagMotion, keys: jax.Array,
 
         _, (tag, ranges, pose, col) = jax.lax.scan(body, s0, None, length=steps)
         cat = lambda first, rest: jnp.concatenate([first[None], rest])  # noqa: E731
-        return cat(s0.tag, tag), cat(s0.history[0], ranges), cat(s0.pose, pose), cat(dynamics.in_collision(s0.tag, p), col)
+        return (
+            cat(s0.tag, tag),
+            cat(s0.history[0], ranges),
+            cat(s0.pose, pose),
+            cat(dynamics.in_collision(s0.tag, p), col),
+        )
 
     tag, ranges, pose, col = jax.vmap(one, in_axes=(0, 0, 0 if batched else None))(motions, keys, env_params)
     est = nlls(ranges, anchors)
@@ -152,8 +166,9 @@ def steps_for(duration: float, t_s: float) -> int:
     return steps
 
 
-def rollout_cells(ctrl: Controller, motions: list[TagMotion], n_realizations: int, seed: int = 0,
-                  duration: float = DURATION_S) -> Rollout:
+def rollout_cells(
+    ctrl: Controller, motions: list[TagMotion], n_realizations: int, seed: int = 0, duration: float = DURATION_S
+) -> Rollout:
     """``n_realizations`` of each motion in one program → fields shaped (len(motions), R, T+1, …),
     T = ``duration`` / the controller's t_s.
 
@@ -167,8 +182,13 @@ def rollout_cells(ctrl: Controller, motions: list[TagMotion], n_realizations: in
     return Rollout(*(x.reshape((m, n_realizations) + x.shape[1:]) for x in r))
 
 
-def rollout_batch(ctrl: Controller, motions: TagMotion, keys: jax.Array, duration: float = DURATION_S,
-                  env_params: EnvParams | None = None) -> Rollout:
+def rollout_batch(
+    ctrl: Controller,
+    motions: TagMotion,
+    keys: jax.Array,
+    duration: float = DURATION_S,
+    env_params: EnvParams | None = None,
+) -> Rollout:
     """One realization per (motion, key) pair: ``motions`` batched on a leading axis (B, …),
     ``keys`` raw noise keys (B, 2) → fields shaped (B, T+1, …).
 
@@ -185,19 +205,33 @@ def rollout_batch(ctrl: Controller, motions: TagMotion, keys: jax.Array, duratio
             raise ValueError(f"env_params must be an EnvParams (EnvConfig.params()), got {type(env_params).__name__}")
         ref = jax.tree.structure(ctrl.env.params())
         if jax.tree.structure(env_params) != ref:
-            raise ValueError("env_params do not match the controller's structure (its ranging model kind); "
-                             "build them with the same kind of EnvConfig")
+            raise ValueError(
+                "env_params do not match the controller's structure (its ranging model kind); "
+                "build them with the same kind of EnvConfig"
+            )
         ndim = {np.ndim(x) for x in jax.tree.leaves(env_params)}
         batched = ndim == {1}
         if not (batched or ndim == {0}):
             raise ValueError("env_params must be scalars, or all batched on one leading axis")
         if batched and np.shape(env_params.t_s)[0] != keys.shape[0]:
-            raise ValueError(f"batched env_params have {np.shape(env_params.t_s)[0]} entries for {keys.shape[0]} realizations")
-    return _rollout(ctrl.params, env_params, motions, keys, env=ctrl.env.skeleton(with_motion=False), act=ctrl.act,
-                    steps=steps_for(duration, ctrl.env.t_s), batched=batched)
+            raise ValueError(
+                f"batched env_params have {np.shape(env_params.t_s)[0]} entries for {keys.shape[0]} realizations"
+            )
+    return _rollout(
+        ctrl.params,
+        env_params,
+        motions,
+        keys,
+        env=ctrl.env.skeleton(with_motion=False),
+        act=ctrl.act,
+        steps=steps_for(duration, ctrl.env.t_s),
+        batched=batched,
+    )
 
 
-def rollout(ctrl: Controller, motion: TagMotion, n_realizations: int, seed: int = 0, duration: float = DURATION_S) -> Rollout:
+def rollout(
+    ctrl: Controller, motion: TagMotion, n_realizations: int, seed: int = 0, duration: float = DURATION_S
+) -> Rollout:
     """Run ``n_realizations`` noisy realizations of one motion under ``ctrl`` for ``duration`` s."""
     return Rollout(*(x[0] for x in rollout_cells(ctrl, [motion], n_realizations, seed, duration)))
 
@@ -218,8 +252,14 @@ class CellStats:
     def of(cls, error, collision, converged) -> "CellStats":
         """From one cell's error (m), collision and converged flags (any matching shapes)."""
         e = 100 * np.asarray(error, np.float64)
-        return cls(float(e.mean()), float(e.std()), float(np.median(e)), float(np.percentile(e, 95)),
-                   float(np.mean(np.asarray(collision))), float(1.0 - np.mean(np.asarray(converged))))
+        return cls(
+            float(e.mean()),
+            float(e.std()),
+            float(np.median(e)),
+            float(np.percentile(e, 95)),
+            float(np.mean(np.asarray(collision))),
+            float(1.0 - np.mean(np.asarray(converged))),
+        )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -232,8 +272,16 @@ class EvalResult(CellStats):
     n_realizations: int = 0
 
 
-def evaluate(method: Union[str, Path], scenario_name: str, distance: float, n_realizations: int = 1000, seed: int = 0,
-             duration: float = DURATION_S, noise="paper", actuation=None) -> EvalResult:
+def evaluate(
+    method: Union[str, Path],
+    scenario_name: str,
+    distance: float,
+    n_realizations: int = 1000,
+    seed: int = 0,
+    duration: float = DURATION_S,
+    noise="paper",
+    actuation=None,
+) -> EvalResult:
     """MLE of ``method`` on scenario ``scenario_name`` at spawn ``distance`` metres over
     ``duration`` seconds (design §5, §8), under ranging model ``noise`` (default the paper's) and
     robot model ``actuation`` (default the method's own; see :func:`controller`)."""
@@ -241,8 +289,10 @@ def evaluate(method: Union[str, Path], scenario_name: str, distance: float, n_re
         raise ValueError(f"unknown scenario {scenario_name!r}; valid: {', '.join(SCENARIOS + HELDOUT_SCENARIOS)}")
     n_realizations = _checks.integer("n_realizations", n_realizations, minimum=1)
     if n_realizations > MAX_REALIZATIONS:
-        raise ValueError(f"n_realizations must be <= {MAX_REALIZATIONS:,} (errors of every step are kept for the "
-                         f"median and 95th percentile), got {n_realizations:,}")
+        raise ValueError(
+            f"n_realizations must be <= {MAX_REALIZATIONS:,} (errors of every step are kept for the "
+            f"median and 95th percentile), got {n_realizations:,}"
+        )
     ctrl = controller(method, noise, actuation)
     motion = scenario(scenario_name, distance, duration)
     keys = jax.random.split(jax.random.PRNGKey(seed), n_realizations)
@@ -251,10 +301,16 @@ def evaluate(method: Union[str, Path], scenario_name: str, distance: float, n_re
         k = keys[lo : lo + CHUNK]
         n = k.shape[0]
         k = jnp.concatenate([k, jnp.repeat(k[-1:], CHUNK - n, axis=0)]) if n_realizations > CHUNK else k
-        batch = jax.tree.map(lambda x: jnp.repeat(x[None], k.shape[0], axis=0), motion)
+        size = k.shape[0]
+        batch = jax.tree.map(lambda x, size=size: jnp.repeat(x[None], size, axis=0), motion)
         r = rollout_batch(ctrl, batch, k, duration)
         parts.append((np.asarray(r.error[:n], np.float32), np.asarray(r.collision[:n]), np.asarray(r.converged[:n])))
     error, collision, converged = (np.concatenate(p) for p in zip(*parts))
     stats = CellStats.of(error, collision, converged)
-    return EvalResult(**dataclasses.asdict(stats), method=str(method), scenario=scenario_name, distance=float(distance),
-                      n_realizations=n_realizations)
+    return EvalResult(
+        **dataclasses.asdict(stats),
+        method=str(method),
+        scenario=scenario_name,
+        distance=float(distance),
+        n_realizations=n_realizations,
+    )

@@ -92,8 +92,10 @@ def claim_dir(path: Union[str, Path], overwrite: bool = False) -> Iterator[Path]
     try:
         others = [p for p in path.iterdir() if p.name != ".lock"]
         if others and not overwrite:
-            raise RunDirError(f"{path} already holds results ({', '.join(sorted(p.name for p in others)[:4])}, …); "
-                              "pass --overwrite to replace them or choose a new --out")
+            raise RunDirError(
+                f"{path} already holds results ({', '.join(sorted(p.name for p in others)[:4])}, …); "
+                "pass --overwrite to replace them or choose a new --out"
+            )
         for p in others:
             shutil.rmtree(p) if p.is_dir() and not p.is_symlink() else p.unlink()
         yield path

@@ -6,7 +6,8 @@ using only what the policy sees, the last H range triplets:
 1. estimate: the NLLS fix of each of the last ``smooth`` readings, averaged (a 1 s moving
    average at the defaults; the readings' frames differ by the robot's motion over that
    window, which is small at these speeds);
-2. control: drive the estimate to a target p* in front, on the x axis, with a proportional unicycle law: γ = atan2(ŷ − y*, x̂), v = k_v·(x̂ − x*)·max(cos γ, 0),
+2. control: drive the estimate to a target p* in front, on the x axis, with a proportional
+   unicycle law: γ = atan2(ŷ − y*, x̂), v = k_v·(x̂ − x*)·max(cos γ, 0),
    ω = k_ω·γ, clipped to the same limits as the policy (the action is normalised by v_max
    and ω_max). The cos γ gate turns the robot in place before it drives when the tag is
    behind, instead of reversing into it.
@@ -63,8 +64,9 @@ class TargetTrial(NamedTuple):
     collision_fraction: float
 
 
-def tune_target(env: EnvConfig, targets: tuple[float, ...] = TARGETS, n_episodes: int = 256, seed: int = 123,
-                margin: float = 0.05) -> tuple[float, list[TargetTrial]]:
+def tune_target(
+    env: EnvConfig, targets: tuple[float, ...] = TARGETS, n_episodes: int = 256, seed: int = 123, margin: float = 0.05
+) -> tuple[float, list[TargetTrial]]:
     """The closest target x (m) whose closest approach over ``n_episodes`` episodes of
     ``env.motion`` (the training TagBot) stays ≥ ``env.d_m + margin``, and every trial.
 
@@ -81,7 +83,14 @@ def tune_target(env: EnvConfig, targets: tuple[float, ...] = TARGETS, n_episodes
         ctrl = evaluation.Controller(f"GEO@{x}", env, make_act(env, GeoParams((x, 0.0), smooth=env.history)), None)
         r = evaluation.rollout_batch(ctrl, motions, noise_keys)
         dist = np.linalg.norm(np.asarray(r.tag), axis=-1)
-        trials.append(TargetTrial(float(x), 100 * float(np.asarray(r.error).mean()), float(dist.min()), float(np.asarray(r.collision).mean())))
+        trials.append(
+            TargetTrial(
+                float(x),
+                100 * float(np.asarray(r.error).mean()),
+                float(dist.min()),
+                float(np.asarray(r.collision).mean()),
+            )
+        )
     ok = [t.x for t in trials if t.closest_m >= env.d_m + margin]
     if not ok:
         raise ValueError(f"no target in {targets} keeps the tag {margin} m clear of the collision disk")

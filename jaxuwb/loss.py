@@ -46,7 +46,9 @@ class AdmissibleRegion:
 
     def __post_init__(self):
         for name in ("d_min", "r_max", "resolution"):
-            object.__setattr__(self, name, _checks.number(f"AdmissibleRegion.{name}", getattr(self, name), minimum=0.0, strict=True))
+            object.__setattr__(
+                self, name, _checks.number(f"AdmissibleRegion.{name}", getattr(self, name), minimum=0.0, strict=True)
+            )
         if not self.d_min < self.r_max:
             raise ValueError(f"need 0 < d_min < r_max and resolution > 0, got {self}")
 
@@ -82,7 +84,9 @@ def alpha_for_minimum(anchors, distance: float, c1: float = 0.51, k1: float = -3
     params = LossParams(1.0, float(c1), float(k1))
     point = lambda x: jnp.stack([x, jnp.zeros_like(x)])[None]  # noqa: E731
     g = jax.grad(lambda x: _gdop(point(x), a)[0])(jnp.asarray(d, a.dtype))
-    f = jax.grad(lambda x: short_range_error(jnp.linalg.norm(point(x) - a, axis=-1), params).sum())(jnp.asarray(d, a.dtype))
+    f = jax.grad(lambda x: short_range_error(jnp.linalg.norm(point(x) - a, axis=-1), params).sum())(
+        jnp.asarray(d, a.dtype)
+    )
     alpha = float(-g / f)
     if not (math.isfinite(alpha) and alpha > 0):
         raise ValueError(f"no positive α puts ℓ's minimum at x = {d} m for these anchors")
@@ -120,13 +124,16 @@ def _bounds_cached(anchor_bytes: bytes, n: int, params: LossParams, region: Admi
     if not np.all(np.isfinite(values)):
         raise ValueError(
             f"ℓ is infinite on the admissible region {region} (an anchor lies inside it): "
-            f"raise d_min above the anchors' distance from the centre ({np.hypot(*anchors.T).max():.3f} m)")
+            f"raise d_min above the anchors' distance from the centre ({np.hypot(*anchors.T).max():.3f} m)"
+        )
     front = (pts[:, 0] > 0) & (np.abs(np.arctan2(pts[:, 1], pts[:, 0])) < np.pi / 4)
     i = int(np.flatnonzero(front)[np.argmin(values[front])]) if front.any() else int(np.argmin(values))
     return LossBounds(float(values.min()), float(values.max()), (float(pts[i, 0]), float(pts[i, 1])))
 
 
-def loss_bounds(anchors, params: LossParams = LossParams(), region: AdmissibleRegion = AdmissibleRegion()) -> LossBounds:
+def loss_bounds(
+    anchors, params: LossParams = LossParams(), region: AdmissibleRegion = AdmissibleRegion()
+) -> LossBounds:
     """ℓ_min, ℓ_max and the grid argmin over ``region``; cached per (layout, params, region).
 
     ``anchors`` must be concrete (the bounds are constants of the layout).

@@ -1,7 +1,8 @@
 """Monte-Carlo GDOP (design §6): the NLLS estimator's actual spread under range noise.
 
 For each tag location: draw ``n_samples`` noisy range vectors d_i = ‖p − a_i‖ + n_i,
-n_i ~ N(0, σ²), clipped at 0 (:func:`jaxuwb.ranging.measure`, which also offers NLOS bias); estimate each with :func:`jaxuwb.nlls.solve_components`;
+n_i ~ N(0, σ²), clipped at 0 (:func:`jaxuwb.ranging.measure`, which also offers NLOS bias);
+estimate each with :func:`jaxuwb.nlls.solve_components`;
 report GDOP_mc = sqrt(E‖p̂ − mean p̂‖²)/σ, the bias ‖mean p̂ − p‖ and the MLE E‖p̂ − p‖.
 
 One jitted program per (layout size, sample count, chunking, device count): the points are

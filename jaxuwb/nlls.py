@@ -151,5 +151,7 @@ def nlls(
         if np.any(r < 0):
             raise ValueError(f"ranges must be >= 0 m, got min {r.min():.4g}")
         if r.size and r.max() > _checks.MAX_COORDINATE:
-            raise ValueError(f"ranges beyond {_checks.MAX_COORDINATE:g} m overflow float32 geometry, got max {r.max():.4g}")
+            raise ValueError(
+                f"ranges beyond {_checks.MAX_COORDINATE:g} m overflow float32 geometry, got max {r.max():.4g}"
+            )
     return _nlls(jnp.asarray(ranges, jnp.result_type(float)), a, int(iterations), float(damping))

@@ -77,8 +77,13 @@ class EnvParams:
 
     def replace(self, **changes) -> "EnvParams":
         """A copy with ``changes`` (arrays or floats) — for sweeps."""
-        return dataclasses.replace(self, **{k: jnp.asarray(v, jnp.float32) if not hasattr(v, "__dataclass_fields__") else v
-                                            for k, v in changes.items()})
+        return dataclasses.replace(
+            self,
+            **{
+                k: jnp.asarray(v, jnp.float32) if not hasattr(v, "__dataclass_fields__") else v
+                for k, v in changes.items()
+            },
+        )
 
 
 def stack(params: list[EnvParams]) -> EnvParams:

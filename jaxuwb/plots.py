@@ -22,7 +22,6 @@ from jaxuwb import fileio  # noqa: E402
 FOOTPRINT = (0.28, 0.35)
 
 
-
 #: tick labels in thousands ("150 k")
 _THOUSANDS = matplotlib.ticker.FuncFormatter(lambda v, _: f"{v / 1000:g} k" if v else "0")
 
@@ -60,7 +59,9 @@ def draw_robot(ax, anchors: np.ndarray, d_min: float | None = 0.35) -> None:
         ax.add_patch(Circle((0, 0), d_min, fill=False, ls="--", lw=0.8, color="0.3"))
 
 
-def field_panel(ax, xs: np.ndarray, ys: np.ndarray, values: np.ndarray, anchors: np.ndarray, title: str, *, log: bool, label: str):
+def field_panel(
+    ax, xs: np.ndarray, ys: np.ndarray, values: np.ndarray, anchors: np.ndarray, title: str, *, log: bool, label: str
+):
     """One 2-D map of ``values[ix, iy]`` over the grid ``xs × ys`` (metres)."""
     v = np.where(np.isfinite(values), values, np.nan)
     norm = LogNorm(vmin=np.nanmin(v), vmax=np.nanpercentile(v, 99)) if log else None
@@ -124,7 +125,9 @@ def training_curve(steps, returns, stds, seconds, title: str = "training") -> pl
     ax.set_ylabel("evaluation episode return")
     ax.set_title(title + " (band: ± std over evaluation episodes)")
     ax.grid(alpha=0.3)
-    top = ax.secondary_xaxis("top", functions=(lambda s: np.interp(s, steps, seconds), lambda t: np.interp(t, seconds, steps)))
+    top = ax.secondary_xaxis(
+        "top", functions=(lambda s: np.interp(s, steps, seconds), lambda t: np.interp(t, seconds, steps))
+    )
     top.set_xlabel("wall-clock (s)")
     return fig
 
@@ -219,7 +222,12 @@ def reduction_figure(reductions, title: str) -> plt.Figure:
     fig, ax = plt.subplots(figsize=(9, 3.8), constrained_layout=True)
     width = 0.8 / len(pairs)
     for k, pair in enumerate(pairs):
-        ax.bar(np.arange(len(scen)) + (k - (len(pairs) - 1) / 2) * width, [reductions[pair][s] for s in scen], width, label=pair)
+        ax.bar(
+            np.arange(len(scen)) + (k - (len(pairs) - 1) / 2) * width,
+            [reductions[pair][s] for s in scen],
+            width,
+            label=pair,
+        )
     ax.set_xticks(range(len(scen)), scen)
     ax.set_ylabel("error reduction (%)")
     ax.axhline(0, color="k", lw=0.8)

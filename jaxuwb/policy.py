@@ -51,7 +51,14 @@ class PolicySpec:
         rebuilt from the spec's fields, the others default)."""
         if self.env is not None:
             return dataclasses.replace(self.env, **overrides)
-        return EnvConfig(anchors=self.anchors, history=self.history, t_s=self.t_s, v_max=self.v_max, omega_max=self.omega_max, **overrides)
+        return EnvConfig(
+            anchors=self.anchors,
+            history=self.history,
+            t_s=self.t_s,
+            v_max=self.v_max,
+            omega_max=self.omega_max,
+            **overrides,
+        )
 
     @property
     def actor_size(self) -> int:
@@ -63,7 +70,11 @@ def param_shapes(spec: PolicySpec) -> dict:
     ``hidden_L``, each ``kernel`` (in, out) and ``bias`` (out,)), ReLU between layers, the
     last layer giving the tanh-normal's (loc, scale) for the 2 actions."""
     sizes = [spec.actor_size, *spec.hidden, 4]
-    return {"params": {f"hidden_{i}": {"bias": (sizes[i + 1],), "kernel": (sizes[i], sizes[i + 1])} for i in range(len(sizes) - 1)}}
+    return {
+        "params": {
+            f"hidden_{i}": {"bias": (sizes[i + 1],), "kernel": (sizes[i], sizes[i + 1])} for i in range(len(sizes) - 1)
+        }
+    }
 
 
 def lecun_uniform(key: jax.Array, shapes: Any) -> Any:
@@ -72,12 +83,16 @@ def lecun_uniform(key: jax.Array, shapes: Any) -> Any:
     paths, treedef = jax.tree_util.tree_flatten_with_path(shapes, is_leaf=lambda x: isinstance(x, tuple))
     shape = [tuple(np.shape(leaf)) if not isinstance(leaf, tuple) else leaf for _, leaf in paths]
     kinds = [getattr(path[-1], "key", None) for path, _ in paths]
-    if any(k not in ("kernel", "bias") for k in kinds) or any(len(sh) != (2 if k == "kernel" else 1) for k, sh in zip(kinds, shape)):
+    if any(k not in ("kernel", "bias") for k in kinds) or any(
+        len(sh) != (2 if k == "kernel" else 1) for k, sh in zip(kinds, shape)
+    ):
         raise ValueError(f"not a plain MLP (kernels and biases only): {[jax.tree_util.keystr(p) for p, _ in paths]}")
     sizes = [int(np.prod(sh)) for sh, k in zip(shape, kinds) if k == "kernel"]
     parts = iter(jnp.split(jax.random.uniform(key, (sum(sizes),), jnp.float32, -1.0, 1.0), np.cumsum(sizes)[:-1]))
-    leaves = [next(parts).reshape(sh) * np.float32(np.sqrt(3.0 / sh[0])) if k == "kernel" else jnp.zeros(sh, jnp.float32)
-              for sh, k in zip(shape, kinds)]
+    leaves = [
+        next(parts).reshape(sh) * np.float32(np.sqrt(3.0 / sh[0])) if k == "kernel" else jnp.zeros(sh, jnp.float32)
+        for sh, k in zip(shape, kinds)
+    ]
     return jax.tree_util.tree_unflatten(treedef, leaves)
 
 
@@ -141,8 +156,15 @@ def save(path: Union[str, Path], spec: PolicySpec, params: Any, extra: dict | No
 def _spec_from_dict(d: dict, env: dict | None) -> PolicySpec:
     anchors = d["anchors"] if isinstance(d["anchors"], str) else tuple(tuple(a) for a in d["anchors"])
     env_config = None if env is None else EnvConfig.from_dict(env)
-    return PolicySpec(anchors, int(d["history"]), float(d["t_s"]), float(d["v_max"]), float(d["omega_max"]),
-                      tuple(int(h) for h in d["hidden"]), env_config)
+    return PolicySpec(
+        anchors,
+        int(d["history"]),
+        float(d["t_s"]),
+        float(d["v_max"]),
+        float(d["omega_max"]),
+        tuple(int(h) for h in d["hidden"]),
+        env_config,
+    )
 
 
 #: limits on what :func:`read` will decompress: members, bytes per member, bytes in all
@@ -163,11 +185,17 @@ def _check_members(path: Path) -> None:
                 raise ValueError(f"member {info.filename} is {info.file_size} bytes (at most {MAX_MEMBER_BYTES})")
             with zf.open(info) as f:
                 version = np.lib.format.read_magic(f)
-                read_header = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+                read_header = (
+                    np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+                )
                 shape, _, dtype = read_header(f, max_header_size=10_000)
-            want = (np.dtype(np.uint8),) if info.filename == "header.npy" else (np.dtype(np.float32), np.dtype(np.float64))
+            want = (
+                (np.dtype(np.uint8),) if info.filename == "header.npy" else (np.dtype(np.float32), np.dtype(np.float64))
+            )
             if dtype not in want:
-                raise ValueError(f"member {info.filename} has dtype {dtype}; expected {' or '.join(w.name for w in want)}")
+                raise ValueError(
+                    f"member {info.filename} has dtype {dtype}; expected {' or '.join(w.name for w in want)}"
+                )
             n = int(np.prod(shape, dtype=object))
             if n * dtype.itemsize > info.file_size:
                 raise ValueError(f"member {info.filename} declares {shape} {dtype}, more than it holds")

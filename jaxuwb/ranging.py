@@ -107,10 +107,18 @@ class RealisticNoise:
 
     def __post_init__(self):
         for name in ("sigma", "sigma_short", "bias_scale", "offset_sigma", "shadow_mean", "outlier_mean"):
-            object.__setattr__(self, name, _checks.number(f"RealisticNoise.{name} (m)", getattr(self, name), minimum=0.0))
-        object.__setattr__(self, "short_range", _checks.number("RealisticNoise.short_range (m)", self.short_range, minimum=0.0, strict=True))
+            object.__setattr__(
+                self, name, _checks.number(f"RealisticNoise.{name} (m)", getattr(self, name), minimum=0.0)
+            )
+        object.__setattr__(
+            self,
+            "short_range",
+            _checks.number("RealisticNoise.short_range (m)", self.short_range, minimum=0.0, strict=True),
+        )
         for name in ("shadow_prob", "outlier_prob", "dropout_prob"):
-            object.__setattr__(self, name, _checks.number(f"RealisticNoise.{name}", getattr(self, name), minimum=0.0, maximum=1.0))
+            object.__setattr__(
+                self, name, _checks.number(f"RealisticNoise.{name}", getattr(self, name), minimum=0.0, maximum=1.0)
+            )
         if not isinstance(self.sequential, (bool, np.bool_)):
             raise ValueError(f"RealisticNoise.sequential must be a bool, got {self.sequential!r}")
         object.__setattr__(self, "sequential", bool(self.sequential))
@@ -128,8 +136,18 @@ class RealisticNoise:
 
 
 #: The numeric fields of :class:`RealisticNoise`, in the order of an episode's parameter vector.
-REALISTIC_FIELDS = ("sigma", "sigma_short", "short_range", "bias_scale", "offset_sigma", "shadow_prob", "shadow_mean",
-                    "outlier_prob", "outlier_mean", "dropout_prob")
+REALISTIC_FIELDS = (
+    "sigma",
+    "sigma_short",
+    "short_range",
+    "bias_scale",
+    "offset_sigma",
+    "shadow_prob",
+    "shadow_mean",
+    "outlier_prob",
+    "outlier_mean",
+    "dropout_prob",
+)
 
 
 @jax.tree_util.register_dataclass
@@ -174,10 +192,26 @@ class RandomizedNoise:
     (σ 3 cm, every other effect off) to a harsher-than-realistic one (about 1.5–2× the
     :class:`RealisticNoise` defaults), so one policy meets both."""
 
-    low: RealisticNoise = RealisticNoise(sigma=0.03, sigma_short=0.0, bias_scale=0.0, offset_sigma=0.0, shadow_prob=0.0,
-                                         outlier_prob=0.0, dropout_prob=0.0)
-    high: RealisticNoise = RealisticNoise(sigma=0.10, sigma_short=0.15, bias_scale=0.6, offset_sigma=0.08, shadow_prob=0.7,
-                                          shadow_mean=0.4, outlier_prob=0.04, outlier_mean=1.0, dropout_prob=0.02)
+    low: RealisticNoise = RealisticNoise(
+        sigma=0.03,
+        sigma_short=0.0,
+        bias_scale=0.0,
+        offset_sigma=0.0,
+        shadow_prob=0.0,
+        outlier_prob=0.0,
+        dropout_prob=0.0,
+    )
+    high: RealisticNoise = RealisticNoise(
+        sigma=0.10,
+        sigma_short=0.15,
+        bias_scale=0.6,
+        offset_sigma=0.08,
+        shadow_prob=0.7,
+        shadow_mean=0.4,
+        outlier_prob=0.04,
+        outlier_mean=1.0,
+        dropout_prob=0.02,
+    )
     sequential: bool = True
 
     def __post_init__(self):
@@ -217,7 +251,10 @@ def noise_model(noise) -> "RangeNoise | RealisticNoise":
         return noise
     if isinstance(noise, str) and noise.lower() in NOISE_MODELS:
         return NOISE_MODELS[noise.lower()]
-    raise ValueError(f"unknown noise model {noise!r}; valid: {', '.join(NOISE_MODELS)} or a RangeNoise/RealisticNoise/RandomizedNoise")
+    raise ValueError(
+        f"unknown noise model {noise!r}; valid: {', '.join(NOISE_MODELS)} or a "
+        "RangeNoise/RealisticNoise/RandomizedNoise"
+    )
 
 
 def _gauss(u: jax.Array) -> jax.Array:
@@ -226,8 +263,9 @@ def _gauss(u: jax.Array) -> jax.Array:
     return np.array(np.sqrt(2.0), u.dtype) * jax.lax.erf_inv(jnp.maximum(lo, u * (1.0 - lo) + lo))
 
 
-def line_of_sight_blocked(p: jax.Array, anchors: jax.Array, footprint: tuple[float, float] = FOOTPRINT,
-                          margin: float = SHADOW_MARGIN) -> jax.Array:
+def line_of_sight_blocked(
+    p: jax.Array, anchors: jax.Array, footprint: tuple[float, float] = FOOTPRINT, margin: float = SHADOW_MARGIN
+) -> jax.Array:
     """True where the segment anchor i → tag ``p`` (B, metres; ``p`` (..., N, 2) or (..., 2))
     passes through the AnchorBot's body: its footprint shrunk by ``margin`` on every side, so
     a line that only grazes the outline (an anchor mounted on the edge looking past a corner)
@@ -245,13 +283,16 @@ def line_of_sight_blocked(p: jax.Array, anchors: jax.Array, footprint: tuple[flo
     return enter < leave
 
 
-def perturb_realistic(u: jax.Array, ranges: jax.Array, blocked: jax.Array, offsets: jax.Array,
-                      noise: "RealisticNoise | EpisodeNoise") -> tuple[jax.Array, jax.Array]:
+def perturb_realistic(
+    u: jax.Array, ranges: jax.Array, blocked: jax.Array, offsets: jax.Array, noise: "RealisticNoise | EpisodeNoise"
+) -> tuple[jax.Array, jax.Array]:
     """Realistic ranges from uniforms ``u`` (6, N) at true ``ranges`` (N,) with line-of-sight
     ``blocked`` (N,) and the episode's per-anchor ``offsets`` (N,) → (measured (N,) clipped
     at 0, valid (N,): False where the range was dropped). ``noise``: a model (static numbers)
     or an :class:`EpisodeNoise` (traced, per episode)."""
-    bias = noise.bias_scale * jnp.interp(ranges, jnp.asarray(BIAS_TABLE_M[0], jnp.float32), jnp.asarray(BIAS_TABLE_M[1], jnp.float32))
+    bias = noise.bias_scale * jnp.interp(
+        ranges, jnp.asarray(BIAS_TABLE_M[0], jnp.float32), jnp.asarray(BIAS_TABLE_M[1], jnp.float32)
+    )
     sigma = noise.sigma + noise.sigma_short * jnp.exp(-ranges / noise.short_range)
     excess = lambda mean, v: -mean * jnp.log1p(-v)  # noqa: E731 — Exponential(mean) from a uniform
     out = ranges + bias + offsets + sigma * _gauss(u[0])

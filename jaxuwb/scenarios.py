@@ -73,7 +73,16 @@ def tag_position(motion: TagMotion, t: jax.Array) -> jax.Array:
     return motion.origin + wave + poly
 
 
-def _motion(origin, amplitude=(0.0, 0.0), frequency=(0.0, 0.0), phase=(0.0, 0.0), still=0.0, waypoints=None, times=None, duration=30.0) -> TagMotion:
+def _motion(
+    origin,
+    amplitude=(0.0, 0.0),
+    frequency=(0.0, 0.0),
+    phase=(0.0, 0.0),
+    still=0.0,
+    waypoints=None,
+    times=None,
+    duration=30.0,
+) -> TagMotion:
     if waypoints is None:
         waypoints = np.zeros((1, 2))
         times = np.array([0.0])
@@ -93,8 +102,16 @@ def _pair(name: str, v, minimum: float | None = None) -> tuple[float, float]:
     return tuple(_checks.number(f"{name}[{i}]", v[i], minimum=minimum, maximum=MAX_DISTANCE) for i in range(2))
 
 
-def custom(origin, waypoints=None, times=None, amplitude=(0.0, 0.0), frequency=(0.0, 0.0), phase=(0.0, 0.0),
-           still: float = 0.0, duration: float = 30.0) -> TagMotion:
+def custom(
+    origin,
+    waypoints=None,
+    times=None,
+    amplitude=(0.0, 0.0),
+    frequency=(0.0, 0.0),
+    phase=(0.0, 0.0),
+    still: float = 0.0,
+    duration: float = 30.0,
+) -> TagMotion:
     """A TagBot motion from the formula every scenario uses (world frame, metres, seconds, radians):
 
         p(t) = origin + A ⊙ (sin(2π f t′ + φ) − sin φ) + polyline(t),   t′ = max(t − still, 0)
@@ -133,7 +150,8 @@ HELDOUT_SCENARIOS: tuple[str, ...] = ("figure8", "zigzag", "approach", "fast_cir
 HELDOUT_DESCRIPTIONS = {
     "figure8": "a figure-eight of 1 m × 0.5 m half-widths around (D, 0), one loop per 20 s (up to 0.4 m/s)",
     "zigzag": "from (D, 0), four 0.85 m legs at ±45° outward, 0.11 m/s",
-    "approach": "from (D + 1 m, 0) straight through the AnchorBot's start to (−2 m, 0) in 15 s (0.26 m/s at D = 85 cm), then still",
+    "approach": "from (D + 1 m, 0) straight through the AnchorBot's start to (−2 m, 0) in 15 s (0.26 m/s at D = 85 "
+    "cm), then still",
     "fast_circle": "two counter-clockwise revolutions of radius D around the start in 30 s (0.36 m/s at D = 85 cm)",
     "far": "spawned 2.5 m away behind-left, at (−1.77 m, 1.77 m), then 1 m towards +y over 30 s",
 }
@@ -147,7 +165,12 @@ def _heldout(name: str, d: float, duration: float) -> TagMotion:
         legs = [(0.0, 0.0), (0.6, 0.6), (1.2, 0.0), (1.8, 0.6), (2.4, 0.0)]
         return custom((d, 0.0), waypoints=legs, times=np.linspace(0.0, duration, 5), duration=duration)
     if name == "approach":
-        return custom((d + 1.0, 0.0), waypoints=[(0.0, 0.0), (-(d + 3.0), 0.0)], times=[0.0, min(15.0, duration)], duration=duration)
+        return custom(
+            (d + 1.0, 0.0),
+            waypoints=[(0.0, 0.0), (-(d + 3.0), 0.0)],
+            times=[0.0, min(15.0, duration)],
+            duration=duration,
+        )
     if name == "fast_circle":
         f = 2.0 / duration
         return custom((d, 0.0), amplitude=(d, d), frequency=(f, f), phase=(np.pi / 2, 0.0), duration=duration)

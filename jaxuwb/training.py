@@ -21,18 +21,21 @@ from jaxuwb._quiet import import_brax
 
 import_brax()
 
-from brax.training import acting, networks  # noqa: E402
-from brax.training import types  # noqa: E402
+from brax.training import (  # noqa: E402
+    acting,
+    networks,
+    types,  # noqa: E402
+)
 from brax.training.acme import running_statistics  # noqa: E402
 from brax.training.agents.sac import networks as sac_networks  # noqa: E402
 from brax.training.agents.sac import train as sac  # noqa: E402
 
 from jaxuwb import _checks  # noqa: E402
 from jaxuwb.dynamics import EnvConfig  # noqa: E402
-from jaxuwb.ranging import RandomizedNoise  # noqa: E402
-from jaxuwb.scenarios import TrainingMotion  # noqa: E402
 from jaxuwb.env import UWBEnv, wrap_for_training  # noqa: E402
 from jaxuwb.policy import lecun_uniform  # noqa: E402
+from jaxuwb.ranging import RandomizedNoise  # noqa: E402
+from jaxuwb.scenarios import TrainingMotion  # noqa: E402
 
 
 def _lecun_uniform_init(net: networks.FeedForwardNetwork) -> Callable[[jax.Array], Any]:
@@ -49,7 +52,9 @@ def _lecun_uniform_init(net: networks.FeedForwardNetwork) -> Callable[[jax.Array
     return jax.jit(lambda key: lecun_uniform(key, shapes))
 
 
-def _sliced(net: networks.FeedForwardNetwork, lo: int, hi: Optional[int], with_action: bool) -> networks.FeedForwardNetwork:
+def _sliced(
+    net: networks.FeedForwardNetwork, lo: int, hi: Optional[int], with_action: bool
+) -> networks.FeedForwardNetwork:
     """``net`` whose ``apply`` sees only ``obs[..., lo:hi]`` (and whose init is one draw)."""
     if with_action:
         apply = lambda proc, params, obs, act: net.apply(proc, params, obs[..., lo:hi], act)  # noqa: E731
@@ -77,8 +82,10 @@ def make_networks(
     if preprocess_observations_fn is running_statistics.normalize:
         # Brax's normalizer spans the full observation, but each network sees a slice of it,
         # and a checkpoint stores no normalizer: reject instead of mis-normalising.
-        raise ValueError("normalize_observations=True is not supported by the asymmetric (sliced) networks; "
-                         "train with normalize_observations=False (the observations are ranges and poses in metres)")
+        raise ValueError(
+            "normalize_observations=True is not supported by the asymmetric (sliced) networks; "
+            "train with normalize_observations=False (the observations are ranges and poses in metres)"
+        )
     dist = sac_networks.distribution.NormalTanhDistribution(event_size=action_size)
     policy = networks.make_policy_network(
         dist.param_size,
@@ -142,9 +149,19 @@ class TrainConfig:
             object.__setattr__(self, name, _checks.integer(f"TrainConfig.{name}", getattr(self, name), minimum=0))
         if self.seed >= 2**32:
             raise ValueError(f"TrainConfig.seed must be < 2**32, got {self.seed}")
-        object.__setattr__(self, "learning_rate", _checks.number("TrainConfig.learning_rate", self.learning_rate, minimum=0.0, strict=True))
-        object.__setattr__(self, "discounting", _checks.number("TrainConfig.discounting", self.discounting, minimum=0.0, maximum=1.0))
-        object.__setattr__(self, "reward_scaling", _checks.number("TrainConfig.reward_scaling", self.reward_scaling, minimum=0.0, strict=True))
+        object.__setattr__(
+            self,
+            "learning_rate",
+            _checks.number("TrainConfig.learning_rate", self.learning_rate, minimum=0.0, strict=True),
+        )
+        object.__setattr__(
+            self, "discounting", _checks.number("TrainConfig.discounting", self.discounting, minimum=0.0, maximum=1.0)
+        )
+        object.__setattr__(
+            self,
+            "reward_scaling",
+            _checks.number("TrainConfig.reward_scaling", self.reward_scaling, minimum=0.0, strict=True),
+        )
         object.__setattr__(self, "tau", _checks.number("TrainConfig.tau", self.tau, minimum=0.0, maximum=1.0))
         if self.discounting == 0:
             raise ValueError("TrainConfig needs 0 < discounting <= 1")
@@ -182,8 +199,15 @@ class TrainConfig:
             base = cls()
         elif name == "paper":
             base = cls(
-                policy_hidden=(256, 256, 256), q_hidden=(256, 256, 256), learning_rate=3e-4, discounting=0.99,
-                batch_size=256, num_envs=16, grad_updates_per_step=4, min_replay_size=8192, reward_scaling=1.0,
+                policy_hidden=(256, 256, 256),
+                q_hidden=(256, 256, 256),
+                learning_rate=3e-4,
+                discounting=0.99,
+                batch_size=256,
+                num_envs=16,
+                grad_updates_per_step=4,
+                min_replay_size=8192,
+                reward_scaling=1.0,
             )
         return dataclasses.replace(base, **overrides)
 
@@ -239,8 +263,11 @@ def _one_eval_program():
         _CommittedEvaluator.latest_params = None
 
 
-def train(config: TrainConfig, progress: Optional[Callable[[int, float, dict], None]] = None,
-          checkpoint: Optional[Callable[[int, Any], None]] = None) -> TrainResult:
+def train(
+    config: TrainConfig,
+    progress: Optional[Callable[[int, float, dict], None]] = None,
+    checkpoint: Optional[Callable[[int, Any], None]] = None,
+) -> TrainResult:
     """Train a policy with Brax SAC. At each evaluation, ``checkpoint(step, policy_params)``
     (the parameters just evaluated) is called first, then ``progress(step, seconds, metrics)``."""
     env = UWBEnv(config.env)

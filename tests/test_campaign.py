@@ -38,7 +38,9 @@ def test_campaign_cell_equals_evaluate():
     assert r["mu_cm"] == pytest.approx(e.mu_cm, rel=1e-5)
 
 
-@pytest.mark.parametrize("argv", [["--methods", "AUL-XX"], ["--distances", "-5"], ["--distances", "far"], ["--realizations", "0"]])
+@pytest.mark.parametrize(
+    "argv", [["--methods", "AUL-XX"], ["--distances", "-5"], ["--distances", "far"], ["--realizations", "0"]]
+)
 def test_bad_arguments(argv, tmp_path):
     with pytest.raises(SystemExit):
         campaign.main(argv + ["--out", str(tmp_path / "x")])
@@ -63,4 +65,6 @@ def test_robustness_experiment_writes_its_table_and_figure(tmp_path):
     # the static robot does not move, so actuation perturbations cannot change its numbers
     assert cell[("SUL-IS", "latency 1 step", "line")] == pytest.approx(cell[("SUL-IS", "nominal", "line")])
     assert cell[("SUL-IS", "σ × 2", "line")] > 1.5 * cell[("SUL-IS", "nominal", "line")]
-    assert (out / "robustness.png").stat().st_size > 10_000 and "one perturbation at a time" in (out / "robustness.md").read_text()
+    assert (out / "robustness.png").stat().st_size > 10_000 and "one perturbation at a time" in (
+        out / "robustness.md"
+    ).read_text()

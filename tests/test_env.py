@@ -166,8 +166,10 @@ def test_threefry_bits_equal_jax_random_bits():
         key = jax.random.PRNGKey(seed)
         for n in (1, 2, 5, 16, 33):
             np.testing.assert_array_equal(np.asarray(bits(key, n)), np.asarray(jax.random.bits(key, (n,))))
-    np.testing.assert_array_equal(jax.jit(jax.vmap(lambda k: bits(k, 7)))(jax.random.split(jax.random.PRNGKey(3), 4)),
-                                  jax.vmap(lambda k: jax.random.bits(k, (7,)))(jax.random.split(jax.random.PRNGKey(3), 4)))
+    np.testing.assert_array_equal(
+        jax.jit(jax.vmap(lambda k: bits(k, 7)))(jax.random.split(jax.random.PRNGKey(3), 4)),
+        jax.vmap(lambda k: jax.random.bits(k, (7,)))(jax.random.split(jax.random.PRNGKey(3), 4)),
+    )
     with pytest.raises(ValueError, match="raw threefry key"):
         bits(jnp.zeros(3, jnp.uint32), 4)
 
@@ -190,13 +192,28 @@ def test_perturb_checks_its_draws():
     # u = 1/2 is zero noise; the Gaussian part is jax.random.normal's transform
     np.testing.assert_allclose(perturb(jnp.full((1, 3), 0.5), jnp.ones(3), RangeNoise()), np.ones(3), atol=1e-6)
     key = jax.random.PRNGKey(4)
-    np.testing.assert_allclose(measure(key, jnp.zeros(1000), RangeNoise(sigma=1.0)),
-                               np.maximum(np.asarray(jax.random.normal(key, (1000,))), 0.0), rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(
+        measure(key, jnp.zeros(1000), RangeNoise(sigma=1.0)),
+        np.maximum(np.asarray(jax.random.normal(key, (1000,))), 0.0),
+        rtol=1e-6,
+        atol=1e-7,
+    )
 
 
 @pytest.mark.parametrize(
     "kwargs",
-    [dict(t_s=-0.1), dict(t_s=0.0), dict(history=0), dict(d_m=0.0), dict(d_m=-1.0), dict(v_max=0.0), dict(episode_steps=0), dict(anchors="XX"), dict(anchors=((0, 0), (1, 0), (2, 0))), dict(k_u=-1.0)],
+    [
+        dict(t_s=-0.1),
+        dict(t_s=0.0),
+        dict(history=0),
+        dict(d_m=0.0),
+        dict(d_m=-1.0),
+        dict(v_max=0.0),
+        dict(episode_steps=0),
+        dict(anchors="XX"),
+        dict(anchors=((0, 0), (1, 0), (2, 0))),
+        dict(k_u=-1.0),
+    ],
 )
 def test_invalid_config_rejected(kwargs):
     with pytest.raises(ValueError):

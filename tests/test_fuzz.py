@@ -15,8 +15,12 @@ from jaxuwb.scenarios import SCENARIOS, scenario
 
 FUZZ = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
-any_float = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.floats(-1e40, 1e40),
-                      st.floats(-5, 5), st.sampled_from([0.0, -0.0, 1e-30, 1e30, 1e40, np.float32(0.3), np.int64(2)]))
+any_float = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.floats(-1e40, 1e40),
+    st.floats(-5, 5),
+    st.sampled_from([0.0, -0.0, 1e-30, 1e30, 1e40, np.float32(0.3), np.int64(2)]),
+)
 junk = st.one_of(any_float, st.none(), st.text(max_size=3), st.booleans(), st.just(1 + 2j), st.integers(-10, 10))
 
 
@@ -50,7 +54,12 @@ def test_nlls_clear_error_or_finite(r):
 
 
 @FUZZ
-@given(value=junk, field=st.sampled_from(["t_s", "v_max", "omega_max", "d_m", "r_max", "k_u", "k_c", "history", "episode_steps", "reward_power"]))
+@given(
+    value=junk,
+    field=st.sampled_from(
+        ["t_s", "v_max", "omega_max", "d_m", "r_max", "k_u", "k_c", "history", "episode_steps", "reward_power"]
+    ),
+)
 def test_envconfig_validates_every_field(value, field):
     try:
         env = D.EnvConfig(**{field: value})
@@ -117,6 +126,8 @@ def test_monte_carlo_rejects_bad_sigma(bad):
 def test_numpy_scalars_are_accepted_where_numbers_are():
     import jax
 
-    r = ju.monte_carlo_gdop(np.array([[1.0, 0.0]]), ju.anchors.IS, key=jax.random.key(0), sigma=np.float32(0.05), n_samples=np.int64(50))
+    r = ju.monte_carlo_gdop(
+        np.array([[1.0, 0.0]]), ju.anchors.IS, key=jax.random.key(0), sigma=np.float32(0.05), n_samples=np.int64(50)
+    )
     assert np.isfinite(float(r.mle[0]))
     assert RangeNoise(np.float32(0.05)).sigma == pytest.approx(0.05)

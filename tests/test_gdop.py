@@ -69,7 +69,9 @@ def test_broadcasts_jits_and_vmaps():
     p = np.zeros((4, 5, 2)) + [0.8, 0.1]
     assert ju.gdop(p, ju.anchors.IS).shape == (4, 5)
     f = jax.jit(jax.vmap(lambda q, a: ju.gdop(q, a), in_axes=(0, None)))
-    np.testing.assert_allclose(f(p.reshape(20, 2), jnp.asarray(ju.anchors.IS)), ju.gdop(p, ju.anchors.IS).reshape(20), rtol=1e-6)
+    np.testing.assert_allclose(
+        f(p.reshape(20, 2), jnp.asarray(ju.anchors.IS)), ju.gdop(p, ju.anchors.IS).reshape(20), rtol=1e-6
+    )
 
 
 def test_bad_shapes():

@@ -21,7 +21,11 @@ MIN_RETURN = 230.0
 def short_run(tmp_path_factory):
     cfg = TrainConfig.preset("default", num_timesteps=15_000, num_evals=2, num_eval_envs=64, seed=0)
     result = train(cfg)
-    path = policy.save(tmp_path_factory.mktemp("learn") / "policy.npz", policy.PolicySpec.from_env(cfg.env, cfg.policy_hidden), result.params[1])
+    path = policy.save(
+        tmp_path_factory.mktemp("learn") / "policy.npz",
+        policy.PolicySpec.from_env(cfg.env, cfg.policy_hidden),
+        result.params[1],
+    )
     return result, path
 
 

@@ -25,7 +25,14 @@ def test_two_host_devices_match_one(tmp_path):
     pts = np.random.default_rng(0).uniform(-2.0, 2.0, (101, 2)).astype(np.float32)
     np.save(tmp_path / "pts.npy", pts)
     env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", PYTHONPATH=str(ROOT))
-    subprocess.run([sys.executable, "-c", SCRIPT, str(tmp_path / "pts.npy"), str(tmp_path / "out.npy")], env=env, check=True, timeout=300)
+    subprocess.run(
+        [sys.executable, "-c", SCRIPT, str(tmp_path / "pts.npy"), str(tmp_path / "out.npy")],
+        env=env,
+        check=True,
+        timeout=300,
+    )
     two = np.load(tmp_path / "out.npy")
-    one = np.stack([np.asarray(f) for f in ju.monte_carlo_gdop(pts, ju.anchors.IS, key=jax.random.key(7), n_samples=300)])
+    one = np.stack(
+        [np.asarray(f) for f in ju.monte_carlo_gdop(pts, ju.anchors.IS, key=jax.random.key(7), n_samples=300)]
+    )
     np.testing.assert_allclose(two, one, rtol=1e-5, atol=1e-7)

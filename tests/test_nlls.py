@@ -19,7 +19,9 @@ def linear_init_numpy(d, a):
 def scipy_nlls(d, a, init):
     out, ok = np.empty_like(init), np.empty(len(d), bool)
     for k in range(len(d)):
-        res = least_squares(lambda q: np.linalg.norm(q - a, axis=-1) - d[k], init[k], xtol=1e-12, ftol=1e-12, gtol=1e-12)
+        res = least_squares(
+            lambda q, dk=d[k]: np.linalg.norm(q - a, axis=-1) - dk, init[k], xtol=1e-12, ftol=1e-12, gtol=1e-12
+        )
         out[k], ok[k] = res.x, res.success
     return out, ok
 
@@ -71,7 +73,9 @@ def test_batched_shapes_and_vmap():
     np.testing.assert_allclose(v, np.asarray(res.position).reshape(24, 2), atol=1e-5)
 
 
-@pytest.mark.parametrize("bad, match", [([1.0, -0.1, 1.0], ">= 0"), ([1.0, np.nan, 1.0], "NaN"), ([1.0, np.inf, 1.0], "NaN or inf")])
+@pytest.mark.parametrize(
+    "bad, match", [([1.0, -0.1, 1.0], ">= 0"), ([1.0, np.nan, 1.0], "NaN"), ([1.0, np.inf, 1.0], "NaN or inf")]
+)
 def test_invalid_ranges_raise(bad, match):
     with pytest.raises(ValueError, match=match):
         ju.nlls(bad, ju.anchors.IS)

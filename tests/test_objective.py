@@ -98,8 +98,18 @@ def test_nan_action_is_executed_as_zero():
 def test_envconfig_accepts_numpy_scalars_and_rejects_wrong_kinds():
     env = D.EnvConfig(t_s=np.float64(0.1), v_max=np.float32(0.5), history=np.int64(10), d_m=np.float64(0.35))
     assert type(env.t_s) is float and type(env.history) is int and env == D.EnvConfig()
-    for bad in (dict(noise=None), dict(loss=None), dict(motion=None), dict(t_s=None), dict(t_s="0.1"),
-                dict(t_s=np.nan), dict(history=2.5), dict(history=True), dict(k_u=-1.0), dict(terminate_on_collision=None)):
+    for bad in (
+        dict(noise=None),
+        dict(loss=None),
+        dict(motion=None),
+        dict(t_s=None),
+        dict(t_s="0.1"),
+        dict(t_s=np.nan),
+        dict(history=2.5),
+        dict(history=True),
+        dict(k_u=-1.0),
+        dict(terminate_on_collision=None),
+    ):
         with pytest.raises(ValueError):
             D.EnvConfig(**bad)
 
@@ -114,13 +124,22 @@ def test_number_helper():
     assert _checks.integer("n", np.int64(3), minimum=1) == 3
 
 
-@pytest.mark.parametrize("env", [
-    D.EnvConfig(),
-    D.EnvConfig(anchors="EQ").with_reward("aligned"),
-    D.EnvConfig(anchors=((0.2, 0.1), (0.2, -0.1), (-0.2, 0.0), (0.0, 0.25)), t_s=0.2, history=4,
-                noise=RangeNoise(0.08, 0.1, 0.4), motion=Scenario("circle", 1.2), terminate_on_collision=False),
-    D.EnvConfig(motion=TrainingMotion(spawn=(0.5, 1.5))),
-])
+@pytest.mark.parametrize(
+    "env",
+    [
+        D.EnvConfig(),
+        D.EnvConfig(anchors="EQ").with_reward("aligned"),
+        D.EnvConfig(
+            anchors=((0.2, 0.1), (0.2, -0.1), (-0.2, 0.0), (0.0, 0.25)),
+            t_s=0.2,
+            history=4,
+            noise=RangeNoise(0.08, 0.1, 0.4),
+            motion=Scenario("circle", 1.2),
+            terminate_on_collision=False,
+        ),
+        D.EnvConfig(motion=TrainingMotion(spawn=(0.5, 1.5))),
+    ],
+)
 def test_envconfig_round_trips_through_json(env):
     import json
 
@@ -170,7 +189,10 @@ def test_v1_checkpoints_still_load(tmp_path):
     spec = policy.PolicySpec("IS", 10, 0.1, 0.5, 2.0, (8, 8))
     params = policy.Policy(spec, None).init_params(jax.random.PRNGKey(0))
     leaves = {f"leaf_{i:03d}": np.asarray(x) for i, x in enumerate(jax.tree.leaves(params))}
-    header = {"format": "jaxuwb-policy-v1", "spec": {"anchors": "IS", "history": 10, "t_s": 0.1, "v_max": 0.5, "omega_max": 2.0, "hidden": [8, 8]}}
+    header = {
+        "format": "jaxuwb-policy-v1",
+        "spec": {"anchors": "IS", "history": 10, "t_s": 0.1, "v_max": 0.5, "omega_max": 2.0, "hidden": [8, 8]},
+    }
     np.savez(tmp_path / "v1.npz", header=np.frombuffer(json.dumps(header).encode(), np.uint8), **leaves)
     pol = policy.load(tmp_path / "v1.npz")
     assert pol.spec.env is None and pol.spec.env_config() == D.EnvConfig()
@@ -205,7 +227,9 @@ def test_cell_stats():
 def test_geo_tuning_rule_reproduces_the_tuned_target():
     """The tuning rule (closest target held ≥ 5 cm clear over training episodes) gives the
     shipped GEO target; the candidate just closer breaks the margin."""
-    x, trials = geometric.tune_target(D.EnvConfig(), targets=(geometric.TUNED_TARGET_X - 0.05, geometric.TUNED_TARGET_X), n_episodes=256)
+    x, trials = geometric.tune_target(
+        D.EnvConfig(), targets=(geometric.TUNED_TARGET_X - 0.05, geometric.TUNED_TARGET_X), n_episodes=256
+    )
     assert x == pytest.approx(geometric.TUNED_TARGET_X)
     assert trials[0].closest_m < 0.40 <= trials[1].closest_m
     assert trials[1].collision_fraction == 0.0

@@ -20,11 +20,20 @@ def test_skeleton_keeps_structure_and_drops_numbers():
     b = D.EnvConfig(v_max=0.7, k_u=0.3, noise=RangeNoise(sigma=0.2), actuation=D.Actuation(slip=0.1, latency=1))
     assert a.skeleton() == b.skeleton() and hash(a.skeleton()) == hash(b.skeleton())
     assert a.skeleton().v_max is None and a.skeleton().loss is None
-    for other in (D.EnvConfig(noise=RangeNoise(nlos_prob=0.1)), D.EnvConfig(noise="realistic"), D.EnvConfig(noise="randomized"),
-                  D.EnvConfig(history=5), D.EnvConfig(anchors="EQ"), D.EnvConfig(noise=RealisticNoise(sequential=False))):
+    for other in (
+        D.EnvConfig(noise=RangeNoise(nlos_prob=0.1)),
+        D.EnvConfig(noise="realistic"),
+        D.EnvConfig(noise="randomized"),
+        D.EnvConfig(history=5),
+        D.EnvConfig(anchors="EQ"),
+        D.EnvConfig(noise=RealisticNoise(sequential=False)),
+    ):
         assert other.skeleton() != D.EnvConfig().skeleton()
     assert D.EnvConfig(actuation=D.Actuation()).skeleton() != b.skeleton()  # ideal is structure
-    assert D.EnvConfig(noise=RangeNoise(nlos_prob=0.1)).skeleton() == D.EnvConfig(noise=RangeNoise(nlos_prob=0.4)).skeleton()
+    assert (
+        D.EnvConfig(noise=RangeNoise(nlos_prob=0.1)).skeleton()
+        == D.EnvConfig(noise=RangeNoise(nlos_prob=0.4)).skeleton()
+    )
 
 
 def test_params_are_float32_leaves():
@@ -32,7 +41,11 @@ def test_params_are_float32_leaves():
         leaves = jax.tree.leaves(cfg.params())
         assert leaves and all(np.asarray(x).dtype == np.float32 and np.ndim(x) == 0 for x in leaves)
     p = D.EnvConfig(actuation=D.Actuation(lag=0.1, accel_max=2.0)).params().actuation
-    assert float(p.gain) == pytest.approx(1 - np.exp(-1.0)) and float(p.dv_max) == pytest.approx(0.2) and np.isinf(p.dw_max)
+    assert (
+        float(p.gain) == pytest.approx(1 - np.exp(-1.0))
+        and float(p.dv_max) == pytest.approx(0.2)
+        and np.isinf(p.dw_max)
+    )
 
 
 def test_step_rejects_loss_bounds_for_params():
@@ -46,22 +59,37 @@ _NOISES = st.sampled_from(["paper", "nlos", "realistic", "randomized"])
 
 
 def _config(kind, sigma, v_max, k_u, lag, slip, latency):
-    noise = {"paper": RangeNoise(sigma=sigma), "nlos": RangeNoise(sigma=sigma, nlos_prob=0.3, nlos_bias=0.2),
-             "realistic": RealisticNoise(sigma=sigma, dropout_prob=0.2, outlier_prob=0.1),
-             "randomized": RandomizedNoise(high=RealisticNoise(sigma=sigma + 0.1, dropout_prob=0.1))}[kind]
-    return D.EnvConfig(noise=noise, v_max=v_max, k_u=k_u, actuation=D.Actuation(lag=lag, slip=slip, latency=latency)).with_reward("aligned")
+    noise = {
+        "paper": RangeNoise(sigma=sigma),
+        "nlos": RangeNoise(sigma=sigma, nlos_prob=0.3, nlos_bias=0.2),
+        "realistic": RealisticNoise(sigma=sigma, dropout_prob=0.2, outlier_prob=0.1),
+        "randomized": RandomizedNoise(high=RealisticNoise(sigma=sigma + 0.1, dropout_prob=0.1)),
+    }[kind]
+    return D.EnvConfig(
+        noise=noise, v_max=v_max, k_u=k_u, actuation=D.Actuation(lag=lag, slip=slip, latency=latency)
+    ).with_reward("aligned")
 
 
 @settings(max_examples=12, deadline=None)
-@given(kind=_NOISES, sigma=st.floats(0.0, 0.3), v_max=st.floats(0.1, 1.0), k_u=st.floats(0.0, 1.0), lag=st.floats(0.0, 0.5),
-       slip=st.floats(0.0, 0.1), latency=st.integers(0, 1), seed=st.integers(0, 2**31 - 1))
+@given(
+    kind=_NOISES,
+    sigma=st.floats(0.0, 0.3),
+    v_max=st.floats(0.1, 1.0),
+    k_u=st.floats(0.0, 1.0),
+    lag=st.floats(0.0, 0.5),
+    slip=st.floats(0.0, 0.1),
+    latency=st.integers(0, 1),
+    seed=st.integers(0, 2**31 - 1),
+)
 def test_skeleton_with_params_is_the_config(kind, sigma, v_max, k_u, lag, slip, latency, seed):
     """Every number reaches the dynamics through params: the skeleton (whose numbers are None or
     canonical) plus params steps exactly as the full config does."""
     cfg = _config(kind, sigma, v_max, k_u, lag, slip, latency)
     sk, p = cfg.skeleton(), cfg.params()
     s_full = s_sk = D.reset(jax.random.PRNGKey(seed), cfg)
-    np.testing.assert_array_equal(np.asarray(D.reset(jax.random.PRNGKey(seed), sk, p).history), np.asarray(s_full.history))
+    np.testing.assert_array_equal(
+        np.asarray(D.reset(jax.random.PRNGKey(seed), sk, p).history), np.asarray(s_full.history)
+    )
     for i in range(4):
         a = jnp.array([np.sin(i + seed % 7), np.cos(2.0 * i)], jnp.float32)
         s_full, r1, c1 = D.step(s_full, a, cfg)

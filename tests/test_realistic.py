@@ -10,7 +10,9 @@ from jaxuwb import evaluation
 from jaxuwb.ranging import BIAS_TABLE_M, RangeNoise, RealisticNoise, line_of_sight_blocked, perturb_realistic
 from jaxuwb.scenarios import custom
 
-QUIET = RealisticNoise(sigma=0.0, sigma_short=0.0, bias_scale=0.0, offset_sigma=0.0, shadow_prob=0.0, outlier_prob=0.0, dropout_prob=0.0)
+QUIET = RealisticNoise(
+    sigma=0.0, sigma_short=0.0, bias_scale=0.0, offset_sigma=0.0, shadow_prob=0.0, outlier_prob=0.0, dropout_prob=0.0
+)
 
 
 def test_models_by_name():
@@ -18,7 +20,13 @@ def test_models_by_name():
     assert D.EnvConfig(noise="PAPER").noise == RangeNoise() == D.EnvConfig().noise
     with pytest.raises(ValueError, match="paper, realistic"):
         D.EnvConfig(noise="fancy")
-    for bad in (dict(sigma=-1.0), dict(dropout_prob=1.5), dict(short_range=0.0), dict(sequential=None), dict(outlier_mean=np.nan)):
+    for bad in (
+        dict(sigma=-1.0),
+        dict(dropout_prob=1.5),
+        dict(short_range=0.0),
+        dict(sequential=None),
+        dict(outlier_mean=np.nan),
+    ):
         with pytest.raises(ValueError):
             RealisticNoise(**bad)
     env = D.EnvConfig(noise=RealisticNoise(outlier_prob=0.1))
@@ -53,14 +61,24 @@ def test_outliers_shadowing_and_dropouts():
     n = 200_000
     d = jnp.full((n,), 1.0, jnp.float32)
     u = jax.random.uniform(jax.random.PRNGKey(1), (6, n))
-    m = RealisticNoise(sigma=0.0, sigma_short=0.0, bias_scale=0.0, shadow_prob=0.5, shadow_mean=0.3, outlier_prob=0.02, dropout_prob=0.005)
+    m = RealisticNoise(
+        sigma=0.0,
+        sigma_short=0.0,
+        bias_scale=0.0,
+        shadow_prob=0.5,
+        shadow_mean=0.3,
+        outlier_prob=0.02,
+        dropout_prob=0.005,
+    )
     clear, valid = perturb_realistic(u, d, jnp.zeros(n, bool), jnp.zeros(n), m)
     shadow, _ = perturb_realistic(u, d, jnp.ones(n, bool), jnp.zeros(n), m)
     excess_clear = np.asarray(clear - d)
     assert np.all(excess_clear >= 0) and (excess_clear > 0).mean() == pytest.approx(0.02, rel=0.05)
     assert excess_clear[excess_clear > 0].mean() == pytest.approx(1.0, rel=0.05)
     extra = np.asarray(shadow - clear)
-    assert (extra > 0).mean() == pytest.approx(0.5, rel=0.02) and extra[extra > 0].mean() == pytest.approx(0.3, rel=0.03)
+    assert (extra > 0).mean() == pytest.approx(0.5, rel=0.02) and extra[extra > 0].mean() == pytest.approx(
+        0.3, rel=0.03
+    )
     assert 1 - np.asarray(valid).mean() == pytest.approx(0.005, rel=0.1)
 
 
@@ -180,7 +198,9 @@ def test_randomized_noise_draws_numbers_per_episode_within_bounds():
     assert np.all(vecs[:, varied].std(0) > 0.2 * (hi - lo)[varied])  # spread over the range, not stuck
     s = D.reset(jax.random.PRNGKey(0), env)
     s2, _, _ = D.step(s, jnp.zeros(2), env)
-    np.testing.assert_array_equal(np.asarray(s2.episode_noise), np.asarray(s.episode_noise))  # constant within an episode
+    np.testing.assert_array_equal(
+        np.asarray(s2.episode_noise), np.asarray(s.episode_noise)
+    )  # constant within an episode
     assert np.all(np.isfinite(np.asarray(s2.history)))
     with pytest.raises(ValueError, match="low <= high"):
         RandomizedNoise(low=RealisticNoise(sigma=0.2), high=RealisticNoise(sigma=0.1))

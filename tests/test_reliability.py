@@ -54,15 +54,24 @@ def test_leaf_declaring_a_huge_shape_is_a_value_error(tmp_path):
         if name != "leaf_000.npy":
             return b
         buf = io.BytesIO()  # a .npy header declaring 10¹² float32s, followed by the 8 real ones
-        np.lib.format.write_array_header_1_0(buf, {"descr": "<f4", "fortran_order": False, "shape": (1_000_000, 1_000_000)})
+        np.lib.format.write_array_header_1_0(
+            buf, {"descr": "<f4", "fortran_order": False, "shape": (1_000_000, 1_000_000)}
+        )
         return buf.getvalue() + np.zeros(8, np.float32).tobytes()
 
     with pytest.raises(ValueError, match="more than it holds|not a valid"):
         policy.load(_rewrite(good, tmp_path / "liar.npz", lie))
 
 
-@pytest.mark.parametrize("leaf", [np.full((30, 8), np.nan, np.float32), np.ones((30, 8), np.int32),
-                                  np.ones((30, 8), np.complex64), np.array(["x"] * 240).reshape(30, 8)])
+@pytest.mark.parametrize(
+    "leaf",
+    [
+        np.full((30, 8), np.nan, np.float32),
+        np.ones((30, 8), np.int32),
+        np.ones((30, 8), np.complex64),
+        np.array(["x"] * 240).reshape(30, 8),
+    ],
+)
 def test_bad_parameter_values_are_rejected(tmp_path, leaf):
     good, _, _ = _good(tmp_path)
     bad = _rewrite(good, tmp_path / "bad.npz", lambda n, b: _npy(leaf) if n == "leaf_000.npy" else b)
@@ -121,7 +130,10 @@ def test_traced_collinear_anchors_are_not_converged():
     assert not bool(res.converged[0]) and bool(np.all(np.isfinite(np.asarray(res.position))))
     dup = jnp.array([[0.0, 0.0], [0.0, 0.0], [0.0, 0.3]])
     assert not bool(jax.jit(lambda r, a: ju.nlls(r, a))(ranges, dup).converged[0])
-    good = jax.jit(lambda r, a: ju.nlls(r, a))(jnp.asarray(np.linalg.norm(np.array([0.8, 0.1]) - ju.anchors.IS, axis=1))[None], jnp.asarray(ju.anchors.IS, jnp.float32))
+    good = jax.jit(lambda r, a: ju.nlls(r, a))(
+        jnp.asarray(np.linalg.norm(np.array([0.8, 0.1]) - ju.anchors.IS, axis=1))[None],
+        jnp.asarray(ju.anchors.IS, jnp.float32),
+    )
     assert bool(good.converged[0])
     np.testing.assert_allclose(np.asarray(good.position[0]), [0.8, 0.1], atol=1e-4)
 
@@ -132,7 +144,9 @@ def test_evaluate_is_chunked_and_bounded(monkeypatch):
     whole = E.evaluate("SUL-IS", "circle", 0.85, n_realizations=10, seed=2)
     monkeypatch.setattr(E, "CHUNK", 4)  # 10 realizations in 3 padded chunks: same numbers
     chunked = E.evaluate("SUL-IS", "circle", 0.85, n_realizations=10, seed=2)
-    assert chunked.mu_cm == pytest.approx(whole.mu_cm, rel=1e-6) and chunked.p95_cm == pytest.approx(whole.p95_cm, rel=1e-6)
+    assert chunked.mu_cm == pytest.approx(whole.mu_cm, rel=1e-6) and chunked.p95_cm == pytest.approx(
+        whole.p95_cm, rel=1e-6
+    )
     with pytest.raises(ValueError, match="n_realizations must be <="):
         E.evaluate("SUL-IS", "line", 0.85, n_realizations=10**6)
     assert E.evaluate("SUL-IS", "line", 0.85, n_realizations=np.int64(3)).n_realizations == 3
@@ -182,8 +196,12 @@ def test_sigterm_leaves_a_consistent_run_directory(tmp_path):
 
     root = Path(__file__).resolve().parents[1]
     out = tmp_path / "run"
-    proc = subprocess.Popen([sys.executable, "-m", "experiments.train", "--smoke", "--steps", "40000", "--evals", "40", "--out", str(out)],
-                            cwd=root, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "experiments.train", "--smoke", "--steps", "40000", "--evals", "40", "--out", str(out)],
+        cwd=root,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
         deadline = time.time() + 300
         while time.time() < deadline:
@@ -207,13 +225,16 @@ def test_sigterm_leaves_a_consistent_run_directory(tmp_path):
     assert not (out / ".lock").exists() and not [p for p in os.listdir(out) if p.endswith(".tmp")]
 
 
-@pytest.mark.parametrize("argv, says", [
-    (["--summary-realizations", "0"], "--summary-realizations"),
-    (["--seed", str(2**64)], "seeds must be"),
-    (["--steps", "30000", "--evals", "1000"], "--evals 1000 is too many"),
-    (["--steps", "1000"], "replay warm-up"),
-    (["--steps", "0"], "num_timesteps"),
-])
+@pytest.mark.parametrize(
+    "argv, says",
+    [
+        (["--summary-realizations", "0"], "--summary-realizations"),
+        (["--seed", str(2**64)], "seeds must be"),
+        (["--steps", "30000", "--evals", "1000"], "--evals 1000 is too many"),
+        (["--steps", "1000"], "replay warm-up"),
+        (["--steps", "0"], "num_timesteps"),
+    ],
+)
 def test_train_cli_validates_before_writing_anything(argv, says, tmp_path, capsys):
     from experiments import train as cli
 

@@ -13,7 +13,9 @@ def path(motion, times):
 @pytest.mark.parametrize("d", [0.7, 0.85, 1.0, 1.5, 2.0])
 def test_static_scenarios_never_move(d):
     for name, start in [("front", (d, 0)), ("side", (0, d)), ("behind", (-d, 0))]:
-        np.testing.assert_allclose(path(S.scenario(name, d), np.linspace(0, 30, 31)), np.broadcast_to(start, (31, 2)), atol=1e-6)
+        np.testing.assert_allclose(
+            path(S.scenario(name, d), np.linspace(0, 30, 31)), np.broadcast_to(start, (31, 2)), atol=1e-6
+        )
 
 
 def test_line_goes_two_metres_out_at_constant_speed():
@@ -93,16 +95,26 @@ def test_custom_motion_is_the_scenario_formula():
         np.testing.assert_allclose(tag_position(line, jnp.float32(t)), tag_position(ref, jnp.float32(t)), atol=1e-6)
     wave = custom((1.0, 0.0), amplitude=(0.5, 0.2), frequency=(0.1, 0.2), phase=(0.3, 0.0), still=2.0)
     t = 5.0
-    expect = np.array([1.0, 0.0]) + np.array([0.5, 0.2]) * (np.sin(2 * np.pi * np.array([0.1, 0.2]) * (t - 2.0) + np.array([0.3, 0.0])) - np.sin([0.3, 0.0]))
+    expect = np.array([1.0, 0.0]) + np.array([0.5, 0.2]) * (
+        np.sin(2 * np.pi * np.array([0.1, 0.2]) * (t - 2.0) + np.array([0.3, 0.0])) - np.sin([0.3, 0.0])
+    )
     np.testing.assert_allclose(tag_position(wave, jnp.float32(t)), expect, atol=1e-5)
 
 
-@pytest.mark.parametrize("kwargs", [
-    dict(origin=(0.0,)), dict(origin=(np.nan, 0.0)), dict(origin=(1.0, 0.0), frequency=(-0.1, 0.0)),
-    dict(origin=(1.0, 0.0), waypoints=[(0, 0), (1, 0)]), dict(origin=(1.0, 0.0), waypoints=[(0, 0), (1, 0)], times=[1.0, 1.0]),
-    dict(origin=(1.0, 0.0), waypoints=[(0, 0)] * 9, times=list(range(9))), dict(origin=(1.0, 0.0), still=-1.0),
-    dict(origin=(1.0, 0.0), duration=0.0), dict(origin=None),
-])
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        dict(origin=(0.0,)),
+        dict(origin=(np.nan, 0.0)),
+        dict(origin=(1.0, 0.0), frequency=(-0.1, 0.0)),
+        dict(origin=(1.0, 0.0), waypoints=[(0, 0), (1, 0)]),
+        dict(origin=(1.0, 0.0), waypoints=[(0, 0), (1, 0)], times=[1.0, 1.0]),
+        dict(origin=(1.0, 0.0), waypoints=[(0, 0)] * 9, times=list(range(9))),
+        dict(origin=(1.0, 0.0), still=-1.0),
+        dict(origin=(1.0, 0.0), duration=0.0),
+        dict(origin=None),
+    ],
+)
 def test_custom_motion_rejects_bad_input(kwargs):
     from jaxuwb.scenarios import custom
 

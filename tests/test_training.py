@@ -10,12 +10,12 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from experiments.train import SMOKE
 from jaxuwb import policy
 from jaxuwb.dynamics import EnvConfig
 from jaxuwb.training import TrainConfig, make_networks, train
 
 ROOT = Path(__file__).resolve().parents[1]
-from experiments.train import SMOKE
 
 TINY = dict(SMOKE, env=EnvConfig(episode_steps=50))
 
@@ -75,7 +75,14 @@ def test_evaluator_compiles_once():
     env = UWBEnv(EnvConfig(episode_steps=5))
     nets = make_networks(33, 2, actor_size=30)
     make_policy = functools.partial(sac_networks.make_inference_fn(nets), deterministic=True)
-    ev = _CommittedEvaluator(wrap_for_training(env), make_policy, num_eval_envs=4, episode_length=5, action_repeat=1, key=jax.random.PRNGKey(0))
+    ev = _CommittedEvaluator(
+        wrap_for_training(env),
+        make_policy,
+        num_eval_envs=4,
+        episode_length=5,
+        action_repeat=1,
+        key=jax.random.PRNGKey(0),
+    )
     params = jax.device_put((None, nets.policy_network.init(jax.random.PRNGKey(1))), jax.devices()[0])
     for _ in range(3):
         ev.run_evaluation(params, {})
@@ -99,7 +106,10 @@ def test_same_seed_same_parameters():
     for x, y in zip(jax.tree.leaves(a.params), jax.tree.leaves(b.params)):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
     c = train(dataclasses.replace(cfg, seed=1))
-    assert not all(np.array_equal(np.asarray(x), np.asarray(y)) for x, y in zip(jax.tree.leaves(a.params), jax.tree.leaves(c.params)))
+    assert not all(
+        np.array_equal(np.asarray(x), np.asarray(y))
+        for x, y in zip(jax.tree.leaves(a.params), jax.tree.leaves(c.params))
+    )
     assert all(np.isfinite(m["eval/episode_reward"]) for _, _, m in a.history)
 
 
@@ -107,7 +117,15 @@ def test_cli_tiny_run_writes_loadable_checkpoint(tmp_path):
     from experiments import train as cli
 
     out = cli.main(["--smoke", "--out", str(tmp_path / "run"), "--summary-realizations", "4"])
-    for name in ("config.json", "policy.npz", "metrics.jsonl", "metrics.csv", "training_curve.png", "summary.md", "summary.json"):
+    for name in (
+        "config.json",
+        "policy.npz",
+        "metrics.jsonl",
+        "metrics.csv",
+        "training_curve.png",
+        "summary.md",
+        "summary.json",
+    ):
         assert (out / name).is_file(), name
     pol = policy.load(out / "policy.npz")
     a = pol(np.ones(30))
@@ -183,7 +201,10 @@ def test_cli_several_seeds_write_a_seed_report(tmp_path):
 def test_shipping_rule_is_the_median_training_return():
     from experiments.train import select_seed
 
-    recs = [dict(seed=s, final_eval_return=r, line_cm=m) for s, r, m in [(0, 280.0, 9.0), (1, 290.0, 12.0), (2, 285.0, 8.0), (3, 270.0, 7.0), (4, 288.0, 11.0)]]
+    recs = [
+        dict(seed=s, final_eval_return=r, line_cm=m)
+        for s, r, m in [(0, 280.0, 9.0), (1, 290.0, 12.0), (2, 285.0, 8.0), (3, 270.0, 7.0), (4, 288.0, 11.0)]
+    ]
     assert select_seed(recs) == 2  # median return, whatever the evaluation numbers say
     assert select_seed(recs[:4]) == 0  # even count: the lower median (270, **280**, 285, 290)
     assert select_seed(recs[:1]) == 0
