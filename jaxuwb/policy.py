@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import zipfile
-from importlib import resources
 from pathlib import Path
 from typing import Any, Union
 
@@ -19,13 +17,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxuwb import fileio
+from jaxuwb import checkpoint, fileio
+from jaxuwb.checkpoint import FORMAT, READS, SHIPPED  # noqa: F401 — the file format is defined there
 from jaxuwb.dynamics import EnvConfig
-
-FORMAT = "jaxuwb-policy-v2"
-#: older formats still read (v1 stored no EnvConfig: its env is rebuilt from the spec's fields)
-READS = ("jaxuwb-policy-v1", FORMAT)
-SHIPPED = {"aul-is": "aul_is.npz", "aul-eq": "aul_eq.npz", "aul-is-robust": "aul_is_robust.npz"}
+from jaxuwb.inference import mode_action
 
 
 @dataclasses.dataclass(frozen=True)
@@ -96,19 +91,6 @@ def lecun_uniform(key: jax.Array, shapes: Any) -> Any:
     return jax.tree_util.tree_unflatten(treedef, leaves)
 
 
-def mode_action(params: Any, actor_obs: jax.Array, xp: Any = jnp) -> jax.Array:
-    """The deterministic action tanh(loc) of the policy network ``params`` at ``actor_obs``
-    (…, 3H) → (…, 2); ``xp`` = ``jax.numpy`` or ``numpy`` (the same arithmetic)."""
-    layers = params["params"]
-    x = actor_obs
-    for i in range(len(layers)):
-        layer = layers[f"hidden_{i}"]
-        x = x @ layer["kernel"] + layer["bias"]
-        if i < len(layers) - 1:
-            x = xp.maximum(x, 0)
-    return xp.tanh(x[..., :2])
-
-
 class Policy:
     """A deterministic policy: actor observation (…, 3H) of ranges in metres → action (…, 2) in [−1, 1].
 
@@ -123,7 +105,7 @@ class Policy:
 
     @staticmethod
     def apply(params: Any, actor_obs: jax.Array) -> jax.Array:
-        return mode_action(params, actor_obs)
+        return mode_action(params, actor_obs, jnp)
 
     def init_params(self, key: jax.Array) -> Any:
         """Fresh parameters (Brax's initialisation) for this spec."""
@@ -167,60 +149,13 @@ def _spec_from_dict(d: dict, env: dict | None) -> PolicySpec:
     )
 
 
-#: limits on what :func:`read` will decompress: members, bytes per member, bytes in all
-MAX_MEMBERS, MAX_MEMBER_BYTES, MAX_TOTAL_BYTES = 256, 64 << 20, 256 << 20
-
-
-def _check_members(path: Path) -> None:
-    """Reject oversized or ill-typed npz members from their zip and .npy headers alone,
-    before anything is decompressed in bulk (a crafted file cannot exhaust memory)."""
-    with zipfile.ZipFile(path) as zf:
-        infos = zf.infolist()
-        if len(infos) > MAX_MEMBERS:
-            raise ValueError(f"{len(infos)} members (at most {MAX_MEMBERS})")
-        if sum(i.file_size for i in infos) > MAX_TOTAL_BYTES:
-            raise ValueError(f"members total over {MAX_TOTAL_BYTES >> 20} MiB uncompressed")
-        for info in infos:
-            if info.file_size > MAX_MEMBER_BYTES:
-                raise ValueError(f"member {info.filename} is {info.file_size} bytes (at most {MAX_MEMBER_BYTES})")
-            with zf.open(info) as f:
-                version = np.lib.format.read_magic(f)
-                read_header = (
-                    np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
-                )
-                shape, _, dtype = read_header(f, max_header_size=10_000)
-            want = (
-                (np.dtype(np.uint8),) if info.filename == "header.npy" else (np.dtype(np.float32), np.dtype(np.float64))
-            )
-            if dtype not in want:
-                raise ValueError(
-                    f"member {info.filename} has dtype {dtype}; expected {' or '.join(w.name for w in want)}"
-                )
-            n = int(np.prod(shape, dtype=object))
-            if n * dtype.itemsize > info.file_size:
-                raise ValueError(f"member {info.filename} declares {shape} {dtype}, more than it holds")
-
-
 def read(path: Union[str, Path]) -> tuple[PolicySpec, list[np.ndarray], dict]:
     """Read a checkpoint's spec, parameter leaves and extra metadata; ``ValueError`` if corrupt,
-    oversized, or holding anything but finite float parameters."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"no policy checkpoint at {path}")
+    oversized, or holding anything but finite float parameters (see :func:`jaxuwb.checkpoint.read_raw`)."""
+    header, leaves = checkpoint.read_raw(path)
     try:
-        _check_members(path)
-        with np.load(path, allow_pickle=False) as z:
-            header = json.loads(bytes(z["header"]).decode())
-            leaves = [z[k] for k in sorted(k for k in z.files if k.startswith("leaf_"))]
-        if not isinstance(header, dict) or header.get("format") not in READS:
-            raise ValueError(f"unknown format {header.get('format') if isinstance(header, dict) else header!r}")
         spec = _spec_from_dict(header["spec"], header.get("env"))
-        for i, leaf in enumerate(leaves):
-            if not np.all(np.isfinite(leaf)):
-                raise ValueError(f"parameter leaf {i} holds NaN or inf")
-        if not isinstance(header.get("extra", {}), dict):
-            raise ValueError("its 'extra' metadata is not an object")
-    except (OSError, KeyError, ValueError, TypeError, EOFError, zipfile.BadZipFile, MemoryError) as e:
+    except (KeyError, ValueError, TypeError) as e:
         raise ValueError(f"{path} is not a valid jaxuwb policy checkpoint: {e}") from e
     return spec, leaves, header.get("extra", {})
 
@@ -228,12 +163,7 @@ def read(path: Union[str, Path]) -> tuple[PolicySpec, list[np.ndarray], dict]:
 def load(name_or_path: Union[str, Path]) -> Policy:
     """``"aul-is"``, ``"aul-eq"``, ``"aul-is-robust"`` (shipped with the package; any case) or a
     checkpoint path → :class:`Policy`."""
-    if isinstance(name_or_path, str) and name_or_path.lower() in SHIPPED:
-        ref = resources.files("jaxuwb") / "policies" / SHIPPED[name_or_path.lower()]
-        with resources.as_file(ref) as p:
-            spec, leaves, _ = read(p)
-    else:
-        spec, leaves, _ = read(name_or_path)
+    spec, leaves, _ = read(name_or_path)
     shapes, treedef = jax.tree.flatten(param_shapes(spec), is_leaf=lambda x: isinstance(x, tuple))
     if len(shapes) != len(leaves) or any(tuple(sh) != np.shape(b) for sh, b in zip(shapes, leaves)):
         raise ValueError(f"{name_or_path}: checkpoint parameters do not match its network spec {spec}")

@@ -1,0 +1,192 @@
+"""The on-robot loop at 10 Hz, with numpy alone: ranges in, estimate and wheel command out.
+
+    python -m experiments.realtime [--policy aul-is] [--backend numpy|onnx] [--seconds 30] [--no-sleep]
+
+Each tick: read one range vector, push it into :class:`~jaxuwb.inference.RangeHistory`
+(a lost range is held and flagged), run the policy (numpy, or ONNX Runtime on a model written
+by ``experiments.export``), and fix the tag with :func:`~jaxuwb.inference.trilaterate`. The
+ranges here come from a stand-in for the UWB driver — a TagBot circling the robot's start 0.85 m
+away, σ = 5 cm, 3 % of ranges lost, 1 % outliers of +0.5 m — and the robot follows the command
+as an ideal unicycle; on a robot, replace :class:`SimulatedRanging` with the serial reader and
+the unicycle with the wheel driver. Prints the per-tick compute latency (median, 99th
+percentile, max), deadline misses and the error of the estimate; ``--log FILE.csv`` keeps
+every tick. JAX is never imported (checked at the end).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from jaxuwb.inference import NumpyPolicy, RangeHistory, trilaterate
+
+
+class SimulatedRanging:
+    """Stand-in for a UWB driver: ranges (m) from the robot's anchors to a tag circling the
+    robot's start (world frame), with Gaussian noise, lost ranges (NaN) and outliers."""
+
+    def __init__(
+        self,
+        anchors: np.ndarray,
+        radius: float = 0.85,
+        speed: float = 0.25,
+        sigma: float = 0.05,
+        loss: float = 0.03,
+        outliers: float = 0.01,
+        seed: int = 0,
+    ):
+        self.anchors, self.radius, self.omega = anchors, radius, speed / radius
+        self.sigma, self.loss, self.outliers = sigma, loss, outliers
+        self.rng = np.random.default_rng(seed)
+
+    def tag_world(self, t: float) -> np.ndarray:
+        return self.radius * np.array([np.cos(self.omega * t), np.sin(self.omega * t)])
+
+    def tag_body(self, pose: np.ndarray, t: float) -> np.ndarray:
+        d = self.tag_world(t) - pose[:2]
+        c, s = np.cos(pose[2]), np.sin(pose[2])
+        return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1]])
+
+    def read(self, pose: np.ndarray, t: float) -> np.ndarray:
+        true = np.linalg.norm(self.tag_body(pose, t) - self.anchors, axis=-1)
+        r = true + self.sigma * self.rng.standard_normal(true.shape)
+        r = r + np.where(self.rng.random(true.shape) < self.outliers, 0.5, 0.0)
+        return np.where(self.rng.random(true.shape) < self.loss, np.nan, np.maximum(r, 0.0))
+
+
+class OnnxPolicy:
+    """The policy through ONNX Runtime (a model written by ``python -m experiments.export``)."""
+
+    def __init__(self, path: Path, reference: NumpyPolicy):
+        import onnxruntime as ort
+
+        self.session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+        self.ref = reference
+
+    def command(self, obs: np.ndarray) -> tuple[float, float]:
+        a = self.session.run(["action"], {"ranges": obs[None].astype(np.float32)})[0][0]
+        return float(a[0]) * self.ref.v_max, float(a[1]) * self.ref.omega_max
+
+
+def run(
+    policy_name: str,
+    backend: str,
+    seconds: float,
+    sleep: bool,
+    seed: int = 0,
+    log: Path | None = None,
+    onnx_path: Path | None = None,
+) -> dict:
+    """Run the loop for ``seconds`` of robot time; returns the latency and error statistics."""
+    pol = NumpyPolicy.load(policy_name)
+    driver = pol if backend == "numpy" else OnnxPolicy(onnx_path, pol)
+    source = SimulatedRanging(pol.anchors, seed=seed)
+    history = RangeHistory(pol.n_anchors, pol.history)
+    pose = np.zeros(3)
+    ticks = int(round(seconds / pol.t_s))
+    latency, errors, rows, misses, dropped = [], [], [], 0, 0
+    start = time.perf_counter()
+    for k in range(ticks):
+        t = k * pol.t_s
+        reading = source.read(pose, t)
+        t0 = time.perf_counter()
+        dropped += int(history.push(reading).sum())
+        v = w = 0.0
+        est, ok = np.zeros(2), False
+        if history.ready:
+            v, w = driver.command(history.observation())
+            est, ok = trilaterate(history.latest, pol.anchors)
+        latency.append(time.perf_counter() - t0)
+        # the fix is of the tag where it was when the reading was taken, in the body frame of then
+        errors.append(float(np.linalg.norm(est - source.tag_body(pose, t))) if history.ready else np.nan)
+        pose = pose + pol.t_s * np.array([v * np.cos(pose[2]), v * np.sin(pose[2]), w])
+        if log is not None:
+            rows.append((t, *reading, *est, bool(ok), v, w, latency[-1] * 1e6))
+        if sleep:
+            wait = start + (k + 1) * pol.t_s - time.perf_counter()
+            if wait > 0:
+                time.sleep(wait)
+            else:
+                misses += 1
+    if log is not None:
+        head = (
+            "t_s,"
+            + ",".join(f"range_{i}_m" for i in range(pol.n_anchors))
+            + ",x_m,y_m,converged,v_mps,omega_radps,latency_us"
+        )
+        log.write_text(
+            head
+            + "\n"
+            + "\n".join(",".join(f"{x:.6g}" if isinstance(x, float) else str(x) for x in r) for r in rows)
+            + "\n"
+        )
+    lat = np.asarray(latency) * 1e6
+    e = np.asarray(errors)
+    e = e[np.isfinite(e)]
+    return dict(
+        ticks=ticks,
+        median_us=float(np.median(lat)),
+        p99_us=float(np.percentile(lat, 99)),
+        max_us=float(lat.max()),
+        misses=misses,
+        dropped=dropped,
+        mle_cm=float(100 * e.mean()),
+        final_distance_m=float(np.linalg.norm(source.tag_body(pose, ticks * pol.t_s))),
+        jax_imported="jax" in sys.modules,
+    )
+
+
+def main(argv: list[str] | None = None) -> dict:
+    ap = argparse.ArgumentParser(
+        prog="python -m experiments.realtime", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument("--policy", default="aul-is", help="shipped policy name or checkpoint .npz (default: %(default)s)")
+    ap.add_argument(
+        "--backend", choices=("numpy", "onnx"), default="numpy", help="how the policy runs (default: %(default)s)"
+    )
+    ap.add_argument(
+        "--onnx", type=Path, default=None, help="the --backend onnx model (default: exported to a temporary file)"
+    )
+    ap.add_argument("--seconds", type=float, default=30.0, help="robot time to run, s (default: %(default)s)")
+    ap.add_argument(
+        "--no-sleep", action="store_true", help="run the ticks back to back (latency only, no 10 Hz pacing)"
+    )
+    ap.add_argument("--seed", type=int, default=0, help="seed of the simulated ranging (default: %(default)s)")
+    ap.add_argument("--log", type=Path, default=None, help="write every tick to this CSV")
+    args = ap.parse_args(argv)
+    if not (np.isfinite(args.seconds) and 0 < args.seconds <= 3600):
+        ap.error("--seconds must be in (0, 3600]")
+    try:
+        NumpyPolicy.load(args.policy)
+    except (OSError, ValueError) as e:
+        ap.error(str(e))
+    onnx_path = args.onnx
+    if args.backend == "onnx":
+        try:
+            import onnxruntime  # noqa: F401
+        except ImportError:
+            ap.error("--backend onnx needs onnxruntime: pip install -e '.[deploy]'")
+        if onnx_path is None:
+            import tempfile
+
+            from jaxuwb import onnx_export
+
+            onnx_path = onnx_export.export(args.policy, Path(tempfile.mkdtemp()) / "policy.onnx")
+    stats = run(args.policy, args.backend, args.seconds, not args.no_sleep, args.seed, args.log, onnx_path)
+    pace = "back to back" if args.no_sleep else "paced at 10 Hz"
+    print(
+        f"{stats['ticks']} ticks ({pace}), {args.backend} backend: per-tick compute "
+        f"median {stats['median_us']:.0f} µs, "
+        f"p99 {stats['p99_us']:.0f} µs, max {stats['max_us']:.0f} µs; {stats['misses']} deadline misses; "
+        f"{stats['dropped']} ranges lost and held; estimate error {stats['mle_cm']:.1f} cm; tag "
+        f"{stats['final_distance_m']:.2f} m away at the end; JAX imported: {stats['jax_imported']}"
+    )
+    return stats
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,135 @@
+"""The policy checkpoint file, read with numpy alone (no JAX): what a robot needs to load a policy.
+
+A checkpoint is one ``.npz``: ``header`` (JSON, uint8 bytes) — its ``format``, the policy's
+``spec`` (anchors, history H, t_s, v_max, omega_max, hidden sizes), the full training ``env``
+config and free-form ``extra`` metadata — and ``leaf_000`` … the network's parameters in the
+order of :func:`param_names`. :func:`read_raw` validates a file before it trusts it: sizes and
+dtypes from the zip and .npy headers before anything is decompressed, then finite float
+parameters of the shapes the spec implies.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import zipfile
+from importlib import resources
+from pathlib import Path
+from typing import Iterator, Union
+
+import numpy as np
+
+FORMAT = "jaxuwb-policy-v2"
+#: older formats still read (v1 stored no EnvConfig: its env is rebuilt from the spec's fields)
+READS = ("jaxuwb-policy-v1", FORMAT)
+#: policies shipped in the package, by name (any case)
+SHIPPED = {"aul-is": "aul_is.npz", "aul-eq": "aul_eq.npz", "aul-is-robust": "aul_is_robust.npz"}
+#: limits on what :func:`read_raw` will decompress: members, bytes per member, bytes in all
+MAX_MEMBERS, MAX_MEMBER_BYTES, MAX_TOTAL_BYTES = 256, 64 << 20, 256 << 20
+
+
+@contextlib.contextmanager
+def locate(name_or_path: Union[str, Path]) -> Iterator[Path]:
+    """The file of a shipped policy name (``"aul-is"``, any case) or of a checkpoint path."""
+    if isinstance(name_or_path, str) and name_or_path.lower() in SHIPPED:
+        ref = resources.files("jaxuwb") / "policies" / SHIPPED[name_or_path.lower()]
+        with resources.as_file(ref) as p:
+            yield Path(p)
+    else:
+        yield Path(name_or_path)
+
+
+def actor_size(spec: dict) -> int:
+    """The actor's input size N·H for a header ``spec`` (anchors as a layout name or points)."""
+    anchors = spec["anchors"]
+    if isinstance(anchors, str):
+        from jaxuwb import anchors as _anchors
+
+        n = _anchors.get(anchors).shape[0]
+    else:
+        n = len(anchors)
+    return n * int(spec["history"])
+
+
+def layer_sizes(spec: dict) -> list[int]:
+    """Input, hidden and output sizes of the policy MLP (the output: the tanh-normal's loc and scale)."""
+    return [actor_size(spec), *(int(h) for h in spec["hidden"]), 4]
+
+
+def param_names(spec: dict) -> list[tuple[str, str, tuple[int, ...]]]:
+    """``(layer, "bias" | "kernel", shape)`` in the order the leaves are stored — the sorted-key
+    order in which JAX flattens the ``{"params": {"hidden_i": {"bias", "kernel"}}}`` tree."""
+    sizes = layer_sizes(spec)
+    layers = sorted(f"hidden_{i}" for i in range(len(sizes) - 1))
+    out = []
+    for name in layers:
+        i = int(name.split("_")[1])
+        out += [(name, "bias", (sizes[i + 1],)), (name, "kernel", (sizes[i], sizes[i + 1]))]
+    return out
+
+
+def _check_members(path: Path) -> None:
+    """Reject oversized or ill-typed npz members from their zip and .npy headers alone,
+    before anything is decompressed in bulk (a crafted file cannot exhaust memory)."""
+    with zipfile.ZipFile(path) as zf:
+        infos = zf.infolist()
+        if len(infos) > MAX_MEMBERS:
+            raise ValueError(f"{len(infos)} members (at most {MAX_MEMBERS})")
+        if sum(i.file_size for i in infos) > MAX_TOTAL_BYTES:
+            raise ValueError(f"members total over {MAX_TOTAL_BYTES >> 20} MiB uncompressed")
+        for info in infos:
+            if info.file_size > MAX_MEMBER_BYTES:
+                raise ValueError(f"member {info.filename} is {info.file_size} bytes (at most {MAX_MEMBER_BYTES})")
+            with zf.open(info) as f:
+                version = np.lib.format.read_magic(f)
+                read_header = (
+                    np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+                )
+                shape, _, dtype = read_header(f, max_header_size=10_000)
+            want = (
+                (np.dtype(np.uint8),) if info.filename == "header.npy" else (np.dtype(np.float32), np.dtype(np.float64))
+            )
+            if dtype not in want:
+                expected = " or ".join(w.name for w in want)
+                raise ValueError(f"member {info.filename} has dtype {dtype}; expected {expected}")
+            n = int(np.prod(shape, dtype=object))
+            if n * dtype.itemsize > info.file_size:
+                raise ValueError(f"member {info.filename} declares {shape} {dtype}, more than it holds")
+
+
+def read_raw(name_or_path: Union[str, Path]) -> tuple[dict, list[np.ndarray]]:
+    """A checkpoint's header (dict) and parameter leaves, checked: ``FileNotFoundError`` if
+    there is no file, ``ValueError`` if it is corrupt, oversized, of an unknown format, or holds
+    parameters that are not finite floats of the shapes its spec implies."""
+    with locate(name_or_path) as path:
+        if not path.is_file():
+            raise FileNotFoundError(f"no policy checkpoint at {path}")
+        try:
+            _check_members(path)
+            with np.load(path, allow_pickle=False) as z:
+                header = json.loads(bytes(z["header"]).decode())
+                leaves = [z[k] for k in sorted(k for k in z.files if k.startswith("leaf_"))]
+            if not isinstance(header, dict) or header.get("format") not in READS:
+                raise ValueError(f"unknown format {header.get('format') if isinstance(header, dict) else header!r}")
+            spec = header["spec"]
+            if not isinstance(spec, dict):
+                raise ValueError("its 'spec' is not an object")
+            for i, leaf in enumerate(leaves):
+                if not np.all(np.isfinite(leaf)):
+                    raise ValueError(f"parameter leaf {i} holds NaN or inf")
+            names = param_names(spec)
+            if len(names) != len(leaves) or any(sh != np.shape(b) for (_, _, sh), b in zip(names, leaves)):
+                raise ValueError(f"its parameters do not match its network spec {spec}")
+            if not isinstance(header.get("extra", {}), dict):
+                raise ValueError("its 'extra' metadata is not an object")
+        except (OSError, KeyError, ValueError, TypeError, EOFError, zipfile.BadZipFile, MemoryError) as e:
+            raise ValueError(f"{path} is not a valid jaxuwb policy checkpoint: {e}") from e
+    return header, leaves
+
+
+def params_tree(spec: dict, leaves: list[np.ndarray], dtype=np.float32) -> dict:
+    """The leaves as the policy's parameter tree ``{"params": {"hidden_i": {"bias", "kernel"}}}``."""
+    tree: dict = {}
+    for (layer, kind, _), leaf in zip(param_names(spec), leaves):
+        tree.setdefault(layer, {})[kind] = np.asarray(leaf, dtype)
+    return {"params": tree}

@@ -1,0 +1,163 @@
+"""Running a trained policy on a robot with numpy alone: no JAX, brax, flax or training code.
+
+    from jaxuwb.inference import NumpyPolicy, RangeHistory, trilaterate
+
+    policy = NumpyPolicy.load("aul-is")          # or a checkpoint path
+    ranges = RangeHistory(policy.n_anchors, policy.history)
+    every t_s seconds:
+        ranges.push(reading)                     # (N,) metres; NaN / inf / < 0 = lost, held
+        v, omega = policy.command(ranges.observation())    # m/s, rad/s
+        position, ok = trilaterate(ranges.latest, policy.anchors)   # tag in the body frame, m
+
+:class:`RangeHistory` keeps the H newest readings (newest first, the layout the policy was
+trained on) and does what the simulator does with a dropped range: hold the last valid value
+and flag it. :func:`trilaterate` is the per-step NLLS fix (linear initialisation, then
+damped Gauss–Newton), in numpy. ``experiments/realtime.py`` runs the loop at 10 Hz and
+measures its latency; ``experiments/export.py`` writes the same network as ONNX.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Union
+
+import numpy as np
+
+from jaxuwb import checkpoint
+
+
+def mode_action(params: Any, actor_obs: Any, xp: Any = np) -> Any:
+    """The deterministic action tanh(loc) of the policy network ``params`` at ``actor_obs``
+    (…, N·H) → (…, 2); ``xp`` = ``numpy`` or ``jax.numpy`` (the same arithmetic, one function
+    for both)."""
+    layers = params["params"]
+    x = actor_obs
+    for i in range(len(layers)):
+        layer = layers[f"hidden_{i}"]
+        x = x @ layer["kernel"] + layer["bias"]
+        if i < len(layers) - 1:
+            x = xp.maximum(x, 0)
+    return xp.tanh(x[..., :2])
+
+
+class NumpyPolicy:
+    """A checkpoint's deterministic policy in numpy (float32): ranges (…, N·H) in metres, newest
+    triplet first → action (…, 2) in [−1, 1]; :meth:`command` scales it to (v m/s, ω rad/s)."""
+
+    def __init__(self, spec: dict, params: dict):
+        self.spec = spec
+        self.params = params
+        self.history = int(spec["history"])
+        self.t_s = float(spec["t_s"])
+        self.v_max = float(spec["v_max"])
+        self.omega_max = float(spec["omega_max"])
+        if isinstance(spec["anchors"], str):
+            from jaxuwb import anchors as _anchors
+
+            self.anchors = _anchors.get(spec["anchors"]).astype(np.float64)
+        else:
+            self.anchors = np.asarray(spec["anchors"], np.float64)
+        self.n_anchors = self.anchors.shape[0]
+        self.input_size = checkpoint.actor_size(spec)
+
+    @classmethod
+    def load(cls, name_or_path: Union[str, Path]) -> "NumpyPolicy":
+        """A shipped policy (``"aul-is"``, ``"aul-eq"``, ``"aul-is-robust"``; any case) or a checkpoint path."""
+        header, leaves = checkpoint.read_raw(name_or_path)
+        return cls(header["spec"], checkpoint.params_tree(header["spec"], leaves))
+
+    def __call__(self, actor_obs) -> np.ndarray:
+        obs = np.asarray(actor_obs, np.float32)
+        if obs.ndim < 1 or obs.shape[-1] != self.input_size:
+            raise ValueError(
+                f"actor observation must have shape (..., {self.input_size}) "
+                f"({self.history} readings of {self.n_anchors} ranges, newest first), got {obs.shape}"
+            )
+        if not np.all(np.isfinite(obs)):
+            raise ValueError("actor observation holds NaN or inf (RangeHistory holds lost readings)")
+        return mode_action(self.params, obs)
+
+    def command(self, actor_obs) -> tuple[float, float]:
+        """The wheel command for one observation: forward speed v (m/s) and turn rate ω (rad/s)."""
+        a = self(actor_obs)
+        if a.ndim != 1:
+            raise ValueError("command takes one observation; call the policy itself for a batch")
+        return float(a[0]) * self.v_max, float(a[1]) * self.omega_max
+
+
+class RangeHistory:
+    """The policy's input from a stream of readings: the ``history`` newest range vectors of
+    ``n_anchors`` ranges (m), newest first. A lost range (NaN, ±inf, negative or ``None``) holds
+    that anchor's last valid value, and :attr:`dropped` flags it; until every anchor has given
+    one valid range, :attr:`ready` is False (the first valid one fills all of that anchor's
+    slots, as an episode's first reading does in training)."""
+
+    def __init__(self, n_anchors: int, history: int):
+        if int(n_anchors) < 3 or int(history) < 1:
+            raise ValueError(f"need n_anchors >= 3 and history >= 1, got {n_anchors}, {history}")
+        self.n_anchors, self.history = int(n_anchors), int(history)
+        self.buffer = np.zeros((self.history, self.n_anchors), np.float32)
+        self.seen = np.zeros(self.n_anchors, bool)
+        self.dropped = np.zeros(self.n_anchors, bool)
+
+    @property
+    def ready(self) -> bool:
+        return bool(self.seen.all())
+
+    @property
+    def latest(self) -> np.ndarray:
+        """The newest range vector (N,), lost ranges held."""
+        return self.buffer[0].copy()
+
+    def push(self, reading) -> np.ndarray:
+        """Add one reading (N values, metres; lost ones as NaN/inf/negative/None). Returns the
+        dropped flags (N,)."""
+        r = np.array([np.nan if v is None else v for v in np.ravel(np.asarray(reading, object))], np.float64)
+        if r.shape != (self.n_anchors,):
+            raise ValueError(f"a reading has {self.n_anchors} ranges, got {r.shape[0]}")
+        valid = np.isfinite(r) & (r >= 0)
+        first = valid & ~self.seen
+        self.buffer[:, first] = r[first]
+        self.seen |= valid
+        self.buffer = np.roll(self.buffer, 1, axis=0)
+        self.buffer[0] = np.where(valid, r, self.buffer[1])
+        self.dropped = ~valid
+        return self.dropped.copy()
+
+    def observation(self) -> np.ndarray:
+        """The flat actor observation (N·H,), newest reading first."""
+        if not self.ready:
+            raise ValueError(f"no valid range yet from anchor(s) {np.flatnonzero(~self.seen).tolist()}")
+        return self.buffer.reshape(-1).copy()
+
+
+def trilaterate(ranges, anchors, iterations: int = 8, damping: float = 1e-4) -> tuple[np.ndarray, np.ndarray]:
+    """The per-step NLLS fix in numpy: ranges (…, N) in metres to ``anchors`` (N, 2) → position
+    (…, 2) in the anchors' frame and a converged flag (…). The linear least-squares solution
+    from differences of squared ranges starts ``iterations`` damped Gauss–Newton steps on
+    Σ(‖p − a_i‖ − d_i)². Invalid ranges (NaN, inf, negative) give ``converged=False`` and a
+    finite position; never NaN."""
+    a = np.asarray(anchors, np.float64)
+    d = np.asarray(ranges, np.float64)
+    if a.ndim != 2 or a.shape[1] != 2 or a.shape[0] < 3:
+        raise ValueError(f"anchors must have shape (N, 2) with N >= 3, got {a.shape}")
+    if d.ndim < 1 or d.shape[-1] != a.shape[0]:
+        raise ValueError(f"ranges must have shape (..., {a.shape[0]}), got {d.shape}")
+    valid = np.all(np.isfinite(d) & (d >= 0), axis=-1)
+    d = np.where(np.isfinite(d), np.maximum(d, 0.0), 0.0)
+    m = np.linalg.pinv(2.0 * (a[1:] - a[0]))  # 2(a_i − a_0)ᵀp = ‖a_i‖² − ‖a_0‖² + d_0² − d_i²
+    rhs = (a[1:] ** 2).sum(-1) - (a[0] ** 2).sum() + d[..., :1] ** 2 - d[..., 1:] ** 2
+    p = rhs @ m.T
+    step = np.zeros_like(p)
+    for _ in range(iterations + 1):
+        diff = p[..., None, :] - a  # (…, N, 2)
+        dist = np.maximum(np.linalg.norm(diff, axis=-1), 1e-6)
+        jac = diff / dist[..., None]
+        res = dist - d
+        h = np.swapaxes(jac, -1, -2) @ jac + damping * np.eye(2)
+        g = (np.swapaxes(jac, -1, -2) @ res[..., None])[..., 0]
+        step = np.linalg.solve(h, g[..., None])[..., 0]
+        p = p - step
+    p = p + step  # the last pass only measured the next step
+    ok = valid & np.all(np.isfinite(p), axis=-1) & (np.linalg.norm(step, axis=-1) <= 1e-4)
+    return np.where(np.isfinite(p), p, 0.0), ok

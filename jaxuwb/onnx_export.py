@@ -1,0 +1,94 @@
+"""A policy checkpoint as an ONNX model, built with the ``onnx`` package (the ``[deploy]`` extra).
+
+The graph is the actor MLP exactly: input ``ranges`` (B, N·H) float32 — the H newest range
+readings in metres, newest first, B free — then MatMul + Add + Relu per hidden layer, MatMul +
+Add, the first two outputs (the tanh-normal's loc) and Tanh: output ``action`` (B, 2) in
+[−1, 1], the deterministic action; v = action[0]·v_max (m/s), ω = action[1]·ω_max (rad/s).
+The model's metadata carries the spec (anchors, H, t_s, v_max, ω_max) as JSON. The weights
+come from the numpy checkpoint reader, so exporting needs neither JAX nor brax.
+
+Written by hand rather than through a converter: jax2onnx-style exporters trace JAX at pinned
+versions this project does not use, and the network is five operators.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Union
+
+import numpy as np
+
+from jaxuwb import checkpoint, fileio
+
+#: the ONNX operator set the model declares (every operator used is in opset 13 and later unchanged)
+OPSET = 17
+#: IR version: ONNX Runtime 1.17 and later read it
+IR_VERSION = 8
+
+
+def _onnx():
+    try:
+        import onnx
+    except ImportError as e:
+        raise ImportError("ONNX export needs the onnx package: pip install -e '.[deploy]'") from e
+    return onnx
+
+
+def to_onnx(name_or_path: Union[str, Path]):
+    """The ONNX ``ModelProto`` of a shipped policy name or a checkpoint path (checked with
+    ``onnx.checker``)."""
+    onnx = _onnx()
+    from onnx import TensorProto, helper, numpy_helper
+
+    header, leaves = checkpoint.read_raw(name_or_path)
+    spec = header["spec"]
+    params = checkpoint.params_tree(spec, leaves)["params"]
+    n_in = checkpoint.actor_size(spec)
+    inits, nodes = [], []
+    x = "ranges"
+    n_layers = len(params)
+    for i in range(n_layers):
+        w, b = f"hidden_{i}.kernel", f"hidden_{i}.bias"
+        inits += [
+            numpy_helper.from_array(params[f"hidden_{i}"]["kernel"], w),
+            numpy_helper.from_array(params[f"hidden_{i}"]["bias"], b),
+        ]
+        nodes += [helper.make_node("MatMul", [x, w], [f"h{i}_mm"]), helper.make_node("Add", [f"h{i}_mm", b], [f"h{i}"])]
+        x = f"h{i}"
+        if i < n_layers - 1:
+            nodes.append(helper.make_node("Relu", [x], [f"h{i}_relu"]))
+            x = f"h{i}_relu"
+    inits += [
+        numpy_helper.from_array(np.array(v, np.int64), n)
+        for n, v in (("loc_start", [0]), ("loc_end", [2]), ("loc_axis", [1]))
+    ]
+    nodes += [
+        helper.make_node("Slice", [x, "loc_start", "loc_end", "loc_axis"], ["loc"]),
+        helper.make_node("Tanh", ["loc"], ["action"]),
+    ]
+    graph = helper.make_graph(
+        nodes,
+        "jaxuwb_policy",
+        [helper.make_tensor_value_info("ranges", TensorProto.FLOAT, ["batch", n_in])],
+        [helper.make_tensor_value_info("action", TensorProto.FLOAT, ["batch", 2])],
+        initializer=inits,
+    )
+    model = helper.make_model(
+        graph,
+        opset_imports=[helper.make_opsetid("", OPSET)],
+        producer_name="jaxuwb",
+        doc_string="UWB active-localization policy: ranges (B, N*H) m, newest first -> action (B, 2)",
+    )
+    model.ir_version = IR_VERSION
+    meta = {k: spec[k] for k in ("anchors", "history", "t_s", "v_max", "omega_max", "hidden")}
+    helper.set_model_props(model, {"jaxuwb_spec": json.dumps(meta), "format": header["format"]})
+    onnx.checker.check_model(model, full_check=True)
+    return model
+
+
+def export(name_or_path: Union[str, Path], out: Union[str, Path]) -> Path:
+    """Write the ONNX model of ``name_or_path`` to ``out`` atomically; returns ``out``."""
+    model = to_onnx(name_or_path)
+    data = model.SerializeToString()
+    return fileio.atomic_write(Path(out), lambda f: f.write(data))
