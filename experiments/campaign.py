@@ -21,6 +21,7 @@ import numpy as np
 
 import jaxuwb as ju
 from jaxuwb import evaluation, fileio, plots
+from jaxuwb import robot as robot_file
 from jaxuwb.scenarios import HELDOUT_SCENARIOS, MAX_DISTANCE, SCENARIOS, STATIC_SCENARIOS, scenario
 
 DISTANCES_CM = tuple(round(100 * d) for d in evaluation.DISTANCES_M)
@@ -36,8 +37,6 @@ COLUMNS = (
     "collision_fraction",
     "nonconverged_fraction",
 )
-#: active method → its static twin
-TWINS = {"AUL-IS": "SUL-IS", "AUL-EQ": "SUL-EQ", "GEO-IS": "SUL-IS", "AUL-IS-robust": "SUL-IS"}
 
 
 def parse_distances(values, d_m_cm: float = 35.0) -> list[float]:
@@ -58,16 +57,32 @@ def parse_distances(values, d_m_cm: float = 35.0) -> list[float]:
     return out
 
 
-def run_cells(methods, distances_cm, n_realizations, seed=0, log=print, scenarios=SCENARIOS, noise="paper"):
-    """All cells → list of row dicts (see COLUMNS), every method under ranging model ``noise``."""
+def twin_pairs(methods: list[str], noise="paper", robot=None) -> list[tuple[str, str]]:
+    """(active method, its static twin) for every method that has one among ``methods``: the
+    static (``SUL``) method on the same anchor layout."""
+    ctrls = {m: evaluation.controller(m, noise, robot=robot) for m in methods}
+    static = [m for m in methods if ctrls[m].act is evaluation.still]
+    pairs = []
     for m in methods:
-        evaluation.controller(m, noise)  # validate names up front
+        if m in static:
+            continue
+        same = [s for s in static if np.array_equal(ctrls[s].env.anchor_array, ctrls[m].env.anchor_array)]
+        if same:
+            pairs.append((m, same[0]))
+    return pairs
+
+
+def run_cells(methods, distances_cm, n_realizations, seed=0, log=print, scenarios=SCENARIOS, noise="paper", robot=None):
+    """All cells → list of row dicts (see COLUMNS), every method under ranging model ``noise``
+    (on ``robot`` if given, see :func:`jaxuwb.evaluation.controller`)."""
+    for m in methods:
+        evaluation.controller(m, noise, robot=robot)  # validate names up front
     rows = []
     total = len(methods) * len(scenarios)
     t0 = time.perf_counter()
     done = 0
     for m in methods:
-        ctrl = evaluation.controller(m, noise)
+        ctrl = evaluation.controller(m, noise, robot=robot)
         for name in scenarios:
             r = evaluation.rollout_cells(ctrl, [scenario(name, d / 100) for d in distances_cm], n_realizations, seed)
             err, col, conv = np.asarray(r.error), np.asarray(r.collision), np.asarray(r.converged)
@@ -92,7 +107,8 @@ def write_csv(rows, path: Path) -> None:
     fileio.write_text(path, fileio.csv_text(rows, COLUMNS, ".4f"))
 
 
-def markdown(rows, methods, distances_cm) -> str:
+def markdown(rows, methods, distances_cm, pairs: list[tuple[str, str]] | None = None) -> str:
+    """The tables of ``rows``; ``pairs``: (active, static twin) for the reduction table (default :func:`twin_pairs`)."""
     cell = {(r["method"], r["scenario"], r["distance_cm"]): r for r in rows}
     scen = list(dict.fromkeys(r["scenario"] for r in rows))  # the scenarios run, in order
     head = "| D (cm) | method | " + " | ".join(scen) + " |"
@@ -111,7 +127,7 @@ def markdown(rows, methods, distances_cm) -> str:
         for m in methods:
             parts = [f"{cell[(m, s, d)]['median_cm']:.1f} / {cell[(m, s, d)]['p95_cm']:.1f}" for s in scen]
             lines.append(f"| {d:g} | {m} | " + " | ".join(parts) + " |")
-    pairs = [(a, s) for a, s in TWINS.items() if a in methods and s in methods]
+    pairs = twin_pairs(methods) if pairs is None else pairs
     if pairs:
         lines += [
             "",
@@ -144,17 +160,21 @@ def markdown(rows, methods, distances_cm) -> str:
     return "\n".join(lines) + "\n"
 
 
-def figures(rows, methods, distances_cm, out: Path, seed: int = 0, noise="paper") -> list[Path]:
+def figures(rows, methods, distances_cm, out: Path, seed: int = 0, noise="paper", robot=None, pairs=None) -> list[Path]:
     paths = []
     scen = list(dict.fromkeys(r["scenario"] for r in rows))  # the scenarios run, in order
     moving = [name for name in scen if name not in STATIC_SCENARIOS] or scen
-    traj_methods = [m for m in ("SUL-IS", "AUL-IS") if m in methods]  # like for like: the same layout, static vs active
+    pairs = twin_pairs(methods, noise, robot) if pairs is None else pairs
+    # like for like: the first active method next to its static twin (the same layout)
+    traj_methods = [pairs[0][1], pairs[0][0]] if pairs else methods[:2]
+    if ("AUL-IS", "SUL-IS") in pairs:
+        traj_methods = ["SUL-IS", "AUL-IS"]
     d85 = 85.0 if 85.0 in distances_cm else distances_cm[0]
     if traj_methods:
         panels, layouts = [], []
         for name in moving[:2]:
             for m in traj_methods:
-                ctrl = evaluation.controller(m, noise)
+                ctrl = evaluation.controller(m, noise, robot=robot)
                 r = evaluation.rollout(ctrl, scenario(name, d85 / 100), 1, seed)
                 panels.append(
                     (
@@ -172,7 +192,7 @@ def figures(rows, methods, distances_cm, out: Path, seed: int = 0, noise="paper"
     for name in moving[:3]:
         curves[name] = {}
         for m in methods:
-            r = evaluation.rollout(evaluation.controller(m, noise), scenario(name, d85 / 100), 200, seed)
+            r = evaluation.rollout(evaluation.controller(m, noise, robot=robot), scenario(name, d85 / 100), 200, seed)
             curves[name][m] = np.asarray(r.error).mean(0)
     fig = plots.error_over_time_figure(curves, 0.1, f"Mean error over time, spawn at {d85:g} cm, 200 realizations")
     paths.append(out / "error_over_time.png")
@@ -182,8 +202,7 @@ def figures(rows, methods, distances_cm, out: Path, seed: int = 0, noise="paper"
         f"{a} vs {s}": {
             sc: float(np.mean([100 * (1 - cell[(a, sc, d)] / cell[(s, sc, d)]) for d in distances_cm])) for sc in scen
         }
-        for a, s in TWINS.items()
-        if a in methods and s in methods
+        for a, s in pairs
     }
     if red:
         fig = plots.reduction_figure(red, "Error reduction over the static twin, mean over spawn distances")
@@ -229,8 +248,16 @@ def main(argv: list[str] | None = None) -> Path:
     ap.add_argument(
         "--noise",
         choices=["paper", "realistic", "randomized"],
-        default="paper",
-        help="ranging model every method is evaluated under (default: %(default)s)",
+        default=None,
+        help="ranging model every method is evaluated under (default: paper; with --robot, the robot's own)",
+    )
+    ap.add_argument(
+        "--robot",
+        type=Path,
+        default=None,
+        metavar="FILE.toml",
+        help="evaluate on this robot (see robots/): the methods are SUL, GEO and checkpoints trained for it "
+        "(default methods: SUL GEO)",
     )
     ap.add_argument("--seed", type=int, default=0, help="noise seed (default: %(default)s)")
     ap.add_argument("--no-figures", action="store_true", help="write the tables only")
@@ -239,9 +266,17 @@ def main(argv: list[str] | None = None) -> Path:
         ap.error(f"--realizations must be in [1, {evaluation.MAX_REALIZATIONS // 5:,}], got {args.realizations}")
     if not 0 <= args.seed < 2**32:
         ap.error(f"--seed must be in [0, 2**32), got {args.seed}")
+    args.robot_model = None
     try:
-        distances = parse_distances(args.distances)
-        methods = [evaluation.controller(m, args.noise).name for m in args.methods]
+        if args.robot is not None:
+            args.robot_model = robot_file.load(args.robot)
+            if args.methods == list(evaluation.METHODS):
+                args.methods = list(evaluation.ROBOT_METHODS)
+        elif args.noise is None:
+            args.noise = "paper"
+        d_m_cm = 100 * (args.robot_model.d_m if args.robot_model is not None else 0.35)
+        distances = parse_distances(args.distances, d_m_cm)
+        methods = [evaluation.controller(m, args.noise, robot=args.robot_model).name for m in args.methods]
     except (ValueError, OSError) as e:
         ap.error(str(e))
     try:
@@ -254,18 +289,23 @@ def main(argv: list[str] | None = None) -> Path:
 
 def _campaign(methods: list[str], distances: list[float], args) -> None:
     t0 = time.perf_counter()
-    rows = run_cells(methods, distances, args.realizations, args.seed, scenarios=args.scenarios, noise=args.noise)
+    robot = args.robot_model
+    rows = run_cells(
+        methods, distances, args.realizations, args.seed, scenarios=args.scenarios, noise=args.noise, robot=robot
+    )
     table_s = time.perf_counter() - t0
     write_csv(rows, args.out / "results.csv")
-    md = markdown(rows, methods, distances)
+    pairs = twin_pairs(methods, args.noise, robot)
+    md = markdown(rows, methods, distances, pairs)
+    noise = args.noise or f"the robot's own ({type(robot.noise).__name__})"
     md += (
-        f"\nRanging model: {args.noise}.\n"
+        (f"\nRobot: {robot.name} ({args.robot}).\n" if robot is not None else "") + f"\nRanging model: {noise}.\n"
         f"\n{len(rows)} cells × {args.realizations} realizations in {table_s:.0f} s (wall-clock, compile included).\n"
     )
     fileio.write_text(args.out / "results.md", md)
     print("\n" + md)
     if not args.no_figures:
-        for p in figures(rows, methods, distances, args.out, args.seed, args.noise):
+        for p in figures(rows, methods, distances, args.out, args.seed, args.noise, robot, pairs):
             print(f"wrote {p}")
     print(f"campaign done in {time.perf_counter() - t0:.0f} s → {args.out}")
 

@@ -1,7 +1,7 @@
 """Train the active localization policy (AUL) with Brax SAC — the project's main job.
 
-    python -m experiments.train [--anchors IS|EQ] [--preset default|paper] [--reward aligned|paper]
-                                [--steps N] [--seeds S [S ...]] [--out DIR]
+    python -m experiments.train [--anchors IS|EQ|RT|SQ | --robot FILE.toml] [--preset default|paper|robust]
+                                [--reward aligned|paper] [--steps N] [--seeds S [S ...]] [--out DIR] [--resume DIR]
 
 Prints live progress (env steps, evaluation return, steps/s, ETA) and writes a run directory:
 ``config.json``, ``policy.npz`` (load with ``jaxuwb.policy.load``), ``metrics.jsonl`` and
@@ -18,6 +18,8 @@ a rule that never looks at the evaluation scenarios.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import dataclasses
 import json
 import signal
 import time
@@ -25,7 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
-from jaxuwb import configio, evaluation, fileio, plots, policy
+from jaxuwb import anchors as anchor_layouts
+from jaxuwb import configio, evaluation, fileio, plots, policy, training
+from jaxuwb import robot as robot_file
 from jaxuwb.dynamics import REWARDS, EnvConfig
 from jaxuwb.scenarios import SCENARIOS
 from jaxuwb.training import TrainConfig, train
@@ -49,15 +53,17 @@ def fmt_time(seconds: float) -> str:
 
 
 def summarize(
-    checkpoint: Path, anchors: str, distance: float = 0.85, n_realizations: int = 200, noise="paper"
+    checkpoint: Path, anchors: str, distance: float = 0.85, n_realizations: int = 200, noise="paper", robot=None
 ) -> list[dict]:
-    """MLE (cm) of the trained policy and of the static twin on every scenario at ``distance``,
-    both under ranging model ``noise`` (the paper's by default, whatever the policy trained on,
-    so every run's summary is comparable)."""
+    """MLE (cm) of the trained policy and of the static twin (``SUL-<anchors>``, or ``SUL`` on
+    ``robot``) on every scenario at ``distance``, both under ranging model ``noise`` (the
+    paper's by default, whatever the policy trained on, so every run's summary is comparable;
+    ``None`` with a robot: the robot's own)."""
     rows = []
+    static_method = "SUL" if robot is not None else f"SUL-{anchors}"
     for name in SCENARIOS:
-        ours = evaluation.evaluate(checkpoint, name, distance, n_realizations, noise=noise)
-        static = evaluation.evaluate(f"SUL-{anchors}", name, distance, n_realizations, noise=noise)
+        ours = evaluation.evaluate(checkpoint, name, distance, n_realizations, noise=noise, robot=robot)
+        static = evaluation.evaluate(static_method, name, distance, n_realizations, noise=noise, robot=robot)
         rows.append(
             {
                 "scenario": name,
@@ -71,27 +77,47 @@ def summarize(
     return rows
 
 
-def run(cfg: TrainConfig, out: Path, label: str, summary_realizations: int) -> dict:
-    """Train ``cfg`` into run directory ``out``; returns the run's record (seed, return, MLE per scenario)."""
-    anchors = cfg.env.anchors if isinstance(cfg.env.anchors, str) else "custom"
-    fileio.write_text(out / "config.json", json.dumps({"preset": label, "train": configio.to_dict(cfg)}, indent=2))
+def run(cfg: TrainConfig, out: Path, label: str, summary_realizations: int, robot=None, resume: bool = False) -> dict:
+    """Train ``cfg`` into run directory ``out``; returns the run's record (seed, return, MLE per scenario).
+
+    At each evaluation the directory gets, each atomically and in this order: ``policy.npz``,
+    ``metrics.jsonl``/``.csv``, ``status.json`` and ``sac_state.npz`` (the whole learner, see
+    :class:`jaxuwb.training.SACState`); on Ctrl-C or SIGTERM ``sac_state.npz`` is rewritten with
+    the replay buffer too. ``resume``: continue the run ``out`` holds from its ``sac_state.npz``."""
+    name = robot.name if robot is not None else (cfg.env.anchors if isinstance(cfg.env.anchors, str) else "custom")
+    state_path = out / "sac_state.npz"
+    rows: list[dict] = []
+    saved = None
+    if resume:
+        saved = training.load_state(state_path)
+        rows = [r for r in _read_rows(out / "metrics.jsonl") if r["step"] <= saved.step]
+    else:
+        fileio.write_text(out / "config.json", json.dumps(_config_record(cfg, label, robot), indent=2))
     updates_per_env_step = cfg.grad_updates_per_step / cfg.num_envs
     print(
-        f"training AUL-{anchors} ({label}, seed {cfg.seed}): {cfg.num_timesteps:,} env steps, {cfg.num_envs} envs, "
-        f"networks {cfg.policy_hidden}/{cfg.q_hidden}, {cfg.grad_updates_per_step} gradient updates per "
-        f"{cfg.num_envs} env steps "
-        f"({updates_per_env_step:g} per env step) → {out}",
+        f"{'resuming' if resume else 'training'} AUL-{name} ({label}, seed {cfg.seed}): "
+        f"{cfg.num_timesteps:,} env steps, {cfg.num_envs} envs, networks {cfg.policy_hidden}/{cfg.q_hidden}, "
+        f"{cfg.grad_updates_per_step} gradient updates per {cfg.num_envs} env steps "
+        f"({updates_per_env_step:g} per env step) → {out}"
+        + (
+            f"; from step {saved.step:,} ({saved.epochs} of {max(cfg.num_evals - 1, 1)} epochs done, replay buffer "
+            f"{'restored' if saved.buffer_rows else 'refilled'})"
+            if saved
+            else ""
+        ),
         flush=True,
     )
-
-    rows: list[dict] = []
-    last = {"step": 0, "t": 0.0}
+    offset = rows[-1]["seconds"] if rows else 0.0  # a resumed run's clock goes on from where it stopped
+    last = {"step": rows[-1]["step"] if rows else 0, "t": offset, "calls": 0}
+    # the first training interval of a process also compiles the training programs: its rate would
+    # inflate the ETA (a fresh run's first call is the evaluation at step 0, before any interval)
+    first_timed_call = 1 if resume else 2
 
     def progress(step: int, seconds: float, m: dict) -> None:
-        rate = (step - last["step"]) / max(seconds - last["t"], 1e-9) if step else 0.0
-        # the first interval also compiles the training programs: its rate would inflate the ETA
-        eta = (cfg.num_timesteps - step) / rate if rate > 0 and last["step"] > 0 else float("nan")
-        last.update(step=step, t=seconds)
+        seconds += offset
+        rate = (step - last["step"]) / max(seconds - last["t"], 1e-9) if step > last["step"] else 0.0
+        eta = (cfg.num_timesteps - step) / rate if rate > 0 and last["calls"] >= first_timed_call else float("nan")
+        last.update(step=step, t=seconds, calls=last["calls"] + 1)
         row = {
             "step": step,
             "seconds": round(seconds, 2),
@@ -112,66 +138,79 @@ def run(cfg: TrainConfig, out: Path, label: str, summary_realizations: int) -> d
 
     spec = policy.PolicySpec.from_env(cfg.env, cfg.policy_hidden)
     t0 = time.perf_counter()
+    latest: dict = {}  # the policy params and learner state of the latest evaluation
 
     def write_state(step: int, params, state: str) -> Path:
-        """The policy just evaluated, the metrics up to it and the run's state, each atomically:
-        an interrupt at any point leaves a consistent run directory."""
-        ckpt = policy.save(
-            out / "policy.npz",
-            spec,
-            params,
-            extra={
-                "train_seconds": time.perf_counter() - t0,
-                "steps": step,
-                "seed": cfg.seed,
-                "preset": label,
-                "state": state,
-            },
-        )
+        """The policy just evaluated, the metrics up to it, the run's state and the learner, each
+        atomically: an interrupt at any point leaves a consistent run directory (a resume reads
+        the learner and drops any metrics row past it)."""
+        extra = {
+            "train_seconds": offset + time.perf_counter() - t0,
+            "steps": step,
+            "seed": cfg.seed,
+            "preset": label,
+            "state": state,
+        }
+        if robot is not None:
+            extra["robot"] = robot.name
+        ckpt = policy.save(out / "policy.npz", spec, params, extra=extra)
         fileio.write_text(out / "metrics.jsonl", "".join(json.dumps(r) + "\n" for r in rows))
         if rows:
             fileio.write_text(out / "metrics.csv", fileio.csv_text(rows, rows[0]))
         fileio.write_text(
             out / "status.json",
-            json.dumps({"state": state, "step": step, "seconds": round(time.perf_counter() - t0, 2)}),
+            json.dumps({"state": state, "step": step, "seconds": round(offset + time.perf_counter() - t0, 2)}),
         )
+        if "sac" in latest:
+            keep_buffer = state == "interrupted"  # the buffer is large: written when a run stops early only
+            training.save_state(state_path, latest["sac"] if keep_buffer else latest["sac"].without_buffer())
         return ckpt
-
-    latest: dict = {}  # the policy params of the latest evaluation (train's checkpoint hook)
 
     def progress_and_save(step: int, seconds: float, m: dict) -> None:
         progress(step, seconds, m)
         write_state(step, latest["params"], "running")
 
-    fileio.write_text(out / "status.json", json.dumps({"state": "starting", "step": 0}))
+    if not resume:
+        fileio.write_text(out / "status.json", json.dumps({"state": "starting", "step": 0}))
     try:
-        result = train(cfg, progress_and_save, lambda step, params: latest.update(params=params))
+        result = train(
+            cfg,
+            progress_and_save,
+            lambda step, params: latest.update(params=params),
+            resume=saved,
+            on_state=lambda st: latest.update(sac=st),
+        )
     except KeyboardInterrupt:
-        if latest:
+        if "params" in latest:
             write_state(rows[-1]["step"] if rows else 0, latest["params"], "interrupted")
         print(
-            f"interrupted: {out} holds the policy and metrics of the last evaluation "
-            f"(step {rows[-1]['step'] if rows else 0:,})",
+            f"interrupted: {out} holds the policy, metrics and learner of the last evaluation "
+            f"(step {rows[-1]['step'] if rows else 0:,}); continue with python -m experiments.train --resume {out}",
             flush=True,
         )
         raise
+    seconds = offset + result.seconds
     ckpt = write_state(rows[-1]["step"], result.params[1], "trained")
     fig = plots.training_curve(
         [r["step"] for r in rows],
         [r["eval_return"] for r in rows],
         [r["eval_return_std"] or 0 for r in rows],
         [r["seconds"] for r in rows],
-        title=f"AUL-{anchors}, {label}, seed {cfg.seed}",
+        title=f"AUL-{name}, {label}, seed {cfg.seed}",
     )
     plots.save(fig, out / "training_curve.png")
-    print(f"trained in {fmt_time(result.seconds)} (compile included); checkpoint {ckpt}", flush=True)
+    print(f"trained in {fmt_time(seconds)} (compile included); checkpoint {ckpt}", flush=True)
 
-    summary = summarize(ckpt, anchors if anchors in ("IS", "EQ") else "IS", n_realizations=summary_realizations)
+    anchors = cfg.env.anchors if cfg.env.anchors in ("IS", "EQ", "RT", "SQ") else "IS"
+    noise_label = "the paper's ranging model" if robot is None else f"{robot.name}'s own ranging model"
+    summary = summarize(
+        ckpt, anchors, n_realizations=summary_realizations, noise="paper" if robot is None else None, robot=robot
+    )
     lines = [
-        f"# AUL-{anchors} ({label}, seed {cfg.seed}): MLE at 85 cm under the paper's ranging model, "
-        f"{summary_realizations} realizations",
+        f"# AUL-{name} ({label}, seed {cfg.seed}): MLE at 85 cm under {noise_label}, {summary_realizations} "
+        "realizations",
         "",
-        f"| scenario | AUL-{anchors} μ ± σ (cm) | SUL static twin μ ± σ (cm) | reduction |",
+        f"| scenario | AUL-{name} μ ± σ (cm) | SUL static twin μ ± σ (cm) | reduction |",
         "|---|---:|---:|---:|",
     ]
     for r in summary:
@@ -180,23 +219,37 @@ def run(cfg: TrainConfig, out: Path, label: str, summary_realizations: int) -> d
             f"| {r['scenario']} | {r['policy_mu_cm']:.1f} ± {r['policy_sigma_cm']:.1f} | {r['static_mu_cm']:.1f} ± "
             f"{r['static_sigma_cm']:.1f} | {red:.0f} % |"
         )
-    text = "\n".join(lines) + f"\n\ntraining time {fmt_time(result.seconds)} (compile included)\n"
+    text = "\n".join(lines) + f"\n\ntraining time {fmt_time(seconds)} (compile included)\n"
     fileio.write_text(out / "summary.md", text)
     fileio.write_text(out / "summary.json", json.dumps(summary, indent=2))
     fileio.write_text(
         out / "status.json",
-        json.dumps({"state": "complete", "step": rows[-1]["step"], "seconds": round(result.seconds, 2)}),
+        json.dumps({"state": "complete", "step": rows[-1]["step"], "seconds": round(seconds, 2)}),
     )
     print("\n" + text, flush=True)
     record = {
         "seed": cfg.seed,
-        "train_seconds": round(result.seconds, 1),
+        "train_seconds": round(seconds, 1),
         "final_eval_return": rows[-1]["eval_return"],
         "curve": ([r["step"] for r in rows], [r["eval_return"] for r in rows]),
     }
     record.update({f"{r['scenario']}_cm": r["policy_mu_cm"] for r in summary})
     record["max_collision_fraction"] = max(r["policy_collision_fraction"] for r in summary)
     return record
+
+
+def _config_record(cfg: TrainConfig, label: str, robot) -> dict:
+    record = {"preset": label, "train": configio.to_dict(cfg)}
+    if robot is not None:
+        record["robot"] = configio.to_dict(robot)
+    return record
+
+
+def _read_rows(path: Path) -> list[dict]:
+    try:
+        return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    except (OSError, ValueError):
+        return []
 
 
 def select_seed(records: list[dict]) -> int:
@@ -265,15 +318,22 @@ def main(argv: list[str] | None = None) -> Path:
     ap = argparse.ArgumentParser(
         prog="python -m experiments.train", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    ap.add_argument("--anchors", choices=["IS", "EQ"], default="IS", help="anchor layout (default: %(default)s)")
+    ap.add_argument("--anchors", default=None, help="anchor layout: IS, EQ, RT or SQ, any case (default: IS)")
     ap.add_argument(
-        "--preset", choices=list(TrainConfig.PRESETS), default="default", help="training preset (default: %(default)s)"
+        "--robot",
+        type=Path,
+        default=None,
+        metavar="FILE.toml",
+        help="robot description (anchors, footprint, d_m, limits, t_s, noise; see robots/) instead of --anchors",
+    )
+    ap.add_argument(
+        "--preset", choices=list(TrainConfig.PRESETS), default=None, help="training preset (default: default)"
     )
     ap.add_argument(
         "--reward",
         choices=list(REWARDS),
         default=None,
-        help="reward objective (default: the preset's — aligned for default, paper for paper)",
+        help="reward objective (default: the preset's — aligned for default and robust, paper for paper)",
     )
     ap.add_argument("--steps", type=int, default=None, help="env steps (default: the preset's)")
     ap.add_argument("--seed", type=int, default=None, help="one seed (default: 0)")
@@ -285,7 +345,14 @@ def main(argv: list[str] | None = None) -> Path:
         "--out",
         type=Path,
         default=None,
-        help="run directory (default runs/<anchors>-<preset>[-<reward>]-s<seed>, or …-seeds)",
+        help="run directory (default runs/<anchors or robot>-<preset>[-<reward>]-s<seed>, or …-seeds)",
+    )
+    ap.add_argument(
+        "--resume",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="continue the interrupted run in DIR with its own config (no other option but --summary-realizations)",
     )
     ap.add_argument(
         "--summary-realizations",
@@ -300,48 +367,109 @@ def main(argv: list[str] | None = None) -> Path:
         help="tiny envs/batches/episodes: checks the pipeline end to end in seconds (CI)",
     )
     args = ap.parse_args(argv)
+    if args.summary_realizations < 1:
+        ap.error("--summary-realizations must be >= 1")
+    if args.resume is not None:
+        return _resume(ap, args)
     if args.seed is not None and args.seeds is not None:
         ap.error("give --seed or --seeds, not both")
+    if args.robot is not None and args.anchors is not None:
+        ap.error("give --anchors or --robot, not both (a robot file names its anchors)")
     seeds = args.seeds if args.seeds is not None else [0 if args.seed is None else args.seed]
     if len(set(seeds)) != len(seeds) or any(not 0 <= s < 2**32 for s in seeds):
         ap.error("seeds must be distinct integers in [0, 2**32)")
-    if args.summary_realizations < 1:
-        ap.error("--summary-realizations must be >= 1")
+    preset = args.preset or "default"
+    robot = None
+    try:
+        if args.robot is not None:
+            robot = robot_file.load(args.robot)
+            base = robot.env_config()
+        else:
+            base = EnvConfig(anchors=anchor_layouts.canonical_name(args.anchors or "IS"))
+    except (ValueError, OSError) as e:
+        ap.error(str(e))
+    name = robot.name if robot is not None else base.anchors
 
-    overrides: dict = dict(env=EnvConfig(anchors=args.anchors))
+    overrides: dict = dict(env=base)
     if args.smoke:
-        overrides.update(SMOKE, env=EnvConfig(anchors=args.anchors, episode_steps=50))
+        overrides.update(SMOKE, env=dataclasses.replace(base, episode_steps=50))
     if args.steps is not None:
         overrides["num_timesteps"] = args.steps
     if args.evals is not None:
         overrides["num_evals"] = args.evals
     try:
-        configs = [TrainConfig.preset(args.preset, reward=args.reward, seed=s, **overrides) for s in seeds]
+        configs = [TrainConfig.preset(preset, reward=args.reward, seed=s, **overrides) for s in seeds]
     except ValueError as e:
         ap.error(str(e))
     for cfg in configs[:1]:
         problem = run_length_problem(cfg)
         if problem:
             ap.error(problem)
-    reward = args.reward or TrainConfig.PRESET_REWARDS[args.preset]
-    own_reward = reward == TrainConfig.PRESET_REWARDS[args.preset]
-    label = args.preset if own_reward else f"{args.preset} preset, {reward} reward"
-    stem = f"{args.anchors}-{args.preset}" + ("" if own_reward else f"-{reward}")
+    reward = args.reward or TrainConfig.PRESET_REWARDS[preset]
+    own_reward = reward == TrainConfig.PRESET_REWARDS[preset]
+    label = preset if own_reward else f"{preset} preset, {reward} reward"
+    stem = f"{name}-{preset}" + ("" if own_reward else f"-{reward}")
     out = args.out or Path("runs") / (f"{stem}-s{seeds[0]}" if len(seeds) == 1 else f"{stem}-seeds")
-    previous = signal.signal(signal.SIGTERM, _interrupt)  # SIGTERM ends a run as Ctrl-C does
+    with _sigterm_as_interrupt():
+        try:
+            with fileio.claim_dir(out, overwrite=args.overwrite):
+                if len(seeds) == 1:
+                    run(configs[0], out, label, args.summary_realizations, robot)
+                else:
+                    _run_seeds(configs, out, label, args, name, robot)
+        except fileio.RunDirError as e:
+            ap.error(str(e))
+    return out
+
+
+def _resume(ap: argparse.ArgumentParser, args) -> Path:
+    """``--resume DIR``: check that DIR holds an unfinished single-seed run, then continue it."""
+    others = [
+        f"--{k.replace('_', '-')}"
+        for k in ("anchors", "robot", "preset", "reward", "steps", "seed", "seeds", "evals", "out")
+        if getattr(args, k) is not None
+    ]
+    others += [f"--{k}" for k in ("overwrite", "smoke") if getattr(args, k)]
+    if others:
+        ap.error(f"--resume continues a run with its own config; drop {', '.join(others)}")
+    out = args.resume
+    if (out / "seeds.csv").exists() or (not (out / "config.json").exists() and any(out.glob("s*/config.json"))):
+        ap.error(f"{out} is a multi-seed run; resume one seed's directory, e.g. {next(out.glob('s*'), out / 's0')}")
     try:
-        with fileio.claim_dir(out, overwrite=args.overwrite):
-            if len(seeds) == 1:
-                run(configs[0], out, label, args.summary_realizations)
-            else:
-                _run_seeds(configs, out, label, args)
-    except fileio.RunDirError as e:
-        ap.error(str(e))
+        record = json.loads((out / "config.json").read_text())
+        status = json.loads((out / "status.json").read_text())
+        cfg = configio.from_dict(record["train"], expect="TrainConfig")
+        robot = configio.from_dict(record["robot"], expect="Robot") if isinstance(record.get("robot"), dict) else None
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        ap.error(f"{out} is not a resumable run directory: {e}")
+    state = status.get("state")
+    if state in ("trained", "complete"):
+        ap.error(f"{out} already finished training (state {state!r}); nothing to resume")
+    if state not in ("running", "interrupted") or not (out / "sac_state.npz").exists():
+        ap.error(
+            f"{out} has no learner state to resume from (state {state!r}): no evaluation had finished; start it again"
+        )
+    with _sigterm_as_interrupt():
+        try:
+            with fileio.claim_dir(out, resume=True):
+                run(cfg, out, record.get("preset", "resumed"), args.summary_realizations, robot, resume=True)
+        except fileio.RunDirError as e:
+            ap.error(str(e))
+        except ValueError as e:  # a corrupt or mismatched sac_state.npz
+            ap.error(str(e))
+    return out
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt():
+    """SIGTERM ends a run as Ctrl-C does (a consistent directory, exit status 130)."""
+    previous = signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        yield
     except KeyboardInterrupt:
         raise SystemExit(130) from None
     finally:
         signal.signal(signal.SIGTERM, previous)
-    return out
 
 
 def _interrupt(signum, frame):
@@ -370,22 +498,20 @@ def run_length_problem(cfg: TrainConfig) -> str | None:
     return None
 
 
-def _run_seeds(configs: list[TrainConfig], out: Path, label: str, args) -> None:
+def _run_seeds(configs: list[TrainConfig], out: Path, label: str, args, name: str, robot) -> None:
     t0 = time.perf_counter()
     records = []
     for i, cfg in enumerate(configs):
         print(f"=== seed {cfg.seed} ({i + 1}/{len(configs)}) ===", flush=True)
         sub = out / f"s{cfg.seed}"
         sub.mkdir()
-        records.append(run(cfg, sub, label, args.summary_realizations))
+        records.append(run(cfg, sub, label, args.summary_realizations, robot))
     wall = time.perf_counter() - t0
-    csv_text, md = seeds_report(records, f"AUL-{args.anchors} ({label})", wall)
+    csv_text, md = seeds_report(records, f"AUL-{name} ({label})", wall)
     fileio.write_text(out / "seeds.csv", csv_text)
     fileio.write_text(out / "seeds.md", md)
     steps = records[0]["curve"][0]
-    fig = plots.seeds_training_curve(
-        steps, {r["seed"]: r["curve"][1] for r in records}, title=f"AUL-{args.anchors}, {label}"
-    )
+    fig = plots.seeds_training_curve(steps, {r["seed"]: r["curve"][1] for r in records}, title=f"AUL-{name}, {label}")
     plots.save(fig, out / "training_curves.png")
     print("\n" + md, flush=True)
 

@@ -24,6 +24,10 @@ import numpy as np
 if TYPE_CHECKING:
     import jax
 
+#: The paper's AnchorBot footprint (length along x, width along y), metres, centred on B's
+#: origin: the box whose corners carry ``RT`` and ``SQ`` (a robot file may give its own).
+FOOTPRINT = (0.28, 0.35)
+
 #: Relative tolerance for collinearity, scaled by the layout's size.
 COLLINEAR_RTOL = 1e-6
 
@@ -87,9 +91,13 @@ SQ = layout([(0.14, 0.175), (0.14, -0.175), (-0.14, -0.175), (-0.14, 0.175)], na
 LAYOUTS: dict[str, np.ndarray] = {"IS": IS, "EQ": EQ, "RT": RT, "SQ": SQ}
 
 
+def canonical_name(name: str) -> str:
+    """A layout name in its canonical case (``"is"`` → ``"IS"``); ``ValueError`` listing the valid names otherwise."""
+    if isinstance(name, str) and name.upper() in LAYOUTS:
+        return name.upper()
+    raise ValueError(f"unknown anchor layout {name!r}; valid: {sorted(LAYOUTS)} (any case)")
+
+
 def get(name: str) -> np.ndarray:
-    """Return the named layout; ``ValueError`` listing the valid names otherwise."""
-    try:
-        return LAYOUTS[name]
-    except KeyError:
-        raise ValueError(f"unknown anchor layout {name!r}; valid: {sorted(LAYOUTS)}") from None
+    """Return the named layout (any case); ``ValueError`` listing the valid names otherwise."""
+    return LAYOUTS[canonical_name(name)]

@@ -43,6 +43,8 @@ TYPES = (
     "RealisticNoise",
     "Scenario",
     "TrainingMotion",
+    "TrainConfig",
+    "Robot",
 )
 
 
@@ -68,6 +70,14 @@ def from_dict(data: Any, expect: str | None = None) -> Any:
         raise ValueError(f"expected a config object, got {type(data).__name__}")
     name = data.get("type")
     types = _types()
+    if name == "TrainConfig":  # only a run directory holds one; the training stack loads for it alone
+        from jaxuwb.training import TrainConfig
+
+        types["TrainConfig"] = TrainConfig
+    if name == "Robot":
+        from jaxuwb.robot import Robot
+
+        types["Robot"] = Robot
     if name not in types or (expect is not None and name != expect):
         raise ValueError(f"expected a config of type {expect or ' | '.join(TYPES)}, got {name!r}")
     cls = types[name]

@@ -37,6 +37,7 @@ from jaxuwb import anchors as _anchors
 from jaxuwb.loss import AdmissibleRegion, LossBounds, LossParams, alpha_for_minimum, loss_bounds, loss_value
 from jaxuwb.params import ActuationParams, EnvParams, LossArrays
 from jaxuwb.ranging import (
+    FOOTPRINT,
     REALISTIC_FIELDS,
     EpisodeNoise,
     RandomizedNoise,
@@ -115,8 +116,11 @@ class Actuation:
         )
 
     def skeleton(self) -> "Actuation":
-        """Structure alone: ideal, or not (every non-ideal model runs one program)."""
-        return self if self.ideal else ACTUATIONS["realistic"]
+        """Structure alone: ideal, or not, and with slip or not (a slipping robot draws two more
+        uniforms a step); every model of one structure runs one program."""
+        if self.ideal:
+            return self
+        return dataclasses.replace(ACTUATIONS["realistic"], slip=ACTUATIONS["realistic"].slip if self.slip > 0 else 0.0)
 
 
 #: Actuation models by name.
@@ -148,6 +152,8 @@ class EnvConfig:
     loss: weights of ℓ.                                    reward_power: p in r_l = max(0, 1 − ℓ_s^p)
                                                            (1: design §7; < 1 sharpens the optimum).
     actuation: how the robot executes commands ("ideal" | "realistic" or an :class:`Actuation`).
+    footprint: the AnchorBot's body (length along x, width along y, m, centred on B's origin):
+    what shadows ranges under the realistic models.
     """
 
     anchors: Union[str, tuple[tuple[float, float], ...]] = "IS"
@@ -166,6 +172,7 @@ class EnvConfig:
     loss: LossParams = LossParams()
     reward_power: float = 1.0
     actuation: Actuation = Actuation()
+    footprint: tuple[float, float] = FOOTPRINT
 
     def __post_init__(self):
         for name in ("t_s", "v_max", "omega_max", "d_m", "r_max"):
@@ -201,8 +208,19 @@ class EnvConfig:
         if not isinstance(self.terminate_on_collision, (bool, np.bool_)):
             raise ValueError(f"EnvConfig.terminate_on_collision must be a bool, got {self.terminate_on_collision!r}")
         object.__setattr__(self, "terminate_on_collision", bool(self.terminate_on_collision))
+        fp = self.footprint
+        if not isinstance(fp, (tuple, list)) or len(fp) != 2:
+            raise ValueError(f"EnvConfig.footprint must be (length, width) in metres, got {fp!r}")
+        object.__setattr__(
+            self,
+            "footprint",
+            tuple(
+                _checks.number(f"EnvConfig.footprint[{i}] (m)", v, minimum=0.0, maximum=100.0, strict=True)
+                for i, v in enumerate(fp)
+            ),
+        )
         if isinstance(self.anchors, str):
-            _anchors.get(self.anchors)
+            object.__setattr__(self, "anchors", _anchors.canonical_name(self.anchors))
         else:
             object.__setattr__(self, "anchors", tuple(tuple(float(c) for c in a) for a in self.anchors))
             _anchors.layout(self.anchors)
@@ -369,7 +387,7 @@ def actuate(
 ) -> tuple[jax.Array, jax.Array, jax.Array]:
     """The step's motion under the actuation model: ``(pose, velocity, pending)``; ``u``:
     :data:`SLIP_DRAWS` uniforms for the slip (none for the ideal robot, which is exactly
-    :func:`unicycle`)."""
+    :func:`unicycle`, or a robot without slip)."""
     p = _params(config, params)
     a = clean_action(action)
     if config.actuation.ideal:
@@ -380,7 +398,7 @@ def actuate(
     vel = jnp.where(ap.gain >= 1.0, cmd, state.velocity + (cmd - state.velocity) * ap.gain)
     limits = jnp.stack([ap.dv_max, ap.dw_max])
     vel = state.velocity + jnp.clip(vel - state.velocity, -limits, limits)
-    executed = vel * (1.0 + ap.slip * _gauss(u))
+    executed = vel * (1.0 + ap.slip * _gauss(u)) if config.actuation.slip > 0 else vel
     return _integrate(state.pose, executed, p.t_s), vel, a
 
 
@@ -459,7 +477,7 @@ def _ranges(
     n = config.n_anchors
     true = jnp.linalg.norm(tags - anchors, axis=-1)
     if isinstance(config.noise, (RealisticNoise, RandomizedNoise)):
-        blocked = line_of_sight_blocked(jnp.broadcast_to(tags, (n, 2)), anchors)
+        blocked = line_of_sight_blocked(jnp.broadcast_to(tags, (n, 2)), anchors, config.footprint)
         model = EpisodeNoise.from_vector(episode_noise) if isinstance(config.noise, RandomizedNoise) else params.noise
         return perturb_realistic(u.reshape(-1, n), true, blocked, offsets, model)
     return perturb(u.reshape(-1, n), true, params.noise), jnp.ones(n, bool)
@@ -525,7 +543,7 @@ def step(
     if jnp.shape(action) != (2,):
         raise ValueError(f"action must have shape (2,) = (v, ω) in [−1, 1], got {jnp.shape(action)}")
     p = _params(config, params)
-    slip = 0 if config.actuation.ideal else SLIP_DRAWS
+    slip = SLIP_DRAWS if config.actuation.slip > 0 else 0
     key, u = draw(state.key, _noise_uniforms(config) + slip)
     pose, velocity, pending = actuate(state, action, u[:slip], config, p)
     n = state.step + 1

@@ -20,6 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxuwb import _checks, dynamics
+from jaxuwb import anchors as _layouts
 from jaxuwb.dynamics import EnvConfig
 from jaxuwb.nlls import nlls
 from jaxuwb.params import EnvParams
@@ -29,7 +30,11 @@ from jaxuwb.scenarios import HELDOUT_SCENARIOS, SCENARIOS, TagMotion, scenario
 #: Method names (design §1): static (SUL) or learned active (AUL), equilateral or isosceles;
 #: plus GEO-IS, the geometric active baseline of :mod:`jaxuwb.geometric` (not in the paper).
 METHODS: tuple[str, ...] = ("SUL-EQ", "SUL-IS", "AUL-EQ", "AUL-IS", "GEO-IS", "AUL-IS-robust")
-_BY_UPPER = {m.upper(): m for m in METHODS}
+#: The non-learned methods exist for every named layout (``SUL-RT``, ``GEO-SQ``, …), and — given a
+#: robot description (:mod:`jaxuwb.robot`) — as plain ``SUL`` and ``GEO`` on that robot.
+GENERIC_METHODS: tuple[str, ...] = tuple(f"{k}-{n}" for k in ("SUL", "GEO") for n in _layouts.LAYOUTS)
+ROBOT_METHODS: tuple[str, ...] = ("SUL", "GEO")
+_BY_UPPER = {m.upper(): m for m in METHODS + GENERIC_METHODS}
 DISTANCES_M: tuple[float, ...] = (0.70, 0.85, 1.00, 1.50, 2.00)
 #: Length of every evaluation episode (design §8), seconds.
 DURATION_S = 30.0
@@ -51,12 +56,13 @@ class Controller(NamedTuple):
     params: Any
 
 
-def _still(params, obs):
+def still(params, obs):
+    """The static methods' act: zero command, whatever the observation."""
     del params
     return jnp.zeros(obs.shape[:-1] + (2,), obs.dtype)
 
 
-def controller(method: Union[str, Path], noise="paper", actuation=None) -> Controller:
+def controller(method: Union[str, Path], noise="paper", actuation=None, robot=None) -> Controller:
     """The controller for a method name of :data:`METHODS` (any case) or a policy checkpoint
     path, evaluated under ranging model ``noise`` (``"paper"`` — design §8's evaluation, the
     default whatever a policy trained on — ``"realistic"``, ``"randomized"``, a model, or
@@ -68,29 +74,50 @@ def controller(method: Union[str, Path], noise="paper", actuation=None) -> Contr
     collisions not ending the episode). Cached — by name, or by path together with the
     file's size and modification time, so a rewritten checkpoint is read again — and
     repeated evaluations of one method reuse one compiled rollout.
+
+    ``robot`` (a :class:`~jaxuwb.robot.Robot`): evaluate on that robot — ``"SUL"`` and ``"GEO"``
+    run on its anchors, footprint, limits and period, and a checkpoint must have been trained
+    for it (``ValueError`` otherwise); ``noise=None`` then means the robot's own ranging model.
     """
+    if robot is not None:
+        noise = robot.noise if noise is None else noise
+        actuation = robot.actuation if actuation is None else actuation
     overrides = {} if noise is None else dict(noise=noise_model(noise))
     if actuation is not None:
         overrides["actuation"] = dynamics.actuation_model(actuation)
     model = tuple(sorted(overrides.items()))
+    if robot is not None and isinstance(method, str):
+        on_robot = {k: k for k in ROBOT_METHODS} | {f"{k}-{robot.name}".upper(): k for k in ROBOT_METHODS}
+        if method.upper() in on_robot:  # "SUL", or the name it reports: "SUL-<robot name>"
+            return _controller(on_robot[method.upper()], None, model, robot)
     if isinstance(method, str) and method.upper() in _BY_UPPER:
-        return _controller(_BY_UPPER[method.upper()], None, model)
+        if robot is not None:
+            raise ValueError(
+                f"{method}: with a robot description the methods are {', '.join(ROBOT_METHODS)} "
+                "or checkpoints trained for that robot"
+            )
+        return _controller(_BY_UPPER[method.upper()], None, model, None)
     if isinstance(method, Path) or (isinstance(method, str) and method.endswith(".npz")):
         path = Path(method)
         st = path.stat() if path.is_file() else None
-        return _controller(str(method), None if st is None else (st.st_size, st.st_mtime_ns, st.st_ino), model)
-    raise ValueError(f"unknown method {method!r}; valid: {', '.join(METHODS)} or a checkpoint path (.npz)")
+        return _controller(str(method), None if st is None else (st.st_size, st.st_mtime_ns, st.st_ino), model, robot)
+    valid = f"{', '.join(ROBOT_METHODS)} (on the robot)" if robot is not None else ", ".join(METHODS + GENERIC_METHODS)
+    raise ValueError(f"unknown method {method!r}; valid: {valid} or a checkpoint path (.npz)")
 
 
 @functools.lru_cache(maxsize=64)
-def _controller(method: str, identity, overrides: tuple) -> Controller:
+def _controller(method: str, identity, overrides: tuple, robot) -> Controller:
     del identity  # part of the cache key only
     eval_env = dict(terminate_on_collision=False) | dict(overrides)
-    if method in METHODS:
-        kind, layout = method.split("-")[:2]
-        env = EnvConfig(anchors=layout, **eval_env)
+    if method in ROBOT_METHODS + METHODS + GENERIC_METHODS:
+        kind = method.split("-")[0]
+        if robot is not None:
+            env = robot.env_config(EnvConfig(**eval_env))
+            method = f"{kind}-{robot.name}"
+        else:
+            env = EnvConfig(anchors=method.split("-")[1], **eval_env)
         if kind == "SUL":
-            return Controller(method, env, _still, None)
+            return Controller(method, env, still, None)
         if kind == "GEO":
             from jaxuwb import geometric
 
@@ -101,7 +128,13 @@ def _controller(method: str, identity, overrides: tuple) -> Controller:
     from jaxuwb import policy as _policy
 
     pol = _policy.load(source)
-    return Controller(str(method), pol.spec.env_config(**eval_env), pol.apply, pol.params)
+    env = pol.spec.env_config(**eval_env)
+    if robot is not None and not robot.matches(env):
+        raise ValueError(
+            f"{method} was trained for another robot than {robot.name!r} (anchors, footprint, d_m, "
+            "limits or t_s differ)"
+        )
+    return Controller(str(method), env, pol.apply, pol.params)
 
 
 class Rollout(NamedTuple):
@@ -281,10 +314,11 @@ def evaluate(
     duration: float = DURATION_S,
     noise="paper",
     actuation=None,
+    robot=None,
 ) -> EvalResult:
     """MLE of ``method`` on scenario ``scenario_name`` at spawn ``distance`` metres over
     ``duration`` seconds (design §5, §8), under ranging model ``noise`` (default the paper's) and
-    robot model ``actuation`` (default the method's own; see :func:`controller`)."""
+    robot model ``actuation`` (default the method's own), on ``robot`` if given (see :func:`controller`)."""
     if scenario_name not in SCENARIOS + HELDOUT_SCENARIOS:
         raise ValueError(f"unknown scenario {scenario_name!r}; valid: {', '.join(SCENARIOS + HELDOUT_SCENARIOS)}")
     n_realizations = _checks.integer("n_realizations", n_realizations, minimum=1)
@@ -293,7 +327,7 @@ def evaluate(
             f"n_realizations must be <= {MAX_REALIZATIONS:,} (errors of every step are kept for the "
             f"median and 95th percentile), got {n_realizations:,}"
         )
-    ctrl = controller(method, noise, actuation)
+    ctrl = controller(method, noise, actuation, robot)
     motion = scenario(scenario_name, distance, duration)
     keys = jax.random.split(jax.random.PRNGKey(seed), n_realizations)
     parts = []

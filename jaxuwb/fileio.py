@@ -63,17 +63,20 @@ def _pid_alive(pid: int) -> bool:
 
 
 @contextlib.contextmanager
-def claim_dir(path: Union[str, Path], overwrite: bool = False) -> Iterator[Path]:
+def claim_dir(path: Union[str, Path], overwrite: bool = False, resume: bool = False) -> Iterator[Path]:
     """Hold ``path`` as this process's output directory for the ``with`` block.
 
     The directory must be new (or empty) unless ``overwrite``, in which case its contents
-    are removed first, so a run's files never sit beside another run's. A lock file
+    are removed first, so a run's files never sit beside another run's — or, with ``resume``,
+    an existing directory whose contents the run continues (kept as they are). A lock file
     (``.lock``, holding the pid) keeps two live runs out of one directory; a lock left by a
     dead process is taken over. Raises :class:`RunDirError`.
     """
     path = Path(path)
     if path.exists() and not path.is_dir():
         raise RunDirError(f"{path} exists and is not a directory")
+    if resume and not path.is_dir():
+        raise RunDirError(f"{path} is not a run directory: there is nothing to resume")
     path.mkdir(parents=True, exist_ok=True)
     lock = path / ".lock"
     try:
@@ -90,7 +93,7 @@ def claim_dir(path: Union[str, Path], overwrite: bool = False) -> Iterator[Path]
     with os.fdopen(fd, "w") as f:
         f.write(str(os.getpid()))
     try:
-        others = [p for p in path.iterdir() if p.name != ".lock"]
+        others = [] if resume else [p for p in path.iterdir() if p.name != ".lock"]
         if others and not overwrite:
             raise RunDirError(
                 f"{path} already holds results ({', '.join(sorted(p.name for p in others)[:4])}, …); "

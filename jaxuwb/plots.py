@@ -17,10 +17,7 @@ from matplotlib.colors import LogNorm  # noqa: E402
 from matplotlib.patches import Circle, Rectangle  # noqa: E402
 
 from jaxuwb import fileio  # noqa: E402
-
-#: AnchorBot footprint (x length, y width), metres: the box whose corners carry ``IS``.
-FOOTPRINT = (0.28, 0.35)
-
+from jaxuwb.anchors import FOOTPRINT  # noqa: E402
 
 #: tick labels in thousands ("150 k")
 _THOUSANDS = matplotlib.ticker.FuncFormatter(lambda v, _: f"{v / 1000:g} k" if v else "0")
@@ -49,9 +46,9 @@ def save(fig: plt.Figure, path, dpi: int = 120):
         plt.close(fig)
 
 
-def draw_robot(ax, anchors: np.ndarray, d_min: float | None = 0.35) -> None:
-    """Draw the AnchorBot footprint, heading arrow, anchors and (optionally) the collision disk."""
-    lx, ly = FOOTPRINT
+def draw_robot(ax, anchors: np.ndarray, d_min: float | None = 0.35, footprint: tuple[float, float] = FOOTPRINT) -> None:
+    """Draw the AnchorBot footprint (m), heading arrow, anchors and (optionally) the collision disk."""
+    lx, ly = footprint
     ax.add_patch(Rectangle((-lx / 2, -ly / 2), lx, ly, fill=False, lw=1.2, color="k"))
     ax.annotate("", xy=(0.22, 0), xytext=(0, 0), arrowprops=dict(arrowstyle="->", color="k", lw=1.2))
     ax.plot(anchors[:, 0], anchors[:, 1], "o", ms=5, mfc="w", mec="r", mew=1.5, label="anchors")

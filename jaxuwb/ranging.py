@@ -63,8 +63,8 @@ class PaperNoiseParams:
 #: DW1000 range-bias table (64 MHz PRF, channel 5; the vendor's application note on
 #: range-bias correction): distance (m) → bias (m), measured − true; flat beyond the ends.
 BIAS_TABLE_M = ((0.35, 0.5, 1.0, 2.0, 3.0, 5.0), (-0.17, -0.14, -0.11, -0.08, -0.06, 0.0))
-#: The AnchorBot's footprint (length along x, width along y), metres, centred on B's origin.
-FOOTPRINT = (0.28, 0.35)
+from jaxuwb.anchors import FOOTPRINT  # noqa: E402 — the AnchorBot's body, where ranges are shadowed
+
 #: How far inside the footprint's outline the body that shadows a range begins (m).
 SHADOW_MARGIN = 0.03
 

@@ -11,11 +11,16 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import functools
+import json
+import sys
 import time
+import types as _pytypes
+import zipfile
 from typing import Any, Callable, Optional
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from jaxuwb._quiet import import_brax
 
@@ -24,13 +29,14 @@ import_brax()
 from brax.training import (  # noqa: E402
     acting,
     networks,
-    types,  # noqa: E402
+    replay_buffers,
+    types,
 )
 from brax.training.acme import running_statistics  # noqa: E402
 from brax.training.agents.sac import networks as sac_networks  # noqa: E402
 from brax.training.agents.sac import train as sac  # noqa: E402
 
-from jaxuwb import _checks  # noqa: E402
+from jaxuwb import _checks, fileio  # noqa: E402
 from jaxuwb.dynamics import EnvConfig  # noqa: E402
 from jaxuwb.env import UWBEnv, wrap_for_training  # noqa: E402
 from jaxuwb.policy import lecun_uniform  # noqa: E402
@@ -263,38 +269,198 @@ def _one_eval_program():
         _CommittedEvaluator.latest_params = None
 
 
+@dataclasses.dataclass
+class SACState:
+    """Brax SAC's learner state at one evaluation, on the host: what :func:`train` needs to go on.
+
+    ``arrays``: name → array, the leaves of Brax's ``TrainingState`` (policy, Q and target-Q
+    parameters, the three Adam states, log α, step counters, normalizer), named ``ts/<path>``,
+    and — when ``buffer_rows`` > 0 — of its replay buffer (``buf/…``: the filled rows, the
+    insert/sample positions and the sampling key). ``step``: env steps done; ``epochs``: the
+    training epochs (evaluation intervals) done.
+    """
+
+    step: int
+    epochs: int
+    arrays: dict
+    buffer_rows: int = 0
+
+    def without_buffer(self) -> "SACState":
+        """This state with the learner only (a buffer is large: it is written on interrupt only)."""
+        return SACState(self.step, self.epochs, {k: v for k, v in self.arrays.items() if k.startswith("ts/")}, 0)
+
+
+def _named(prefix: str, tree: Any) -> dict:
+    return {
+        f"{prefix}/{jax.tree_util.keystr(p)}": np.asarray(v) for p, v in jax.tree_util.tree_flatten_with_path(tree)[0]
+    }
+
+
+def _capture(step: int, epochs: int, with_buffer: bool) -> SACState:
+    """Copy Brax SAC's state out of its ``train`` frame (up the stack from ``progress_fn``).
+
+    Brax's train loop keeps its state in locals and donates it to the next epoch, so it is read
+    while the evaluation's progress callback runs, and copied to the host at once."""
+    frame = sys._getframe(1)
+    while frame is not None and not ("training_state" in frame.f_locals and "buffer_state" in frame.f_locals):
+        frame = frame.f_back
+    if frame is None:
+        raise RuntimeError("resumable checkpoints need Brax SAC's train loop (brax 0.14.2): its state was not found")
+    loc = frame.f_locals
+    arrays = _named("ts", jax.device_get(loc["training_state"]))
+    rows = 0
+    if with_buffer and len(jax.local_devices()) == 1:
+        buf = loc["buffer_state"]
+        rows = int(np.asarray(buf.insert_position).max())
+        arrays |= _named("buf", jax.device_get(buf.replace(data=buf.data[:, :rows])))
+    return SACState(step, epochs, arrays, rows)
+
+
+def _fill(fresh: Any, prefix: str, arrays: dict, adjust: Callable[[str, np.ndarray], np.ndarray]) -> Any:
+    """``fresh`` (a tree on device) with every leaf replaced by ``adjust(name, arrays[name])``
+    (name = ``prefix/path``), placed as the fresh leaf is; ``ValueError`` if a leaf is missing
+    or of another shape or dtype."""
+    leaves, treedef = jax.tree_util.tree_flatten_with_path(fresh)
+    out = []
+    for path, leaf in leaves:
+        name = f"{prefix}/{jax.tree_util.keystr(path)}"
+        if name not in arrays:
+            raise ValueError(f"the saved SAC state has no {name}")
+        v = adjust(name, np.asarray(arrays[name]))
+        if v.shape != tuple(leaf.shape) or v.dtype != leaf.dtype:
+            raise ValueError(f"saved {name} is {v.shape} {v.dtype}, the run needs {tuple(leaf.shape)} {leaf.dtype}")
+        out.append(jax.device_put(v, leaf.sharding))
+    return jax.tree_util.tree_unflatten(treedef, out)
+
+
+def prefill_steps(config: TrainConfig) -> int:
+    """Env steps Brax SAC spends filling the replay buffer before it learns."""
+    return -(-config.min_replay_size // config.num_envs) * config.num_envs
+
+
+def epoch_steps(config: TrainConfig) -> int:
+    """Env steps per training epoch (between two evaluations), as Brax SAC computes it."""
+    intervals = max(config.num_evals - 1, 1)
+    batches = -(-(config.num_timesteps - prefill_steps(config)) // (intervals * config.num_envs))
+    return batches * config.num_envs
+
+
+def _set_steps(name: str, v: np.ndarray, steps: int) -> np.ndarray:
+    """Brax's UInt64 env-step counter (``hi``, ``lo`` uint32 leaves) set to ``steps``."""
+    if name.endswith(".env_steps.hi"):
+        return np.full_like(v, steps >> 32)
+    if name.endswith(".env_steps.lo"):
+        return np.full_like(v, steps & 0xFFFFFFFF)
+    return v
+
+
+class _RestoredQueue(replay_buffers.UniformSamplingQueue):
+    """Brax's replay queue whose ``init`` returns the saved buffer (one device: its rows, positions and key)."""
+
+    saved: Optional["SACState"] = None
+
+    def init(self, key):
+        fresh = super().init(key)
+        state = type(self).saved
+        if state is None or not state.buffer_rows:
+            return fresh
+        a = {k[len("buf/") :]: v[0] for k, v in state.arrays.items() if k.startswith("buf/")}  # [0]: the device axis
+        return fresh.replace(
+            data=fresh.data.at[: state.buffer_rows].set(jnp.asarray(a[".data"], fresh.data.dtype)),
+            insert_position=jnp.asarray(a[".insert_position"], fresh.insert_position.dtype),
+            sample_position=jnp.asarray(a[".sample_position"], fresh.sample_position.dtype),
+            key=jnp.asarray(a[".key"], fresh.key.dtype),
+        )
+
+
+@contextlib.contextmanager
+def _restored(state: SACState, config: TrainConfig):
+    """Brax SAC starting from ``state``: its initial ``TrainingState`` and, when saved, its replay
+    buffer replaced by the saved ones (two names Brax's train module looks up at call time).
+    Brax still fills ``min_replay_size`` fresh transitions first, so the counter is set back by
+    that much and reaches ``state.step`` when learning resumes."""
+    init, queues = sac._init_training_state, sac.replay_buffers
+    start = state.step - prefill_steps(config)
+
+    def init_restored(**kwargs):
+        return _fill(init(**kwargs), "ts", state.arrays, lambda k, v: _set_steps(k, v, start))
+
+    _RestoredQueue.saved = state
+    sac._init_training_state = init_restored
+    sac.replay_buffers = _pytypes.SimpleNamespace(UniformSamplingQueue=_RestoredQueue)
+    try:
+        yield
+    finally:
+        sac._init_training_state, sac.replay_buffers = init, queues
+        _RestoredQueue.saved = None
+
+
+def remaining(config: TrainConfig, state: SACState) -> tuple[int, int]:
+    """``(num_timesteps, num_evals)`` for Brax SAC to run the epochs a run interrupted after
+    ``state.epochs`` epochs still owes, each as long as the original's."""
+    left = max(config.num_evals - 1, 1) - state.epochs
+    return prefill_steps(config) + left * epoch_steps(config), left + 1
+
+
 def train(
     config: TrainConfig,
     progress: Optional[Callable[[int, float, dict], None]] = None,
     checkpoint: Optional[Callable[[int, Any], None]] = None,
+    resume: Optional[SACState] = None,
+    on_state: Optional[Callable[[SACState], None]] = None,
+    save_buffer: bool = True,
 ) -> TrainResult:
     """Train a policy with Brax SAC. At each evaluation, ``checkpoint(step, policy_params)``
-    (the parameters just evaluated) is called first, then ``progress(step, seconds, metrics)``."""
+    (the parameters just evaluated) and ``on_state(SACState)`` (the whole learner, with the
+    replay buffer's filled rows unless ``save_buffer`` is False or there are several devices)
+    are called first, then ``progress(step, seconds, metrics)``.
+
+    ``resume``: continue from a saved :class:`SACState` — networks, Adam states, α, counters and,
+    if saved, the replay buffer; the run does the epochs left of ``config``. Brax refills
+    ``min_replay_size`` transitions with the restored policy before it learns again and draws
+    new noise (the seed is folded with the step), so a resumed run goes on statistically, not
+    bit for bit, from where it stopped.
+    """
     env = UWBEnv(config.env)
     history: list = []
     t0 = time.perf_counter()
+    epochs = 0 if resume is None else resume.epochs
+    num_timesteps, num_evals, seed = config.num_timesteps, config.num_evals, config.seed
+    if resume is not None:
+        num_timesteps, num_evals = remaining(config, resume)
+        if num_evals < 2:
+            raise ValueError(f"nothing left to train: the run already did its {resume.epochs} epochs")
+        seed = (config.seed * 2654435761 + resume.step) % 2**32
 
     def progress_fn(step: int, metrics: dict) -> None:
+        nonlocal epochs
+        if resume is not None and step <= resume.step:
+            return  # Brax's evaluation before the first epoch: the resumed policy, already recorded
         m = {k: float(v) for k, v in metrics.items() if jnp.ndim(v) == 0}
         history.append((int(step), time.perf_counter() - t0, m))
+        if step > 0:
+            epochs += 1
+            if on_state is not None:
+                on_state(_capture(int(step), epochs, save_buffer))
         if checkpoint is not None and _CommittedEvaluator.latest_params is not None:
             checkpoint(int(step), jax.device_get(_CommittedEvaluator.latest_params[1]))
         if progress is not None:
             progress(int(step), time.perf_counter() - t0, m)
 
-    with _one_eval_program():
+    restoring = _restored(resume, config) if resume is not None else contextlib.nullcontext()
+    with _one_eval_program(), restoring:
         _, params, _ = sac.train(
             environment=env,
-            num_timesteps=config.num_timesteps,
+            num_timesteps=num_timesteps,
             episode_length=config.env.episode_steps,
             wrap_env_fn=wrap_for_training,
             num_envs=config.num_envs,
             num_eval_envs=config.num_eval_envs,
             learning_rate=config.learning_rate,
             discounting=config.discounting,
-            seed=config.seed,
+            seed=seed,
             batch_size=config.batch_size,
-            num_evals=config.num_evals,
+            num_evals=num_evals,
             reward_scaling=config.reward_scaling,
             tau=config.tau,
             min_replay_size=config.min_replay_size,
@@ -305,3 +471,37 @@ def train(
             progress_fn=progress_fn,
         )
     return TrainResult(jax.device_get(params), history, time.perf_counter() - t0)
+
+
+STATE_FORMAT = "jaxuwb-sac-state-v1"
+
+
+def save_state(path, state: SACState) -> None:
+    """Write ``state`` to ``path`` (.npz, uncompressed) atomically."""
+    meta = {"format": STATE_FORMAT, "step": state.step, "epochs": state.epochs, "buffer_rows": state.buffer_rows}
+    keys = sorted(state.arrays)
+    named = {f"a{i:04d}": state.arrays[k] for i, k in enumerate(keys)}
+
+    def write(f):
+        np.savez(
+            f,
+            meta=np.frombuffer(json.dumps(meta).encode(), np.uint8),
+            index=np.frombuffer(json.dumps(keys).encode(), np.uint8),
+            **named,
+        )
+
+    fileio.atomic_write(path, write)
+
+
+def load_state(path) -> SACState:
+    """Read what :func:`save_state` wrote; ``ValueError`` if it is not such a file."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            meta = json.loads(bytes(z["meta"]).decode())
+            keys = json.loads(bytes(z["index"]).decode())
+            if meta.get("format") != STATE_FORMAT or len(keys) != len(z.files) - 2:
+                raise ValueError("not a jaxuwb SAC state")
+            arrays = {k: z[f"a{i:04d}"] for i, k in enumerate(keys)}
+        return SACState(int(meta["step"]), int(meta["epochs"]), arrays, int(meta["buffer_rows"]))
+    except (OSError, KeyError, ValueError, TypeError, EOFError, zipfile.BadZipFile) as e:
+        raise ValueError(f"{path} is not a valid jaxuwb SAC state: {e}") from e

@@ -16,7 +16,9 @@ from jaxuwb.scenarios import scenario
 
 
 def test_skeleton_keeps_structure_and_drops_numbers():
-    a = D.EnvConfig(v_max=0.3, noise=RangeNoise(sigma=0.02), actuation=D.Actuation(lag=0.2)).with_reward("aligned")
+    a = D.EnvConfig(v_max=0.3, noise=RangeNoise(sigma=0.02), actuation=D.Actuation(lag=0.2, slip=0.01)).with_reward(
+        "aligned"
+    )
     b = D.EnvConfig(v_max=0.7, k_u=0.3, noise=RangeNoise(sigma=0.2), actuation=D.Actuation(slip=0.1, latency=1))
     assert a.skeleton() == b.skeleton() and hash(a.skeleton()) == hash(b.skeleton())
     assert a.skeleton().v_max is None and a.skeleton().loss is None
@@ -30,6 +32,7 @@ def test_skeleton_keeps_structure_and_drops_numbers():
     ):
         assert other.skeleton() != D.EnvConfig().skeleton()
     assert D.EnvConfig(actuation=D.Actuation()).skeleton() != b.skeleton()  # ideal is structure
+    assert D.EnvConfig(actuation=D.Actuation(latency=1)).skeleton() != b.skeleton()  # so is slip (two more draws)
     assert (
         D.EnvConfig(noise=RangeNoise(nlos_prob=0.1)).skeleton()
         == D.EnvConfig(noise=RangeNoise(nlos_prob=0.4)).skeleton()

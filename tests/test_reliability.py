@@ -223,6 +223,35 @@ def test_sigterm_leaves_a_consistent_run_directory(tmp_path):
     assert extra["steps"] == status["step"] and extra["state"] == "interrupted"
     assert policy.load(out / "policy.npz")(np.zeros(30)).shape == (2,)
     assert not (out / ".lock").exists() and not [p for p in os.listdir(out) if p.endswith(".tmp")]
+    from jaxuwb import training
+
+    state = training.load_state(out / "sac_state.npz")  # the whole learner, with the buffer on interrupt
+    assert state.step == status["step"] and state.buffer_rows > 0
+    assert any("q_optimizer_state" in k for k in state.arrays) and "ts/.alpha_params" in state.arrays
+
+    # ... and --resume finishes the run in the same directory
+    done = subprocess.run(
+        [sys.executable, "-m", "experiments.train", "--resume", str(out), "--summary-realizations", "2"],
+        cwd=root,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert f"from step {status['step']:,}" in done.stdout and "replay buffer restored" in done.stdout
+    final = json.loads((out / "status.json").read_text())
+    assert final["state"] == "complete" and final["step"] == 40000
+    steps = [json.loads(line)["step"] for line in (out / "metrics.jsonl").read_text().splitlines()]
+    assert steps == sorted(set(steps)) and steps[-1] == 40000 and status["step"] in steps
+    assert policy.read(out / "policy.npz")[2]["steps"] == 40000
+    again = subprocess.run(
+        [sys.executable, "-m", "experiments.train", "--resume", str(out)],
+        cwd=root,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert again.returncode == 2 and "already finished" in again.stderr and "Traceback" not in again.stderr
 
 
 @pytest.mark.parametrize(
@@ -233,6 +262,9 @@ def test_sigterm_leaves_a_consistent_run_directory(tmp_path):
         (["--steps", "30000", "--evals", "1000"], "--evals 1000 is too many"),
         (["--steps", "1000"], "replay warm-up"),
         (["--steps", "0"], "num_timesteps"),
+        (["--anchors", "XY"], "unknown anchor layout"),
+        (["--robot", "robots/paper.toml", "--anchors", "IS"], "not both"),
+        (["--robot", "no/such/robot.toml"], "no robot description file"),
     ],
 )
 def test_train_cli_validates_before_writing_anything(argv, says, tmp_path, capsys):
@@ -242,6 +274,22 @@ def test_train_cli_validates_before_writing_anything(argv, says, tmp_path, capsy
         cli.main(argv + ["--out", str(tmp_path / "run")])
     assert e.value.code == 2 and says in capsys.readouterr().err
     assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize(
+    "argv, says",
+    [
+        (["--resume", "no/such/run"], "not a resumable run directory"),
+        (["--resume", "robots", "--steps", "5000"], "drop --steps"),
+        (["--resume", "robots", "--out", "x"], "drop --out"),
+    ],
+)
+def test_resume_cli_errors(argv, says, capsys):
+    from experiments import train as cli
+
+    with pytest.raises(SystemExit) as e:
+        cli.main(argv)
+    assert e.value.code == 2 and says in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("distance", ["0.85", "1e30", "35", "nan"])

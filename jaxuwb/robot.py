@@ -1,0 +1,184 @@
+"""Robot description files: one TOML file says what an AnchorBot is.
+
+    name = "gopigo3-dwm1001"        # free text, kept in checkpoints
+    anchors = "IS"                   # a layout name (any case), or [[x, y], ...] in the body frame, m (N >= 3)
+    footprint = [0.28, 0.35]         # body length along x, width along y, m (shadows ranges)
+    d_m = 0.35                       # collision distance, m
+    v_max = 0.5                      # m/s
+    omega_max = 2.0                  # rad/s
+    t_s = 0.1                        # control period, s
+    noise = "paper"                  # "paper" | "realistic" | "randomized"
+    actuation = "ideal"              # "ideal" | "realistic"
+
+    [noise_params]                   # optional: fields of the noise model (RangeNoise / RealisticNoise)
+    sigma = 0.05
+
+    [actuation_params]               # optional: fields of jaxuwb.dynamics.Actuation
+    latency = 1
+
+Every key but ``name`` is optional (the paper's robot by default) and every value is checked:
+an unknown key, a wrong type, a collinear or too small layout, a non-positive limit all raise
+``ValueError`` naming the file and the key. ``python -m experiments.train --robot FILE``,
+``python -m experiments.campaign --robot FILE`` and ``evaluation.controller(..., robot=...)``
+take it; a checkpoint stores the resulting :class:`~jaxuwb.dynamics.EnvConfig` (anchors,
+footprint, limits, noise) and the robot's name. ``robots/`` in the repository holds examples.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from pathlib import Path
+from typing import Any, Union
+
+from jaxuwb import anchors as _anchors
+from jaxuwb.dynamics import ACTUATIONS, Actuation, EnvConfig
+from jaxuwb.ranging import NOISE_MODELS, RandomizedNoise, RangeNoise, RealisticNoise
+
+KEYS = (
+    "name",
+    "anchors",
+    "footprint",
+    "d_m",
+    "v_max",
+    "omega_max",
+    "t_s",
+    "noise",
+    "actuation",
+    "noise_params",
+    "actuation_params",
+)
+_NUMBERS = ("d_m", "v_max", "omega_max", "t_s")
+
+
+@dataclasses.dataclass(frozen=True)
+class Robot:
+    """An AnchorBot: ``name``, and the :class:`EnvConfig` fields a robot file sets (metres,
+    seconds, radians; ``noise`` and ``actuation`` as models)."""
+
+    name: str
+    anchors: Union[str, tuple[tuple[float, float], ...]] = "IS"
+    footprint: tuple[float, float] = _anchors.FOOTPRINT
+    d_m: float = 0.35
+    v_max: float = 0.5
+    omega_max: float = 2.0
+    t_s: float = 0.1
+    noise: Union[RangeNoise, RealisticNoise, RandomizedNoise] = RangeNoise()
+    actuation: Actuation = Actuation()
+
+    def __post_init__(self):
+        self.env_config()  # every check EnvConfig makes, once
+
+    @property
+    def n_anchors(self) -> int:
+        return self.env_config().n_anchors
+
+    def env_config(self, base: EnvConfig | None = None) -> EnvConfig:
+        """``base`` (default ``EnvConfig()``) with this robot's anchors, footprint, limits, period and models."""
+        fields = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "name"}
+        return dataclasses.replace(EnvConfig() if base is None else base, **fields)
+
+    def matches(self, env: EnvConfig) -> bool:
+        """Whether ``env`` (say, a checkpoint's) was made for this robot's body: anchors,
+        footprint, d_m, limits and t_s."""
+        mine = self.env_config()
+        same = ("footprint", "d_m", "v_max", "omega_max", "t_s")
+        return (
+            mine.anchor_array.shape == env.anchor_array.shape
+            and bool((abs(mine.anchor_array - env.anchor_array) < 1e-9).all())
+            and all(getattr(mine, k) == getattr(env, k) for k in same)
+        )
+
+
+def _fail(where: str, msg: str) -> ValueError:
+    return ValueError(f"{where}: {msg}")
+
+
+def _model(kind: str, options: dict, where: str, table: str, cls_by_kind: dict) -> Any:
+    """The named noise model with ``options`` (its fields) replaced."""
+    cls = cls_by_kind[kind]
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(options) - names)
+    if unknown:
+        raise _fail(where, f"[{table}] has unknown keys {unknown}; valid for {kind!r}: {sorted(names)}")
+    base = NOISE_MODELS[kind]
+    try:
+        return dataclasses.replace(base, **options) if options else base
+    except (TypeError, ValueError) as e:
+        raise _fail(where, f"[{table}]: {e}") from None
+
+
+def from_dict(data: dict, where: str = "robot") -> Robot:
+    """A :class:`Robot` from the parsed TOML table (``where`` names the file in errors)."""
+    if not isinstance(data, dict):
+        raise _fail(where, "a robot description is a TOML table")
+    unknown = sorted(set(data) - set(KEYS))
+    if unknown:
+        raise _fail(where, f"unknown keys {unknown}; valid: {', '.join(KEYS)}")
+    name = data.get("name")
+    if not isinstance(name, str) or not name.strip():
+        raise _fail(where, "'name' (a non-empty string) is required")
+    kw: dict[str, Any] = {"name": name.strip()}
+    for key in _NUMBERS:
+        if key in data:
+            v = data[key]
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise _fail(where, f"'{key}' must be a number, got {v!r}")
+            kw[key] = float(v)
+    if "anchors" in data:
+        a = data["anchors"]
+        if isinstance(a, str):
+            try:
+                kw["anchors"] = _anchors.canonical_name(a)
+            except ValueError as e:
+                raise _fail(where, f"'anchors': {e}") from None
+        else:
+            if not isinstance(a, list) or any(not isinstance(p, list) or len(p) != 2 for p in a):
+                raise _fail(where, f"'anchors' must be a layout name or a list of [x, y] pairs (m), got {a!r}")
+            if any(isinstance(c, bool) or not isinstance(c, (int, float)) for p in a for c in p):
+                raise _fail(where, "'anchors' coordinates must be numbers (m)")
+            if len(a) < 3:
+                raise _fail(where, f"'anchors' needs at least 3 anchors for a 2-D fix, got {len(a)}")
+            kw["anchors"] = tuple((float(x), float(y)) for x, y in a)
+    if "footprint" in data:
+        fp = data["footprint"]
+        if (
+            not isinstance(fp, list)
+            or len(fp) != 2
+            or any(isinstance(c, bool) or not isinstance(c, (int, float)) for c in fp)
+        ):
+            raise _fail(where, f"'footprint' must be [length, width] in metres, got {fp!r}")
+        kw["footprint"] = (float(fp[0]), float(fp[1]))
+    noise_kinds = {"paper": RangeNoise, "realistic": RealisticNoise, "randomized": RandomizedNoise}
+    noise = data.get("noise", "paper")
+    if not isinstance(noise, str) or noise.lower() not in noise_kinds:
+        raise _fail(where, f"'noise' must be one of {', '.join(noise_kinds)}, got {noise!r}")
+    for table in ("noise_params", "actuation_params"):
+        if not isinstance(data.get(table, {}), dict):
+            raise _fail(where, f"[{table}] must be a table")
+    kw["noise"] = _model(noise.lower(), data.get("noise_params", {}), where, "noise_params", noise_kinds)
+    actuation = data.get("actuation", "ideal")
+    if not isinstance(actuation, str) or actuation.lower() not in ACTUATIONS:
+        raise _fail(where, f"'actuation' must be one of {', '.join(ACTUATIONS)}, got {actuation!r}")
+    base = ACTUATIONS[actuation.lower()]
+    opts = data.get("actuation_params", {})
+    unknown = sorted(set(opts) - {f.name for f in dataclasses.fields(Actuation)})
+    if unknown:
+        raise _fail(where, f"[actuation_params] has unknown keys {unknown}")
+    try:
+        kw["actuation"] = dataclasses.replace(base, **opts)
+        return Robot(**kw)
+    except (TypeError, ValueError) as e:
+        raise _fail(where, str(e)) from None
+
+
+def load(path: Union[str, Path]) -> Robot:
+    """Read and check a robot description file (TOML)."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no robot description file at {path}")
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise ValueError(f"{path}: not valid TOML: {e}") from None
+    return from_dict(data, str(path))
