@@ -12,7 +12,6 @@ bold, plus the error reduction of each active method over its static twin) and f
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import time
 from pathlib import Path
@@ -20,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 import jaxuwb as ju
+from experiments import _cli
 from jaxuwb import evaluation, fileio, plots
 from jaxuwb import robot as robot_file
 from jaxuwb.scenarios import HELDOUT_SCENARIOS, MAX_DISTANCE, SCENARIOS, STATIC_SCENARIOS, scenario
@@ -212,17 +212,9 @@ def figures(rows, methods, distances_cm, out: Path, seed: int = 0, noise="paper"
 
 
 def main(argv: list[str] | None = None) -> Path:
-    ap = argparse.ArgumentParser(
-        prog="python -m experiments.campaign", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    ap = _cli.parser("campaign", __doc__)
     ap.add_argument("--realizations", type=int, default=1000, help="noisy realizations per cell (default: %(default)s)")
-    ap.add_argument(
-        "--out",
-        type=Path,
-        default=Path("campaign"),
-        help="output directory, new unless --overwrite (default: %(default)s)",
-    )
-    ap.add_argument("--overwrite", action="store_true", help="replace the results already in --out (default: refuse)")
+    _cli.add_output(ap, "campaign")
     ap.add_argument(
         "--methods",
         nargs="+",

@@ -17,13 +17,13 @@ Writes ``objective.md`` to ``--out`` (default ``out/objective``) and prints it.
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 import jax
 import numpy as np
 
 import jaxuwb as ju
+from experiments import _cli
 from jaxuwb import fileio, geometric
 from jaxuwb.dynamics import ALIGNED_HOLD_DISTANCE, EnvConfig
 from jaxuwb.loss import alpha_for_minimum
@@ -40,11 +40,7 @@ def reward_band(env: EnvConfig, within: float, xs: np.ndarray) -> tuple[float, f
 
 
 def main(argv: list[str] | None = None) -> Path:
-    ap = argparse.ArgumentParser(
-        prog="python -m experiments.choose_objective",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+    ap = _cli.parser("choose_objective", __doc__)
     ap.add_argument(
         "--episodes", type=int, default=256, help="training-distribution episodes per target (default: %(default)s)"
     )

@@ -12,11 +12,12 @@ inputs and compared with the numpy policy; the largest difference is printed.
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
 import numpy as np
+
+from experiments import _cli
 
 
 def compare(onnx_path: Path, name_or_path: str, n: int = 1024, seed: int = 0) -> float | None:
@@ -34,9 +35,7 @@ def compare(onnx_path: Path, name_or_path: str, n: int = 1024, seed: int = 0) ->
 
 
 def main(argv: list[str] | None = None) -> Path:
-    ap = argparse.ArgumentParser(
-        prog="python -m experiments.export", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    ap = _cli.parser("export", __doc__)
     ap.add_argument("policy", metavar="NAME_OR_PATH", help="shipped policy name or checkpoint .npz")
     ap.add_argument("--onnx", type=Path, required=True, metavar="OUT.onnx", help="where to write the ONNX model")
     ap.add_argument("--overwrite", action="store_true", help="replace OUT.onnx if it exists")

@@ -8,7 +8,6 @@ for every layout in --layouts (IS, EQ, RT, SQ by default; see ``jaxuwb.anchors``
 
 from __future__ import annotations
 
-import argparse
 import time
 from pathlib import Path
 
@@ -16,17 +15,14 @@ import jax
 import numpy as np
 
 import jaxuwb as ju
+from experiments import _cli
 from jaxuwb import plots
 
 RADII = (0.50, 0.74, 1.00)
 
 
 def main(argv: list[str] | None = None) -> dict[str, Path]:
-    ap = argparse.ArgumentParser(
-        prog="python -m experiments.gdop_maps",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+    ap = _cli.parser("gdop_maps", __doc__)
     ap.add_argument("--out", type=Path, default=Path("figures"), help="output directory (default: %(default)s)")
     ap.add_argument("--maps", nargs="+", default=["IS", "EQ"], help="layouts to map (default: %(default)s)")
     ap.add_argument(

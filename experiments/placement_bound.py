@@ -15,12 +15,12 @@ x_m, y_m, mu_cm, …), ``bound.md`` (the floor, the error along the x axis) and 
 
 from __future__ import annotations
 
-import argparse
 import time
 from pathlib import Path
 
 import numpy as np
 
+from experiments import _cli
 from jaxuwb import evaluation, fileio, plots
 from jaxuwb.ranging import NOISE_MODELS
 from jaxuwb.scenarios import custom
@@ -105,11 +105,7 @@ def figure(rows: list[dict], noises: list[str]):
 
 
 def main(argv: list[str] | None = None) -> Path:
-    ap = argparse.ArgumentParser(
-        prog="python -m experiments.placement_bound",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+    ap = _cli.parser("placement_bound", __doc__)
     ap.add_argument(
         "--noise",
         nargs="+",
@@ -119,13 +115,7 @@ def main(argv: list[str] | None = None) -> Path:
     )
     ap.add_argument("--realizations", type=int, default=200, help="realizations per position (default: %(default)s)")
     ap.add_argument("--seed", type=int, default=0, help="noise seed (default: %(default)s)")
-    ap.add_argument(
-        "--out",
-        type=Path,
-        default=Path("placement-bound"),
-        help="output directory, new unless --overwrite (default: %(default)s)",
-    )
-    ap.add_argument("--overwrite", action="store_true", help="replace the results already in --out")
+    _cli.add_output(ap, "placement-bound")
     args = ap.parse_args(argv)
     if not 1 <= args.realizations <= 2000:
         ap.error("--realizations must be in [1, 2000]")

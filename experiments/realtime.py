@@ -15,13 +15,13 @@ every tick. JAX is never imported (checked at the end).
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
+from experiments import _cli
 from jaxuwb.inference import NumpyPolicy, RangeHistory, trilaterate
 
 
@@ -141,9 +141,7 @@ def run(
 
 
 def main(argv: list[str] | None = None) -> dict:
-    ap = argparse.ArgumentParser(
-        prog="python -m experiments.realtime", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    ap = _cli.parser("realtime", __doc__)
     ap.add_argument("--policy", default="aul-is", help="shipped policy name or checkpoint .npz (default: %(default)s)")
     ap.add_argument(
         "--backend", choices=("numpy", "onnx"), default="numpy", help="how the policy runs (default: %(default)s)"

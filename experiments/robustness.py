@@ -11,13 +11,13 @@ three scenarios) and ``robustness.png`` (that mean, per perturbation and method)
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import time
 from pathlib import Path
 
 import numpy as np
 
+from experiments import _cli
 from jaxuwb import evaluation, fileio, plots
 from jaxuwb.dynamics import ACTUATIONS, Actuation
 from jaxuwb.ranging import RangeNoise, RealisticNoise
@@ -121,11 +121,7 @@ def figure(rows: list[dict], methods: list[str]):
 
 
 def main(argv: list[str] | None = None) -> Path:
-    ap = argparse.ArgumentParser(
-        prog="python -m experiments.robustness",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+    ap = _cli.parser("robustness", __doc__)
     ap.add_argument(
         "--methods",
         nargs="+",
@@ -133,13 +129,7 @@ def main(argv: list[str] | None = None) -> Path:
         help="method names or policy checkpoints (default: %(default)s)",
     )
     ap.add_argument("--realizations", type=int, default=500, help="realizations per cell (default: %(default)s)")
-    ap.add_argument(
-        "--out",
-        type=Path,
-        default=Path("robustness"),
-        help="output directory, new unless --overwrite (default: %(default)s)",
-    )
-    ap.add_argument("--overwrite", action="store_true", help="replace the results already in --out")
+    _cli.add_output(ap, "robustness")
     ap.add_argument("--seed", type=int, default=0, help="noise seed (default: %(default)s)")
     args = ap.parse_args(argv)
     if not 1 <= args.realizations <= evaluation.MAX_REALIZATIONS // len(SCENARIOS):

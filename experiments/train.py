@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from experiments import _cli
 from jaxuwb import anchors as anchor_layouts
 from jaxuwb import configio, evaluation, fileio, plots, policy, training
 from jaxuwb import robot as robot_file
@@ -315,9 +316,7 @@ def seeds_report(records: list[dict], label: str, wall_seconds: float) -> tuple[
 
 
 def main(argv: list[str] | None = None) -> Path:
-    ap = argparse.ArgumentParser(
-        prog="python -m experiments.train", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    ap = _cli.parser("train", __doc__)
     ap.add_argument("--anchors", default=None, help="anchor layout: IS, EQ, RT or SQ, any case (default: IS)")
     ap.add_argument(
         "--robot",
