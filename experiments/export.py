@@ -52,8 +52,8 @@ def main(argv: list[str] | None = None) -> Path:
         ap.error(str(e))
     try:
         onnx_export.export(args.policy, args.onnx)
-    except ImportError as e:
-        ap.error(str(e))
+    except (ImportError, OSError) as e:
+        ap.error(f"could not write {args.onnx}: {e}" if isinstance(e, OSError) else str(e))
     spec = header["spec"]
     n_anchors = checkpoint.actor_size(spec) // int(spec["history"])
     print(

@@ -162,6 +162,10 @@ def main(argv: list[str] | None = None) -> dict:
         NumpyPolicy.load(args.policy)
     except (OSError, ValueError) as e:
         ap.error(str(e))
+    if args.log is not None and (args.log.is_dir() or not args.log.parent.is_dir()):
+        ap.error(f"--log {args.log}: give a CSV file in an existing directory")
+    if args.onnx is not None and (args.backend != "onnx" or not args.onnx.is_file()):
+        ap.error(f"--onnx {args.onnx}: an existing model file, with --backend onnx")
     onnx_path = args.onnx
     if args.backend == "onnx":
         try:

@@ -172,3 +172,27 @@ def test_export_needs_no_jax(tmp_path):
     r = _run("-c", code)
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "eq.onnx").stat().st_size > 1000
+
+
+@pytest.mark.parametrize(
+    "argv, says",
+    [
+        (["--seconds", "0"], "--seconds"),
+        (["--policy", "no-such-policy"], "no policy checkpoint"),
+        (["--log", "/no/such/dir/ticks.csv"], "--log"),
+        (["--onnx", "missing.onnx", "--backend", "onnx"], "--onnx"),
+    ],
+)
+def test_realtime_cli_errors(argv, says, capsys):
+    from experiments import realtime
+
+    with pytest.raises(SystemExit) as e:
+        realtime.main(argv)
+    assert e.value.code == 2 and says in capsys.readouterr().err
+
+
+def test_export_cli_unwritable_target(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    r = _run("-m", "experiments.export", "aul-is", "--onnx", str(blocker / "p.onnx"))
+    assert r.returncode == 2 and "could not write" in r.stderr and "Traceback" not in r.stderr
