@@ -25,6 +25,10 @@ import numpy as np
 
 from jaxuwb import checkpoint
 
+#: Largest range accepted (m): the library's float32-safe bound (``jaxuwb._checks.MAX_COORDINATE``);
+#: a reading beyond it is treated as lost, like NaN.
+MAX_RANGE = 1e6
+
 
 def mode_action(params: Any, actor_obs: Any, xp: Any = np) -> Any:
     """The deterministic action tanh(loc) of the policy network ``params`` at ``actor_obs``
@@ -87,7 +91,8 @@ class NumpyPolicy:
 
 class RangeHistory:
     """The policy's input from a stream of readings: the ``history`` newest range vectors of
-    ``n_anchors`` ranges (m), newest first. A lost range (NaN, ±inf, negative or ``None``) holds
+    ``n_anchors`` ranges (m), newest first. A lost range (NaN, ±inf, negative, beyond
+    :data:`MAX_RANGE` or ``None``) holds
     that anchor's last valid value, and :attr:`dropped` flags it; until every anchor has given
     one valid range, :attr:`ready` is False (the first valid one fills all of that anchor's
     slots, as an episode's first reading does in training)."""
@@ -115,7 +120,7 @@ class RangeHistory:
         r = np.array([np.nan if v is None else v for v in np.ravel(np.asarray(reading, object))], np.float64)
         if r.shape != (self.n_anchors,):
             raise ValueError(f"a reading has {self.n_anchors} ranges, got {r.shape[0]}")
-        valid = np.isfinite(r) & (r >= 0)
+        valid = np.isfinite(r) & (r >= 0) & (r <= MAX_RANGE)
         first = valid & ~self.seen
         self.buffer[:, first] = r[first]
         self.seen |= valid
@@ -135,7 +140,7 @@ def trilaterate(ranges, anchors, iterations: int = 8, damping: float = 1e-4) -> 
     """The per-step NLLS fix in numpy: ranges (…, N) in metres to ``anchors`` (N, 2) → position
     (…, 2) in the anchors' frame and a converged flag (…). The linear least-squares solution
     from differences of squared ranges starts ``iterations`` damped Gauss–Newton steps on
-    Σ(‖p − a_i‖ − d_i)². Invalid ranges (NaN, inf, negative) give ``converged=False`` and a
+    Σ(‖p − a_i‖ − d_i)². Invalid ranges (NaN, inf, negative, beyond :data:`MAX_RANGE`) give ``converged=False`` and a
     finite position; never NaN."""
     a = np.asarray(anchors, np.float64)
     d = np.asarray(ranges, np.float64)
@@ -143,8 +148,8 @@ def trilaterate(ranges, anchors, iterations: int = 8, damping: float = 1e-4) -> 
         raise ValueError(f"anchors must have shape (N, 2) with N >= 3, got {a.shape}")
     if d.ndim < 1 or d.shape[-1] != a.shape[0]:
         raise ValueError(f"ranges must have shape (..., {a.shape[0]}), got {d.shape}")
-    valid = np.all(np.isfinite(d) & (d >= 0), axis=-1)
-    d = np.where(np.isfinite(d), np.maximum(d, 0.0), 0.0)
+    valid = np.all(np.isfinite(d) & (d >= 0) & (d <= MAX_RANGE), axis=-1)
+    d = np.where(np.isfinite(d) & (d <= MAX_RANGE), np.maximum(d, 0.0), 0.0)
     m = np.linalg.pinv(2.0 * (a[1:] - a[0]))  # 2(a_i − a_0)ᵀp = ‖a_i‖² − ‖a_0‖² + d_0² − d_i²
     rhs = (a[1:] ** 2).sum(-1) - (a[0] ** 2).sum() + d[..., :1] ** 2 - d[..., 1:] ** 2
     p = rhs @ m.T

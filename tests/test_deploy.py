@@ -196,3 +196,13 @@ def test_export_cli_unwritable_target(tmp_path):
     blocker.write_text("x")
     r = _run("-m", "experiments.export", "aul-is", "--onnx", str(blocker / "p.onnx"))
     assert r.returncode == 2 and "could not write" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_numpy_range_bound_is_the_library_bound():
+    from jaxuwb import _checks
+
+    assert inference.MAX_RANGE == _checks.MAX_COORDINATE
+    h = inference.RangeHistory(3, 2)
+    h.push([1.0, 1.0, 1.0])
+    assert h.push([1e40, 2.0, 3e6]).tolist() == [True, False, True]
+    np.testing.assert_allclose(h.latest, [1.0, 2.0, 1.0])

@@ -131,3 +131,59 @@ def test_numpy_scalars_are_accepted_where_numbers_are():
     )
     assert np.isfinite(float(r.mle[0]))
     assert RangeNoise(np.float32(0.05)).sigma == pytest.approx(0.05)
+
+
+_robot_value = st.one_of(
+    junk,
+    st.lists(st.lists(any_float, max_size=3), max_size=5),
+    st.lists(any_float, max_size=3),
+    st.dictionaries(st.sampled_from(["sigma", "dropout_prob", "latency", "x"]), junk, max_size=2),
+)
+
+
+@FUZZ
+@given(
+    data=st.dictionaries(
+        st.sampled_from(
+            [
+                "name",
+                "anchors",
+                "footprint",
+                "d_m",
+                "v_max",
+                "omega_max",
+                "t_s",
+                "noise",
+                "actuation",
+                "noise_params",
+                "actuation_params",
+                "wheels",
+            ]
+        ),
+        _robot_value,
+        max_size=6,
+    )
+)
+def test_robot_descriptions_are_a_robot_or_a_value_error(data):
+    """Any TOML-shaped table: a valid Robot whose config builds its loss bounds, or one clear ValueError."""
+    from jaxuwb import robot
+
+    data.setdefault("name", "fuzz")
+    try:
+        r = robot.from_dict(data, "fuzz.toml")
+        r.env_config().loss_bounds()
+    except ValueError as e:
+        assert str(e)
+
+
+@FUZZ
+@given(readings=st.lists(st.lists(st.one_of(any_float, st.none()), min_size=3, max_size=3), min_size=1, max_size=6))
+def test_range_history_never_holds_a_bad_value(readings):
+    from jaxuwb.inference import RangeHistory
+
+    h = RangeHistory(3, 4)
+    for r in readings:
+        h.push(r)
+    if h.ready:
+        obs = h.observation()
+        assert np.all(np.isfinite(obs)) and np.all(obs >= 0)
