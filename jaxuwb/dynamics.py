@@ -26,7 +26,7 @@ Action (2 values in [−1, 1], clipped): ``[0]`` forward speed v = a0·v_max (m/
 from __future__ import annotations
 
 import dataclasses
-from typing import Union
+from typing import Optional, Union
 
 import jax
 import jax.numpy as jnp
@@ -154,6 +154,11 @@ class EnvConfig:
     actuation: how the robot executes commands ("ideal" | "realistic" or an :class:`Actuation`).
     footprint: the AnchorBot's body (length along x, width along y, m, centred on B's origin):
     what shadows ranges under the realistic models.
+    vary: domain randomisation of the numbers — every episode draws each number of
+    :meth:`params` independently and uniformly between its value here and in ``vary`` (an
+    EnvConfig of the same layout, H, episode length, footprint and ranging-model kind; a number
+    unlimited at one end, such as an acceleration limit of 0, is one end or the other with
+    probability ½, and so is the 0/1 latency). ``None``: the same numbers every episode.
     """
 
     anchors: Union[str, tuple[tuple[float, float], ...]] = "IS"
@@ -173,6 +178,7 @@ class EnvConfig:
     reward_power: float = 1.0
     actuation: Actuation = Actuation()
     footprint: tuple[float, float] = FOOTPRINT
+    vary: Optional["EnvConfig"] = None
 
     def __post_init__(self):
         for name in ("t_s", "v_max", "omega_max", "d_m", "r_max"):
@@ -224,6 +230,38 @@ class EnvConfig:
         else:
             object.__setattr__(self, "anchors", tuple(tuple(float(c) for c in a) for a in self.anchors))
             _anchors.layout(self.anchors)
+        if self.vary is not None:
+            self._check_vary()
+
+    def _check_vary(self) -> None:
+        v = self.vary
+        if not isinstance(v, EnvConfig):
+            raise ValueError(f"EnvConfig.vary must be an EnvConfig (the other end of each number's range), got {v!r}")
+        if v.vary is not None:
+            raise ValueError("EnvConfig.vary must not vary itself")
+        for name in ("anchors", "history", "episode_steps", "footprint", "terminate_on_collision"):
+            if getattr(v, name) != getattr(self, name):
+                raise ValueError(
+                    f"EnvConfig.vary must keep the structure: its {name} {getattr(v, name)!r} differs "
+                    f"from {getattr(self, name)!r}"
+                )
+        if v.noise.skeleton() != self.noise.skeleton():
+            raise ValueError(
+                "EnvConfig.vary must keep the kind of ranging model (paper with or without NLOS, "
+                f"realistic or randomised, sequential or not): {v.noise!r} vs {self.noise!r}"
+            )
+        if jax.tree.structure(v.params()) != jax.tree.structure(self.params()):
+            raise ValueError("EnvConfig.vary's numbers do not match this config's")
+
+    @property
+    def actuated(self) -> bool:
+        """Structure: whether a step runs the actuation model (lag, limits, slip, latency) at all."""
+        return not (self.actuation.ideal and (self.vary is None or self.vary.actuation.ideal))
+
+    @property
+    def slipping(self) -> bool:
+        """Structure: whether a step draws wheel slip (at either end of ``vary``)."""
+        return self.actuation.slip > 0 or (self.vary is not None and self.vary.actuation.slip > 0)
 
     def with_reward(self, name: str) -> "EnvConfig":
         """This config with the named reward objective (:data:`REWARDS`).
@@ -278,7 +316,13 @@ class EnvConfig:
         for name in ("t_s", "v_max", "omega_max", "k_u", "k_c", "d_m", "r_max", "loss", "reward_power"):
             object.__setattr__(sk, name, None)
         object.__setattr__(sk, "noise", self.noise.skeleton())
-        object.__setattr__(sk, "actuation", self.actuation.skeleton())
+        if self.actuated:
+            canonical = ACTUATIONS["realistic"]
+            object.__setattr__(
+                sk, "actuation", dataclasses.replace(canonical, slip=canonical.slip if self.slipping else 0.0)
+            )
+        else:
+            object.__setattr__(sk, "actuation", Actuation())
         if not with_motion:
             object.__setattr__(sk, "motion", TrainingMotion())
         return sk
@@ -324,7 +368,8 @@ class EnvState:
     offsets (N,): the episode's per-anchor range offsets (m; 0 under the paper's noise);
     dropped (N,): True where the newest reading was lost and history[0] holds the last valid one;
     velocity (2,): the executed (v, ω) of the last step (m/s, rad/s); pending (2,): the command
-    issued last step, executed this step under one period of latency; episode_noise (K,): the
+    issued last step, executed this step under one period of latency; params: the episode's
+    numbers under ``EnvConfig.vary`` (``None`` otherwise: the step's ``params`` argument); episode_noise (K,): the
     episode's ranging numbers under :class:`~jaxuwb.ranging.RandomizedNoise` (K = 0 otherwise)."""
 
     pose: jax.Array
@@ -338,6 +383,7 @@ class EnvState:
     velocity: jax.Array
     pending: jax.Array
     episode_noise: jax.Array
+    params: Optional[EnvParams] = None
 
 
 def wrap_angle(theta: jax.Array) -> jax.Array:
@@ -390,15 +436,15 @@ def actuate(
     :func:`unicycle`, or a robot without slip)."""
     p = _params(config, params)
     a = clean_action(action)
-    if config.actuation.ideal:
+    if not config.actuated:
         return unicycle(state.pose, a, config, p), state.velocity, state.pending
     ap = p.actuation
-    issued = jnp.where(ap.latency > 0, state.pending, a)
+    issued = jnp.where(ap.latency >= 0.5, state.pending, a)
     cmd = issued * jnp.stack([p.v_max, p.omega_max])
     vel = jnp.where(ap.gain >= 1.0, cmd, state.velocity + (cmd - state.velocity) * ap.gain)
     limits = jnp.stack([ap.dv_max, ap.dw_max])
     vel = state.velocity + jnp.clip(vel - state.velocity, -limits, limits)
-    executed = vel * (1.0 + ap.slip * _gauss(u)) if config.actuation.slip > 0 else vel
+    executed = vel * (1.0 + ap.slip * _gauss(u)) if config.slipping else vel
     return _integrate(state.pose, executed, p.t_s), vel, a
 
 
@@ -483,9 +529,33 @@ def _ranges(
     return perturb(u.reshape(-1, n), true, params.noise), jnp.ones(n, bool)
 
 
+def _vary_uniforms(config: EnvConfig) -> int:
+    """Uniforms a reset draws for the episode's numbers under ``config.vary``: one per number."""
+    return 0 if config.vary is None else len(jax.tree.leaves(config.vary.params()))
+
+
+def episode_params(u: jax.Array, low: EnvParams, high: EnvParams) -> EnvParams:
+    """Each number uniformly between its ``low`` and ``high`` value (one uniform each, in leaf
+    order); a number infinite at one end — an unlimited acceleration — is one end or the other
+    (u < ½), and so is the 0/1 latency, since the step reads it as on from ½."""
+    leaves_lo, treedef = jax.tree.flatten(low)
+    leaves_hi = jax.tree.leaves(high)
+    out = []
+    for i, (lo, hi) in enumerate(zip(leaves_lo, leaves_hi)):
+        lo, hi = jnp.asarray(lo, jnp.float32), jnp.asarray(hi, jnp.float32)
+        both = jnp.isfinite(lo) & jnp.isfinite(hi)
+        mid = lo + u[i] * jnp.where(both, hi - lo, 0.0)
+        out.append(jnp.where(lo == hi, lo, jnp.where(both, mid, jnp.where(u[i] < 0.5, lo, hi))))
+    return jax.tree.unflatten(treedef, out)
+
+
 def _start(key: jax.Array, motion: TagMotion, u: jax.Array, config: EnvConfig, params: EnvParams) -> EnvState:
     n = config.n_anchors
     k = _episode_uniforms(config)
+    drawn = None
+    if config.vary is not None:  # this episode's numbers, from the last uniforms of the reset's draw
+        drawn = params = episode_params(u[u.shape[0] - _vary_uniforms(config) :], params, config.vary.params())
+    u = u[: k + _noise_uniforms(config)]
     noise = config.noise
     episode_noise = jnp.zeros(0, jnp.float32)
     if isinstance(noise, RandomizedNoise):
@@ -501,7 +571,7 @@ def _start(key: jax.Array, motion: TagMotion, u: jax.Array, config: EnvConfig, p
     history = jnp.broadcast_to(first, (config.history, first.shape[0]))
     zero2 = jnp.zeros(2, jnp.float32)
     return EnvState(
-        pose, jnp.int32(0), motion, history, tag, key, offsets, jnp.zeros(n, bool), zero2, zero2, episode_noise
+        pose, jnp.int32(0), motion, history, tag, key, offsets, jnp.zeros(n, bool), zero2, zero2, episode_noise, drawn
     )
 
 
@@ -509,14 +579,14 @@ def reset_with_motion(
     key: jax.Array, motion: TagMotion, config: EnvConfig, params: EnvParams | None = None
 ) -> EnvState:
     """A fresh episode for a given TagBot motion: AnchorBot at the origin, θ = 0."""
-    key, u = draw(key, _episode_uniforms(config) + _noise_uniforms(config))
+    key, u = draw(key, _episode_uniforms(config) + _noise_uniforms(config) + _vary_uniforms(config))
     return _start(key, motion, u, config, _params(config, params))
 
 
 def reset(key: jax.Array, config: EnvConfig, params: EnvParams | None = None) -> EnvState:
     """A fresh episode with the TagBot motion drawn from ``config.motion`` (one random draw)."""
     m = config.motion.n_uniforms
-    key, u = draw(key, m + _episode_uniforms(config) + _noise_uniforms(config))
+    key, u = draw(key, m + _episode_uniforms(config) + _noise_uniforms(config) + _vary_uniforms(config))
     return _start(key, config.motion.from_uniform(u[:m]), u[m:], config, _params(config, params))
 
 
@@ -539,11 +609,12 @@ def step(
 ) -> tuple[EnvState, jax.Array, jax.Array]:
     """Advance one control period. Returns ``(state, reward, collision)``. ``config``: the
     structure (an :class:`EnvConfig` or its :meth:`~EnvConfig.skeleton`); ``params``: the
-    numbers (default ``config.params()``; traced under ``jit``, batched under ``vmap``)."""
+    numbers (default ``config.params()``; traced under ``jit``, batched under ``vmap``), or —
+    with ``config.vary`` — the episode's own, drawn at reset (``state.params``)."""
     if jnp.shape(action) != (2,):
         raise ValueError(f"action must have shape (2,) = (v, ω) in [−1, 1], got {jnp.shape(action)}")
-    p = _params(config, params)
-    slip = SLIP_DRAWS if config.actuation.slip > 0 else 0
+    p = state.params if config.vary is not None and state.params is not None else _params(config, params)
+    slip = SLIP_DRAWS if config.slipping else 0
     key, u = draw(state.key, _noise_uniforms(config) + slip)
     pose, velocity, pending = actuate(state, action, u[:slip], config, p)
     n = state.step + 1
@@ -556,7 +627,18 @@ def step(
     r, collision = reward(tag, action, config, p)
     return (
         EnvState(
-            pose, n, state.motion, history, tag, key, state.offsets, ~valid, velocity, pending, state.episode_noise
+            pose,
+            n,
+            state.motion,
+            history,
+            tag,
+            key,
+            state.offsets,
+            ~valid,
+            velocity,
+            pending,
+            state.episode_noise,
+            state.params,
         ),
         r,
         collision,

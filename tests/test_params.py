@@ -144,3 +144,47 @@ def test_sweep_params_are_checked():
         evaluation.rollout_batch(ctrl, motion, keys, 1.0, env_params={"sigma": 0.1})
     with pytest.raises(ValueError, match="entries"):
         evaluation.rollout_batch(ctrl, motion, keys, 1.0, env_params=params.stack([ctrl.env.params()] * 3))
+
+
+def test_vary_draws_every_number_per_episode():
+    """Domain randomisation through the params pytree: each episode draws its own numbers
+    between the config's and ``vary``'s; the step uses them."""
+    cfg = D.EnvConfig(v_max=0.3, k_u=0.1, vary=D.EnvConfig(v_max=0.7, k_u=0.3, actuation="realistic"))
+    assert cfg.actuated and cfg.slipping
+    states = jax.vmap(lambda k: D.reset(k, cfg))(jax.random.split(jax.random.PRNGKey(0), 4000))
+    v = np.asarray(states.params.v_max)
+    assert 0.3 <= v.min() < 0.32 and 0.68 < v.max() <= 0.7 and abs(v.mean() - 0.5) < 0.01
+    assert abs(np.mean(np.asarray(states.params.k_u)) - 0.2) < 0.005
+    limited = np.isfinite(np.asarray(states.params.actuation.dv_max))  # unlimited at one end: either end
+    assert 0.45 < limited.mean() < 0.55 and np.allclose(np.asarray(states.params.actuation.dv_max)[limited], 0.1)
+    late = np.asarray(states.params.actuation.latency) >= 0.5
+    assert 0.45 < late.mean() < 0.55
+    moved, _, _ = jax.vmap(lambda s: D.step(s, jnp.array([1.0, 0.0]), cfg))(states)
+    x = np.asarray(moved.pose[:, 0])
+    assert np.all(x[late] == 0.0) and np.all(x[~late] > 0)  # a late command is executed next step
+    assert np.all(x <= 0.1 * v * 1.2)  # at most t_s·v_max, up to the (≤ 3 %) wheel slip
+
+
+def test_vary_checks_structure_and_round_trips():
+    with pytest.raises(ValueError, match="anchors"):
+        D.EnvConfig(vary=D.EnvConfig(anchors="EQ"))
+    with pytest.raises(ValueError, match="kind of ranging model"):
+        D.EnvConfig(vary=D.EnvConfig(noise="realistic"))
+    with pytest.raises(ValueError, match="must not vary itself"):
+        D.EnvConfig(vary=D.EnvConfig(vary=D.EnvConfig()))
+    cfg = D.EnvConfig(noise="realistic", vary=D.EnvConfig(noise=RealisticNoise(sigma=0.1, dropout_prob=0.1)))
+    assert D.EnvConfig.from_dict(cfg.to_dict()) == cfg
+    assert D.reset(jax.random.PRNGKey(0), D.EnvConfig()).params is None  # no vary: nothing drawn, nothing stored
+
+
+def test_vary_trains_through_the_brax_wrapper():
+    from jaxuwb.env import UWBEnv, wrap_for_training
+
+    cfg = D.EnvConfig(episode_steps=5, vary=D.EnvConfig(episode_steps=5, v_max=0.9, noise=RangeNoise(sigma=0.1)))
+    env = wrap_for_training(UWBEnv(cfg))
+    state = jax.jit(env.reset)(jax.random.split(jax.random.PRNGKey(0), 8))
+    step = jax.jit(env.step)
+    for _ in range(12):  # through two auto-resets: fresh episodes draw fresh numbers
+        state = step(state, jnp.ones((8, 2)) * 0.5)
+    assert np.all(np.isfinite(np.asarray(state.obs)))
+    assert np.unique(np.asarray(state.pipeline_state.params.v_max)).size == 8
