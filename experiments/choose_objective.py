@@ -12,7 +12,7 @@
    and 5 % of its maximum (narrower = the reward tells holding points apart), for the paper's
    r_l = 1 − ℓ_s and the aligned r_l = 1 − √ℓ_s.
 
-Writes ``objective.md`` to ``--out`` (default ``out/objective``) and prints it.
+Writes ``objective.md`` to ``--out`` (default ``objective``, new unless ``--overwrite``) and prints it.
 """
 
 from __future__ import annotations
@@ -45,10 +45,22 @@ def main(argv: list[str] | None = None) -> Path:
         "--episodes", type=int, default=256, help="training-distribution episodes per target (default: %(default)s)"
     )
     ap.add_argument("--samples", type=int, default=20000, help="Monte-Carlo draws per point (default: %(default)s)")
-    ap.add_argument("--out", type=Path, default=Path("out/objective"), help="output directory (default: %(default)s)")
+    _cli.add_output(ap, "objective")
     args = ap.parse_args(argv)
     if args.episodes < 1 or args.samples < 2:
         ap.error("--episodes must be >= 1 and --samples >= 2")
+    try:
+        with fileio.claim_dir(args.out, overwrite=args.overwrite):
+            text = measure(args)
+            fileio.write_text(args.out / "objective.md", text)
+            print(text)
+    except fileio.RunDirError as e:
+        ap.error(str(e))
+    return args.out
+
+
+def measure(args) -> str:
+    """Every measurement of the objective, as Markdown."""
 
     lines = ["# Choosing the aligned objective (IS layout)", ""]
     xs = np.round(np.arange(0.40, 1.001, 0.05), 2)
@@ -100,10 +112,7 @@ def main(argv: list[str] | None = None) -> Path:
         f"α for the chosen distance, solved: IS {alpha_for_minimum(ju.anchors.IS, chosen):.4f}, EQ "
         f"{alpha_for_minimum(ju.anchors.EQ, chosen):.4f}.",
     ]
-    text = "\n".join(lines) + "\n"
-    fileio.write_text(args.out / "objective.md", text)
-    print(text)
-    return args.out
+    return "\n".join(lines) + "\n"
 
 
 if __name__ == "__main__":

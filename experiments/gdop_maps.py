@@ -16,14 +16,14 @@ import numpy as np
 
 import jaxuwb as ju
 from experiments import _cli
-from jaxuwb import plots
+from jaxuwb import fileio, plots
 
 RADII = (0.50, 0.74, 1.00)
 
 
 def main(argv: list[str] | None = None) -> dict[str, Path]:
     ap = _cli.parser("gdop_maps", __doc__)
-    ap.add_argument("--out", type=Path, default=Path("figures"), help="output directory (default: %(default)s)")
+    _cli.add_output(ap, "figures")
     ap.add_argument("--maps", nargs="+", default=["IS", "EQ"], help="layouts to map (default: %(default)s)")
     ap.add_argument(
         "--layouts",
@@ -52,7 +52,15 @@ def main(argv: list[str] | None = None) -> dict[str, Path]:
         if name not in ju.anchors.LAYOUTS:
             ap.error(f"unknown layout {name!r}; valid: {', '.join(ju.anchors.LAYOUTS)}")
     layouts = {n: ju.anchors.get(n) for n in dict.fromkeys(args.maps + args.layouts)}
-    args.out.mkdir(parents=True, exist_ok=True)
+    try:
+        with fileio.claim_dir(args.out, overwrite=args.overwrite):
+            return _write(args, layouts)
+    except fileio.RunDirError as e:
+        ap.error(str(e))
+
+
+def _write(args, layouts: dict) -> dict[str, Path]:
+    """Every figure into ``args.out``; returns name → path."""
     written: dict[str, Path] = {}
     t0 = time.perf_counter()
 

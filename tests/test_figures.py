@@ -26,3 +26,14 @@ def test_gdop_maps_rejects_bad_arguments_up_front(argv, says, tmp_path, capsys):
         gdop_maps.main(argv + ["--out", str(tmp_path / "f")])
     assert e.value.code == 2 and says in capsys.readouterr().err
     assert not (tmp_path / "f").exists()
+
+
+def test_figure_commands_never_write_over_results(tmp_path, capsys):
+    from experiments import choose_objective
+
+    (tmp_path / "old.png").write_text("an earlier run's figure")
+    for main in (gdop_maps.main, choose_objective.main):
+        with pytest.raises(SystemExit) as e:
+            main(["--out", str(tmp_path)])
+        assert e.value.code == 2 and "--overwrite" in capsys.readouterr().err
+    assert (tmp_path / "old.png").read_text() == "an earlier run's figure"
