@@ -86,6 +86,11 @@ class EnvParams:
         )
 
 
-def stack(params: list[EnvParams]) -> EnvParams:
-    """A batch of params (one structure) → one EnvParams with a leading axis, for ``vmap``."""
-    return jax.tree.map(lambda *xs: jnp.stack(xs), *params)
+def stack(params: list[EnvParams], repeat: int = 1) -> EnvParams:
+    """A batch of params (one structure) → one EnvParams with a leading axis, for ``vmap``; each
+    entry ``repeat`` times in a row (``[a, b]``, 2 → a, a, b, b: one value per realization)."""
+    if not params:
+        raise ValueError("stack needs at least one EnvParams")
+    if isinstance(repeat, bool) or not isinstance(repeat, int) or repeat < 1:
+        raise ValueError(f"repeat must be an integer >= 1, got {repeat!r}")
+    return jax.tree.map(lambda *xs: jnp.repeat(jnp.stack(xs), repeat, axis=0), *params)

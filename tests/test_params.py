@@ -124,7 +124,8 @@ def test_batched_sweep_matches_one_at_a_time():
     keys = jax.random.split(jax.random.PRNGKey(1), n)
     motion = scenario("line", 0.85, 5.0)
     batch = jax.tree.map(lambda x: jnp.repeat(x[None], n * len(sigmas), axis=0), motion)
-    sweep = params.stack([c.params() for c in cfgs for _ in range(n)])
+    sweep = params.stack([c.params() for c in cfgs], repeat=n)
+    np.testing.assert_array_equal(np.asarray(sweep.noise.sigma), np.repeat(np.float32(sigmas), n))
     r = evaluation.rollout_batch(ctrl, batch, jnp.tile(keys, (len(sigmas), 1)), 5.0, env_params=sweep)
     err = np.asarray(r.error).reshape(len(sigmas), n, -1)
     for i, c in enumerate(cfgs):
