@@ -12,7 +12,6 @@ bold, plus the error reduction of each active method over its static twin) and f
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from pathlib import Path
 
@@ -85,18 +84,8 @@ def run_cells(methods, distances_cm, n_realizations, seed=0, log=print, scenario
         ctrl = evaluation.controller(m, noise, robot=robot)
         for name in scenarios:
             r = evaluation.rollout_cells(ctrl, [scenario(name, d / 100) for d in distances_cm], n_realizations, seed)
-            err, col, conv = np.asarray(r.error), np.asarray(r.collision), np.asarray(r.converged)
-            for i, d in enumerate(distances_cm):
-                stats = evaluation.CellStats.of(err[i], col[i], conv[i])
-                rows.append(
-                    dict(
-                        method=m,
-                        scenario=name,
-                        distance_cm=d,
-                        n_realizations=n_realizations,
-                        **dataclasses.asdict(stats),
-                    )
-                )
+            labels = [dict(method=m, scenario=name, distance_cm=d, n_realizations=n_realizations) for d in distances_cm]
+            rows += evaluation.cell_rows(r, labels)
             done += 1
             el = time.perf_counter() - t0
             log(f"[{el:6.1f} s] {m:7s} {name:7s} done ({done}/{total}, ETA {el / done * (total - done):5.0f} s)")

@@ -39,21 +39,7 @@ def run(noises: list[str], n_realizations: int, seed: int = 0, log=print) -> lis
     rows, t0 = [], time.perf_counter()
     for noise in noises:
         r = evaluation.rollout_cells(evaluation.controller("SUL-IS", noise), motions, n_realizations, seed, DURATION_S)
-        err, col, conv = np.asarray(r.error), np.asarray(r.collision), np.asarray(r.converged)
-        for j, (x, y) in enumerate(points):
-            st = evaluation.CellStats.of(err[j], col[j], conv[j])
-            rows.append(
-                dict(
-                    noise=noise,
-                    x_m=x,
-                    y_m=y,
-                    mu_cm=st.mu_cm,
-                    sigma_cm=st.sigma_cm,
-                    median_cm=st.median_cm,
-                    p95_cm=st.p95_cm,
-                    nonconverged_fraction=st.nonconverged_fraction,
-                )
-            )
+        rows += evaluation.cell_rows(r, [dict(noise=noise, x_m=x, y_m=y) for x, y in points])
         log(f"[{time.perf_counter() - t0:5.0f} s] {noise}: {len(points)} positions × {n_realizations} realizations")
     return rows
 

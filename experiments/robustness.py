@@ -57,21 +57,7 @@ def run(methods: list[str], n_realizations: int, distance: float = 0.85, seed: i
     for i, (name, (noise, actuation)) in enumerate(PERTURBATIONS.items()):
         for m in methods:
             r = evaluation.rollout_cells(evaluation.controller(m, noise, actuation), motions, n_realizations, seed)
-            err, col, conv = np.asarray(r.error), np.asarray(r.collision), np.asarray(r.converged)
-            for j, s in enumerate(SCENARIOS):
-                st = evaluation.CellStats.of(err[j], col[j], conv[j])
-                rows.append(
-                    dict(
-                        method=m,
-                        perturbation=name,
-                        scenario=s,
-                        mu_cm=st.mu_cm,
-                        sigma_cm=st.sigma_cm,
-                        median_cm=st.median_cm,
-                        p95_cm=st.p95_cm,
-                        collision_fraction=st.collision_fraction,
-                    )
-                )
+            rows += evaluation.cell_rows(r, [dict(method=m, perturbation=name, scenario=s) for s in SCENARIOS])
         el = time.perf_counter() - t0
         log(
             f"[{el:5.0f} s] {name} done ({i + 1}/{len(PERTURBATIONS)}, ETA "

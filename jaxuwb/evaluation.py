@@ -295,6 +295,15 @@ class CellStats:
         )
 
 
+def cell_rows(r: Rollout, labels: list[dict]) -> list[dict]:
+    """One row per cell of a :func:`rollout_cells` result (leading axis: the cells): ``labels[i]``
+    followed by cell i's :class:`CellStats` fields — what every results table is made of."""
+    err, col, conv = np.asarray(r.error), np.asarray(r.collision), np.asarray(r.converged)
+    if len(labels) != err.shape[0]:
+        raise ValueError(f"{len(labels)} labels for {err.shape[0]} cells")
+    return [{**lab, **dataclasses.asdict(CellStats.of(err[i], col[i], conv[i]))} for i, lab in enumerate(labels)]
+
+
 @dataclasses.dataclass(frozen=True)
 class EvalResult(CellStats):
     """One table cell: :class:`CellStats` of ``method`` on ``scenario`` at ``distance`` m."""
