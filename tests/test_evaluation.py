@@ -66,9 +66,9 @@ def test_bad_names():
 def test_cell_rows_label_every_cell():
     from jaxuwb.scenarios import scenario
 
-    r = evaluation.rollout_cells(evaluation.controller("SUL-IS"), [scenario("front", 0.85, 2.0)] * 2, 3, duration=2.0)
-    rows = evaluation.cell_rows(r, [{"cell": 0}, {"cell": 1}])
+    r = E.rollout_cells(E.controller("SUL-IS"), [scenario("front", 0.85, 2.0)] * 2, 3, duration=2.0)
+    rows = E.cell_rows(r, [{"cell": 0}, {"cell": 1}])
     assert [row["cell"] for row in rows] == [0, 1] and rows[0]["mu_cm"] == rows[1]["mu_cm"] > 0
     assert set(rows[0]) >= {"mu_cm", "sigma_cm", "median_cm", "p95_cm", "collision_fraction", "nonconverged_fraction"}
     with pytest.raises(ValueError, match="labels"):
-        evaluation.cell_rows(r, [{"cell": 0}])
+        E.cell_rows(r, [{"cell": 0}])
