@@ -352,7 +352,7 @@ def evaluate(
     stats = CellStats.of(error, collision, converged)
     return EvalResult(
         **dataclasses.asdict(stats),
-        method=str(method),
+        method=ctrl.name,
         scenario=scenario_name,
         distance=float(distance),
         n_realizations=n_realizations,

@@ -134,3 +134,9 @@ def test_train_and_campaign_take_a_robot_file(tmp_path):
     assert c.returncode == 0, c.stderr[-2000:]
     md = (tmp_path / "c" / "results.md").read_text()
     assert "GEO-square-4-anchors vs SUL-square-4-anchors" in md and "Robot: square-4-anchors" in md
+
+
+def test_eval_result_names_the_resolved_method():
+    square = robot.load(ROOT / "robots" / "square4.toml")
+    assert evaluation.evaluate("sul", "front", 0.85, 2, robot=square, duration=1.0).method == "SUL-square-4-anchors"
+    assert evaluation.evaluate("aul-is", "front", 0.85, 2, duration=1.0).method == "AUL-IS"
