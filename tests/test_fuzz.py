@@ -133,6 +133,12 @@ def test_numpy_scalars_are_accepted_where_numbers_are():
     assert RangeNoise(np.float32(0.05)).sigma == pytest.approx(0.05)
 
 
+def _robot_keys():
+    from jaxuwb import robot
+
+    return robot.KEYS
+
+
 _robot_value = st.one_of(
     junk,
     st.lists(st.lists(any_float, max_size=3), max_size=5),
@@ -142,28 +148,7 @@ _robot_value = st.one_of(
 
 
 @FUZZ
-@given(
-    data=st.dictionaries(
-        st.sampled_from(
-            [
-                "name",
-                "anchors",
-                "footprint",
-                "d_m",
-                "v_max",
-                "omega_max",
-                "t_s",
-                "noise",
-                "actuation",
-                "noise_params",
-                "actuation_params",
-                "wheels",
-            ]
-        ),
-        _robot_value,
-        max_size=6,
-    )
-)
+@given(data=st.dictionaries(st.sampled_from([*_robot_keys(), "wheels"]), _robot_value, max_size=6))
 def test_robot_descriptions_are_a_robot_or_a_value_error(data):
     """Any TOML-shaped table: a valid Robot whose config builds its loss bounds, or one clear ValueError."""
     from jaxuwb import robot
