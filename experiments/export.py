@@ -55,7 +55,7 @@ def main(argv: list[str] | None = None) -> Path:
     except (ImportError, OSError) as e:
         ap.error(f"could not write {args.onnx}: {e}" if isinstance(e, OSError) else str(e))
     spec = header["spec"]
-    n_anchors = checkpoint.actor_size(spec) // int(spec["history"])
+    n_anchors = len(checkpoint.anchor_array(spec))
     print(
         f"wrote {args.onnx}: ranges (B, {n_anchors} × {spec['history']}) m → action (B, 2); "
         f"v_max {spec['v_max']} m/s, ω_max {spec['omega_max']} rad/s, t_s {spec['t_s']} s"

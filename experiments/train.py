@@ -202,7 +202,7 @@ def run(cfg: TrainConfig, out: Path, label: str, summary_realizations: int, robo
     plots.save(fig, out / "training_curve.png")
     print(f"trained in {fmt_time(seconds)} (compile included); checkpoint {ckpt}", flush=True)
 
-    anchors = cfg.env.anchors if cfg.env.anchors in ("IS", "EQ", "RT", "SQ") else "IS"
+    anchors = cfg.env.anchors if cfg.env.anchors in anchor_layouts.LAYOUTS else "IS"
     noise_label = "the paper's ranging model" if robot is None else f"{robot.name}'s own ranging model"
     summary = summarize(
         ckpt, anchors, n_realizations=summary_realizations, noise="paper" if robot is None else None, robot=robot

@@ -19,6 +19,8 @@ from typing import Iterator, Union
 
 import numpy as np
 
+from jaxuwb import anchors as _anchors
+
 FORMAT = "jaxuwb-policy-v2"
 #: older formats still read (v1 stored no EnvConfig: its env is rebuilt from the spec's fields)
 READS = ("jaxuwb-policy-v1", FORMAT)
@@ -39,16 +41,15 @@ def locate(name_or_path: Union[str, Path]) -> Iterator[Path]:
         yield Path(name_or_path)
 
 
-def actor_size(spec: dict) -> int:
-    """The actor's input size N·H for a header ``spec`` (anchors as a layout name or points)."""
+def anchor_array(spec: dict) -> np.ndarray:
+    """The ``(N, 2)`` anchors (m) of a header ``spec``, whose ``anchors`` is a layout name or points."""
     anchors = spec["anchors"]
-    if isinstance(anchors, str):
-        from jaxuwb import anchors as _anchors
+    return _anchors.get(anchors).astype(np.float64) if isinstance(anchors, str) else np.asarray(anchors, np.float64)
 
-        n = _anchors.get(anchors).shape[0]
-    else:
-        n = len(anchors)
-    return n * int(spec["history"])
+
+def actor_size(spec: dict) -> int:
+    """The actor's input size N·H for a header ``spec``."""
+    return len(anchor_array(spec)) * int(spec["history"])
 
 
 def layer_sizes(spec: dict) -> list[int]:

@@ -115,13 +115,6 @@ class Actuation:
             f(self.latency),
         )
 
-    def skeleton(self) -> "Actuation":
-        """Structure alone: ideal, or not, and with slip or not (a slipping robot draws two more
-        uniforms a step); every model of one structure runs one program."""
-        if self.ideal:
-            return self
-        return dataclasses.replace(ACTUATIONS["realistic"], slip=ACTUATIONS["realistic"].slip if self.slip > 0 else 0.0)
-
 
 #: Actuation models by name.
 ACTUATIONS = {
@@ -404,6 +397,12 @@ def safe_norm(x: jax.Array) -> jax.Array:
     return jnp.where(pos, jnp.sqrt(jnp.where(pos, sq, 1.0)), 0.0)
 
 
+def numbers(state: EnvState, config: EnvConfig, params: EnvParams | None = None) -> EnvParams:
+    """The numbers an episode runs on: its own, drawn at reset, under ``config.vary``;
+    ``params`` (default ``config.params()``) otherwise."""
+    return state.params if config.vary is not None else _params(config, params)
+
+
 def _params(config: EnvConfig, params: EnvParams | None) -> EnvParams:
     if params is None:
         return config.params()
@@ -613,7 +612,7 @@ def step(
     with ``config.vary`` — the episode's own, drawn at reset (``state.params``)."""
     if jnp.shape(action) != (2,):
         raise ValueError(f"action must have shape (2,) = (v, ω) in [−1, 1], got {jnp.shape(action)}")
-    p = state.params if config.vary is not None and state.params is not None else _params(config, params)
+    p = numbers(state, config, params)
     slip = SLIP_DRAWS if config.slipping else 0
     key, u = draw(state.key, _noise_uniforms(config) + slip)
     pose, velocity, pending = actuate(state, action, u[:slip], config, p)

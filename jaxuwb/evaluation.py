@@ -182,7 +182,7 @@ def _rollout(
             cat(s0.tag, tag),
             cat(s0.history[0], ranges),
             cat(s0.pose, pose),
-            cat(dynamics.in_collision(s0.tag, p if s0.params is None else s0.params), col),
+            cat(dynamics.in_collision(s0.tag, dynamics.numbers(s0, env, p)), col),
         )
 
     tag, ranges, pose, col = jax.vmap(one, in_axes=(0, 0, 0 if batched else None))(motions, keys, env_params)

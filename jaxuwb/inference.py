@@ -55,12 +55,7 @@ class NumpyPolicy:
         self.t_s = float(spec["t_s"])
         self.v_max = float(spec["v_max"])
         self.omega_max = float(spec["omega_max"])
-        if isinstance(spec["anchors"], str):
-            from jaxuwb import anchors as _anchors
-
-            self.anchors = _anchors.get(spec["anchors"]).astype(np.float64)
-        else:
-            self.anchors = np.asarray(spec["anchors"], np.float64)
+        self.anchors = checkpoint.anchor_array(spec)
         self.n_anchors = self.anchors.shape[0]
         self.input_size = checkpoint.actor_size(spec)
 

@@ -75,16 +75,6 @@ class EnvParams:
     noise: NoiseParams
     actuation: ActuationParams
 
-    def replace(self, **changes) -> "EnvParams":
-        """A copy with ``changes`` (arrays or floats) — for sweeps."""
-        return dataclasses.replace(
-            self,
-            **{
-                k: jnp.asarray(v, jnp.float32) if not hasattr(v, "__dataclass_fields__") else v
-                for k, v in changes.items()
-            },
-        )
-
 
 def stack(params: list[EnvParams], repeat: int = 1) -> EnvParams:
     """A batch of params (one structure) → one EnvParams with a leading axis, for ``vmap``; each
