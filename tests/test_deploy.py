@@ -67,6 +67,21 @@ def test_numpy_trilateration_matches_nlls(x, y, noise):
         np.testing.assert_allclose(pos, np.asarray(ref.position), atol=2e-4)
 
 
+def test_numpy_trilateration_converges_where_nlls_does():
+    """The batch companion of the property test above: its comparison is conditional on both
+    solvers converging, so check that they do on nearly every problem (and agree there)."""
+    rng = np.random.default_rng(0)
+    a = ju.anchors.IS
+    p = rng.uniform(-2.0, 2.0, (3000, 2))
+    p = p[np.min(np.linalg.norm(p[:, None] - a, axis=-1), axis=1) >= 0.2]
+    d = np.maximum(np.linalg.norm(p[:, None] - a, axis=-1) + rng.uniform(-0.05, 0.05, (len(p), 3)), 0.0)
+    ref = ju.nlls(jnp.asarray(d, jnp.float32), a)
+    pos, ok = inference.trilaterate(d, a)
+    both = np.asarray(ref.converged) & ok
+    assert both.mean() > 0.99
+    np.testing.assert_allclose(pos[both], np.asarray(ref.position)[both], atol=2e-4)
+
+
 def test_trilateration_bad_input():
     a = ju.anchors.IS
     pos, ok = inference.trilaterate(np.array([[0.5, np.nan, 0.7], [0.5, -1.0, 0.7], [0.8, 0.9, 1.0]]), a)
