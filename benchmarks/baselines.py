@@ -1,6 +1,6 @@
 """What a researcher would otherwise use for a Monte-Carlo GDOP: numpy and scipy.
 
-Both implement the same estimator as :mod:`jaxuwb.nlls` — the linear least-squares
+Both implement the same estimator as :mod:`jaxuwb.estimation.nlls` — the linear least-squares
 initialisation followed by the same number of damped second-order Gauss–Newton steps —
 so the benchmark compares implementations, not algorithms.
 """

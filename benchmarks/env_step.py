@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 
 from benchmarks.timing import best_time
-from jaxuwb.env import UWBEnv, wrap_for_training
+from jaxuwb.learning.env import UWBEnv, wrap_for_training
 
 
 def scan_rollout(env, n_envs: int, n_steps: int):

@@ -4,7 +4,7 @@
 
 The sweep: AUL-IS on the 85 cm ``line`` under the paper's model with σ from 2 to 16 cm,
 ``--realizations`` noisy realizations per value. Both columns run the same rollout code
-(``jaxuwb.evaluation._rollout``'s function) on the same keys, and each starts from nothing
+(``jaxuwb.assessment.evaluation._rollout``'s function) on the same keys, and each starts from nothing
 compiled, so compile time counts:
 
 - **jaxuwb** — the numbers as a traced ``EnvParams`` pytree: every σ batched into one call of
@@ -28,9 +28,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxuwb import evaluation, params
-from jaxuwb.ranging import RangeNoise
-from jaxuwb.scenarios import scenario
+from jaxuwb.assessment import evaluation
+from jaxuwb.sensing.noise import RangeNoise
+from jaxuwb.sim import params
+from jaxuwb.sim.scenarios import scenario
 
 
 def main(argv: list[str] | None = None) -> dict:

@@ -29,8 +29,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxuwb.env import UWBEnv
-from jaxuwb.training import TrainConfig, train
+from jaxuwb.learning.env import UWBEnv
+from jaxuwb.learning.training import TrainConfig, train
 
 
 class UWBGymEnv(gym.Env):

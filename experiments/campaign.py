@@ -19,9 +19,10 @@ import numpy as np
 
 import jaxuwb as ju
 from experiments import _cli
-from jaxuwb import evaluation, fileio, plots
-from jaxuwb import robot as robot_file
-from jaxuwb.scenarios import HELDOUT_SCENARIOS, MAX_DISTANCE, SCENARIOS, STATIC_SCENARIOS, scenario
+from jaxuwb import fileio
+from jaxuwb.assessment import evaluation, plots
+from jaxuwb.sim import robot as robot_file
+from jaxuwb.sim.scenarios import HELDOUT_SCENARIOS, MAX_DISTANCE, SCENARIOS, STATIC_SCENARIOS, scenario
 
 DISTANCES_CM = tuple(round(100 * d) for d in evaluation.DISTANCES_M)
 COLUMNS = (
@@ -73,7 +74,7 @@ def twin_pairs(methods: list[str], noise="paper", robot=None) -> list[tuple[str,
 
 def run_cells(methods, distances_cm, n_realizations, seed=0, log=print, scenarios=SCENARIOS, noise="paper", robot=None):
     """All cells → list of row dicts (see COLUMNS), every method under ranging model ``noise``
-    (on ``robot`` if given, see :func:`jaxuwb.evaluation.controller`)."""
+    (on ``robot`` if given, see :func:`jaxuwb.assessment.evaluation.controller`)."""
     for m in methods:
         evaluation.controller(m, noise, robot=robot)  # validate names up front
     rows = []

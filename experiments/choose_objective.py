@@ -4,10 +4,10 @@
 
 1. The simulated error profile in front of the layout (Monte-Carlo NLLS, σ = 5 cm): the
    closer the tag, the lower the error, down to the collision disk.
-2. The hold distance, by the rule GEO-IS is tuned with (:func:`jaxuwb.geometric.tune_target`):
+2. The hold distance, by the rule GEO-IS is tuned with (:func:`jaxuwb.control.geometric.tune_target`):
    the closest target that a controller holding the tag there keeps ≥ 5 cm clear of the
    collision disk over episodes of the *training* TagBot (never the evaluation scenarios).
-3. α that puts ℓ's minimum at that distance (:func:`jaxuwb.loss.alpha_for_minimum`), and how
+3. α that puts ℓ's minimum at that distance (:func:`jaxuwb.geometry.loss.alpha_for_minimum`), and how
    flat each reward is around its optimum: the band of distances where r_l stays within 1 %
    and 5 % of its maximum (narrower = the reward tells holding points apart), for the paper's
    r_l = 1 − ℓ_s and the aligned r_l = 1 − √ℓ_s.
@@ -24,9 +24,10 @@ import numpy as np
 
 import jaxuwb as ju
 from experiments import _cli
-from jaxuwb import fileio, geometric
-from jaxuwb.dynamics import ALIGNED_HOLD_DISTANCE, EnvConfig
-from jaxuwb.loss import alpha_for_minimum
+from jaxuwb import fileio
+from jaxuwb.control import geometric
+from jaxuwb.geometry.loss import alpha_for_minimum
+from jaxuwb.sim.config import ALIGNED_HOLD_DISTANCE, EnvConfig
 
 
 def reward_band(env: EnvConfig, within: float, xs: np.ndarray) -> tuple[float, float]:

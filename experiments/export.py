@@ -26,7 +26,7 @@ def compare(onnx_path: Path, name_or_path: str, n: int = 1024, seed: int = 0) ->
         import onnxruntime as ort
     except ImportError:
         return None
-    from jaxuwb.inference import NumpyPolicy
+    from jaxuwb.deploy.inference import NumpyPolicy
 
     pol = NumpyPolicy.load(name_or_path)
     x = np.random.default_rng(seed).uniform(0.0, 3.0, (n, pol.input_size)).astype(np.float32)
@@ -44,7 +44,7 @@ def main(argv: list[str] | None = None) -> Path:
         ap.error(f"--onnx {args.onnx} is a directory; give a file name such as {args.onnx / 'policy.onnx'}")
     if args.onnx.exists() and not args.overwrite:
         ap.error(f"--onnx {args.onnx} exists; pass --overwrite to replace it")
-    from jaxuwb import checkpoint, onnx_export
+    from jaxuwb.deploy import checkpoint, onnx_export
 
     try:
         header, _ = checkpoint.read_raw(args.policy)

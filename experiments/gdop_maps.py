@@ -3,7 +3,7 @@
     python -m experiments.gdop_maps --out figures
 
 Writes ``maps_<LAYOUT>.png`` for every layout in --maps and ``gdop_mc_vs_analytic.png``
-for every layout in --layouts (IS, EQ, RT, SQ by default; see ``jaxuwb.anchors``).
+for every layout in --layouts (IS, EQ, RT, SQ by default; see ``jaxuwb.geometry.anchors``).
 """
 
 from __future__ import annotations
@@ -16,7 +16,8 @@ import numpy as np
 
 import jaxuwb as ju
 from experiments import _cli
-from jaxuwb import fileio, plots
+from jaxuwb import fileio
+from jaxuwb.assessment import plots
 
 RADII = (0.50, 0.74, 1.00)
 

@@ -21,9 +21,10 @@ from pathlib import Path
 import numpy as np
 
 from experiments import _cli
-from jaxuwb import evaluation, fileio, plots
-from jaxuwb.ranging import NOISE_MODELS
-from jaxuwb.scenarios import custom
+from jaxuwb import fileio
+from jaxuwb.assessment import evaluation, plots
+from jaxuwb.sensing.noise import NOISE_MODELS
+from jaxuwb.sim.scenarios import custom
 
 XS = tuple(float(v) + 0.0 for v in np.round(np.arange(0.40, 1.501, 0.05), 2))
 YS = tuple(float(v) + 0.0 for v in np.round(np.arange(-0.40, 0.401, 0.10), 2))

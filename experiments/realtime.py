@@ -2,9 +2,9 @@
 
     python -m experiments.realtime [--policy aul-is] [--backend numpy|onnx] [--seconds 30] [--no-sleep]
 
-Each tick: read one range vector, push it into :class:`~jaxuwb.inference.RangeHistory`
+Each tick: read one range vector, push it into :class:`~jaxuwb.deploy.inference.RangeHistory`
 (a lost range is held and flagged), run the policy (numpy, or ONNX Runtime on a model written
-by ``experiments.export``), and fix the tag with :func:`~jaxuwb.inference.trilaterate`. The
+by ``experiments.export``), and fix the tag with :func:`~jaxuwb.deploy.inference.trilaterate`. The
 ranges here come from a stand-in for the UWB driver — a TagBot circling the robot's start 0.85 m
 away, σ = 5 cm, 3 % of ranges lost, 1 % outliers of +0.5 m — and the robot follows the command
 as an ideal unicycle; on a robot, replace :class:`SimulatedRanging` with the serial reader and
@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from experiments import _cli
-from jaxuwb.inference import NumpyPolicy, RangeHistory, trilaterate
+from jaxuwb.deploy.inference import NumpyPolicy, RangeHistory, trilaterate
 
 
 class SimulatedRanging:
@@ -175,7 +175,7 @@ def main(argv: list[str] | None = None) -> dict:
         if onnx_path is None:
             import tempfile
 
-            from jaxuwb import onnx_export
+            from jaxuwb.deploy import onnx_export
 
             onnx_path = onnx_export.export(args.policy, Path(tempfile.mkdtemp()) / "policy.onnx")
     stats = run(args.policy, args.backend, args.seconds, not args.no_sleep, args.seed, args.log, onnx_path)

@@ -18,10 +18,11 @@ from pathlib import Path
 import numpy as np
 
 from experiments import _cli
-from jaxuwb import evaluation, fileio, plots
-from jaxuwb.dynamics import ACTUATIONS, Actuation
-from jaxuwb.ranging import RangeNoise, RealisticNoise
-from jaxuwb.scenarios import scenario
+from jaxuwb import fileio
+from jaxuwb.assessment import evaluation, plots
+from jaxuwb.sensing.noise import RangeNoise, RealisticNoise
+from jaxuwb.sim.actuation import ACTUATIONS, Actuation
+from jaxuwb.sim.scenarios import scenario
 
 #: each of the realistic model's effects alone, everything else off
 _OFF = RealisticNoise(

@@ -4,7 +4,7 @@
                                 [--reward aligned|paper] [--steps N] [--seeds S [S ...]] [--out DIR] [--resume DIR]
 
 Prints live progress (env steps, evaluation return, steps/s, ETA) and writes a run directory:
-``config.json``, ``policy.npz`` (load with ``jaxuwb.policy.load``), ``metrics.jsonl`` and
+``config.json``, ``policy.npz`` (load with ``jaxuwb.control.policy.load``), ``metrics.jsonl`` and
 ``metrics.csv`` (one row per evaluation), ``training_curve.png`` and ``summary.md`` — the
 policy's MLE on the 85 cm scenarios next to the static baseline.
 
@@ -28,12 +28,15 @@ from pathlib import Path
 import numpy as np
 
 from experiments import _cli
-from jaxuwb import anchors as anchor_layouts
-from jaxuwb import configio, evaluation, fileio, plots, policy, training
-from jaxuwb import robot as robot_file
-from jaxuwb.dynamics import REWARDS, EnvConfig
-from jaxuwb.scenarios import SCENARIOS
-from jaxuwb.training import TrainConfig, train
+from jaxuwb import configio, fileio
+from jaxuwb.assessment import evaluation, plots
+from jaxuwb.control import policy
+from jaxuwb.geometry import anchors as anchor_layouts
+from jaxuwb.learning import training
+from jaxuwb.learning.training import TrainConfig, train
+from jaxuwb.sim import robot as robot_file
+from jaxuwb.sim.config import REWARDS, EnvConfig
+from jaxuwb.sim.scenarios import SCENARIOS
 
 #: ``--smoke``: the smallest run that exercises every stage.
 SMOKE = dict(
@@ -83,7 +86,7 @@ def run(cfg: TrainConfig, out: Path, label: str, summary_realizations: int, robo
 
     At each evaluation the directory gets, each atomically and in this order: ``policy.npz``,
     ``metrics.jsonl``/``.csv``, ``status.json`` and ``sac_state.npz`` (the whole learner, see
-    :class:`jaxuwb.training.SACState`); on Ctrl-C or SIGTERM ``sac_state.npz`` is rewritten with
+    :class:`jaxuwb.learning.training.SACState`); on Ctrl-C or SIGTERM ``sac_state.npz`` is rewritten with
     the replay buffer too. ``resume``: continue the run ``out`` holds from its ``sac_state.npz``."""
     name = robot.name if robot is not None else (cfg.env.anchors if isinstance(cfg.env.anchors, str) else "custom")
     state_path = out / "sac_state.npz"

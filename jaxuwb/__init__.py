@@ -9,60 +9,73 @@ Core numerics (pure JAX + numpy; metres throughout)::
     ju.nlls(ranges, ju.anchors.IS)         # batched NLLS trilateration → position, converged
     ju.monte_carlo_gdop(points, ju.anchors.IS, key=jax.random.key(0))
 
-The names load on first use, so ``import jaxuwb.inference`` (a robot running a policy with
-numpy alone) never imports JAX.
+The package is a stack of layers, one subpackage each (``geometry``, ``sensing``,
+``estimation``, ``sim``, ``deploy``, ``control``, ``learning``, ``assessment``; design §12).
+Names here load on first use, so ``from jaxuwb import inference`` (a robot running a policy
+with numpy alone) never imports JAX; the layers' main modules are reachable here by their
+short names too (``from jaxuwb import evaluation, policy, inference``).
 """
 
 from __future__ import annotations
 
 import importlib
-import sys
-import types
 
 __version__ = "0.1.0"
 
 #: public name → the module that defines it
 _LAZY = {
-    "AdmissibleRegion": "jaxuwb.loss",
-    "LossBounds": "jaxuwb.loss",
-    "LossParams": "jaxuwb.loss",
-    "loss": "jaxuwb.loss",
-    "loss_bounds": "jaxuwb.loss",
-    "scaled_loss": "jaxuwb.loss",
-    "short_range_error": "jaxuwb.loss",
-    "gdop": "jaxuwb.gdop",
-    "MonteCarloResult": "jaxuwb.montecarlo",
-    "monte_carlo_gdop": "jaxuwb.montecarlo",
-    "NLLSResult": "jaxuwb.nlls",
-    "nlls": "jaxuwb.nlls",
+    "AdmissibleRegion": "jaxuwb.geometry.loss",
+    "LossBounds": "jaxuwb.geometry.loss",
+    "LossWeights": "jaxuwb.geometry.loss",
+    "LossWeightsParams": "jaxuwb.geometry.loss",
+    "loss": "jaxuwb.geometry.loss",
+    "loss_bounds": "jaxuwb.geometry.loss",
+    "scaled_loss": "jaxuwb.geometry.loss",
+    "short_range_error": "jaxuwb.geometry.loss",
+    "gdop": "jaxuwb.geometry.gdop",
+    "MonteCarloResult": "jaxuwb.estimation.montecarlo",
+    "monte_carlo_gdop": "jaxuwb.estimation.montecarlo",
+    "NLLSResult": "jaxuwb.estimation.nlls",
+    "nlls": "jaxuwb.estimation.nlls",
 }
 
-__all__ = sorted([*_LAZY, "anchors"])
+#: short module name → the layer's module (``from jaxuwb import evaluation``)
+_MODULES = {
+    "anchors": "jaxuwb.geometry.anchors",
+    "ranging": "jaxuwb.sensing.ranging",
+    "noise": "jaxuwb.sensing.noise",
+    "montecarlo": "jaxuwb.estimation.montecarlo",
+    "estimators": "jaxuwb.estimation.estimators",
+    "config": "jaxuwb.sim.config",
+    "dynamics": "jaxuwb.sim.dynamics",
+    "params": "jaxuwb.sim.params",
+    "scenarios": "jaxuwb.sim.scenarios",
+    "robot": "jaxuwb.sim.robot",
+    "checkpoint": "jaxuwb.deploy.checkpoint",
+    "inference": "jaxuwb.deploy.inference",
+    "methods": "jaxuwb.control.methods",
+    "policy": "jaxuwb.control.policy",
+    "geometric": "jaxuwb.control.geometric",
+    "env": "jaxuwb.learning.env",
+    "training": "jaxuwb.learning.training",
+    "evaluation": "jaxuwb.assessment.evaluation",
+    "tuning": "jaxuwb.assessment.tuning",
+    "plots": "jaxuwb.assessment.plots",
+}
+
+__all__ = sorted([*_LAZY, *_MODULES])
 
 
 def __getattr__(name: str):
     if name in _LAZY:
         value = getattr(importlib.import_module(_LAZY[name]), name)
-        globals()[name] = value
-        return value
-    if name == "anchors":
-        return importlib.import_module("jaxuwb.anchors")
-    raise AttributeError(f"module 'jaxuwb' has no attribute {name!r}")
+    elif name in _MODULES:
+        value = importlib.import_module(_MODULES[name])
+    else:
+        raise AttributeError(f"module 'jaxuwb' has no attribute {name!r}")
+    globals()[name] = value
+    return value
 
 
 def __dir__() -> list[str]:
     return sorted(set(globals()) | set(__all__))
-
-
-class _Package(types.ModuleType):
-    """``jaxuwb.gdop``, ``jaxuwb.loss`` and ``jaxuwb.nlls`` name both a submodule and its main
-    function; the package attribute is the function (as ``from jaxuwb import nlls`` has always
-    given), so importing the submodule must not rebind it to the module."""
-
-    def __setattr__(self, name: str, value) -> None:
-        if name in _LAZY and isinstance(value, types.ModuleType):
-            return
-        super().__setattr__(name, value)
-
-
-sys.modules[__name__].__class__ = _Package

@@ -12,8 +12,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxuwb import anchors as _anchors
-
 #: Largest position coordinate accepted (m): squared distances stay far inside float32.
 MAX_COORDINATE = 1e6
 
@@ -21,16 +19,6 @@ MAX_COORDINATE = 1e6
 def is_concrete(x) -> bool:
     """True when ``x`` holds actual values (not a tracer inside ``jit``/``vmap``)."""
     return not isinstance(x, jax.core.Tracer)
-
-
-def anchor_array(anchors, dtype=jnp.float32) -> jax.Array:
-    """Check an ``(N, 2)`` anchor layout; validate its values when concrete."""
-    shape = np.shape(anchors)
-    if len(shape) != 2 or shape[1] != 2 or shape[0] < 3:
-        raise ValueError(f"anchors must have shape (N >= 3, 2), got {shape}")
-    if is_concrete(anchors):
-        _anchors.layout(np.asarray(anchors))
-    return jnp.asarray(anchors, dtype)
 
 
 def point_array(p, name: str = "p") -> jax.Array:

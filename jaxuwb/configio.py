@@ -1,51 +1,42 @@
 """Configs to JSON and back: what run directories and checkpoints store.
 
 A config (a frozen dataclass) becomes ``{"type": ClassName, field: value, …}``, nested
-configs likewise, tuples as lists. :func:`from_dict` accepts only the config classes
-named in :data:`TYPES` (a checkpoint is data, never code) and turns lists back into
-tuples, so the rebuilt config is hashable and equal to the one saved.
+configs likewise, tuples as lists. Config classes register here where they are defined
+(:func:`register`); :func:`from_dict` rebuilds only registered classes (a checkpoint is data,
+never code) and turns lists back into tuples, so the rebuilt config is hashable and equal to
+the one saved. This module imports no other jaxuwb module: the classes come to it.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
+from typing import Any, TypeVar
+
+T = TypeVar("T", bound=type)
+
+#: registered config classes by the name a file stores (a renamed class keeps its old name here)
+_TYPES: dict[str, type] = {}
 
 
-def _types() -> dict[str, type]:
-    from jaxuwb.dynamics import Actuation, EnvConfig
-    from jaxuwb.loss import LossParams
-    from jaxuwb.ranging import RandomizedNoise, RangeNoise, RealisticNoise
-    from jaxuwb.scenarios import Scenario, TrainingMotion
+def register(*aliases: str):
+    """Class decorator: make a frozen-dataclass config readable by :func:`from_dict`, under its
+    own name and ``aliases`` (names it was stored under before a rename)."""
 
-    return {
-        c.__name__: c
-        for c in (
-            Actuation,
-            EnvConfig,
-            LossParams,
-            RandomizedNoise,
-            RangeNoise,
-            RealisticNoise,
-            Scenario,
-            TrainingMotion,
-        )
-    }
+    def deco(cls: T) -> T:
+        if not dataclasses.is_dataclass(cls):
+            raise TypeError(f"{cls.__name__} is not a dataclass")
+        for name in (cls.__name__, *aliases):
+            if _TYPES.get(name, cls) is not cls:
+                raise ValueError(f"config type {name!r} is registered twice")
+            _TYPES[name] = cls
+        return cls
+
+    return deco
 
 
-#: the config classes :func:`from_dict` rebuilds
-TYPES = (
-    "Actuation",
-    "EnvConfig",
-    "LossParams",
-    "RandomizedNoise",
-    "RangeNoise",
-    "RealisticNoise",
-    "Scenario",
-    "TrainingMotion",
-    "TrainConfig",
-    "Robot",
-)
+def registered() -> tuple[str, ...]:
+    """The names :func:`from_dict` accepts now (each class once, by its own name)."""
+    return tuple(sorted({c.__name__ for c in _TYPES.values()}))
 
 
 def to_dict(obj: Any) -> Any:
@@ -69,24 +60,15 @@ def from_dict(data: Any, expect: str | None = None) -> Any:
     if not isinstance(data, dict):
         raise ValueError(f"expected a config object, got {type(data).__name__}")
     name = data.get("type")
-    types = _types()
-    if name == "TrainConfig":  # only a run directory holds one; the training stack loads for it alone
-        from jaxuwb.training import TrainConfig
-
-        types["TrainConfig"] = TrainConfig
-    if name == "Robot":
-        from jaxuwb.robot import Robot
-
-        types["Robot"] = Robot
-    if name not in types or (expect is not None and name != expect):
-        raise ValueError(f"expected a config of type {expect or ' | '.join(TYPES)}, got {name!r}")
-    cls = types[name]
+    cls = _TYPES.get(name) if isinstance(name, str) else None
+    if cls is None or (expect is not None and cls.__name__ != expect):
+        raise ValueError(f"expected a config of type {expect or ' | '.join(registered())}, got {name!r}")
     names = {f.name for f in dataclasses.fields(cls)}
     unknown = set(data) - names - {"type"}
     if unknown:
-        raise ValueError(f"{name}: unknown fields {sorted(unknown)}")
+        raise ValueError(f"{cls.__name__}: unknown fields {sorted(unknown)}")
     kwargs = {k: from_dict(v) if isinstance(v, dict) else _tuples(v) for k, v in data.items() if k != "type"}
     try:
         return cls(**kwargs)
     except (TypeError, ValueError) as e:
-        raise ValueError(f"{name}: {e}") from e
+        raise ValueError(f"{cls.__name__}: {e}") from e

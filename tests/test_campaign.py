@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from experiments import campaign
-from jaxuwb import evaluation
+from jaxuwb.assessment import evaluation
 
 
 def test_reduced_campaign_writes_schema_and_figures(tmp_path):

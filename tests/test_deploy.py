@@ -11,7 +11,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import jaxuwb as ju
-from jaxuwb import checkpoint, inference, policy
+from jaxuwb.control import policy
+from jaxuwb.deploy import checkpoint, inference
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = sorted(checkpoint.SHIPPED)
@@ -27,7 +28,7 @@ def test_numpy_inference_runs_without_jax():
         "import sys\n"
         "for m in ('jax', 'jaxlib', 'flax', 'brax', 'optax'): sys.modules[m] = None\n"
         "import numpy as np\n"
-        "from jaxuwb.inference import NumpyPolicy, RangeHistory, trilaterate\n"
+        "from jaxuwb.deploy.inference import NumpyPolicy, RangeHistory, trilaterate\n"
         "p = NumpyPolicy.load('AUL-IS')\n"
         "h = RangeHistory(p.n_anchors, p.history)\n"
         "h.push([0.8, 0.9, 1.0])\n"
@@ -137,7 +138,7 @@ ort = pytest.importorskip("onnxruntime", reason="the [deploy] extra")
 
 @pytest.mark.parametrize("name", SHIPPED)
 def test_onnx_model_matches_the_jax_policy(name, tmp_path):
-    from jaxuwb import onnx_export
+    from jaxuwb.deploy import onnx_export
 
     out = onnx_export.export(name, tmp_path / "p.onnx")
     sess = ort.InferenceSession(str(out), providers=["CPUExecutionProvider"])

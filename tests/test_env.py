@@ -6,12 +6,15 @@ import numpy as np
 import pytest
 
 import jaxuwb as ju
-from jaxuwb import dynamics as D
-from jaxuwb import scenarios as S
-from jaxuwb.env import FreshAutoResetWrapper, UWBEnv, wrap_for_training
-from jaxuwb.ranging import RangeNoise, measure, perturb
+from jaxuwb.learning.env import FreshAutoResetWrapper, UWBEnv, wrap_for_training
+from jaxuwb.sensing.noise import RangeNoise
+from jaxuwb.sensing.ranging import measure, perturb
+from jaxuwb.sim import config as C
+from jaxuwb.sim import dynamics as D
+from jaxuwb.sim import reward as R
+from jaxuwb.sim import scenarios as S
 
-CFG = D.EnvConfig()
+CFG = C.EnvConfig()
 
 
 def test_sizes_and_observation_layout():
@@ -61,20 +64,20 @@ def test_reward_branches():
     b = CFG.loss_bounds()
     zero = jnp.zeros(2)
     # front sector at the loss minimum, no effort: r = 1
-    r, col = D.reward(jnp.array(b.argmin, jnp.float32), zero, CFG)
+    r, col = R.reward(jnp.array(b.argmin, jnp.float32), zero, CFG)
     assert float(r) == pytest.approx(1.0, abs=1e-5) and not bool(col)
     # front sector elsewhere: r = 1 − ℓ_s − k_u·r_u
     p = jnp.array([1.5, 0.5])
     a = jnp.array([0.6, 0.8])  # ‖a‖ = 1 → r_u = 0.5
     ell_s = float(ju.scaled_loss(p, CFG.anchor_array, b))
-    r, col = D.reward(p, a, CFG)
+    r, col = R.reward(p, a, CFG)
     assert float(r) == pytest.approx(max(0.0, 1 - ell_s) - 0.1 * 0.5, abs=1e-5)
     # outside the sector (behind, and in front but |γ| ≥ π/4): only the effort penalty
     for q in (jnp.array([-1.0, 0.0]), jnp.array([0.5, 0.6])):
-        r, col = D.reward(q, a, CFG)
+        r, col = R.reward(q, a, CFG)
         assert float(r) == pytest.approx(-0.05, abs=1e-6) and not bool(col)
     # collision: −k_c and done
-    r, col = D.reward(jnp.array([0.2, 0.1]), a, CFG)
+    r, col = R.reward(jnp.array([0.2, 0.1]), a, CFG)
     assert float(r) == -10.0 and bool(col)
     env = UWBEnv(dataclasses.replace(CFG, motion=S.Scenario("front", 0.36)))
     s = env.step(env.reset(jax.random.PRNGKey(0)), jnp.array([1.0, 0.0]))  # drives into the tag
@@ -160,7 +163,7 @@ def test_nlos_bias_is_positive_with_given_rate():
 
 
 def test_threefry_bits_equal_jax_random_bits():
-    from jaxuwb.threefry import bits
+    from jaxuwb.sim.threefry import bits
 
     for seed in (0, 1, 12345, 2**31 - 1):
         key = jax.random.PRNGKey(seed)
@@ -217,7 +220,7 @@ def test_perturb_checks_its_draws():
 )
 def test_invalid_config_rejected(kwargs):
     with pytest.raises(ValueError):
-        D.EnvConfig(**kwargs)
+        C.EnvConfig(**kwargs)
 
 
 def test_invalid_noise_and_scenario_rejected():
@@ -226,7 +229,7 @@ def test_invalid_noise_and_scenario_rejected():
     with pytest.raises(ValueError):
         RangeNoise(nlos_prob=1.5)
     with pytest.raises(ValueError, match="valid"):
-        D.EnvConfig(motion=S.Scenario("nowhere", 1.0))
+        C.EnvConfig(motion=S.Scenario("nowhere", 1.0))
 
 
 def test_wrong_action_shape():
@@ -244,7 +247,7 @@ def test_wrapper_arguments():
 
 
 def test_custom_layout_config():
-    cfg = D.EnvConfig(anchors=((0.2, 0.2), (0.2, -0.2), (-0.2, -0.2), (-0.2, 0.2)), history=4)
+    cfg = C.EnvConfig(anchors=((0.2, 0.2), (0.2, -0.2), (-0.2, -0.2), (-0.2, 0.2)), history=4)
     env = UWBEnv(cfg)
     assert env.observation_size == 4 * 4 + 3
     s = env.step(env.reset(jax.random.PRNGKey(0)), jnp.zeros(2))

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from jaxuwb import evaluation as E
-from jaxuwb import policy
+from jaxuwb.assessment import evaluation as E
+from jaxuwb.control import policy
 
 
 def test_shipped_policies_load_and_act():
@@ -64,7 +64,7 @@ def test_bad_names():
 
 
 def test_cell_rows_label_every_cell():
-    from jaxuwb.scenarios import scenario
+    from jaxuwb.sim.scenarios import scenario
 
     r = E.rollout_cells(E.controller("SUL-IS"), [scenario("front", 0.85, 2.0)] * 2, 3, duration=2.0)
     rows = E.cell_rows(r, [{"cell": 0}, {"cell": 1}])

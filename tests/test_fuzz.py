@@ -9,9 +9,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import jaxuwb as ju
-from jaxuwb import dynamics as D
-from jaxuwb.ranging import RangeNoise
-from jaxuwb.scenarios import SCENARIOS, scenario
+from jaxuwb.sensing.noise import RangeNoise
+from jaxuwb.sim import config as C
+from jaxuwb.sim.scenarios import SCENARIOS, scenario
 
 FUZZ = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -62,7 +62,7 @@ def test_nlls_clear_error_or_finite(r):
 )
 def test_envconfig_validates_every_field(value, field):
     try:
-        env = D.EnvConfig(**{field: value})
+        env = C.EnvConfig(**{field: value})
     except ValueError as e:
         assert field in str(e) or "d_m" in str(e)
         return
@@ -97,7 +97,7 @@ def test_scenarios_validate(name, distance, duration):
 @given(alpha=junk, c1=junk, k1=junk)
 def test_loss_params_validate(alpha, c1, k1):
     try:
-        p = ju.LossParams(alpha, c1, k1)
+        p = ju.LossWeights(alpha, c1, k1)
     except ValueError as e:
         assert str(e)
         return
@@ -107,7 +107,7 @@ def test_loss_params_validate(alpha, c1, k1):
 @FUZZ
 @given(distance=junk)
 def test_alpha_for_minimum_clear_error_or_positive(distance):
-    from jaxuwb.loss import alpha_for_minimum
+    from jaxuwb.geometry.loss import alpha_for_minimum
 
     try:
         a = alpha_for_minimum(ju.anchors.IS, distance)
@@ -134,7 +134,7 @@ def test_numpy_scalars_are_accepted_where_numbers_are():
 
 
 def _robot_keys():
-    from jaxuwb import robot
+    from jaxuwb.sim import robot
 
     return robot.KEYS
 
@@ -151,7 +151,7 @@ _robot_value = st.one_of(
 @given(data=st.dictionaries(st.sampled_from([*_robot_keys(), "wheels"]), _robot_value, max_size=6))
 def test_robot_descriptions_are_a_robot_or_a_value_error(data):
     """Any TOML-shaped table: a valid Robot whose config builds its loss bounds, or one clear ValueError."""
-    from jaxuwb import robot
+    from jaxuwb.sim import robot
 
     data.setdefault("name", "fuzz")
     try:
@@ -164,7 +164,7 @@ def test_robot_descriptions_are_a_robot_or_a_value_error(data):
 @FUZZ
 @given(readings=st.lists(st.lists(st.one_of(any_float, st.none()), min_size=3, max_size=3), min_size=1, max_size=6))
 def test_range_history_never_holds_a_bad_value(readings):
-    from jaxuwb.inference import RangeHistory
+    from jaxuwb.deploy.inference import RangeHistory
 
     h = RangeHistory(3, 4)
     for r in readings:

@@ -10,8 +10,9 @@ whole slice, the return is 193–201 and `line` 34–58 cm.
 
 import pytest
 
-from jaxuwb import evaluation, policy
-from jaxuwb.training import TrainConfig, train
+from jaxuwb.assessment import evaluation
+from jaxuwb.control import policy
+from jaxuwb.learning.training import TrainConfig, train
 
 #: final training-env evaluation return the short run must beat (of ≈ 300 possible)
 MIN_RETURN = 230.0

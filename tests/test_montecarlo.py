@@ -44,7 +44,7 @@ def test_shapes_reproducibility_and_keys():
 
 
 def test_large_grid_is_chunked_not_materialised():
-    from jaxuwb.montecarlo import chunk_points
+    from jaxuwb.estimation.montecarlo import chunk_points
 
     assert chunk_points(1000) * 1000 <= 8192
     pts = np.random.default_rng(0).uniform(-2, 2, (5000, 2)) + [0.0, 3.0]

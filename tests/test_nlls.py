@@ -58,7 +58,7 @@ def test_noise_free_recovers_position(r, th):
 
 
 def test_initialisation_matches_numpy():
-    from jaxuwb.nlls import linear_init_weights
+    from jaxuwb.estimation.nlls import linear_init_weights
 
     _, d = noisy_problem(ju.anchors.SQ, 50, seed=3)
     w, c = linear_init_weights(jnp.asarray(ju.anchors.SQ))

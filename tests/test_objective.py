@@ -8,12 +8,16 @@ import numpy as np
 import pytest
 
 import jaxuwb as ju
-from jaxuwb import _checks, evaluation, geometric, policy
-from jaxuwb import dynamics as D
-from jaxuwb.loss import alpha_for_minimum
-from jaxuwb.ranging import RangeNoise
-from jaxuwb.scenarios import Scenario, TrainingMotion, scenario
-from jaxuwb.training import TrainConfig
+from jaxuwb import _checks
+from jaxuwb.assessment import evaluation
+from jaxuwb.control import geometric, policy
+from jaxuwb.geometry.loss import alpha_for_minimum
+from jaxuwb.learning.training import TrainConfig
+from jaxuwb.sensing.noise import RangeNoise
+from jaxuwb.sim import config as C
+from jaxuwb.sim import dynamics as D
+from jaxuwb.sim import reward as R
+from jaxuwb.sim.scenarios import Scenario, TrainingMotion, scenario
 
 
 @pytest.mark.parametrize("layout", ["IS", "EQ"])
@@ -21,7 +25,7 @@ from jaxuwb.training import TrainConfig
 def test_alpha_for_minimum_places_the_grid_minimum(layout, distance):
     a = ju.anchors.get(layout)
     alpha = alpha_for_minimum(a, distance)
-    b = ju.loss_bounds(a, ju.LossParams(alpha=alpha))
+    b = ju.loss_bounds(a, ju.LossWeights(alpha=alpha))
     assert b.argmin[0] == pytest.approx(distance, abs=0.011) and abs(b.argmin[1]) < 0.011
 
 
@@ -37,30 +41,30 @@ def test_alpha_for_minimum_matches_the_paper_value():
 
 
 def test_aligned_reward_peaks_at_the_hold_distance_and_is_steeper():
-    paper, aligned = D.EnvConfig().with_reward("paper"), D.EnvConfig().with_reward("aligned")
-    assert paper == D.EnvConfig()  # the design §7 defaults are the paper reward
-    assert aligned.loss_bounds().argmin[0] == pytest.approx(D.ALIGNED_HOLD_DISTANCE, abs=0.011)
+    paper, aligned = C.EnvConfig().with_reward("paper"), C.EnvConfig().with_reward("aligned")
+    assert paper == C.EnvConfig()  # the design §7 defaults are the paper reward
+    assert aligned.loss_bounds().argmin[0] == pytest.approx(C.ALIGNED_HOLD_DISTANCE, abs=0.011)
 
     def r_l(env, x):
-        r, _ = D.reward(jnp.array([x, 0.0]), jnp.zeros(2), env)
+        r, _ = R.reward(jnp.array([x, 0.0]), jnp.zeros(2), env)
         return float(r)
 
-    x0 = D.ALIGNED_HOLD_DISTANCE
+    x0 = C.ALIGNED_HOLD_DISTANCE
     assert r_l(aligned, x0) == pytest.approx(1.0, abs=1e-4)
     # 10 cm off the optimum costs the aligned reward more than twice what 10 cm costs the paper's
     drop_aligned = 1 - r_l(aligned, x0 + 0.1)
     drop_paper = 1 - r_l(paper, 0.85 + 0.1)
     assert drop_aligned > 2 * drop_paper
     with pytest.raises(ValueError, match="aligned, paper"):
-        D.EnvConfig().with_reward("fancy")
+        C.EnvConfig().with_reward("fancy")
 
 
 def test_presets_pick_their_reward():
-    assert TrainConfig.preset("default").env == D.EnvConfig().with_reward("aligned")
-    assert TrainConfig.preset("paper").env == D.EnvConfig()
-    assert TrainConfig.preset("default", reward="paper").env == D.EnvConfig()
-    eq = TrainConfig.preset("default", env=D.EnvConfig(anchors="EQ", history=5))
-    assert eq.env.anchors == "EQ" and eq.env.history == 5 and eq.env.r_max == D.ALIGNED_R_MAX
+    assert TrainConfig.preset("default").env == C.EnvConfig().with_reward("aligned")
+    assert TrainConfig.preset("paper").env == C.EnvConfig()
+    assert TrainConfig.preset("default", reward="paper").env == C.EnvConfig()
+    eq = TrainConfig.preset("default", env=C.EnvConfig(anchors="EQ", history=5))
+    assert eq.env.anchors == "EQ" and eq.env.history == 5 and eq.env.r_max == C.ALIGNED_R_MAX
 
 
 def test_eq_argmin_is_in_the_front_sector():
@@ -71,23 +75,23 @@ def test_eq_argmin_is_in_the_front_sector():
 
 def test_region_touching_an_anchor_is_rejected():
     with pytest.raises(ValueError, match="anchor lies inside"):
-        D.EnvConfig(d_m=0.1).loss_bounds()
+        C.EnvConfig(d_m=0.1).loss_bounds()
     for bad in (np.nan, np.inf, -1.0):
         with pytest.raises(ValueError):
             ju.AdmissibleRegion(d_min=bad)
         with pytest.raises(ValueError):
-            ju.LossParams(alpha=bad)
+            ju.LossWeights(alpha=bad)
 
 
 def test_effort_gradient_is_finite_at_zero_action():
-    env = D.EnvConfig()
-    g = jax.grad(lambda a: D.reward(jnp.array([0.6, 0.1]), a, env)[0])(jnp.zeros(2))
+    env = C.EnvConfig()
+    g = jax.grad(lambda a: R.reward(jnp.array([0.6, 0.1]), a, env)[0])(jnp.zeros(2))
     assert np.all(np.isfinite(np.asarray(g)))
-    assert float(D.safe_norm(jnp.array([3.0, 4.0]))) == pytest.approx(5.0)
+    assert float(R.safe_norm(jnp.array([3.0, 4.0]))) == pytest.approx(5.0)
 
 
 def test_nan_action_is_executed_as_zero():
-    env = D.EnvConfig()
+    env = C.EnvConfig()
     pose = D.unicycle(jnp.zeros(3), jnp.array([jnp.nan, 0.5]), env)
     np.testing.assert_allclose(pose, [0.0, 0.0, 0.1], atol=1e-6)
     s = D.reset(jax.random.PRNGKey(0), env)
@@ -96,8 +100,8 @@ def test_nan_action_is_executed_as_zero():
 
 
 def test_envconfig_accepts_numpy_scalars_and_rejects_wrong_kinds():
-    env = D.EnvConfig(t_s=np.float64(0.1), v_max=np.float32(0.5), history=np.int64(10), d_m=np.float64(0.35))
-    assert type(env.t_s) is float and type(env.history) is int and env == D.EnvConfig()
+    env = C.EnvConfig(t_s=np.float64(0.1), v_max=np.float32(0.5), history=np.int64(10), d_m=np.float64(0.35))
+    assert type(env.t_s) is float and type(env.history) is int and env == C.EnvConfig()
     for bad in (
         dict(noise=None),
         dict(loss=None),
@@ -111,7 +115,7 @@ def test_envconfig_accepts_numpy_scalars_and_rejects_wrong_kinds():
         dict(terminate_on_collision=None),
     ):
         with pytest.raises(ValueError):
-            D.EnvConfig(**bad)
+            C.EnvConfig(**bad)
 
 
 def test_number_helper():
@@ -127,9 +131,9 @@ def test_number_helper():
 @pytest.mark.parametrize(
     "env",
     [
-        D.EnvConfig(),
-        D.EnvConfig(anchors="EQ").with_reward("aligned"),
-        D.EnvConfig(
+        C.EnvConfig(),
+        C.EnvConfig(anchors="EQ").with_reward("aligned"),
+        C.EnvConfig(
             anchors=((0.2, 0.1), (0.2, -0.1), (-0.2, 0.0), (0.0, 0.25)),
             t_s=0.2,
             history=4,
@@ -137,25 +141,25 @@ def test_number_helper():
             motion=Scenario("circle", 1.2),
             terminate_on_collision=False,
         ),
-        D.EnvConfig(motion=TrainingMotion(spawn=(0.5, 1.5))),
+        C.EnvConfig(motion=TrainingMotion(spawn=(0.5, 1.5))),
     ],
 )
 def test_envconfig_round_trips_through_json(env):
     import json
 
-    back = D.EnvConfig.from_dict(json.loads(json.dumps(env.to_dict())))
+    back = C.EnvConfig.from_dict(json.loads(json.dumps(env.to_dict())))
     assert back == env and hash(back) == hash(env)
 
 
 def test_envconfig_from_dict_rejects_foreign_types():
-    d = D.EnvConfig().to_dict()
+    d = C.EnvConfig().to_dict()
     for bad in ({**d, "type": "os.system"}, {**d, "noise": {"type": "Popen"}}, {**d, "bogus": 1}, [1, 2]):
         with pytest.raises(ValueError):
-            D.EnvConfig.from_dict(bad)
+            C.EnvConfig.from_dict(bad)
 
 
 def test_checkpoint_stores_its_env_and_evaluation_uses_it(tmp_path):
-    env = D.EnvConfig(t_s=0.2, v_max=0.3, history=5).with_reward("aligned")
+    env = C.EnvConfig(t_s=0.2, v_max=0.3, history=5).with_reward("aligned")
     spec = policy.PolicySpec.from_env(env, (8, 8))
     params = policy.Policy(spec, None).init_params(jax.random.PRNGKey(0))
     path = policy.save(tmp_path / "p.npz", spec, params)
@@ -170,7 +174,7 @@ def test_checkpoint_stores_its_env_and_evaluation_uses_it(tmp_path):
 
 
 def test_rewritten_checkpoint_is_read_again(tmp_path):
-    env = D.EnvConfig()
+    env = C.EnvConfig()
     spec = policy.PolicySpec.from_env(env, (8, 8))
     net = policy.Policy(spec, None)
     path = tmp_path / "p.npz"
@@ -195,11 +199,11 @@ def test_v1_checkpoints_still_load(tmp_path):
     }
     np.savez(tmp_path / "v1.npz", header=np.frombuffer(json.dumps(header).encode(), np.uint8), **leaves)
     pol = policy.load(tmp_path / "v1.npz")
-    assert pol.spec.env is None and pol.spec.env_config() == D.EnvConfig()
+    assert pol.spec.env is None and pol.spec.env_config() == C.EnvConfig()
 
 
 def test_save_is_atomic(tmp_path):
-    spec = policy.PolicySpec.from_env(D.EnvConfig(), (8, 8))
+    spec = policy.PolicySpec.from_env(C.EnvConfig(), (8, 8))
     params = policy.Policy(spec, None).init_params(jax.random.PRNGKey(0))
     path = policy.save(tmp_path / "p.npz", spec, params)
     before = path.read_bytes()
@@ -211,7 +215,7 @@ def test_save_is_atomic(tmp_path):
 def test_normalized_observations_are_rejected_with_sliced_networks():
     from brax.training.acme import running_statistics
 
-    from jaxuwb.training import make_networks
+    from jaxuwb.learning.training import make_networks
 
     with pytest.raises(ValueError, match="normalize_observations"):
         make_networks(33, 2, running_statistics.normalize, actor_size=30)
@@ -228,7 +232,7 @@ def test_geo_tuning_rule_reproduces_the_tuned_target():
     """The tuning rule (closest target held ≥ 5 cm clear over training episodes) gives the
     shipped GEO target; the candidate just closer breaks the margin."""
     x, trials = geometric.tune_target(
-        D.EnvConfig(), targets=(geometric.TUNED_TARGET_X - 0.05, geometric.TUNED_TARGET_X), n_episodes=256
+        C.EnvConfig(), targets=(geometric.TUNED_TARGET_X - 0.05, geometric.TUNED_TARGET_X), n_episodes=256
     )
     assert x == pytest.approx(geometric.TUNED_TARGET_X)
     assert trials[0].closest_m < 0.40 <= trials[1].closest_m

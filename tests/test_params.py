@@ -9,41 +9,44 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from jaxuwb import dynamics as D
-from jaxuwb import evaluation, params
-from jaxuwb.ranging import RandomizedNoise, RangeNoise, RealisticNoise
-from jaxuwb.scenarios import scenario
+from jaxuwb.assessment import evaluation
+from jaxuwb.sensing.noise import RandomizedNoise, RangeNoise, RealisticNoise
+from jaxuwb.sim import actuation as A
+from jaxuwb.sim import config as C
+from jaxuwb.sim import dynamics as D
+from jaxuwb.sim import params
+from jaxuwb.sim.scenarios import scenario
 
 
 def test_skeleton_keeps_structure_and_drops_numbers():
-    a = D.EnvConfig(v_max=0.3, noise=RangeNoise(sigma=0.02), actuation=D.Actuation(lag=0.2, slip=0.01)).with_reward(
+    a = C.EnvConfig(v_max=0.3, noise=RangeNoise(sigma=0.02), actuation=A.Actuation(lag=0.2, slip=0.01)).with_reward(
         "aligned"
     )
-    b = D.EnvConfig(v_max=0.7, k_u=0.3, noise=RangeNoise(sigma=0.2), actuation=D.Actuation(slip=0.1, latency=1))
+    b = C.EnvConfig(v_max=0.7, k_u=0.3, noise=RangeNoise(sigma=0.2), actuation=A.Actuation(slip=0.1, latency=1))
     assert a.skeleton() == b.skeleton() and hash(a.skeleton()) == hash(b.skeleton())
     assert a.skeleton().v_max is None and a.skeleton().loss is None
     for other in (
-        D.EnvConfig(noise=RangeNoise(nlos_prob=0.1)),
-        D.EnvConfig(noise="realistic"),
-        D.EnvConfig(noise="randomized"),
-        D.EnvConfig(history=5),
-        D.EnvConfig(anchors="EQ"),
-        D.EnvConfig(noise=RealisticNoise(sequential=False)),
+        C.EnvConfig(noise=RangeNoise(nlos_prob=0.1)),
+        C.EnvConfig(noise="realistic"),
+        C.EnvConfig(noise="randomized"),
+        C.EnvConfig(history=5),
+        C.EnvConfig(anchors="EQ"),
+        C.EnvConfig(noise=RealisticNoise(sequential=False)),
     ):
-        assert other.skeleton() != D.EnvConfig().skeleton()
-    assert D.EnvConfig(actuation=D.Actuation()).skeleton() != b.skeleton()  # ideal is structure
-    assert D.EnvConfig(actuation=D.Actuation(latency=1)).skeleton() != b.skeleton()  # so is slip (two more draws)
+        assert other.skeleton() != C.EnvConfig().skeleton()
+    assert C.EnvConfig(actuation=A.Actuation()).skeleton() != b.skeleton()  # ideal is structure
+    assert C.EnvConfig(actuation=A.Actuation(latency=1)).skeleton() != b.skeleton()  # so is slip (two more draws)
     assert (
-        D.EnvConfig(noise=RangeNoise(nlos_prob=0.1)).skeleton()
-        == D.EnvConfig(noise=RangeNoise(nlos_prob=0.4)).skeleton()
+        C.EnvConfig(noise=RangeNoise(nlos_prob=0.1)).skeleton()
+        == C.EnvConfig(noise=RangeNoise(nlos_prob=0.4)).skeleton()
     )
 
 
 def test_params_are_float32_leaves():
-    for cfg in (D.EnvConfig(), D.EnvConfig(noise="realistic", actuation="realistic"), D.EnvConfig(noise="randomized")):
+    for cfg in (C.EnvConfig(), C.EnvConfig(noise="realistic", actuation="realistic"), C.EnvConfig(noise="randomized")):
         leaves = jax.tree.leaves(cfg.params())
         assert leaves and all(np.asarray(x).dtype == np.float32 and np.ndim(x) == 0 for x in leaves)
-    p = D.EnvConfig(actuation=D.Actuation(lag=0.1, accel_max=2.0)).params().actuation
+    p = C.EnvConfig(actuation=A.Actuation(lag=0.1, accel_max=2.0)).params().actuation
     assert (
         float(p.gain) == pytest.approx(1 - np.exp(-1.0))
         and float(p.dv_max) == pytest.approx(0.2)
@@ -52,7 +55,7 @@ def test_params_are_float32_leaves():
 
 
 def test_step_rejects_loss_bounds_for_params():
-    env = D.EnvConfig()
+    env = C.EnvConfig()
     s = D.reset(jax.random.PRNGKey(0), env)
     with pytest.raises(ValueError, match="EnvParams"):
         D.step(s, jnp.zeros(2), env, env.loss_bounds())
@@ -68,8 +71,8 @@ def _config(kind, sigma, v_max, k_u, lag, slip, latency):
         "realistic": RealisticNoise(sigma=sigma, dropout_prob=0.2, outlier_prob=0.1),
         "randomized": RandomizedNoise(high=RealisticNoise(sigma=sigma + 0.1, dropout_prob=0.1)),
     }[kind]
-    return D.EnvConfig(
-        noise=noise, v_max=v_max, k_u=k_u, actuation=D.Actuation(lag=lag, slip=slip, latency=latency)
+    return C.EnvConfig(
+        noise=noise, v_max=v_max, k_u=k_u, actuation=A.Actuation(lag=lag, slip=slip, latency=latency)
     ).with_reward("aligned")
 
 
@@ -140,7 +143,7 @@ def test_sweep_params_are_checked():
     motion = jax.tree.map(lambda x: x[None], scenario("front", 0.85, 1.0))
     keys = jax.random.split(jax.random.PRNGKey(0), 1)
     with pytest.raises(ValueError, match="structure"):
-        evaluation.rollout_batch(ctrl, motion, keys, 1.0, env_params=D.EnvConfig(noise="realistic").params())
+        evaluation.rollout_batch(ctrl, motion, keys, 1.0, env_params=C.EnvConfig(noise="realistic").params())
     with pytest.raises(ValueError, match="EnvParams"):
         evaluation.rollout_batch(ctrl, motion, keys, 1.0, env_params={"sigma": 0.1})
     with pytest.raises(ValueError, match="entries"):
@@ -150,7 +153,7 @@ def test_sweep_params_are_checked():
 def test_vary_draws_every_number_per_episode():
     """Domain randomisation through the params pytree: each episode draws its own numbers
     between the config's and ``vary``'s; the step uses them."""
-    cfg = D.EnvConfig(v_max=0.3, k_u=0.1, vary=D.EnvConfig(v_max=0.7, k_u=0.3, actuation="realistic"))
+    cfg = C.EnvConfig(v_max=0.3, k_u=0.1, vary=C.EnvConfig(v_max=0.7, k_u=0.3, actuation="realistic"))
     assert cfg.actuated and cfg.slipping
     states = jax.vmap(lambda k: D.reset(k, cfg))(jax.random.split(jax.random.PRNGKey(0), 4000))
     v = np.asarray(states.params.v_max)
@@ -168,20 +171,20 @@ def test_vary_draws_every_number_per_episode():
 
 def test_vary_checks_structure_and_round_trips():
     with pytest.raises(ValueError, match="anchors"):
-        D.EnvConfig(vary=D.EnvConfig(anchors="EQ"))
+        C.EnvConfig(vary=C.EnvConfig(anchors="EQ"))
     with pytest.raises(ValueError, match="kind of ranging model"):
-        D.EnvConfig(vary=D.EnvConfig(noise="realistic"))
+        C.EnvConfig(vary=C.EnvConfig(noise="realistic"))
     with pytest.raises(ValueError, match="must not vary itself"):
-        D.EnvConfig(vary=D.EnvConfig(vary=D.EnvConfig()))
-    cfg = D.EnvConfig(noise="realistic", vary=D.EnvConfig(noise=RealisticNoise(sigma=0.1, dropout_prob=0.1)))
-    assert D.EnvConfig.from_dict(cfg.to_dict()) == cfg
-    assert D.reset(jax.random.PRNGKey(0), D.EnvConfig()).params is None  # no vary: nothing drawn, nothing stored
+        C.EnvConfig(vary=C.EnvConfig(vary=C.EnvConfig()))
+    cfg = C.EnvConfig(noise="realistic", vary=C.EnvConfig(noise=RealisticNoise(sigma=0.1, dropout_prob=0.1)))
+    assert C.EnvConfig.from_dict(cfg.to_dict()) == cfg
+    assert D.reset(jax.random.PRNGKey(0), C.EnvConfig()).params is None  # no vary: nothing drawn, nothing stored
 
 
 def test_vary_trains_through_the_brax_wrapper():
-    from jaxuwb.env import UWBEnv, wrap_for_training
+    from jaxuwb.learning.env import UWBEnv, wrap_for_training
 
-    cfg = D.EnvConfig(episode_steps=5, vary=D.EnvConfig(episode_steps=5, v_max=0.9, noise=RangeNoise(sigma=0.1)))
+    cfg = C.EnvConfig(episode_steps=5, vary=C.EnvConfig(episode_steps=5, v_max=0.9, noise=RangeNoise(sigma=0.1)))
     env = wrap_for_training(UWBEnv(cfg))
     state = jax.jit(env.reset)(jax.random.split(jax.random.PRNGKey(0), 8))
     step = jax.jit(env.step)

@@ -5,10 +5,13 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxuwb import dynamics as D
-from jaxuwb import evaluation
-from jaxuwb.ranging import BIAS_TABLE_M, RangeNoise, RealisticNoise, line_of_sight_blocked, perturb_realistic
-from jaxuwb.scenarios import custom
+from jaxuwb.assessment import evaluation
+from jaxuwb.sensing.noise import BIAS_TABLE_M, RangeNoise, RealisticNoise
+from jaxuwb.sensing.ranging import line_of_sight_blocked, perturb_realistic
+from jaxuwb.sim import actuation as A
+from jaxuwb.sim import config as C
+from jaxuwb.sim import dynamics as D
+from jaxuwb.sim.scenarios import custom
 
 QUIET = RealisticNoise(
     sigma=0.0, sigma_short=0.0, bias_scale=0.0, offset_sigma=0.0, shadow_prob=0.0, outlier_prob=0.0, dropout_prob=0.0
@@ -16,10 +19,10 @@ QUIET = RealisticNoise(
 
 
 def test_models_by_name():
-    assert D.EnvConfig(noise="realistic").noise == RealisticNoise()
-    assert D.EnvConfig(noise="PAPER").noise == RangeNoise() == D.EnvConfig().noise
+    assert C.EnvConfig(noise="realistic").noise == RealisticNoise()
+    assert C.EnvConfig(noise="PAPER").noise == RangeNoise() == C.EnvConfig().noise
     with pytest.raises(ValueError, match="paper, realistic"):
-        D.EnvConfig(noise="fancy")
+        C.EnvConfig(noise="fancy")
     for bad in (
         dict(sigma=-1.0),
         dict(dropout_prob=1.5),
@@ -29,21 +32,21 @@ def test_models_by_name():
     ):
         with pytest.raises(ValueError):
             RealisticNoise(**bad)
-    env = D.EnvConfig(noise=RealisticNoise(outlier_prob=0.1))
-    assert D.EnvConfig.from_dict(env.to_dict()) == env
+    env = C.EnvConfig(noise=RealisticNoise(outlier_prob=0.1))
+    assert C.EnvConfig.from_dict(env.to_dict()) == env
 
 
 def test_paper_model_is_the_published_formula():
     """Under the paper's noise a step's ranges are exactly true + σ·N(u) from that step's uniforms."""
-    from jaxuwb.ranging import _gauss
+    from jaxuwb.sensing.ranging import gauss
 
-    env = D.EnvConfig()
+    env = C.EnvConfig()
     s = D.reset(jax.random.PRNGKey(3), env)
     assert not np.any(np.asarray(s.offsets)) and not np.any(np.asarray(s.dropped))
     _, u = D.draw(s.key, 3)
     s2, _, _ = D.step(s, jnp.array([0.2, 0.1]), env)
     true = jnp.linalg.norm(s2.tag - jnp.asarray(env.anchor_array, jnp.float32), axis=-1)
-    np.testing.assert_array_equal(np.asarray(s2.history[0]), np.asarray(jnp.maximum(true + 0.05 * _gauss(u), 0.0)))
+    np.testing.assert_array_equal(np.asarray(s2.history[0]), np.asarray(jnp.maximum(true + 0.05 * gauss(u), 0.0)))
 
 
 def test_bias_and_sigma_follow_distance():
@@ -83,7 +86,7 @@ def test_outliers_shadowing_and_dropouts():
 
 
 def test_line_of_sight_through_the_footprint():
-    a = jnp.asarray(D.EnvConfig().anchor_array, jnp.float32)  # front pair at x = 0.14, rear at x = −0.14
+    a = jnp.asarray(C.EnvConfig().anchor_array, jnp.float32)  # front pair at x = 0.14, rear at x = −0.14
     behind = line_of_sight_blocked(jnp.broadcast_to(jnp.array([-1.0, 0.0]), (3, 2)), a)
     ahead = line_of_sight_blocked(jnp.broadcast_to(jnp.array([1.0, 0.0]), (3, 2)), a)
     assert np.asarray(behind).tolist() == [True, True, False]
@@ -91,7 +94,7 @@ def test_line_of_sight_through_the_footprint():
 
 
 def test_dropped_ranges_hold_the_last_valid_value():
-    env = D.EnvConfig(noise=RealisticNoise(dropout_prob=0.3))
+    env = C.EnvConfig(noise=RealisticNoise(dropout_prob=0.3))
     s = D.reset(jax.random.PRNGKey(2), env)
     seen = 0
     for _ in range(40):
@@ -105,24 +108,24 @@ def test_dropped_ranges_hold_the_last_valid_value():
 
 def test_sequential_ranging_times():
     """With every error off, anchor k's range is the true range at (k + 1)/N of the step."""
-    from jaxuwb.scenarios import tag_position
+    from jaxuwb.sim.scenarios import tag_position
 
     motion = custom((1.0, 0.0), waypoints=[(0.0, 0.0), (3.0, 0.0)], times=[0.0, 3.0])  # +x at 1 m/s
-    env = D.EnvConfig(noise=QUIET)
+    env = C.EnvConfig(noise=QUIET)
     s = D.reset_with_motion(jax.random.PRNGKey(0), motion, env)
     s, _, _ = D.step(s, jnp.zeros(2), env)
     a = env.anchor_array
     for k in range(3):
         p = np.asarray(tag_position(motion, jnp.float32((k + 1) / 3 * 0.1)))
         assert float(s.history[0][k]) == pytest.approx(np.linalg.norm(p - a[k]), abs=1e-6)
-    together = D.EnvConfig(noise=RealisticNoise(**{**QUIET.__dict__, "sequential": False}))
+    together = C.EnvConfig(noise=RealisticNoise(**{**QUIET.__dict__, "sequential": False}))
     s = D.reset_with_motion(jax.random.PRNGKey(0), motion, together)
     s, _, _ = D.step(s, jnp.zeros(2), together)
     np.testing.assert_allclose(np.asarray(s.history[0]), np.linalg.norm(np.asarray(s.tag) - a, axis=1), atol=1e-6)
 
 
 def test_offsets_are_constant_over_an_episode_and_fresh_per_episode():
-    env = D.EnvConfig(noise="realistic")
+    env = C.EnvConfig(noise="realistic")
     s1, s2 = D.reset(jax.random.PRNGKey(0), env), D.reset(jax.random.PRNGKey(1), env)
     assert not np.allclose(np.asarray(s1.offsets), np.asarray(s2.offsets))
     s, _, _ = D.step(s1, jnp.zeros(2), env)
@@ -140,30 +143,30 @@ def test_evaluation_takes_the_model_by_name():
 
 
 def test_ideal_actuation_is_the_unicycle_and_realistic_adds_latency_lag_and_slip():
-    ideal = D.EnvConfig()
+    ideal = C.EnvConfig()
     s = D.reset(jax.random.PRNGKey(0), ideal)
     s1, _, _ = D.step(s, jnp.array([1.0, 0.5]), ideal)
     np.testing.assert_array_equal(np.asarray(s1.pose), np.asarray(D.unicycle(s.pose, jnp.array([1.0, 0.5]), ideal)))
 
-    act = D.Actuation(latency=1)
-    env = D.EnvConfig(actuation=act)
+    act = A.Actuation(latency=1)
+    env = C.EnvConfig(actuation=act)
     s = D.reset(jax.random.PRNGKey(0), env)
     s1, _, _ = D.step(s, jnp.array([1.0, 0.0]), env)
     assert float(s1.pose[0]) == 0.0  # executed one period late
     s2, _, _ = D.step(s1, jnp.array([0.0, 0.0]), env)
     assert float(s2.pose[0]) == pytest.approx(0.05)
 
-    env = D.EnvConfig(actuation=D.Actuation(accel_max=1.0))
+    env = C.EnvConfig(actuation=A.Actuation(accel_max=1.0))
     s = D.reset(jax.random.PRNGKey(0), env)
     for k in range(1, 4):
         s, _, _ = D.step(s, jnp.array([1.0, 0.0]), env)
         assert float(s.velocity[0]) == pytest.approx(0.1 * k)  # 1 m/s² · 0.1 s per step
 
-    env = D.EnvConfig(actuation=D.Actuation(lag=0.2))
+    env = C.EnvConfig(actuation=A.Actuation(lag=0.2))
     s, _, _ = D.step(D.reset(jax.random.PRNGKey(0), env), jnp.array([1.0, 0.0]), env)
     assert float(s.velocity[0]) == pytest.approx(0.5 * (1 - np.exp(-0.5)), rel=1e-5)
 
-    env = D.EnvConfig(actuation=D.Actuation(slip=0.05))
+    env = C.EnvConfig(actuation=A.Actuation(slip=0.05))
     step = jax.jit(lambda s: D.step(s, jnp.array([1.0, 0.0]), env)[0])
     moves = []
     for k in range(300):
@@ -173,22 +176,22 @@ def test_ideal_actuation_is_the_unicycle_and_realistic_adds_latency_lag_and_slip
 
 
 def test_actuation_by_name_and_in_evaluation():
-    assert D.EnvConfig(actuation="realistic").actuation == D.ACTUATIONS["realistic"]
+    assert C.EnvConfig(actuation="realistic").actuation == A.ACTUATIONS["realistic"]
     with pytest.raises(ValueError, match="ideal, realistic"):
-        D.EnvConfig(actuation="wobbly")
+        C.EnvConfig(actuation="wobbly")
     for bad in (dict(latency=2), dict(slip=-0.1), dict(lag=np.inf)):
         with pytest.raises(ValueError):
-            D.Actuation(**bad)
-    env = D.EnvConfig(actuation="realistic", noise="realistic")
-    assert D.EnvConfig.from_dict(env.to_dict()) == env
+            A.Actuation(**bad)
+    env = C.EnvConfig(actuation="realistic", noise="realistic")
+    assert C.EnvConfig.from_dict(env.to_dict()) == env
     r = evaluation.evaluate("AUL-IS", "circle", 0.85, n_realizations=10, actuation="realistic")
     assert np.isfinite(r.mu_cm) and r.collision_fraction == 0.0
 
 
 def test_randomized_noise_draws_numbers_per_episode_within_bounds():
-    from jaxuwb.ranging import REALISTIC_FIELDS, RandomizedNoise
+    from jaxuwb.sensing.noise import REALISTIC_FIELDS, RandomizedNoise
 
-    env = D.EnvConfig(noise="randomized")
+    env = C.EnvConfig(noise="randomized")
     model = env.noise
     vecs = np.stack([np.asarray(D.reset(jax.random.PRNGKey(k), env).episode_noise) for k in range(64)])
     lo = np.array([getattr(model.low, f) for f in REALISTIC_FIELDS])
@@ -204,16 +207,16 @@ def test_randomized_noise_draws_numbers_per_episode_within_bounds():
     assert np.all(np.isfinite(np.asarray(s2.history)))
     with pytest.raises(ValueError, match="low <= high"):
         RandomizedNoise(low=RealisticNoise(sigma=0.2), high=RealisticNoise(sigma=0.1))
-    assert D.EnvConfig.from_dict(env.to_dict()) == env
+    assert C.EnvConfig.from_dict(env.to_dict()) == env
 
 
 def test_robust_preset():
-    from jaxuwb.ranging import RandomizedNoise
-    from jaxuwb.training import ROBUST_MOTION, TrainConfig
+    from jaxuwb.learning.training import ROBUST_MOTION, TrainConfig
+    from jaxuwb.sensing.noise import RandomizedNoise
 
     cfg = TrainConfig.preset("robust")
-    assert isinstance(cfg.env.noise, RandomizedNoise) and cfg.env.actuation == D.Actuation()
+    assert isinstance(cfg.env.noise, RandomizedNoise) and cfg.env.actuation == A.Actuation()
     assert cfg.env.motion == ROBUST_MOTION and ROBUST_MOTION.spawn == (0.6, 2.5)
     peak = 2 * np.pi * ROBUST_MOTION.frequency[1] * ROBUST_MOTION.amplitude[1]
     assert np.hypot(peak, peak) <= 0.45
-    assert cfg.env.loss_bounds().argmin[0] == pytest.approx(D.ALIGNED_HOLD_DISTANCE, abs=0.011)
+    assert cfg.env.loss_bounds().argmin[0] == pytest.approx(C.ALIGNED_HOLD_DISTANCE, abs=0.011)

@@ -9,12 +9,12 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxuwb import dynamics as D
-from jaxuwb import policy
+from jaxuwb.control import policy
+from jaxuwb.sim import config as C
 
 
 def _good(tmp_path):
-    spec = policy.PolicySpec.from_env(D.EnvConfig(), (8, 8))
+    spec = policy.PolicySpec.from_env(C.EnvConfig(), (8, 8))
     params = policy.Policy(spec, None).init_params(jax.random.PRNGKey(0))
     return policy.save(tmp_path / "good.npz", spec, params), spec, params
 
@@ -91,10 +91,10 @@ def test_malformed_headers_are_value_errors(tmp_path, header):
 def test_soak_adversarial_actions_stay_finite():
     """≥ 10⁵ env steps with NaN, ±inf, huge and random actions: every observation and reward
     finite, NaN steps counted, episodes still reset fresh."""
-    from jaxuwb.env import UWBEnv, wrap_for_training
+    from jaxuwb.learning.env import UWBEnv, wrap_for_training
 
     n_envs, steps = 128, 800  # 102,400 env steps
-    env = wrap_for_training(UWBEnv(D.EnvConfig(episode_steps=100)))
+    env = wrap_for_training(UWBEnv(C.EnvConfig(episode_steps=100)))
     key = jax.random.PRNGKey(7)
 
     @jax.jit
@@ -139,7 +139,7 @@ def test_traced_collinear_anchors_are_not_converged():
 
 
 def test_evaluate_is_chunked_and_bounded(monkeypatch):
-    from jaxuwb import evaluation as E
+    from jaxuwb.assessment import evaluation as E
 
     whole = E.evaluate("SUL-IS", "circle", 0.85, n_realizations=10, seed=2)
     monkeypatch.setattr(E, "CHUNK", 4)  # 10 realizations in 3 padded chunks: same numbers
@@ -223,7 +223,7 @@ def test_sigterm_leaves_a_consistent_run_directory(tmp_path):
     assert extra["steps"] == status["step"] and extra["state"] == "interrupted"
     assert policy.load(out / "policy.npz")(np.zeros(30)).shape == (2,)
     assert not (out / ".lock").exists() and not [p for p in os.listdir(out) if p.endswith(".tmp")]
-    from jaxuwb import training
+    from jaxuwb.learning import training
 
     state = training.load_state(out / "sac_state.npz")  # the whole learner, with the buffer on interrupt
     assert state.step == status["step"] and state.buffer_rows > 0
@@ -315,7 +315,7 @@ def test_float32_overflowing_positions_are_rejected():
 def test_two_train_runs_in_one_process_report_their_own_policies(tmp_path):
     """Run 2 into run 1's directory (--overwrite): its summary is run 2's policy's, not a cached run 1."""
     from experiments import train as cli
-    from jaxuwb import evaluation
+    from jaxuwb.assessment import evaluation
 
     out = tmp_path / "run"
     cli.main(["--smoke", "--out", str(out), "--summary-realizations", "3", "--seed", "0"])

@@ -8,9 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from jaxuwb import checkpoint, evaluation, policy, robot
-from jaxuwb.dynamics import EnvConfig
-from jaxuwb.ranging import RealisticNoise
+from jaxuwb.assessment import evaluation
+from jaxuwb.control import policy
+from jaxuwb.deploy import checkpoint
+from jaxuwb.sensing.noise import RealisticNoise
+from jaxuwb.sim import robot
+from jaxuwb.sim.config import EnvConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = sorted((ROOT / "robots").glob("*.toml"))

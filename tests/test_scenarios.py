@@ -3,7 +3,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxuwb import scenarios as S
+from jaxuwb.sim import scenarios as S
 
 
 def path(motion, times):
@@ -86,7 +86,7 @@ def test_bad_training_motion():
 def test_custom_motion_is_the_scenario_formula():
     import jax.numpy as jnp
 
-    from jaxuwb.scenarios import custom, scenario, tag_position
+    from jaxuwb.sim.scenarios import custom, scenario, tag_position
 
     # the line scenario, rebuilt through the public constructor
     line = custom((0.85, 0.0), waypoints=[(0, 0), (2.0, 0)], times=[0.0, 30.0])
@@ -116,7 +116,7 @@ def test_custom_motion_is_the_scenario_formula():
     ],
 )
 def test_custom_motion_rejects_bad_input(kwargs):
-    from jaxuwb.scenarios import custom
+    from jaxuwb.sim.scenarios import custom
 
     with pytest.raises(ValueError):
         custom(**kwargs)
@@ -124,7 +124,7 @@ def test_custom_motion_rejects_bad_input(kwargs):
 
 @pytest.mark.parametrize("name", ["figure8", "zigzag", "approach", "fast_circle", "far"])
 def test_shipped_policies_never_collide_on_heldout_motions(name):
-    from jaxuwb import evaluation
+    from jaxuwb.assessment import evaluation
 
     for method in ("AUL-IS", "AUL-EQ", "AUL-IS-robust"):
         r = evaluation.evaluate(method, name, 0.85, n_realizations=50)

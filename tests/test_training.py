@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from experiments.train import SMOKE
-from jaxuwb import policy
-from jaxuwb.dynamics import EnvConfig
-from jaxuwb.training import TrainConfig, make_networks, train
+from jaxuwb.control import policy
+from jaxuwb.learning.training import TrainConfig, make_networks, train
+from jaxuwb.sim.config import EnvConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -66,8 +66,8 @@ def test_evaluator_compiles_once():
     from brax.training import acting
     from brax.training.agents.sac import networks as sac_networks
 
-    from jaxuwb.env import UWBEnv, wrap_for_training
-    from jaxuwb.training import _CommittedEvaluator, _one_eval_program
+    from jaxuwb.learning.env import UWBEnv, wrap_for_training
+    from jaxuwb.learning.training import _CommittedEvaluator, _one_eval_program
 
     with _one_eval_program():
         assert acting.Evaluator is _CommittedEvaluator
@@ -137,8 +137,8 @@ def test_cli_tiny_run_writes_loadable_checkpoint(tmp_path):
 def test_two_host_devices_tiny_run():
     code = (
         "import jax; assert len(jax.devices()) == 2\n"
-        "from jaxuwb.dynamics import EnvConfig\n"
-        "from jaxuwb.training import TrainConfig, train\n"
+        "from jaxuwb.sim.config import EnvConfig\n"
+        "from jaxuwb.learning.training import TrainConfig, train\n"
         "from experiments.train import SMOKE\n"
         "r = train(TrainConfig(**SMOKE, env=EnvConfig(episode_steps=50)))\n"
         "import math; assert all(math.isfinite(m['eval/episode_reward']) for _, _, m in r.history)\n"
@@ -224,7 +224,7 @@ def test_paper_reward_stays_available():
 def test_resume_restores_the_whole_learner():
     """A run resumed from the state after epoch 1 goes on from it: gradient steps and the replay
     buffer continue (not a fresh init), and the step count ends where the full run's does."""
-    from jaxuwb import training
+    from jaxuwb.learning import training
 
     cfg = TrainConfig(**dict(SMOKE, num_timesteps=2000, num_evals=5), env=EnvConfig(episode_steps=50))
     states = []
@@ -250,7 +250,7 @@ def test_resume_restores_the_whole_learner():
 
 
 def test_sac_state_file_round_trip_and_corruption(tmp_path):
-    from jaxuwb import training
+    from jaxuwb.learning import training
 
     st = training.SACState(7, 1, {"ts/.a": np.arange(3.0), "buf/.data": np.ones((1, 2, 3), np.float32)}, 2)
     training.save_state(tmp_path / "s.npz", st)

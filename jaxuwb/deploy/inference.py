@@ -1,6 +1,6 @@
 """Running a trained policy on a robot with numpy alone: no JAX, brax, flax or training code.
 
-    from jaxuwb.inference import NumpyPolicy, RangeHistory, trilaterate
+    from jaxuwb.deploy.inference import NumpyPolicy, RangeHistory, trilaterate
 
     policy = NumpyPolicy.load("aul-is")          # or a checkpoint path
     ranges = RangeHistory(policy.n_anchors, policy.history)
@@ -23,7 +23,7 @@ from typing import Any, Union
 
 import numpy as np
 
-from jaxuwb import checkpoint
+from jaxuwb.deploy import checkpoint
 
 #: Largest range accepted (m): the library's float32-safe bound (``jaxuwb._checks.MAX_COORDINATE``);
 #: a reading beyond it is treated as lost, like NaN.

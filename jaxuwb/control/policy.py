@@ -17,10 +17,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxuwb import checkpoint, fileio
-from jaxuwb.checkpoint import FORMAT, READS, SHIPPED  # noqa: F401 — the file format is defined there
-from jaxuwb.dynamics import EnvConfig
-from jaxuwb.inference import mode_action
+from jaxuwb import fileio
+from jaxuwb.deploy import checkpoint
+from jaxuwb.deploy.checkpoint import FORMAT, READS, SHIPPED  # noqa: F401 — the file format is defined there
+from jaxuwb.deploy.inference import mode_action
+from jaxuwb.sim.config import EnvConfig
 
 
 @dataclasses.dataclass(frozen=True)
@@ -151,7 +152,7 @@ def _spec_from_dict(d: dict, env: dict | None) -> PolicySpec:
 
 def read(path: Union[str, Path]) -> tuple[PolicySpec, list[np.ndarray], dict]:
     """Read a checkpoint's spec, parameter leaves and extra metadata; ``ValueError`` if corrupt,
-    oversized, or holding anything but finite float parameters (see :func:`jaxuwb.checkpoint.read_raw`)."""
+    oversized, or holding anything but finite float parameters (see :func:`jaxuwb.deploy.checkpoint.read_raw`)."""
     header, leaves = checkpoint.read_raw(path)
     try:
         spec = _spec_from_dict(header["spec"], header.get("env"))

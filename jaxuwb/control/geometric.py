@@ -27,12 +27,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxuwb.dynamics import ALIGNED_HOLD_DISTANCE, EnvConfig
-from jaxuwb.nlls import nlls
+from jaxuwb.estimation.nlls import nlls
+from jaxuwb.sim.config import ALIGNED_HOLD_DISTANCE, EnvConfig
 
 
 @dataclasses.dataclass(frozen=True)
-class GeoParams:
+class GeoConfig:
     """target (m, in B): where to hold the tag; k_v (1/s), k_w (1/s): gains; smooth: readings averaged."""
 
     target: tuple[float, float]
@@ -49,9 +49,9 @@ TUNED_TARGET_X = ALIGNED_HOLD_DISTANCE
 TARGETS = tuple(round(0.40 + 0.05 * i, 2) for i in range(10))
 
 
-def default_params(env: EnvConfig) -> GeoParams:
+def default_params(env: EnvConfig) -> GeoConfig:
     """Hold the tag at the tuned target distance, straight ahead."""
-    return GeoParams((TUNED_TARGET_X, 0.0), smooth=env.history)
+    return GeoConfig((TUNED_TARGET_X, 0.0), smooth=env.history)
 
 
 class TargetTrial(NamedTuple):
@@ -73,14 +73,14 @@ def tune_target(
     Each episode draws its own motion and noise (``env``'s model); episodes do not end on
     collision. The evaluation scenarios are not used.
     """
-    from jaxuwb import evaluation  # evaluation imports this module
+    from jaxuwb.assessment import evaluation  # evaluation imports this module
 
     env = dataclasses.replace(env, terminate_on_collision=False)
     motion_keys, noise_keys = jnp.split(jax.random.split(jax.random.PRNGKey(seed), 2 * n_episodes), 2)
     motions = jax.vmap(env.motion.sample)(motion_keys)
     trials = []
     for x in sorted(targets):
-        ctrl = evaluation.Controller(f"GEO@{x}", env, make_act(env, GeoParams((x, 0.0), smooth=env.history)), None)
+        ctrl = evaluation.Controller(f"GEO@{x}", env, make_act(env, GeoConfig((x, 0.0), smooth=env.history)), None)
         r = evaluation.rollout_batch(ctrl, motions, noise_keys)
         dist = np.linalg.norm(np.asarray(r.tag), axis=-1)
         trials.append(
@@ -97,8 +97,8 @@ def tune_target(
     return ok[0], trials
 
 
-def make_act(env: EnvConfig, params: GeoParams):
-    """``act(_, actor_obs) → action`` for :class:`jaxuwb.evaluation.Controller`."""
+def make_act(env: EnvConfig, params: GeoConfig):
+    """``act(_, actor_obs) → action`` for :class:`jaxuwb.assessment.evaluation.Controller`."""
     anchors = jnp.asarray(env.anchor_array, jnp.float32)
     n = anchors.shape[0]
     k = min(params.smooth, env.history)

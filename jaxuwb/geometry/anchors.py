@@ -64,6 +64,21 @@ def layout(points, *, name: str = "layout") -> np.ndarray:
     return a
 
 
+def checked(anchors, dtype=None) -> jax.Array:
+    """An ``(N, 2)`` anchor layout as a jax array (float32 by default): the shape is checked
+    always, the values (:func:`layout`'s checks) when concrete, since a traced value cannot
+    raise. jax loads here, not at import, so a numpy-only robot can read layouts."""
+    import jax
+    import jax.numpy as jnp
+
+    shape = np.shape(anchors)
+    if len(shape) != 2 or shape[1] != 2 or shape[0] < 3:
+        raise ValueError(f"anchors must have shape (N >= 3, 2), got {shape}")
+    if not isinstance(anchors, jax.core.Tracer):
+        layout(np.asarray(anchors))
+    return jnp.asarray(anchors, jnp.float32 if dtype is None else dtype)
+
+
 def nondegenerate(anchors) -> jax.Array:
     """Traceable twin of :func:`layout`'s checks: True where ``anchors`` (N, 2) are finite,
     distinct and not collinear (a 2-D fix exists). For use inside ``jit``, where

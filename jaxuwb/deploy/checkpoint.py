@@ -19,7 +19,7 @@ from typing import Iterator, Union
 
 import numpy as np
 
-from jaxuwb import anchors as _anchors
+from jaxuwb.geometry import anchors as _anchors
 
 FORMAT = "jaxuwb-policy-v2"
 #: older formats still read (v1 stored no EnvConfig: its env is rebuilt from the spec's fields)

@@ -19,7 +19,8 @@ from typing import Union
 
 import numpy as np
 
-from jaxuwb import checkpoint, fileio
+from jaxuwb import fileio
+from jaxuwb.deploy import checkpoint
 
 #: the ONNX operator set the model declares (every operator used is in opset 13 and later unchanged)
 OPSET = 17

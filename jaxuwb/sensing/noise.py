@@ -1,4 +1,4 @@
-"""Simulated UWB range measurements: the paper's model and a realistic one.
+"""Ranging models as configs and their numbers (design §5, §11).
 
 ``RangeNoise`` (name ``"paper"``, design §5): d_i = ‖p − a_i‖ + n_i + b_i, clipped at 0, with
 n_i ~ N(0, σ²) and, with probability ``nlos_prob`` per range, a positive non-line-of-sight
@@ -9,7 +9,12 @@ large.
 ``RealisticNoise`` (name ``"realistic"``): DW1000/DWM1001-class two-way ranging as seen on
 real robots — distance-dependent bias and σ, per-anchor offsets constant over an episode,
 body-shadowing NLOS, outliers, dropped ranges and ranges taken one after another within a
-control step (the fields' docstring gives each value's source).
+control step (the fields' docstring gives each value's source). ``RandomizedNoise``: every
+episode draws its own realistic numbers between two such models.
+
+Each config ``Foo`` (static, validated) has its numbers ``FooParams`` (a pytree of float32
+arrays, what jitted code traces), made by ``Foo.params()`` (design §12). The draws themselves
+are in :mod:`jaxuwb.sensing.ranging`.
 """
 
 from __future__ import annotations
@@ -20,9 +25,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxuwb import _checks
+from jaxuwb import _checks, configio
 
 
+@configio.register()
 @dataclasses.dataclass(frozen=True)
 class RangeNoise:
     """Range-noise model: ``sigma`` and ``nlos_bias`` in metres, ``nlos_prob`` in [0, 1]."""
@@ -41,9 +47,9 @@ class RangeNoise:
         """Structure, not a number: whether ranges draw an NLOS excess at all."""
         return self.nlos_prob > 0 and self.nlos_bias > 0
 
-    def params(self) -> "PaperNoiseParams":
+    def params(self) -> "RangeNoiseParams":
         """This model's numbers as traced arrays."""
-        return PaperNoiseParams(*(np.float32(getattr(self, f)) for f in ("sigma", "nlos_prob", "nlos_bias")))
+        return RangeNoiseParams(*(np.float32(getattr(self, f)) for f in ("sigma", "nlos_prob", "nlos_bias")))
 
     def skeleton(self) -> "RangeNoise":
         """The model's structure alone: equal for every model that compiles to one program."""
@@ -52,7 +58,7 @@ class RangeNoise:
 
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
-class PaperNoiseParams:
+class RangeNoiseParams:
     """:class:`RangeNoise`'s numbers as traced arrays (m, probability, m)."""
 
     sigma: jax.Array
@@ -63,12 +69,9 @@ class PaperNoiseParams:
 #: DW1000 range-bias table (64 MHz PRF, channel 5; the vendor's application note on
 #: range-bias correction): distance (m) → bias (m), measured − true; flat beyond the ends.
 BIAS_TABLE_M = ((0.35, 0.5, 1.0, 2.0, 3.0, 5.0), (-0.17, -0.14, -0.11, -0.08, -0.06, 0.0))
-from jaxuwb.anchors import FOOTPRINT  # noqa: E402 — the AnchorBot's body, where ranges are shadowed
-
-#: How far inside the footprint's outline the body that shadows a range begins (m).
-SHADOW_MARGIN = 0.03
 
 
+@configio.register()
 @dataclasses.dataclass(frozen=True)
 class RealisticNoise:
     """A realistic UWB ranging model (metres and probabilities). Defaults and their sources:
@@ -126,9 +129,9 @@ class RealisticNoise:
     #: uniforms per range per step: Gaussian, shadow hit, shadow excess, outlier hit, outlier excess, dropout
     draws = 6
 
-    def params(self) -> "EpisodeNoise":
+    def params(self) -> "RealisticNoiseParams":
         """This model's numbers as traced arrays."""
-        return EpisodeNoise(*(np.float32(getattr(self, f)) for f in REALISTIC_FIELDS))
+        return RealisticNoiseParams(*(np.float32(getattr(self, f)) for f in REALISTIC_FIELDS))
 
     def skeleton(self) -> "RealisticNoise":
         """The model's structure alone (``sequential``): equal for every model that compiles to one program."""
@@ -152,7 +155,7 @@ REALISTIC_FIELDS = (
 
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
-class EpisodeNoise:
+class RealisticNoiseParams:
     """One episode's :class:`RealisticNoise` numbers as traced arrays (a pytree), drawn at reset
     by :class:`RandomizedNoise`; the fields of :data:`REALISTIC_FIELDS`."""
 
@@ -168,7 +171,7 @@ class EpisodeNoise:
     dropout_prob: jax.Array
 
     @classmethod
-    def from_vector(cls, v: jax.Array) -> "EpisodeNoise":
+    def from_vector(cls, v: jax.Array) -> "RealisticNoiseParams":
         return cls(*(v[i] for i in range(len(REALISTIC_FIELDS))))
 
     def vector(self) -> jax.Array:
@@ -178,13 +181,14 @@ class EpisodeNoise:
 
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
-class RandomizedParams:
+class RandomizedNoiseParams:
     """:class:`RandomizedNoise`'s numbers as traced arrays: the ``low`` and ``high`` ends."""
 
-    low: EpisodeNoise
-    high: EpisodeNoise
+    low: RealisticNoiseParams
+    high: RealisticNoiseParams
 
 
+@configio.register()
 @dataclasses.dataclass(frozen=True)
 class RandomizedNoise:
     """Domain randomisation: every episode draws each :class:`RealisticNoise` number uniformly
@@ -226,16 +230,16 @@ class RandomizedNoise:
     #: uniforms a reset draws for the episode's numbers
     n_params = len(REALISTIC_FIELDS)
 
-    def params(self) -> RandomizedParams:
+    def params(self) -> RandomizedNoiseParams:
         """This model's numbers as traced arrays."""
-        return RandomizedParams(self.low.params(), self.high.params())
+        return RandomizedNoiseParams(self.low.params(), self.high.params())
 
     def skeleton(self) -> "RandomizedNoise":
         """The model's structure alone (``sequential``): equal for every model that compiles to one program."""
         return RandomizedNoise(sequential=self.sequential)
 
     @staticmethod
-    def episode(u: jax.Array, params: RandomizedParams) -> jax.Array:
+    def episode(u: jax.Array, params: RandomizedNoiseParams) -> jax.Array:
         """The episode's parameter vector (:data:`REALISTIC_FIELDS` order) from ``n_params`` uniforms."""
         lo, hi = params.low.vector(), params.high.vector()
         return lo + u * (hi - lo)
@@ -255,83 +259,3 @@ def noise_model(noise) -> "RangeNoise | RealisticNoise":
         f"unknown noise model {noise!r}; valid: {', '.join(NOISE_MODELS)} or a "
         "RangeNoise/RealisticNoise/RandomizedNoise"
     )
-
-
-def _gauss(u: jax.Array) -> jax.Array:
-    """N(0, 1) from uniforms in [0, 1) by jax.random.normal's own transform."""
-    lo = np.nextafter(np.array(-1.0, u.dtype), np.array(0.0, u.dtype))
-    return np.array(np.sqrt(2.0), u.dtype) * jax.lax.erf_inv(jnp.maximum(lo, u * (1.0 - lo) + lo))
-
-
-def line_of_sight_blocked(
-    p: jax.Array, anchors: jax.Array, footprint: tuple[float, float] = FOOTPRINT, margin: float = SHADOW_MARGIN
-) -> jax.Array:
-    """True where the segment anchor i → tag ``p`` (B, metres; ``p`` (..., N, 2) or (..., 2))
-    passes through the AnchorBot's body: its footprint shrunk by ``margin`` on every side, so
-    a line that only grazes the outline (an anchor mounted on the edge looking past a corner)
-    is not blocked. Slab test on the axis-aligned box."""
-    lo = -np.asarray(footprint, np.float32) / 2 + margin
-    hi = -lo
-    d = p - anchors  # (..., N, 2)
-    safe = jnp.where(jnp.abs(d) > 1e-9, d, 1e-9)
-    t1, t2 = (lo - anchors) / safe, (hi - anchors) / safe
-    inside = (anchors >= lo) & (anchors <= hi)
-    tmin = jnp.where(jnp.abs(d) > 1e-9, jnp.minimum(t1, t2), jnp.where(inside, -jnp.inf, jnp.inf))
-    tmax = jnp.where(jnp.abs(d) > 1e-9, jnp.maximum(t1, t2), jnp.where(inside, jnp.inf, -jnp.inf))
-    enter = jnp.maximum(jnp.max(tmin, axis=-1), 0.0)
-    leave = jnp.minimum(jnp.min(tmax, axis=-1), 1.0)
-    return enter < leave
-
-
-def perturb_realistic(
-    u: jax.Array, ranges: jax.Array, blocked: jax.Array, offsets: jax.Array, noise: "RealisticNoise | EpisodeNoise"
-) -> tuple[jax.Array, jax.Array]:
-    """Realistic ranges from uniforms ``u`` (6, N) at true ``ranges`` (N,) with line-of-sight
-    ``blocked`` (N,) and the episode's per-anchor ``offsets`` (N,) → (measured (N,) clipped
-    at 0, valid (N,): False where the range was dropped). ``noise``: a model (static numbers)
-    or an :class:`EpisodeNoise` (traced, per episode)."""
-    bias = noise.bias_scale * jnp.interp(
-        ranges, jnp.asarray(BIAS_TABLE_M[0], jnp.float32), jnp.asarray(BIAS_TABLE_M[1], jnp.float32)
-    )
-    sigma = noise.sigma + noise.sigma_short * jnp.exp(-ranges / noise.short_range)
-    excess = lambda mean, v: -mean * jnp.log1p(-v)  # noqa: E731 — Exponential(mean) from a uniform
-    out = ranges + bias + offsets + sigma * _gauss(u[0])
-    out = out + jnp.where(blocked & (u[1] < noise.shadow_prob), excess(noise.shadow_mean, u[2]), 0.0)
-    out = out + jnp.where(u[3] < noise.outlier_prob, excess(noise.outlier_mean, u[4]), 0.0)
-    return jnp.maximum(out, 0.0), u[5] >= noise.dropout_prob
-
-
-def true_ranges(p: jax.Array, anchors: jax.Array) -> jax.Array:
-    """‖p − a_i‖ for tag positions ``p`` (..., 2) → (..., N), metres."""
-    return jnp.linalg.norm(p[..., None, :] - anchors, axis=-1)
-
-
-def draws_per_range(noise: "RangeNoise | RealisticNoise | RandomizedNoise") -> int:
-    """Uniform draws each range needs: paper 1 (Gaussian), 3 with NLOS (Gaussian, hit, bias);
-    realistic :attr:`RealisticNoise.draws`."""
-    if isinstance(noise, (RealisticNoise, RandomizedNoise)):
-        return RealisticNoise.draws
-    return 3 if noise.nlos else 1
-
-
-def perturb(u: jax.Array, ranges: jax.Array, noise: "RangeNoise | PaperNoiseParams") -> jax.Array:
-    """Noisy ranges from uniforms ``u`` in [0, 1) of shape ``(draws_per_range(noise), *shape)``
-    (1: Gaussian only; 3: with the NLOS excess); ``noise``: a model or its traced numbers.
-
-    ``ranges`` (true, metres) broadcasts to ``shape``. The transforms are jax.random's own:
-    N(0, 1) = √2·erfinv(2u − 1), Bernoulli = u < p, Exponential = −log1p(−u).
-    """
-    want = draws_per_range(noise) if isinstance(noise, RangeNoise) else u.shape[0]
-    if u.shape[0] != want or want not in (1, 3):
-        raise ValueError(f"perturb needs {want if want in (1, 3) else '1 or 3'} uniforms per range, got {u.shape[0]}")
-    out = ranges + noise.sigma * _gauss(u[0])
-    if u.shape[0] == 3:
-        out = out + jnp.where(u[1] < noise.nlos_prob, -noise.nlos_bias * jnp.log1p(-u[2]), 0.0)
-    return jnp.maximum(out, 0.0)
-
-
-def measure(key: jax.Array, ranges: jax.Array, noise: RangeNoise, shape: tuple[int, ...] | None = None) -> jax.Array:
-    """Noisy ranges: ``ranges`` (true, metres) broadcast to ``shape`` plus noise, clipped at 0."""
-    shape = jnp.shape(ranges) if shape is None else tuple(shape)
-    dtype = jnp.result_type(ranges, jnp.float32)
-    return perturb(jax.random.uniform(key, (draws_per_range(noise),) + shape, dtype), ranges, noise)

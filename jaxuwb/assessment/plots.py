@@ -17,7 +17,7 @@ from matplotlib.colors import LogNorm  # noqa: E402
 from matplotlib.patches import Circle, Rectangle  # noqa: E402
 
 from jaxuwb import fileio  # noqa: E402
-from jaxuwb.anchors import FOOTPRINT  # noqa: E402
+from jaxuwb.geometry.anchors import FOOTPRINT  # noqa: E402
 
 #: tick labels in thousands ("150 k")
 _THOUSANDS = matplotlib.ticker.FuncFormatter(lambda v, _: f"{v / 1000:g} k" if v else "0")

@@ -1,6 +1,6 @@
 """Brax interface to the UWB environment: ``UWBEnv`` and its training wrapper.
 
-The dynamics, reward and observation are the pure functions of :mod:`jaxuwb.dynamics`
+The dynamics, reward and observation are the pure functions of :mod:`jaxuwb.sim.dynamics`
 (whose docstring tables every observation and action entry); this module only adapts
 them to ``brax.envs.base.Env`` so Brax SAC can train on them.
 """
@@ -12,15 +12,15 @@ from typing import Any, Callable, Optional
 import jax
 import jax.numpy as jnp
 
-from jaxuwb._quiet import import_brax
+from jaxuwb.learning._quiet import import_brax
 
 import_brax()
 
 from brax.envs.base import Env, State, Wrapper  # noqa: E402
 from brax.envs.wrappers.training import EpisodeWrapper, VmapWrapper  # noqa: E402
 
-from jaxuwb import dynamics  # noqa: E402
-from jaxuwb.dynamics import EnvConfig  # noqa: E402
+from jaxuwb.sim import dynamics  # noqa: E402
+from jaxuwb.sim.config import EnvConfig  # noqa: E402
 
 
 class UWBEnv(Env):
@@ -28,9 +28,9 @@ class UWBEnv(Env):
 
     ``reset(rng)`` takes a raw ``PRNGKey`` (uint32 ``(2,)``, as Brax passes them);
     ``step(state, action)`` takes an action of shape ``(2,)``. ``state.pipeline_state`` is a
-    :class:`jaxuwb.dynamics.EnvState`; ``state.metrics`` holds ``collision`` (0/1) and
+    :class:`jaxuwb.sim.dynamics.EnvState`; ``state.metrics`` holds ``collision`` (0/1) and
     ``tag_distance`` (m), ``nan_action`` (1 where the action had a NaN, which the robot
-    executes as 0, see :func:`jaxuwb.dynamics.clean_action`) and ``dropped_ranges`` (ranges
+    executes as 0, see :func:`jaxuwb.sim.actuation.clean_action`) and ``dropped_ranges`` (ranges
     lost this step, held at their last valid value). Episodes end early on collision when
     ``config.terminate_on_collision``; their length is set by the episode wrapper.
     """

@@ -22,7 +22,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxuwb._quiet import import_brax
+from jaxuwb.learning._quiet import import_brax
 
 import_brax()
 
@@ -36,16 +36,16 @@ from brax.training.acme import running_statistics  # noqa: E402
 from brax.training.agents.sac import networks as sac_networks  # noqa: E402
 from brax.training.agents.sac import train as sac  # noqa: E402
 
-from jaxuwb import _checks, fileio  # noqa: E402
-from jaxuwb.dynamics import EnvConfig  # noqa: E402
-from jaxuwb.env import UWBEnv, wrap_for_training  # noqa: E402
-from jaxuwb.policy import lecun_uniform  # noqa: E402
-from jaxuwb.ranging import RandomizedNoise  # noqa: E402
-from jaxuwb.scenarios import TrainingMotion  # noqa: E402
+from jaxuwb import _checks, configio, fileio  # noqa: E402
+from jaxuwb.control.policy import lecun_uniform  # noqa: E402
+from jaxuwb.learning.env import UWBEnv, wrap_for_training  # noqa: E402
+from jaxuwb.sensing.noise import RandomizedNoise  # noqa: E402
+from jaxuwb.sim.config import EnvConfig  # noqa: E402
+from jaxuwb.sim.scenarios import TrainingMotion  # noqa: E402
 
 
 def _lecun_uniform_init(net: networks.FeedForwardNetwork) -> Callable[[jax.Array], Any]:
-    """``net.init`` as ONE jitted random draw (:func:`jaxuwb.policy.lecun_uniform`): Brax's
+    """``net.init`` as ONE jitted random draw (:func:`jaxuwb.control.policy.lecun_uniform`): Brax's
     initialisation of its MLPs (LeCun-uniform kernels, zero biases) without flax's per-layer
     key plumbing.
 
@@ -119,6 +119,7 @@ def make_networks(
 ROBUST_MOTION = TrainingMotion(spawn=(0.6, 2.5), frequency=(0.008, 0.02))
 
 
+@configio.register()
 @dataclasses.dataclass(frozen=True)
 class TrainConfig:
     """Everything one training run needs. Build presets with :meth:`preset`.
@@ -186,7 +187,7 @@ class TrainConfig:
 
         ``robust``: the default preset's hyperparameters on an environment that randomises the
         ranging model per episode between the paper's and a harsher-than-realistic one
-        (:class:`~jaxuwb.ranging.RandomizedNoise`), with a TagBot spawned 0.6–2.5 m away moving
+        (:class:`~jaxuwb.sensing.ranging.RandomizedNoise`), with a TagBot spawned 0.6–2.5 m away moving
         up to 0.45 m/s (:data:`ROBUST_MOTION`). The robot's actuation stays ideal: trained with
         the realistic one (lag, limits, slip, latency) the same 400 k steps reached a return of
         69 instead of 241 and an MLE 15–25 % worse (seed 0, measured).

@@ -12,6 +12,7 @@ import jax
 import jax.numpy as jnp
 
 from jaxuwb import _checks
+from jaxuwb.geometry import anchors as _anchors
 
 #: Squared distance (m²) below which a point counts as *at* an anchor.
 AT_ANCHOR_M2 = 1e-20
@@ -81,4 +82,4 @@ def gdop(p, anchors) -> jax.Array:
     >>> float(ju.gdop([0.85, 0.0], ju.anchors.IS))  # doctest: +ELLIPSIS
     3.0...
     """
-    return _gdop(_checks.point_array(p), _checks.anchor_array(anchors))
+    return _gdop(_checks.point_array(p), _anchors.checked(anchors))

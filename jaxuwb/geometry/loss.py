@@ -18,12 +18,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxuwb import _checks
-from jaxuwb.gdop import _gdop
+from jaxuwb import _checks, configio
+from jaxuwb.geometry import anchors as _anchors
+from jaxuwb.geometry.gdop import _gdop
 
 
+@configio.register("LossParams")  # its name before the Foo / FooParams convention
 @dataclasses.dataclass(frozen=True)
-class LossParams:
+class LossWeights:
     """Weights of ℓ. ``alpha`` dimensionless, ``c1`` dimensionless, ``k1`` in 1/m."""
 
     alpha: float = 10.0
@@ -31,9 +33,24 @@ class LossParams:
     k1: float = -3.152
 
     def __post_init__(self):
-        object.__setattr__(self, "alpha", _checks.number("LossParams.alpha", self.alpha, minimum=0.0))
-        object.__setattr__(self, "c1", _checks.number("LossParams.c1", self.c1))
-        object.__setattr__(self, "k1", _checks.number("LossParams.k1", self.k1))
+        object.__setattr__(self, "alpha", _checks.number("LossWeights.alpha", self.alpha, minimum=0.0))
+        object.__setattr__(self, "c1", _checks.number("LossWeights.c1", self.c1))
+        object.__setattr__(self, "k1", _checks.number("LossWeights.k1", self.k1))
+
+    def params(self) -> "LossWeightsParams":
+        """The weights as float32 arrays, for traced code."""
+        f = np.float32
+        return LossWeightsParams(f(self.alpha), f(self.c1), f(self.k1))
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class LossWeightsParams:
+    """:class:`LossWeights` as traced arrays: ``alpha``, ``c1`` (dimensionless), ``k1`` (1/m)."""
+
+    alpha: jax.Array
+    c1: jax.Array
+    k1: jax.Array
 
 
 @dataclasses.dataclass(frozen=True)
@@ -80,8 +97,8 @@ def alpha_for_minimum(anchors, distance: float, c1: float = 0.51, k1: float = -3
     there is needed: closer than the GDOP-only minimum).
     """
     d = _checks.number("distance (m)", distance, minimum=0.0, maximum=_checks.MAX_COORDINATE, strict=True)
-    a = jnp.asarray(_checks.anchor_array(anchors), jnp.float64 if jax.config.jax_enable_x64 else jnp.float32)
-    params = LossParams(1.0, float(c1), float(k1))
+    a = jnp.asarray(_anchors.checked(anchors), jnp.float64 if jax.config.jax_enable_x64 else jnp.float32)
+    params = LossWeights(1.0, float(c1), float(k1))
     point = lambda x: jnp.stack([x, jnp.zeros_like(x)])[None]  # noqa: E731
     g = jax.grad(lambda x: _gdop(point(x), a)[0])(jnp.asarray(d, a.dtype))
     f = jax.grad(lambda x: short_range_error(jnp.linalg.norm(point(x) - a, axis=-1), params).sum())(
@@ -93,14 +110,14 @@ def alpha_for_minimum(anchors, distance: float, c1: float = 0.51, k1: float = -3
     return alpha
 
 
-def short_range_error(d: jax.Array, params: LossParams = LossParams()) -> jax.Array:
+def short_range_error(d: jax.Array, params: LossWeights = LossWeights()) -> jax.Array:
     """f_e(d) = c1·exp(k1·d): the extra UWB error model at range ``d`` (metres)."""
     return params.c1 * jnp.exp(params.k1 * d)
 
 
 def loss_value(p: jax.Array, anchors: jax.Array, params) -> jax.Array:
-    """ℓ at ``p`` (..., 2) for ``anchors`` (N, 2), metres; ``params``: a :class:`LossParams` or
-    anything with traced ``alpha``, ``c1``, ``k1`` (the environment's :class:`~jaxuwb.params.EnvParams`
+    """ℓ at ``p`` (..., 2) for ``anchors`` (N, 2), metres; ``params``: a :class:`LossWeights` or
+    anything with traced ``alpha``, ``c1``, ``k1`` (the environment's :class:`~jaxuwb.sim.params.EnvParams`
     ``.loss``). The one formula of ℓ every caller uses."""
     d = jnp.linalg.norm(p[..., None, :] - anchors, axis=-1)
     return _gdop(p, anchors) + params.alpha * short_range_error(d, params).sum(-1)
@@ -111,12 +128,12 @@ _loss = jax.jit(loss_value, static_argnames="params")
 
 def loss(p, anchors, alpha: float = 10.0, c1: float = 0.51, k1: float = -3.152) -> jax.Array:
     """ℓ at tag positions ``p`` of shape ``(..., 2)`` (metres) → ``(...)``; +inf at an anchor."""
-    params = LossParams(float(alpha), float(c1), float(k1))
-    return _loss(_checks.point_array(p), _checks.anchor_array(anchors), params)
+    params = LossWeights(float(alpha), float(c1), float(k1))
+    return _loss(_checks.point_array(p), _anchors.checked(anchors), params)
 
 
 @functools.lru_cache(maxsize=64)
-def _bounds_cached(anchor_bytes: bytes, n: int, params: LossParams, region: AdmissibleRegion) -> LossBounds:
+def _bounds_cached(anchor_bytes: bytes, n: int, params: LossWeights, region: AdmissibleRegion) -> LossBounds:
     anchors = np.frombuffer(anchor_bytes, np.float64).reshape(n, 2)
     pts = region.grid()
     with jax.ensure_compile_time_eval():  # constants of the layout, even when first asked for inside a trace
@@ -132,7 +149,7 @@ def _bounds_cached(anchor_bytes: bytes, n: int, params: LossParams, region: Admi
 
 
 def loss_bounds(
-    anchors, params: LossParams = LossParams(), region: AdmissibleRegion = AdmissibleRegion()
+    anchors, params: LossWeights = LossWeights(), region: AdmissibleRegion = AdmissibleRegion()
 ) -> LossBounds:
     """ℓ_min, ℓ_max and the grid argmin over ``region``; cached per (layout, params, region).
 
@@ -141,7 +158,7 @@ def loss_bounds(
     if not _checks.is_concrete(anchors):
         raise ValueError("loss_bounds needs concrete anchors; compute it outside jit and pass `bounds`")
     a = np.ascontiguousarray(anchors, np.float64)
-    _checks.anchor_array(a)
+    _anchors.checked(a)
     return _bounds_cached(a.tobytes(), a.shape[0], params, region)
 
 
@@ -149,7 +166,7 @@ def scaled_loss(
     p,
     anchors,
     bounds: LossBounds | None = None,
-    params: LossParams = LossParams(),
+    params: LossWeights = LossWeights(),
     region: AdmissibleRegion = AdmissibleRegion(),
 ) -> jax.Array:
     """ℓ_s(p) = (ℓ(p) − ℓ_min)/(ℓ_max − ℓ_min): 0 at the optimum, 1 at the worst admissible point.
@@ -159,5 +176,5 @@ def scaled_loss(
     """
     if bounds is None:
         bounds = loss_bounds(anchors, params, region)
-    value = _loss(_checks.point_array(p), _checks.anchor_array(anchors), params)
+    value = _loss(_checks.point_array(p), _anchors.checked(anchors), params)
     return (value - bounds.min) / (bounds.max - bounds.min)

@@ -21,8 +21,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxuwb import _checks
-from jaxuwb import anchors as _anchors
-from jaxuwb.gdop import SINGULAR_DET, normal_matrix
+from jaxuwb.geometry import anchors as _anchors
+from jaxuwb.geometry.gdop import SINGULAR_DET, normal_matrix
 
 #: Gauss–Newton steps after the linear initialisation.
 DEFAULT_ITERATIONS = 8
@@ -138,7 +138,7 @@ def nlls(
     Concrete invalid ranges (negative, NaN, inf) raise ``ValueError``; inside ``jit`` they
     give a finite estimate with ``converged=False``. Never returns NaN.
     """
-    a = _checks.anchor_array(anchors)
+    a = _anchors.checked(anchors)
     shape = np.shape(ranges)
     if len(shape) < 1 or shape[-1] != a.shape[0]:
         raise ValueError(f"ranges must have shape (..., {a.shape[0]}) for {a.shape[0]} anchors, got {shape}")

@@ -1,6 +1,6 @@
 """The environment's numbers as a pytree (gymnax ``EnvParams`` style).
 
-An :class:`~jaxuwb.dynamics.EnvConfig` mixes two kinds of setting:
+An :class:`~jaxuwb.sim.config.EnvConfig` mixes two kinds of setting:
 
 - *structure* — anchor layout (N and positions), history H, episode length, which ranging
   model (paper, with or without NLOS; realistic or randomised, sequential or not) and whether
@@ -22,34 +22,11 @@ from typing import Union
 import jax
 import jax.numpy as jnp
 
-from jaxuwb.ranging import EpisodeNoise, PaperNoiseParams, RandomizedParams
+from jaxuwb.geometry.loss import LossWeightsParams
+from jaxuwb.sensing.noise import RandomizedNoiseParams, RangeNoiseParams, RealisticNoiseParams
+from jaxuwb.sim.actuation import ActuationParams
 
-NoiseParams = Union[PaperNoiseParams, EpisodeNoise, RandomizedParams]
-
-
-@jax.tree_util.register_dataclass
-@dataclasses.dataclass(frozen=True)
-class LossArrays:
-    """ℓ's weights as traced arrays: ``alpha``, ``c1`` (dimensionless), ``k1`` (1/m)."""
-
-    alpha: jax.Array
-    c1: jax.Array
-    k1: jax.Array
-
-
-@jax.tree_util.register_dataclass
-@dataclasses.dataclass(frozen=True)
-class ActuationParams:
-    """:class:`~jaxuwb.dynamics.Actuation`'s numbers in the form one step uses: ``gain`` =
-    1 − e^(−t_s/lag) (1 without lag), ``dv_max`` / ``dw_max`` the largest change of v (m/s) and
-    ω (rad/s) in one step (inf without a limit), ``slip`` (dimensionless) and ``latency``
-    (0 or 1 steps, as a float)."""
-
-    gain: jax.Array
-    dv_max: jax.Array
-    dw_max: jax.Array
-    slip: jax.Array
-    latency: jax.Array
+NoiseParams = Union[RangeNoiseParams, RealisticNoiseParams, RandomizedNoiseParams]
 
 
 @jax.tree_util.register_dataclass
@@ -69,7 +46,7 @@ class EnvParams:
     k_c: jax.Array
     d_m: jax.Array
     reward_power: jax.Array
-    loss: LossArrays
+    loss: LossWeightsParams
     ell_min: jax.Array
     ell_max: jax.Array
     noise: NoiseParams
@@ -84,3 +61,15 @@ def stack(params: list[EnvParams], repeat: int = 1) -> EnvParams:
     if isinstance(repeat, bool) or not isinstance(repeat, int) or repeat < 1:
         raise ValueError(f"repeat must be an integer >= 1, got {repeat!r}")
     return jax.tree.map(lambda *xs: jnp.repeat(jnp.stack(xs), repeat, axis=0), *params)
+
+
+def resolve(config, params: EnvParams | None) -> EnvParams:
+    """The numbers a dynamics function runs on: ``params``, or ``config.params()`` when None
+    (``config`` then must be a full :class:`~jaxuwb.sim.config.EnvConfig`, not a skeleton)."""
+    if params is None:
+        return config.params()
+    if not isinstance(params, EnvParams):
+        raise ValueError(
+            f"params must be an EnvParams (config.params(), which holds ℓ's bounds too), got {type(params).__name__}"
+        )
+    return params

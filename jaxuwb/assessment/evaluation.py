@@ -19,19 +19,22 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxuwb import _checks, dynamics
-from jaxuwb import anchors as _layouts
-from jaxuwb.dynamics import EnvConfig
-from jaxuwb.nlls import nlls
-from jaxuwb.params import EnvParams
-from jaxuwb.ranging import noise_model
-from jaxuwb.scenarios import HELDOUT_SCENARIOS, SCENARIOS, TagMotion, scenario
+from jaxuwb import _checks
+from jaxuwb.estimation.nlls import nlls
+from jaxuwb.geometry import anchors as _layouts
+from jaxuwb.sensing.noise import noise_model
+from jaxuwb.sim import dynamics
+from jaxuwb.sim.actuation import actuation_model
+from jaxuwb.sim.config import EnvConfig
+from jaxuwb.sim.params import EnvParams
+from jaxuwb.sim.reward import in_collision
+from jaxuwb.sim.scenarios import HELDOUT_SCENARIOS, SCENARIOS, TagMotion, scenario
 
 #: Method names (design §1): static (SUL) or learned active (AUL), equilateral or isosceles;
-#: plus GEO-IS, the geometric active baseline of :mod:`jaxuwb.geometric` (not in the paper).
+#: plus GEO-IS, the geometric active baseline of :mod:`jaxuwb.control.geometric` (not in the paper).
 METHODS: tuple[str, ...] = ("SUL-EQ", "SUL-IS", "AUL-EQ", "AUL-IS", "GEO-IS", "AUL-IS-robust")
 #: The non-learned methods exist for every named layout (``SUL-RT``, ``GEO-SQ``, …), and — given a
-#: robot description (:mod:`jaxuwb.robot`) — as plain ``SUL`` and ``GEO`` on that robot.
+#: robot description (:mod:`jaxuwb.sim.robot`) — as plain ``SUL`` and ``GEO`` on that robot.
 GENERIC_METHODS: tuple[str, ...] = tuple(f"{k}-{n}" for k in ("SUL", "GEO") for n in _layouts.LAYOUTS)
 ROBOT_METHODS: tuple[str, ...] = ("SUL", "GEO")
 _BY_UPPER = {m.upper(): m for m in METHODS + GENERIC_METHODS}
@@ -67,7 +70,7 @@ def controller(method: Union[str, Path], noise="paper", actuation=None, robot=No
     path, evaluated under ranging model ``noise`` (``"paper"`` — design §8's evaluation, the
     default whatever a policy trained on — ``"realistic"``, ``"randomized"``, a model, or
     ``None``: the checkpoint's training model) and ``actuation`` (``"ideal"``, ``"realistic"``,
-    an :class:`~jaxuwb.dynamics.Actuation`, or ``None``: the method's own). Everything else —
+    an :class:`~jaxuwb.sim.actuation.Actuation`, or ``None``: the method's own). Everything else —
     anchors, limits, t_s, history — is the method's (a checkpoint's stored ``EnvConfig``).
 
     A checkpoint's controller runs in the checkpoint's own :class:`EnvConfig` (with
@@ -75,7 +78,7 @@ def controller(method: Union[str, Path], noise="paper", actuation=None, robot=No
     file's size and modification time, so a rewritten checkpoint is read again — and
     repeated evaluations of one method reuse one compiled rollout.
 
-    ``robot`` (a :class:`~jaxuwb.robot.Robot`): evaluate on that robot — ``"SUL"`` and ``"GEO"``
+    ``robot`` (a :class:`~jaxuwb.sim.robot.Robot`): evaluate on that robot — ``"SUL"`` and ``"GEO"``
     run on its anchors, footprint, limits and period, and a checkpoint must have been trained
     for it (``ValueError`` otherwise); ``noise=None`` then means the robot's own ranging model.
     """
@@ -84,7 +87,7 @@ def controller(method: Union[str, Path], noise="paper", actuation=None, robot=No
         actuation = robot.actuation if actuation is None else actuation
     overrides = {} if noise is None else dict(noise=noise_model(noise))
     if actuation is not None:
-        overrides["actuation"] = dynamics.actuation_model(actuation)
+        overrides["actuation"] = actuation_model(actuation)
     model = tuple(sorted(overrides.items()))
     if robot is not None and isinstance(method, str):
         on_robot = {k: k for k in ROBOT_METHODS} | {f"{k}-{robot.name}".upper(): k for k in ROBOT_METHODS}
@@ -119,13 +122,13 @@ def _controller(method: str, identity, overrides: tuple, robot) -> Controller:
         if kind == "SUL":
             return Controller(method, env, still, None)
         if kind == "GEO":
-            from jaxuwb import geometric
+            from jaxuwb.control import geometric
 
             return Controller(method, env, geometric.make_act(env, geometric.default_params(env)), None)
         source = method.lower()  # a shipped policy: aul-is, aul-eq, aul-is-robust
     else:
         source = method
-    from jaxuwb import policy as _policy
+    from jaxuwb.control import policy as _policy
 
     pol = _policy.load(source)
     env = pol.spec.env_config(**eval_env)
@@ -182,7 +185,7 @@ def _rollout(
             cat(s0.tag, tag),
             cat(s0.history[0], ranges),
             cat(s0.pose, pose),
-            cat(dynamics.in_collision(s0.tag, dynamics.numbers(s0, env, p)), col),
+            cat(in_collision(s0.tag, dynamics.numbers(s0, env, p)), col),
         )
 
     tag, ranges, pose, col = jax.vmap(one, in_axes=(0, 0, 0 if batched else None))(motions, keys, env_params)
@@ -226,8 +229,8 @@ def rollout_batch(
     ``keys`` raw noise keys (B, 2) → fields shaped (B, T+1, …).
 
     The environment's numbers are ``ctrl.env.params()`` unless ``env_params`` is given: one
-    :class:`~jaxuwb.params.EnvParams` for all, or a batch of them (leading axis B, see
-    :func:`jaxuwb.params.stack`) of the controller's structure — a sweep in one program. The
+    :class:`~jaxuwb.sim.params.EnvParams` for all, or a batch of them (leading axis B, see
+    :func:`jaxuwb.sim.params.stack`) of the controller's structure — a sweep in one program. The
     program is compiled once per structure (``ctrl.env.skeleton()``), so changing only numbers
     (σ, NLOS rates, limits, …) reuses it. The duration is counted in ``ctrl.env.t_s``."""
     batched = False

@@ -1,8 +1,8 @@
 """Monte-Carlo GDOP (design §6): the NLLS estimator's actual spread under range noise.
 
 For each tag location: draw ``n_samples`` noisy range vectors d_i = ‖p − a_i‖ + n_i,
-n_i ~ N(0, σ²), clipped at 0 (:func:`jaxuwb.ranging.measure`, which also offers NLOS bias);
-estimate each with :func:`jaxuwb.nlls.solve_components`;
+n_i ~ N(0, σ²), clipped at 0 (:func:`jaxuwb.sensing.ranging.measure`, which also offers NLOS bias);
+estimate each with :func:`jaxuwb.estimation.nlls.solve_components`;
 report GDOP_mc = sqrt(E‖p̂ − mean p̂‖²)/σ, the bias ‖mean p̂ − p‖ and the MLE E‖p̂ − p‖.
 
 One jitted program per (layout size, sample count, chunking, device count): the points are
@@ -23,8 +23,9 @@ import numpy as np
 from jax.sharding import Mesh, PartitionSpec
 
 from jaxuwb import _checks
-from jaxuwb.nlls import DEFAULT_DAMPING, DEFAULT_ITERATIONS, solve_components
-from jaxuwb.ranging import RangeNoise, measure
+from jaxuwb.estimation.nlls import DEFAULT_DAMPING, DEFAULT_ITERATIONS, solve_components
+from jaxuwb.sensing.noise import RangeNoise
+from jaxuwb.sensing.ranging import measure
 
 #: Solves per chunk. Small chunks keep every intermediate in L1/L2 cache; measured on a
 #: 2-core x86 CPU, 4096 solves per chunk ran ~2× faster than 256k (benchmarks/gdop_mc.py).
@@ -105,7 +106,7 @@ def monte_carlo_gdop(
       key: a JAX PRNG key (``jax.random.key`` or ``PRNGKey``).
       sigma: range-noise standard deviation, metres (> 0).
       n_samples: noisy range vectors per point (≥ 2).
-      nlos_prob, nlos_bias: optional NLOS bias model of :class:`jaxuwb.ranging.RangeNoise`
+      nlos_prob, nlos_bias: optional NLOS bias model of :class:`jaxuwb.sensing.ranging.RangeNoise`
         (off by default). GDOP_mc is still normalised by ``sigma``.
       iterations, damping: passed to the NLLS solver.
 

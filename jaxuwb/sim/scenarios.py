@@ -30,7 +30,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxuwb import _checks
+from jaxuwb import _checks, configio
 
 #: Waypoints per motion (fixed, so every motion has the same shapes and batches).
 N_WAYPOINTS = 5
@@ -202,6 +202,7 @@ def scenario(name: str, distance: float, duration: float = 30.0) -> TagMotion:
     return _motion((d, 0.0), waypoints=corners, times=np.linspace(0.0, duration, 5), duration=duration)
 
 
+@configio.register()
 @dataclasses.dataclass(frozen=True)
 class TrainingMotion:
     """The randomised training TagBot (design §7): spawn at a uniform distance in
@@ -244,6 +245,7 @@ class TrainingMotion:
         )
 
 
+@configio.register()
 @dataclasses.dataclass(frozen=True)
 class Scenario:
     """A fixed evaluation motion by name and spawn distance (metres)."""

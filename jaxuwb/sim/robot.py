@@ -13,14 +13,14 @@
     [noise_params]                   # optional: fields of the noise model (RangeNoise / RealisticNoise)
     sigma = 0.05
 
-    [actuation_params]               # optional: fields of jaxuwb.dynamics.Actuation
+    [actuation_params]               # optional: fields of jaxuwb.sim.actuation.Actuation
     latency = 1
 
 Every key but ``name`` is optional (the paper's robot by default) and every value is checked:
 an unknown key, a wrong type, a collinear or too small layout, a non-positive limit all raise
 ``ValueError`` naming the file and the key. ``python -m experiments.train --robot FILE``,
 ``python -m experiments.campaign --robot FILE`` and ``evaluation.controller(..., robot=...)``
-take it; a checkpoint stores the resulting :class:`~jaxuwb.dynamics.EnvConfig` (anchors,
+take it; a checkpoint stores the resulting :class:`~jaxuwb.sim.config.EnvConfig` (anchors,
 footprint, limits, noise) and the robot's name. ``robots/`` in the repository holds examples.
 """
 
@@ -31,9 +31,11 @@ import tomllib
 from pathlib import Path
 from typing import Any, Union
 
-from jaxuwb import anchors as _anchors
-from jaxuwb.dynamics import ACTUATIONS, Actuation, EnvConfig
-from jaxuwb.ranging import NOISE_MODELS, RandomizedNoise, RangeNoise, RealisticNoise
+from jaxuwb import configio
+from jaxuwb.geometry import anchors as _anchors
+from jaxuwb.sensing.noise import NOISE_MODELS, RandomizedNoise, RangeNoise, RealisticNoise
+from jaxuwb.sim.actuation import ACTUATIONS, Actuation
+from jaxuwb.sim.config import EnvConfig
 
 KEYS = (
     "name",
@@ -51,6 +53,7 @@ KEYS = (
 _NUMBERS = ("d_m", "v_max", "omega_max", "t_s")
 
 
+@configio.register()
 @dataclasses.dataclass(frozen=True)
 class Robot:
     """An AnchorBot: ``name``, and the :class:`EnvConfig` fields a robot file sets (metres,

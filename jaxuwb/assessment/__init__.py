@@ -1,0 +1,1 @@
+"""Assessment: rollouts, metrics, tuning rules and plots."""

@@ -1,0 +1,170 @@
+"""Simulated UWB range measurements from explicit uniforms (design §5, §11).
+
+The models and their numbers are in :mod:`jaxuwb.sensing.noise`. Every draw here takes its
+uniforms (or a key) from the caller, so the simulator controls its random stream; an env step
+calls :func:`measure_step` once for all of a step's ranges, and a reset calls
+:func:`episode` once for the episode's own numbers.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxuwb.geometry.anchors import FOOTPRINT
+from jaxuwb.sensing.noise import (
+    BIAS_TABLE_M,
+    REALISTIC_FIELDS,
+    RandomizedNoise,
+    RangeNoise,
+    RangeNoiseParams,
+    RealisticNoise,
+    RealisticNoiseParams,
+)
+
+#: How far inside the footprint's outline the body that shadows a range begins (m).
+SHADOW_MARGIN = 0.03
+
+
+def gauss(u: jax.Array) -> jax.Array:
+    """N(0, 1) from uniforms in [0, 1) by jax.random.normal's own transform."""
+    lo = np.nextafter(np.array(-1.0, u.dtype), np.array(0.0, u.dtype))
+    return np.array(np.sqrt(2.0), u.dtype) * jax.lax.erf_inv(jnp.maximum(lo, u * (1.0 - lo) + lo))
+
+
+def line_of_sight_blocked(
+    p: jax.Array, anchors: jax.Array, footprint: tuple[float, float] = FOOTPRINT, margin: float = SHADOW_MARGIN
+) -> jax.Array:
+    """True where the segment anchor i → tag ``p`` (B, metres; ``p`` (..., N, 2) or (..., 2))
+    passes through the AnchorBot's body: its footprint shrunk by ``margin`` on every side, so
+    a line that only grazes the outline (an anchor mounted on the edge looking past a corner)
+    is not blocked. Slab test on the axis-aligned box."""
+    lo = -np.asarray(footprint, np.float32) / 2 + margin
+    hi = -lo
+    d = p - anchors  # (..., N, 2)
+    safe = jnp.where(jnp.abs(d) > 1e-9, d, 1e-9)
+    t1, t2 = (lo - anchors) / safe, (hi - anchors) / safe
+    inside = (anchors >= lo) & (anchors <= hi)
+    tmin = jnp.where(jnp.abs(d) > 1e-9, jnp.minimum(t1, t2), jnp.where(inside, -jnp.inf, jnp.inf))
+    tmax = jnp.where(jnp.abs(d) > 1e-9, jnp.maximum(t1, t2), jnp.where(inside, jnp.inf, -jnp.inf))
+    enter = jnp.maximum(jnp.max(tmin, axis=-1), 0.0)
+    leave = jnp.minimum(jnp.min(tmax, axis=-1), 1.0)
+    return enter < leave
+
+
+def perturb_realistic(
+    u: jax.Array,
+    ranges: jax.Array,
+    blocked: jax.Array,
+    offsets: jax.Array,
+    noise: "RealisticNoise | RealisticNoiseParams",
+) -> tuple[jax.Array, jax.Array]:
+    """Realistic ranges from uniforms ``u`` (6, N) at true ``ranges`` (N,) with line-of-sight
+    ``blocked`` (N,) and the episode's per-anchor ``offsets`` (N,) → (measured (N,) clipped
+    at 0, valid (N,): False where the range was dropped). ``noise``: a model (static numbers)
+    or an :class:`RealisticNoiseParams` (traced, per episode)."""
+    bias = noise.bias_scale * jnp.interp(
+        ranges, jnp.asarray(BIAS_TABLE_M[0], jnp.float32), jnp.asarray(BIAS_TABLE_M[1], jnp.float32)
+    )
+    sigma = noise.sigma + noise.sigma_short * jnp.exp(-ranges / noise.short_range)
+    excess = lambda mean, v: -mean * jnp.log1p(-v)  # noqa: E731 — Exponential(mean) from a uniform
+    out = ranges + bias + offsets + sigma * gauss(u[0])
+    out = out + jnp.where(blocked & (u[1] < noise.shadow_prob), excess(noise.shadow_mean, u[2]), 0.0)
+    out = out + jnp.where(u[3] < noise.outlier_prob, excess(noise.outlier_mean, u[4]), 0.0)
+    return jnp.maximum(out, 0.0), u[5] >= noise.dropout_prob
+
+
+def true_ranges(p: jax.Array, anchors: jax.Array) -> jax.Array:
+    """‖p − a_i‖ for tag positions ``p`` (..., 2) → (..., N), metres."""
+    return jnp.linalg.norm(p[..., None, :] - anchors, axis=-1)
+
+
+def draws_per_range(noise: "RangeNoise | RealisticNoise | RandomizedNoise") -> int:
+    """Uniform draws each range needs: paper 1 (Gaussian), 3 with NLOS (Gaussian, hit, bias);
+    realistic :attr:`RealisticNoise.draws`."""
+    if isinstance(noise, (RealisticNoise, RandomizedNoise)):
+        return RealisticNoise.draws
+    return 3 if noise.nlos else 1
+
+
+def perturb(u: jax.Array, ranges: jax.Array, noise: "RangeNoise | RangeNoiseParams") -> jax.Array:
+    """Noisy ranges from uniforms ``u`` in [0, 1) of shape ``(draws_per_range(noise), *shape)``
+    (1: Gaussian only; 3: with the NLOS excess); ``noise``: a model or its traced numbers.
+
+    ``ranges`` (true, metres) broadcasts to ``shape``. The transforms are jax.random's own:
+    N(0, 1) = √2·erfinv(2u − 1), Bernoulli = u < p, Exponential = −log1p(−u).
+    """
+    want = draws_per_range(noise) if isinstance(noise, RangeNoise) else u.shape[0]
+    if u.shape[0] != want or want not in (1, 3):
+        raise ValueError(f"perturb needs {want if want in (1, 3) else '1 or 3'} uniforms per range, got {u.shape[0]}")
+    out = ranges + noise.sigma * gauss(u[0])
+    if u.shape[0] == 3:
+        out = out + jnp.where(u[1] < noise.nlos_prob, -noise.nlos_bias * jnp.log1p(-u[2]), 0.0)
+    return jnp.maximum(out, 0.0)
+
+
+def measure(key: jax.Array, ranges: jax.Array, noise: RangeNoise, shape: tuple[int, ...] | None = None) -> jax.Array:
+    """Noisy ranges: ``ranges`` (true, metres) broadcast to ``shape`` plus noise, clipped at 0."""
+    shape = jnp.shape(ranges) if shape is None else tuple(shape)
+    dtype = jnp.result_type(ranges, jnp.float32)
+    return perturb(jax.random.uniform(key, (draws_per_range(noise),) + shape, dtype), ranges, noise)
+
+
+def realistic(noise) -> bool:
+    """Structure: whether ``noise`` is a realistic or randomised model (vs the paper's)."""
+    return isinstance(noise, (RealisticNoise, RandomizedNoise))
+
+
+def step_uniforms(noise, n_anchors: int) -> int:
+    """Uniforms one step's ranges to ``n_anchors`` anchors need under model ``noise``."""
+    return draws_per_range(noise) * n_anchors
+
+
+def episode_uniforms(noise, n_anchors: int) -> int:
+    """Uniforms a reset draws for the episode's own ranging numbers: the randomised model's
+    parameters and the per-anchor offsets (none under the paper's model)."""
+    if isinstance(noise, RandomizedNoise):
+        return RandomizedNoise.n_params + n_anchors
+    return n_anchors if isinstance(noise, RealisticNoise) else 0
+
+
+def episode(u: jax.Array, noise, params, n_anchors: int) -> tuple[jax.Array, jax.Array]:
+    """An episode's own ranging numbers from :func:`episode_uniforms` uniforms ``u``:
+    ``(offsets (N,) m, episode_noise (K,))`` — the per-anchor constant offsets and, under
+    :class:`RandomizedNoise`, the episode's parameter vector (K = 0 otherwise). ``noise``: the
+    model (its structure), ``params``: its numbers."""
+    episode_noise = jnp.zeros(0, jnp.float32)
+    k = episode_uniforms(noise, n_anchors)
+    if isinstance(noise, RandomizedNoise):
+        episode_noise = RandomizedNoise.episode(u[: noise.n_params], params)
+        offsets = episode_noise[REALISTIC_FIELDS.index("offset_sigma")] * gauss(u[noise.n_params : k])
+    elif isinstance(noise, RealisticNoise):
+        offsets = params.offset_sigma * gauss(u[:k])
+    else:
+        offsets = jnp.zeros(n_anchors, jnp.float32)
+    return offsets, episode_noise
+
+
+def measure_step(
+    u: jax.Array,
+    tags: jax.Array,
+    anchors: jax.Array,
+    offsets: jax.Array,
+    episode_noise: jax.Array,
+    noise,
+    params,
+    footprint: tuple[float, float] = FOOTPRINT,
+) -> tuple[jax.Array, jax.Array]:
+    """One step's measured ranges (N,) and valid flags (N,) from its :func:`step_uniforms`
+    uniforms ``u``. ``tags``: the tag in the body frame (2,), or (N, 2): where it was when each
+    anchor ranged; ``anchors`` (N, 2) m; ``offsets``, ``episode_noise``: from :func:`episode`;
+    ``noise``: the model (structure), ``params``: its numbers; ``footprint``: the body that
+    shadows ranges (length, width m)."""
+    n = anchors.shape[0]
+    true = jnp.linalg.norm(tags - anchors, axis=-1)
+    if realistic(noise):
+        blocked = line_of_sight_blocked(jnp.broadcast_to(tags, (n, 2)), anchors, footprint)
+        model = RealisticNoiseParams.from_vector(episode_noise) if isinstance(noise, RandomizedNoise) else params
+        return perturb_realistic(u.reshape(-1, n), true, blocked, offsets, model)
+    return perturb(u.reshape(-1, n), true, params), jnp.ones(n, bool)

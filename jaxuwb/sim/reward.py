@@ -1,0 +1,38 @@
+"""The reward (design §7) and the collision test, for the tag's position in the body frame."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from jaxuwb.geometry.loss import loss_value
+from jaxuwb.sim.actuation import clean_action
+from jaxuwb.sim.params import EnvParams, resolve
+
+
+def safe_norm(x: jax.Array) -> jax.Array:
+    """‖x‖ over the last axis with a finite gradient (0) at x = 0, where ``jnp.linalg.norm``'s is NaN."""
+    sq = jnp.sum(x * x, axis=-1)
+    pos = sq > 0
+    return jnp.where(pos, jnp.sqrt(jnp.where(pos, sq, 1.0)), 0.0)
+
+
+def in_collision(tag: jax.Array, params) -> jax.Array:
+    """True where the tag (in B, metres) is inside the collision distance ``params.d_m``."""
+    return jnp.linalg.norm(tag, axis=-1) < params.d_m
+
+
+def reward(tag: jax.Array, action: jax.Array, config, params: EnvParams | None = None) -> tuple[jax.Array, jax.Array]:
+    """design §7 reward and the collision flag for tag position ``tag`` in B and ``action``."""
+    p = resolve(config, params)
+    norm_a = safe_norm(clean_action(action))
+    r_u = norm_a / (1.0 + norm_a)
+    ell = loss_value(tag, jnp.asarray(config.anchor_array, jnp.float32), p.loss)
+    ell_s = (ell - p.ell_min) / (p.ell_max - p.ell_min)
+    # ℓ_s can dip just below 0 between grid points: clamp before the power (p = 1: ℓ_s as it is)
+    ell_s = jnp.where(p.reward_power == 1.0, ell_s, jnp.maximum(ell_s, 0.0) ** p.reward_power)
+    r_l = jnp.maximum(0.0, 1.0 - ell_s)
+    in_front = (tag[0] > 0) & (jnp.abs(jnp.arctan2(tag[1], tag[0])) < jnp.pi / 4)
+    collision = in_collision(tag, p)
+    r = jnp.where(collision, -p.k_c, jnp.where(in_front, r_l, 0.0) - p.k_u * r_u)
+    return r, collision
