@@ -4,7 +4,7 @@
 
 1. The simulated error profile in front of the layout (Monte-Carlo NLLS, σ = 5 cm): the
    closer the tag, the lower the error, down to the collision disk.
-2. The hold distance, by the rule GEO-IS is tuned with (:func:`jaxuwb.control.geometric.tune_target`):
+2. The hold distance, by the rule GEO-IS is tuned with (:func:`jaxuwb.assessment.tuning.tune_target`):
    the closest target that a controller holding the tag there keeps ≥ 5 cm clear of the
    collision disk over episodes of the *training* TagBot (never the evaluation scenarios).
 3. α that puts ℓ's minimum at that distance (:func:`jaxuwb.geometry.loss.alpha_for_minimum`), and how
@@ -25,6 +25,7 @@ import numpy as np
 import jaxuwb as ju
 from experiments import _cli
 from jaxuwb import fileio
+from jaxuwb.assessment import tuning
 from jaxuwb.control import geometric
 from jaxuwb.geometry.loss import alpha_for_minimum
 from jaxuwb.sim.config import ALIGNED_HOLD_DISTANCE, EnvConfig
@@ -76,7 +77,7 @@ def measure(args) -> str:
     ]
 
     env = EnvConfig()
-    chosen, trials = geometric.tune_target(env, n_episodes=args.episodes)
+    chosen, trials = tuning.tune_target(env, n_episodes=args.episodes)
     lines += [
         f"## 2. Hold distance: closest target kept ≥ 5 cm clear of d_m = {env.d_m} m ({args.episodes} training "
         "episodes)",

@@ -58,10 +58,10 @@ def test_noise_free_recovers_position(r, th):
 
 
 def test_initialisation_matches_numpy():
-    from jaxuwb.estimation.nlls import linear_init_weights
+    from jaxuwb.estimation.trilateration import linear_init_weights
 
     _, d = noisy_problem(ju.anchors.SQ, 50, seed=3)
-    w, c = linear_init_weights(jnp.asarray(ju.anchors.SQ))
+    w, c = linear_init_weights(jnp.asarray(ju.anchors.SQ), jnp)
     np.testing.assert_allclose(np.asarray(c) + (d**2) @ np.asarray(w).T, linear_init_numpy(d, ju.anchors.SQ), atol=1e-4)
 
 

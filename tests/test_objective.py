@@ -9,7 +9,7 @@ import pytest
 
 import jaxuwb as ju
 from jaxuwb import _checks
-from jaxuwb.assessment import evaluation
+from jaxuwb.assessment import evaluation, tuning
 from jaxuwb.control import geometric, policy
 from jaxuwb.geometry.loss import alpha_for_minimum
 from jaxuwb.learning.training import TrainConfig
@@ -231,7 +231,7 @@ def test_cell_stats():
 def test_geo_tuning_rule_reproduces_the_tuned_target():
     """The tuning rule (closest target held ≥ 5 cm clear over training episodes) gives the
     shipped GEO target; the candidate just closer breaks the margin."""
-    x, trials = geometric.tune_target(
+    x, trials = tuning.tune_target(
         C.EnvConfig(), targets=(geometric.TUNED_TARGET_X - 0.05, geometric.TUNED_TARGET_X), n_episodes=256
     )
     assert x == pytest.approx(geometric.TUNED_TARGET_X)

@@ -13,31 +13,28 @@ from __future__ import annotations
 import dataclasses
 import functools
 from pathlib import Path
-from typing import Any, Callable, NamedTuple, Union
+from typing import NamedTuple, Union
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from jaxuwb import _checks
-from jaxuwb.estimation.nlls import nlls
-from jaxuwb.geometry import anchors as _layouts
-from jaxuwb.sensing.noise import noise_model
+from jaxuwb.control.methods import Act, Controller, controller
+from jaxuwb.estimation import estimators
 from jaxuwb.sim import dynamics
-from jaxuwb.sim.actuation import actuation_model
+from jaxuwb.sim.actuation import command
 from jaxuwb.sim.config import EnvConfig
 from jaxuwb.sim.params import EnvParams
 from jaxuwb.sim.reward import in_collision
 from jaxuwb.sim.scenarios import HELDOUT_SCENARIOS, SCENARIOS, TagMotion, scenario
 
-#: Method names (design §1): static (SUL) or learned active (AUL), equilateral or isosceles;
-#: plus GEO-IS, the geometric active baseline of :mod:`jaxuwb.control.geometric` (not in the paper).
+#: The methods of the evaluation table (design §1): static (SUL) and learned active (AUL),
+#: equilateral or isosceles, plus GEO-IS, the geometric active baseline (not in the paper).
+#: Every registered method (:data:`jaxuwb.control.methods.METHODS`) evaluates the same way.
 METHODS: tuple[str, ...] = ("SUL-EQ", "SUL-IS", "AUL-EQ", "AUL-IS", "GEO-IS", "AUL-IS-robust")
-#: The non-learned methods exist for every named layout (``SUL-RT``, ``GEO-SQ``, …), and — given a
-#: robot description (:mod:`jaxuwb.sim.robot`) — as plain ``SUL`` and ``GEO`` on that robot.
-GENERIC_METHODS: tuple[str, ...] = tuple(f"{k}-{n}" for k in ("SUL", "GEO") for n in _layouts.LAYOUTS)
+#: The methods that run on a robot description (:mod:`jaxuwb.sim.robot`).
 ROBOT_METHODS: tuple[str, ...] = ("SUL", "GEO")
-_BY_UPPER = {m.upper(): m for m in METHODS + GENERIC_METHODS}
 DISTANCES_M: tuple[float, ...] = (0.70, 0.85, 1.00, 1.50, 2.00)
 #: Length of every evaluation episode (design §8), seconds.
 DURATION_S = 30.0
@@ -46,116 +43,25 @@ CHUNK = 2048
 #: … and at most this many in all (their per-step errors are kept: ≈ 120 MB at 30 s).
 MAX_REALIZATIONS = 100_000
 
-#: act(params, actor_obs (3H,)) → action (2,)
-Act = Callable[[Any, jax.Array], jax.Array]
-
-
-class Controller(NamedTuple):
-    """How a method drives the AnchorBot: its env (anchors, limits), ``act`` and ``act``'s params."""
-
-    name: str
-    env: EnvConfig
-    act: Act
-    params: Any
-
-
-def still(params, obs):
-    """The static methods' act: zero command, whatever the observation."""
-    del params
-    return jnp.zeros(obs.shape[:-1] + (2,), obs.dtype)
-
-
-def controller(method: Union[str, Path], noise="paper", actuation=None, robot=None) -> Controller:
-    """The controller for a method name of :data:`METHODS` (any case) or a policy checkpoint
-    path, evaluated under ranging model ``noise`` (``"paper"`` — design §8's evaluation, the
-    default whatever a policy trained on — ``"realistic"``, ``"randomized"``, a model, or
-    ``None``: the checkpoint's training model) and ``actuation`` (``"ideal"``, ``"realistic"``,
-    an :class:`~jaxuwb.sim.actuation.Actuation`, or ``None``: the method's own). Everything else —
-    anchors, limits, t_s, history — is the method's (a checkpoint's stored ``EnvConfig``).
-
-    A checkpoint's controller runs in the checkpoint's own :class:`EnvConfig` (with
-    collisions not ending the episode). Cached — by name, or by path together with the
-    file's size and modification time, so a rewritten checkpoint is read again — and
-    repeated evaluations of one method reuse one compiled rollout.
-
-    ``robot`` (a :class:`~jaxuwb.sim.robot.Robot`): evaluate on that robot — ``"SUL"`` and ``"GEO"``
-    run on its anchors, footprint, limits and period, and a checkpoint must have been trained
-    for it (``ValueError`` otherwise); ``noise=None`` then means the robot's own ranging model.
-    """
-    if robot is not None:
-        noise = robot.noise if noise is None else noise
-        actuation = robot.actuation if actuation is None else actuation
-    overrides = {} if noise is None else dict(noise=noise_model(noise))
-    if actuation is not None:
-        overrides["actuation"] = actuation_model(actuation)
-    model = tuple(sorted(overrides.items()))
-    if robot is not None and isinstance(method, str):
-        on_robot = {k: k for k in ROBOT_METHODS} | {f"{k}-{robot.name}".upper(): k for k in ROBOT_METHODS}
-        if method.upper() in on_robot:  # "SUL", or the name it reports: "SUL-<robot name>"
-            return _controller(on_robot[method.upper()], None, model, robot)
-    if isinstance(method, str) and method.upper() in _BY_UPPER:
-        if robot is not None:
-            raise ValueError(
-                f"{method}: with a robot description the methods are {', '.join(ROBOT_METHODS)} "
-                "or checkpoints trained for that robot"
-            )
-        return _controller(_BY_UPPER[method.upper()], None, model, None)
-    if isinstance(method, Path) or (isinstance(method, str) and method.endswith(".npz")):
-        path = Path(method)
-        st = path.stat() if path.is_file() else None
-        return _controller(str(method), None if st is None else (st.st_size, st.st_mtime_ns, st.st_ino), model, robot)
-    valid = f"{', '.join(ROBOT_METHODS)} (on the robot)" if robot is not None else ", ".join(METHODS + GENERIC_METHODS)
-    raise ValueError(f"unknown method {method!r}; valid: {valid} or a checkpoint path (.npz)")
-
-
-@functools.lru_cache(maxsize=64)
-def _controller(method: str, identity, overrides: tuple, robot) -> Controller:
-    del identity  # part of the cache key only
-    eval_env = dict(terminate_on_collision=False) | dict(overrides)
-    if method in ROBOT_METHODS + METHODS + GENERIC_METHODS:
-        kind = method.split("-")[0]
-        if robot is not None:
-            env = robot.env_config(EnvConfig(**eval_env))
-            method = f"{kind}-{robot.name}"
-        else:
-            env = EnvConfig(anchors=method.split("-")[1], **eval_env)
-        if kind == "SUL":
-            return Controller(method, env, still, None)
-        if kind == "GEO":
-            from jaxuwb.control import geometric
-
-            return Controller(method, env, geometric.make_act(env, geometric.default_params(env)), None)
-        source = method.lower()  # a shipped policy: aul-is, aul-eq, aul-is-robust
-    else:
-        source = method
-    from jaxuwb.control import policy as _policy
-
-    pol = _policy.load(source)
-    env = pol.spec.env_config(**eval_env)
-    if robot is not None and not robot.matches(env):
-        raise ValueError(
-            f"{method} was trained for another robot than {robot.name!r} (anchors, footprint, d_m, "
-            "limits or t_s differ)"
-        )
-    return Controller(str(method), env, pol.apply, pol.params)
-
 
 class Rollout(NamedTuple):
     """Per realization and time step (R, T+1, …): true tag and estimate in B (m), AnchorBot pose in W,
-    collision flag, NLLS converged flag."""
+    collision flag, the estimator's converged flag, and the commanded (v m/s, ω rad/s) of the step
+    that ended at each reading (zeros at t = 0): the robot's odometry."""
 
     tag: jax.Array
     estimate: jax.Array
     pose: jax.Array
     collision: jax.Array
     converged: jax.Array
+    command: jax.Array
 
     @property
     def error(self) -> jax.Array:
         return jnp.linalg.norm(self.estimate - self.tag, axis=-1)
 
 
-@functools.partial(jax.jit, static_argnames=("env", "act", "steps", "batched"))
+@functools.partial(jax.jit, static_argnames=("env", "act", "steps", "batched", "estimator"))
 def _rollout(
     params,
     env_params: EnvParams,
@@ -166,6 +72,7 @@ def _rollout(
     act: Act,
     steps: int,
     batched: bool,
+    estimator: str,
 ) -> Rollout:
     """Realizations batched over a leading axis of ``motions`` and ``keys`` (and of
     ``env_params`` where ``batched``). ``env`` is a skeleton: one program per structure."""
@@ -173,24 +80,28 @@ def _rollout(
 
     def one(motion, key, p):
         s0 = dynamics.reset_with_motion(key, motion, env, p)
+        p0 = dynamics.numbers(s0, env, p)
 
         def body(s, _):
             a = act(params, s.history.reshape(-1))
+            cmd = command(a, dynamics.numbers(s, env, p))
             s, _, col = dynamics.step(s, a, env, p)
-            return s, (s.tag, s.history[0], s.pose, col)
+            return s, (s.tag, s.history[0], s.pose, col, cmd)
 
-        _, (tag, ranges, pose, col) = jax.lax.scan(body, s0, None, length=steps)
+        _, (tag, ranges, pose, col, cmd) = jax.lax.scan(body, s0, None, length=steps)
         cat = lambda first, rest: jnp.concatenate([first[None], rest])  # noqa: E731
         return (
             cat(s0.tag, tag),
             cat(s0.history[0], ranges),
             cat(s0.pose, pose),
-            cat(in_collision(s0.tag, dynamics.numbers(s0, env, p)), col),
+            cat(in_collision(s0.tag, p0), col),
+            cat(jnp.zeros(2, jnp.float32), cmd),
+            p0.t_s,
         )
 
-    tag, ranges, pose, col = jax.vmap(one, in_axes=(0, 0, 0 if batched else None))(motions, keys, env_params)
-    est = nlls(ranges, anchors)
-    return Rollout(tag, est.position, pose, col, est.converged)
+    tag, ranges, pose, col, cmd, t_s = jax.vmap(one, in_axes=(0, 0, 0 if batched else None))(motions, keys, env_params)
+    est = estimators.get(estimator)[1](ranges, anchors, estimators.Odometry(cmd, t_s))
+    return Rollout(tag, est.position, pose, col, est.converged, cmd)
 
 
 def steps_for(duration: float, t_s: float) -> int:
@@ -203,7 +114,12 @@ def steps_for(duration: float, t_s: float) -> int:
 
 
 def rollout_cells(
-    ctrl: Controller, motions: list[TagMotion], n_realizations: int, seed: int = 0, duration: float = DURATION_S
+    ctrl: Controller,
+    motions: list[TagMotion],
+    n_realizations: int,
+    seed: int = 0,
+    duration: float = DURATION_S,
+    estimator: str = "nlls",
 ) -> Rollout:
     """``n_realizations`` of each motion in one program → fields shaped (len(motions), R, T+1, …),
     T = ``duration`` / the controller's t_s.
@@ -214,7 +130,7 @@ def rollout_cells(
     m = len(motions)
     keys = jax.random.split(jax.random.PRNGKey(seed), n_realizations)
     stacked = jax.tree.map(lambda *xs: jnp.repeat(jnp.stack(xs), n_realizations, axis=0), *motions)
-    r = rollout_batch(ctrl, stacked, jnp.tile(keys, (m, 1)), duration)
+    r = rollout_batch(ctrl, stacked, jnp.tile(keys, (m, 1)), duration, estimator=estimator)
     return Rollout(*(x.reshape((m, n_realizations) + x.shape[1:]) for x in r))
 
 
@@ -224,6 +140,7 @@ def rollout_batch(
     keys: jax.Array,
     duration: float = DURATION_S,
     env_params: EnvParams | None = None,
+    estimator: str = "nlls",
 ) -> Rollout:
     """One realization per (motion, key) pair: ``motions`` batched on a leading axis (B, …),
     ``keys`` raw noise keys (B, 2) → fields shaped (B, T+1, …).
@@ -262,14 +179,20 @@ def rollout_batch(
         act=ctrl.act,
         steps=steps_for(duration, ctrl.env.t_s),
         batched=batched,
+        estimator=estimators.get(estimator)[0],
     )
 
 
 def rollout(
-    ctrl: Controller, motion: TagMotion, n_realizations: int, seed: int = 0, duration: float = DURATION_S
+    ctrl: Controller,
+    motion: TagMotion,
+    n_realizations: int,
+    seed: int = 0,
+    duration: float = DURATION_S,
+    estimator: str = "nlls",
 ) -> Rollout:
     """Run ``n_realizations`` noisy realizations of one motion under ``ctrl`` for ``duration`` s."""
-    return Rollout(*(x[0] for x in rollout_cells(ctrl, [motion], n_realizations, seed, duration)))
+    return Rollout(*(x[0] for x in rollout_cells(ctrl, [motion], n_realizations, seed, duration, estimator)))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -315,6 +238,7 @@ class EvalResult(CellStats):
     scenario: str = ""
     distance: float = 0.0
     n_realizations: int = 0
+    estimator: str = "nlls"
 
 
 def evaluate(
@@ -327,10 +251,13 @@ def evaluate(
     noise="paper",
     actuation=None,
     robot=None,
+    estimator: str = "nlls",
 ) -> EvalResult:
     """MLE of ``method`` on scenario ``scenario_name`` at spawn ``distance`` metres over
     ``duration`` seconds (design §5, §8), under ranging model ``noise`` (default the paper's) and
-    robot model ``actuation`` (default the method's own), on ``robot`` if given (see :func:`controller`)."""
+    robot model ``actuation`` (default the method's own), on ``robot`` if given (see :func:`controller`),
+    with the tag estimated by ``estimator`` (a name of :data:`jaxuwb.estimation.estimators.ESTIMATORS`;
+    ``"nlls"``, the paper's per-step fix, by default)."""
     if scenario_name not in SCENARIOS + HELDOUT_SCENARIOS:
         raise ValueError(f"unknown scenario {scenario_name!r}; valid: {', '.join(SCENARIOS + HELDOUT_SCENARIOS)}")
     n_realizations = _checks.integer("n_realizations", n_realizations, minimum=1)
@@ -340,6 +267,7 @@ def evaluate(
             f"median and 95th percentile), got {n_realizations:,}"
         )
     ctrl = controller(method, noise, actuation, robot)
+    estimator = estimators.get(estimator)[0]
     motion = scenario(scenario_name, distance, duration)
     keys = jax.random.split(jax.random.PRNGKey(seed), n_realizations)
     parts = []
@@ -349,7 +277,7 @@ def evaluate(
         k = jnp.concatenate([k, jnp.repeat(k[-1:], CHUNK - n, axis=0)]) if n_realizations > CHUNK else k
         size = k.shape[0]
         batch = jax.tree.map(lambda x, size=size: jnp.repeat(x[None], size, axis=0), motion)
-        r = rollout_batch(ctrl, batch, k, duration)
+        r = rollout_batch(ctrl, batch, k, duration, estimator=estimator)
         parts.append((np.asarray(r.error[:n], np.float32), np.asarray(r.collision[:n]), np.asarray(r.converged[:n])))
     error, collision, converged = (np.concatenate(p) for p in zip(*parts))
     stats = CellStats.of(error, collision, converged)
@@ -359,4 +287,5 @@ def evaluate(
         scenario=scenario_name,
         distance=float(distance),
         n_realizations=n_realizations,
+        estimator=estimator,
     )

@@ -13,7 +13,7 @@ using only what the policy sees, the last H range triplets:
    behind, instead of reversing into it.
 
 The target is tuned as carefully as the learned policy's objective, and by the same rule
-(:func:`tune_target`, never looking at the evaluation scenarios): the closest point in
+(:func:`jaxuwb.assessment.tuning.tune_target`, never looking at the evaluation scenarios): the closest point in
 front that GEO holds while keeping the tag ``margin`` clear of the collision disk over
 episodes of the *training* TagBot distribution.
 """
@@ -21,13 +21,14 @@ episodes of the *training* TagBot distribution.
 from __future__ import annotations
 
 import dataclasses
-from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxuwb.control import methods
 from jaxuwb.estimation.nlls import nlls
+from jaxuwb.geometry.anchors import LAYOUTS
 from jaxuwb.sim.config import ALIGNED_HOLD_DISTANCE, EnvConfig
 
 
@@ -41,11 +42,11 @@ class GeoConfig:
     smooth: int = 10
 
 
-#: The target distance :func:`tune_target` chose for IS with the defaults (m): the same rule
+#: The target distance :func:`~jaxuwb.assessment.tuning.tune_target` chose for IS with the defaults (m): the same rule
 #: and the same number as the ``aligned`` reward's minimum, so one constant serves both
-#: (tests/test_objective.py re-runs the rule).
+#: (the assessment tests re-run the rule).
 TUNED_TARGET_X = ALIGNED_HOLD_DISTANCE
-#: Candidate target distances for :func:`tune_target`, metres in front.
+#: Candidate target distances for :func:`~jaxuwb.assessment.tuning.tune_target`, metres in front.
 TARGETS = tuple(round(0.40 + 0.05 * i, 2) for i in range(10))
 
 
@@ -54,51 +55,8 @@ def default_params(env: EnvConfig) -> GeoConfig:
     return GeoConfig((TUNED_TARGET_X, 0.0), smooth=env.history)
 
 
-class TargetTrial(NamedTuple):
-    """One candidate of :func:`tune_target`: target x (m), MLE (cm), closest approach (m) and
-    fraction of steps in collision over the tuning episodes."""
-
-    x: float
-    mle_cm: float
-    closest_m: float
-    collision_fraction: float
-
-
-def tune_target(
-    env: EnvConfig, targets: tuple[float, ...] = TARGETS, n_episodes: int = 256, seed: int = 123, margin: float = 0.05
-) -> tuple[float, list[TargetTrial]]:
-    """The closest target x (m) whose closest approach over ``n_episodes`` episodes of
-    ``env.motion`` (the training TagBot) stays ≥ ``env.d_m + margin``, and every trial.
-
-    Each episode draws its own motion and noise (``env``'s model); episodes do not end on
-    collision. The evaluation scenarios are not used.
-    """
-    from jaxuwb.assessment import evaluation  # evaluation imports this module
-
-    env = dataclasses.replace(env, terminate_on_collision=False)
-    motion_keys, noise_keys = jnp.split(jax.random.split(jax.random.PRNGKey(seed), 2 * n_episodes), 2)
-    motions = jax.vmap(env.motion.sample)(motion_keys)
-    trials = []
-    for x in sorted(targets):
-        ctrl = evaluation.Controller(f"GEO@{x}", env, make_act(env, GeoConfig((x, 0.0), smooth=env.history)), None)
-        r = evaluation.rollout_batch(ctrl, motions, noise_keys)
-        dist = np.linalg.norm(np.asarray(r.tag), axis=-1)
-        trials.append(
-            TargetTrial(
-                float(x),
-                100 * float(np.asarray(r.error).mean()),
-                float(dist.min()),
-                float(np.asarray(r.collision).mean()),
-            )
-        )
-    ok = [t.x for t in trials if t.closest_m >= env.d_m + margin]
-    if not ok:
-        raise ValueError(f"no target in {targets} keeps the tag {margin} m clear of the collision disk")
-    return ok[0], trials
-
-
 def make_act(env: EnvConfig, params: GeoConfig):
-    """``act(_, actor_obs) → action`` for :class:`jaxuwb.assessment.evaluation.Controller`."""
+    """``act(_, actor_obs) → action`` for a :class:`~jaxuwb.control.methods.Controller`."""
     anchors = jnp.asarray(env.anchor_array, jnp.float32)
     n = anchors.shape[0]
     k = min(params.smooth, env.history)
@@ -114,3 +72,21 @@ def make_act(env: EnvConfig, params: GeoConfig):
         return jnp.clip(jnp.stack([v / env.v_max, w / env.omega_max], -1), -1.0, 1.0)
 
     return act
+
+
+def controller(env: EnvConfig, config: GeoConfig | None = None, name: str = "GEO") -> methods.Controller:
+    """GEO on ``env`` with ``config`` (default :func:`default_params`)."""
+    return methods.Controller(name, env, make_act(env, default_params(env) if config is None else config), None)
+
+
+def _geo(layout: str | None):
+    def build(env_fields: dict, robot) -> methods.Controller:
+        where, env = methods.layout_env(layout, env_fields, robot)
+        return controller(env, name=f"GEO-{where}")
+
+    return build
+
+
+for _name in LAYOUTS:
+    methods.register(f"GEO-{_name}", _geo(_name))
+methods.register("GEO", _geo(None), for_robot=True)

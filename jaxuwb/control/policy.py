@@ -18,9 +18,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxuwb import fileio
+from jaxuwb.control import methods
 from jaxuwb.deploy import checkpoint
 from jaxuwb.deploy.checkpoint import FORMAT, READS, SHIPPED  # noqa: F401 — the file format is defined there
-from jaxuwb.deploy.inference import mode_action
+from jaxuwb.deploy.inference import check_observation, mode_action
 from jaxuwb.sim.config import EnvConfig
 
 
@@ -114,11 +115,7 @@ class Policy:
 
     def __call__(self, actor_obs) -> jax.Array:
         obs = jnp.asarray(actor_obs, jnp.float32)
-        if obs.ndim < 1 or obs.shape[-1] != self.spec.actor_size:
-            raise ValueError(
-                f"actor observation must have shape (..., {self.spec.actor_size}) "
-                f"({self.spec.history} range triplets, newest first), got {obs.shape}"
-            )
+        check_observation(obs.shape, self.spec.history, self.spec.actor_size // self.spec.history)
         return self._call(self.params, obs)
 
 
@@ -163,9 +160,37 @@ def read(path: Union[str, Path]) -> tuple[PolicySpec, list[np.ndarray], dict]:
 
 def load(name_or_path: Union[str, Path]) -> Policy:
     """``"aul-is"``, ``"aul-eq"``, ``"aul-is-robust"`` (shipped with the package; any case) or a
-    checkpoint path → :class:`Policy`."""
-    spec, leaves, _ = read(name_or_path)
-    shapes, treedef = jax.tree.flatten(param_shapes(spec), is_leaf=lambda x: isinstance(x, tuple))
-    if len(shapes) != len(leaves) or any(tuple(sh) != np.shape(b) for sh, b in zip(shapes, leaves)):
-        raise ValueError(f"{name_or_path}: checkpoint parameters do not match its network spec {spec}")
-    return Policy(spec, jax.tree.unflatten(treedef, [jnp.asarray(x, jnp.float32) for x in leaves]))
+    checkpoint path → :class:`Policy`. The file is read and checked by the robot's own reader
+    (:func:`jaxuwb.deploy.checkpoint.read_raw`), so the simulator runs what the robot would."""
+    header, leaves = checkpoint.read_raw(name_or_path)
+    try:
+        spec = _spec_from_dict(header["spec"], header.get("env"))
+    except (KeyError, ValueError, TypeError) as e:
+        raise ValueError(f"{name_or_path} is not a valid jaxuwb policy checkpoint: {e}") from e
+    return Policy(spec, jax.tree.map(jnp.asarray, checkpoint.params_tree(header["spec"], leaves)))
+
+
+def controller(name: str, pol: Policy, env_fields: dict, robot=None) -> methods.Controller:
+    """A policy's controller, in its own training env with the evaluation's ``env_fields``;
+    with a ``robot``, only if the policy was trained for that body."""
+    env = pol.spec.env_config(**env_fields)
+    if robot is not None and not robot.matches(env):
+        raise ValueError(
+            f"{name} was trained for another robot than {robot.name!r} (anchors, footprint, d_m, limits or t_s differ)"
+        )
+    return methods.Controller(name, env, pol.apply, pol.params)
+
+
+def method_name(shipped: str) -> str:
+    """The method name of a shipped policy: ``aul-is`` → ``AUL-IS``, ``aul-is-robust`` → ``AUL-IS-robust``."""
+    parts = shipped.split("-")
+    return "-".join([p.upper() for p in parts[:2]] + parts[2:])
+
+
+def _shipped(source: str):
+    return lambda env_fields, robot: controller(method_name(source), load(source), env_fields, robot)
+
+
+for _source in SHIPPED:
+    methods.register(method_name(_source), _shipped(_source))
+methods.register_checkpoints(lambda path, env_fields, robot: controller(str(path), load(path), env_fields, robot))

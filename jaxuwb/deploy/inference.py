@@ -11,8 +11,8 @@
 
 :class:`RangeHistory` keeps the H newest readings (newest first, the layout the policy was
 trained on) and does what the simulator does with a dropped range: hold the last valid value
-and flag it. :func:`trilaterate` is the per-step NLLS fix (linear initialisation, then
-damped Gauss–Newton), in numpy. ``experiments/realtime.py`` runs the loop at 10 Hz and
+and flag it. :func:`trilaterate` is the per-step NLLS fix, the simulator's own algorithm run in numpy.
+``experiments/realtime.py`` runs the loop at 10 Hz and
 measures its latency; ``experiments/export.py`` writes the same network as ONNX.
 """
 
@@ -24,6 +24,7 @@ from typing import Any, Union
 import numpy as np
 
 from jaxuwb.deploy import checkpoint
+from jaxuwb.estimation.trilateration import DEFAULT_DAMPING, DEFAULT_ITERATIONS, solve_components
 
 #: Largest range accepted (m): the library's float32-safe bound (``jaxuwb._checks.MAX_COORDINATE``);
 #: a reading beyond it is treated as lost, like NaN.
@@ -42,6 +43,16 @@ def mode_action(params: Any, actor_obs: Any, xp: Any = np) -> Any:
         if i < len(layers) - 1:
             x = xp.maximum(x, 0)
     return xp.tanh(x[..., :2])
+
+
+def check_observation(shape: tuple[int, ...], history: int, n_anchors: int) -> None:
+    """``ValueError`` unless ``shape`` is (…, N·H): ``history`` readings of ``n_anchors`` ranges."""
+    size = history * n_anchors
+    if len(shape) < 1 or shape[-1] != size:
+        raise ValueError(
+            f"actor observation must have shape (..., {size}) "
+            f"({history} readings of {n_anchors} ranges, newest first), got {tuple(shape)}"
+        )
 
 
 class NumpyPolicy:
@@ -67,11 +78,7 @@ class NumpyPolicy:
 
     def __call__(self, actor_obs) -> np.ndarray:
         obs = np.asarray(actor_obs, np.float32)
-        if obs.ndim < 1 or obs.shape[-1] != self.input_size:
-            raise ValueError(
-                f"actor observation must have shape (..., {self.input_size}) "
-                f"({self.history} readings of {self.n_anchors} ranges, newest first), got {obs.shape}"
-            )
+        check_observation(obs.shape, self.history, self.n_anchors)
         if not np.all(np.isfinite(obs)):
             raise ValueError("actor observation holds NaN or inf (RangeHistory holds lost readings)")
         return mode_action(self.params, obs)
@@ -131,12 +138,14 @@ class RangeHistory:
         return self.buffer.reshape(-1).copy()
 
 
-def trilaterate(ranges, anchors, iterations: int = 8, damping: float = 1e-4) -> tuple[np.ndarray, np.ndarray]:
-    """The per-step NLLS fix in numpy: ranges (…, N) in metres to ``anchors`` (N, 2) → position
-    (…, 2) in the anchors' frame and a converged flag (…). The linear least-squares solution
-    from differences of squared ranges starts ``iterations`` damped Gauss–Newton steps on
-    Σ(‖p − a_i‖ − d_i)². Invalid ranges (NaN, inf, negative, beyond :data:`MAX_RANGE`) give ``converged=False`` and a
-    finite position; never NaN."""
+def trilaterate(
+    ranges, anchors, iterations: int = DEFAULT_ITERATIONS, damping: float = DEFAULT_DAMPING
+) -> tuple[np.ndarray, np.ndarray]:
+    """The per-step NLLS fix in numpy, the simulator's own algorithm
+    (:func:`jaxuwb.estimation.trilateration.solve_components`, in float64): ranges (…, N) in
+    metres to ``anchors`` (N, 2) → position (…, 2) in the anchors' frame and a converged flag
+    (…). Invalid ranges (NaN, inf, negative, beyond :data:`MAX_RANGE`) give ``converged=False``
+    and a finite position; never NaN."""
     a = np.asarray(anchors, np.float64)
     d = np.asarray(ranges, np.float64)
     if a.ndim != 2 or a.shape[1] != 2 or a.shape[0] < 3:
@@ -145,19 +154,8 @@ def trilaterate(ranges, anchors, iterations: int = 8, damping: float = 1e-4) -> 
         raise ValueError(f"ranges must have shape (..., {a.shape[0]}), got {d.shape}")
     valid = np.all(np.isfinite(d) & (d >= 0) & (d <= MAX_RANGE), axis=-1)
     d = np.where(np.isfinite(d) & (d <= MAX_RANGE), np.maximum(d, 0.0), 0.0)
-    m = np.linalg.pinv(2.0 * (a[1:] - a[0]))  # 2(a_i − a_0)ᵀp = ‖a_i‖² − ‖a_0‖² + d_0² − d_i²
-    rhs = (a[1:] ** 2).sum(-1) - (a[0] ** 2).sum() + d[..., :1] ** 2 - d[..., 1:] ** 2
-    p = rhs @ m.T
-    step = np.zeros_like(p)
-    for _ in range(iterations + 1):
-        diff = p[..., None, :] - a  # (…, N, 2)
-        dist = np.maximum(np.linalg.norm(diff, axis=-1), 1e-6)
-        jac = diff / dist[..., None]
-        res = dist - d
-        h = np.swapaxes(jac, -1, -2) @ jac + damping * np.eye(2)
-        g = (np.swapaxes(jac, -1, -2) @ res[..., None])[..., 0]
-        step = np.linalg.solve(h, g[..., None])[..., 0]
-        p = p - step
-    p = p + step  # the last pass only measured the next step
-    ok = valid & np.all(np.isfinite(p), axis=-1) & (np.linalg.norm(step, axis=-1) <= 1e-4)
-    return np.where(np.isfinite(p), p, 0.0), ok
+    with np.errstate(all="ignore"):  # a singular geometry gives inf/NaN, flagged and replaced below
+        x, y, ok = solve_components(tuple(d[..., i] for i in range(a.shape[0])), a, iterations, damping, xp=np)
+    p = np.stack([x, y], axis=-1)
+    finite = np.all(np.isfinite(p), axis=-1)
+    return np.where(finite[..., None], p, 0.0), valid & ok & finite

@@ -23,7 +23,8 @@ import numpy as np
 from jax.sharding import Mesh, PartitionSpec
 
 from jaxuwb import _checks
-from jaxuwb.estimation.nlls import DEFAULT_DAMPING, DEFAULT_ITERATIONS, solve_components
+from jaxuwb.estimation.nlls import solve_components
+from jaxuwb.estimation.trilateration import DEFAULT_DAMPING, DEFAULT_ITERATIONS
 from jaxuwb.sensing.noise import RangeNoise
 from jaxuwb.sensing.ranging import measure
 

@@ -1,14 +1,8 @@
-"""Batched NLLS trilateration (design §5): minimise Σ_i (‖p − a_i‖ − d_i)².
+"""Batched NLLS trilateration in JAX (design §5): the per-step estimator, jittable and vmappable.
 
-Closed-form linear least-squares initialisation (each anchor's squared-range equation
-minus the first one's), then a fixed number of damped Newton steps on the NLLS cost: the
-Gauss–Newton matrix HᵀH plus the second-order term Σ r_i ∇²‖p − a_i‖ where that sum is
-positive definite, plain (damped) Gauss–Newton where it is not. Plain Gauss–Newton
-converges only linearly when the residual is not zero (three ranges, two unknowns) and
-the small array makes the far field ill-conditioned: at 3 m it needed > 12 steps where
-the second-order step needs 8 (measured against scipy, see tests/test_nlls.py).
-The iteration count is fixed, so the solver is jittable and vmappable and has no
-data-dependent loop.
+The algorithm is :mod:`jaxuwb.estimation.trilateration` (written once over an array namespace,
+so the robot's numpy path runs the same arithmetic); this module validates the input, runs it
+on device and registers it as the estimator ``"nlls"``.
 """
 
 from __future__ import annotations
@@ -21,17 +15,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxuwb import _checks
+from jaxuwb.estimation import estimators, trilateration
+from jaxuwb.estimation.trilateration import DEFAULT_DAMPING, DEFAULT_ITERATIONS
 from jaxuwb.geometry import anchors as _anchors
-from jaxuwb.geometry.gdop import SINGULAR_DET, normal_matrix
-
-#: Gauss–Newton steps after the linear initialisation.
-DEFAULT_ITERATIONS = 8
-#: Levenberg–Marquardt damping λ added to HᵀH (dimensionless: H has unit rows).
-DEFAULT_DAMPING = 1e-4
-#: A solve counts as converged when its last step is shorter than this (metres).
-STEP_TOL = 1e-4
-#: Squared-distance clamp (m²) that keeps the Jacobian finite at an anchor.
-_MIN_DIST2 = 1e-12
 
 
 class NLLSResult(NamedTuple):
@@ -46,16 +32,17 @@ class NLLSResult(NamedTuple):
     converged: jax.Array
 
 
-def linear_init_weights(anchors: jax.Array) -> tuple[jax.Array, jax.Array]:
-    """``(W, c)`` with the linear-LS initial estimate p₀ = c + W·d² (W: (2, N), c: (2,)).
+def _fused_loop(iterations: int, step, x, y):
+    """The Newton steps as one ``fori_loop`` whose carry is a single complex array: on XLA:CPU
+    each step is then one fused kernel instead of separate x and y kernels that each recompute
+    the whole step (3× faster, benchmarks/gdop_mc.py)."""
 
-    From ‖p − a_i‖² − ‖p − a_0‖² = d_i² − d_0²:  2(a_i − a_0)ᵀp = ‖a_i‖² − ‖a_0‖² + d_0² − d_i².
-    """
-    a = jnp.asarray(anchors)
-    m = jnp.linalg.pinv(2.0 * (a[1:] - a[0]))  # (2, N-1)
-    c = m @ (jnp.sum(a[1:] ** 2, -1) - jnp.sum(a[0] ** 2))
-    w = jnp.concatenate([m.sum(1, keepdims=True), -m], axis=1)
-    return w, c
+    def body(_, z):
+        x, y = step(jnp.real(z), jnp.imag(z))
+        return jax.lax.complex(x, y)
+
+    z = jax.lax.fori_loop(0, iterations, body, jax.lax.complex(x, y))
+    return jnp.real(z), jnp.imag(z)
 
 
 def solve_components(
@@ -64,54 +51,9 @@ def solve_components(
     iterations: int = DEFAULT_ITERATIONS,
     damping: float = DEFAULT_DAMPING,
 ) -> tuple[jax.Array, jax.Array, jax.Array]:
-    """The solver on one array per anchor (structure of arrays): ``d[i]`` are ranges to anchor i.
-
-    Returns ``(x, y, converged)``. Ranges must already be valid (finite, ≥ 0). This is the
-    hot path shared by :func:`nlls` and the Monte-Carlo. Layout matters for speed on XLA:CPU
-    (measured in benchmarks/gdop_mc.py): one array per coordinate, and the estimate carried
-    through the ``fori_loop`` as a single complex array, so each Newton step is one fused
-    kernel instead of separate x and y kernels that each recompute the whole step (3× faster).
-    ``converged`` is judged by the step the solver would take next, from the final estimate.
-    """
-    w, c = linear_init_weights(anchors)
-    d2 = [di * di for di in d]
-    x = c[0] + sum(w[0, i] * d2[i] for i in range(len(d)))
-    y = c[1] + sum(w[1, i] * d2[i] for i in range(len(d)))
-
-    def newton_step(x, y):
-        m = normal_matrix(x, y, anchors, min_dist2=_MIN_DIST2)
-        gx = gy = 0.0
-        hxx = hxy = hyy = 0.0
-        for ux, uy, dist, rinv, di in zip(m.ux, m.uy, m.dist, m.rinv, d):
-            r = dist - di
-            gx = gx + ux * r
-            gy = gy + uy * r
-            # second-order term r·∇²‖p − a‖ = (r/‖p − a‖)·(I − uuᵀ)
-            q = r * rinv
-            hxx = hxx + q * uy * uy
-            hxy = hxy - q * ux * uy
-            hyy = hyy + q * ux * ux
-        nxx, nxy, nyy = m.sxx + hxx, m.sxy + hxy, m.syy + hyy
-        pd = (nxx > 0) & (nxx * nyy - nxy * nxy > SINGULAR_DET)
-        sxx = jnp.where(pd, nxx, m.sxx) + damping
-        sxy = jnp.where(pd, nxy, m.sxy)
-        syy = jnp.where(pd, nyy, m.syy) + damping
-        det = sxx * syy - sxy * sxy
-        inv = 1.0 / det
-        return (syy * gx - sxy * gy) * inv, (sxx * gy - sxy * gx) * inv, det
-
-    def body(_, z):
-        # (x, y) travel as one complex array so XLA emits one fused kernel per step
-        x, y = jnp.real(z), jnp.imag(z)
-        sx, sy, _ = newton_step(x, y)
-        return jax.lax.complex(x - sx, y - sy)
-
-    z = jax.lax.fori_loop(0, iterations, body, jax.lax.complex(x, y))
-    x, y = jnp.real(z), jnp.imag(z)
-    sx, sy, det = newton_step(x, y)
-    step2 = sx * sx + sy * sy
-    ok = jnp.isfinite(x) & jnp.isfinite(y) & (step2 <= STEP_TOL**2) & (det > SINGULAR_DET)
-    return x, y, ok
+    """:func:`jaxuwb.estimation.trilateration.solve_components` in JAX: the hot path shared by
+    :func:`nlls` and the Monte-Carlo. Returns ``(x, y, converged)``."""
+    return trilateration.solve_components(d, anchors, iterations, damping, xp=jnp, loop=_fused_loop)
 
 
 @functools.partial(jax.jit, static_argnames=("iterations",))
@@ -155,3 +97,13 @@ def nlls(
                 f"ranges beyond {_checks.MAX_COORDINATE:g} m overflow float32 geometry, got max {r.max():.4g}"
             )
     return _nlls(jnp.asarray(ranges, jnp.result_type(float)), a, int(iterations), float(damping))
+
+
+def _per_step(ranges: jax.Array, anchors: jax.Array, odometry: estimators.Odometry) -> estimators.Estimate:
+    """The paper's estimator: each step's fix from that step's ranges alone (odometry unused)."""
+    del odometry
+    est = nlls(ranges, anchors)
+    return estimators.Estimate(est.position, est.converged)
+
+
+estimators.register("nlls", _per_step)

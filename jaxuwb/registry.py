@@ -1,0 +1,63 @@
+"""Named registries: methods, estimators and the like are registered where they are defined
+and looked up by name, in any case (brax's ``register_environment``, rejax's ``get_algo``).
+
+A registry may name a package to *discover*: on the first lookup it imports every module of
+that package, so each module's own registrations run and adding an entry is one registration
+in the module that defines it. This module imports no other jaxuwb module.
+"""
+
+from __future__ import annotations
+
+import importlib
+import pkgutil
+from typing import Generic, Iterator, TypeVar
+
+T = TypeVar("T")
+
+
+class Registry(Generic[T]):
+    """Entries of one ``kind`` by name (unique without regard to case)."""
+
+    def __init__(self, kind: str, discover: str | None = None):
+        self.kind = kind
+        self._discover = discover
+        self._entries: dict[str, tuple[str, T]] = {}
+
+    def register(self, name: str, entry: T) -> T:
+        """Add ``entry`` under ``name``; ``ValueError`` if the name (in any case) is taken."""
+        if not isinstance(name, str) or not name:
+            raise ValueError(f"a {self.kind} name must be a non-empty string, got {name!r}")
+        key = name.upper()
+        if key in self._entries and self._entries[key][1] is not entry:
+            raise ValueError(f"{self.kind} {name!r} is registered twice")
+        self._entries[key] = (name, entry)
+        return entry
+
+    def _load(self) -> None:
+        if self._discover is not None:
+            package, self._discover = self._discover, None
+            for info in pkgutil.iter_modules(importlib.import_module(package).__path__):
+                importlib.import_module(f"{package}.{info.name}")
+
+    def names(self) -> tuple[str, ...]:
+        """Every registered name, in its own case, once each, in registration order."""
+        self._load()
+        return tuple(name for name, _ in self._entries.values())
+
+    def find(self, name) -> tuple[str, T] | None:
+        """``(canonical name, entry)`` for ``name`` in any case, or ``None``."""
+        self._load()
+        return self._entries.get(name.upper()) if isinstance(name, str) else None
+
+    def get(self, name) -> tuple[str, T]:
+        """``(canonical name, entry)``; ``ValueError`` listing every valid name once otherwise."""
+        found = self.find(name)
+        if found is None:
+            raise ValueError(f"unknown {self.kind} {name!r}; valid: {', '.join(self.names())}")
+        return found
+
+    def __contains__(self, name) -> bool:
+        return self.find(name) is not None
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self.names())
