@@ -21,6 +21,7 @@ import jaxuwb as ju
 from experiments import _cli
 from jaxuwb import fileio
 from jaxuwb.assessment import evaluation, plots
+from jaxuwb.control import static as static_methods
 from jaxuwb.sim import robot as robot_file
 from jaxuwb.sim.scenarios import HELDOUT_SCENARIOS, MAX_DISTANCE, SCENARIOS, STATIC_SCENARIOS, scenario
 
@@ -61,7 +62,7 @@ def twin_pairs(methods: list[str], noise="paper", robot=None) -> list[tuple[str,
     """(active method, its static twin) for every method that has one among ``methods``: the
     static (``SUL``) method on the same anchor layout."""
     ctrls = {m: evaluation.controller(m, noise, robot=robot) for m in methods}
-    static = [m for m in methods if ctrls[m].act is evaluation.still]
+    static = [m for m in methods if ctrls[m].act is static_methods.still]
     pairs = []
     for m in methods:
         if m in static:

@@ -40,9 +40,9 @@ class Registry(Generic[T]):
                 importlib.import_module(f"{package}.{info.name}")
 
     def names(self) -> tuple[str, ...]:
-        """Every registered name, in its own case, once each, in registration order."""
+        """Every registered name, in its own case, once each, sorted (whatever order modules loaded in)."""
         self._load()
-        return tuple(name for name, _ in self._entries.values())
+        return tuple(name for _, (name, _) in sorted(self._entries.items()))
 
     def find(self, name) -> tuple[str, T] | None:
         """``(canonical name, entry)`` for ``name`` in any case, or ``None``."""

@@ -40,7 +40,7 @@ DISTANCES_M: tuple[float, ...] = (0.70, 0.85, 1.00, 1.50, 2.00)
 DURATION_S = 30.0
 #: :func:`evaluate` runs at most this many realizations per program call (bounded memory) …
 CHUNK = 2048
-#: … and at most this many in all (their per-step errors are kept: ≈ 120 MB at 30 s).
+#: … and at most this many in all (the per-step errors of every realization are kept).
 MAX_REALIZATIONS = 100_000
 
 

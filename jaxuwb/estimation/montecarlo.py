@@ -25,11 +25,12 @@ from jax.sharding import Mesh, PartitionSpec
 from jaxuwb import _checks
 from jaxuwb.estimation.nlls import solve_components
 from jaxuwb.estimation.trilateration import DEFAULT_DAMPING, DEFAULT_ITERATIONS
+from jaxuwb.geometry import anchors as _anchors
 from jaxuwb.sensing.noise import RangeNoise
 from jaxuwb.sensing.ranging import measure
 
-#: Solves per chunk. Small chunks keep every intermediate in L1/L2 cache; measured on a
-#: 2-core x86 CPU, 4096 solves per chunk ran ~2× faster than 256k (benchmarks/gdop_mc.py).
+#: Solves per chunk: small enough that every intermediate stays in L1/L2 cache (the size was
+#: chosen with benchmarks/gdop_mc.py; docs/benchmarks.md).
 CHUNK_SOLVES = 4096
 
 
@@ -107,14 +108,14 @@ def monte_carlo_gdop(
       key: a JAX PRNG key (``jax.random.key`` or ``PRNGKey``).
       sigma: range-noise standard deviation, metres (> 0).
       n_samples: noisy range vectors per point (≥ 2).
-      nlos_prob, nlos_bias: optional NLOS bias model of :class:`jaxuwb.sensing.ranging.RangeNoise`
+      nlos_prob, nlos_bias: optional NLOS bias model of :class:`jaxuwb.sensing.noise.RangeNoise`
         (off by default). GDOP_mc is still normalised by ``sigma``.
       iterations, damping: passed to the NLLS solver.
 
     Returns:
       :class:`MonteCarloResult`, each field of shape ``points.shape[:-1]``.
     """
-    a = _checks.anchor_array(anchors)
+    a = _anchors.checked(anchors)
     p = np.asarray(_checks.point_array(points, "points"), np.float32)
     sigma = _checks.number("sigma (m)", sigma, minimum=0.0, strict=True)
     n_samples = _checks.integer("n_samples", n_samples, minimum=2)

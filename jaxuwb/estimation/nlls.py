@@ -35,7 +35,7 @@ class NLLSResult(NamedTuple):
 def _fused_loop(iterations: int, step, x, y):
     """The Newton steps as one ``fori_loop`` whose carry is a single complex array: on XLA:CPU
     each step is then one fused kernel instead of separate x and y kernels that each recompute
-    the whole step (3× faster, benchmarks/gdop_mc.py)."""
+    the whole step (benchmarks/gdop_mc.py measures it)."""
 
     def body(_, z):
         x, y = step(jnp.real(z), jnp.imag(z))

@@ -173,8 +173,8 @@ class EnvConfig:
         simulated error is lowest with a collision margin), ℓ normalised over
         d_m–:data:`ALIGNED_R_MAX`, and r_l = max(0, 1 − √ℓ_s) (:data:`ALIGNED_REWARD_POWER`):
         ℓ is quadratic at its minimum, so the paper's r_l barely tells holding points apart
-        (1.5 % for 10 cm); the square root makes it a cusp (≈ 12 % for 10 cm). The README's
-        "Choosing the objective" gives the measurements.
+        by little; the square root makes it a cusp. docs/training.md, "Choosing the
+        objective", gives the measurements.
         """
         if name == "paper":
             return dataclasses.replace(self, loss=LossWeights(), r_max=3.0, reward_power=1.0)

@@ -3,9 +3,10 @@
 Bit-identical to ``jax.random.bits(key, (n,))`` for a raw threefry key (uint32 ``(2,)``,
 as ``jax.random.PRNGKey`` makes and Brax passes), tested against it. Why a second lowering
 of the same hash: on XLA:CPU jax lowers threefry as a rolled ``fori_loop``, and every
-``jax.random`` call then compiles to a loop of its own (≈ 0.2 s of compile each). The
+``jax.random`` call then compiles to a loop of its own. The
 environment draws a few bits per env per step, so unrolled — 20 rounds of add, rotate and
-xor that XLA fuses into one kernel — it compiles in a fraction of that and runs as fast.
+xor that XLA fuses into one kernel — it compiles in a fraction of that time and runs as
+fast (docs/benchmarks.md).
 """
 
 from __future__ import annotations

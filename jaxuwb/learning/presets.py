@@ -1,0 +1,143 @@
+"""Training configs: :class:`TrainConfig` and its presets (design §9)."""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from typing import Any, Callable, Optional
+
+from jaxuwb.learning._quiet import import_brax
+
+import_brax()
+
+from brax.training.agents.sac import networks as sac_networks  # noqa: E402
+
+from jaxuwb import _checks, configio  # noqa: E402
+from jaxuwb.learning.networks import make_networks  # noqa: E402
+from jaxuwb.sensing.noise import RandomizedNoise  # noqa: E402
+from jaxuwb.sim.config import EnvConfig  # noqa: E402
+from jaxuwb.sim.scenarios import TrainingMotion  # noqa: E402
+
+#: The robust preset's training TagBot: spawns 0.6–2.5 m away; sinusoids up to 2π·0.02·2.5 =
+#: 0.31 m/s per axis (0.44 m/s together) — random smooth paths, none of the evaluation scenarios.
+ROBUST_MOTION = TrainingMotion(spawn=(0.6, 2.5), frequency=(0.008, 0.02))
+
+
+@configio.register()
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    """Everything one training run needs. Build presets with :meth:`preset`.
+
+    Sizes are counts; ``num_timesteps`` counts env steps (over all envs); learning rate
+    and γ as in Brax SAC.
+    """
+
+    env: EnvConfig = EnvConfig()
+    num_timesteps: int = 400_000
+    num_envs: int = 64
+    policy_hidden: tuple[int, ...] = (64, 64)
+    q_hidden: tuple[int, ...] = (64, 64)
+    learning_rate: float = 1e-3
+    discounting: float = 0.99
+    batch_size: int = 128
+    grad_updates_per_step: int = 32
+    min_replay_size: int = 2048
+    max_replay_size: int = 1_000_000
+    reward_scaling: float = 10.0
+    tau: float = 0.005
+    num_evals: int = 16
+    num_eval_envs: int = 128
+    seed: int = 0
+
+    PRESETS = ("default", "paper", "robust")
+    #: the reward objective (``EnvConfig.with_reward``) each preset trains on unless told otherwise
+    PRESET_REWARDS = {"default": "aligned", "paper": "paper", "robust": "aligned"}
+
+    def __post_init__(self):
+        for name in ("num_timesteps", "num_envs", "batch_size", "grad_updates_per_step", "num_evals", "num_eval_envs"):
+            object.__setattr__(self, name, _checks.integer(f"TrainConfig.{name}", getattr(self, name), minimum=1))
+        for name in ("min_replay_size", "max_replay_size", "seed"):
+            object.__setattr__(self, name, _checks.integer(f"TrainConfig.{name}", getattr(self, name), minimum=0))
+        if self.seed >= 2**32:
+            raise ValueError(f"TrainConfig.seed must be < 2**32, got {self.seed}")
+        object.__setattr__(
+            self,
+            "learning_rate",
+            _checks.number("TrainConfig.learning_rate", self.learning_rate, minimum=0.0, strict=True),
+        )
+        object.__setattr__(
+            self, "discounting", _checks.number("TrainConfig.discounting", self.discounting, minimum=0.0, maximum=1.0)
+        )
+        object.__setattr__(
+            self,
+            "reward_scaling",
+            _checks.number("TrainConfig.reward_scaling", self.reward_scaling, minimum=0.0, strict=True),
+        )
+        object.__setattr__(self, "tau", _checks.number("TrainConfig.tau", self.tau, minimum=0.0, maximum=1.0))
+        if self.discounting == 0:
+            raise ValueError("TrainConfig needs 0 < discounting <= 1")
+        if not isinstance(self.env, EnvConfig):
+            raise ValueError(f"TrainConfig.env must be an EnvConfig, got {self.env!r}")
+        if not self.policy_hidden or not self.q_hidden:
+            raise ValueError("hidden layer sizes must not be empty")
+
+    @classmethod
+    def preset(cls, name: str = "default", reward: Optional[str] = None, **overrides: Any) -> "TrainConfig":
+        """``default``: sized for a 2-core CPU by measurement — 2×64 ReLU, Adam 1e-3, batch 128,
+        rewards scaled ×10, 64 envs, 32 updates per 64 env steps, 400 k env steps
+        (benchmarks/train_vs_sb3.py, docs/training.md), on the ``aligned`` reward. ``paper``: the source
+        method's 3×256 ReLU networks, Adam 3e-4, γ 0.99, batch 256, unscaled rewards, on the
+        ``paper`` reward.
+
+        ``robust``: the default preset's hyperparameters on an environment that randomises the
+        ranging model per episode between the paper's and a harsher-than-realistic one
+        (:class:`~jaxuwb.sensing.noise.RandomizedNoise`), with a TagBot spawned 0.6–2.5 m away moving
+        up to 0.45 m/s (:data:`ROBUST_MOTION`). The robot's actuation stays ideal: trained with
+        the realistic one (lag, limits, slip, latency) the same 400 k steps learned far less
+        (docs/training.md).
+
+        ``reward`` (``"aligned"`` | ``"paper"``) overrides the preset's objective; it is
+        applied to ``overrides["env"]`` when one is given (its layout, noise, … are kept, except
+        what the robust preset sets).
+        """
+        if name not in cls.PRESETS:
+            raise ValueError(f"unknown preset {name!r}; valid: {', '.join(cls.PRESETS)}")
+        env = overrides.pop("env", EnvConfig())
+        if name == "robust":
+            env = dataclasses.replace(env, noise=RandomizedNoise(), motion=ROBUST_MOTION)
+        overrides["env"] = env.with_reward(reward or cls.PRESET_REWARDS[name])
+        if name in ("default", "robust"):
+            base = cls()
+        elif name == "paper":
+            base = cls(
+                policy_hidden=(256, 256, 256),
+                q_hidden=(256, 256, 256),
+                learning_rate=3e-4,
+                discounting=0.99,
+                batch_size=256,
+                num_envs=16,
+                grad_updates_per_step=4,
+                min_replay_size=8192,
+                reward_scaling=1.0,
+            )
+        return dataclasses.replace(base, **overrides)
+
+    def network_factory(self) -> Callable[..., sac_networks.SACNetworks]:
+        return functools.partial(
+            make_networks,
+            actor_size=self.env.actor_observation_size,
+            policy_hidden=tuple(self.policy_hidden),
+            q_hidden=tuple(self.q_hidden),
+        )
+
+
+def prefill_steps(config: TrainConfig) -> int:
+    """Env steps Brax SAC spends filling the replay buffer before it learns."""
+    return -(-config.min_replay_size // config.num_envs) * config.num_envs
+
+
+def epoch_steps(config: TrainConfig) -> int:
+    """Env steps per training epoch (between two evaluations), as Brax SAC computes it."""
+    intervals = max(config.num_evals - 1, 1)
+    batches = -(-(config.num_timesteps - prefill_steps(config)) // (intervals * config.num_envs))
+    return batches * config.num_envs

@@ -1,0 +1,99 @@
+"""Tests of ``jaxuwb.deploy.checkpoint``."""
+
+from __future__ import annotations
+
+import io
+import json
+import zipfile
+
+import jax
+import numpy as np
+import pytest
+
+from jaxuwb.control import policy
+from jaxuwb.deploy import inference
+from jaxuwb.sim import config as C
+
+
+def test_corrupt_checkpoint_is_rejected_by_the_numpy_reader(tmp_path):
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"not a zip")
+    with pytest.raises(ValueError, match="not a valid"):
+        inference.NumpyPolicy.load(bad)
+    with pytest.raises(FileNotFoundError):
+        inference.NumpyPolicy.load(tmp_path / "missing.npz")
+
+
+def _good(tmp_path):
+    spec = policy.PolicySpec.from_env(C.EnvConfig(), (8, 8))
+    params = policy.Policy(spec, None).init_params(jax.random.PRNGKey(0))
+    return policy.save(tmp_path / "good.npz", spec, params), spec, params
+
+
+def _rewrite(src, dst, edit):
+    """Copy npz ``src`` to ``dst`` with ``edit(name, bytes) -> bytes`` applied to each member."""
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w", zipfile.ZIP_DEFLATED) as zout:
+        for info in zin.infolist():
+            zout.writestr(info.filename, edit(info.filename, zin.read(info)))
+    return dst
+
+
+def _npy(arr) -> bytes:
+    buf = io.BytesIO()
+    np.save(buf, arr, allow_pickle=False)
+    return buf.getvalue()
+
+
+def test_zip_bomb_is_rejected_before_decompressing(tmp_path):
+    good, _, _ = _good(tmp_path)
+    # a leaf of 200 MiB of zeros compresses to a few hundred kB
+    huge = _npy(np.zeros(50 << 20, np.float32))
+    bomb = _rewrite(good, tmp_path / "bomb.npz", lambda n, b: huge if n == "leaf_000.npy" else b)
+    assert bomb.stat().st_size < 2 << 20
+    import resource
+
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    with pytest.raises(ValueError, match="bytes"):
+        policy.load(bomb)
+    assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before < 100_000  # kB: nothing big was allocated
+
+
+def test_leaf_declaring_a_huge_shape_is_a_value_error(tmp_path):
+    good, _, _ = _good(tmp_path)
+
+    def lie(name, b):
+        if name != "leaf_000.npy":
+            return b
+        buf = io.BytesIO()  # a .npy header declaring 10¹² float32s, followed by the 8 real ones
+        np.lib.format.write_array_header_1_0(
+            buf, {"descr": "<f4", "fortran_order": False, "shape": (1_000_000, 1_000_000)}
+        )
+        return buf.getvalue() + np.zeros(8, np.float32).tobytes()
+
+    with pytest.raises(ValueError, match="more than it holds|not a valid"):
+        policy.load(_rewrite(good, tmp_path / "liar.npz", lie))
+
+
+@pytest.mark.parametrize(
+    "leaf",
+    [
+        np.full((30, 8), np.nan, np.float32),
+        np.ones((30, 8), np.int32),
+        np.ones((30, 8), np.complex64),
+        np.array(["x"] * 240).reshape(30, 8),
+    ],
+)
+def test_bad_parameter_values_are_rejected(tmp_path, leaf):
+    good, _, _ = _good(tmp_path)
+    bad = _rewrite(good, tmp_path / "bad.npz", lambda n, b: _npy(leaf) if n == "leaf_000.npy" else b)
+    with pytest.raises(ValueError, match="not a valid"):
+        policy.load(bad)
+
+
+@pytest.mark.parametrize("header", [[1, 2], "text", {"format": "jaxuwb-policy-v2", "spec": [1]}, {"format": "other"}])
+def test_malformed_headers_are_value_errors(tmp_path, header):
+    good, _, _ = _good(tmp_path)
+    blob = _npy(np.frombuffer(json.dumps(header).encode(), np.uint8))
+    bad = _rewrite(good, tmp_path / "hdr.npz", lambda n, b: blob if n == "header.npy" else b)
+    with pytest.raises(ValueError, match="not a valid"):
+        policy.load(bad)

@@ -1,0 +1,151 @@
+"""Tests of ``jaxuwb.deploy.inference``."""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import jaxuwb as ju
+from jaxuwb.control import policy
+from jaxuwb.deploy import checkpoint, inference
+from tests.helpers import run_python
+
+SHIPPED = sorted(checkpoint.SHIPPED)
+
+
+def test_numpy_inference_runs_without_jax():
+    """With jax, flax and brax made unimportable, a shipped policy loads, acts and trilaterates."""
+    code = (
+        "import sys\n"
+        "for m in ('jax', 'jaxlib', 'flax', 'brax', 'optax'): sys.modules[m] = None\n"
+        "import numpy as np\n"
+        "from jaxuwb.deploy.inference import NumpyPolicy, RangeHistory, trilaterate\n"
+        "p = NumpyPolicy.load('AUL-IS')\n"
+        "h = RangeHistory(p.n_anchors, p.history)\n"
+        "h.push([0.8, 0.9, 1.0])\n"
+        "v, w = p.command(h.observation())\n"
+        "pos, ok = trilaterate(h.latest, p.anchors)\n"
+        "assert abs(v) <= p.v_max and abs(w) <= p.omega_max and pos.shape == (2,)\n"
+        "print('ok')\n"
+    )
+    r = run_python("-c", code)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "ok"
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_numpy_policy_matches_jax_policy(name):
+    jp, npol = policy.load(name), inference.NumpyPolicy.load(name)
+    x = np.random.default_rng(0).uniform(0.0, 3.0, (512, npol.input_size)).astype(np.float32)
+    np.testing.assert_allclose(npol(x), np.asarray(jp(x)), atol=1e-5)  # float32, another summation order
+    assert npol.anchors.shape == (3, 2) and npol.history == jp.spec.history and npol.t_s == jp.spec.t_s
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    x=st.floats(-2.0, 2.0),
+    y=st.floats(-2.0, 2.0),
+    noise=st.lists(st.floats(-0.05, 0.05), min_size=3, max_size=3),
+)
+def test_numpy_trilateration_matches_nlls(x, y, noise):
+    a = ju.anchors.IS
+    p = np.array([x, y])
+    if np.min(np.linalg.norm(p - a, axis=-1)) < 0.2:
+        return  # near an anchor the two solvers may stop at different local minima
+    d = np.maximum(np.linalg.norm(p - a, axis=-1) + np.array(noise), 0.0)
+    ref = ju.nlls(jnp.asarray(d, jnp.float32), a)
+    pos, ok = inference.trilaterate(d, a)
+    if bool(ref.converged) and ok:
+        np.testing.assert_allclose(pos, np.asarray(ref.position), atol=2e-4)
+
+
+def test_numpy_trilateration_converges_where_nlls_does():
+    """The batch companion of the property test above: its comparison is conditional on both
+    solvers converging, so check that they do on nearly every problem (and agree there)."""
+    rng = np.random.default_rng(0)
+    a = ju.anchors.IS
+    p = rng.uniform(-2.0, 2.0, (3000, 2))
+    p = p[np.min(np.linalg.norm(p[:, None] - a, axis=-1), axis=1) >= 0.2]
+    d = np.maximum(np.linalg.norm(p[:, None] - a, axis=-1) + rng.uniform(-0.05, 0.05, (len(p), 3)), 0.0)
+    ref = ju.nlls(jnp.asarray(d, jnp.float32), a)
+    pos, ok = inference.trilaterate(d, a)
+    both = np.asarray(ref.converged) & ok
+    assert both.mean() > 0.99
+    np.testing.assert_allclose(pos[both], np.asarray(ref.position)[both], atol=2e-4)
+
+
+def test_trilateration_bad_input():
+    a = ju.anchors.IS
+    pos, ok = inference.trilaterate(np.array([[0.5, np.nan, 0.7], [0.5, -1.0, 0.7], [0.8, 0.9, 1.0]]), a)
+    assert np.all(np.isfinite(pos)) and ok.tolist() == [False, False, True]
+    with pytest.raises(ValueError, match="shape"):
+        inference.trilaterate(np.ones(4), a)
+    with pytest.raises(ValueError, match="anchors"):
+        inference.trilaterate(np.ones(2), a[:2])
+
+
+def test_range_history_holds_lost_ranges_and_flags_them():
+    h = inference.RangeHistory(3, 4)
+    h.push([1.0, np.nan, 2.0])
+    assert not h.ready
+    with pytest.raises(ValueError, match="anchor"):
+        h.observation()
+    flags = h.push([1.1, 1.5, None])
+    assert h.ready and flags.tolist() == [False, False, True]
+    obs = h.observation().reshape(4, 3)
+    np.testing.assert_allclose(obs[0], [1.1, 1.5, 2.0])  # the lost range holds its last valid value
+    np.testing.assert_allclose(obs[1], [1.0, 1.5, 2.0])  # the first valid value filled the anchor's slots
+    np.testing.assert_allclose(obs[3], [1.0, 1.5, 2.0])
+    h.push([-0.1, np.inf, 2.5])
+    np.testing.assert_allclose(h.latest, [1.1, 1.5, 2.5])
+    with pytest.raises(ValueError, match="3 ranges"):
+        h.push([1.0, 2.0])
+    with pytest.raises(ValueError):
+        inference.RangeHistory(2, 4)
+
+
+def test_numpy_policy_rejects_bad_observations():
+    p = inference.NumpyPolicy.load("aul-is")
+    with pytest.raises(ValueError, match="shape"):
+        p(np.ones(7))
+    with pytest.raises(ValueError, match="NaN"):
+        p(np.full(30, np.nan))
+    with pytest.raises(ValueError, match="one observation"):
+        p.command(np.ones((2, 30)))
+
+
+def test_numpy_range_bound_is_the_library_bound():
+    from jaxuwb import _checks
+
+    assert inference.MAX_RANGE == _checks.MAX_COORDINATE
+    h = inference.RangeHistory(3, 2)
+    h.push([1.0, 1.0, 1.0])
+    assert h.push([1e40, 2.0, 3e6]).tolist() == [True, False, True]
+    np.testing.assert_allclose(h.latest, [1.0, 2.0, 1.0])
+
+
+FUZZ = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+
+any_float = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.floats(-1e40, 1e40),
+    st.floats(-5, 5),
+    st.sampled_from([0.0, -0.0, 1e-30, 1e30, 1e40, np.float32(0.3), np.int64(2)]),
+)
+
+
+@FUZZ
+@given(readings=st.lists(st.lists(st.one_of(any_float, st.none()), min_size=3, max_size=3), min_size=1, max_size=6))
+def test_range_history_never_holds_a_bad_value(readings):
+    from jaxuwb.deploy.inference import RangeHistory
+
+    h = RangeHistory(3, 4)
+    for r in readings:
+        h.push(r)
+    if h.ready:
+        obs = h.observation()
+        assert np.all(np.isfinite(obs)) and np.all(obs >= 0)

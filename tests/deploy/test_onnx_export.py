@@ -1,0 +1,47 @@
+"""Tests of ``jaxuwb.deploy.onnx_export``."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from jaxuwb.control import policy
+from jaxuwb.deploy import checkpoint
+from tests.helpers import run_python
+
+SHIPPED = sorted(checkpoint.SHIPPED)
+
+
+onnx = pytest.importorskip("onnx", reason="the [deploy] extra")
+
+
+ort = pytest.importorskip("onnxruntime", reason="the [deploy] extra")
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_onnx_model_matches_the_jax_policy(name, tmp_path):
+    from jaxuwb.deploy import onnx_export
+
+    out = onnx_export.export(name, tmp_path / "p.onnx")
+    sess = ort.InferenceSession(str(out), providers=["CPUExecutionProvider"])
+    jp = policy.load(name)
+    rng = np.random.default_rng(1)
+    for batch in (1, 7, 1000):
+        x = rng.uniform(0.0, 3.0, (batch, jp.spec.actor_size)).astype(np.float32)
+        got = sess.run(["action"], {"ranges": x})[0]
+        assert got.shape == (batch, 2)
+        np.testing.assert_allclose(got, np.asarray(jp(x)), atol=1e-5)
+    props = {p.key: p.value for p in onnx.load(str(out)).metadata_props}
+    assert '"history": 10' in props["jaxuwb_spec"]
+
+
+def test_export_needs_no_jax(tmp_path):
+    code = (
+        "import sys\n"
+        "for m in ('jax', 'jaxlib', 'flax', 'brax', 'optax'): sys.modules[m] = None\n"
+        "from jaxuwb import onnx_export\n"
+        f"onnx_export.export('aul-eq', {str(tmp_path / 'eq.onnx')!r})\n"
+    )
+    r = run_python("-c", code)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "eq.onnx").stat().st_size > 1000

@@ -1,0 +1,52 @@
+"""Tests of ``python -m experiments.campaign``."""
+
+from __future__ import annotations
+
+import csv
+
+import pytest
+
+from experiments import campaign
+from jaxuwb.assessment import evaluation
+
+
+def test_reduced_campaign_writes_schema_and_figures(tmp_path):
+    out = campaign.main(["--realizations", "8", "--distances", "70", "150", "--out", str(tmp_path / "c")])
+    with open(out / "results.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert tuple(rows[0].keys()) == campaign.COLUMNS
+    assert len(rows) == len(evaluation.METHODS) * 6 * 2
+    cells = {(r["method"], r["scenario"], float(r["distance_cm"])) for r in rows}
+    assert cells == {(m, s, d) for m in evaluation.METHODS for s in campaign.SCENARIOS for d in (70.0, 150.0)}
+    for r in rows:
+        assert float(r["mu_cm"]) > 0 and float(r["sigma_cm"]) >= 0 and int(r["n_realizations"]) == 8
+        assert 0 <= float(r["collision_fraction"]) <= 1
+    md = (out / "results.md").read_text()
+    assert "**" in md and "AUL-IS vs SUL-IS" in md and "GEO-IS vs SUL-IS" in md
+    for name in ("trajectories.png", "error_over_time.png", "reduction.png"):
+        assert (out / name).stat().st_size > 10_000
+
+
+def test_campaign_cell_equals_evaluate():
+    rows = campaign.run_cells(["SUL-EQ"], [70.0, 100.0], 16, log=lambda *_: None)
+    r = next(r for r in rows if r["scenario"] == "circle" and r["distance_cm"] == 100.0)
+    e = evaluation.evaluate("SUL-EQ", "circle", 1.0, n_realizations=16)
+    assert r["mu_cm"] == pytest.approx(e.mu_cm, rel=1e-5)
+
+
+@pytest.mark.parametrize(
+    "argv", [["--methods", "AUL-XX"], ["--distances", "-5"], ["--distances", "far"], ["--realizations", "0"]]
+)
+def test_bad_arguments(argv, tmp_path):
+    with pytest.raises(SystemExit):
+        campaign.main(argv + ["--out", str(tmp_path / "x")])
+
+
+@pytest.mark.parametrize("distance", ["0.85", "1e30", "35", "nan"])
+def test_campaign_rejects_distances_outside_the_valid_range(distance, tmp_path, capsys):
+    from experiments import campaign
+
+    with pytest.raises(SystemExit) as e:
+        campaign.main(["--distances", distance, "--out", str(tmp_path / "c"), "--realizations", "2"])
+    assert e.value.code == 2 and "collision" in capsys.readouterr().err
+    assert not (tmp_path / "c").exists()

@@ -1,0 +1,23 @@
+"""Tests of ``python -m experiments.robustness``."""
+
+from __future__ import annotations
+
+import csv
+
+import pytest
+
+
+def test_robustness_experiment_writes_its_table_and_figure(tmp_path):
+    from experiments import robustness
+
+    out = robustness.main(["--methods", "SUL-IS", "AUL-IS", "--realizations", "4", "--out", str(tmp_path / "r")])
+    with open(out / "robustness.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 2 * len(robustness.PERTURBATIONS) * 3
+    cell = {(r["method"], r["perturbation"], r["scenario"]): float(r["mu_cm"]) for r in rows}
+    # the static robot does not move, so actuation perturbations cannot change its numbers
+    assert cell[("SUL-IS", "latency 1 step", "line")] == pytest.approx(cell[("SUL-IS", "nominal", "line")])
+    assert cell[("SUL-IS", "σ × 2", "line")] > 1.5 * cell[("SUL-IS", "nominal", "line")]
+    assert (out / "robustness.png").stat().st_size > 10_000 and "one perturbation at a time" in (
+        out / "robustness.md"
+    ).read_text()

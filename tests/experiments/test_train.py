@@ -1,0 +1,242 @@
+"""Tests of ``python -m experiments.train``."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from jaxuwb.assessment import evaluation
+from jaxuwb.control import policy
+from tests.helpers import ROOT
+
+
+def test_sigterm_leaves_a_consistent_run_directory(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    root = ROOT
+    out = tmp_path / "run"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "experiments.train", "--smoke", "--steps", "40000", "--evals", "40", "--out", str(out)],
+        cwd=root,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        deadline = time.time() + 300
+        while time.time() < deadline:
+            try:
+                if json.loads((out / "status.json").read_text())["step"] > 0:
+                    break
+            except (OSError, ValueError):
+                pass
+            time.sleep(0.2)
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=120) == 130
+    finally:
+        proc.kill()
+    status = json.loads((out / "status.json").read_text())
+    assert status["state"] == "interrupted" and 0 < status["step"] < 40000
+    rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+    assert rows[-1]["step"] == status["step"]
+    spec, _, extra = policy.read(out / "policy.npz")
+    assert extra["steps"] == status["step"] and extra["state"] == "interrupted"
+    assert policy.load(out / "policy.npz")(np.zeros(30)).shape == (2,)
+    assert not (out / ".lock").exists() and not [p for p in os.listdir(out) if p.endswith(".tmp")]
+    from jaxuwb.learning import training
+
+    state = training.load_state(out / "sac_state.npz")  # the whole learner, with the buffer on interrupt
+    assert state.step == status["step"] and state.buffer_rows > 0
+    assert any("q_optimizer_state" in k for k in state.arrays) and "ts/.alpha_params" in state.arrays
+
+    # ... and --resume finishes the run in the same directory
+    done = subprocess.run(
+        [sys.executable, "-m", "experiments.train", "--resume", str(out), "--summary-realizations", "2"],
+        cwd=root,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert f"from step {status['step']:,}" in done.stdout and "replay buffer restored" in done.stdout
+    final = json.loads((out / "status.json").read_text())
+    assert final["state"] == "complete" and final["step"] == 40000
+    steps = [json.loads(line)["step"] for line in (out / "metrics.jsonl").read_text().splitlines()]
+    assert steps == sorted(set(steps)) and steps[-1] == 40000 and status["step"] in steps
+    assert policy.read(out / "policy.npz")[2]["steps"] == 40000
+    again = subprocess.run(
+        [sys.executable, "-m", "experiments.train", "--resume", str(out)],
+        cwd=root,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert again.returncode == 2 and "already finished" in again.stderr and "Traceback" not in again.stderr
+
+
+@pytest.mark.parametrize(
+    "argv, says",
+    [
+        (["--summary-realizations", "0"], "--summary-realizations"),
+        (["--seed", str(2**64)], "seeds must be"),
+        (["--steps", "30000", "--evals", "1000"], "--evals 1000 is too many"),
+        (["--steps", "1000"], "replay warm-up"),
+        (["--steps", "0"], "num_timesteps"),
+        (["--anchors", "XY"], "unknown anchor layout"),
+        (["--robot", "robots/paper.toml", "--anchors", "IS"], "not both"),
+        (["--robot", "no/such/robot.toml"], "no robot description file"),
+    ],
+)
+def test_train_cli_validates_before_writing_anything(argv, says, tmp_path, capsys):
+    from experiments import train as cli
+
+    with pytest.raises(SystemExit) as e:
+        cli.main(argv + ["--out", str(tmp_path / "run")])
+    assert e.value.code == 2 and says in capsys.readouterr().err
+    assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize(
+    "argv, says",
+    [
+        (["--resume", "no/such/run"], "not a resumable run directory"),
+        (["--resume", "robots", "--steps", "5000"], "drop --steps"),
+        (["--resume", "robots", "--out", "x"], "drop --out"),
+    ],
+)
+def test_resume_cli_errors(argv, says, capsys):
+    from experiments import train as cli
+
+    with pytest.raises(SystemExit) as e:
+        cli.main(argv)
+    assert e.value.code == 2 and says in capsys.readouterr().err
+
+
+def test_two_train_runs_in_one_process_report_their_own_policies(tmp_path):
+    """Run 2 into run 1's directory (--overwrite): its summary is run 2's policy's, not a cached run 1."""
+    from experiments import train as cli
+
+    out = tmp_path / "run"
+    cli.main(["--smoke", "--out", str(out), "--summary-realizations", "3", "--seed", "0"])
+    first = json.loads((out / "summary.json").read_text())
+    cli.main(["--smoke", "--out", str(out), "--summary-realizations", "3", "--seed", "1", "--overwrite"])
+    second = json.loads((out / "summary.json").read_text())
+    assert first != second
+    again = evaluation.evaluate(out / "policy.npz", "line", 0.85, n_realizations=3)
+    assert next(r for r in second if r["scenario"] == "line")["policy_mu_cm"] == pytest.approx(again.mu_cm)
+
+
+def test_train_and_campaign_take_a_robot_file(tmp_path):
+    out = tmp_path / "run"
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "experiments.train",
+            "--smoke",
+            "--robot",
+            "robots/square4.toml",
+            "--out",
+            str(out),
+            "--summary-realizations",
+            "2",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert r.returncode == 0, r.stderr[-2000:]
+    spec, _, extra = policy.read(out / "policy.npz")
+    assert extra["robot"] == "square-4-anchors" and spec.env.n_anchors == 4 and spec.env.footprint == (0.4, 0.3)
+    assert "under square-4-anchors's own ranging model" in (out / "summary.md").read_text()
+    c = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "experiments.campaign",
+            "--robot",
+            "robots/square4.toml",
+            "--methods",
+            "SUL",
+            "GEO",
+            str(out / "policy.npz"),
+            "--realizations",
+            "2",
+            "--distances",
+            "85",
+            "--scenarios",
+            "front",
+            "circle",
+            "--no-figures",
+            "--out",
+            str(tmp_path / "c"),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert c.returncode == 0, c.stderr[-2000:]
+    md = (tmp_path / "c" / "results.md").read_text()
+    assert "GEO-square-4-anchors vs SUL-square-4-anchors" in md and "Robot: square-4-anchors" in md
+
+
+def test_cli_tiny_run_writes_loadable_checkpoint(tmp_path):
+    from experiments import train as cli
+
+    out = cli.main(["--smoke", "--out", str(tmp_path / "run"), "--summary-realizations", "4"])
+    for name in (
+        "config.json",
+        "policy.npz",
+        "metrics.jsonl",
+        "metrics.csv",
+        "training_curve.png",
+        "summary.md",
+        "summary.json",
+    ):
+        assert (out / name).is_file(), name
+    pol = policy.load(out / "policy.npz")
+    a = pol(np.ones(30))
+    assert a.shape == (2,) and np.all(np.abs(np.asarray(a)) <= 1)
+    lines = (out / "metrics.jsonl").read_text().splitlines()
+    assert len(lines) >= 2
+
+
+def test_cli_several_seeds_write_a_seed_report(tmp_path):
+    import csv
+
+    from experiments import train as cli
+
+    out = cli.main(["--smoke", "--seeds", "3", "1", "--out", str(tmp_path / "many"), "--summary-realizations", "2"])
+    for s in (3, 1):
+        assert (out / f"s{s}" / "policy.npz").is_file() and (out / f"s{s}" / "summary.md").is_file()
+    with open(out / "seeds.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [r["seed"] for r in rows] == ["3", "1", "mean", "std", "min", "max"]
+    assert sum(r["selected"] == "1" for r in rows) == 1
+    for col in ("front_cm", "side_cm", "behind_cm", "line_cm", "circle_cm", "square_cm"):
+        vals = [float(r[col]) for r in rows[:2]]
+        assert float(rows[2][col]) == pytest.approx(np.mean(vals), abs=1e-3)
+        assert float(rows[4][col]) == pytest.approx(min(vals), abs=1e-3)
+    md = (out / "seeds.md").read_text()
+    assert "mean ± std" in md and "min – max" in md and "Selected for shipping" in md
+
+
+def test_shipping_rule_is_the_median_training_return():
+    from experiments.train import select_seed
+
+    recs = [
+        dict(seed=s, final_eval_return=r, line_cm=m)
+        for s, r, m in [(0, 280.0, 9.0), (1, 290.0, 12.0), (2, 285.0, 8.0), (3, 270.0, 7.0), (4, 288.0, 11.0)]
+    ]
+    assert select_seed(recs) == 2  # median return, whatever the evaluation numbers say
+    assert select_seed(recs[:4]) == 0  # even count: the lower median (270, **280**, 285, 290)
+    assert select_seed(recs[:1]) == 0

@@ -1,0 +1,71 @@
+"""What several test modules share: the repository root, a subprocess runner, and the
+independent references (numpy, scipy) the numerics are held to."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import jax
+import numpy as np
+from scipy.optimize import least_squares
+
+#: the repository root (where ``robots/``, ``experiments/`` and ``docs/`` are)
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run_python(*args, **kw) -> subprocess.CompletedProcess:
+    """``python ARGS`` in a fresh interpreter at the repository root (output captured, 5 min limit)."""
+    return subprocess.run([sys.executable, *args], cwd=ROOT, capture_output=True, text=True, timeout=300, **kw)
+
+
+def gdop_numpy(p, anchors):
+    """Independent reference: sqrt(trace(inv(HᵀH))) with numpy in float64."""
+    diff = p[:, None, :] - anchors[None]
+    h = diff / np.linalg.norm(diff, axis=-1, keepdims=True)
+    return np.sqrt(np.trace(np.linalg.inv(np.einsum("kni,knj->kij", h, h)), axis1=1, axis2=2))
+
+
+def linear_init_numpy(d, a):
+    """Independent float64 linear-LS initial estimate (subtract anchor 0's equation)."""
+    lhs = 2.0 * (a[1:] - a[0])
+    rhs = (a[1:] ** 2).sum(1) - (a[0] ** 2).sum() + d[:, :1] ** 2 - d[:, 1:] ** 2
+    return np.linalg.lstsq(lhs, rhs.T, rcond=None)[0].T
+
+
+def scipy_nlls(d, a, init):
+    out, ok = np.empty_like(init), np.empty(len(d), bool)
+    for k in range(len(d)):
+        res = least_squares(
+            lambda q, dk=d[k]: np.linalg.norm(q - a, axis=-1) - dk, init[k], xtol=1e-12, ftol=1e-12, gtol=1e-12
+        )
+        out[k], ok[k] = res.x, res.success
+    return out, ok
+
+
+def noisy_problem(a, m, seed, r_range=(0.3, 3.0), sigma=0.05):
+    rng = np.random.default_rng(seed)
+    r = rng.uniform(*r_range, m)
+    th = rng.uniform(-np.pi, np.pi, m)
+    p = np.stack([r * np.cos(th), r * np.sin(th)], -1)
+    d = np.maximum(np.linalg.norm(p[:, None] - a, axis=-1) + rng.normal(0, sigma, (m, len(a))), 0.0)
+    return p, d
+
+
+def brax_rollout(env, key, n_envs, n_steps):
+    """``n_steps`` of uniformly random actions in a wrapped Brax env of ``n_envs``: the final state and
+    (obs, reward, done, tag-motion origin) per step."""
+
+    def run(key):
+        k_reset, k_act = jax.random.split(key)
+        state = env.reset(jax.random.split(k_reset, n_envs))
+        actions = jax.random.uniform(k_act, (n_steps, n_envs, 2), minval=-1, maxval=1)
+
+        def body(s, a):
+            s = env.step(s, a)
+            return s, (s.obs, s.reward, s.done, s.pipeline_state.motion.origin)
+
+        return jax.lax.scan(body, state, actions)
+
+    return jax.jit(run)(key)

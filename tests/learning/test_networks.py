@@ -1,0 +1,60 @@
+"""Tests of ``jaxuwb.learning.networks``."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxuwb.learning.training import make_networks
+
+
+def test_normalized_observations_are_rejected_with_sliced_networks():
+    from brax.training.acme import running_statistics
+
+    from jaxuwb.learning.training import make_networks
+
+    with pytest.raises(ValueError, match="normalize_observations"):
+        make_networks(33, 2, running_statistics.normalize, actor_size=30)
+
+
+def test_factory_isolates_slices():
+    nets = make_networks(33, 2, actor_size=30)
+    kp, kq, ko = jax.random.split(jax.random.PRNGKey(0), 3)
+    pp, qp = nets.policy_network.init(kp), nets.q_network.init(kq)
+    obs = jax.random.normal(ko, (8, 33))
+    act = jnp.tanh(obs[:, :2])
+    other_priv = obs.at[:, 30:].set(jax.random.normal(kq, (8, 3)))
+    other_actor = obs.at[:, :30].set(jax.random.normal(kp, (8, 30)))
+    pol = lambda o: nets.policy_network.apply(None, pp, o)  # noqa: E731
+    q = lambda o: nets.q_network.apply(None, qp, o, act)  # noqa: E731
+    np.testing.assert_array_equal(pol(obs), pol(other_priv))
+    np.testing.assert_array_equal(q(obs), q(other_actor))
+    # and each does read its own slice
+    assert not np.allclose(pol(obs), pol(other_actor))
+    assert not np.allclose(q(obs), q(other_priv))
+    with pytest.raises(ValueError):
+        make_networks(33, 2, actor_size=33)
+
+
+def test_one_draw_init_is_brax_lecun_uniform():
+    """Same tree, shapes and distribution as flax's init of Brax's MLPs: kernels uniform in
+    ±√(3/fan_in), biases zero."""
+    from brax.training import networks
+
+    nets = make_networks(33, 2, actor_size=30)
+    flax_q = networks.make_q_network(3, 2, hidden_layer_sizes=(64, 64))
+    ours, theirs = nets.q_network.init(jax.random.PRNGKey(0)), flax_q.init(jax.random.PRNGKey(0))
+    assert jax.tree.structure(ours) == jax.tree.structure(theirs)
+    for (path, w), v in zip(jax.tree_util.tree_flatten_with_path(ours)[0], jax.tree.leaves(theirs)):
+        assert w.shape == v.shape and w.dtype == v.dtype
+        if path[-1].key == "bias":
+            assert not np.any(np.asarray(w))
+        else:
+            limit = np.sqrt(3.0 / w.shape[0])
+            assert np.abs(w).max() <= limit and np.abs(w).max() > 0.9 * limit
+            if w.size >= 4096:
+                assert np.std(w) == pytest.approx(limit / np.sqrt(3), rel=0.05)
+    p1, p2 = nets.policy_network.init(jax.random.PRNGKey(1)), nets.policy_network.init(jax.random.PRNGKey(2))
+    assert not np.array_equal(p1["params"]["hidden_0"]["kernel"], p2["params"]["hidden_0"]["kernel"])

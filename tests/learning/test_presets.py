@@ -1,0 +1,53 @@
+"""Tests of ``jaxuwb.learning.presets``."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from jaxuwb.learning.training import TrainConfig
+from jaxuwb.sim import actuation as A
+from jaxuwb.sim import config as C
+from jaxuwb.sim.config import EnvConfig
+
+
+def test_presets_pick_their_reward():
+    assert TrainConfig.preset("default").env == C.EnvConfig().with_reward("aligned")
+    assert TrainConfig.preset("paper").env == C.EnvConfig()
+    assert TrainConfig.preset("default", reward="paper").env == C.EnvConfig()
+    eq = TrainConfig.preset("default", env=C.EnvConfig(anchors="EQ", history=5))
+    assert eq.env.anchors == "EQ" and eq.env.history == 5 and eq.env.r_max == C.ALIGNED_R_MAX
+
+
+def test_robust_preset():
+    from jaxuwb.learning.training import ROBUST_MOTION, TrainConfig
+    from jaxuwb.sensing.noise import RandomizedNoise
+
+    cfg = TrainConfig.preset("robust")
+    assert isinstance(cfg.env.noise, RandomizedNoise) and cfg.env.actuation == A.Actuation()
+    assert cfg.env.motion == ROBUST_MOTION and ROBUST_MOTION.spawn == (0.6, 2.5)
+    peak = 2 * np.pi * ROBUST_MOTION.frequency[1] * ROBUST_MOTION.amplitude[1]
+    assert np.hypot(peak, peak) <= 0.45
+    assert cfg.env.loss_bounds().argmin[0] == pytest.approx(C.ALIGNED_HOLD_DISTANCE, abs=0.011)
+
+
+def test_presets():
+    paper = TrainConfig.preset("paper")
+    assert paper.policy_hidden == paper.q_hidden == (256, 256, 256)
+    assert paper.learning_rate == 3e-4 and paper.discounting == 0.99 and paper.batch_size == 256
+    assert TrainConfig.preset("default").policy_hidden == (64, 64)
+    with pytest.raises(ValueError, match="default, paper"):
+        TrainConfig.preset("huge")
+    with pytest.raises(ValueError):
+        TrainConfig(num_envs=0)
+
+
+def test_paper_reward_stays_available():
+    from experiments import train as cli
+
+    cfg = TrainConfig.preset("default", reward="paper")
+    assert cfg.env == EnvConfig() and cfg.env.loss.alpha == 10.0 and cfg.env.r_max == 3.0
+    with pytest.raises(SystemExit):
+        cli.main(["--reward", "nope"])
+    with pytest.raises(SystemExit):
+        cli.main(["--seed", "1", "--seeds", "2", "3"])

@@ -1,0 +1,106 @@
+"""Tests of ``jaxuwb.learning.training``."""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import os
+import subprocess
+import sys
+
+import jax
+import numpy as np
+import pytest
+
+from experiments.train import SMOKE
+from jaxuwb.assessment import evaluation
+from jaxuwb.control import policy
+from jaxuwb.learning.training import TrainConfig, make_networks, train
+from jaxuwb.sim.config import EnvConfig
+from tests.helpers import ROOT
+
+#: final training-env evaluation return the short run must beat (of ≈ 300 possible)
+MIN_RETURN = 230.0
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory):
+    cfg = TrainConfig.preset("default", num_timesteps=15_000, num_evals=2, num_eval_envs=64, seed=0)
+    result = train(cfg)
+    path = policy.save(
+        tmp_path_factory.mktemp("learn") / "policy.npz",
+        policy.PolicySpec.from_env(cfg.env, cfg.policy_hidden),
+        result.params[1],
+    )
+    return result, path
+
+
+def test_short_default_run_reaches_a_high_return(short_run):
+    result, _ = short_run
+    final = result.history[-1][2]["eval/episode_reward"]
+    assert final > MIN_RETURN, result.history
+
+
+def test_short_default_run_localizes_far_better_than_static(short_run):
+    _, path = short_run
+    ours = evaluation.evaluate(path, "line", 0.85, n_realizations=50)
+    static = evaluation.evaluate("SUL-IS", "line", 0.85, n_realizations=50)
+    assert ours.mu_cm < 0.5 * static.mu_cm, (ours.mu_cm, static.mu_cm)
+    assert ours.collision_fraction == 0.0
+
+
+TINY = dict(SMOKE, env=EnvConfig(episode_steps=50))
+
+
+def test_evaluator_compiles_once():
+    """Brax's first eval state is uncommitted; ours is committed, so later evals reuse the program."""
+    from brax.training import acting
+    from brax.training.agents.sac import networks as sac_networks
+
+    from jaxuwb.learning.env import UWBEnv, wrap_for_training
+    from jaxuwb.learning.training import _CommittedEvaluator, _one_eval_program
+
+    with _one_eval_program():
+        assert acting.Evaluator is _CommittedEvaluator
+    assert acting.Evaluator is not _CommittedEvaluator
+    env = UWBEnv(EnvConfig(episode_steps=5))
+    nets = make_networks(33, 2, actor_size=30)
+    make_policy = functools.partial(sac_networks.make_inference_fn(nets), deterministic=True)
+    ev = _CommittedEvaluator(
+        wrap_for_training(env),
+        make_policy,
+        num_eval_envs=4,
+        episode_length=5,
+        action_repeat=1,
+        key=jax.random.PRNGKey(0),
+    )
+    params = jax.device_put((None, nets.policy_network.init(jax.random.PRNGKey(1))), jax.devices()[0])
+    for _ in range(3):
+        ev.run_evaluation(params, {})
+    assert ev._generate_eval_unroll._cache_size() == 1
+
+
+def test_same_seed_same_parameters():
+    cfg = TrainConfig(**TINY)
+    a, b = train(cfg), train(cfg)
+    for x, y in zip(jax.tree.leaves(a.params), jax.tree.leaves(b.params)):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    c = train(dataclasses.replace(cfg, seed=1))
+    assert not all(
+        np.array_equal(np.asarray(x), np.asarray(y))
+        for x, y in zip(jax.tree.leaves(a.params), jax.tree.leaves(c.params))
+    )
+    assert all(np.isfinite(m["eval/episode_reward"]) for _, _, m in a.history)
+
+
+def test_two_host_devices_tiny_run():
+    code = (
+        "import jax; assert len(jax.devices()) == 2\n"
+        "from jaxuwb.sim.config import EnvConfig\n"
+        "from jaxuwb.learning.training import TrainConfig, train\n"
+        "from experiments.train import SMOKE\n"
+        "r = train(TrainConfig(**SMOKE, env=EnvConfig(episode_steps=50)))\n"
+        "import math; assert all(math.isfinite(m['eval/episode_reward']) for _, _, m in r.history)\n"
+    )
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", PYTHONPATH=str(ROOT))
+    subprocess.run([sys.executable, "-c", code], env=env, check=True, timeout=600)

@@ -1,0 +1,80 @@
+"""Tests of ``jaxuwb.sensing.noise``."""
+
+from __future__ import annotations
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from jaxuwb.sensing.noise import RangeNoise, RealisticNoise
+from jaxuwb.sim import config as C
+from jaxuwb.sim import dynamics as D
+
+FUZZ = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+
+any_float = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.floats(-1e40, 1e40),
+    st.floats(-5, 5),
+    st.sampled_from([0.0, -0.0, 1e-30, 1e30, 1e40, np.float32(0.3), np.int64(2)]),
+)
+
+
+junk = st.one_of(any_float, st.none(), st.text(max_size=3), st.booleans(), st.just(1 + 2j), st.integers(-10, 10))
+
+
+@FUZZ
+@given(sigma=junk, p=junk, bias=junk)
+def test_range_noise_validates(sigma, p, bias):
+    try:
+        n = RangeNoise(sigma, p, bias)
+    except ValueError as e:
+        assert str(e)
+        return
+    assert all(math.isfinite(v) for v in (n.sigma, n.nlos_prob, n.nlos_bias)) and 0 <= n.nlos_prob <= 1
+
+
+def test_models_by_name():
+    assert C.EnvConfig(noise="realistic").noise == RealisticNoise()
+    assert C.EnvConfig(noise="PAPER").noise == RangeNoise() == C.EnvConfig().noise
+    with pytest.raises(ValueError, match="paper, realistic"):
+        C.EnvConfig(noise="fancy")
+    for bad in (
+        dict(sigma=-1.0),
+        dict(dropout_prob=1.5),
+        dict(short_range=0.0),
+        dict(sequential=None),
+        dict(outlier_mean=np.nan),
+    ):
+        with pytest.raises(ValueError):
+            RealisticNoise(**bad)
+    env = C.EnvConfig(noise=RealisticNoise(outlier_prob=0.1))
+    assert C.EnvConfig.from_dict(env.to_dict()) == env
+
+
+def test_randomized_noise_draws_numbers_per_episode_within_bounds():
+    from jaxuwb.sensing.noise import REALISTIC_FIELDS, RandomizedNoise
+
+    env = C.EnvConfig(noise="randomized")
+    model = env.noise
+    vecs = np.stack([np.asarray(D.reset(jax.random.PRNGKey(k), env).episode_noise) for k in range(64)])
+    lo = np.array([getattr(model.low, f) for f in REALISTIC_FIELDS])
+    hi = np.array([getattr(model.high, f) for f in REALISTIC_FIELDS])
+    assert np.all(vecs >= lo - 1e-6) and np.all(vecs <= hi + 1e-6)
+    varied = hi > lo
+    assert np.all(vecs[:, varied].std(0) > 0.2 * (hi - lo)[varied])  # spread over the range, not stuck
+    s = D.reset(jax.random.PRNGKey(0), env)
+    s2, _, _ = D.step(s, jnp.zeros(2), env)
+    np.testing.assert_array_equal(
+        np.asarray(s2.episode_noise), np.asarray(s.episode_noise)
+    )  # constant within an episode
+    assert np.all(np.isfinite(np.asarray(s2.history)))
+    with pytest.raises(ValueError, match="low <= high"):
+        RandomizedNoise(low=RealisticNoise(sigma=0.2), high=RealisticNoise(sigma=0.1))
+    assert C.EnvConfig.from_dict(env.to_dict()) == env

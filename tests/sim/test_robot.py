@@ -1,0 +1,106 @@
+"""Tests of ``jaxuwb.sim.robot``."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from jaxuwb.sensing.noise import RealisticNoise
+from jaxuwb.sim import robot
+from jaxuwb.sim.config import EnvConfig
+from tests.helpers import ROOT
+
+FUZZ = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+
+any_float = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.floats(-1e40, 1e40),
+    st.floats(-5, 5),
+    st.sampled_from([0.0, -0.0, 1e-30, 1e30, 1e40, np.float32(0.3), np.int64(2)]),
+)
+
+
+junk = st.one_of(any_float, st.none(), st.text(max_size=3), st.booleans(), st.just(1 + 2j), st.integers(-10, 10))
+
+
+_robot_value = st.one_of(
+    junk,
+    st.lists(st.lists(any_float, max_size=3), max_size=5),
+    st.lists(any_float, max_size=3),
+    st.dictionaries(st.sampled_from(["sigma", "dropout_prob", "latency", "x"]), junk, max_size=2),
+)
+
+
+def _robot_keys():
+    from jaxuwb.sim import robot
+
+    return robot.KEYS
+
+
+@FUZZ
+@given(data=st.dictionaries(st.sampled_from([*_robot_keys(), "wheels"]), _robot_value, max_size=6))
+def test_robot_descriptions_are_a_robot_or_a_value_error(data):
+    """Any TOML-shaped table: a valid Robot whose config builds its loss bounds, or one clear ValueError."""
+    from jaxuwb.sim import robot
+
+    data.setdefault("name", "fuzz")
+    try:
+        r = robot.from_dict(data, "fuzz.toml")
+        r.env_config().loss_bounds()
+    except ValueError as e:
+        assert str(e)
+
+
+EXAMPLES = sorted((ROOT / "robots").glob("*.toml"))
+
+
+def _write(tmp_path, text):
+    p = tmp_path / "r.toml"
+    p.write_text(text)
+    return p
+
+
+def test_examples_load():
+    assert len(EXAMPLES) >= 2
+    paper = robot.load(ROOT / "robots" / "paper.toml")
+    assert paper.env_config().anchor_array.tolist() == EnvConfig().anchor_array.tolist()
+    assert paper.env_config() == EnvConfig(anchors=((0.14, 0.175), (0.14, -0.175), (-0.14, 0.0)))
+    square = robot.load(ROOT / "robots" / "square4.toml")
+    env = square.env_config()
+    assert env.n_anchors == 4 and env.footprint == (0.4, 0.3) and env.d_m == 0.4
+    assert isinstance(env.noise, RealisticNoise) and env.noise.sigma == 0.04
+
+
+@pytest.mark.parametrize(
+    "text, says",
+    [
+        ('name = "x"\nwheels = 4\n', "unknown keys"),
+        ("anchors = 'IS'\n", "'name'"),
+        ('name = "x"\nanchors = [[0, 0], [1, 1]]\n', "at least 3"),
+        ('name = "x"\nanchors = [[0, 0], [0.1, 0.1], [0.2, 0.2]]\n', "collinear"),
+        ('name = "x"\nanchors = "pentagon"\n', "unknown anchor layout"),
+        ('name = "x"\nanchors = [[0, 0], [0.1, "a"], [0.2, 0.0]]\n', "numbers"),
+        ('name = "x"\nv_max = -0.5\n', "v_max"),
+        ('name = "x"\nt_s = "fast"\n', "must be a number"),
+        ('name = "x"\nfootprint = [0.3]\n', "footprint"),
+        ('name = "x"\nfootprint = [0.3, 0.0]\n', "footprint"),
+        ('name = "x"\nnoise = "perfect"\n', "'noise' must be one of"),
+        ('name = "x"\nnoise = "realistic"\n[noise_params]\nsigmaa = 0.1\n', "unknown keys"),
+        ('name = "x"\n[noise_params]\nsigma = -1\n', "sigma"),
+        ('name = "x"\nactuation = "jerky"\n', "'actuation' must be one of"),
+        ('name = "x"\n[actuation_params]\nlatency = 3\n', "latency"),
+        ('name = "x"\nd_m = 0.01\n', "anchor lies inside"),
+        ('name = "x"\nanchors = [[0.14, 0.175]\n', "not valid TOML"),
+    ],
+)
+def test_bad_robot_files_are_clear_errors(tmp_path, text, says):
+    with pytest.raises(ValueError, match=says):
+        robot.load(_write(tmp_path, text)).env_config().loss_bounds()
+
+
+def test_missing_robot_file():
+    with pytest.raises(FileNotFoundError):
+        robot.load(ROOT / "robots" / "nope.toml")

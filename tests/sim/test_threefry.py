@@ -1,0 +1,23 @@
+"""Tests of ``jaxuwb.sim.threefry``."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+
+def test_threefry_bits_equal_jax_random_bits():
+    from jaxuwb.sim.threefry import bits
+
+    for seed in (0, 1, 12345, 2**31 - 1):
+        key = jax.random.PRNGKey(seed)
+        for n in (1, 2, 5, 16, 33):
+            np.testing.assert_array_equal(np.asarray(bits(key, n)), np.asarray(jax.random.bits(key, (n,))))
+    np.testing.assert_array_equal(
+        jax.jit(jax.vmap(lambda k: bits(k, 7)))(jax.random.split(jax.random.PRNGKey(3), 4)),
+        jax.vmap(lambda k: jax.random.bits(k, (7,)))(jax.random.split(jax.random.PRNGKey(3), 4)),
+    )
+    with pytest.raises(ValueError, match="raw threefry key"):
+        bits(jnp.zeros(3, jnp.uint32), 4)

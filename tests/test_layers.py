@@ -1,0 +1,172 @@
+"""The package's layering, read from the code's imports (``ast``): each layer imports only the
+layers above it, only ``learning`` imports brax/flax/optax, ``deploy`` needs no JAX, no
+function-local import of a jaxuwb module hides a circle, and there is no circle at all."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+from tests.helpers import run_python
+
+ROOT = Path(__file__).resolve().parents[1] / "jaxuwb"
+#: top to bottom: a module may import its own layer and the layers before it
+LAYERS = ("plumbing", "geometry", "sensing", "estimation", "sim", "deploy", "control", "learning", "assessment")
+PLUMBING = {"_checks", "configio", "fileio", "registry"}
+TRAINING_STACK = ("brax", "flax", "optax", "mujoco")
+
+
+def _modules() -> dict[str, Path]:
+    out = {}
+    for path in sorted(ROOT.rglob("*.py")):
+        rel = path.relative_to(ROOT.parent).with_suffix("")
+        name = ".".join(rel.parts)
+        out[name.removesuffix(".__init__")] = path
+    return out
+
+
+MODULES = _modules()
+
+
+def layer(module: str) -> str:
+    parts = module.split(".")
+    if len(parts) == 1:
+        return "face"
+    if parts[1] in PLUMBING:
+        return "plumbing"
+    assert parts[1] in LAYERS, f"{module} is in no layer"
+    return parts[1]
+
+
+def _imports(path: Path, source: str | None = None) -> list[tuple[str, bool, int]]:
+    """(imported module, at module level?, line) for every import statement in a file that runs
+    (``if TYPE_CHECKING:`` blocks are for type checkers only and are skipped)."""
+    tree = ast.parse(path.read_text() if source is None else source)
+    out = []
+    module_level = {id(n) for n in tree.body}
+    typing_only = set()
+    for node in tree.body:
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.dump(node.test):
+            typing_only |= {id(n) for n in ast.walk(node)}
+        elif isinstance(node, (ast.If, ast.Try)):  # a guarded import at module level still runs at import
+            module_level |= {id(n) for n in ast.walk(node)}
+    for node in ast.walk(tree):
+        if id(node) in typing_only:
+            continue
+        if isinstance(node, ast.Import):
+            out += [(a.name, id(node) in module_level, node.lineno) for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names = [f"{node.module}.{a.name}" for a in node.names]
+            # `from jaxuwb.x import y`: y may be a module or a name; count the deepest module that exists
+            for full in names:
+                target = full if full in MODULES else node.module
+                out.append((target, id(node) in module_level, node.lineno))
+    return out
+
+
+def _jaxuwb_edges() -> dict[str, set[str]]:
+    return {
+        m: {t for t, top, _ in _imports(p) if top and t.startswith("jaxuwb") and t in MODULES and t != m}
+        for m, p in MODULES.items()
+    }
+
+
+def test_every_module_is_in_a_layer():
+    for m in MODULES:
+        layer(m)
+
+
+def test_no_import_runs_up_a_layer():
+    bad = []
+    for m, path in MODULES.items():
+        if layer(m) == "face":
+            continue
+        for target, _, line in _imports(path):
+            if target.startswith("jaxuwb") and target in MODULES and layer(target) != "face":
+                if LAYERS.index(layer(target)) > LAYERS.index(layer(m)):
+                    bad.append(
+                        f"{path.relative_to(ROOT.parent)}:{line} ({layer(m)}) imports {target} ({layer(target)})"
+                    )
+    assert not bad, "\n".join(bad)
+
+
+def test_plumbing_imports_no_other_jaxuwb_module():
+    for m, path in MODULES.items():
+        if layer(m) == "plumbing":
+            assert not [t for t, _, _ in _imports(path) if t.startswith("jaxuwb")], m
+
+
+def test_only_learning_imports_the_training_stack():
+    bad = [
+        f"{m}:{line} imports {t}"
+        for m, path in MODULES.items()
+        if layer(m) != "learning"
+        for t, _, line in _imports(path)
+        if t.split(".")[0] in TRAINING_STACK
+    ]
+    assert not bad, bad
+
+
+def test_no_function_local_import_of_a_jaxuwb_module():
+    bad = [
+        f"{path.relative_to(ROOT.parent)}:{line} imports {t} inside a function"
+        for m, path in MODULES.items()
+        for t, top, line in _imports(path)
+        if not top and t.startswith("jaxuwb")
+    ]
+    assert not bad, bad
+
+
+def test_no_import_circle():
+    edges = _jaxuwb_edges()
+    state: dict[str, int] = {}
+
+    def visit(m: str, stack: list[str]) -> None:
+        state[m] = 1
+        for t in sorted(edges[m]):
+            if state.get(t) == 1:
+                pytest.fail("import circle: " + " → ".join(stack[stack.index(t) :] + [t]))
+            if t not in state:
+                visit(t, stack + [t])
+        state[m] = 2
+
+    for m in edges:
+        if m not in state:
+            visit(m, [m])
+
+
+def test_deploy_needs_no_jax():
+    """Every jaxuwb module ``deploy`` reaches at import time imports no JAX at module level."""
+    edges = _jaxuwb_edges()
+    reach = {m for m in MODULES if layer(m) == "deploy"}
+    todo = list(reach)
+    while todo:
+        for t in edges[todo.pop()]:
+            if t not in reach:
+                reach.add(t)
+                todo.append(t)
+    bad = [
+        f"{m} (reached from deploy) imports {t}"
+        for m in sorted(reach)
+        for t, top, _ in _imports(MODULES[m])
+        if top and t.split(".")[0] in ("jax", "jaxlib", *TRAINING_STACK)
+    ]
+    assert not bad, bad
+
+
+def test_largest_module_is_at_most_400_lines():
+    sizes = {m: len(p.read_text().splitlines()) for m, p in MODULES.items()}
+    assert max(sizes.values()) <= 400, sorted(sizes.items(), key=lambda kv: -kv[1])[:3]
+
+
+def test_core_import_does_not_pull_training_stack():
+    """At run time too: the core, the controllers and the evaluation load without brax/flax/optax."""
+    code = (
+        "import sys, jaxuwb as ju; from jaxuwb import evaluation, policy; ju.gdop([1.0, 0.0], ju.anchors.IS); "
+        "evaluation.controller('GEO-IS'); bad = [m for m in ('brax', 'flax', 'optax') if m in sys.modules]; "
+        "assert not bad, bad"
+    )
+    r = run_python("-c", code)
+    assert r.returncode == 0, r.stderr
