@@ -22,6 +22,7 @@ import numpy as np
 from jaxuwb import _checks
 from jaxuwb.control.methods import Act, Controller, controller
 from jaxuwb.estimation import estimators
+from jaxuwb.sensing import ranging
 from jaxuwb.sim import dynamics
 from jaxuwb.sim.actuation import command
 from jaxuwb.sim.config import EnvConfig
@@ -46,8 +47,10 @@ MAX_REALIZATIONS = 100_000
 
 class Rollout(NamedTuple):
     """Per realization and time step (R, T+1, …): true tag and estimate in B (m), AnchorBot pose in W,
-    collision flag, the estimator's converged flag, and the commanded (v m/s, ω rad/s) of the step
-    that ended at each reading (zeros at t = 0): the robot's odometry."""
+    collision flag, the estimator's converged flag, the commanded (v m/s, ω rad/s) of the step
+    that ended at each reading (zeros at t = 0): the robot's odometry — the ranges it read (R,
+    T+1, N; a dropped one holds the last valid value) with their valid flags, and, where the
+    estimator has one, its position covariance (R, T+1, 2, 2) m² (``None`` otherwise)."""
 
     tag: jax.Array
     estimate: jax.Array
@@ -55,6 +58,9 @@ class Rollout(NamedTuple):
     collision: jax.Array
     converged: jax.Array
     command: jax.Array
+    ranges: jax.Array
+    valid: jax.Array
+    covariance: jax.Array | None = None
 
     @property
     def error(self) -> jax.Array:
@@ -86,22 +92,35 @@ def _rollout(
             a = act(params, s.history.reshape(-1))
             cmd = command(a, dynamics.numbers(s, env, p))
             s, _, col = dynamics.step(s, a, env, p)
-            return s, (s.tag, s.history[0], s.pose, col, cmd)
+            return s, (s.tag, s.history[0], s.dropped, s.pose, col, cmd)
 
-        _, (tag, ranges, pose, col, cmd) = jax.lax.scan(body, s0, None, length=steps)
+        _, (tag, ranges, dropped, pose, col, cmd) = jax.lax.scan(body, s0, None, length=steps)
         cat = lambda first, rest: jnp.concatenate([first[None], rest])  # noqa: E731
         return (
             cat(s0.tag, tag),
             cat(s0.history[0], ranges),
+            cat(s0.dropped, dropped),
             cat(s0.pose, pose),
             cat(in_collision(s0.tag, p0), col),
             cat(jnp.zeros(2, jnp.float32), cmd),
             p0.t_s,
         )
 
-    tag, ranges, pose, col, cmd, t_s = jax.vmap(one, in_axes=(0, 0, 0 if batched else None))(motions, keys, env_params)
-    est = estimators.get(estimator)[1](ranges, anchors, estimators.Odometry(cmd, t_s))
-    return Rollout(tag, est.position, pose, col, est.converged, cmd)
+    tag, ranges, dropped, pose, col, cmd, t_s = jax.vmap(one, in_axes=(0, 0, 0 if batched else None))(
+        motions, keys, env_params
+    )
+    track = estimators.Track(ranges, ~dropped, cmd, t_s)
+    est = estimators.get(estimator)[1](track, anchors, sensing(env))
+    return Rollout(tag, est.position, pose, col, est.converged, cmd, ranges, ~dropped, est.covariance)
+
+
+def sensing(env: EnvConfig) -> estimators.Sensing:
+    """What a robot with ``env``'s ranging knows of it: the model kind, whether it is sequential,
+    and the robot's body."""
+    realistic = ranging.realistic(env.noise)
+    return estimators.Sensing(
+        "realistic" if realistic else "paper", bool(realistic and env.noise.sequential), tuple(env.footprint)
+    )
 
 
 def steps_for(duration: float, t_s: float) -> int:
@@ -131,7 +150,7 @@ def rollout_cells(
     keys = jax.random.split(jax.random.PRNGKey(seed), n_realizations)
     stacked = jax.tree.map(lambda *xs: jnp.repeat(jnp.stack(xs), n_realizations, axis=0), *motions)
     r = rollout_batch(ctrl, stacked, jnp.tile(keys, (m, 1)), duration, estimator=estimator)
-    return Rollout(*(x.reshape((m, n_realizations) + x.shape[1:]) for x in r))
+    return Rollout(*(None if x is None else x.reshape((m, n_realizations) + x.shape[1:]) for x in r))
 
 
 def rollout_batch(
@@ -192,7 +211,9 @@ def rollout(
     estimator: str = "nlls",
 ) -> Rollout:
     """Run ``n_realizations`` noisy realizations of one motion under ``ctrl`` for ``duration`` s."""
-    return Rollout(*(x[0] for x in rollout_cells(ctrl, [motion], n_realizations, seed, duration, estimator)))
+    return Rollout(
+        *(None if x is None else x[0] for x in rollout_cells(ctrl, [motion], n_realizations, seed, duration, estimator))
+    )
 
 
 @dataclasses.dataclass(frozen=True)

@@ -1,38 +1,60 @@
 """Estimators by name: how a track of ranges becomes tag positions.
 
-An estimator takes a whole track — ranges (…, T, N) in metres, the anchors (N, 2) and the
-robot's odometry (the commanded (v, ω) that drove each step, (…, T, 2), and the period t_s) —
-and returns an :class:`Estimate` per step. It sees nothing a robot could not know. Each
+An estimator takes a whole :class:`Track` — ranges (…, T, N) in metres with their valid flags,
+and the robot's odometry (the commanded (v, ω) that drove each step, and the period t_s) — the
+anchors (N, 2), and :class:`Sensing`, what the robot knows of its own ranging hardware (the
+model kind its tuning is for, and whether the N ranges of a step are taken one after another).
+It returns an :class:`Estimate` per step and sees nothing a robot could not know. Each
 estimator registers itself where it is defined (the per-step NLLS in
-:mod:`~jaxuwb.estimation.nlls`); :func:`get` looks one up in any case.
+:mod:`~jaxuwb.estimation.nlls`, the tracking filter in :mod:`~jaxuwb.estimation.ekf`); :func:`get`
+looks one up in any case.
 """
 
 from __future__ import annotations
 
-from typing import Callable, NamedTuple
+import dataclasses
+from typing import Callable, NamedTuple, Optional
 
 import jax
 
 from jaxuwb.registry import Registry
 
 
-class Odometry(NamedTuple):
-    """What the AnchorBot knows of its own motion: ``command`` (…, T, 2), the (v m/s, ω rad/s)
-    it commanded for the step that ended at each reading (zeros at the first), and ``t_s`` (s)."""
+class Track(NamedTuple):
+    """One track (or a batch on leading axes): ``ranges`` (…, T, N) m — a dropped range holds the
+    last valid one, as the robot's range history does — ``valid`` (…, T, N) False where it was
+    dropped, ``command`` (…, T, 2) the commanded (v m/s, ω rad/s) of the step that ended at each
+    reading (zeros at the first) and ``t_s`` (…) the control period (s)."""
 
+    ranges: jax.Array
+    valid: jax.Array
     command: jax.Array
     t_s: jax.Array
 
 
+@dataclasses.dataclass(frozen=True)
+class Sensing:
+    """What the robot knows of its ranging and its body (structure, hashable): ``kind`` —
+    ``"paper"`` (i.i.d. Gaussian ranges) or ``"realistic"`` (biased, outlier-prone, dropped
+    ranges) — ``sequential``: anchor k ranges at (k + 1)/N of the period, and ``footprint``:
+    its body (length, width m, centred on B's origin), which can block a range."""
+
+    kind: str = "paper"
+    sequential: bool = False
+    footprint: tuple[float, float] = (0.28, 0.35)
+
+
 class Estimate(NamedTuple):
-    """Per step: ``position`` (…, T, 2) of the tag in the body frame (m) and ``converged`` (…, T)."""
+    """Per step: ``position`` (…, T, 2) of the tag in the body frame (m), ``converged`` (…, T), and
+    ``covariance`` (…, T, 2, 2) m² of the position where the estimator has one (else ``None``)."""
 
     position: jax.Array
     converged: jax.Array
+    covariance: Optional[jax.Array] = None
 
 
-#: estimate(ranges (…, T, N), anchors (N, 2), odometry) → Estimate
-Estimator = Callable[[jax.Array, jax.Array, Odometry], Estimate]
+#: estimate(track, anchors (N, 2), sensing) → Estimate
+Estimator = Callable[[Track, jax.Array, Sensing], Estimate]
 
 #: every estimator, by name (the estimation package's modules register theirs on first lookup)
 ESTIMATORS: Registry[Estimator] = Registry("estimator", discover="jaxuwb.estimation")

@@ -99,10 +99,11 @@ def nlls(
     return _nlls(jnp.asarray(ranges, jnp.result_type(float)), a, int(iterations), float(damping))
 
 
-def _per_step(ranges: jax.Array, anchors: jax.Array, odometry: estimators.Odometry) -> estimators.Estimate:
-    """The paper's estimator: each step's fix from that step's ranges alone (odometry unused)."""
-    del odometry
-    est = nlls(ranges, anchors)
+def _per_step(track: estimators.Track, anchors: jax.Array, sensing: estimators.Sensing) -> estimators.Estimate:
+    """The paper's estimator: each step's fix from that step's ranges alone (a dropped range holds
+    its last valid value, as the robot's range history does; odometry unused)."""
+    del sensing
+    est = nlls(track.ranges, anchors)
     return estimators.Estimate(est.position, est.converged)
 
 

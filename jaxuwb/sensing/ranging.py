@@ -12,7 +12,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxuwb.geometry import shadow
 from jaxuwb.geometry.anchors import FOOTPRINT
+from jaxuwb.geometry.shadow import SHADOW_MARGIN
 from jaxuwb.sensing.noise import (
     BIAS_TABLE_M,
     REALISTIC_FIELDS,
@@ -22,9 +24,6 @@ from jaxuwb.sensing.noise import (
     RealisticNoise,
     RealisticNoiseParams,
 )
-
-#: How far inside the footprint's outline the body that shadows a range begins (m).
-SHADOW_MARGIN = 0.03
 
 
 def gauss(u: jax.Array) -> jax.Array:
@@ -36,21 +35,8 @@ def gauss(u: jax.Array) -> jax.Array:
 def line_of_sight_blocked(
     p: jax.Array, anchors: jax.Array, footprint: tuple[float, float] = FOOTPRINT, margin: float = SHADOW_MARGIN
 ) -> jax.Array:
-    """True where the segment anchor i → tag ``p`` (B, metres; ``p`` (..., N, 2) or (..., 2))
-    passes through the AnchorBot's body: its footprint shrunk by ``margin`` on every side, so
-    a line that only grazes the outline (an anchor mounted on the edge looking past a corner)
-    is not blocked. Slab test on the axis-aligned box."""
-    lo = -np.asarray(footprint, np.float32) / 2 + margin
-    hi = -lo
-    d = p - anchors  # (..., N, 2)
-    safe = jnp.where(jnp.abs(d) > 1e-9, d, 1e-9)
-    t1, t2 = (lo - anchors) / safe, (hi - anchors) / safe
-    inside = (anchors >= lo) & (anchors <= hi)
-    tmin = jnp.where(jnp.abs(d) > 1e-9, jnp.minimum(t1, t2), jnp.where(inside, -jnp.inf, jnp.inf))
-    tmax = jnp.where(jnp.abs(d) > 1e-9, jnp.maximum(t1, t2), jnp.where(inside, jnp.inf, -jnp.inf))
-    enter = jnp.maximum(jnp.max(tmin, axis=-1), 0.0)
-    leave = jnp.minimum(jnp.min(tmax, axis=-1), 1.0)
-    return enter < leave
+    """:func:`jaxuwb.geometry.shadow.line_of_sight_blocked` in JAX (the default body: the paper's footprint)."""
+    return shadow.line_of_sight_blocked(p, anchors, footprint, margin, xp=jnp)
 
 
 def perturb_realistic(

@@ -39,7 +39,7 @@ def test_export_needs_no_jax(tmp_path):
     code = (
         "import sys\n"
         "for m in ('jax', 'jaxlib', 'flax', 'brax', 'optax'): sys.modules[m] = None\n"
-        "from jaxuwb import onnx_export\n"
+        "from jaxuwb.deploy import onnx_export\n"
         f"onnx_export.export('aul-eq', {str(tmp_path / 'eq.onnx')!r})\n"
     )
     r = run_python("-c", code)

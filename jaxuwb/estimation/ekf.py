@@ -1,0 +1,120 @@
+"""The tracking filter in JAX: :mod:`jaxuwb.estimation.tracking` run over whole tracks as one
+``lax.scan`` (jitted, batched over any leading axes), registered as the estimator ``"ekf"``.
+
+The estimator uses one fixed tuning per kind of ranging hardware (:data:`TUNED`).
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from jaxuwb.estimation import estimators, tracking
+from jaxuwb.estimation.tracking import Tracker, TrackerParams
+
+#: The estimator's tuning per ranging kind (:class:`~jaxuwb.estimation.estimators.Sensing`).
+TUNED: dict[str, Tracker] = {
+    "paper": Tracker(accel_sigma=0.1, range_sigma=0.05),
+    "realistic": Tracker(accel_sigma=0.1, range_sigma=0.1, gate=tracking.GATE_99, slip=0.03, reset_after=5),
+}
+
+
+class TrackRun(NamedTuple):
+    """A filter run over tracks (…, T): posterior ``mean`` (…, T, 4) and ``cov`` (…, T, 4, 4), and
+    per step the ``nis`` of the ranges used, their number ``used`` and ``reset`` (restarted)."""
+
+    mean: jax.Array
+    cov: jax.Array
+    nis: jax.Array
+    used: jax.Array
+    reset: jax.Array
+
+
+@functools.partial(jax.jit, static_argnames=("sequential", "resets", "footprint"))
+def _run(
+    track: estimators.Track,
+    anchors: jax.Array,
+    params: TrackerParams,
+    sequential: bool,
+    resets: bool,
+    footprint: tuple[float, float] | None,
+):
+    lead = track.ranges.shape[:-2]
+    flat = estimators.Track(
+        *(x.reshape((-1,) + x.shape[len(lead) :]) for x in (track.ranges, track.valid, track.command)),
+        jnp.broadcast_to(track.t_s, lead).reshape(-1),
+    )
+    start = tracking.initial(flat.ranges[:, 0], anchors, params, jnp)
+
+    def body(state, inputs):
+        z, valid, command = inputs
+        state, out = tracking.step(
+            state,
+            z,
+            valid,
+            command,
+            flat.t_s,
+            anchors,
+            params,
+            sequential=sequential,
+            resets=resets,
+            footprint=footprint,
+            xp=jnp,
+        )
+        return state, out
+
+    time_major = (jnp.swapaxes(x, 0, 1)[1:] for x in (flat.ranges, flat.valid, flat.command))
+    _, outs = jax.lax.scan(body, start, tuple(time_major))
+    zero = jnp.zeros(flat.t_s.shape, jnp.float32)
+    first = tracking.TrackStep(start.mean, start.cov, zero, zero, zero > 0)
+    full = [jnp.concatenate([f[None], o]) for f, o in zip(first, outs)]
+    return TrackRun(*(jnp.swapaxes(x, 0, 1).reshape(lead + x.shape[:1] + x.shape[2:]) for x in full))
+
+
+def structure(config: Tracker, sensing: estimators.Sensing) -> dict:
+    """The static arguments of a run: sequential ranging, the restart rule, the body model."""
+    body = config.shadow_bias > 0 or config.shadow_sigma > 0
+    return dict(
+        sequential=bool(sensing.sequential),
+        resets=config.reset_after > 0,
+        footprint=tuple(float(v) for v in sensing.footprint) if body else None,
+    )
+
+
+def run(track: estimators.Track, anchors, config: Tracker, sensing: estimators.Sensing | None = None) -> TrackRun:
+    """The filter ``config`` over ``track`` (leading axes batched; the first reading starts it),
+    for a robot whose ranging and body are ``sensing`` (default: the paper's)."""
+    if not isinstance(config, Tracker):
+        raise ValueError(f"config must be a Tracker, got {type(config).__name__}")
+    a = jnp.asarray(anchors, jnp.float32)
+    if track.ranges.ndim < 2 or track.ranges.shape[-1] != a.shape[0]:
+        raise ValueError(f"track ranges must be (..., T, {a.shape[0]}), got {track.ranges.shape}")
+    f32 = estimators.Track(
+        jnp.asarray(track.ranges, jnp.float32),
+        jnp.asarray(track.valid, bool),
+        jnp.asarray(track.command, jnp.float32),
+        jnp.asarray(track.t_s, jnp.float32),
+    )
+    return _run(f32, a, config.params(), **structure(config, sensing or estimators.Sensing()))
+
+
+def tuned(sensing: estimators.Sensing) -> Tracker:
+    """The estimator's tuning for this ranging kind."""
+    if sensing.kind not in TUNED:
+        raise ValueError(f"no filter tuning for ranging kind {sensing.kind!r}; valid: {', '.join(TUNED)}")
+    return TUNED[sensing.kind]
+
+
+def _estimate(track: estimators.Track, anchors: jax.Array, sensing: estimators.Sensing) -> estimators.Estimate:
+    """The tracking filter, with :data:`TUNED`'s tuning for the robot's ranging kind."""
+    config = tuned(sensing)
+    r = _run(track, anchors, config.params(), **structure(config, sensing))
+    finite = jnp.all(jnp.isfinite(r.mean), -1)
+    position = jnp.where(finite[..., None], r.mean[..., :2], 0.0)
+    return estimators.Estimate(position, finite & ~r.reset, r.cov[..., :2, :2])
+
+
+estimators.register("ekf", _estimate)

@@ -1,0 +1,155 @@
+"""Tests of ``jaxuwb.estimation.ekf``: the tracking filter against filterpy's EKF (float64), the
+numpy path against the JAX one, and the estimator over the simulator's own tracks."""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from filterpy.kalman import ExtendedKalmanFilter
+
+import jaxuwb as ju
+from jaxuwb import evaluation
+from jaxuwb.estimation import ekf, estimators, tracking
+from jaxuwb.estimation.tracking import Tracker
+from jaxuwb.sim.scenarios import scenario
+
+ANCHORS = np.asarray(ju.anchors.IS, np.float64)
+UNGATED = Tracker(accel_sigma=0.2, range_sigma=0.05)
+
+
+@pytest.fixture(scope="module")
+def tracks():
+    """Simulated tracks with the robot moving (GEO-IS steering), paper ranging: 8 realizations each
+    of a square and a circle, 30 s."""
+    ctrl = evaluation.controller("GEO-IS")
+    out = []
+    for name in ("square", "circle"):
+        r = evaluation.rollout(ctrl, scenario(name, 0.85), 8, seed=3)
+        out.append(r)
+    return out
+
+
+def _track(r) -> estimators.Track:
+    return estimators.Track(r.ranges, r.valid, r.command, jnp.full(r.ranges.shape[0], 0.1, jnp.float32))
+
+
+def filterpy_run(z, command, t_s, config: Tracker) -> np.ndarray:
+    """One track through filterpy's ExtendedKalmanFilter, fed the same transition, noise and start."""
+    p = config.params()
+    p64 = tracking.TrackerParams(*(float(v) for v in p))
+    mean0, cov0 = tracking.fix(z[0], ANCHORS, p64.range_sigma, p64.init_speed, np)
+    f = ExtendedKalmanFilter(dim_x=4, dim_z=len(ANCHORS))
+    f.x = mean0.reshape(4, 1).copy()
+    f.P = cov0.copy()
+    f.R = np.eye(len(ANCHORS)) * p64.range_sigma**2
+    f.B = np.eye(4)
+
+    def hx(x):
+        return np.linalg.norm(x[:2, 0] - ANCHORS, axis=-1).reshape(-1, 1)
+
+    def jac(x):
+        diff = x[:2, 0] - ANCHORS
+        return np.concatenate([diff / np.linalg.norm(diff, axis=-1, keepdims=True), np.zeros_like(diff)], -1)
+
+    means = [f.x[:, 0].copy()]
+    for k in range(1, len(z)):
+        v, w = command[k]
+        d = np.array([v * t_s, 0.0])
+        f.F, b = tracking.transition(d, w * t_s, t_s, np)
+        f.Q = tracking.process_noise(f.F @ f.x[:, 0] + b, d, w * t_s, t_s, p64, np)
+        f.predict(u=b.reshape(4, 1))
+        f.update(z[k].reshape(-1, 1), jac, hx)
+        means.append(f.x[:, 0].copy())
+    return np.array(means)
+
+
+def test_ungated_filter_matches_filterpy_over_whole_episodes(tracks):
+    for r in tracks:
+        run = ekf.run(_track(r), ANCHORS, UNGATED)
+        z, cmd = np.asarray(r.ranges, np.float64), np.asarray(r.command, np.float64)
+        for i in range(z.shape[0]):
+            ref = filterpy_run(z[i], cmd[i], 0.1, UNGATED)
+            err = np.abs(np.asarray(run.mean[i], np.float64) - ref)
+            assert err[:, :2].max() <= 1e-4, err[:, :2].max()  # metres, every step of 301
+            assert err[:, 2:].max() <= 1e-3  # m/s
+
+
+@pytest.mark.parametrize(
+    "config, sensing",
+    [(UNGATED, estimators.Sensing()), (ekf.TUNED["realistic"], estimators.Sensing("realistic", True))],
+)
+def test_numpy_filter_is_the_jax_filter(tracks, config, sensing):
+    r = tracks[0]
+    run = ekf.run(_track(r), ANCHORS, config, sensing)
+    static = ekf.structure(config, sensing)
+    z, valid, cmd = np.asarray(r.ranges, np.float64), np.asarray(r.valid), np.asarray(r.command, np.float64)
+    p64 = tracking.TrackerParams(*(float(v) for v in config.params()))
+    state = tracking.initial(z[:, 0], ANCHORS, p64, np)
+    means = [state.mean]
+    for k in range(1, z.shape[1]):
+        state, out = tracking.step(
+            state,
+            z[:, k],
+            valid[:, k],
+            cmd[:, k],
+            0.1,
+            ANCHORS,
+            p64,
+            **static,
+        )
+        means.append(out.mean)
+    np.testing.assert_allclose(np.stack(means, 1)[..., :2], np.asarray(run.mean[..., :2]), atol=1e-4)
+
+
+def test_filter_beats_the_per_step_fix_and_reports_a_covariance():
+    ctrl = evaluation.controller("AUL-IS")
+    nl = evaluation.rollout(ctrl, scenario("line", 0.85), 32, seed=1)
+    kf = evaluation.rollout(ctrl, scenario("line", 0.85), 32, seed=1, estimator="EKF")
+    np.testing.assert_array_equal(np.asarray(nl.tag), np.asarray(kf.tag))  # same run, other estimator
+    assert float(kf.error.mean()) < 0.6 * float(nl.error.mean())
+    cov = np.asarray(kf.covariance)
+    assert cov.shape == (32, 301, 2, 2) and nl.covariance is None
+    assert np.all(np.linalg.eigvalsh(cov) > 0)
+
+
+def test_dropped_ranges_are_skipped_not_used():
+    """A dropped range holds the last valid value in the range history; the filter must not use it."""
+    rng = np.random.default_rng(0)
+    t = 50
+    z = np.tile(np.linalg.norm(np.array([0.8, 0.2]) - ANCHORS, axis=-1), (1, t, 1)) + rng.normal(0, 0.05, (1, t, 3))
+    valid = np.ones((1, t, 3), bool)
+    bad = z.copy()
+    bad[0, 10:, 2] = 5.0  # anchor 2 reads garbage from step 10 on …
+    valid[0, 10:, 2] = False  # … and is flagged as dropped
+    track = estimators.Track(bad, valid, np.zeros((1, t, 2)), np.float32(0.1))
+    good = estimators.Track(z, np.ones((1, t, 3), bool), np.zeros((1, t, 2)), np.float32(0.1))
+    a = ekf.run(track, ANCHORS, UNGATED)
+    b = ekf.run(good, ANCHORS, UNGATED)
+    np.testing.assert_allclose(np.asarray(a.mean[0, :10]), np.asarray(b.mean[0, :10]), atol=1e-6)
+    assert np.linalg.norm(np.asarray(a.mean[0, -1, :2]) - [0.8, 0.2]) < 0.1
+    assert np.all(np.asarray(a.used[0, 10:]) == 2)
+
+
+def test_gate_rejects_an_outlier():
+    z = np.tile(np.linalg.norm(np.array([0.8, 0.0]) - ANCHORS, axis=-1), (1, 40, 1)).astype(np.float32)
+    z[0, 30, 1] += 2.0  # a 2 m NLOS excess on one range
+    track = estimators.Track(z, np.ones((1, 40, 3), bool), np.zeros((1, 40, 2)), np.float32(0.1))
+    gated = ekf.run(track, ANCHORS, Tracker(accel_sigma=0.2, gate=tracking.GATE_99))
+    plain = ekf.run(track, ANCHORS, UNGATED)
+    assert int(gated.used[0, 30]) == 2 and int(plain.used[0, 30]) == 3
+    assert np.linalg.norm(np.asarray(gated.mean[0, 30, :2]) - [0.8, 0.0]) < 0.01
+    assert np.linalg.norm(np.asarray(plain.mean[0, 30, :2]) - [0.8, 0.0]) > 0.05
+
+
+def test_bad_input_is_a_clear_error():
+    with pytest.raises(ValueError, match="Tracker.range_sigma"):
+        Tracker(range_sigma=0.0)
+    with pytest.raises(ValueError, match="Tracker.gate"):
+        Tracker(gate=-1.0)
+    with pytest.raises(ValueError, match="config must be a Tracker"):
+        ekf.run(estimators.Track(np.zeros((2, 3)), np.ones((2, 3), bool), np.zeros((2, 2)), 0.1), ANCHORS, "ekf")
+    with pytest.raises(ValueError, match=r"track ranges must be \(\.\.\., T, 3\)"):
+        ekf.run(estimators.Track(np.zeros((2, 4)), np.ones((2, 4), bool), np.zeros((2, 2)), 0.1), ANCHORS, UNGATED)
+    with pytest.raises(ValueError, match="no filter tuning for ranging kind"):
+        ekf.tuned(estimators.Sensing("sonar"))
