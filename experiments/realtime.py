@@ -4,12 +4,14 @@
 
 Each tick: read one range vector, push it into :class:`~jaxuwb.deploy.inference.RangeHistory`
 (a lost range is held and flagged), run the policy (numpy, or ONNX Runtime on a model written
-by ``experiments.export``), and fix the tag with :func:`~jaxuwb.deploy.inference.trilaterate`. The
+by ``experiments.export``), fix the tag with :func:`~jaxuwb.deploy.inference.trilaterate` and
+track it with :class:`~jaxuwb.deploy.inference.TagTracker` (the simulator's tracking filter, in
+numpy, with the previous tick's command as odometry). The
 ranges here come from a stand-in for the UWB driver — a TagBot circling the robot's start 0.85 m
 away, σ = 5 cm, 3 % of ranges lost, 1 % outliers of +0.5 m — and the robot follows the command
 as an ideal unicycle; on a robot, replace :class:`SimulatedRanging` with the serial reader and
 the unicycle with the wheel driver. Prints the per-tick compute latency (median, 99th
-percentile, max), deadline misses and the error of the estimate; ``--log FILE.csv`` keeps
+percentile, max), deadline misses and the error of both estimates; ``--log FILE.csv`` keeps
 every tick. JAX is never imported (checked at the end).
 """
 
@@ -22,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from experiments import _cli
-from jaxuwb.deploy.inference import NumpyPolicy, RangeHistory, trilaterate
+from jaxuwb.deploy.inference import NumpyPolicy, RangeHistory, TagTracker, trilaterate
 
 
 class SimulatedRanging:
@@ -86,23 +88,30 @@ def run(
     driver = pol if backend == "numpy" else OnnxPolicy(onnx_path, pol)
     source = SimulatedRanging(pol.anchors, seed=seed)
     history = RangeHistory(pol.n_anchors, pol.history)
+    tracker = TagTracker(pol.anchors, "paper", pol.t_s)
     pose = np.zeros(3)
     ticks = int(round(seconds / pol.t_s))
-    latency, errors, rows, misses, dropped = [], [], [], 0, 0
+    latency, errors, tracked, rows, misses, dropped = [], [], [], [], 0, 0
+    v = w = 0.0
     start = time.perf_counter()
     for k in range(ticks):
         t = k * pol.t_s
         reading = source.read(pose, t)
         t0 = time.perf_counter()
         dropped += int(history.push(reading).sum())
+        last = (v, w)  # the command that drove the period this reading ends
         v = w = 0.0
-        est, ok = np.zeros(2), False
+        est, ok, filt = np.zeros(2), False, None
         if history.ready:
             v, w = driver.command(history.observation())
             est, ok = trilaterate(history.latest, pol.anchors)
+        if tracker.ready or np.all(np.isfinite(reading)):
+            filt, _ = tracker.step(reading, last)
         latency.append(time.perf_counter() - t0)
-        # the fix is of the tag where it was when the reading was taken, in the body frame of then
-        errors.append(float(np.linalg.norm(est - source.tag_body(pose, t))) if history.ready else np.nan)
+        # the estimates are of the tag where it was when the reading was taken, in the body frame of then
+        truth = source.tag_body(pose, t)
+        errors.append(float(np.linalg.norm(est - truth)) if history.ready else np.nan)
+        tracked.append(float(np.linalg.norm(filt - truth)) if filt is not None else np.nan)
         pose = pose + pol.t_s * np.array([v * np.cos(pose[2]), v * np.sin(pose[2]), w])
         if log is not None:
             rows.append((t, *reading, *est, bool(ok), v, w, latency[-1] * 1e6))
@@ -125,8 +134,8 @@ def run(
             + "\n"
         )
     lat = np.asarray(latency) * 1e6
-    e = np.asarray(errors)
-    e = e[np.isfinite(e)]
+    e, f = np.asarray(errors), np.asarray(tracked)
+    e, f = e[np.isfinite(e)], f[np.isfinite(f)]
     return dict(
         ticks=ticks,
         median_us=float(np.median(lat)),
@@ -135,6 +144,7 @@ def run(
         misses=misses,
         dropped=dropped,
         mle_cm=float(100 * e.mean()),
+        mle_filter_cm=float(100 * f.mean()),
         final_distance_m=float(np.linalg.norm(source.tag_body(pose, ticks * pol.t_s))),
         jax_imported="jax" in sys.modules,
     )
@@ -184,7 +194,8 @@ def main(argv: list[str] | None = None) -> dict:
         f"{stats['ticks']} ticks ({pace}), {args.backend} backend: per-tick compute "
         f"median {stats['median_us']:.0f} µs, "
         f"p99 {stats['p99_us']:.0f} µs, max {stats['max_us']:.0f} µs; {stats['misses']} deadline misses; "
-        f"{stats['dropped']} ranges lost and held; estimate error {stats['mle_cm']:.1f} cm; tag "
+        f"{stats['dropped']} ranges lost and held; error: per-step NLLS {stats['mle_cm']:.1f} cm, "
+        f"tracking filter {stats['mle_filter_cm']:.1f} cm; tag "
         f"{stats['final_distance_m']:.2f} m away at the end; JAX imported: {stats['jax_imported']}"
     )
     return stats

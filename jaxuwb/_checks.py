@@ -1,15 +1,16 @@
 """Argument checks shared by the public functions.
 
 Shapes are checked always (they are static under ``jit``); values only when the
-argument is concrete, since a traced value cannot raise.
+argument is concrete, since a traced value cannot raise. JAX is not imported here: the number
+checks serve the numpy-only robot path too.
 """
 
 from __future__ import annotations
 
 import math
+import sys
+from typing import Any
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 
 #: Largest position coordinate accepted (m): squared distances stay far inside float32.
@@ -17,11 +18,13 @@ MAX_COORDINATE = 1e6
 
 
 def is_concrete(x) -> bool:
-    """True when ``x`` holds actual values (not a tracer inside ``jit``/``vmap``)."""
-    return not isinstance(x, jax.core.Tracer)
+    """True when ``x`` holds actual values (not a tracer inside ``jit``/``vmap``); without JAX
+    loaded nothing is traced."""
+    jax = sys.modules.get("jax")
+    return jax is None or not isinstance(x, jax.core.Tracer)
 
 
-def point_array(p, name: str = "p") -> jax.Array:
+def point_array(p, name: str = "p") -> Any:
     """Check a ``(..., 2)`` array of positions in metres; reject non-finite concrete values."""
     shape = np.shape(p)
     if len(shape) < 1 or shape[-1] != 2:
@@ -35,6 +38,8 @@ def point_array(p, name: str = "p") -> jax.Array:
                 f"{name} has coordinates beyond ±{MAX_COORDINATE:g} m (float32 geometry overflows), got "
                 f"{np.abs(v).max():g}"
             )
+    import jax.numpy as jnp  # the JAX geometry's check: jax is loaded by its caller
+
     return jnp.asarray(p, jnp.result_type(float))
 
 

@@ -2,7 +2,8 @@
 
 :func:`tune_target` picks GEO's hold distance on episodes of the *training* TagBot
 distribution: the closest target in front whose closest approach stays a margin clear of the
-collision disk. The ``aligned`` reward's minimum is chosen by the same rule.
+collision disk. The ``aligned`` reward's minimum is chosen by the same rule. :func:`tune_filter`
+picks the tracking filter's one tuning per ranging kind on training-distribution tracks too.
 """
 
 from __future__ import annotations
@@ -14,10 +15,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxuwb.assessment.evaluation import rollout_batch
+from jaxuwb.assessment.evaluation import Rollout, controller, rollout_batch, sensing
 from jaxuwb.control import geometric
 from jaxuwb.control.geometric import GeoConfig
+from jaxuwb.estimation import ekf
+from jaxuwb.estimation.estimators import Sensing, Track
+from jaxuwb.estimation.tracking import Tracker
 from jaxuwb.sim.config import EnvConfig
+from jaxuwb.sim.scenarios import ROBUST_MOTION, TrainingMotion
 
 
 class TargetTrial(NamedTuple):
@@ -64,3 +69,61 @@ def tune_target(
     if not ok:
         raise ValueError(f"no target in {targets} keeps the tag {margin} m clear of the collision disk")
     return ok[0], trials
+
+
+#: The controllers whose tracks the filter is tuned on: a static robot, the geometric baseline and
+#: the robust policy — the filter serves every method, so it is tuned on all three kinds of motion.
+FILTER_TUNING_METHODS = ("SUL-IS", "GEO-IS", "AUL-IS-robust")
+
+
+class FilterTrial(NamedTuple):
+    """One candidate of :func:`tune_filter`: its tuning, the MLE (cm) per tuning controller and
+    their mean, and the mean position NEES (χ²(2) for a consistent filter)."""
+
+    tracker: Tracker
+    mle_cm: tuple[float, ...]
+    mean_mle_cm: float
+    nees: float
+
+
+def filter_tracks(
+    noise: str, n_episodes: int = 256, seed: int = 321
+) -> list[tuple[Rollout, Sensing, np.ndarray, float]]:
+    """Tracks to tune the filter on: ``n_episodes`` training-distribution episodes (half the
+    default training TagBot, half the robust preset's) under each of :data:`FILTER_TUNING_METHODS`,
+    ranging model ``noise``; the evaluation scenarios are not used."""
+    motion_keys, noise_keys = jnp.split(jax.random.split(jax.random.PRNGKey(seed), 2 * n_episodes), 2)
+    half = n_episodes // 2
+    motions = jax.tree.map(
+        lambda a, b: jnp.concatenate([a, b]),
+        jax.vmap(TrainingMotion().sample)(motion_keys[:half]),
+        jax.vmap(ROBUST_MOTION.sample)(motion_keys[half:]),
+    )
+    out = []
+    for method in FILTER_TUNING_METHODS:
+        ctrl = controller(method, noise)
+        r = rollout_batch(ctrl, motions, noise_keys)
+        out.append((r, sensing(ctrl.env), ctrl.env.anchor_array, ctrl.env.t_s))
+    return out
+
+
+def score_filter(tracker: Tracker, tracks) -> FilterTrial:
+    """The filter ``tracker`` over the tuning tracks: MLE per controller and the mean position NEES."""
+    mle, nees = [], []
+    for r, sens, anchors, t_s in tracks:
+        track = Track(r.ranges, r.valid, r.command, jnp.full(r.ranges.shape[0], t_s, jnp.float32))
+        run = ekf.run(track, anchors, tracker, sens)
+        err = np.asarray(run.mean[..., :2]) - np.asarray(r.tag)
+        mle.append(100 * float(np.linalg.norm(err, axis=-1).mean()))
+        p = np.asarray(run.cov[..., :2, :2], np.float64)
+        nees.append(float(np.einsum("...i,...ij,...j", err, np.linalg.inv(p), err).mean()))
+    return FilterTrial(tracker, tuple(mle), float(np.mean(mle)), float(np.mean(nees)))
+
+
+def tune_filter(candidates: list[Tracker], tracks) -> tuple[Tracker, list[FilterTrial]]:
+    """The rule: the candidate with the lowest mean MLE over the tuning tracks (one tuning for
+    every cell; ties go to the earlier candidate), and every trial."""
+    if not candidates:
+        raise ValueError("tune_filter needs at least one candidate")
+    trials = [score_filter(c, tracks) for c in candidates]
+    return min(trials, key=lambda t: t.mean_mle_cm).tracker, trials

@@ -24,6 +24,7 @@ from typing import Any, Union
 import numpy as np
 
 from jaxuwb.deploy import checkpoint
+from jaxuwb.estimation import tracking
 from jaxuwb.estimation.trilateration import DEFAULT_DAMPING, DEFAULT_ITERATIONS, solve_components
 
 #: Largest range accepted (m): the library's float32-safe bound (``jaxuwb._checks.MAX_COORDINATE``);
@@ -159,3 +160,78 @@ def trilaterate(
     p = np.stack([x, y], axis=-1)
     finite = np.all(np.isfinite(p), axis=-1)
     return np.where(finite[..., None], p, 0.0), valid & ok & finite
+
+
+class TagTracker:
+    """The tracking filter on the robot, in numpy (float64): the simulator's own algorithm
+    (:mod:`jaxuwb.estimation.tracking`) stepped once per reading.
+
+    ``anchors`` (N, 2) m; ``tuning``: a ranging kind of :data:`~jaxuwb.estimation.tracking.TUNED`
+    (``"paper"``, ``"realistic"``) or a :class:`~jaxuwb.estimation.tracking.Tracker`; ``t_s`` (s):
+    the control period; ``sequential``: the anchors range one after another within a period;
+    ``footprint`` (length, width m): the robot's body, for the tuning's shadow model.
+
+        tracker = TagTracker(policy.anchors, "realistic", policy.t_s, sequential=True)
+        every t_s seconds:
+            position, cov = tracker.step(reading, (v, omega))   # the command of the period just ended
+    """
+
+    def __init__(
+        self,
+        anchors,
+        tuning: Union[str, tracking.Tracker] = "paper",
+        t_s: float = 0.1,
+        sequential: bool = False,
+        footprint: tuple[float, float] = (0.28, 0.35),
+    ):
+        self.anchors = np.asarray(anchors, np.float64)
+        if self.anchors.ndim != 2 or self.anchors.shape[1] != 2 or self.anchors.shape[0] < 3:
+            raise ValueError(f"anchors must have shape (N, 2) with N >= 3, got {self.anchors.shape}")
+        if isinstance(tuning, str):
+            if tuning not in tracking.TUNED:
+                raise ValueError(f"unknown filter tuning {tuning!r}; valid: {', '.join(tracking.TUNED)} or a Tracker")
+            tuning = tracking.TUNED[tuning]
+        if not isinstance(tuning, tracking.Tracker):
+            raise ValueError(f"tuning must be a ranging kind or a Tracker, got {tuning!r}")
+        self.config = tuning
+        self.params = tracking.TrackerParams(*(float(v) for v in tuning.params()))
+        self.t_s = float(t_s)
+        body = tuning.shadow_bias > 0 or tuning.shadow_sigma > 0
+        self._static = dict(
+            sequential=bool(sequential),
+            resets=tuning.reset_after > 0,
+            footprint=tuple(footprint) if body else None,
+        )
+        self.state: tracking.TrackState | None = None
+        self.last: tracking.TrackStep | None = None
+
+    @property
+    def ready(self) -> bool:
+        return self.state is not None
+
+    def step(self, reading, command=(0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
+        """One period: ``reading`` (N,) m — lost ranges as NaN, inf, negative or None — and the
+        ``command`` (v m/s, ω rad/s) that drove the period just ended. Returns the tag's position
+        (2,) m in the body frame and its covariance (2, 2) m². The filter starts at the first
+        reading with every range valid; until then ``ValueError``."""
+        r = np.array([np.nan if v is None else v for v in np.ravel(np.asarray(reading, object))], np.float64)
+        if r.shape != (self.anchors.shape[0],):
+            raise ValueError(f"a reading has {self.anchors.shape[0]} ranges, got {r.shape[0]}")
+        valid = np.isfinite(r) & (r >= 0) & (r <= MAX_RANGE)
+        z = np.where(valid, r, 0.0)
+        cmd = np.asarray(command, np.float64)
+        if cmd.shape != (2,) or not np.all(np.isfinite(cmd)):
+            raise ValueError(f"command must be finite (v, ω), got {command!r}")
+        if self.state is None:
+            if not valid.all():
+                raise ValueError("the filter starts from a reading with every range valid")
+            if self.config.models > 1:
+                self.state = tracking.initial_imm(z, self.anchors, self.params)
+            else:
+                self.state = tracking.initial(z, self.anchors, self.params, self.config.order)
+            mean, cov = tracking.combine(self.state) if self.config.models > 1 else (self.state.mean, self.state.cov)
+            return mean[:2].copy(), cov[:2, :2].copy()
+        self.state, self.last = tracking.step(
+            self.state, z, valid, cmd, self.t_s, self.anchors, self.params, **self._static
+        )
+        return self.last.mean[:2].copy(), self.last.cov[:2, :2].copy()

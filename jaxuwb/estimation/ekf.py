@@ -1,7 +1,8 @@
 """The tracking filter in JAX: :mod:`jaxuwb.estimation.tracking` run over whole tracks as one
 ``lax.scan`` (jitted, batched over any leading axes), registered as the estimator ``"ekf"``.
 
-The estimator uses one fixed tuning per kind of ranging hardware (:data:`TUNED`).
+The estimator uses one fixed tuning per kind of ranging hardware
+(:data:`jaxuwb.estimation.tracking.TUNED`).
 """
 
 from __future__ import annotations
@@ -13,17 +14,11 @@ import jax
 import jax.numpy as jnp
 
 from jaxuwb.estimation import estimators, tracking
-from jaxuwb.estimation.tracking import Tracker, TrackerParams
-
-#: The estimator's tuning per ranging kind (:class:`~jaxuwb.estimation.estimators.Sensing`).
-TUNED: dict[str, Tracker] = {
-    "paper": Tracker(accel_sigma=0.1, range_sigma=0.05),
-    "realistic": Tracker(accel_sigma=0.1, range_sigma=0.1, gate=tracking.GATE_99, slip=0.03, reset_after=5),
-}
+from jaxuwb.estimation.tracking import TUNED, Tracker, TrackerParams
 
 
 class TrackRun(NamedTuple):
-    """A filter run over tracks (…, T): posterior ``mean`` (…, T, 4) and ``cov`` (…, T, 4, 4), and
+    """A filter run over tracks (…, T): posterior ``mean`` (…, T, n) and ``cov`` (…, T, n, n), and
     per step the ``nis`` of the ranges used, their number ``used`` and ``reset`` (restarted)."""
 
     mean: jax.Array
@@ -33,11 +28,13 @@ class TrackRun(NamedTuple):
     reset: jax.Array
 
 
-@functools.partial(jax.jit, static_argnames=("sequential", "resets", "footprint"))
+@functools.partial(jax.jit, static_argnames=("order", "imm", "sequential", "resets", "footprint"))
 def _run(
     track: estimators.Track,
     anchors: jax.Array,
     params: TrackerParams,
+    order: int,
+    imm: bool,
     sequential: bool,
     resets: bool,
     footprint: tuple[float, float] | None,
@@ -47,7 +44,8 @@ def _run(
         *(x.reshape((-1,) + x.shape[len(lead) :]) for x in (track.ranges, track.valid, track.command)),
         jnp.broadcast_to(track.t_s, lead).reshape(-1),
     )
-    start = tracking.initial(flat.ranges[:, 0], anchors, params, jnp)
+    z0 = flat.ranges[:, 0]
+    start = tracking.initial_imm(z0, anchors, params, jnp) if imm else tracking.initial(z0, anchors, params, order, jnp)
 
     def body(state, inputs):
         z, valid, command = inputs
@@ -69,15 +67,19 @@ def _run(
     time_major = (jnp.swapaxes(x, 0, 1)[1:] for x in (flat.ranges, flat.valid, flat.command))
     _, outs = jax.lax.scan(body, start, tuple(time_major))
     zero = jnp.zeros(flat.t_s.shape, jnp.float32)
-    first = tracking.TrackStep(start.mean, start.cov, zero, zero, zero > 0)
+    mean0, cov0 = tracking.combine(start, jnp) if imm else (start.mean, start.cov)
+    first = tracking.TrackStep(mean0, cov0, zero, zero, zero > 0)
     full = [jnp.concatenate([f[None], o]) for f, o in zip(first, outs)]
     return TrackRun(*(jnp.swapaxes(x, 0, 1).reshape(lead + x.shape[:1] + x.shape[2:]) for x in full))
 
 
 def structure(config: Tracker, sensing: estimators.Sensing) -> dict:
-    """The static arguments of a run: sequential ranging, the restart rule, the body model."""
+    """The static arguments of a run: the motion model's order, sequential ranging, the restart
+    rule, the body model."""
     body = config.shadow_bias > 0 or config.shadow_sigma > 0
     return dict(
+        order=config.order,
+        imm=config.models > 1,
         sequential=bool(sensing.sequential),
         resets=config.reset_after > 0,
         footprint=tuple(float(v) for v in sensing.footprint) if body else None,

@@ -2,19 +2,21 @@
 simulator (``jax.numpy``, in :mod:`~jaxuwb.estimation.ekf`) and the robot (``numpy``, in
 :mod:`jaxuwb.deploy.inference`). This module imports numpy only.
 
-**State**: the tag relative to the AnchorBot, in its body frame B at the filter's time:
-x = (p_x, p_y, u_x, u_y) — position (m) and the tag's own (world) velocity expressed in B
-(m/s); the tag moves at constant velocity, perturbed by white acceleration.
+**State**: the tag relative to the AnchorBot, in its body frame B at the filter's time: its
+position p (m), its own (world) velocity u expressed in B (m/s) and — with the constant-
+acceleration model — its acceleration (m/s²), each (x, y). The model (``Tracker.motion``) is
+"cv" (constant velocity, white acceleration) or "ca" (constant acceleration, white jerk).
 
 **Propagation** uses what the robot knows of its own motion, the commanded (v, ω) of the step
 (its odometry): the robot translates by d = v·Δt along its heading and turns by Δθ = ω·Δt (the
-simulator's Euler step), so with R = R(−Δθ)
+simulator's Euler step), so with R = R(−Δθ), for the constant-velocity model,
 
     p' = R (p + Δt·u − d),    u' = R u,
 
-exact for a constant-velocity tag and ideal actuation. Process noise: the tag's white
-acceleration (``accel_sigma``, isotropic, so rotation-invariant) plus odometry error
-proportional to the commanded displacement (``slip``).
+exact for a constant-velocity tag and ideal actuation (the acceleration model adds the
+Δt²/2 and Δt terms). Process noise: white noise on the model's highest derivative
+(``process_sigma``, isotropic, so rotation-invariant) plus odometry error proportional to the
+commanded displacement (``slip``).
 
 **Measurement**: the ranges themselves, h_i(x) = ‖p − a_i‖, each at its own time when the
 ranging is sequential (anchor k at (k + 1)/N of the period: the state is propagated to it
@@ -30,6 +32,7 @@ covariance σ²(HᵀH)⁻¹ for the position and ``init_speed`` for each velocit
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -39,17 +42,14 @@ from jaxuwb.estimation.trilateration import solve_components
 from jaxuwb.geometry import shadow
 from jaxuwb.geometry.normal import SINGULAR_DET, normal_matrix
 
-#: state dimension: (p_x, p_y, u_x, u_y)
-N_STATE = 4
+#: motion models by name → order: the highest derivative of the tag's position in the state
+#: (cv: velocity, white acceleration; ca: acceleration, white jerk)
+MOTIONS = {"cv": 1, "ca": 2, "imm": 1}
 #: χ²₀.₉₉(1): the usual per-range gate
 GATE_99 = 6.635
 #: position variance (m²) the filter starts with where the first fix's geometry is singular
 FALLBACK_VAR = 1.0
 _EYE2 = np.eye(2, dtype=np.float32)
-#: the blocks of the constant-velocity process noise: q·(Δt³/3 A_pp + Δt²/2 A_pu + Δt A_uu)
-_A_PP = np.kron(np.array([[1, 0], [0, 0]], np.float32), _EYE2)
-_A_PU = np.kron(np.array([[0, 1], [1, 0]], np.float32), _EYE2)
-_A_UU = np.kron(np.array([[0, 0], [0, 1]], np.float32), _EYE2)
 
 
 @configio.register()
@@ -57,64 +57,94 @@ _A_UU = np.kron(np.array([[0, 0], [0, 1]], np.float32), _EYE2)
 class Tracker:
     """The tracking filter's tuning (its numbers: :class:`TrackerParams`, from :meth:`params`).
 
-    accel_sigma (m/s²/√s): the tag's white-acceleration density (q = accel_sigma² m²/s³).
+    motion: ``"cv"`` (constant velocity), ``"ca"`` (constant acceleration) or ``"imm"`` (an
+    interacting-multiple-model pair of constant-velocity models, a quiet one with
+    ``process_sigma`` and a manoeuvring one with ``maneuver_sigma``, which stays in its mode
+    with probability ``imm_stay`` per step): structure.
+    process_sigma: the white-noise density of the motion model's highest derivative —
+    acceleration for cv (m/s²/√s), jerk for ca (m/s³/√s).
     range_sigma (m): the std of one range.     slip: odometry std per unit of commanded motion.
     gate: χ²(1) threshold on a range's normalised innovation (0: no gating).
-    init_speed (m/s): the initial std of each velocity component.
+    init_speed (m/s), init_accel (m/s²): the initial std of each velocity (acceleration) component.
     reset_after: restart from the NLLS fix after this many steps with every range gated (0: never).
     shadow_bias, shadow_sigma (m): for a range whose line of sight crosses the robot's own body
     (judged at the estimate, with the body the robot knows), the expected NLOS excess subtracted
     and the extra std added in quadrature (0, 0: no body model).
     """
 
-    accel_sigma: float = 0.5
+    motion: str = "cv"
+    process_sigma: float = 0.05
     range_sigma: float = 0.05
     slip: float = 0.0
     gate: float = 0.0
     init_speed: float = 0.5
+    init_accel: float = 0.1
     reset_after: int = 0
     shadow_bias: float = 0.0
     shadow_sigma: float = 0.0
+    maneuver_sigma: float = 0.5
+    imm_stay: float = 0.95
 
     def __post_init__(self):
-        for name in ("accel_sigma", "slip", "gate", "shadow_bias", "shadow_sigma"):
+        if self.motion not in MOTIONS:
+            raise ValueError(f"unknown motion model {self.motion!r}; valid: {', '.join(MOTIONS)}")
+        for name in ("process_sigma", "slip", "gate", "shadow_bias", "shadow_sigma", "maneuver_sigma"):
             object.__setattr__(self, name, _checks.number(f"Tracker.{name}", getattr(self, name), minimum=0.0))
-        for name in ("range_sigma", "init_speed"):
+        for name in ("range_sigma", "init_speed", "init_accel"):
             object.__setattr__(
                 self, name, _checks.number(f"Tracker.{name}", getattr(self, name), minimum=0.0, strict=True)
             )
         object.__setattr__(self, "reset_after", _checks.integer("Tracker.reset_after", self.reset_after, minimum=0))
+        object.__setattr__(
+            self, "imm_stay", _checks.number("Tracker.imm_stay", self.imm_stay, minimum=0.0, maximum=1.0, strict=True)
+        )
+
+    @property
+    def order(self) -> int:
+        """Structure: the highest derivative of position in the state (1: velocity, 2: acceleration)."""
+        return MOTIONS[self.motion]
+
+    @property
+    def models(self) -> int:
+        """Structure: the number of interacting motion models (1 unless ``imm``)."""
+        return 2 if self.motion == "imm" else 1
 
     def params(self) -> "TrackerParams":
-        """The tuning as float32 numbers (``reset_after`` too: a traced count)."""
+        """The tuning's numbers as float32 (``reset_after`` too: a traced count)."""
         f = np.float32
-        return TrackerParams(*(f(getattr(self, fl.name)) for fl in dataclasses.fields(self)))
+        return TrackerParams(*(f(getattr(self, name)) for name in TrackerParams._fields))
 
 
 class TrackerParams(NamedTuple):
     """:class:`Tracker`'s numbers (scalars or arrays; traced under ``jit``)."""
 
-    accel_sigma: Any
+    process_sigma: Any
     range_sigma: Any
     slip: Any
     gate: Any
     init_speed: Any
+    init_accel: Any
     reset_after: Any
     shadow_bias: Any
     shadow_sigma: Any
+    maneuver_sigma: Any
+    imm_stay: Any
 
 
 class TrackState(NamedTuple):
-    """The filter's state: ``mean`` (…, 4), ``cov`` (…, 4, 4) and ``lost`` (…): steps in a row
-    with every range rejected by the gate."""
+    """The filter's state: ``mean`` (…, n), ``cov`` (…, n, n) — n = 2·(order + 1): position,
+    velocity (and acceleration), each (x, y) in B — and ``lost`` (…): steps in a row with every
+    range rejected by the gate. An IMM holds one state per model on a leading axis (M, …) and the
+    models' probabilities ``probs`` (M, …); ``probs`` is ``None`` for a single model."""
 
     mean: Any
     cov: Any
     lost: Any
+    probs: Any = None
 
 
 class TrackStep(NamedTuple):
-    """What one filter step reports: the posterior ``mean`` (…, 4) and ``cov`` (…, 4, 4), the
+    """What one filter step reports: the posterior ``mean`` (…, n) and ``cov`` (…, n, n), the
     normalised innovation squared ``nis`` (…) of the ranges used, their number ``used`` (…), and
     ``reset`` (…): the filter restarted from the NLLS fix."""
 
@@ -130,9 +160,15 @@ def _rot(dtheta, xp):
     return xp.cos(dtheta), xp.sin(dtheta)
 
 
-def fix(z, anchors, range_sigma, init_speed, xp: Any = np):
-    """The filter's start from one reading ``z`` (…, N): the NLLS fix, its covariance
-    σ²(HᵀH)⁻¹ (a fallback where singular) and zero velocity with std ``init_speed``."""
+def _blocks(rows, xp):
+    """A block matrix from rows of (…, 2, 2) blocks."""
+    return xp.concatenate([xp.concatenate(row, -1) for row in rows], -2)
+
+
+def fix(z, anchors, params: TrackerParams, order: int = 1, xp: Any = np):
+    """The filter's start from one reading ``z`` (…, N): the NLLS fix with its covariance
+    σ²(HᵀH)⁻¹ (a fallback where singular), zero velocity (and acceleration) with std
+    ``init_speed`` (``init_accel``)."""
     n = anchors.shape[0]
     x, y, _ = solve_components(tuple(z[..., i] for i in range(n)), anchors, xp=xp)
     finite = xp.isfinite(x) & xp.isfinite(y)
@@ -140,73 +176,86 @@ def fix(z, anchors, range_sigma, init_speed, xp: Any = np):
     m = normal_matrix(x, y, anchors, xp=xp)
     det = m.sxx * m.syy - m.sxy * m.sxy
     ok = finite & (det > SINGULAR_DET)
-    var = range_sigma * range_sigma / xp.where(ok, det, 1.0)
+    var = params.range_sigma * params.range_sigma / xp.where(ok, det, 1.0)
     pxx = xp.where(ok, m.syy * var, FALLBACK_VAR)
     pyy = xp.where(ok, m.sxx * var, FALLBACK_VAR)
     pxy = xp.where(ok, -m.sxy * var, 0.0)
     zero = xp.zeros_like(x)
-    su = zero + init_speed * init_speed
-    mean = xp.stack([x, y, zero, zero], axis=-1)
-    cov = xp.stack(
-        [
-            xp.stack([pxx, pxy, zero, zero], -1),
-            xp.stack([pxy, pyy, zero, zero], -1),
-            xp.stack([zero, zero, su, zero], -1),
-            xp.stack([zero, zero, zero, su], -1),
-        ],
-        -2,
-    )
+    block = lambda a, b, c: xp.stack([xp.stack([a, b], -1), xp.stack([b, c], -1)], -2)  # noqa: E731
+    zeros = block(zero, zero, zero)
+    sds = [None, params.init_speed, params.init_accel]
+    diag = [block(pxx, pxy, pyy)] + [block(zero + sds[k] ** 2, zero, zero + sds[k] ** 2) for k in range(1, order + 1)]
+    cov = _blocks([[diag[i] if i == j else zeros for j in range(order + 1)] for i in range(order + 1)], xp)
+    mean = xp.stack([x, y] + [zero, zero] * order, axis=-1)
     return mean, cov
 
 
-def initial(z, anchors, params: TrackerParams, xp: Any = np) -> TrackState:
-    """The filter's state at the first reading ``z`` (…, N)."""
-    mean, cov = fix(z, anchors, params.range_sigma, params.init_speed, xp)
+def initial(z, anchors, params: TrackerParams, order: int = 1, xp: Any = np) -> TrackState:
+    """The filter's state at the first reading ``z`` (…, N), for a motion model of ``order``."""
+    mean, cov = fix(z, anchors, params, order, xp)
     return TrackState(mean, cov, xp.zeros(mean.shape[:-1], mean.dtype))
 
 
-def transition(d, dtheta, dt, xp: Any = np):
+def _order(mean) -> int:
+    return mean.shape[-1] // 2 - 1
+
+
+def transition(d, dtheta, dt, order: int = 1, xp: Any = np):
     """``(F, b)`` of one propagation: x' = F x + b for a robot displacement ``d`` (…, 2) along B and
-    turn ``dtheta`` (…) over ``dt`` seconds (see the module docstring)."""
+    turn ``dtheta`` (…) over ``dt`` seconds (see the module docstring): each derivative block k
+    gets R·Δt^(j−k)/(j−k)! of the higher ones j, and the position −R·d."""
     c, s = _rot(dtheta, xp)
-    zero = xp.zeros_like(c)
     r = xp.stack([xp.stack([c, s], -1), xp.stack([-s, c], -1)], -2)  # (…, 2, 2)
-    top = xp.concatenate([r, r * xp.asarray(dt)[..., None, None]], -1)
-    bottom = xp.concatenate([xp.zeros_like(r), r], -1)
-    f = xp.concatenate([top, bottom], -2)
-    b = xp.concatenate([-(r @ d[..., None])[..., 0], xp.stack([zero, zero], -1)], -1)
-    return f, b
+    dt = xp.asarray(dt)[..., None, None]
+    zero = xp.zeros_like(r)
+    rows = [
+        [r * (dt ** (j - i) / math.factorial(j - i)) if j > i else (r if j == i else zero) for j in range(order + 1)]
+        for i in range(order + 1)
+    ]
+    b = xp.concatenate([-(r @ d[..., None])[..., 0]] + [xp.zeros_like(d)] * order, -1)
+    return _blocks(rows, xp), b
 
 
 def predict(state: TrackState, d, dtheta, dt, params: TrackerParams, xp: Any = np) -> TrackState:
     """Propagate over ``dt`` s with the robot's displacement ``d`` (…, 2) m and turn ``dtheta`` (…) rad."""
-    f, b = transition(d, dtheta, dt, xp)
+    f, b = transition(d, dtheta, dt, _order(state.mean), xp)
     mean = (f @ state.mean[..., None])[..., 0] + b
     cov = f @ state.cov @ xp.swapaxes(f, -1, -2)
-    return TrackState(mean, cov + process_noise(mean, d, dtheta, dt, params, xp), state.lost)
+    return state._replace(mean=mean, cov=cov + process_noise(mean, d, dtheta, dt, params, xp))
 
 
 def process_noise(mean, d, dtheta, dt, params: TrackerParams, xp: Any = np):
-    """Q of one propagation, at the propagated ``mean``: the tag's white acceleration (the
-    constant-velocity blocks) plus odometry error ∝ the commanded translation ``d`` (isotropic)
-    and turn ``dtheta`` (which turns p and u about B's origin)."""
-    q = params.accel_sigma * params.accel_sigma
+    """Q of one propagation, at the propagated ``mean``: white noise of density
+    ``process_sigma``² on the highest derivative (block (i, j): q·Δt^p/(p·(m−i)!·(m−j)!), p =
+    2m + 1 − i − j) plus odometry error ∝ the commanded translation ``d`` (isotropic, on the
+    position) and turn ``dtheta`` (which turns every block about B's origin)."""
+    m = _order(mean)
+    q = params.process_sigma * params.process_sigma
     dt = xp.asarray(dt)[..., None, None]
-    qcv = q * (dt**3 / 3.0 * _A_PP + dt**2 / 2.0 * _A_PU + dt * _A_UU)
     st2 = xp.asarray((params.slip * xp.sqrt(xp.sum(d * d, -1))) ** 2)[..., None, None]
+    eye = xp.zeros_like(dt + st2) + _EYE2  # every block on the batch's shape
+
+    def coef(i, j):
+        p = 2 * m + 1 - i - j
+        return q * dt**p / (p * math.factorial(m - i) * math.factorial(m - j))
+
+    rows = [[(coef(i, j) + (st2 if i == j == 0 else 0.0)) * eye for j in range(m + 1)] for i in range(m + 1)]
     sr2 = xp.asarray((params.slip * xp.abs(dtheta)) ** 2)[..., None, None]
-    g = xp.stack([mean[..., 1], -mean[..., 0], mean[..., 3], -mean[..., 2]], -1)
-    return qcv + st2 * _A_PP + sr2 * (g[..., :, None] * g[..., None, :])
+    g = xp.stack([x for k in range(m + 1) for x in (mean[..., 2 * k + 1], -mean[..., 2 * k])], -1)
+    return _blocks(rows, xp) + sr2 * (g[..., :, None] * g[..., None, :])
 
 
 def update(state: TrackState, z, mask, anchors, params: TrackerParams, footprint=None, xp: Any = np):
     """The range update with the ranges ``z`` (…, N) where ``mask`` (…, N) is True (the others are
     skipped), each gated on its own normalised innovation. ``footprint`` (length, width m): the
-    robot's body, for the shadow model (``None``: none). Returns ``(state, nis, used)``."""
+    robot's body, for the shadow model (``None``: none). Returns ``(state, nis, used, loglik)``:
+    ``loglik`` is the ranges' log-likelihood under the prior (per range, with its normalised
+    innovation capped at the gate so that one outlier does not decide between IMM models)."""
     p = state.mean[..., None, :2]  # (…, 1, 2)
     diff = p - anchors  # (…, N, 2)
     dist = xp.sqrt(xp.maximum(xp.sum(diff * diff, -1), 1e-12))
-    h = xp.concatenate([diff / dist[..., None], xp.zeros_like(diff)], -1)  # (…, N, 4)
+    rest = xp.zeros(diff.shape[:-1] + (state.mean.shape[-1] - 2,), diff.dtype)
+    h = xp.concatenate([diff / dist[..., None], rest], -1)  # (…, N, n)
     y = z - dist
     r2 = params.range_sigma * params.range_sigma + xp.zeros_like(y)
     if footprint is not None:
@@ -217,20 +266,82 @@ def update(state: TrackState, z, mask, anchors, params: TrackerParams, footprint
     s_diag = xp.sum(h * xp.swapaxes(ph, -1, -2), -1) + r2  # (…, N)
     gated = (params.gate > 0) & (y * y > params.gate * s_diag)
     use = mask & ~gated
+    cap = xp.where(params.gate > 0, params.gate, np.inf)
+    loglik = -0.5 * xp.sum(xp.where(mask, xp.minimum(y * y / s_diag, cap) + xp.log(s_diag), 0.0), -1)
     h = xp.where(use[..., None], h, 0.0)
     y = xp.where(use, y, 0.0)
     n = z.shape[-1]
     ph = state.cov @ xp.swapaxes(h, -1, -2)
     s = h @ ph + r2[..., None] * np.eye(n, dtype=np.float32)
-    k = xp.swapaxes(xp.linalg.solve(s, xp.swapaxes(ph, -1, -2)), -1, -2)  # P Hᵀ S⁻¹ (…, 4, N)
+    k = xp.swapaxes(xp.linalg.solve(s, xp.swapaxes(ph, -1, -2)), -1, -2)  # P Hᵀ S⁻¹ (…, n, N)
     mean = state.mean + (k @ y[..., None])[..., 0]
-    ikh = np.eye(N_STATE, dtype=np.float32) - k @ h
+    ikh = np.eye(h.shape[-1], dtype=np.float32) - k @ h
     cov = ikh @ state.cov @ xp.swapaxes(ikh, -1, -2) + (k * r2[..., None, :]) @ xp.swapaxes(k, -1, -2)
     cov = 0.5 * (cov + xp.swapaxes(cov, -1, -2))
     nis = xp.sum(y * xp.linalg.solve(s, y[..., None])[..., 0], -1)
     used = xp.sum(use, -1)
     lost = xp.where(xp.any(mask, -1) & (used == 0), state.lost + 1.0, 0.0)
-    return TrackState(mean, cov, lost), nis, used
+    return TrackState(mean, cov, lost, state.probs), nis, used, loglik
+
+
+def _period(state: TrackState, z, valid, command, t_s, anchors, params, sequential, footprint, xp):
+    """One control period of one model (or of models stacked on a leading axis): propagate with
+    the commanded (v, ω) and update with the period's ranges, each at its own time when
+    ``sequential``. Returns ``(state, nis, used, loglik)``."""
+    n = anchors.shape[0]
+    v, w = command[..., 0], command[..., 1]
+    if not sequential:
+        d = xp.stack([v * t_s, xp.zeros_like(v)], -1)
+        state = predict(state, d, w * t_s, t_s, params, xp)
+        return update(state, z, valid, anchors, params, footprint, xp)
+    dt = t_s / n
+    nis = used = loglik = 0.0
+    for k in range(n):
+        # the simulator moves the robot straight along its heading at the step's start while it
+        # turns: in the frame already turned by k·ω·dt, that heading is rotated back by it
+        back = k * w * dt
+        d = (v * dt)[..., None] * xp.stack([xp.cos(back), -xp.sin(back)], -1)
+        state = predict(state, d, w * dt, dt, params, xp)
+        state, nis_k, used_k, ll_k = update(state, z, valid & (np.arange(n) == k), anchors, params, footprint, xp)
+        nis, used, loglik = nis + nis_k, used + used_k, loglik + ll_k
+    return state, nis, used, loglik
+
+
+def initial_imm(z, anchors, params: TrackerParams, xp: Any = np) -> TrackState:
+    """An IMM pair's state at the first reading: both models at the NLLS fix, equally likely."""
+    one = initial(z, anchors, params, 1, xp)
+    two = lambda x: xp.stack([x, x])  # noqa: E731
+    return TrackState(two(one.mean), two(one.cov), one.lost, xp.full((2,) + one.lost.shape, 0.5, one.mean.dtype))
+
+
+def combine(state: TrackState, xp: Any = np) -> tuple[Any, Any]:
+    """The IMM's estimate: the probability-weighted mean (…, n) and covariance (…, n, n) of its models."""
+    mu = state.probs
+    mean = xp.sum(mu[..., None] * state.mean, 0)
+    dx = state.mean - mean
+    cov = xp.sum(mu[..., None, None] * (state.cov + dx[..., :, None] * dx[..., None, :]), 0)
+    return mean, cov
+
+
+def _imm_period(state: TrackState, z, valid, command, t_s, anchors, params, sequential, footprint, xp):
+    """One period of the IMM pair: mix the models by their switching probabilities, run each
+    model's period, and weigh the models by the likelihood of the ranges."""
+    mu, stay = state.probs, params.imm_stay
+    switch = xp.stack([xp.stack([stay, 1.0 - stay]), xp.stack([1.0 - stay, stay])])  # Π[i, j]: i → j
+    pi = switch.reshape((2, 2) + (1,) * (mu.ndim - 1))
+    c = xp.sum(pi * mu[:, None], 0)  # (M_j, …)
+    mix = pi * mu[:, None] / c[None]  # μ_{i|j}: (M_i, M_j, …)
+    x0 = xp.sum(mix[..., None] * state.mean[:, None], 0)  # (M_j, …, n)
+    dx = state.mean[:, None] - x0[None]
+    p0 = xp.sum(mix[..., None, None] * (state.cov[:, None] + dx[..., :, None] * dx[..., None, :]), 0)
+    sigmas = xp.stack([params.process_sigma, params.maneuver_sigma])
+    per_model = params._replace(process_sigma=sigmas.reshape((2,) + (1,) * (x0.ndim - 2) + (1, 1)))
+    mixed = TrackState(x0, p0, state.lost)
+    out, nis, used, loglik = _period(mixed, z, valid, command, t_s, anchors, per_model, sequential, footprint, xp)
+    w = c * xp.exp(loglik - xp.max(loglik, 0))
+    probs = w / xp.sum(w, 0)
+    lost = xp.min(out.lost, 0)
+    return TrackState(out.mean, out.cov, lost, probs), xp.sum(c * nis, 0), xp.max(used, 0)
 
 
 def step(
@@ -251,33 +362,39 @@ def step(
     ``t_s`` s and update with its ranges ``z`` (…, N), ``valid`` (…, N) False where a range was
     dropped. ``sequential`` (structure): anchor k ranged at (k + 1)/N of the period; ``resets``
     (structure): whether the restart rule runs at all (``reset_after`` > 0); ``footprint``: the
-    robot's body for the shadow model (``None``: no body model)."""
-    n = anchors.shape[0]
-    v, w = command[..., 0], command[..., 1]
-    nis = xp.zeros_like(v)
-    used = xp.zeros_like(v)
-    if sequential:
-        dt = t_s / n
-        for k in range(n):
-            # the simulator moves the robot straight along its heading at the step's start while
-            # it turns: in the frame already turned by k·ω·dt, that heading is rotated back by it
-            back = k * w * dt
-            d = (v * dt)[..., None] * xp.stack([xp.cos(back), -xp.sin(back)], -1)
-            state = predict(state, d, w * dt, dt, params, xp)
-            only = valid & (np.arange(n) == k)
-            state, nis_k, used_k = update(state, z, only, anchors, params, footprint, xp)
-            nis, used = nis + nis_k, used + used_k
+    robot's body for the shadow model (``None``: no body model). An IMM state (``probs`` set)
+    runs the IMM; its report is the combined estimate and the prior-weighted NIS."""
+    imm = state.probs is not None
+    if imm:
+        state, nis, used = _imm_period(state, z, valid, command, t_s, anchors, params, sequential, footprint, xp)
+        mean, cov = combine(state, xp)
     else:
-        d = xp.stack([v * t_s, xp.zeros_like(v)], -1)
-        state = predict(state, d, w * t_s, t_s, params, xp)
-        state, nis, used = update(state, z, valid, anchors, params, footprint, xp)
+        state, nis, used, _ = _period(state, z, valid, command, t_s, anchors, params, sequential, footprint, xp)
+        mean, cov = state.mean, state.cov
     if not resets:
-        return state, TrackStep(state.mean, state.cov, nis, used, xp.zeros_like(nis) > 0)
+        return state, TrackStep(mean, cov, nis, used, xp.zeros_like(nis) > 0)
     reset = (params.reset_after > 0) & (state.lost >= params.reset_after)
-    fresh = initial(z, anchors, params, xp)
+    fresh = initial_imm(z, anchors, params, xp) if imm else initial(z, anchors, params, _order(state.mean), xp)
+
+    def pick(new, old):  # the fresh start where the filter resets (entries of a model axis too)
+        flag = reset[None] if imm else reset
+        return xp.where(xp.reshape(flag, flag.shape + (1,) * (new.ndim - flag.ndim)), new, old)
+
     state = TrackState(
-        xp.where(reset[..., None], fresh.mean, state.mean),
-        xp.where(reset[..., None, None], fresh.cov, state.cov),
+        pick(fresh.mean, state.mean),
+        pick(fresh.cov, state.cov),
         xp.where(reset, 0.0, state.lost),
+        pick(fresh.probs, state.probs) if imm else None,
     )
-    return state, TrackStep(state.mean, state.cov, nis, used, reset)
+    mean, cov = combine(state, xp) if imm else (state.mean, state.cov)
+    return state, TrackStep(mean, cov, nis, used, reset)
+
+
+#: The filter's one tuning per ranging kind (:class:`~jaxuwb.estimation.estimators.Sensing`), chosen by
+#: :func:`jaxuwb.assessment.tuning.tune_filter` on training-distribution tracks — the lowest mean
+#: MLE over a static robot, GEO-IS and AUL-IS-robust — never on the evaluation scenarios
+#: (``python -m experiments.tune_filter``; docs/filter-tuning/tuning.md).
+TUNED: dict[str, Tracker] = {
+    "paper": Tracker(motion="cv", process_sigma=0.03, range_sigma=0.05),
+    "realistic": Tracker(process_sigma=0.1, range_sigma=0.1, gate=GATE_99, slip=0.03, reset_after=5),
+}

@@ -16,11 +16,7 @@ from jaxuwb import _checks, configio  # noqa: E402
 from jaxuwb.learning.networks import make_networks  # noqa: E402
 from jaxuwb.sensing.noise import RandomizedNoise  # noqa: E402
 from jaxuwb.sim.config import EnvConfig  # noqa: E402
-from jaxuwb.sim.scenarios import TrainingMotion  # noqa: E402
-
-#: The robust preset's training TagBot: spawns 0.6–2.5 m away; sinusoids up to 2π·0.02·2.5 =
-#: 0.31 m/s per axis (0.44 m/s together) — random smooth paths, none of the evaluation scenarios.
-ROBUST_MOTION = TrainingMotion(spawn=(0.6, 2.5), frequency=(0.008, 0.02))
+from jaxuwb.sim.scenarios import ROBUST_MOTION  # noqa: E402
 
 
 @configio.register()

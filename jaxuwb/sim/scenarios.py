@@ -268,3 +268,8 @@ class Scenario:
         """The scenario's motion (it needs no random draws: ``u`` is unused)."""
         del u
         return scenario(self.name, self.distance, self.duration)
+
+
+#: The robust preset's training TagBot: spawns 0.6–2.5 m away; sinusoids up to 2π·0.02·2.5 =
+#: 0.31 m/s per axis (0.44 m/s together) — random smooth paths, none of the evaluation scenarios.
+ROBUST_MOTION = TrainingMotion(spawn=(0.6, 2.5), frequency=(0.008, 0.02))

@@ -9,8 +9,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import jaxuwb as ju
+from jaxuwb.assessment import evaluation
 from jaxuwb.control import policy
 from jaxuwb.deploy import checkpoint, inference
+from jaxuwb.estimation import ekf, estimators, tracking
+from jaxuwb.sim.scenarios import scenario
 from tests.helpers import run_python
 
 SHIPPED = sorted(checkpoint.SHIPPED)
@@ -149,3 +152,36 @@ def test_range_history_never_holds_a_bad_value(readings):
     if h.ready:
         obs = h.observation()
         assert np.all(np.isfinite(obs)) and np.all(obs >= 0)
+
+
+def test_tag_tracker_is_the_simulators_filter():
+    """The robot's numpy filter, stepped reading by reading, is the JAX filter over the whole track."""
+
+    ctrl = evaluation.controller("GEO-IS", "realistic")
+    r = evaluation.rollout(ctrl, scenario("circle", 0.85), 2, seed=5)
+    sens = evaluation.sensing(ctrl.env)
+    track = estimators.Track(r.ranges, r.valid, r.command, jnp.full(2, 0.1))
+    ref = ekf.run(track, ctrl.env.anchor_array, tracking.TUNED["realistic"], sens)
+    z, valid = np.asarray(r.ranges, np.float64), np.asarray(r.valid)
+    for i in range(2):
+        robot = inference.TagTracker(ctrl.env.anchor_array, "realistic", 0.1, sens.sequential, sens.footprint)
+        got = []
+        for k in range(z.shape[1]):
+            reading = np.where(valid[i, k], z[i, k], np.nan)  # a lost range arrives as NaN
+            got.append(robot.step(reading, np.asarray(r.command[i, k]))[0])
+        np.testing.assert_allclose(np.array(got), np.asarray(ref.mean[i, :, :2]), atol=1e-4)
+
+
+def test_tag_tracker_bad_input():
+    t = inference.TagTracker(ju.anchors.IS)
+    with pytest.raises(ValueError, match="every range valid"):
+        t.step([0.8, np.nan, 0.9])
+    with pytest.raises(ValueError, match="a reading has 3 ranges"):
+        t.step([0.8, 0.9])
+    t.step([0.8, 0.85, 1.1])
+    with pytest.raises(ValueError, match="command must be finite"):
+        t.step([0.8, 0.85, 1.1], (np.nan, 0.0))
+    with pytest.raises(ValueError, match="unknown filter tuning 'sonar'"):
+        inference.TagTracker(ju.anchors.IS, "sonar")
+    with pytest.raises(ValueError, match="anchors must have shape"):
+        inference.TagTracker(np.zeros((2, 2)))

@@ -15,7 +15,7 @@ from jaxuwb.estimation.tracking import Tracker
 from jaxuwb.sim.scenarios import scenario
 
 ANCHORS = np.asarray(ju.anchors.IS, np.float64)
-UNGATED = Tracker(accel_sigma=0.2, range_sigma=0.05)
+UNGATED = Tracker(process_sigma=0.2, range_sigma=0.05)
 
 
 @pytest.fixture(scope="module")
@@ -38,7 +38,7 @@ def filterpy_run(z, command, t_s, config: Tracker) -> np.ndarray:
     """One track through filterpy's ExtendedKalmanFilter, fed the same transition, noise and start."""
     p = config.params()
     p64 = tracking.TrackerParams(*(float(v) for v in p))
-    mean0, cov0 = tracking.fix(z[0], ANCHORS, p64.range_sigma, p64.init_speed, np)
+    mean0, cov0 = tracking.fix(z[0], ANCHORS, p64, 1, np)
     f = ExtendedKalmanFilter(dim_x=4, dim_z=len(ANCHORS))
     f.x = mean0.reshape(4, 1).copy()
     f.P = cov0.copy()
@@ -56,7 +56,7 @@ def filterpy_run(z, command, t_s, config: Tracker) -> np.ndarray:
     for k in range(1, len(z)):
         v, w = command[k]
         d = np.array([v * t_s, 0.0])
-        f.F, b = tracking.transition(d, w * t_s, t_s, np)
+        f.F, b = tracking.transition(d, w * t_s, t_s, 1, np)
         f.Q = tracking.process_noise(f.F @ f.x[:, 0] + b, d, w * t_s, t_s, p64, np)
         f.predict(u=b.reshape(4, 1))
         f.update(z[k].reshape(-1, 1), jac, hx)
@@ -77,7 +77,12 @@ def test_ungated_filter_matches_filterpy_over_whole_episodes(tracks):
 
 @pytest.mark.parametrize(
     "config, sensing",
-    [(UNGATED, estimators.Sensing()), (ekf.TUNED["realistic"], estimators.Sensing("realistic", True))],
+    [
+        (UNGATED, estimators.Sensing()),
+        (ekf.TUNED["realistic"], estimators.Sensing("realistic", True)),
+        (Tracker(motion="imm", gate=6.635, reset_after=3), estimators.Sensing("realistic", True)),
+        (Tracker(motion="ca", shadow_bias=0.1, shadow_sigma=0.1), estimators.Sensing("realistic", False)),
+    ],
 )
 def test_numpy_filter_is_the_jax_filter(tracks, config, sensing):
     r = tracks[0]
@@ -85,8 +90,11 @@ def test_numpy_filter_is_the_jax_filter(tracks, config, sensing):
     static = ekf.structure(config, sensing)
     z, valid, cmd = np.asarray(r.ranges, np.float64), np.asarray(r.valid), np.asarray(r.command, np.float64)
     p64 = tracking.TrackerParams(*(float(v) for v in config.params()))
-    state = tracking.initial(z[:, 0], ANCHORS, p64, np)
-    means = [state.mean]
+    if config.models > 1:
+        state = tracking.initial_imm(z[:, 0], ANCHORS, p64, np)
+    else:
+        state = tracking.initial(z[:, 0], ANCHORS, p64, config.order, np)
+    means = [tracking.combine(state, np)[0] if config.models > 1 else state.mean]
     for k in range(1, z.shape[1]):
         state, out = tracking.step(
             state,
@@ -96,7 +104,7 @@ def test_numpy_filter_is_the_jax_filter(tracks, config, sensing):
             0.1,
             ANCHORS,
             p64,
-            **static,
+            **{k: v for k, v in static.items() if k not in ("order", "imm")},
         )
         means.append(out.mean)
     np.testing.assert_allclose(np.stack(means, 1)[..., :2], np.asarray(run.mean[..., :2]), atol=1e-4)
@@ -135,7 +143,7 @@ def test_gate_rejects_an_outlier():
     z = np.tile(np.linalg.norm(np.array([0.8, 0.0]) - ANCHORS, axis=-1), (1, 40, 1)).astype(np.float32)
     z[0, 30, 1] += 2.0  # a 2 m NLOS excess on one range
     track = estimators.Track(z, np.ones((1, 40, 3), bool), np.zeros((1, 40, 2)), np.float32(0.1))
-    gated = ekf.run(track, ANCHORS, Tracker(accel_sigma=0.2, gate=tracking.GATE_99))
+    gated = ekf.run(track, ANCHORS, Tracker(process_sigma=0.2, gate=tracking.GATE_99))
     plain = ekf.run(track, ANCHORS, UNGATED)
     assert int(gated.used[0, 30]) == 2 and int(plain.used[0, 30]) == 3
     assert np.linalg.norm(np.asarray(gated.mean[0, 30, :2]) - [0.8, 0.0]) < 0.01

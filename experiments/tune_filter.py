@@ -1,0 +1,124 @@
+"""Tune the tracking filter: one tuning per ranging kind, by a rule that never sees the
+evaluation scenarios.
+
+    python -m experiments.tune_filter [--noise paper realistic] [--episodes 256] [--out DIR]
+
+For each ranging model, every candidate of a grid (motion model, process noise, range σ,
+gating, body-shadow model, restart rule) runs over the tracks of 256 training-distribution
+episodes (half the default training TagBot, half the robust preset's) driven by SUL-IS, GEO-IS
+and AUL-IS-robust; the candidate with the lowest mean MLE over the three is the tuning
+(``jaxuwb.assessment.tuning.tune_filter``), which ``jaxuwb.estimation.ekf.TUNED`` holds. Writes
+``tuning.csv`` (every trial) and ``tuning.md`` (the best ten per model, the choice).
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from pathlib import Path
+
+from experiments import _cli
+from jaxuwb import fileio
+from jaxuwb.assessment import tuning
+from jaxuwb.estimation.tracking import GATE_99, Tracker
+
+#: the candidates per ranging kind: every combination of these values
+GRIDS = {
+    "paper": dict(
+        motion=["cv", "ca", "imm"],
+        process_sigma=[0.005, 0.01, 0.02, 0.03, 0.05],
+        maneuver_sigma=[0.1, 0.3],
+        gate=[0.0, GATE_99],
+    ),
+    "realistic": dict(
+        motion=["cv", "imm"],
+        process_sigma=[0.01, 0.03],
+        maneuver_sigma=[0.3],
+        range_sigma=[0.08, 0.12],
+        gate=[0.0, GATE_99],
+        shadow_bias=[0.0, 0.1],
+        shadow_sigma=[0.0, 0.15],
+        reset_after=[5],
+    ),
+}
+
+
+def candidates(kind: str) -> list[Tracker]:
+    """The grid of ``kind`` as Trackers (the manoeuvre σ varies only for the IMM)."""
+    grid = GRIDS[kind]
+    out = []
+    for values in itertools.product(*grid.values()):
+        fields = dict(zip(grid, values))
+        if fields["motion"] != "imm" and fields.get("maneuver_sigma") != grid["maneuver_sigma"][0]:
+            continue
+        out.append(Tracker(**fields))
+    return out
+
+
+def _row(kind: str, trial: tuning.FilterTrial) -> dict:
+    t = trial.tracker
+    return dict(
+        noise=kind,
+        motion=t.motion,
+        process_sigma=t.process_sigma,
+        maneuver_sigma=t.maneuver_sigma if t.motion == "imm" else "",
+        range_sigma=t.range_sigma,
+        gate=t.gate,
+        shadow_bias=t.shadow_bias,
+        shadow_sigma=t.shadow_sigma,
+        reset_after=t.reset_after,
+        **{f"mle_{m}_cm": v for m, v in zip(tuning.FILTER_TUNING_METHODS, trial.mle_cm)},
+        mean_mle_cm=trial.mean_mle_cm,
+        nees=trial.nees,
+    )
+
+
+def main(argv: list[str] | None = None) -> Path:
+    ap = _cli.parser("tune_filter", __doc__)
+    ap.add_argument("--noise", nargs="+", default=list(GRIDS), choices=list(GRIDS), help="ranging kinds")
+    ap.add_argument("--episodes", type=int, default=256, help="tuning episodes per controller (default: %(default)s)")
+    _cli.add_output(ap, "filter-tuning")
+    args = ap.parse_args(argv)
+    if not 2 <= args.episodes <= 4096:
+        ap.error("--episodes must be in [2, 4096]")
+    try:
+        with fileio.claim_dir(args.out, overwrite=args.overwrite):
+            rows, md, t0 = (
+                [],
+                ["# The tracking filter's tuning, by the rule (training-distribution tracks only)", ""],
+                time.perf_counter(),
+            )
+            for kind in args.noise:
+                tracks = tuning.filter_tracks(kind, args.episodes)
+                cands = candidates(kind)
+                best, trials = tuning.tune_filter(cands, tracks)
+                rows += [_row(kind, t) for t in trials]
+                print(f"[{time.perf_counter() - t0:5.0f} s] {kind}: {len(cands)} candidates; chosen {best!r}")
+                md += [
+                    f"## {kind} ranging: chosen `{best!r}`",
+                    "",
+                    "| motion | σ_q | σ_man | σ_r | gate | shadow bias / σ | "
+                    + " | ".join(f"{m} (cm)" for m in tuning.FILTER_TUNING_METHODS)
+                    + " | mean (cm) | NEES |",
+                    "|---|---:|---:|---:|---:|---|" + "---:|" * (len(tuning.FILTER_TUNING_METHODS) + 2),
+                ]
+                for t in sorted(trials, key=lambda t: t.mean_mle_cm)[:10]:
+                    r = _row(kind, t)
+                    md.append(
+                        f"| {r['motion']} | {r['process_sigma']:g} | {r['maneuver_sigma']} | {r['range_sigma']:g} | "
+                        f"{r['gate']:g} | {r['shadow_bias']:g} / {r['shadow_sigma']:g} | "
+                        + " | ".join(f"{v:.2f}" for v in t.mle_cm)
+                        + f" | **{t.mean_mle_cm:.2f}** | {t.nees:.2f} |"
+                    )
+                md.append("")
+            md.append(f"{args.episodes} episodes per controller; {time.perf_counter() - t0:.0f} s.")
+            fileio.write_text(args.out / "tuning.csv", fileio.csv_text(rows, list(rows[0]), ".4f"))
+            fileio.write_text(args.out / "tuning.md", "\n".join(md) + "\n")
+            print("\n".join(md))
+    except fileio.RunDirError as e:
+        ap.error(str(e))
+    return args.out
+
+
+if __name__ == "__main__":
+    main()
