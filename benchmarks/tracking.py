@@ -11,13 +11,14 @@ over tracks, looping over time; filterpy's ``ExtendedKalmanFilter`` loops over t
 Prints filter steps per second (one step = one track's predict + 3-range update), the ratios, and
 the cost of a step against one NLLS solve on the same batch. filterpy runs ``--filterpy-tracks``
 tracks (its rate does not depend on the count); dynamax's ``extended_kalman_filter`` needs
-``tfp-nightly`` and changes jax's default matmul precision on import, so it runs in a separate
-interpreter given by ``--dynamax-python`` (a venv with dynamax 1.0.3; skipped if absent).
+``tfp-nightly`` (the ``[dynamax]`` extra) and changes jax's default matmul precision on import, so
+it runs in a separate interpreter (``--dynamax-python``; default this one, if it has dynamax).
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import subprocess
 import sys
@@ -88,7 +89,12 @@ def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--tracks", type=int, default=4096, help="tracks (default: %(default)s)")
     ap.add_argument("--filterpy-tracks", type=int, default=32, help="tracks for filterpy (default: %(default)s)")
-    ap.add_argument("--dynamax-python", type=Path, default=None, help="a python with dynamax 1.0.3 installed")
+    ap.add_argument(
+        "--dynamax-python",
+        type=Path,
+        default=Path(sys.executable) if importlib.util.find_spec("dynamax") else None,
+        help="a python with dynamax 1.0.3 (the [dynamax] extra; default: this one, if it has dynamax)",
+    )
     args = ap.parse_args(argv)
     if not 1 <= args.filterpy_tracks <= args.tracks:
         ap.error("--filterpy-tracks must be in [1, --tracks]")

@@ -22,12 +22,14 @@ from experiments import _cli
 from jaxuwb import fileio
 from jaxuwb.assessment import evaluation, plots
 from jaxuwb.control import static as static_methods
+from jaxuwb.estimation import estimators
 from jaxuwb.sim import robot as robot_file
 from jaxuwb.sim.scenarios import HELDOUT_SCENARIOS, MAX_DISTANCE, SCENARIOS, STATIC_SCENARIOS, scenario
 
 DISTANCES_CM = tuple(round(100 * d) for d in evaluation.DISTANCES_M)
 COLUMNS = (
     "method",
+    "estimator",
     "scenario",
     "distance_cm",
     "mu_cm",
@@ -73,9 +75,20 @@ def twin_pairs(methods: list[str], noise="paper", robot=None) -> list[tuple[str,
     return pairs
 
 
-def run_cells(methods, distances_cm, n_realizations, seed=0, log=print, scenarios=SCENARIOS, noise="paper", robot=None):
+def run_cells(
+    methods,
+    distances_cm,
+    n_realizations,
+    seed=0,
+    log=print,
+    scenarios=SCENARIOS,
+    noise="paper",
+    robot=None,
+    estimators=("nlls",),
+):
     """All cells → list of row dicts (see COLUMNS), every method under ranging model ``noise``
-    (on ``robot`` if given, see :func:`jaxuwb.assessment.evaluation.controller`)."""
+    (on ``robot`` if given, see :func:`jaxuwb.assessment.evaluation.controller`), each estimated
+    by every one of ``estimators`` on the very same runs."""
     for m in methods:
         evaluation.controller(m, noise, robot=robot)  # validate names up front
     rows = []
@@ -86,8 +99,13 @@ def run_cells(methods, distances_cm, n_realizations, seed=0, log=print, scenario
         ctrl = evaluation.controller(m, noise, robot=robot)
         for name in scenarios:
             r = evaluation.rollout_cells(ctrl, [scenario(name, d / 100) for d in distances_cm], n_realizations, seed)
-            labels = [dict(method=m, scenario=name, distance_cm=d, n_realizations=n_realizations) for d in distances_cm]
-            rows += evaluation.cell_rows(r, labels)
+            for est in estimators:
+                re = r if est == "nlls" else evaluation.reestimate(ctrl, r, est)
+                labels = [
+                    dict(method=m, estimator=est, scenario=name, distance_cm=d, n_realizations=n_realizations)
+                    for d in distances_cm
+                ]
+                rows += evaluation.cell_rows(re, labels)
             done += 1
             el = time.perf_counter() - t0
             log(f"[{el:6.1f} s] {m:7s} {name:7s} done ({done}/{total}, ETA {el / done * (total - done):5.0f} s)")
@@ -99,7 +117,30 @@ def write_csv(rows, path: Path) -> None:
 
 
 def markdown(rows, methods, distances_cm, pairs: list[tuple[str, str]] | None = None) -> str:
-    """The tables of ``rows``; ``pairs``: (active, static twin) for the reduction table (default :func:`twin_pairs`)."""
+    """The tables of ``rows``, one set per estimator (the per-step NLLS first: the paper's metric),
+    after a table of every method's μ under each; ``pairs``: (active, static twin) for the
+    reduction table (default :func:`twin_pairs`)."""
+    ests = list(dict.fromkeys(r.get("estimator", "nlls") for r in rows))
+    if len(ests) == 1:
+        return _markdown(rows, methods, distances_cm, pairs)
+    cell = {(r["method"], r["estimator"], r["scenario"], r["distance_cm"]): r for r in rows}
+    scen = list(dict.fromkeys(r["scenario"] for r in rows))
+    arrow = " → ".join(ests)
+    lines = [f"## MLE μ (cm) by estimator: {arrow}", "", "| D (cm) | method | " + " | ".join(scen) + " |"]
+    lines.append("|---|---|" + "---:|" * len(scen))
+    for d in distances_cm:
+        for m in methods:
+            parts = [" → ".join(f"{cell[(m, e, s, d)]['mu_cm']:.1f}" for e in ests) for s in scen]
+            lines.append(f"| {d:g} | {m} | " + " | ".join(parts) + " |")
+    out = "\n".join(lines) + "\n"
+    for e in ests:
+        mine = [r for r in rows if r["estimator"] == e]
+        body = _markdown(mine, methods, distances_cm, pairs).replace("\n## ", "\n### ").replace("## ", "### ", 1)
+        out += f"\n## Estimator: {e}\n\n" + body
+    return out
+
+
+def _markdown(rows, methods, distances_cm, pairs: list[tuple[str, str]] | None = None) -> str:
     cell = {(r["method"], r["scenario"], r["distance_cm"]): r for r in rows}
     scen = list(dict.fromkeys(r["scenario"] for r in rows))  # the scenarios run, in order
     head = "| D (cm) | method | " + " | ".join(scen) + " |"
@@ -146,7 +187,7 @@ def markdown(rows, methods, distances_cm, pairs: list[tuple[str, str]] | None = 
     lines += [
         "",
         f"Largest fraction of steps in collision over all cells: {coll:.4f}.",
-        f"Largest fraction of NLLS fixes flagged not converged over all cells: {nonconv:.4f}.",
+        f"Largest fraction of estimates flagged not converged over all cells: {nonconv:.4f}.",
     ]
     return "\n".join(lines) + "\n"
 
@@ -202,6 +243,39 @@ def figures(rows, methods, distances_cm, out: Path, seed: int = 0, noise="paper"
     return paths
 
 
+def estimator_figures(methods, distances_cm, out: Path, seed=0, noise="paper", robot=None, ests=("nlls", "ekf")):
+    """Error over time under each estimator (the moving scenarios, 85 cm, 200 realizations), and
+    one trajectory of the best-placed active method with the filtered estimate and its 2σ ellipses."""
+    d85 = 85.0 if 85.0 in distances_cm else distances_cm[0]
+    curves = {}
+    for name in ("line", "circle", "square"):
+        curves[name] = {}
+        for m in methods:
+            ctrl = evaluation.controller(m, noise, robot=robot)
+            r = evaluation.rollout(ctrl, scenario(name, d85 / 100), 200, seed)
+            for e in ests:
+                re = r if e == "nlls" else evaluation.reestimate(ctrl, r, e)
+                curves[name][f"{m} + {e}"] = np.asarray(re.error).mean(0)
+    paths = [out / "estimators_over_time.png"]
+    title = f"Mean error over time by estimator, spawn at {d85:g} cm, 200 realizations"
+    plots.save(plots.error_over_time_figure(curves, 0.1, title), paths[-1], dpi=110)
+    active = [m for m in methods if evaluation.controller(m, noise, robot=robot).act is not static_methods.still]
+    m = active[-1] if active else methods[0]
+    ctrl = evaluation.controller(m, noise, robot=robot)
+    r = evaluation.reestimate(ctrl, evaluation.rollout(ctrl, scenario("square", d85 / 100), 1, seed), ests[-1])
+    fig = plots.filter_trajectory_figure(
+        f"{m} + {ests[-1]} — square, {d85:g} cm",
+        np.asarray(r.tag[0]),
+        np.asarray(r.estimate[0]),
+        np.asarray(r.covariance[0]) if r.covariance is not None else None,
+        np.asarray(r.pose[0]),
+        ctrl.env.anchor_array,
+    )
+    paths.append(out / "filter_trajectory.png")
+    plots.save(fig, paths[-1], dpi=110)
+    return paths
+
+
 def main(argv: list[str] | None = None) -> Path:
     ap = _cli.parser("campaign", __doc__)
     ap.add_argument("--realizations", type=int, default=1000, help="noisy realizations per cell (default: %(default)s)")
@@ -243,6 +317,14 @@ def main(argv: list[str] | None = None) -> Path:
         "(default methods: SUL GEO)",
     )
     ap.add_argument("--seed", type=int, default=0, help="noise seed (default: %(default)s)")
+    ap.add_argument(
+        "--estimators",
+        nargs="+",
+        default=["nlls", "ekf"],
+        metavar="NAME",
+        help="estimators, each on the same runs: nlls (the paper's metric), ekf (the tracking filter) "
+        "(default: %(default)s)",
+    )
     ap.add_argument("--no-figures", action="store_true", help="write the tables only")
     args = ap.parse_args(argv)
     if not 1 <= args.realizations <= evaluation.MAX_REALIZATIONS // 5:
@@ -260,6 +342,7 @@ def main(argv: list[str] | None = None) -> Path:
         d_m_cm = 100 * (args.robot_model.d_m if args.robot_model is not None else 0.35)
         distances = parse_distances(args.distances, d_m_cm)
         methods = [evaluation.controller(m, args.noise, robot=args.robot_model).name for m in args.methods]
+        args.estimators = list(dict.fromkeys(estimators.get(e)[0] for e in args.estimators))
     except (ValueError, OSError) as e:
         ap.error(str(e))
     try:
@@ -274,7 +357,14 @@ def _campaign(methods: list[str], distances: list[float], args) -> None:
     t0 = time.perf_counter()
     robot = args.robot_model
     rows = run_cells(
-        methods, distances, args.realizations, args.seed, scenarios=args.scenarios, noise=args.noise, robot=robot
+        methods,
+        distances,
+        args.realizations,
+        args.seed,
+        scenarios=args.scenarios,
+        noise=args.noise,
+        robot=robot,
+        estimators=args.estimators,
     )
     table_s = time.perf_counter() - t0
     write_csv(rows, args.out / "results.csv")
@@ -288,8 +378,12 @@ def _campaign(methods: list[str], distances: list[float], args) -> None:
     fileio.write_text(args.out / "results.md", md)
     print("\n" + md)
     if not args.no_figures:
-        for p in figures(rows, methods, distances, args.out, args.seed, args.noise, robot, pairs):
+        first = [r for r in rows if r["estimator"] == args.estimators[0]]
+        for p in figures(first, methods, distances, args.out, args.seed, args.noise, robot, pairs):
             print(f"wrote {p}")
+        if len(args.estimators) > 1:
+            for p in estimator_figures(methods, distances, args.out, args.seed, args.noise, robot, args.estimators):
+                print(f"wrote {p}")
     print(f"campaign done in {time.perf_counter() - t0:.0f} s → {args.out}")
 
 

@@ -9,8 +9,8 @@ would see the ranging model at p. So the smallest MLE over p is a floor for ever
 estimates with the per-step NLLS, learned or geometric: this script measures it on a grid in
 front of the robot, through the evaluation's own rollout (offsets per episode, dropouts,
 shadowing, sequential ranging: everything but the robot's motion). Writes ``bound.csv`` (noise,
-x_m, y_m, mu_cm, …), ``bound.md`` (the floor, the error along the x axis) and ``bound.png``
-(the error map per model, with the collision disk).
+x_m, y_m, mu_cm, …), ``bound.md`` (the floor, the error along the x axis, per estimator) and
+``bound.png`` (the NLLS error map per model, with the collision disk).
 """
 
 from __future__ import annotations
@@ -28,9 +28,11 @@ from jaxuwb.sim.scenarios import custom
 
 XS = tuple(float(v) + 0.0 for v in np.round(np.arange(0.40, 1.501, 0.05), 2))
 YS = tuple(float(v) + 0.0 for v in np.round(np.arange(-0.40, 0.401, 0.10), 2))
-COLUMNS = ("noise", "x_m", "y_m", "mu_cm", "sigma_cm", "median_cm", "p95_cm", "nonconverged_fraction")
-#: every relative position is held for this long (s): enough steps for the statistics
-DURATION_S = 10.0
+COLUMNS = ("noise", "estimator", "x_m", "y_m", "mu_cm", "sigma_cm", "median_cm", "p95_cm", "nonconverged_fraction")
+#: every relative position is held for this long (s): an evaluation episode
+DURATION_S = 30.0
+#: the estimators, on the same runs: the per-step NLLS (a floor for per-step methods) and the filter
+ESTIMATORS = ("nlls", "ekf")
 
 
 def run(noises: list[str], n_realizations: int, seed: int = 0, log=print) -> list[dict]:
@@ -39,25 +41,31 @@ def run(noises: list[str], n_realizations: int, seed: int = 0, log=print) -> lis
     motions = [custom(origin=p, duration=DURATION_S) for p in points]
     rows, t0 = [], time.perf_counter()
     for noise in noises:
-        r = evaluation.rollout_cells(evaluation.controller("SUL-IS", noise), motions, n_realizations, seed, DURATION_S)
-        rows += evaluation.cell_rows(r, [dict(noise=noise, x_m=x, y_m=y) for x, y in points])
+        ctrl = evaluation.controller("SUL-IS", noise)
+        r = evaluation.rollout_cells(ctrl, motions, n_realizations, seed, DURATION_S)
+        for est in ESTIMATORS:
+            re = r if est == "nlls" else evaluation.reestimate(ctrl, r, est)
+            rows += evaluation.cell_rows(re, [dict(noise=noise, estimator=est, x_m=x, y_m=y) for x, y in points])
         log(f"[{time.perf_counter() - t0:5.0f} s] {noise}: {len(points)} positions × {n_realizations} realizations")
     return rows
 
 
 def markdown(rows: list[dict], noises: list[str]) -> str:
     lines = [
-        "## The floor: MLE (cm) with the tag held still at a relative position (per-step NLLS)",
+        "## MLE (cm) with the tag held still at a relative position: the per-step NLLS (a floor for every",
+        "## method that fixes the tag from one step's ranges) and the tracking filter",
         "",
-        "| noise | lowest MLE | at (x, y) m | on the x axis: " + " | ".join(f"{x:.2f}" for x in XS[::2]) + " |",
-        "|---|---:|---|" + "---:|" * len(XS[::2]),
+        "| noise | estimator | lowest MLE | at (x, y) m | on the x axis: "
+        + " | ".join(f"{x:.2f}" for x in XS[::2])
+        + " |",
+        "|---|---|---:|---|" + "---:|" * len(XS[::2]),
     ]
-    for noise in noises:
-        mine = [r for r in rows if r["noise"] == noise]
+    for noise, est in ((n, e) for n in noises for e in ESTIMATORS):
+        mine = [r for r in rows if r["noise"] == noise and r["estimator"] == est]
         best = min(mine, key=lambda r: r["mu_cm"])
         axis = {r["x_m"]: r["mu_cm"] for r in mine if r["y_m"] == 0.0}
         lines.append(
-            f"| {noise} | **{best['mu_cm']:.1f}** | ({best['x_m']:.2f}, {best['y_m']:.2f}) | "
+            f"| {noise} | {est} | **{best['mu_cm']:.1f}** | ({best['x_m']:.2f}, {best['y_m']:.2f}) | "
             + " | ".join(f"{axis[x]:.1f}" for x in XS[::2])
             + " |"
         )
@@ -71,7 +79,7 @@ def figure(rows: list[dict], noises: list[str]):
     for ax, noise in zip(axes[0], noises):
         grid = np.full((len(YS), len(XS)), np.nan)
         for r in rows:
-            if r["noise"] == noise:
+            if r["noise"] == noise and r["estimator"] == "nlls":
                 grid[YS.index(r["y_m"]), XS.index(r["x_m"])] = r["mu_cm"]
         im = ax.imshow(
             grid,

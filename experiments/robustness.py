@@ -4,9 +4,10 @@
 
 Every method runs the 85 cm `line`, `circle` and `square` scenarios under the paper's model
 with ONE perturbation at a time (:data:`PERTURBATIONS`), plus the full realistic model
-(ranging and actuation together). Writes ``robustness.csv`` (method, perturbation, scenario,
-μ, σ, median, p95, collision fraction), ``robustness.md`` (μ per cell and the mean over the
-three scenarios) and ``robustness.png`` (that mean, per perturbation and method).
+(ranging and actuation together), each run scored by the per-step NLLS and by the tracking
+filter. Writes ``robustness.csv`` (method, estimator, perturbation, scenario, μ, σ, median, p95,
+collision fraction), ``robustness.md`` (μ per cell and the mean over the three scenarios, per
+estimator) and ``robustness.png`` (the NLLS mean, per perturbation and method).
 """
 
 from __future__ import annotations
@@ -48,17 +49,33 @@ PERTURBATIONS: dict[str, tuple] = {
     "realistic (all)": (RealisticNoise(), ACTUATIONS["realistic"]),
 }
 SCENARIOS = ("line", "circle", "square")
-COLUMNS = ("method", "perturbation", "scenario", "mu_cm", "sigma_cm", "median_cm", "p95_cm", "collision_fraction")
+COLUMNS = (
+    "method",
+    "estimator",
+    "perturbation",
+    "scenario",
+    "mu_cm",
+    "sigma_cm",
+    "median_cm",
+    "p95_cm",
+    "collision_fraction",
+)
+#: the estimators every cell is scored with, on the same runs: the paper's metric, then the filter
+ESTIMATORS = ("nlls", "ekf")
 
 
 def run(methods: list[str], n_realizations: int, distance: float = 0.85, seed: int = 0, log=print) -> list[dict]:
-    """Every method × perturbation × scenario → rows (see COLUMNS)."""
+    """Every method × perturbation × scenario × estimator → rows (see COLUMNS)."""
     motions = [scenario(s, distance) for s in SCENARIOS]
     rows, t0 = [], time.perf_counter()
     for i, (name, (noise, actuation)) in enumerate(PERTURBATIONS.items()):
         for m in methods:
-            r = evaluation.rollout_cells(evaluation.controller(m, noise, actuation), motions, n_realizations, seed)
-            rows += evaluation.cell_rows(r, [dict(method=m, perturbation=name, scenario=s) for s in SCENARIOS])
+            ctrl = evaluation.controller(m, noise, actuation)
+            r = evaluation.rollout_cells(ctrl, motions, n_realizations, seed)
+            for est in ESTIMATORS:
+                re = r if est == "nlls" else evaluation.reestimate(ctrl, r, est)
+                labels = [dict(method=m, estimator=est, perturbation=name, scenario=s) for s in SCENARIOS]
+                rows += evaluation.cell_rows(re, labels)
         el = time.perf_counter() - t0
         log(
             f"[{el:5.0f} s] {name} done ({i + 1}/{len(PERTURBATIONS)}, ETA "
@@ -68,6 +85,12 @@ def run(methods: list[str], n_realizations: int, distance: float = 0.85, seed: i
 
 
 def markdown(rows: list[dict], methods: list[str]) -> str:
+    """One table per estimator (the per-step NLLS first)."""
+    ests = list(dict.fromkeys(r.get("estimator", "nlls") for r in rows))
+    return "\n".join(_table([r for r in rows if r.get("estimator", "nlls") == e], methods, e) for e in ests)
+
+
+def _table(rows: list[dict], methods: list[str], estimator: str) -> str:
     cell = {(r["method"], r["perturbation"], r["scenario"]): r for r in rows}
     head = (
         "| perturbation | "
@@ -77,7 +100,7 @@ def markdown(rows: list[dict], methods: list[str]) -> str:
         + " |"
     )
     lines = [
-        "## MLE μ (cm) at 85 cm, one perturbation at a time",
+        f"## MLE μ (cm) at 85 cm, one perturbation at a time — estimator: {estimator}",
         "",
         head,
         "|---|" + "---:|" * (len(methods) * (len(SCENARIOS) + 1)),
@@ -92,7 +115,11 @@ def markdown(rows: list[dict], methods: list[str]) -> str:
 
 
 def figure(rows: list[dict], methods: list[str]):
-    cell = {(r["method"], r["perturbation"], r["scenario"]): r["mu_cm"] for r in rows}
+    cell = {
+        (r["method"], r["perturbation"], r["scenario"]): r["mu_cm"]
+        for r in rows
+        if r.get("estimator", "nlls") == "nlls"
+    }
     names = list(PERTURBATIONS)
     fig, ax = plots.plt.subplots(figsize=(10, 4.2), constrained_layout=True)
     width = 0.8 / len(methods)

@@ -4,7 +4,7 @@ evaluation scenarios.
     python -m experiments.tune_filter [--noise paper realistic] [--episodes 256] [--out DIR]
 
 For each ranging model, every candidate of a grid (motion model, process noise, range σ,
-gating, body-shadow model, restart rule) runs over the tracks of 256 training-distribution
+gating, body-shadow model, offset states, restart rule) runs over the tracks of 256 training-distribution
 episodes (half the default training TagBot, half the robust preset's) driven by SUL-IS, GEO-IS
 and AUL-IS-robust; the candidate with the lowest mean MLE over the three is the tuning
 (``jaxuwb.assessment.tuning.tune_filter``), which ``jaxuwb.estimation.ekf.TUNED`` holds. Writes
@@ -28,28 +28,36 @@ GRIDS = {
         motion=["cv", "ca", "imm"],
         process_sigma=[0.005, 0.01, 0.02, 0.03, 0.05],
         maneuver_sigma=[0.1, 0.3],
+        imm_stay=[0.95, 0.99],
         gate=[0.0, GATE_99],
     ),
     "realistic": dict(
         motion=["cv", "imm"],
         process_sigma=[0.01, 0.03],
         maneuver_sigma=[0.3],
+        imm_stay=[0.95, 0.99],
         range_sigma=[0.08, 0.12],
-        gate=[0.0, GATE_99],
+        gate=[GATE_99],
         shadow_bias=[0.0, 0.1],
         shadow_sigma=[0.0, 0.15],
+        offset_sigma=[0.0, 0.03, 0.05],
         reset_after=[5],
     ),
 }
+#: grid axes that only the IMM reads
+IMM_ONLY = ("maneuver_sigma", "imm_stay")
 
 
 def candidates(kind: str) -> list[Tracker]:
-    """The grid of ``kind`` as Trackers (the manoeuvre σ varies only for the IMM)."""
+    """The grid of ``kind`` as Trackers (the IMM's own axes vary only for the IMM); the shadow
+    model's bias and σ vary together."""
     grid = GRIDS[kind]
     out = []
     for values in itertools.product(*grid.values()):
         fields = dict(zip(grid, values))
-        if fields["motion"] != "imm" and fields.get("maneuver_sigma") != grid["maneuver_sigma"][0]:
+        if fields["motion"] != "imm" and any(fields[k] != grid[k][0] for k in IMM_ONLY):
+            continue
+        if "shadow_bias" in fields and (fields["shadow_bias"] > 0) != (fields["shadow_sigma"] > 0):
             continue
         out.append(Tracker(**fields))
     return out
@@ -62,6 +70,8 @@ def _row(kind: str, trial: tuning.FilterTrial) -> dict:
         motion=t.motion,
         process_sigma=t.process_sigma,
         maneuver_sigma=t.maneuver_sigma if t.motion == "imm" else "",
+        imm_stay=t.imm_stay if t.motion == "imm" else "",
+        offset_sigma=t.offset_sigma,
         range_sigma=t.range_sigma,
         gate=t.gate,
         shadow_bias=t.shadow_bias,
@@ -97,7 +107,7 @@ def main(argv: list[str] | None = None) -> Path:
                 md += [
                     f"## {kind} ranging: chosen `{best!r}`",
                     "",
-                    "| motion | σ_q | σ_man | σ_r | gate | shadow bias / σ | "
+                    "| motion | σ_q | σ_man | stay | σ_r | gate | shadow bias / σ | offset σ | "
                     + " | ".join(f"{m} (cm)" for m in tuning.FILTER_TUNING_METHODS)
                     + " | mean (cm) | NEES |",
                     "|---|---:|---:|---:|---:|---|" + "---:|" * (len(tuning.FILTER_TUNING_METHODS) + 2),
@@ -105,8 +115,9 @@ def main(argv: list[str] | None = None) -> Path:
                 for t in sorted(trials, key=lambda t: t.mean_mle_cm)[:10]:
                     r = _row(kind, t)
                     md.append(
-                        f"| {r['motion']} | {r['process_sigma']:g} | {r['maneuver_sigma']} | {r['range_sigma']:g} | "
-                        f"{r['gate']:g} | {r['shadow_bias']:g} / {r['shadow_sigma']:g} | "
+                        f"| {r['motion']} | {r['process_sigma']:g} | {r['maneuver_sigma']} | {r['imm_stay']} | "
+                        f"{r['range_sigma']:g} | {r['gate']:g} | {r['shadow_bias']:g} / {r['shadow_sigma']:g} | "
+                        f"{r['offset_sigma']:g} | "
                         + " | ".join(f"{v:.2f}" for v in t.mle_cm)
                         + f" | **{t.mean_mle_cm:.2f}** | {t.nees:.2f} |"
                     )

@@ -132,6 +132,23 @@ def steps_for(duration: float, t_s: float) -> int:
     return steps
 
 
+@functools.partial(jax.jit, static_argnames=("estimator", "sensing_info"))
+def _estimate(track: estimators.Track, anchors: jax.Array, estimator: str, sensing_info: estimators.Sensing):
+    return estimators.get(estimator)[1](track, anchors, sensing_info)
+
+
+def reestimate(ctrl: Controller, r: Rollout, estimator: str) -> Rollout:
+    """The same rollout (``ctrl``'s, any leading axes) with the tag estimated by ``estimator``
+    instead: the ranges, valid flags and odometry it recorded are fed to the other estimator, so
+    two estimators are compared on the very same runs without simulating them twice."""
+    name = estimators.get(estimator)[0]
+    t_s = jnp.full(r.ranges.shape[:-2], ctrl.env.t_s, jnp.float32)
+    track = estimators.Track(r.ranges, r.valid, r.command, t_s)
+    anchors = jnp.asarray(ctrl.env.anchor_array, jnp.float32)
+    est = _estimate(track, anchors, name, sensing(ctrl.env))
+    return r._replace(estimate=est.position, converged=est.converged, covariance=est.covariance)
+
+
 def rollout_cells(
     ctrl: Controller,
     motions: list[TagMotion],

@@ -14,7 +14,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.colors import LogNorm  # noqa: E402
-from matplotlib.patches import Circle, Rectangle  # noqa: E402
+from matplotlib.patches import Circle, Ellipse, Rectangle  # noqa: E402
 
 from jaxuwb import fileio  # noqa: E402
 from jaxuwb.geometry.anchors import FOOTPRINT  # noqa: E402
@@ -193,6 +193,43 @@ def trajectories_figure(panels, gdop_fn, anchors_by_panel, extent: float = 3.5) 
         _plain_ticks(fig.colorbar(mesh, ax=ax, label="GDOP around the final AnchorBot pose", shrink=0.8), True)
     for ax in axes.flat[n:]:
         ax.axis("off")
+    return fig
+
+
+def filter_trajectory_figure(title, tag, est, cov, pose, anchors, every: int = 20) -> plt.Figure:
+    """One realization in the world frame: the TagBot's true path, the filtered estimate, its 2σ
+    ellipses every ``every`` steps (``cov`` (T, 2, 2) m² in B, rotated into the world), and the
+    AnchorBot's path; right, the error and its 2σ bound over time."""
+    tag_w, est_w = _to_world(pose, tag), _to_world(pose, est)
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.8), constrained_layout=True, width_ratios=(1.2, 1))
+    ax.plot(tag_w[:, 0], tag_w[:, 1], "-", lw=2, color="tab:blue", label="TagBot (true)")
+    ax.plot(est_w[:, 0], est_w[:, 1], "-", lw=1, color="tab:orange", label="filtered estimate")
+    ax.plot(pose[:, 0], pose[:, 1], "-", lw=2, color="tab:red", label="AnchorBot")
+    aw = _to_world(np.broadcast_to(pose[-1], (len(anchors), 3)), np.asarray(anchors))
+    ax.plot(aw[:, 0], aw[:, 1], "^", color="k", ms=5)
+    t_s = 0.1
+    if cov is not None:
+        for k in range(0, len(est), every):
+            c, s = np.cos(pose[k, 2]), np.sin(pose[k, 2])
+            rot = np.array([[c, -s], [s, c]])
+            vals, vecs = np.linalg.eigh(rot @ cov[k] @ rot.T)
+            angle = np.degrees(np.arctan2(vecs[1, -1], vecs[0, -1]))
+            w, h = 4 * np.sqrt(np.maximum(vals[::-1], 0))  # full axes of the 2σ ellipse: 2 × 2σ
+            ax.add_patch(Ellipse(est_w[k], w, h, angle=angle, fill=False, color="tab:orange", lw=1))
+        bound = 2 * np.sqrt(np.trace(cov, axis1=-2, axis2=-1))
+        bx.plot(np.arange(len(est)) * t_s, 100 * bound, "--", color="tab:orange", label="2σ (√trace P)")
+    err = np.linalg.norm(est - tag, axis=-1)
+    bx.plot(np.arange(len(est)) * t_s, 100 * err, color="tab:orange", label="error")
+    ax.set_aspect("equal")
+    ax.set_title(title + " (2σ ellipses)")
+    ax.set_xlabel("x (m, world)")
+    ax.set_ylabel("y (m, world)")
+    ax.legend(loc="best", fontsize=8)
+    bx.set_xlabel("time (s)")
+    bx.set_ylabel("cm")
+    bx.set_title("filter error and its 2σ bound")
+    bx.grid(alpha=0.3)
+    bx.legend(fontsize=8)
     return fig
 
 

@@ -226,9 +226,9 @@ class TagTracker:
             if not valid.all():
                 raise ValueError("the filter starts from a reading with every range valid")
             if self.config.models > 1:
-                self.state = tracking.initial_imm(z, self.anchors, self.params)
+                self.state = tracking.initial_imm(z, self.anchors, self.params, np, self.config.offsets)
             else:
-                self.state = tracking.initial(z, self.anchors, self.params, self.config.order)
+                self.state = tracking.initial(z, self.anchors, self.params, self.config.order, np, self.config.offsets)
             mean, cov = tracking.combine(self.state) if self.config.models > 1 else (self.state.mean, self.state.cov)
             return mean[:2].copy(), cov[:2, :2].copy()
         self.state, self.last = tracking.step(

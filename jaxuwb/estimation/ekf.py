@@ -28,13 +28,14 @@ class TrackRun(NamedTuple):
     reset: jax.Array
 
 
-@functools.partial(jax.jit, static_argnames=("order", "imm", "sequential", "resets", "footprint"))
+@functools.partial(jax.jit, static_argnames=("order", "imm", "offsets", "sequential", "resets", "footprint"))
 def _run(
     track: estimators.Track,
     anchors: jax.Array,
     params: TrackerParams,
     order: int,
     imm: bool,
+    offsets: bool,
     sequential: bool,
     resets: bool,
     footprint: tuple[float, float] | None,
@@ -45,7 +46,10 @@ def _run(
         jnp.broadcast_to(track.t_s, lead).reshape(-1),
     )
     z0 = flat.ranges[:, 0]
-    start = tracking.initial_imm(z0, anchors, params, jnp) if imm else tracking.initial(z0, anchors, params, order, jnp)
+    if imm:
+        start = tracking.initial_imm(z0, anchors, params, jnp, offsets)
+    else:
+        start = tracking.initial(z0, anchors, params, order, jnp, offsets)
 
     def body(state, inputs):
         z, valid, command = inputs
@@ -80,6 +84,7 @@ def structure(config: Tracker, sensing: estimators.Sensing) -> dict:
     return dict(
         order=config.order,
         imm=config.models > 1,
+        offsets=config.offsets,
         sequential=bool(sensing.sequential),
         resets=config.reset_after > 0,
         footprint=tuple(float(v) for v in sensing.footprint) if body else None,

@@ -67,6 +67,8 @@ class Tracker:
     gate: χ²(1) threshold on a range's normalised innovation (0: no gating).
     init_speed (m/s), init_accel (m/s²): the initial std of each velocity (acceleration) component.
     reset_after: restart from the NLLS fix after this many steps with every range gated (0: never).
+    offset_sigma (m): the prior std of each anchor's constant range offset, estimated as a state
+    of its own (self-calibration; 0: no offset states — structure).
     shadow_bias, shadow_sigma (m): for a range whose line of sight crosses the robot's own body
     (judged at the estimate, with the body the robot knows), the expected NLOS excess subtracted
     and the extra std added in quadrature (0, 0: no body model).
@@ -84,11 +86,12 @@ class Tracker:
     shadow_sigma: float = 0.0
     maneuver_sigma: float = 0.5
     imm_stay: float = 0.95
+    offset_sigma: float = 0.0
 
     def __post_init__(self):
         if self.motion not in MOTIONS:
             raise ValueError(f"unknown motion model {self.motion!r}; valid: {', '.join(MOTIONS)}")
-        for name in ("process_sigma", "slip", "gate", "shadow_bias", "shadow_sigma", "maneuver_sigma"):
+        for name in ("process_sigma", "slip", "gate", "shadow_bias", "shadow_sigma", "maneuver_sigma", "offset_sigma"):
             object.__setattr__(self, name, _checks.number(f"Tracker.{name}", getattr(self, name), minimum=0.0))
         for name in ("range_sigma", "init_speed", "init_accel"):
             object.__setattr__(
@@ -103,6 +106,11 @@ class Tracker:
     def order(self) -> int:
         """Structure: the highest derivative of position in the state (1: velocity, 2: acceleration)."""
         return MOTIONS[self.motion]
+
+    @property
+    def offsets(self) -> bool:
+        """Structure: whether the state holds each anchor's range offset."""
+        return self.offset_sigma > 0
 
     @property
     def models(self) -> int:
@@ -129,11 +137,13 @@ class TrackerParams(NamedTuple):
     shadow_sigma: Any
     maneuver_sigma: Any
     imm_stay: Any
+    offset_sigma: Any
 
 
 class TrackState(NamedTuple):
-    """The filter's state: ``mean`` (…, n), ``cov`` (…, n, n) — n = 2·(order + 1): position,
-    velocity (and acceleration), each (x, y) in B — and ``lost`` (…): steps in a row with every
+    """The filter's state: ``mean`` (…, n), ``cov`` (…, n, n) — position, velocity (and
+    acceleration), each (x, y) in B, then with offset states each anchor's range offset (m): n =
+    2·(order + 1) (+ N) — and ``lost`` (…): steps in a row with every
     range rejected by the gate. An IMM holds one state per model on a leading axis (M, …) and the
     models' probabilities ``probs`` (M, …); ``probs`` is ``None`` for a single model."""
 
@@ -165,10 +175,10 @@ def _blocks(rows, xp):
     return xp.concatenate([xp.concatenate(row, -1) for row in rows], -2)
 
 
-def fix(z, anchors, params: TrackerParams, order: int = 1, xp: Any = np):
+def fix(z, anchors, params: TrackerParams, order: int = 1, xp: Any = np, offsets: bool = False):
     """The filter's start from one reading ``z`` (…, N): the NLLS fix with its covariance
     σ²(HᵀH)⁻¹ (a fallback where singular), zero velocity (and acceleration) with std
-    ``init_speed`` (``init_accel``)."""
+    ``init_speed`` (``init_accel``), and — with ``offsets`` — zero offsets of std ``offset_sigma``."""
     n = anchors.shape[0]
     x, y, _ = solve_components(tuple(z[..., i] for i in range(n)), anchors, xp=xp)
     finite = xp.isfinite(x) & xp.isfinite(y)
@@ -187,23 +197,41 @@ def fix(z, anchors, params: TrackerParams, order: int = 1, xp: Any = np):
     diag = [block(pxx, pxy, pyy)] + [block(zero + sds[k] ** 2, zero, zero + sds[k] ** 2) for k in range(1, order + 1)]
     cov = _blocks([[diag[i] if i == j else zeros for j in range(order + 1)] for i in range(order + 1)], xp)
     mean = xp.stack([x, y] + [zero, zero] * order, axis=-1)
+    if offsets:
+        mean, cov = _augment(mean, cov, n, params.offset_sigma**2, xp)
     return mean, cov
 
 
-def initial(z, anchors, params: TrackerParams, order: int = 1, xp: Any = np) -> TrackState:
-    """The filter's state at the first reading ``z`` (…, N), for a motion model of ``order``."""
-    mean, cov = fix(z, anchors, params, order, xp)
+def _augment(mean, cov, n: int, var, xp):
+    """``mean``, ``cov`` with ``n`` states of zero mean and variance ``var`` appended (uncorrelated)."""
+    k = mean.shape[-1]
+    mean = xp.concatenate([mean, xp.zeros(mean.shape[:-1] + (n,), mean.dtype)], -1)
+    top = xp.concatenate([cov, xp.zeros(cov.shape[:-1] + (n,), cov.dtype)], -1)
+    eye = np.eye(n, dtype=np.float32)
+    bottom = xp.concatenate(
+        [xp.zeros(cov.shape[:-2] + (n, k), cov.dtype), xp.zeros(cov.shape[:-2] + (n, n), cov.dtype) + var * eye], -1
+    )
+    return mean, xp.concatenate([top, bottom], -2)
+
+
+def layout(size: int, n_anchors: int) -> tuple[int, int]:
+    """``(order, offset states)`` of a state of ``size`` entries for ``n_anchors`` anchors."""
+    n_off = n_anchors if size - n_anchors in (4, 6) else 0
+    return (size - n_off) // 2 - 1, n_off
+
+
+def initial(z, anchors, params: TrackerParams, order: int = 1, xp: Any = np, offsets: bool = False) -> TrackState:
+    """The filter's state at the first reading ``z`` (…, N), for a motion model of ``order``
+    (with each anchor's offset as a state when ``offsets``)."""
+    mean, cov = fix(z, anchors, params, order, xp, offsets)
     return TrackState(mean, cov, xp.zeros(mean.shape[:-1], mean.dtype))
 
 
-def _order(mean) -> int:
-    return mean.shape[-1] // 2 - 1
-
-
-def transition(d, dtheta, dt, order: int = 1, xp: Any = np):
+def transition(d, dtheta, dt, order: int = 1, xp: Any = np, n_off: int = 0):
     """``(F, b)`` of one propagation: x' = F x + b for a robot displacement ``d`` (…, 2) along B and
     turn ``dtheta`` (…) over ``dt`` seconds (see the module docstring): each derivative block k
-    gets R·Δt^(j−k)/(j−k)! of the higher ones j, and the position −R·d."""
+    gets R·Δt^(j−k)/(j−k)! of the higher ones j, and the position −R·d; ``n_off`` offset states
+    stay as they are."""
     c, s = _rot(dtheta, xp)
     r = xp.stack([xp.stack([c, s], -1), xp.stack([-s, c], -1)], -2)  # (…, 2, 2)
     dt = xp.asarray(dt)[..., None, None]
@@ -213,15 +241,33 @@ def transition(d, dtheta, dt, order: int = 1, xp: Any = np):
         for i in range(order + 1)
     ]
     b = xp.concatenate([-(r @ d[..., None])[..., 0]] + [xp.zeros_like(d)] * order, -1)
-    return _blocks(rows, xp), b
+    f = _blocks(rows, xp)
+    if n_off:
+        f = _blockdiag(f, xp.zeros(f.shape[:-2] + (n_off, n_off), f.dtype) + np.eye(n_off, dtype=np.float32), xp)
+        b = xp.concatenate([b, xp.zeros(b.shape[:-1] + (n_off,), b.dtype)], -1)
+    return f, b
 
 
-def predict(state: TrackState, d, dtheta, dt, params: TrackerParams, xp: Any = np) -> TrackState:
-    """Propagate over ``dt`` s with the robot's displacement ``d`` (…, 2) m and turn ``dtheta`` (…) rad."""
-    f, b = transition(d, dtheta, dt, _order(state.mean), xp)
+def _blockdiag(a, b, xp):
+    """[[a, 0], [0, b]] for batches of square blocks."""
+    za = xp.zeros(a.shape[:-1] + (b.shape[-1],), a.dtype)
+    zb = xp.zeros(b.shape[:-1] + (a.shape[-1],), b.dtype)
+    top = xp.concatenate([a, za + xp.zeros_like(b[..., :1, :1])], -1)
+    bottom = xp.concatenate([zb + xp.zeros_like(a[..., :1, :1]), b], -1)
+    return xp.concatenate([top, bottom], -2)
+
+
+def predict(state: TrackState, d, dtheta, dt, params: TrackerParams, xp: Any = np, n_off: int = 0) -> TrackState:
+    """Propagate over ``dt`` s with the robot's displacement ``d`` (…, 2) m and turn ``dtheta`` (…)
+    rad; the last ``n_off`` entries of the state are offset states."""
+    order = (state.mean.shape[-1] - n_off) // 2 - 1
+    f, b = transition(d, dtheta, dt, order, xp, n_off)
     mean = (f @ state.mean[..., None])[..., 0] + b
     cov = f @ state.cov @ xp.swapaxes(f, -1, -2)
-    return state._replace(mean=mean, cov=cov + process_noise(mean, d, dtheta, dt, params, xp))
+    q = process_noise(mean[..., : mean.shape[-1] - n_off], d, dtheta, dt, params, xp)
+    if n_off:
+        q = _blockdiag(q, xp.zeros(q.shape[:-2] + (n_off, n_off), q.dtype), xp)
+    return state._replace(mean=mean, cov=cov + q)
 
 
 def process_noise(mean, d, dtheta, dt, params: TrackerParams, xp: Any = np):
@@ -229,7 +275,7 @@ def process_noise(mean, d, dtheta, dt, params: TrackerParams, xp: Any = np):
     ``process_sigma``² on the highest derivative (block (i, j): q·Δt^p/(p·(m−i)!·(m−j)!), p =
     2m + 1 − i − j) plus odometry error ∝ the commanded translation ``d`` (isotropic, on the
     position) and turn ``dtheta`` (which turns every block about B's origin)."""
-    m = _order(mean)
+    m = mean.shape[-1] // 2 - 1
     q = params.process_sigma * params.process_sigma
     dt = xp.asarray(dt)[..., None, None]
     st2 = xp.asarray((params.slip * xp.sqrt(xp.sum(d * d, -1))) ** 2)[..., None, None]
@@ -254,9 +300,14 @@ def update(state: TrackState, z, mask, anchors, params: TrackerParams, footprint
     p = state.mean[..., None, :2]  # (…, 1, 2)
     diff = p - anchors  # (…, N, 2)
     dist = xp.sqrt(xp.maximum(xp.sum(diff * diff, -1), 1e-12))
-    rest = xp.zeros(diff.shape[:-1] + (state.mean.shape[-1] - 2,), diff.dtype)
-    h = xp.concatenate([diff / dist[..., None], rest], -1)  # (…, N, n)
-    y = z - dist
+    n = z.shape[-1]
+    _, n_off = layout(state.mean.shape[-1], n)
+    rest = xp.zeros(diff.shape[:-1] + (state.mean.shape[-1] - 2 - n_off,), diff.dtype)
+    parts = [diff / dist[..., None], rest] + (
+        [xp.zeros_like(rest[..., :1]) + np.eye(n, dtype=np.float32)] if n_off else []
+    )
+    h = xp.concatenate(parts, -1)  # (…, N, n_state): d‖p − a_i‖/dp, and 1 on anchor i's offset
+    y = z - dist - (state.mean[..., -n_off:] if n_off else 0.0)
     r2 = params.range_sigma * params.range_sigma + xp.zeros_like(y)
     if footprint is not None:
         blocked = shadow.line_of_sight_blocked(p + xp.zeros_like(diff), anchors, footprint, xp=xp)
@@ -270,7 +321,6 @@ def update(state: TrackState, z, mask, anchors, params: TrackerParams, footprint
     loglik = -0.5 * xp.sum(xp.where(mask, xp.minimum(y * y / s_diag, cap) + xp.log(s_diag), 0.0), -1)
     h = xp.where(use[..., None], h, 0.0)
     y = xp.where(use, y, 0.0)
-    n = z.shape[-1]
     ph = state.cov @ xp.swapaxes(h, -1, -2)
     s = h @ ph + r2[..., None] * np.eye(n, dtype=np.float32)
     k = xp.swapaxes(xp.linalg.solve(s, xp.swapaxes(ph, -1, -2)), -1, -2)  # P Hᵀ S⁻¹ (…, n, N)
@@ -289,10 +339,11 @@ def _period(state: TrackState, z, valid, command, t_s, anchors, params, sequenti
     the commanded (v, ω) and update with the period's ranges, each at its own time when
     ``sequential``. Returns ``(state, nis, used, loglik)``."""
     n = anchors.shape[0]
+    _, n_off = layout(state.mean.shape[-1], n)
     v, w = command[..., 0], command[..., 1]
     if not sequential:
         d = xp.stack([v * t_s, xp.zeros_like(v)], -1)
-        state = predict(state, d, w * t_s, t_s, params, xp)
+        state = predict(state, d, w * t_s, t_s, params, xp, n_off)
         return update(state, z, valid, anchors, params, footprint, xp)
     dt = t_s / n
     nis = used = loglik = 0.0
@@ -301,15 +352,15 @@ def _period(state: TrackState, z, valid, command, t_s, anchors, params, sequenti
         # turns: in the frame already turned by k·ω·dt, that heading is rotated back by it
         back = k * w * dt
         d = (v * dt)[..., None] * xp.stack([xp.cos(back), -xp.sin(back)], -1)
-        state = predict(state, d, w * dt, dt, params, xp)
+        state = predict(state, d, w * dt, dt, params, xp, n_off)
         state, nis_k, used_k, ll_k = update(state, z, valid & (np.arange(n) == k), anchors, params, footprint, xp)
         nis, used, loglik = nis + nis_k, used + used_k, loglik + ll_k
     return state, nis, used, loglik
 
 
-def initial_imm(z, anchors, params: TrackerParams, xp: Any = np) -> TrackState:
+def initial_imm(z, anchors, params: TrackerParams, xp: Any = np, offsets: bool = False) -> TrackState:
     """An IMM pair's state at the first reading: both models at the NLLS fix, equally likely."""
-    one = initial(z, anchors, params, 1, xp)
+    one = initial(z, anchors, params, 1, xp, offsets)
     two = lambda x: xp.stack([x, x])  # noqa: E731
     return TrackState(two(one.mean), two(one.cov), one.lost, xp.full((2,) + one.lost.shape, 0.5, one.mean.dtype))
 
@@ -374,7 +425,11 @@ def step(
     if not resets:
         return state, TrackStep(mean, cov, nis, used, xp.zeros_like(nis) > 0)
     reset = (params.reset_after > 0) & (state.lost >= params.reset_after)
-    fresh = initial_imm(z, anchors, params, xp) if imm else initial(z, anchors, params, _order(state.mean), xp)
+    order, n_off = layout(state.mean.shape[-1], anchors.shape[0])
+    if imm:
+        fresh = initial_imm(z, anchors, params, xp, n_off > 0)
+    else:
+        fresh = initial(z, anchors, params, order, xp, n_off > 0)
 
     def pick(new, old):  # the fresh start where the filter resets (entries of a model axis too)
         flag = reset[None] if imm else reset
@@ -395,6 +450,15 @@ def step(
 #: MLE over a static robot, GEO-IS and AUL-IS-robust — never on the evaluation scenarios
 #: (``python -m experiments.tune_filter``; docs/filter-tuning/tuning.md).
 TUNED: dict[str, Tracker] = {
-    "paper": Tracker(motion="cv", process_sigma=0.03, range_sigma=0.05),
-    "realistic": Tracker(process_sigma=0.1, range_sigma=0.1, gate=GATE_99, slip=0.03, reset_after=5),
+    "paper": Tracker(motion="imm", process_sigma=0.02, maneuver_sigma=0.1, imm_stay=0.99, range_sigma=0.05),
+    "realistic": Tracker(
+        motion="imm",
+        process_sigma=0.03,
+        maneuver_sigma=0.3,
+        imm_stay=0.99,
+        range_sigma=0.08,
+        gate=GATE_99,
+        offset_sigma=0.03,
+        reset_after=5,
+    ),
 }

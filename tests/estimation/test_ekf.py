@@ -82,6 +82,7 @@ def test_ungated_filter_matches_filterpy_over_whole_episodes(tracks):
         (ekf.TUNED["realistic"], estimators.Sensing("realistic", True)),
         (Tracker(motion="imm", gate=6.635, reset_after=3), estimators.Sensing("realistic", True)),
         (Tracker(motion="ca", shadow_bias=0.1, shadow_sigma=0.1), estimators.Sensing("realistic", False)),
+        (Tracker(motion="imm", offset_sigma=0.05, gate=6.635), estimators.Sensing("realistic", True)),
     ],
 )
 def test_numpy_filter_is_the_jax_filter(tracks, config, sensing):
@@ -91,9 +92,9 @@ def test_numpy_filter_is_the_jax_filter(tracks, config, sensing):
     z, valid, cmd = np.asarray(r.ranges, np.float64), np.asarray(r.valid), np.asarray(r.command, np.float64)
     p64 = tracking.TrackerParams(*(float(v) for v in config.params()))
     if config.models > 1:
-        state = tracking.initial_imm(z[:, 0], ANCHORS, p64, np)
+        state = tracking.initial_imm(z[:, 0], ANCHORS, p64, np, config.offsets)
     else:
-        state = tracking.initial(z[:, 0], ANCHORS, p64, config.order, np)
+        state = tracking.initial(z[:, 0], ANCHORS, p64, config.order, np, config.offsets)
     means = [tracking.combine(state, np)[0] if config.models > 1 else state.mean]
     for k in range(1, z.shape[1]):
         state, out = tracking.step(
@@ -104,7 +105,7 @@ def test_numpy_filter_is_the_jax_filter(tracks, config, sensing):
             0.1,
             ANCHORS,
             p64,
-            **{k: v for k, v in static.items() if k not in ("order", "imm")},
+            **{k: v for k, v in static.items() if k not in ("order", "imm", "offsets")},
         )
         means.append(out.mean)
     np.testing.assert_allclose(np.stack(means, 1)[..., :2], np.asarray(run.mean[..., :2]), atol=1e-4)

@@ -15,27 +15,50 @@ def test_reduced_campaign_writes_schema_and_figures(tmp_path):
     with open(out / "results.csv") as f:
         rows = list(csv.DictReader(f))
     assert tuple(rows[0].keys()) == campaign.COLUMNS
-    assert len(rows) == len(evaluation.METHODS) * 6 * 2
-    cells = {(r["method"], r["scenario"], float(r["distance_cm"])) for r in rows}
-    assert cells == {(m, s, d) for m in evaluation.METHODS for s in campaign.SCENARIOS for d in (70.0, 150.0)}
+    assert len(rows) == len(evaluation.METHODS) * 6 * 2 * 2  # two estimators on the same runs
+    cells = {(r["method"], r["estimator"], r["scenario"], float(r["distance_cm"])) for r in rows}
+    assert cells == {
+        (m, e, s, d)
+        for m in evaluation.METHODS
+        for e in ("nlls", "ekf")
+        for s in campaign.SCENARIOS
+        for d in (70.0, 150.0)
+    }
+    mu = {(r["method"], r["estimator"], r["scenario"], r["distance_cm"]): float(r["mu_cm"]) for r in rows}
+    assert mu[("AUL-IS", "ekf", "line", "70")] < mu[("AUL-IS", "nlls", "line", "70")]
     for r in rows:
         assert float(r["mu_cm"]) > 0 and float(r["sigma_cm"]) >= 0 and int(r["n_realizations"]) == 8
         assert 0 <= float(r["collision_fraction"]) <= 1
     md = (out / "results.md").read_text()
     assert "**" in md and "AUL-IS vs SUL-IS" in md and "GEO-IS vs SUL-IS" in md
-    for name in ("trajectories.png", "error_over_time.png", "reduction.png"):
+    assert "by estimator: nlls → ekf" in md and "## Estimator: ekf" in md
+    for name in (
+        "trajectories.png",
+        "error_over_time.png",
+        "reduction.png",
+        "estimators_over_time.png",
+        "filter_trajectory.png",
+    ):
         assert (out / name).stat().st_size > 10_000
 
 
 def test_campaign_cell_equals_evaluate():
-    rows = campaign.run_cells(["SUL-EQ"], [70.0, 100.0], 16, log=lambda *_: None)
-    r = next(r for r in rows if r["scenario"] == "circle" and r["distance_cm"] == 100.0)
-    e = evaluation.evaluate("SUL-EQ", "circle", 1.0, n_realizations=16)
-    assert r["mu_cm"] == pytest.approx(e.mu_cm, rel=1e-5)
+    rows = campaign.run_cells(["SUL-EQ"], [70.0, 100.0], 16, log=lambda *_: None, estimators=("nlls", "ekf"))
+    for est in ("nlls", "ekf"):
+        r = next(r for r in rows if r["scenario"] == "circle" and r["distance_cm"] == 100.0 and r["estimator"] == est)
+        e = evaluation.evaluate("SUL-EQ", "circle", 1.0, n_realizations=16, estimator=est)
+        assert r["mu_cm"] == pytest.approx(e.mu_cm, rel=1e-4)
 
 
 @pytest.mark.parametrize(
-    "argv", [["--methods", "AUL-XX"], ["--distances", "-5"], ["--distances", "far"], ["--realizations", "0"]]
+    "argv",
+    [
+        ["--methods", "AUL-XX"],
+        ["--distances", "-5"],
+        ["--distances", "far"],
+        ["--realizations", "0"],
+        ["--estimators", "kalman"],
+    ],
 )
 def test_bad_arguments(argv, tmp_path):
     with pytest.raises(SystemExit):

@@ -1,0 +1,112 @@
+"""Is the tracking filter consistent? NEES and NIS over Monte-Carlo runs against their χ² bounds.
+
+    python -m experiments.filter_consistency [--noise paper realistic] [--runs 100] [--out DIR]
+
+For each ranging model, each method (SUL-IS, GEO-IS, AUL-IS-robust) and each scenario at 85 cm,
+``--runs`` realizations are filtered with the estimator's own tuning; at every step the position
+NEES (n = 2) and the NIS per range used are averaged over the runs, and held to the two-sided
+95 % bounds χ²_{N·n}(0.025)/N … χ²_{N·n}(0.975)/N (Bar-Shalom et al. §5.4). The first 5 s are
+left out (the start from one NLLS fix). Also on the filter's tuning tracks (training-distribution
+motions). Writes ``consistency.csv`` and ``consistency.md`` (the time-averaged NEES and NIS, and
+the fraction of steps inside the bounds).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import jax.numpy as jnp
+import numpy as np
+
+from experiments import _cli
+from jaxuwb import fileio
+from jaxuwb.assessment import consistency, evaluation, tuning
+from jaxuwb.estimation import ekf, estimators
+from jaxuwb.sim.scenarios import scenario
+
+METHODS = ("SUL-IS", "GEO-IS", "AUL-IS-robust")
+SCENARIOS = ("front", "line", "circle", "square")
+#: steps left out at the start (the filter starts from one NLLS fix)
+SKIP = 50
+COLUMNS = ("noise", "method", "scenario", "runs", "nees", "nees_inside", "nees_low", "nees_high", "nis_per_range")
+
+
+def stats(r, ctrl, runs: int) -> dict:
+    """NEES (n = 2) and NIS per range of the estimator's filter over the rollout ``r`` (runs, T)."""
+    sens = evaluation.sensing(ctrl.env)
+    track = estimators.Track(r.ranges, r.valid, r.command, jnp.full(r.ranges.shape[:-2], ctrl.env.t_s, jnp.float32))
+    run = ekf.run(track, ctrl.env.anchor_array, ekf.tuned(sens), sens)
+    err = np.asarray(run.mean[..., :2]) - np.asarray(r.tag)
+    c = consistency.check(consistency.nees(err, np.asarray(run.cov[..., :2, :2])), 2, SKIP)
+    used = np.asarray(run.used)[:, SKIP:]
+    nis = float(np.asarray(run.nis)[:, SKIP:].sum() / max(used.sum(), 1))
+    return dict(runs=runs, nees=c.mean, nees_inside=c.inside, nees_low=c.low, nees_high=c.high, nis_per_range=nis)
+
+
+def run(noises: list[str], runs: int, seed: int = 0, log=print) -> list[dict]:
+    rows, t0 = [], time.perf_counter()
+    for noise in noises:
+        for m in METHODS:
+            ctrl = evaluation.controller(m, noise)
+            for s in SCENARIOS:
+                r = evaluation.rollout(ctrl, scenario(s, 0.85), runs, seed)
+                rows.append(dict(noise=noise, method=m, scenario=s, **stats(r, ctrl, runs)))
+        for (r, _, _, _), m in zip(tuning.filter_tracks(noise, runs), tuning.FILTER_TUNING_METHODS):
+            rows.append(
+                dict(
+                    noise=noise,
+                    method=m,
+                    scenario="training motions",
+                    **stats(r, evaluation.controller(m, noise), runs),
+                )
+            )
+        log(f"[{time.perf_counter() - t0:5.0f} s] {noise} done")
+    return rows
+
+
+def markdown(rows: list[dict]) -> str:
+    lo, hi = rows[0]["nees_low"], rows[0]["nees_high"]
+    lines = [
+        f"## Position NEES (n = 2; consistent: {lo:.2f}–{hi:.2f} for {rows[0]['runs']} runs) and NIS per range "
+        "(consistent: 1), time-averaged from 5 s on; in parentheses the fraction of steps whose run-averaged NEES "
+        "is inside the 95 % bounds",
+        "",
+        "| noise | method | " + " | ".join((*SCENARIOS, "training motions")) + " |",
+        "|---|---|" + "---|" * (len(SCENARIOS) + 1),
+    ]
+    cell = {(r["noise"], r["method"], r["scenario"]): r for r in rows}
+    for noise in dict.fromkeys(r["noise"] for r in rows):
+        for m in METHODS:
+            parts = []
+            for s in (*SCENARIOS, "training motions"):
+                c = cell[(noise, m, s)]
+                parts.append(f"{c['nees']:.2f} ({100 * c['nees_inside']:.0f} %) · NIS {c['nis_per_range']:.2f}")
+            lines.append(f"| {noise} | {m} | " + " | ".join(parts) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> Path:
+    ap = _cli.parser("filter_consistency", __doc__)
+    ap.add_argument("--noise", nargs="+", default=["paper", "realistic"], choices=["paper", "realistic"])
+    ap.add_argument("--runs", type=int, default=100, help="Monte-Carlo runs per cell (default: %(default)s)")
+    ap.add_argument("--seed", type=int, default=0, help="noise seed (default: %(default)s)")
+    _cli.add_output(ap, "filter-consistency")
+    args = ap.parse_args(argv)
+    if not 2 <= args.runs <= 4096:
+        ap.error("--runs must be in [2, 4096]")
+    try:
+        with fileio.claim_dir(args.out, overwrite=args.overwrite):
+            t0 = time.perf_counter()
+            rows = run(args.noise, args.runs, args.seed)
+            fileio.write_text(args.out / "consistency.csv", fileio.csv_text(rows, COLUMNS, ".4f"))
+            md = markdown(rows) + f"\n{time.perf_counter() - t0:.0f} s.\n"
+            fileio.write_text(args.out / "consistency.md", md)
+            print("\n" + md)
+    except fileio.RunDirError as e:
+        ap.error(str(e))
+    return args.out
+
+
+if __name__ == "__main__":
+    main()
