@@ -35,7 +35,8 @@ from jaxuwb.assessment import evaluation
 from jaxuwb.estimation import ekf, estimators, tracking
 from jaxuwb.sim.scenarios import scenario
 
-CONFIG = tracking.TUNED["paper"]
+#: the constant-velocity EKF every library here implements (the shipped tuning's quiet model, alone)
+CONFIG = tracking.Tracker(motion="cv", process_sigma=tracking.TUNED["paper"].process_sigma)
 
 
 def make_tracks(n: int, seed: int = 0):
@@ -47,7 +48,7 @@ def numpy_filter(z: np.ndarray, cmd: np.ndarray, anchors: np.ndarray) -> np.ndar
     """The filter in numpy, vectorised over tracks, one time step at a time."""
     p = tracking.TrackerParams(*(float(v) for v in CONFIG.params()))
     state = tracking.initial(z[:, 0], anchors, p, 1, np)
-    valid = np.ones(z.shape[::2][:1] + (z.shape[2],), bool)
+    valid = np.ones((z.shape[0], z.shape[2]), bool)
     means = [state.mean]
     for k in range(1, z.shape[1]):
         state, out = tracking.step(state, z[:, k], valid, cmd[:, k], 0.1, anchors, p, sequential=False, resets=False)
@@ -163,7 +164,7 @@ def dynamics(x, u):
     p = r @ (x[:2] + dt * x[2:] - jnp.array([u[0] * dt, 0.0]))
     return jnp.concatenate([p, r @ x[2:]])
 
-def emission(x):
+def emission(x, u):
     return jnp.linalg.norm(x[:2] - a, axis=-1)
 
 def one(z_i, u_i, m_i, p_i):

@@ -192,7 +192,13 @@ def _markdown(rows, methods, distances_cm, pairs: list[tuple[str, str]] | None =
     return "\n".join(lines) + "\n"
 
 
-def figures(rows, methods, distances_cm, out: Path, seed: int = 0, noise="paper", robot=None, pairs=None) -> list[Path]:
+def figures(
+    rows, methods, distances_cm, out: Path, seed: int = 0, noise="paper", robot=None, pairs=None, ests=("nlls",)
+) -> list[Path]:
+    """The campaign's figures from the rows of the first estimator; with several ``ests`` also the
+    error over time per estimator and one filtered trajectory (:func:`filter_trajectory`). The
+    error-over-time curves average 200 realizations, or the table's own count if smaller."""
+    n_curves = min(200, int(rows[0].get("n_realizations", 200)))
     paths = []
     scen = list(dict.fromkeys(r["scenario"] for r in rows))  # the scenarios run, in order
     moving = [name for name in scen if name not in STATIC_SCENARIOS] or scen
@@ -220,15 +226,26 @@ def figures(rows, methods, distances_cm, out: Path, seed: int = 0, noise="paper"
         fig = plots.trajectories_figure(panels, ju.gdop, layouts)
         paths.append(out / "trajectories.png")
         plots.save(fig, paths[-1], dpi=110)
-    curves = {}
+    curves, by_estimator = {}, {}
     for name in moving[:3]:
-        curves[name] = {}
+        curves[name], by_estimator[name] = {}, {}
         for m in methods:
-            r = evaluation.rollout(evaluation.controller(m, noise, robot=robot), scenario(name, d85 / 100), 200, seed)
+            ctrl = evaluation.controller(m, noise, robot=robot)
+            r = evaluation.rollout(ctrl, scenario(name, d85 / 100), n_curves, seed)
             curves[name][m] = np.asarray(r.error).mean(0)
-    fig = plots.error_over_time_figure(curves, 0.1, f"Mean error over time, spawn at {d85:g} cm, 200 realizations")
+            for e in ests:
+                re = r if e == "nlls" else evaluation.reestimate(ctrl, r, e)
+                by_estimator[name][f"{m} + {e}"] = np.asarray(re.error).mean(0)
+    fig = plots.error_over_time_figure(
+        curves, 0.1, f"Mean error over time, spawn at {d85:g} cm, {n_curves} realizations"
+    )
     paths.append(out / "error_over_time.png")
     plots.save(fig, paths[-1], dpi=110)
+    if len(ests) > 1:
+        title = f"Mean error over time by estimator, spawn at {d85:g} cm, {n_curves} realizations"
+        paths.append(out / "estimators_over_time.png")
+        plots.save(plots.error_over_time_figure(by_estimator, 0.1, title), paths[-1], dpi=110)
+        paths.append(filter_trajectory(methods, d85, out, seed, noise, robot, ests[-1]))
     cell = {(r["method"], r["scenario"], r["distance_cm"]): r["mu_cm"] for r in rows}
     red = {
         f"{a} vs {s}": {
@@ -243,37 +260,22 @@ def figures(rows, methods, distances_cm, out: Path, seed: int = 0, noise="paper"
     return paths
 
 
-def estimator_figures(methods, distances_cm, out: Path, seed=0, noise="paper", robot=None, ests=("nlls", "ekf")):
-    """Error over time under each estimator (the moving scenarios, 85 cm, 200 realizations), and
-    one trajectory of the best-placed active method with the filtered estimate and its 2σ ellipses."""
-    d85 = 85.0 if 85.0 in distances_cm else distances_cm[0]
-    curves = {}
-    for name in ("line", "circle", "square"):
-        curves[name] = {}
-        for m in methods:
-            ctrl = evaluation.controller(m, noise, robot=robot)
-            r = evaluation.rollout(ctrl, scenario(name, d85 / 100), 200, seed)
-            for e in ests:
-                re = r if e == "nlls" else evaluation.reestimate(ctrl, r, e)
-                curves[name][f"{m} + {e}"] = np.asarray(re.error).mean(0)
-    paths = [out / "estimators_over_time.png"]
-    title = f"Mean error over time by estimator, spawn at {d85:g} cm, 200 realizations"
-    plots.save(plots.error_over_time_figure(curves, 0.1, title), paths[-1], dpi=110)
+def filter_trajectory(methods, d85: float, out: Path, seed=0, noise="paper", robot=None, est="ekf") -> Path:
+    """One 85 cm square of the last active method, estimated by ``est``, with its 2σ ellipses."""
     active = [m for m in methods if evaluation.controller(m, noise, robot=robot).act is not static_methods.still]
     m = active[-1] if active else methods[0]
     ctrl = evaluation.controller(m, noise, robot=robot)
-    r = evaluation.reestimate(ctrl, evaluation.rollout(ctrl, scenario("square", d85 / 100), 1, seed), ests[-1])
+    r = evaluation.reestimate(ctrl, evaluation.rollout(ctrl, scenario("square", d85 / 100), 1, seed), est)
     fig = plots.filter_trajectory_figure(
-        f"{m} + {ests[-1]} — square, {d85:g} cm",
+        f"{m} + {est} — square, {d85:g} cm",
         np.asarray(r.tag[0]),
         np.asarray(r.estimate[0]),
-        np.asarray(r.covariance[0]) if r.covariance is not None else None,
+        None if r.covariance is None else np.asarray(r.covariance[0]),
         np.asarray(r.pose[0]),
         ctrl.env.anchor_array,
     )
-    paths.append(out / "filter_trajectory.png")
-    plots.save(fig, paths[-1], dpi=110)
-    return paths
+    plots.save(fig, out / "filter_trajectory.png", dpi=110)
+    return out / "filter_trajectory.png"
 
 
 def main(argv: list[str] | None = None) -> Path:
@@ -379,11 +381,8 @@ def _campaign(methods: list[str], distances: list[float], args) -> None:
     print("\n" + md)
     if not args.no_figures:
         first = [r for r in rows if r["estimator"] == args.estimators[0]]
-        for p in figures(first, methods, distances, args.out, args.seed, args.noise, robot, pairs):
+        for p in figures(first, methods, distances, args.out, args.seed, args.noise, robot, pairs, args.estimators):
             print(f"wrote {p}")
-        if len(args.estimators) > 1:
-            for p in estimator_figures(methods, distances, args.out, args.seed, args.noise, robot, args.estimators):
-                print(f"wrote {p}")
     print(f"campaign done in {time.perf_counter() - t0:.0f} s → {args.out}")
 
 

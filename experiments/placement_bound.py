@@ -121,7 +121,8 @@ def main(argv: list[str] | None = None) -> Path:
             fileio.write_text(args.out / "bound.csv", fileio.csv_text(rows, COLUMNS, ".4f"))
             md = (
                 markdown(rows, args.noise)
-                + f"\n{len(rows)} positions × {args.realizations} realizations of {DURATION_S:g} s in "
+                + f"\n{len(rows) // (len(args.noise) * len(ESTIMATORS))} positions × {args.realizations} "
+                f"realizations of {DURATION_S:g} s in "
                 f"{time.perf_counter() - t0:.0f} s.\n"
             )
             fileio.write_text(args.out / "bound.md", md)

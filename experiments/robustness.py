@@ -64,11 +64,19 @@ COLUMNS = (
 ESTIMATORS = ("nlls", "ekf")
 
 
-def run(methods: list[str], n_realizations: int, distance: float = 0.85, seed: int = 0, log=print) -> list[dict]:
+def run(
+    methods: list[str],
+    n_realizations: int,
+    distance: float = 0.85,
+    seed: int = 0,
+    log=print,
+    perturbations: tuple[str, ...] = tuple(PERTURBATIONS),
+) -> list[dict]:
     """Every method × perturbation × scenario × estimator → rows (see COLUMNS)."""
     motions = [scenario(s, distance) for s in SCENARIOS]
     rows, t0 = [], time.perf_counter()
-    for i, (name, (noise, actuation)) in enumerate(PERTURBATIONS.items()):
+    chosen = {k: PERTURBATIONS[k] for k in perturbations}
+    for i, (name, (noise, actuation)) in enumerate(chosen.items()):
         for m in methods:
             ctrl = evaluation.controller(m, noise, actuation)
             r = evaluation.rollout_cells(ctrl, motions, n_realizations, seed)
@@ -77,10 +85,7 @@ def run(methods: list[str], n_realizations: int, distance: float = 0.85, seed: i
                 labels = [dict(method=m, estimator=est, perturbation=name, scenario=s) for s in SCENARIOS]
                 rows += evaluation.cell_rows(re, labels)
         el = time.perf_counter() - t0
-        log(
-            f"[{el:5.0f} s] {name} done ({i + 1}/{len(PERTURBATIONS)}, ETA "
-            f"{el / (i + 1) * (len(PERTURBATIONS) - i - 1):4.0f} s)"
-        )
+        log(f"[{el:5.0f} s] {name} done ({i + 1}/{len(chosen)}, ETA {el / (i + 1) * (len(chosen) - i - 1):4.0f} s)")
     return rows
 
 
@@ -105,7 +110,7 @@ def _table(rows: list[dict], methods: list[str], estimator: str) -> str:
         head,
         "|---|" + "---:|" * (len(methods) * (len(SCENARIOS) + 1)),
     ]
-    for p in PERTURBATIONS:
+    for p in dict.fromkeys(r["perturbation"] for r in rows):
         vals = [f"{cell[(m, p, s)]['mu_cm']:.1f}" for m in methods for s in SCENARIOS]
         means = [f"**{np.mean([cell[(m, p, s)]['mu_cm'] for s in SCENARIOS]):.1f}**" for m in methods]
         lines.append(f"| {p} | " + " | ".join(vals + means) + " |")
@@ -120,7 +125,7 @@ def figure(rows: list[dict], methods: list[str]):
         for r in rows
         if r.get("estimator", "nlls") == "nlls"
     }
-    names = list(PERTURBATIONS)
+    names = list(dict.fromkeys(r["perturbation"] for r in rows))
     fig, ax = plots.plt.subplots(figsize=(10, 4.2), constrained_layout=True)
     width = 0.8 / len(methods)
     for k, m in enumerate(methods):
@@ -145,6 +150,14 @@ def main(argv: list[str] | None = None) -> Path:
     ap.add_argument("--realizations", type=int, default=500, help="realizations per cell (default: %(default)s)")
     _cli.add_output(ap, "robustness")
     ap.add_argument("--seed", type=int, default=0, help="noise seed (default: %(default)s)")
+    ap.add_argument(
+        "--perturbations",
+        nargs="+",
+        default=list(PERTURBATIONS),
+        choices=list(PERTURBATIONS),
+        metavar="NAME",
+        help="which perturbations (default: all of " + ", ".join(PERTURBATIONS) + ")",
+    )
     args = ap.parse_args(argv)
     if not 1 <= args.realizations <= evaluation.MAX_REALIZATIONS // len(SCENARIOS):
         ap.error(f"--realizations must be in [1, {evaluation.MAX_REALIZATIONS // len(SCENARIOS):,}]")
@@ -155,7 +168,7 @@ def main(argv: list[str] | None = None) -> Path:
     try:
         with fileio.claim_dir(args.out, overwrite=args.overwrite):
             t0 = time.perf_counter()
-            rows = run(methods, args.realizations, seed=args.seed)
+            rows = run(methods, args.realizations, seed=args.seed, perturbations=tuple(args.perturbations))
             fileio.write_text(args.out / "robustness.csv", fileio.csv_text(rows, COLUMNS, ".4f"))
             md = (
                 markdown(rows, methods)

@@ -9,6 +9,8 @@ from pathlib import Path
 
 import jax
 import numpy as np
+from hypothesis import HealthCheck, settings
+from hypothesis import strategies as st
 from scipy.optimize import least_squares
 
 #: the repository root (where ``robots/``, ``experiments/`` and ``docs/`` are)
@@ -69,3 +71,18 @@ def brax_rollout(env, key, n_envs, n_steps):
         return jax.lax.scan(body, state, actions)
 
     return jax.jit(run)(key)
+
+
+#: the fuzz tests' settings
+FUZZ = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+#: floats a user might pass where a number is expected, including the nasty ones
+any_float = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.floats(-1e40, 1e40),
+    st.floats(-5, 5),
+    st.sampled_from([0.0, -0.0, 1e-30, 1e30, 1e40, np.float32(0.3), np.int64(2)]),
+)
+
+#: anything at all where a number is expected
+junk = st.one_of(any_float, st.none(), st.text(max_size=3), st.booleans(), st.just(1 + 2j), st.integers(-10, 10))

@@ -166,8 +166,8 @@ class TagTracker:
     """The tracking filter on the robot, in numpy (float64): the simulator's own algorithm
     (:mod:`jaxuwb.estimation.tracking`) stepped once per reading.
 
-    ``anchors`` (N, 2) m; ``tuning``: a ranging kind of :data:`~jaxuwb.estimation.tracking.TUNED`
-    (``"paper"``, ``"realistic"``) or a :class:`~jaxuwb.estimation.tracking.Tracker`; ``t_s`` (s):
+    ``anchors`` (N, 2) m; ``tuning``: a ranging kind of :data:`~jaxuwb.estimation.tracker.TUNED`
+    (``"paper"``, ``"realistic"``) or a :class:`~jaxuwb.estimation.tracker.Tracker`; ``t_s`` (s):
     the control period; ``sequential``: the anchors range one after another within a period;
     ``footprint`` (length, width m): the robot's body, for the tuning's shadow model.
 

@@ -2,7 +2,7 @@
 ``lax.scan`` (jitted, batched over any leading axes), registered as the estimator ``"ekf"``.
 
 The estimator uses one fixed tuning per kind of ranging hardware
-(:data:`jaxuwb.estimation.tracking.TUNED`).
+(:data:`jaxuwb.estimation.tracker.TUNED`).
 """
 
 from __future__ import annotations
@@ -65,6 +65,7 @@ def _run(
             resets=resets,
             footprint=footprint,
             xp=jnp,
+            loop=lambda n, body, carry: jax.lax.fori_loop(0, n, body, carry),
         )
         return state, out
 

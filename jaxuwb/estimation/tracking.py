@@ -31,138 +31,26 @@ covariance σ²(HᵀH)⁻¹ for the position and ``init_speed`` for each velocit
 
 from __future__ import annotations
 
-import dataclasses
 import math
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 
-from jaxuwb import _checks, configio
+from jaxuwb.estimation.tracker import (  # noqa: F401 — the filter's config, state and tunings, used and re-exported
+    FALLBACK_VAR,
+    GATE_99,
+    MOTIONS,
+    TUNED,
+    Tracker,
+    TrackerParams,
+    TrackState,
+    TrackStep,
+)
 from jaxuwb.estimation.trilateration import solve_components
 from jaxuwb.geometry import shadow
 from jaxuwb.geometry.normal import SINGULAR_DET, normal_matrix
 
-#: motion models by name → order: the highest derivative of the tag's position in the state
-#: (cv: velocity, white acceleration; ca: acceleration, white jerk)
-MOTIONS = {"cv": 1, "ca": 2, "imm": 1}
-#: χ²₀.₉₉(1): the usual per-range gate
-GATE_99 = 6.635
-#: position variance (m²) the filter starts with where the first fix's geometry is singular
-FALLBACK_VAR = 1.0
 _EYE2 = np.eye(2, dtype=np.float32)
-
-
-@configio.register()
-@dataclasses.dataclass(frozen=True)
-class Tracker:
-    """The tracking filter's tuning (its numbers: :class:`TrackerParams`, from :meth:`params`).
-
-    motion: ``"cv"`` (constant velocity), ``"ca"`` (constant acceleration) or ``"imm"`` (an
-    interacting-multiple-model pair of constant-velocity models, a quiet one with
-    ``process_sigma`` and a manoeuvring one with ``maneuver_sigma``, which stays in its mode
-    with probability ``imm_stay`` per step): structure.
-    process_sigma: the white-noise density of the motion model's highest derivative —
-    acceleration for cv (m/s²/√s), jerk for ca (m/s³/√s).
-    range_sigma (m): the std of one range.     slip: odometry std per unit of commanded motion.
-    gate: χ²(1) threshold on a range's normalised innovation (0: no gating).
-    init_speed (m/s), init_accel (m/s²): the initial std of each velocity (acceleration) component.
-    reset_after: restart from the NLLS fix after this many steps with every range gated (0: never).
-    offset_sigma (m): the prior std of each anchor's constant range offset, estimated as a state
-    of its own (self-calibration; 0: no offset states — structure).
-    shadow_bias, shadow_sigma (m): for a range whose line of sight crosses the robot's own body
-    (judged at the estimate, with the body the robot knows), the expected NLOS excess subtracted
-    and the extra std added in quadrature (0, 0: no body model).
-    """
-
-    motion: str = "cv"
-    process_sigma: float = 0.05
-    range_sigma: float = 0.05
-    slip: float = 0.0
-    gate: float = 0.0
-    init_speed: float = 0.5
-    init_accel: float = 0.1
-    reset_after: int = 0
-    shadow_bias: float = 0.0
-    shadow_sigma: float = 0.0
-    maneuver_sigma: float = 0.5
-    imm_stay: float = 0.95
-    offset_sigma: float = 0.0
-
-    def __post_init__(self):
-        if self.motion not in MOTIONS:
-            raise ValueError(f"unknown motion model {self.motion!r}; valid: {', '.join(MOTIONS)}")
-        for name in ("process_sigma", "slip", "gate", "shadow_bias", "shadow_sigma", "maneuver_sigma", "offset_sigma"):
-            object.__setattr__(self, name, _checks.number(f"Tracker.{name}", getattr(self, name), minimum=0.0))
-        for name in ("range_sigma", "init_speed", "init_accel"):
-            object.__setattr__(
-                self, name, _checks.number(f"Tracker.{name}", getattr(self, name), minimum=0.0, strict=True)
-            )
-        object.__setattr__(self, "reset_after", _checks.integer("Tracker.reset_after", self.reset_after, minimum=0))
-        object.__setattr__(
-            self, "imm_stay", _checks.number("Tracker.imm_stay", self.imm_stay, minimum=0.0, maximum=1.0, strict=True)
-        )
-
-    @property
-    def order(self) -> int:
-        """Structure: the highest derivative of position in the state (1: velocity, 2: acceleration)."""
-        return MOTIONS[self.motion]
-
-    @property
-    def offsets(self) -> bool:
-        """Structure: whether the state holds each anchor's range offset."""
-        return self.offset_sigma > 0
-
-    @property
-    def models(self) -> int:
-        """Structure: the number of interacting motion models (1 unless ``imm``)."""
-        return 2 if self.motion == "imm" else 1
-
-    def params(self) -> "TrackerParams":
-        """The tuning's numbers as float32 (``reset_after`` too: a traced count)."""
-        f = np.float32
-        return TrackerParams(*(f(getattr(self, name)) for name in TrackerParams._fields))
-
-
-class TrackerParams(NamedTuple):
-    """:class:`Tracker`'s numbers (scalars or arrays; traced under ``jit``)."""
-
-    process_sigma: Any
-    range_sigma: Any
-    slip: Any
-    gate: Any
-    init_speed: Any
-    init_accel: Any
-    reset_after: Any
-    shadow_bias: Any
-    shadow_sigma: Any
-    maneuver_sigma: Any
-    imm_stay: Any
-    offset_sigma: Any
-
-
-class TrackState(NamedTuple):
-    """The filter's state: ``mean`` (…, n), ``cov`` (…, n, n) — position, velocity (and
-    acceleration), each (x, y) in B, then with offset states each anchor's range offset (m): n =
-    2·(order + 1) (+ N) — and ``lost`` (…): steps in a row with every
-    range rejected by the gate. An IMM holds one state per model on a leading axis (M, …) and the
-    models' probabilities ``probs`` (M, …); ``probs`` is ``None`` for a single model."""
-
-    mean: Any
-    cov: Any
-    lost: Any
-    probs: Any = None
-
-
-class TrackStep(NamedTuple):
-    """What one filter step reports: the posterior ``mean`` (…, n) and ``cov`` (…, n, n), the
-    normalised innovation squared ``nis`` (…) of the ranges used, their number ``used`` (…), and
-    ``reset`` (…): the filter restarted from the NLLS fix."""
-
-    mean: Any
-    cov: Any
-    nis: Any
-    used: Any
-    reset: Any
 
 
 def _rot(dtheta, xp):
@@ -240,7 +128,7 @@ def transition(d, dtheta, dt, order: int = 1, xp: Any = np, n_off: int = 0):
         [r * (dt ** (j - i) / math.factorial(j - i)) if j > i else (r if j == i else zero) for j in range(order + 1)]
         for i in range(order + 1)
     ]
-    b = xp.concatenate([-(r @ d[..., None])[..., 0]] + [xp.zeros_like(d)] * order, -1)
+    b = xp.concatenate([-_mv(r, d)] + [xp.zeros_like(d)] * order, -1)
     f = _blocks(rows, xp)
     if n_off:
         f = _blockdiag(f, xp.zeros(f.shape[:-2] + (n_off, n_off), f.dtype) + np.eye(n_off, dtype=np.float32), xp)
@@ -262,8 +150,8 @@ def predict(state: TrackState, d, dtheta, dt, params: TrackerParams, xp: Any = n
     rad; the last ``n_off`` entries of the state are offset states."""
     order = (state.mean.shape[-1] - n_off) // 2 - 1
     f, b = transition(d, dtheta, dt, order, xp, n_off)
-    mean = (f @ state.mean[..., None])[..., 0] + b
-    cov = f @ state.cov @ xp.swapaxes(f, -1, -2)
+    mean = _mv(f, state.mean) + b
+    cov = _mm(_mm(f, state.cov), xp.swapaxes(f, -1, -2))
     q = process_noise(mean[..., : mean.shape[-1] - n_off], d, dtheta, dt, params, xp)
     if n_off:
         q = _blockdiag(q, xp.zeros(q.shape[:-2] + (n_off, n_off), q.dtype), xp)
@@ -291,12 +179,14 @@ def process_noise(mean, d, dtheta, dt, params: TrackerParams, xp: Any = np):
     return _blocks(rows, xp) + sr2 * (g[..., :, None] * g[..., None, :])
 
 
-def update(state: TrackState, z, mask, anchors, params: TrackerParams, footprint=None, xp: Any = np):
+def update(state: TrackState, z, mask, anchors, params: TrackerParams, footprint=None, xp: Any = np, only=None):
     """The range update with the ranges ``z`` (…, N) where ``mask`` (…, N) is True (the others are
     skipped), each gated on its own normalised innovation. ``footprint`` (length, width m): the
     robot's body, for the shadow model (``None``: none). Returns ``(state, nis, used, loglik)``:
     ``loglik`` is the ranges' log-likelihood under the prior (per range, with its normalised
-    innovation capped at the gate so that one outlier does not decide between IMM models)."""
+    innovation capped at the gate so that one outlier does not decide between IMM models).
+    ``only``: the one range to update with (an index, possibly traced; ``mask`` must be False
+    elsewhere) — the sequential update skips the others' work."""
     p = state.mean[..., None, :2]  # (…, 1, 2)
     diff = p - anchors  # (…, N, 2)
     dist = xp.sqrt(xp.maximum(xp.sum(diff * diff, -1), 1e-12))
@@ -313,31 +203,58 @@ def update(state: TrackState, z, mask, anchors, params: TrackerParams, footprint
         blocked = shadow.line_of_sight_blocked(p + xp.zeros_like(diff), anchors, footprint, xp=xp)
         y = y - xp.where(blocked, params.shadow_bias, 0.0)
         r2 = r2 + xp.where(blocked, params.shadow_sigma * params.shadow_sigma, 0.0)
-    ph = state.cov @ xp.swapaxes(h, -1, -2)  # (…, 4, N)
-    s_diag = xp.sum(h * xp.swapaxes(ph, -1, -2), -1) + r2  # (…, N)
+    cov = state.cov
+    ph = _mv(cov[..., None, :, :], h)  # P h_i for every range: (…, N, n)
+    s_diag = xp.sum(h * ph, -1) + r2  # (…, N)
     gated = (params.gate > 0) & (y * y > params.gate * s_diag)
     use = mask & ~gated
     cap = xp.where(params.gate > 0, params.gate, np.inf)
     loglik = -0.5 * xp.sum(xp.where(mask, xp.minimum(y * y / s_diag, cap) + xp.log(s_diag), 0.0), -1)
-    h = xp.where(use[..., None], h, 0.0)
-    y = xp.where(use, y, 0.0)
-    ph = state.cov @ xp.swapaxes(h, -1, -2)
-    s = h @ ph + r2[..., None] * np.eye(n, dtype=np.float32)
-    k = xp.swapaxes(xp.linalg.solve(s, xp.swapaxes(ph, -1, -2)), -1, -2)  # P Hᵀ S⁻¹ (…, n, N)
-    mean = state.mean + (k @ y[..., None])[..., 0]
-    ikh = np.eye(h.shape[-1], dtype=np.float32) - k @ h
-    cov = ikh @ state.cov @ xp.swapaxes(ikh, -1, -2) + (k * r2[..., None, :]) @ xp.swapaxes(k, -1, -2)
+    # the ranges one at a time, every one linearised at the prior: with independent range noise
+    # this is the batch EKF update exactly, without inverting S
+    mean, nis = state.mean, 0.0
+    for i in range(n) if only is None else (only,):
+        hi = h[..., i, :]
+        yi = y[..., i] - xp.sum(hi * (mean - state.mean), -1)
+        pi = _mv(cov, hi)
+        si = xp.sum(hi * pi, -1) + r2[..., i]
+        ki = xp.where(use[..., i, None], pi / si[..., None], 0.0)
+        mean = mean + ki * yi[..., None]
+        # Joseph form (I − k hᵀ) P (I − k hᵀ)ᵀ + r² k kᵀ, expanded: P − k pᵀ − p kᵀ + s k kᵀ
+        cov = cov - _outer(ki, pi) - _outer(pi, ki) + si[..., None, None] * _outer(ki, ki)
+        nis = nis + xp.where(use[..., i], yi * yi / si, 0.0)
     cov = 0.5 * (cov + xp.swapaxes(cov, -1, -2))
-    nis = xp.sum(y * xp.linalg.solve(s, y[..., None])[..., 0], -1)
-    used = xp.sum(use, -1)
+    used = xp.sum(xp.where(use, 1.0, 0.0), -1)
     lost = xp.where(xp.any(mask, -1) & (used == 0), state.lost + 1.0, 0.0)
     return TrackState(mean, cov, lost, state.probs), nis, used, loglik
 
 
-def _period(state: TrackState, z, valid, command, t_s, anchors, params, sequential, footprint, xp):
+def _mv(m, v):
+    """``m @ v`` for batches of small matrices (…, a, b) and vectors (…, b), as one fused multiply-sum
+    (XLA:CPU runs batches of tiny matmuls far slower than elementwise work)."""
+    return (m * v[..., None, :]).sum(-1)
+
+
+def _mm(a, b):
+    """``a @ b`` for batches of small matrices, as one fused multiply-sum."""
+    return (a[..., :, :, None] * b[..., None, :, :]).sum(-2)
+
+
+def _outer(u, v):
+    return u[..., :, None] * v[..., None, :]
+
+
+def python_loop(n: int, body, carry):
+    """``carry = body(k, carry)`` for k = 0 … n − 1 (JAX passes a ``fori_loop`` instead)."""
+    for k in range(n):
+        carry = body(k, carry)
+    return carry
+
+
+def _period(state: TrackState, z, valid, command, t_s, anchors, params, sequential, footprint, xp, loop=python_loop):
     """One control period of one model (or of models stacked on a leading axis): propagate with
     the commanded (v, ω) and update with the period's ranges, each at its own time when
-    ``sequential``. Returns ``(state, nis, used, loglik)``."""
+    ``sequential`` (the sub-steps run through ``loop``). Returns ``(state, nis, used, loglik)``."""
     n = anchors.shape[0]
     _, n_off = layout(state.mean.shape[-1], n)
     v, w = command[..., 0], command[..., 1]
@@ -346,16 +263,20 @@ def _period(state: TrackState, z, valid, command, t_s, anchors, params, sequenti
         state = predict(state, d, w * t_s, t_s, params, xp, n_off)
         return update(state, z, valid, anchors, params, footprint, xp)
     dt = t_s / n
-    nis = used = loglik = 0.0
-    for k in range(n):
+
+    def sub(k, carry):
+        state, nis, used, loglik = carry
         # the simulator moves the robot straight along its heading at the step's start while it
         # turns: in the frame already turned by k·ω·dt, that heading is rotated back by it
         back = k * w * dt
         d = (v * dt)[..., None] * xp.stack([xp.cos(back), -xp.sin(back)], -1)
         state = predict(state, d, w * dt, dt, params, xp, n_off)
-        state, nis_k, used_k, ll_k = update(state, z, valid & (np.arange(n) == k), anchors, params, footprint, xp)
-        nis, used, loglik = nis + nis_k, used + used_k, loglik + ll_k
-    return state, nis, used, loglik
+        only = valid & (np.arange(n) == k)
+        state, nis_k, used_k, ll_k = update(state, z, only, anchors, params, footprint, xp, only=k)
+        return state, nis + nis_k, used + used_k, loglik + ll_k
+
+    zero = xp.zeros(state.mean.shape[:-1], state.mean.dtype)
+    return loop(n, sub, (state, zero, zero, zero))
 
 
 def initial_imm(z, anchors, params: TrackerParams, xp: Any = np, offsets: bool = False) -> TrackState:
@@ -374,7 +295,7 @@ def combine(state: TrackState, xp: Any = np) -> tuple[Any, Any]:
     return mean, cov
 
 
-def _imm_period(state: TrackState, z, valid, command, t_s, anchors, params, sequential, footprint, xp):
+def _imm_period(state: TrackState, z, valid, command, t_s, anchors, params, sequential, footprint, xp, loop):
     """One period of the IMM pair: mix the models by their switching probabilities, run each
     model's period, and weigh the models by the likelihood of the ranges."""
     mu, stay = state.probs, params.imm_stay
@@ -387,8 +308,8 @@ def _imm_period(state: TrackState, z, valid, command, t_s, anchors, params, sequ
     p0 = xp.sum(mix[..., None, None] * (state.cov[:, None] + dx[..., :, None] * dx[..., None, :]), 0)
     sigmas = xp.stack([params.process_sigma, params.maneuver_sigma])
     per_model = params._replace(process_sigma=sigmas.reshape((2,) + (1,) * (x0.ndim - 2) + (1, 1)))
-    mixed = TrackState(x0, p0, state.lost)
-    out, nis, used, loglik = _period(mixed, z, valid, command, t_s, anchors, per_model, sequential, footprint, xp)
+    mixed = TrackState(x0, p0, state.lost + xp.zeros_like(c))  # per model: a fixed shape through the sub-steps
+    out, nis, used, loglik = _period(mixed, z, valid, command, t_s, anchors, per_model, sequential, footprint, xp, loop)
     w = c * xp.exp(loglik - xp.max(loglik, 0))
     probs = w / xp.sum(w, 0)
     lost = xp.min(out.lost, 0)
@@ -408,19 +329,21 @@ def step(
     resets: bool = True,
     footprint=None,
     xp: Any = np,
+    loop=python_loop,
 ) -> tuple[TrackState, TrackStep]:
     """One control period: propagate with the step's commanded (v, ω) ``command`` (…, 2) over
     ``t_s`` s and update with its ranges ``z`` (…, N), ``valid`` (…, N) False where a range was
     dropped. ``sequential`` (structure): anchor k ranged at (k + 1)/N of the period; ``resets``
     (structure): whether the restart rule runs at all (``reset_after`` > 0); ``footprint``: the
-    robot's body for the shadow model (``None``: no body model). An IMM state (``probs`` set)
-    runs the IMM; its report is the combined estimate and the prior-weighted NIS."""
+    robot's body for the shadow model (``None``: no body model); ``loop``: how the sequential
+    sub-steps run (``jax.lax.fori_loop`` under JAX). An IMM state (``probs`` set) runs the IMM;
+    its report is the combined estimate and the prior-weighted NIS."""
     imm = state.probs is not None
     if imm:
-        state, nis, used = _imm_period(state, z, valid, command, t_s, anchors, params, sequential, footprint, xp)
+        state, nis, used = _imm_period(state, z, valid, command, t_s, anchors, params, sequential, footprint, xp, loop)
         mean, cov = combine(state, xp)
     else:
-        state, nis, used, _ = _period(state, z, valid, command, t_s, anchors, params, sequential, footprint, xp)
+        state, nis, used, _ = _period(state, z, valid, command, t_s, anchors, params, sequential, footprint, xp, loop)
         mean, cov = state.mean, state.cov
     if not resets:
         return state, TrackStep(mean, cov, nis, used, xp.zeros_like(nis) > 0)
@@ -443,22 +366,3 @@ def step(
     )
     mean, cov = combine(state, xp) if imm else (state.mean, state.cov)
     return state, TrackStep(mean, cov, nis, used, reset)
-
-
-#: The filter's one tuning per ranging kind (:class:`~jaxuwb.estimation.estimators.Sensing`), chosen by
-#: :func:`jaxuwb.assessment.tuning.tune_filter` on training-distribution tracks — the lowest mean
-#: MLE over a static robot, GEO-IS and AUL-IS-robust — never on the evaluation scenarios
-#: (``python -m experiments.tune_filter``; docs/filter-tuning/tuning.md).
-TUNED: dict[str, Tracker] = {
-    "paper": Tracker(motion="imm", process_sigma=0.02, maneuver_sigma=0.1, imm_stay=0.99, range_sigma=0.05),
-    "realistic": Tracker(
-        motion="imm",
-        process_sigma=0.03,
-        maneuver_sigma=0.3,
-        imm_stay=0.99,
-        range_sigma=0.08,
-        gate=GATE_99,
-        offset_sigma=0.03,
-        reset_after=5,
-    ),
-}

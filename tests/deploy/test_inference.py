@@ -5,7 +5,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import jaxuwb as ju
@@ -14,7 +14,7 @@ from jaxuwb.control import policy
 from jaxuwb.deploy import checkpoint, inference
 from jaxuwb.estimation import ekf, estimators, tracking
 from jaxuwb.sim.scenarios import scenario
-from tests.helpers import run_python
+from tests.helpers import FUZZ, any_float, run_python
 
 SHIPPED = sorted(checkpoint.SHIPPED)
 
@@ -128,17 +128,6 @@ def test_numpy_range_bound_is_the_library_bound():
     h.push([1.0, 1.0, 1.0])
     assert h.push([1e40, 2.0, 3e6]).tolist() == [True, False, True]
     np.testing.assert_allclose(h.latest, [1.0, 2.0, 1.0])
-
-
-FUZZ = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-
-
-any_float = st.one_of(
-    st.floats(allow_nan=True, allow_infinity=True),
-    st.floats(-1e40, 1e40),
-    st.floats(-5, 5),
-    st.sampled_from([0.0, -0.0, 1e-30, 1e30, 1e40, np.float32(0.3), np.int64(2)]),
-)
 
 
 @FUZZ

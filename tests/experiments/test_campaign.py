@@ -24,8 +24,8 @@ def test_reduced_campaign_writes_schema_and_figures(tmp_path):
         for s in campaign.SCENARIOS
         for d in (70.0, 150.0)
     }
-    mu = {(r["method"], r["estimator"], r["scenario"], r["distance_cm"]): float(r["mu_cm"]) for r in rows}
-    assert mu[("AUL-IS", "ekf", "line", "70")] < mu[("AUL-IS", "nlls", "line", "70")]
+    mu = {(r["method"], r["estimator"], r["scenario"], float(r["distance_cm"])): float(r["mu_cm"]) for r in rows}
+    assert mu[("AUL-IS", "ekf", "line", 70.0)] < mu[("AUL-IS", "nlls", "line", 70.0)]
     for r in rows:
         assert float(r["mu_cm"]) > 0 and float(r["sigma_cm"]) >= 0 and int(r["n_realizations"]) == 8
         assert 0 <= float(r["collision_fraction"]) <= 1

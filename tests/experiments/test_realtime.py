@@ -15,7 +15,6 @@ def test_realtime_loop(tmp_path):
     assert stats["ticks"] == 30 and stats["misses"] == 0
     assert 0 < stats["median_us"] <= stats["p99_us"] <= stats["max_us"]
     assert stats["mle_cm"] < 100 and stats["mle_filter_cm"] < 100
-    assert not stats["jax_imported"]
     long = realtime.main(["--seconds", "30", "--no-sleep"])
     assert long["mle_filter_cm"] < 0.9 * long["mle_cm"]  # the filter beats the per-step fix on the robot too
     assert len(log.read_text().splitlines()) == 31

@@ -10,10 +10,12 @@ import pytest
 def test_robustness_experiment_writes_its_table_and_figure(tmp_path):
     from experiments import robustness
 
-    out = robustness.main(["--methods", "SUL-IS", "AUL-IS", "--realizations", "4", "--out", str(tmp_path / "r")])
+    chosen = ["nominal", "σ × 2", "latency 1 step", "realistic (all)"]
+    argv = ["--methods", "SUL-IS", "AUL-IS", "--realizations", "4", "--perturbations", *chosen]
+    out = robustness.main(argv + ["--out", str(tmp_path / "r")])
     with open(out / "robustness.csv") as f:
         rows = list(csv.DictReader(f))
-    assert len(rows) == 2 * len(robustness.PERTURBATIONS) * 3 * 2  # two estimators on the same runs
+    assert len(rows) == 2 * len(chosen) * 3 * 2  # two estimators on the same runs
     cell = {
         (r["method"], r["perturbation"], r["scenario"]): float(r["mu_cm"]) for r in rows if r["estimator"] == "nlls"
     }

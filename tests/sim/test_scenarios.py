@@ -6,24 +6,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from jaxuwb.sim import scenarios as S
 from jaxuwb.sim.scenarios import SCENARIOS, scenario
-
-FUZZ = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-
-
-any_float = st.one_of(
-    st.floats(allow_nan=True, allow_infinity=True),
-    st.floats(-1e40, 1e40),
-    st.floats(-5, 5),
-    st.sampled_from([0.0, -0.0, 1e-30, 1e30, 1e40, np.float32(0.3), np.int64(2)]),
-)
-
-
-junk = st.one_of(any_float, st.none(), st.text(max_size=3), st.booleans(), st.just(1 + 2j), st.integers(-10, 10))
+from tests.helpers import FUZZ, junk
 
 
 @FUZZ

@@ -1,0 +1,152 @@
+"""The tracking filter's config (:class:`Tracker`) and numbers (:class:`TrackerParams`), its state
+and report, and the one tuning per ranging kind the estimator uses (:data:`TUNED`). The filter
+itself is :mod:`jaxuwb.estimation.tracking`. This module imports numpy only."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from jaxuwb import _checks, configio
+
+#: motion models by name → order: the highest derivative of the tag's position in the state
+#: (cv: velocity, white acceleration; ca: acceleration, white jerk)
+MOTIONS = {"cv": 1, "ca": 2, "imm": 1}
+#: χ²₀.₉₉(1): the usual per-range gate
+GATE_99 = 6.635
+#: position variance (m²) the filter starts with where the first fix's geometry is singular
+FALLBACK_VAR = 1.0
+
+
+@configio.register()
+@dataclasses.dataclass(frozen=True)
+class Tracker:
+    """The tracking filter's tuning (its numbers: :class:`TrackerParams`, from :meth:`params`).
+
+    motion: ``"cv"`` (constant velocity), ``"ca"`` (constant acceleration) or ``"imm"`` (an
+    interacting-multiple-model pair of constant-velocity models, a quiet one with
+    ``process_sigma`` and a manoeuvring one with ``maneuver_sigma``, which stays in its mode
+    with probability ``imm_stay`` per step): structure.
+    process_sigma: the white-noise density of the motion model's highest derivative —
+    acceleration for cv (m/s²/√s), jerk for ca (m/s³/√s).
+    range_sigma (m): the std of one range.     slip: odometry std per unit of commanded motion.
+    gate: χ²(1) threshold on a range's normalised innovation (0: no gating).
+    init_speed (m/s), init_accel (m/s²): the initial std of each velocity (acceleration) component.
+    reset_after: restart from the NLLS fix after this many steps with every range gated (0: never).
+    offset_sigma (m): the prior std of each anchor's constant range offset, estimated as a state
+    of its own (self-calibration; 0: no offset states — structure).
+    shadow_bias, shadow_sigma (m): for a range whose line of sight crosses the robot's own body
+    (judged at the estimate, with the body the robot knows), the expected NLOS excess subtracted
+    and the extra std added in quadrature (0, 0: no body model).
+    """
+
+    motion: str = "cv"
+    process_sigma: float = 0.05
+    range_sigma: float = 0.05
+    slip: float = 0.0
+    gate: float = 0.0
+    init_speed: float = 0.5
+    init_accel: float = 0.1
+    reset_after: int = 0
+    shadow_bias: float = 0.0
+    shadow_sigma: float = 0.0
+    maneuver_sigma: float = 0.5
+    imm_stay: float = 0.95
+    offset_sigma: float = 0.0
+
+    def __post_init__(self):
+        if self.motion not in MOTIONS:
+            raise ValueError(f"unknown motion model {self.motion!r}; valid: {', '.join(MOTIONS)}")
+        for name in ("process_sigma", "slip", "gate", "shadow_bias", "shadow_sigma", "maneuver_sigma", "offset_sigma"):
+            object.__setattr__(self, name, _checks.number(f"Tracker.{name}", getattr(self, name), minimum=0.0))
+        for name in ("range_sigma", "init_speed", "init_accel"):
+            object.__setattr__(
+                self, name, _checks.number(f"Tracker.{name}", getattr(self, name), minimum=0.0, strict=True)
+            )
+        object.__setattr__(self, "reset_after", _checks.integer("Tracker.reset_after", self.reset_after, minimum=0))
+        object.__setattr__(
+            self, "imm_stay", _checks.number("Tracker.imm_stay", self.imm_stay, minimum=0.0, maximum=1.0, strict=True)
+        )
+
+    @property
+    def order(self) -> int:
+        """Structure: the highest derivative of position in the state (1: velocity, 2: acceleration)."""
+        return MOTIONS[self.motion]
+
+    @property
+    def offsets(self) -> bool:
+        """Structure: whether the state holds each anchor's range offset."""
+        return self.offset_sigma > 0
+
+    @property
+    def models(self) -> int:
+        """Structure: the number of interacting motion models (1 unless ``imm``)."""
+        return 2 if self.motion == "imm" else 1
+
+    def params(self) -> "TrackerParams":
+        """The tuning's numbers as float32 (``reset_after`` too: a traced count)."""
+        f = np.float32
+        return TrackerParams(*(f(getattr(self, name)) for name in TrackerParams._fields))
+
+
+class TrackerParams(NamedTuple):
+    """:class:`Tracker`'s numbers (scalars or arrays; traced under ``jit``)."""
+
+    process_sigma: Any
+    range_sigma: Any
+    slip: Any
+    gate: Any
+    init_speed: Any
+    init_accel: Any
+    reset_after: Any
+    shadow_bias: Any
+    shadow_sigma: Any
+    maneuver_sigma: Any
+    imm_stay: Any
+    offset_sigma: Any
+
+
+class TrackState(NamedTuple):
+    """The filter's state: ``mean`` (…, n), ``cov`` (…, n, n) — position, velocity (and
+    acceleration), each (x, y) in B, then with offset states each anchor's range offset (m): n =
+    2·(order + 1) (+ N) — and ``lost`` (…): steps in a row with every
+    range rejected by the gate. An IMM holds one state per model on a leading axis (M, …) and the
+    models' probabilities ``probs`` (M, …); ``probs`` is ``None`` for a single model."""
+
+    mean: Any
+    cov: Any
+    lost: Any
+    probs: Any = None
+
+
+class TrackStep(NamedTuple):
+    """What one filter step reports: the posterior ``mean`` (…, n) and ``cov`` (…, n, n), the
+    normalised innovation squared ``nis`` (…) of the ranges used, their number ``used`` (…), and
+    ``reset`` (…): the filter restarted from the NLLS fix."""
+
+    mean: Any
+    cov: Any
+    nis: Any
+    used: Any
+    reset: Any
+
+
+#: The filter's one tuning per ranging kind (:class:`~jaxuwb.estimation.estimators.Sensing`), chosen by
+#: :func:`jaxuwb.assessment.tuning.tune_filter` on training-distribution tracks — the lowest mean
+#: MLE over a static robot, GEO-IS and AUL-IS-robust — never on the evaluation scenarios
+#: (``python -m experiments.tune_filter``; docs/filter-tuning/tuning.md).
+TUNED: dict[str, Tracker] = {
+    "paper": Tracker(motion="imm", process_sigma=0.02, maneuver_sigma=0.1, imm_stay=0.99, range_sigma=0.05),
+    "realistic": Tracker(
+        motion="imm",
+        process_sigma=0.03,
+        maneuver_sigma=0.3,
+        imm_stay=0.99,
+        range_sigma=0.08,
+        gate=GATE_99,
+        offset_sigma=0.03,
+        reset_after=5,
+    ),
+}
