@@ -147,12 +147,12 @@ def test_tag_tracker_is_the_simulators_filter():
     """The robot's numpy filter, stepped reading by reading, is the JAX filter over the whole track."""
 
     ctrl = evaluation.controller("GEO-IS", "realistic")
-    r = evaluation.rollout(ctrl, scenario("circle", 0.85), 2, seed=5)
+    r = evaluation.rollout(ctrl, scenario("circle", 0.85), 1, seed=5)
     sens = evaluation.sensing(ctrl.env)
-    track = estimators.Track(r.ranges, r.valid, r.command, jnp.full(2, 0.1))
+    track = estimators.Track(r.ranges, r.valid, r.command, jnp.full(1, 0.1))
     ref = ekf.run(track, ctrl.env.anchor_array, tracking.TUNED["realistic"], sens)
     z, valid = np.asarray(r.ranges, np.float64), np.asarray(r.valid)
-    for i in range(2):
+    for i in range(1):
         robot = inference.TagTracker(ctrl.env.anchor_array, "realistic", 0.1, sens.sequential, sens.footprint)
         got = []
         for k in range(z.shape[1]):

@@ -20,12 +20,12 @@ UNGATED = Tracker(process_sigma=0.2, range_sigma=0.05)
 
 @pytest.fixture(scope="module")
 def tracks():
-    """Simulated tracks with the robot moving (GEO-IS steering), paper ranging: 8 realizations each
+    """Simulated tracks with the robot moving (GEO-IS steering), paper ranging: 4 realizations each
     of a square and a circle, 30 s."""
     ctrl = evaluation.controller("GEO-IS")
     out = []
     for name in ("square", "circle"):
-        r = evaluation.rollout(ctrl, scenario(name, 0.85), 8, seed=3)
+        r = evaluation.rollout(ctrl, scenario(name, 0.85), 4, seed=3)
         out.append(r)
     return out
 

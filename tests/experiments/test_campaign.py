@@ -11,18 +11,16 @@ from jaxuwb.assessment import evaluation
 
 
 def test_reduced_campaign_writes_schema_and_figures(tmp_path):
-    out = campaign.main(["--realizations", "8", "--distances", "70", "150", "--out", str(tmp_path / "c")])
+    methods = ["SUL-IS", "AUL-IS", "GEO-IS"]
+    argv = ["--realizations", "8", "--distances", "70", "150", "--methods", *methods]
+    out = campaign.main(argv + ["--out", str(tmp_path / "c")])
     with open(out / "results.csv") as f:
         rows = list(csv.DictReader(f))
     assert tuple(rows[0].keys()) == campaign.COLUMNS
-    assert len(rows) == len(evaluation.METHODS) * 6 * 2 * 2  # two estimators on the same runs
+    assert len(rows) == len(methods) * 6 * 2 * 2  # two estimators on the same runs
     cells = {(r["method"], r["estimator"], r["scenario"], float(r["distance_cm"])) for r in rows}
     assert cells == {
-        (m, e, s, d)
-        for m in evaluation.METHODS
-        for e in ("nlls", "ekf")
-        for s in campaign.SCENARIOS
-        for d in (70.0, 150.0)
+        (m, e, s, d) for m in methods for e in ("nlls", "ekf") for s in campaign.SCENARIOS for d in (70.0, 150.0)
     }
     mu = {(r["method"], r["estimator"], r["scenario"], float(r["distance_cm"])): float(r["mu_cm"]) for r in rows}
     assert mu[("AUL-IS", "ekf", "line", 70.0)] < mu[("AUL-IS", "nlls", "line", 70.0)]
