@@ -162,3 +162,32 @@ def test_bad_input_is_a_clear_error():
         ekf.run(estimators.Track(np.zeros((2, 4)), np.ones((2, 4), bool), np.zeros((2, 2)), 0.1), ANCHORS, UNGATED)
     with pytest.raises(ValueError, match="no filter tuning for ranging kind"):
         ekf.tuned(estimators.Sensing("sonar"))
+
+
+def test_four_anchors_with_offset_states_and_a_body():
+    """N = 4 anchors (the square robot file's layout), offset states, the body model and sequential
+    ranging: the numpy and JAX filters agree, and the filter beats the per-step fix."""
+    ctrl = evaluation.controller("GEO-SQ", "realistic")
+    r = evaluation.rollout(ctrl, scenario("circle", 0.85), 2, seed=2)
+    sens = evaluation.sensing(ctrl.env)
+    config = Tracker(motion="imm", gate=tracking.GATE_99, offset_sigma=0.03, shadow_bias=0.05, shadow_sigma=0.1)
+    a = np.asarray(ctrl.env.anchor_array)
+    run = ekf.run(_track(r), a, config, sens)
+    assert run.mean.shape == (2, 301, 4 + 4)  # position, velocity, one offset per anchor
+    p64 = tracking.TrackerParams(*(float(v) for v in config.params()))
+    state = tracking.initial_imm(np.asarray(r.ranges[:, 0], np.float64), a, p64, np, True)
+    static = {k: v for k, v in ekf.structure(config, sens).items() if k not in ("order", "imm", "offsets")}
+    for k in range(1, 301):
+        state, out = tracking.step(
+            state,
+            np.asarray(r.ranges[:, k], np.float64),
+            np.asarray(r.valid[:, k]),
+            np.asarray(r.command[:, k], np.float64),
+            0.1,
+            a,
+            p64,
+            **static,
+        )
+    np.testing.assert_allclose(out.mean[:, :2], np.asarray(run.mean[:, -1, :2]), atol=1e-4)
+    err = np.linalg.norm(np.asarray(run.mean[..., :2]) - np.asarray(r.tag), axis=-1).mean()
+    assert err < float(r.error.mean())

@@ -176,6 +176,8 @@ def test_train_and_campaign_take_a_robot_file(tmp_path):
             "front",
             "circle",
             "--no-figures",
+            "--estimators",
+            "nlls",  # the filter on a 4-anchor robot: tests/estimation/test_ekf.py
             "--out",
             str(tmp_path / "c"),
         ],
