@@ -46,6 +46,8 @@ _MODULES = {
     "noise": "jaxuwb.sensing.noise",
     "montecarlo": "jaxuwb.estimation.montecarlo",
     "estimators": "jaxuwb.estimation.estimators",
+    "tracking": "jaxuwb.estimation.tracking",
+    "ekf": "jaxuwb.estimation.ekf",
     "config": "jaxuwb.sim.config",
     "dynamics": "jaxuwb.sim.dynamics",
     "params": "jaxuwb.sim.params",

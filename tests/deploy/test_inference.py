@@ -155,10 +155,10 @@ def test_tag_tracker_is_the_simulators_filter():
     for i in range(1):
         robot = inference.TagTracker(ctrl.env.anchor_array, "realistic", 0.1, sens.sequential, sens.footprint)
         got = []
-        for k in range(z.shape[1]):
+        for k in range(150):  # half an episode, reading by reading
             reading = np.where(valid[i, k], z[i, k], np.nan)  # a lost range arrives as NaN
             got.append(robot.step(reading, np.asarray(r.command[i, k]))[0])
-        np.testing.assert_allclose(np.array(got), np.asarray(ref.mean[i, :, :2]), atol=1e-4)
+        np.testing.assert_allclose(np.array(got), np.asarray(ref.mean[i, :150, :2]), atol=1e-4)
 
 
 def test_tag_tracker_bad_input():

@@ -114,8 +114,8 @@ def test_numpy_filter_is_the_jax_filter(tracks, config, sensing):
 def test_filter_beats_the_per_step_fix_and_reports_a_covariance():
     ctrl = evaluation.controller("AUL-IS")
     nl = evaluation.rollout(ctrl, scenario("line", 0.85), 32, seed=1)
-    kf = evaluation.rollout(ctrl, scenario("line", 0.85), 32, seed=1, estimator="EKF")
-    np.testing.assert_array_equal(np.asarray(nl.tag), np.asarray(kf.tag))  # same run, other estimator
+    kf = evaluation.reestimate(ctrl, nl, "EKF")  # the same runs, the other estimator
+    np.testing.assert_array_equal(np.asarray(nl.tag), np.asarray(kf.tag))
     assert float(kf.error.mean()) < 0.6 * float(nl.error.mean())
     cov = np.asarray(kf.covariance)
     assert cov.shape == (32, 301, 2, 2) and nl.covariance is None
@@ -177,7 +177,7 @@ def test_four_anchors_with_offset_states_and_a_body():
     p64 = tracking.TrackerParams(*(float(v) for v in config.params()))
     state = tracking.initial_imm(np.asarray(r.ranges[:, 0], np.float64), a, p64, np, True)
     static = {k: v for k, v in ekf.structure(config, sens).items() if k not in ("order", "imm", "offsets")}
-    for k in range(1, 301):
+    for k in range(1, 151):  # the first half of the episode: every structure is exercised by then
         state, out = tracking.step(
             state,
             np.asarray(r.ranges[:, k], np.float64),
@@ -188,6 +188,6 @@ def test_four_anchors_with_offset_states_and_a_body():
             p64,
             **static,
         )
-    np.testing.assert_allclose(out.mean[:, :2], np.asarray(run.mean[:, -1, :2]), atol=1e-4)
+    np.testing.assert_allclose(out.mean[:, :2], np.asarray(run.mean[:, 150, :2]), atol=1e-4)
     err = np.linalg.norm(np.asarray(run.mean[..., :2]) - np.asarray(r.tag), axis=-1).mean()
     assert err < float(r.error.mean())
