@@ -3,7 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 from pathlib import Path
+from typing import Iterator
+
+from jaxuwb import fileio
 
 
 def parser(name: str, doc: str | None) -> argparse.ArgumentParser:
@@ -22,3 +26,21 @@ def add_output(ap: argparse.ArgumentParser, default: str) -> None:
         help="output directory, new unless --overwrite (default: %(default)s)",
     )
     ap.add_argument("--overwrite", action="store_true", help="replace the results already in --out (default: refuse)")
+
+
+@contextlib.contextmanager
+def claimed(ap: argparse.ArgumentParser, args) -> Iterator[Path]:
+    """``args.out`` claimed for this run (:func:`jaxuwb.fileio.claim_dir`, ``--overwrite``); a
+    directory that cannot be claimed is a usage error (exit 2), not a traceback."""
+    try:
+        with fileio.claim_dir(args.out, overwrite=args.overwrite):
+            yield args.out
+    except fileio.RunDirError as e:
+        ap.error(str(e))
+
+
+def write_tables(out: Path, name: str, rows: list[dict], columns, md: str) -> None:
+    """``name``.csv (every row, floats to 4 decimals) and ``name``.md in ``out``; the Markdown is printed."""
+    fileio.write_text(out / f"{name}.csv", fileio.csv_text(rows, columns, ".4f"))
+    fileio.write_text(out / f"{name}.md", md)
+    print("\n" + md)

@@ -20,7 +20,6 @@ import jax.numpy as jnp
 import numpy as np
 
 from experiments import _cli
-from jaxuwb import fileio
 from jaxuwb.assessment import consistency, evaluation, tuning
 from jaxuwb.estimation import ekf, estimators
 from jaxuwb.sim.scenarios import scenario
@@ -95,16 +94,12 @@ def main(argv: list[str] | None = None) -> Path:
     args = ap.parse_args(argv)
     if not 2 <= args.runs <= 4096:
         ap.error("--runs must be in [2, 4096]")
-    try:
-        with fileio.claim_dir(args.out, overwrite=args.overwrite):
-            t0 = time.perf_counter()
-            rows = run(args.noise, args.runs, args.seed)
-            fileio.write_text(args.out / "consistency.csv", fileio.csv_text(rows, COLUMNS, ".4f"))
-            md = markdown(rows) + f"\n{time.perf_counter() - t0:.0f} s.\n"
-            fileio.write_text(args.out / "consistency.md", md)
-            print("\n" + md)
-    except fileio.RunDirError as e:
-        ap.error(str(e))
+    with _cli.claimed(ap, args):
+        t0 = time.perf_counter()
+        rows = run(args.noise, args.runs, args.seed)
+        _cli.write_tables(
+            args.out, "consistency", rows, COLUMNS, markdown(rows) + f"\n{time.perf_counter() - t0:.0f} s.\n"
+        )
     return args.out
 
 

@@ -21,7 +21,6 @@ from pathlib import Path
 import numpy as np
 
 from experiments import _cli
-from jaxuwb import fileio
 from jaxuwb.assessment import evaluation, plots
 from jaxuwb.sensing.noise import NOISE_MODELS
 from jaxuwb.sim.scenarios import custom
@@ -114,22 +113,16 @@ def main(argv: list[str] | None = None) -> Path:
     args = ap.parse_args(argv)
     if not 1 <= args.realizations <= 2000:
         ap.error("--realizations must be in [1, 2000]")
-    try:
-        with fileio.claim_dir(args.out, overwrite=args.overwrite):
-            t0 = time.perf_counter()
-            rows = run(args.noise, args.realizations, args.seed)
-            fileio.write_text(args.out / "bound.csv", fileio.csv_text(rows, COLUMNS, ".4f"))
-            md = (
-                markdown(rows, args.noise)
-                + f"\n{len(rows) // (len(args.noise) * len(ESTIMATORS))} positions × {args.realizations} "
-                f"realizations of {DURATION_S:g} s in "
-                f"{time.perf_counter() - t0:.0f} s.\n"
-            )
-            fileio.write_text(args.out / "bound.md", md)
-            plots.save(figure(rows, args.noise), args.out / "bound.png", dpi=110)
-            print("\n" + md)
-    except fileio.RunDirError as e:
-        ap.error(str(e))
+    with _cli.claimed(ap, args):
+        t0 = time.perf_counter()
+        rows = run(args.noise, args.realizations, args.seed)
+        md = (
+            markdown(rows, args.noise)
+            + f"\n{len(rows) // (len(args.noise) * len(ESTIMATORS))} positions × {args.realizations} "
+            f"realizations of {DURATION_S:g} s in {time.perf_counter() - t0:.0f} s.\n"
+        )
+        _cli.write_tables(args.out, "bound", rows, COLUMNS, md)
+        plots.save(figure(rows, args.noise), args.out / "bound.png", dpi=110)
     return args.out
 
 

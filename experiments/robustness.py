@@ -19,7 +19,6 @@ from pathlib import Path
 import numpy as np
 
 from experiments import _cli
-from jaxuwb import fileio
 from jaxuwb.assessment import evaluation, plots
 from jaxuwb.sensing.noise import RangeNoise, RealisticNoise
 from jaxuwb.sim.actuation import ACTUATIONS, Actuation
@@ -165,20 +164,15 @@ def main(argv: list[str] | None = None) -> Path:
         methods = [evaluation.controller(m).name for m in args.methods]
     except (ValueError, OSError) as e:
         ap.error(str(e))
-    try:
-        with fileio.claim_dir(args.out, overwrite=args.overwrite):
-            t0 = time.perf_counter()
-            rows = run(methods, args.realizations, seed=args.seed, perturbations=tuple(args.perturbations))
-            fileio.write_text(args.out / "robustness.csv", fileio.csv_text(rows, COLUMNS, ".4f"))
-            md = (
-                markdown(rows, methods)
-                + f"\n{len(rows)} cells × {args.realizations} realizations in {time.perf_counter() - t0:.0f} s.\n"
-            )
-            fileio.write_text(args.out / "robustness.md", md)
-            plots.save(figure(rows, methods), args.out / "robustness.png", dpi=110)
-            print("\n" + md)
-    except fileio.RunDirError as e:
-        ap.error(str(e))
+    with _cli.claimed(ap, args):
+        t0 = time.perf_counter()
+        rows = run(methods, args.realizations, seed=args.seed, perturbations=tuple(args.perturbations))
+        md = (
+            markdown(rows, methods)
+            + f"\n{len(rows)} cells × {args.realizations} realizations in {time.perf_counter() - t0:.0f} s.\n"
+        )
+        _cli.write_tables(args.out, "robustness", rows, COLUMNS, md)
+        plots.save(figure(rows, methods), args.out / "robustness.png", dpi=110)
     return args.out
 
 
