@@ -17,6 +17,11 @@ from jaxuwb.estimation import estimators, tracking
 from jaxuwb.estimation.tracking import TUNED, Tracker, TrackerParams
 
 
+def _fori(n: int, body, carry):
+    """:func:`jaxuwb.estimation.trilateration.python_loop`'s signature as a ``fori_loop``."""
+    return jax.lax.fori_loop(0, n, body, carry)
+
+
 class TrackRun(NamedTuple):
     """A filter run over tracks (…, T): posterior ``mean`` (…, T, n) and ``cov`` (…, T, n, n), and
     per step the ``nis`` of the ranges used, their number ``used`` and ``reset`` (restarted)."""
@@ -65,7 +70,7 @@ def _run(
             resets=resets,
             footprint=footprint,
             xp=jnp,
-            loop=lambda n, body, carry: jax.lax.fori_loop(0, n, body, carry),
+            loop=_fori,
         )
         return state, out
 

@@ -32,16 +32,15 @@ class NLLSResult(NamedTuple):
     converged: jax.Array
 
 
-def _fused_loop(iterations: int, step, x, y):
-    """The Newton steps as one ``fori_loop`` whose carry is a single complex array: on XLA:CPU
-    each step is then one fused kernel instead of separate x and y kernels that each recompute
-    the whole step (benchmarks/gdop_mc.py measures it)."""
+def _fused_loop(iterations: int, step, xy):
+    """The Newton steps as one ``fori_loop`` whose carry ``(x, y)`` travels as a single complex
+    array: on XLA:CPU each step is then one fused kernel instead of separate x and y kernels that
+    each recompute the whole step (benchmarks/gdop_mc.py measures it)."""
 
-    def body(_, z):
-        x, y = step(jnp.real(z), jnp.imag(z))
-        return jax.lax.complex(x, y)
+    def body(k, z):
+        return jax.lax.complex(*step(k, (jnp.real(z), jnp.imag(z))))
 
-    z = jax.lax.fori_loop(0, iterations, body, jax.lax.complex(x, y))
+    z = jax.lax.fori_loop(0, iterations, body, jax.lax.complex(*xy))
     return jnp.real(z), jnp.imag(z)
 
 

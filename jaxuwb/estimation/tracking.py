@@ -46,7 +46,7 @@ from jaxuwb.estimation.tracker import (  # noqa: F401 — the filter's config, s
     TrackState,
     TrackStep,
 )
-from jaxuwb.estimation.trilateration import solve_components
+from jaxuwb.estimation.trilateration import python_loop, solve_components
 from jaxuwb.geometry import shadow
 from jaxuwb.geometry.normal import SINGULAR_DET, normal_matrix
 
@@ -242,13 +242,6 @@ def _mm(a, b):
 
 def _outer(u, v):
     return u[..., :, None] * v[..., None, :]
-
-
-def python_loop(n: int, body, carry):
-    """``carry = body(k, carry)`` for k = 0 … n − 1 (JAX passes a ``fori_loop`` instead)."""
-    for k in range(n):
-        carry = body(k, carry)
-    return carry
 
 
 def _period(state: TrackState, z, valid, command, t_s, anchors, params, sequential, footprint, xp, loop=python_loop):

@@ -28,15 +28,16 @@ STEP_TOL = 1e-4
 #: Squared-distance clamp (m²) that keeps the Jacobian finite at an anchor.
 MIN_DIST2 = 1e-12
 
-#: loop(iterations, step, x, y) → (x, y): runs ``step(x, y) → (x, y)`` ``iterations`` times
-Loop = Callable[[int, Callable[[Any, Any], tuple[Any, Any]], Any, Any], tuple[Any, Any]]
+#: loop(n, body, carry) → carry: ``carry = body(k, carry)`` for k = 0 … n − 1 (``fori_loop``'s signature)
+Loop = Callable[[int, Callable[[int, Any], Any], Any], Any]
 
 
-def python_loop(iterations: int, step, x, y):
-    """The plain loop (numpy): the step count is small and fixed, the arrays are whole batches."""
-    for _ in range(iterations):
-        x, y = step(x, y)
-    return x, y
+def python_loop(n: int, body, carry):
+    """The plain loop (numpy): the step counts are small and fixed, the arrays are whole batches.
+    JAX passes a ``fori_loop`` of the same signature instead."""
+    for k in range(n):
+        carry = body(k, carry)
+    return carry
 
 
 def linear_init_weights(anchors, xp: Any = np):
@@ -95,11 +96,11 @@ def solve_components(
     x = c[0] + sum(w[0, i] * d2[i] for i in range(len(d)))
     y = c[1] + sum(w[1, i] * d2[i] for i in range(len(d)))
 
-    def step(x, y):
-        sx, sy, _ = newton_step(x, y, d, anchors, damping, xp)
-        return x - sx, y - sy
+    def step(_, xy):
+        sx, sy, _ = newton_step(*xy, d, anchors, damping, xp)
+        return xy[0] - sx, xy[1] - sy
 
-    x, y = loop(iterations, step, x, y)
+    x, y = loop(iterations, step, (x, y))
     sx, sy, det = newton_step(x, y, d, anchors, damping, xp)
     step2 = sx * sx + sy * sy
     ok = xp.isfinite(x) & xp.isfinite(y) & (step2 <= STEP_TOL**2) & (det > SINGULAR_DET)
