@@ -23,6 +23,7 @@ from jaxuwb import fileio
 from jaxuwb.assessment import evaluation, plots
 from jaxuwb.control import static as static_methods
 from jaxuwb.estimation import estimators
+from jaxuwb.sensing.noise import NOISE_MODELS
 from jaxuwb.sim import robot as robot_file
 from jaxuwb.sim.scenarios import HELDOUT_SCENARIOS, MAX_DISTANCE, SCENARIOS, STATIC_SCENARIOS, scenario
 
@@ -306,7 +307,7 @@ def main(argv: list[str] | None = None) -> Path:
     )
     ap.add_argument(
         "--noise",
-        choices=["paper", "realistic", "randomized"],
+        choices=list(NOISE_MODELS),
         default=None,
         help="ranging model every method is evaluated under (default: paper; with --robot, the robot's own)",
     )

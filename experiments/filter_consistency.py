@@ -87,7 +87,13 @@ def markdown(rows: list[dict]) -> str:
 
 def main(argv: list[str] | None = None) -> Path:
     ap = _cli.parser("filter_consistency", __doc__)
-    ap.add_argument("--noise", nargs="+", default=["paper", "realistic"], choices=["paper", "realistic"])
+    ap.add_argument(
+        "--noise",
+        nargs="+",
+        default=["paper", "realistic"],
+        choices=["paper", "realistic", "miluv"],
+        help="ranging models (default: %(default)s; miluv: the model fitted to real ranges)",
+    )
     ap.add_argument("--runs", type=int, default=100, help="Monte-Carlo runs per cell (default: %(default)s)")
     ap.add_argument("--seed", type=int, default=0, help="noise seed (default: %(default)s)")
     _cli.add_output(ap, "filter-consistency")

@@ -94,6 +94,21 @@ class RealisticNoise:
       last valid value and flags it.
     - ``sequential`` True: the N ranges of a step are taken one after another, at 1/N, 2/N, …,
       1 of the control period (two-way ranging polls the anchors in turn).
+    - ``bias`` 0: a constant range bias added to every range (m; real uncalibrated units read a
+      few cm long, see :data:`MILUV`).
+    - ``drift_sigma`` 0, ``drift_tau`` 1: a slowly varying per-anchor error, first-order
+      Gauss–Markov (stationary std ``drift_sigma`` m, correlation time ``drift_tau`` s):
+      g' = ρ g + √(1 − ρ²)·drift_sigma·w, ρ = exp(−t_s/drift_tau), started from its stationary
+      law.
+    - ``burst_prob`` 0, ``burst_mean`` 0.3, ``burst_tau`` 0.5: a positive excess that comes in
+      bursts (multipath that persists while the geometry holds): a two-state Markov chain per
+      anchor, on a fraction ``burst_prob`` of the time with correlation time ``burst_tau`` s;
+      on entering the on state it draws an Exponential excess of mean ``burst_mean`` m and holds
+      it until it turns off.
+    - With neither drift nor bursts (the defaults) the errors are white and the model's random
+      stream is what it was before these fields existed.
+
+    :data:`MILUV` is this model fitted to real DW1000 ranges (``python -m experiments.fit_ranging``).
     """
 
     sigma: float = 0.05
@@ -107,9 +122,34 @@ class RealisticNoise:
     outlier_mean: float = 1.0
     dropout_prob: float = 0.005
     sequential: bool = True
+    bias: float = 0.0
+    drift_sigma: float = 0.0
+    drift_tau: float = 1.0
+    burst_prob: float = 0.0
+    burst_mean: float = 0.3
+    burst_tau: float = 0.5
 
     def __post_init__(self):
-        for name in ("sigma", "sigma_short", "bias_scale", "offset_sigma", "shadow_mean", "outlier_mean"):
+        object.__setattr__(
+            self, "bias", _checks.number("RealisticNoise.bias (m)", self.bias, minimum=-1.0, maximum=1.0)
+        )
+        for name in ("drift_tau", "burst_tau"):
+            object.__setattr__(
+                self, name, _checks.number(f"RealisticNoise.{name} (s)", getattr(self, name), minimum=0.0, strict=True)
+            )
+        object.__setattr__(
+            self, "burst_prob", _checks.number("RealisticNoise.burst_prob", self.burst_prob, minimum=0.0, maximum=0.99)
+        )
+        for name in (
+            "sigma",
+            "sigma_short",
+            "bias_scale",
+            "offset_sigma",
+            "shadow_mean",
+            "outlier_mean",
+            "drift_sigma",
+            "burst_mean",
+        ):
             object.__setattr__(
                 self, name, _checks.number(f"RealisticNoise.{name} (m)", getattr(self, name), minimum=0.0)
             )
@@ -126,16 +166,38 @@ class RealisticNoise:
             raise ValueError(f"RealisticNoise.sequential must be a bool, got {self.sequential!r}")
         object.__setattr__(self, "sequential", bool(self.sequential))
 
-    #: uniforms per range per step: Gaussian, shadow hit, shadow excess, outlier hit, outlier excess, dropout
+    #: uniforms per range per step: Gaussian, shadow hit, shadow excess, outlier hit, outlier excess,
+    #: dropout (and, with correlated errors, :data:`CORRELATED_DRAWS` more: :attr:`step_draws`)
     draws = 6
+
+    @property
+    def correlated(self) -> bool:
+        """Structure, not a number: whether the errors carry a state from step to step (a drift
+        or bursts; :func:`jaxuwb.sensing.ranging.link_error_step`)."""
+        return self.drift_sigma > 0 or self.burst_prob > 0
+
+    @property
+    def step_draws(self) -> int:
+        """Uniforms per range per step: :attr:`draws`, plus :data:`CORRELATED_DRAWS` with correlated errors."""
+        return self.draws + (CORRELATED_DRAWS if self.correlated else 0)
+
+    @property
+    def extended(self) -> bool:
+        """Structure: whether the numbers include :data:`EXTENDED_FIELDS` (a bias or correlated
+        errors); a model with neither has the numbers, draws and random stream it had before they existed."""
+        return self.correlated or self.bias != 0
 
     def params(self) -> "RealisticNoiseParams":
         """This model's numbers as traced arrays."""
-        return RealisticNoiseParams(*(np.float32(getattr(self, f)) for f in REALISTIC_FIELDS))
+        extra = [np.float32(getattr(self, f)) if self.extended else None for f in EXTENDED_FIELDS]
+        return RealisticNoiseParams(*(np.float32(getattr(self, f)) for f in REALISTIC_FIELDS), *extra)
 
     def skeleton(self) -> "RealisticNoise":
-        """The model's structure alone (``sequential``): equal for every model that compiles to one program."""
-        return RealisticNoise(sequential=self.sequential)
+        """The model's structure alone (``sequential``, correlated or white, a bias or not): equal
+        for every model that compiles to one program."""
+        return RealisticNoise(
+            sequential=self.sequential, drift_sigma=0.01 if self.correlated else 0.0, bias=0.01 if self.bias else 0.0
+        )
 
 
 #: The numeric fields of :class:`RealisticNoise`, in the order of an episode's parameter vector.
@@ -151,13 +213,19 @@ REALISTIC_FIELDS = (
     "outlier_mean",
     "dropout_prob",
 )
+#: The numbers of :class:`RealisticNoise` that :class:`RandomizedNoise` does not draw (its episodes
+#: have no constant bias and white errors).
+EXTENDED_FIELDS = ("bias", "drift_sigma", "drift_tau", "burst_prob", "burst_mean", "burst_tau")
+#: uniforms per range per step for correlated errors: the drift's innovation, the burst chain's switch, a burst's size
+CORRELATED_DRAWS = 3
 
 
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
 class RealisticNoiseParams:
     """One episode's :class:`RealisticNoise` numbers as traced arrays (a pytree), drawn at reset
-    by :class:`RandomizedNoise`; the fields of :data:`REALISTIC_FIELDS`."""
+    by :class:`RandomizedNoise`; the fields of :data:`REALISTIC_FIELDS`, and of
+    :data:`EXTENDED_FIELDS` for an :attr:`~RealisticNoise.extended` model (``None`` otherwise)."""
 
     sigma: jax.Array
     sigma_short: jax.Array
@@ -169,9 +237,16 @@ class RealisticNoiseParams:
     outlier_prob: jax.Array
     outlier_mean: jax.Array
     dropout_prob: jax.Array
+    bias: jax.Array | None = None
+    drift_sigma: jax.Array | None = None
+    drift_tau: jax.Array | None = None
+    burst_prob: jax.Array | None = None
+    burst_mean: jax.Array | None = None
+    burst_tau: jax.Array | None = None
 
     @classmethod
     def from_vector(cls, v: jax.Array) -> "RealisticNoiseParams":
+        """The numbers of a :data:`REALISTIC_FIELDS` vector (no bias, no drift)."""
         return cls(*(v[i] for i in range(len(REALISTIC_FIELDS))))
 
     def vector(self) -> jax.Array:
@@ -245,8 +320,33 @@ class RandomizedNoise:
         return lo + u * (hi - lo)
 
 
+#: :class:`RealisticNoise` fitted to real DW1000 two-way ranges: 1 052 uncalibrated tag-to-tag
+#: ranges at 1.4–5.3 m between three flying robots with motion-capture truth (MILUV, MIT licence;
+#: the trimmed log is ``data/miluv/``), by :func:`jaxuwb.sensing.fitting.fit`
+#: (``python -m experiments.fit_ranging`` prints and checks these numbers). From the data: the
+#: constant ``bias``, the per-link ``offset_sigma``, the white ``sigma``, the Gauss–Markov
+#: ``drift_sigma``/``drift_tau`` and the positive tail, which comes in bursts
+#: (``burst_prob``/``burst_mean``/``burst_tau``; the data have no gross outliers). Not
+#: in the data, so kept from :class:`RealisticNoise`: the short-range growth of σ (the log starts
+#: at 1.4 m), body shadowing (these robots' bodies did not cross the links), dropped ranges (the
+#: log holds only received ranges) and sequential ranging. ``bias_scale`` is 0: the vendor
+#: table's short-range bias has the opposite sign to these ranges, and the data support no
+#: distance-dependent bias.
+MILUV = RealisticNoise(
+    sigma=0.038,
+    bias_scale=0.0,
+    offset_sigma=0.044,
+    outlier_prob=0.0,
+    bias=0.042,
+    drift_sigma=0.059,
+    drift_tau=3.3,
+    burst_prob=0.24,
+    burst_mean=0.26,
+    burst_tau=0.41,
+)
+
 #: Noise models by name.
-NOISE_MODELS = {"paper": RangeNoise(), "realistic": RealisticNoise(), "randomized": RandomizedNoise()}
+NOISE_MODELS = {"paper": RangeNoise(), "realistic": RealisticNoise(), "randomized": RandomizedNoise(), "miluv": MILUV}
 
 
 def noise_model(noise) -> "RangeNoise | RealisticNoise":

@@ -53,7 +53,9 @@ class EnvState:
     velocity (2,): the executed (v, ω) of the last step (m/s, rad/s); pending (2,): the command
     issued last step, executed this step under one period of latency; params: the episode's
     numbers under ``EnvConfig.vary`` (``None`` otherwise: the step's ``params`` argument); episode_noise (K,): the
-    episode's ranging numbers under :class:`~jaxuwb.sensing.noise.RandomizedNoise` (K = 0 otherwise)."""
+    episode's ranging numbers under :class:`~jaxuwb.sensing.noise.RandomizedNoise` (K = 0 otherwise);
+    link_error (2, N): each anchor's correlated range error, its drift and its burst excess (m;
+    0 unless the ranging model's errors are correlated, :attr:`~jaxuwb.sensing.noise.RealisticNoise.correlated`)."""
 
     pose: jax.Array
     step: jax.Array
@@ -66,6 +68,7 @@ class EnvState:
     velocity: jax.Array
     pending: jax.Array
     episode_noise: jax.Array
+    link_error: jax.Array
     params: Optional[EnvParams] = None
 
 
@@ -142,10 +145,12 @@ def _episode_uniforms(config: EnvConfig) -> int:
     return ranging.episode_uniforms(config.noise, config.n_anchors)
 
 
-def _measure(u, tags, offsets, episode_noise, config: EnvConfig, params: EnvParams):
-    """The sensing layer's one call per step: measured ranges (N,) and valid flags (N,)."""
+def _measure(u, tags, offsets, episode_noise, link_error, config: EnvConfig, params: EnvParams, t_s=None):
+    """The sensing layer's one call per step: measured ranges (N,), valid flags (N,), link errors (2, N)."""
     anchors = jnp.asarray(config.anchor_array, jnp.float32)
-    return ranging.measure_step(u, tags, anchors, offsets, episode_noise, config.noise, params.noise, config.footprint)
+    return ranging.measure_step(
+        u, tags, anchors, offsets, episode_noise, config.noise, params.noise, config.footprint, link_error, t_s
+    )
 
 
 def _start(key: jax.Array, motion: TagMotion, u: jax.Array, config: EnvConfig, params: EnvParams) -> EnvState:
@@ -155,14 +160,26 @@ def _start(key: jax.Array, motion: TagMotion, u: jax.Array, config: EnvConfig, p
     if config.vary is not None:  # this episode's numbers, from the last uniforms of the reset's draw
         drawn = params = episode_params(u[u.shape[0] - _vary_uniforms(config) :], params, config.vary.params())
     u = u[: k + _noise_uniforms(config)]
-    offsets, episode_noise = ranging.episode(u[:k], config.noise, params.noise, n)
+    offsets, episode_noise, link_error = ranging.episode(u[:k], config.noise, params.noise, n)
     pose = jnp.zeros(3, jnp.float32)
     tag = to_body(pose, tag_position(motion, jnp.float32(0.0)))
-    first, _ = _measure(u[k:], tag, offsets, episode_noise, config, params)  # the first reading is never dropped
+    first, _, _ = _measure(u[k:], tag, offsets, episode_noise, link_error, config, params)  # never dropped
     history = jnp.broadcast_to(first, (config.history, first.shape[0]))
     zero2 = jnp.zeros(2, jnp.float32)
     return EnvState(
-        pose, jnp.int32(0), motion, history, tag, key, offsets, jnp.zeros(n, bool), zero2, zero2, episode_noise, drawn
+        pose,
+        jnp.int32(0),
+        motion,
+        history,
+        tag,
+        key,
+        offsets,
+        jnp.zeros(n, bool),
+        zero2,
+        zero2,
+        episode_noise,
+        link_error,
+        drawn,
     )
 
 
@@ -219,8 +236,9 @@ def step(
     )
     n = state.step + 1
     tag = to_body(pose, tag_position(state.motion, n * p.t_s))
-    measured, valid = _measure(
-        u[slip:], _ranging_tags(state, pose, tag, config, p), state.offsets, state.episode_noise, config, p
+    tags = _ranging_tags(state, pose, tag, config, p)
+    measured, valid, link_error = _measure(
+        u[slip:], tags, state.offsets, state.episode_noise, state.link_error, config, p, p.t_s
     )
     ranges = jnp.where(valid, measured, state.history[0])  # a dropped range holds the last valid one
     history = jnp.concatenate([ranges[None], state.history[:-1]], axis=0)
@@ -238,6 +256,7 @@ def step(
             velocity,
             pending,
             state.episode_noise,
+            link_error,
             state.params,
         ),
         r,

@@ -7,7 +7,7 @@
     v_max = 0.5                      # m/s
     omega_max = 2.0                  # rad/s
     t_s = 0.1                        # control period, s
-    noise = "paper"                  # "paper" | "realistic" | "randomized"
+    noise = "paper"                  # "paper" | "realistic" | "randomized" | "miluv"
     actuation = "ideal"              # "ideal" | "realistic"
 
     [noise_params]                   # optional: fields of the noise model (RangeNoise / RealisticNoise)
@@ -152,7 +152,12 @@ def from_dict(data: dict, where: str = "robot") -> Robot:
         ):
             raise _fail(where, f"'footprint' must be [length, width] in metres, got {fp!r}")
         kw["footprint"] = (float(fp[0]), float(fp[1]))
-    noise_kinds = {"paper": RangeNoise, "realistic": RealisticNoise, "randomized": RandomizedNoise}
+    noise_kinds = {
+        "paper": RangeNoise,
+        "realistic": RealisticNoise,
+        "randomized": RandomizedNoise,
+        "miluv": RealisticNoise,
+    }
     noise = data.get("noise", "paper")
     if not isinstance(noise, str) or noise.lower() not in noise_kinds:
         raise _fail(where, f"'noise' must be one of {', '.join(noise_kinds)}, got {noise!r}")

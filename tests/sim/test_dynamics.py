@@ -166,3 +166,23 @@ def test_soak_adversarial_actions_stay_finite():
     # episodes of 100 steps reset to fresh spawns: many distinct starting tag positions
     starts = np.asarray(tags)[99::100].reshape(-1, 2)
     assert len(np.unique(np.round(starts, 4), axis=0)) > 0.9 * len(starts)
+
+
+def test_correlated_ranging_carries_its_state_through_the_steps():
+    from jaxuwb.sensing.noise import MILUV
+
+    cfg = C.EnvConfig(noise=MILUV)
+    step = jax.jit(lambda s: D.step(s, jnp.zeros(2), cfg)[0])
+    states = [D.reset(jax.random.PRNGKey(3), cfg)]
+    for _ in range(40):
+        states.append(step(states[-1]))
+    err = np.stack([np.asarray(s.link_error) for s in states])  # (T, 2, N): drift, burst
+    assert np.all(np.isfinite(err)) and np.any(err[:, 0] != 0) and np.any(err[:, 1] > 0)
+    # a drift of τ = 3.3 s barely moves in 0.1 s: consecutive values are close, unlike white noise
+    steps = np.abs(np.diff(err[:, 0], axis=0))
+    assert steps.mean() < 0.35 * MILUV.drift_sigma
+    # the white model's state stays zero and costs nothing in its stream
+    white = D.reset(jax.random.PRNGKey(3), C.EnvConfig(noise=RealisticNoise()))
+    assert white.link_error.shape == (2, 3) and not np.any(
+        np.asarray(D.step(white, jnp.zeros(2), C.EnvConfig(noise=RealisticNoise()))[0].link_error)
+    )
