@@ -7,7 +7,7 @@ import contextlib
 from pathlib import Path
 from typing import Iterator
 
-from jaxuwb import fileio
+from jaxuwb import _checks, fileio
 
 
 def parser(name: str, doc: str | None) -> argparse.ArgumentParser:
@@ -15,6 +15,18 @@ def parser(name: str, doc: str | None) -> argparse.ArgumentParser:
     return argparse.ArgumentParser(
         prog=f"python -m experiments.{name}", description=doc, formatter_class=argparse.RawDescriptionHelpFormatter
     )
+
+
+def seed(text: str) -> int:
+    """An argparse ``type`` for ``--seed``: an integer in [0, 2³² − 1], else a usage error (exit 2)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    try:
+        return _checks.seed(value)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
 
 
 def add_output(ap: argparse.ArgumentParser, default: str) -> None:

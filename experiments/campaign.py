@@ -319,7 +319,7 @@ def main(argv: list[str] | None = None) -> Path:
         help="evaluate on this robot (see robots/): the methods are SUL, GEO and checkpoints trained for it "
         "(default methods: SUL GEO)",
     )
-    ap.add_argument("--seed", type=int, default=0, help="noise seed (default: %(default)s)")
+    ap.add_argument("--seed", type=_cli.seed, default=0, help="noise seed (default: %(default)s)")
     ap.add_argument(
         "--estimators",
         nargs="+",
@@ -332,8 +332,6 @@ def main(argv: list[str] | None = None) -> Path:
     args = ap.parse_args(argv)
     if not 1 <= args.realizations <= evaluation.MAX_REALIZATIONS // 5:
         ap.error(f"--realizations must be in [1, {evaluation.MAX_REALIZATIONS // 5:,}], got {args.realizations}")
-    if not 0 <= args.seed < 2**32:
-        ap.error(f"--seed must be in [0, 2**32), got {args.seed}")
     args.robot_model = None
     try:
         if args.robot is not None:

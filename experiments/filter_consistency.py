@@ -16,12 +16,11 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-import jax.numpy as jnp
 import numpy as np
 
 from experiments import _cli
 from jaxuwb.assessment import consistency, evaluation, tuning
-from jaxuwb.estimation import ekf, estimators
+from jaxuwb.estimation import ekf
 from jaxuwb.sim.scenarios import scenario
 
 METHODS = ("SUL-IS", "GEO-IS", "AUL-IS-robust")
@@ -34,7 +33,7 @@ COLUMNS = ("noise", "method", "scenario", "runs", "nees", "nees_inside", "nees_l
 def stats(r, ctrl, runs: int) -> dict:
     """NEES (n = 2) and NIS per range of the estimator's filter over the rollout ``r`` (runs, T)."""
     sens = evaluation.sensing(ctrl.env)
-    track = estimators.Track(r.ranges, r.valid, r.command, jnp.full(r.ranges.shape[:-2], ctrl.env.t_s, jnp.float32))
+    track = r.track(ctrl.env.t_s)
     run = ekf.run(track, ctrl.env.anchor_array, ekf.tuned(sens), sens)
     err = np.asarray(run.mean[..., :2]) - np.asarray(r.tag)
     c = consistency.check(consistency.nees(err, np.asarray(run.cov[..., :2, :2])), 2, SKIP)
@@ -95,7 +94,7 @@ def main(argv: list[str] | None = None) -> Path:
         help="ranging models (default: %(default)s; miluv: the model fitted to real ranges)",
     )
     ap.add_argument("--runs", type=int, default=100, help="Monte-Carlo runs per cell (default: %(default)s)")
-    ap.add_argument("--seed", type=int, default=0, help="noise seed (default: %(default)s)")
+    ap.add_argument("--seed", type=_cli.seed, default=0, help="noise seed (default: %(default)s)")
     _cli.add_output(ap, "filter-consistency")
     args = ap.parse_args(argv)
     if not 2 <= args.runs <= 4096:

@@ -174,7 +174,7 @@ def main(argv: list[str] | None = None) -> Path:
     ap = _cli.parser("fit_ranging", __doc__)
     ap.add_argument("--data", type=Path, default=DATA, help="the range log (default: the MILUV fixture)")
     ap.add_argument("--replicas", type=int, default=200, help="simulated logs per model (default: %(default)s)")
-    ap.add_argument("--seed", type=int, default=0, help="simulation and bootstrap seed (default: %(default)s)")
+    ap.add_argument("--seed", type=_cli.seed, default=0, help="simulation and bootstrap seed (default: %(default)s)")
     _cli.add_output(ap, "ranging-fit")
     args = ap.parse_args(argv)
     if not 1 <= args.replicas <= 10_000:

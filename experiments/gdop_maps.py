@@ -37,7 +37,7 @@ def main(argv: list[str] | None = None) -> dict[str, Path]:
     ap.add_argument("--bearings", type=int, default=360, help="bearings per circle (default: %(default)s)")
     ap.add_argument("--samples", type=int, default=1000, help="Monte-Carlo draws per point (default: %(default)s)")
     ap.add_argument("--sigma", type=float, default=0.05, help="range noise std, metres (default: %(default)s)")
-    ap.add_argument("--seed", type=int, default=0, help="Monte-Carlo seed (default: %(default)s)")
+    ap.add_argument("--seed", type=_cli.seed, default=0, help="Monte-Carlo seed (default: %(default)s)")
     args = ap.parse_args(argv)
     checks = [
         (args.extent, "--extent", 0.0, 100.0),

@@ -108,7 +108,7 @@ def main(argv: list[str] | None = None) -> Path:
         help="ranging models (default: %(default)s)",
     )
     ap.add_argument("--realizations", type=int, default=200, help="realizations per position (default: %(default)s)")
-    ap.add_argument("--seed", type=int, default=0, help="noise seed (default: %(default)s)")
+    ap.add_argument("--seed", type=_cli.seed, default=0, help="noise seed (default: %(default)s)")
     _cli.add_output(ap, "placement-bound")
     args = ap.parse_args(argv)
     if not 1 <= args.realizations <= 2000:

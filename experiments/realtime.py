@@ -163,7 +163,7 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument(
         "--no-sleep", action="store_true", help="run the ticks back to back (latency only, no 10 Hz pacing)"
     )
-    ap.add_argument("--seed", type=int, default=0, help="seed of the simulated ranging (default: %(default)s)")
+    ap.add_argument("--seed", type=_cli.seed, default=0, help="seed of the simulated ranging (default: %(default)s)")
     ap.add_argument("--log", type=Path, default=None, help="write every tick to this CSV")
     args = ap.parse_args(argv)
     if not (np.isfinite(args.seconds) and 0 < args.seconds <= 3600):

@@ -148,7 +148,7 @@ def main(argv: list[str] | None = None) -> Path:
     )
     ap.add_argument("--realizations", type=int, default=500, help="realizations per cell (default: %(default)s)")
     _cli.add_output(ap, "robustness")
-    ap.add_argument("--seed", type=int, default=0, help="noise seed (default: %(default)s)")
+    ap.add_argument("--seed", type=_cli.seed, default=0, help="noise seed (default: %(default)s)")
     ap.add_argument(
         "--perturbations",
         nargs="+",

@@ -338,9 +338,13 @@ def main(argv: list[str] | None = None) -> Path:
         help="reward objective (default: the preset's — aligned for default and robust, paper for paper)",
     )
     ap.add_argument("--steps", type=int, default=None, help="env steps (default: the preset's)")
-    ap.add_argument("--seed", type=int, default=None, help="one seed (default: 0)")
+    ap.add_argument("--seed", type=_cli.seed, default=None, help="one seed (default: 0)")
     ap.add_argument(
-        "--seeds", type=int, nargs="+", default=None, help="several seeds, trained one after another in this process"
+        "--seeds",
+        type=_cli.seed,
+        nargs="+",
+        default=None,
+        help="several seeds, trained one after another in this process",
     )
     ap.add_argument("--evals", type=int, default=None, help="evaluations during training (progress lines)")
     ap.add_argument(

@@ -70,6 +70,18 @@ def number(
     return v
 
 
+#: the largest seed: what both ``jax.random.PRNGKey`` and numpy's generators take on every platform
+MAX_SEED = 2**32 - 1
+
+
+def seed(value, name: str = "seed") -> int:
+    """A random seed as a Python int in [0, :data:`MAX_SEED`] (not a bool or a float)."""
+    v = integer(name, value, minimum=0)
+    if v > MAX_SEED:
+        raise ValueError(f"{name} must be an integer in [0, {MAX_SEED}], got {value!r}")
+    return v
+
+
 def integer(name: str, value, *, minimum: int | None = None) -> int:
     """``value`` as a Python int: accepts Python and NumPy integers (not bools or floats)."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import fcntl
 import io
 import os
 import shutil
@@ -48,8 +49,9 @@ def write_text(path: Union[str, Path], text: str) -> Path:
 
 
 class RunDirError(ValueError):
-    """A run directory that cannot be used: a file, in use by another run, or holding an
-    earlier run's results without ``overwrite``."""
+    """A run directory that cannot be used: a file, in use by another run, holding an earlier
+    run's results without ``overwrite``, or refused by the operating system (the path runs
+    through a file, a name is too long, no permission)."""
 
 
 def _pid_alive(pid: int) -> bool:
@@ -62,37 +64,73 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
+def _stale_temporaries(path: Path) -> list[Path]:
+    """Temporaries of :func:`atomic_write` (``.NAME.PID.tmp``) in ``path`` whose process is gone."""
+    out = []
+    for p in path.iterdir():
+        parts = p.name.split(".")
+        if p.name.startswith(".") and len(parts) >= 4 and parts[-1] == "tmp" and parts[-2].isdigit():
+            if not _pid_alive(int(parts[-2])):
+                out.append(p)
+    return out
+
+
+def _lock(lock: Path) -> int:
+    """Take ``lock`` with an exclusive ``flock`` held for the life of the returned descriptor
+    (the kernel lets go if the process dies, so no lock is ever stale) and write our pid into it.
+    The file at ``lock`` must still be the one locked: a holder unlinks it on release, and a
+    claimant that locked the unlinked file tries again. Raises :class:`RunDirError` if another
+    live process holds it."""
+    for _ in range(100):
+        fd = os.open(lock, os.O_CREAT | os.O_RDWR, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            try:
+                pid = os.read(fd, 32).decode(errors="replace").strip()
+            finally:
+                os.close(fd)
+            raise RunDirError(f"{lock.parent} is in use by another run (pid {pid or '?'})") from None
+        try:
+            same = os.fstat(fd).st_ino == os.stat(lock).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            os.ftruncate(fd, 0)
+            os.write(fd, str(os.getpid()).encode())
+            return fd
+        os.close(fd)  # we locked a file its holder had just released and unlinked: try again
+    raise RunDirError(f"could not lock {lock}")
+
+
 @contextlib.contextmanager
 def claim_dir(path: Union[str, Path], overwrite: bool = False, resume: bool = False) -> Iterator[Path]:
     """Hold ``path`` as this process's output directory for the ``with`` block.
 
     The directory must be new (or empty) unless ``overwrite``, in which case its contents
     are removed first, so a run's files never sit beside another run's — or, with ``resume``,
-    an existing directory whose contents the run continues (kept as they are). A lock file
-    (``.lock``, holding the pid) keeps two live runs out of one directory; a lock left by a
-    dead process is taken over. Raises :class:`RunDirError`.
+    an existing directory whose contents the run continues (kept as they are, less the
+    temporaries of writes a dead process never finished). A lock file (``.lock``, an exclusive
+    ``flock`` holding the pid) keeps two live runs out of one directory; the kernel drops the
+    lock of a process that dies, so the next claim takes it over. Raises :class:`RunDirError`.
     """
     path = Path(path)
-    if path.exists() and not path.is_dir():
-        raise RunDirError(f"{path} exists and is not a directory")
-    if resume and not path.is_dir():
-        raise RunDirError(f"{path} is not a run directory: there is nothing to resume")
-    path.mkdir(parents=True, exist_ok=True)
     lock = path / ".lock"
     try:
-        fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
-    except FileExistsError:
-        try:
-            pid = int(lock.read_text().strip() or 0)
-        except (OSError, ValueError):
-            pid = 0
-        if pid and pid != os.getpid() and _pid_alive(pid):
-            raise RunDirError(f"{path} is in use by another run (pid {pid})") from None
-        lock.unlink(missing_ok=True)  # stale: its process is gone
-        fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
-    with os.fdopen(fd, "w") as f:
-        f.write(str(os.getpid()))
+        if path.exists() and not path.is_dir():
+            raise RunDirError(f"{path} exists and is not a directory")
+        if resume and not path.is_dir():
+            raise RunDirError(f"{path} is not a run directory: there is nothing to resume")
+        path.mkdir(parents=True, exist_ok=True)
+        fd = _lock(lock)
+    except RunDirError:
+        raise
+    except (OSError, ValueError) as e:  # under a file, too long a name, no permission, a NUL byte, …
+        reason = e.strerror if isinstance(e, OSError) and e.strerror else str(e)
+        raise RunDirError(f"cannot use {str(path)[:200]!r} as an output directory: {reason}") from None
     try:
+        for p in _stale_temporaries(path):
+            p.unlink(missing_ok=True)
         others = [] if resume else [p for p in path.iterdir() if p.name != ".lock"]
         if others and not overwrite:
             raise RunDirError(
@@ -104,3 +142,4 @@ def claim_dir(path: Union[str, Path], overwrite: bool = False, resume: bool = Fa
         yield path
     finally:
         lock.unlink(missing_ok=True)
+        os.close(fd)

@@ -16,3 +16,26 @@ def test_number_helper():
     with pytest.raises(ValueError, match=r"\(0, inf\)"):
         _checks.number("x", 0.0, minimum=0.0, strict=True)
     assert _checks.integer("n", np.int64(3), minimum=1) == 3
+
+
+def test_seed_helper_takes_what_jax_and_numpy_both_take():
+    assert _checks.seed(0) == 0 and _checks.seed(np.uint32(2**32 - 1)) == 2**32 - 1
+    for bad in (1.5, True, "3", -1, 2**32, 2**70, None):
+        with pytest.raises(ValueError, match="seed must"):
+            _checks.seed(bad)
+
+
+def test_bad_seeds_are_usage_errors_before_anything_is_written(tmp_path):
+    import argparse
+
+    from experiments import _cli
+    from tests.helpers import run_python
+
+    assert _cli.seed("7") == 7
+    for bad in ("-1", str(2**70), "1.5", "x"):
+        with pytest.raises(argparse.ArgumentTypeError):
+            _cli.seed(bad)
+    for module in ("train", "campaign"):  # every CLI's --seed and --seeds take this type
+        r = run_python("-m", f"experiments.{module}", "--seed", str(2**70), "--out", str(tmp_path / module))
+        assert r.returncode == 2 and "seed" in r.stderr and "Traceback" not in r.stderr
+        assert not (tmp_path / module).exists()

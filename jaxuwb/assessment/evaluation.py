@@ -48,9 +48,12 @@ MAX_REALIZATIONS = 100_000
 class Rollout(NamedTuple):
     """Per realization and time step (R, T+1, …): true tag and estimate in B (m), AnchorBot pose in W,
     collision flag, the estimator's converged flag, the commanded (v m/s, ω rad/s) of the step
-    that ended at each reading (zeros at t = 0): the robot's odometry — the ranges it read (R,
-    T+1, N; a dropped one holds the last valid value) with their valid flags, and, where the
-    estimator has one, its position covariance (R, T+1, 2, 2) m² (``None`` otherwise)."""
+    that ended at each reading (zeros at t = 0), the ranges it read (R, T+1, N; a dropped one
+    holds the last valid value) with their valid flags, where the estimator has one its position
+    covariance (R, T+1, 2, 2) m² (``None`` otherwise), and the robot's **odometry**: the (v, ω)
+    its wheels executed in each step, lag, acceleration limits and latency included but not the
+    slip, which wheel encoders cannot see (the command itself for an ideal robot; ``None``: the
+    command). The filter propagates with the odometry (:meth:`track`)."""
 
     tag: jax.Array
     estimate: jax.Array
@@ -61,10 +64,18 @@ class Rollout(NamedTuple):
     ranges: jax.Array
     valid: jax.Array
     covariance: jax.Array | None = None
+    odometry: jax.Array | None = None
 
     @property
     def error(self) -> jax.Array:
         return jnp.linalg.norm(self.estimate - self.tag, axis=-1)
+
+    def track(self, t_s) -> estimators.Track:
+        """What an estimator reads of this rollout: the ranges, their valid flags and the odometry,
+        at control period ``t_s`` s (a scalar or one per track)."""
+        odometry = self.command if self.odometry is None else self.odometry
+        t_s = jnp.broadcast_to(jnp.asarray(t_s, jnp.float32), self.ranges.shape[:-2])
+        return estimators.Track(self.ranges, self.valid, odometry, t_s)
 
 
 @functools.partial(jax.jit, static_argnames=("env", "act", "steps", "batched", "estimator"))
@@ -92,9 +103,10 @@ def _rollout(
             a = act(params, s.history.reshape(-1))
             cmd = command(a, dynamics.numbers(s, env, p))
             s, _, col = dynamics.step(s, a, env, p)
-            return s, (s.tag, s.history[0], s.dropped, s.pose, col, cmd)
+            odometry = s.velocity if env.actuated else cmd  # the wheels' (v, ω) this step, before slip
+            return s, (s.tag, s.history[0], s.dropped, s.pose, col, cmd, odometry)
 
-        _, (tag, ranges, dropped, pose, col, cmd) = jax.lax.scan(body, s0, None, length=steps)
+        _, (tag, ranges, dropped, pose, col, cmd, odo) = jax.lax.scan(body, s0, None, length=steps)
         cat = lambda first, rest: jnp.concatenate([first[None], rest])  # noqa: E731
         return (
             cat(s0.tag, tag),
@@ -103,15 +115,16 @@ def _rollout(
             cat(s0.pose, pose),
             cat(in_collision(s0.tag, p0), col),
             cat(jnp.zeros(2, jnp.float32), cmd),
+            cat(jnp.zeros(2, jnp.float32), odo),
             p0.t_s,
         )
 
-    tag, ranges, dropped, pose, col, cmd, t_s = jax.vmap(one, in_axes=(0, 0, 0 if batched else None))(
+    tag, ranges, dropped, pose, col, cmd, odo, t_s = jax.vmap(one, in_axes=(0, 0, 0 if batched else None))(
         motions, keys, env_params
     )
-    track = estimators.Track(ranges, ~dropped, cmd, t_s)
+    track = estimators.Track(ranges, ~dropped, odo, t_s)
     est = estimators.get(estimator)[1](track, anchors, sensing(env))
-    return Rollout(tag, est.position, pose, col, est.converged, cmd, ranges, ~dropped, est.covariance)
+    return Rollout(tag, est.position, pose, col, est.converged, cmd, ranges, ~dropped, est.covariance, odo)
 
 
 def sensing(env: EnvConfig) -> estimators.Sensing:
@@ -142,8 +155,7 @@ def reestimate(ctrl: Controller, r: Rollout, estimator: str) -> Rollout:
     instead: the ranges, valid flags and odometry it recorded are fed to the other estimator, so
     two estimators are compared on the very same runs without simulating them twice."""
     name = estimators.get(estimator)[0]
-    t_s = jnp.full(r.ranges.shape[:-2], ctrl.env.t_s, jnp.float32)
-    track = estimators.Track(r.ranges, r.valid, r.command, t_s)
+    track = r.track(ctrl.env.t_s)
     anchors = jnp.asarray(ctrl.env.anchor_array, jnp.float32)
     est = _estimate(track, anchors, name, sensing(ctrl.env))
     return r._replace(estimate=est.position, converged=est.converged, covariance=est.covariance)
@@ -164,7 +176,7 @@ def rollout_cells(
     random numbers), so a cell's numbers do not depend on which other cells run with it.
     """
     m = len(motions)
-    keys = jax.random.split(jax.random.PRNGKey(seed), n_realizations)
+    keys = jax.random.split(jax.random.PRNGKey(_checks.seed(seed)), n_realizations)
     stacked = jax.tree.map(lambda *xs: jnp.repeat(jnp.stack(xs), n_realizations, axis=0), *motions)
     r = rollout_batch(ctrl, stacked, jnp.tile(keys, (m, 1)), duration, estimator=estimator)
     return Rollout(*(None if x is None else x.reshape((m, n_realizations) + x.shape[1:]) for x in r))
@@ -307,7 +319,7 @@ def evaluate(
     ctrl = controller(method, noise, actuation, robot)
     estimator = estimators.get(estimator)[0]
     motion = scenario(scenario_name, distance, duration)
-    keys = jax.random.split(jax.random.PRNGKey(seed), n_realizations)
+    keys = jax.random.split(jax.random.PRNGKey(_checks.seed(seed)), n_realizations)
     parts = []
     for lo in range(0, n_realizations, CHUNK):  # bounded device memory: CHUNK realizations per program call
         k = keys[lo : lo + CHUNK]

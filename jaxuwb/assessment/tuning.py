@@ -15,11 +15,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxuwb import _checks
 from jaxuwb.assessment.evaluation import Rollout, controller, rollout_batch, sensing
 from jaxuwb.control import geometric
 from jaxuwb.control.geometric import GeoConfig
 from jaxuwb.estimation import ekf
-from jaxuwb.estimation.estimators import Sensing, Track
+from jaxuwb.estimation.estimators import Sensing
 from jaxuwb.estimation.tracking import Tracker
 from jaxuwb.sim.config import EnvConfig
 from jaxuwb.sim.scenarios import ROBUST_MOTION, TrainingMotion
@@ -50,7 +51,7 @@ def tune_target(
     """
 
     env = dataclasses.replace(env, terminate_on_collision=False)
-    motion_keys, noise_keys = jnp.split(jax.random.split(jax.random.PRNGKey(seed), 2 * n_episodes), 2)
+    motion_keys, noise_keys = jnp.split(jax.random.split(jax.random.PRNGKey(_checks.seed(seed)), 2 * n_episodes), 2)
     motions = jax.vmap(env.motion.sample)(motion_keys)
     trials = []
     for x in sorted(targets):
@@ -92,7 +93,7 @@ def filter_tracks(
     """Tracks to tune the filter on: ``n_episodes`` training-distribution episodes (half the
     default training TagBot, half the robust preset's) under each of :data:`FILTER_TUNING_METHODS`,
     ranging model ``noise``; the evaluation scenarios are not used."""
-    motion_keys, noise_keys = jnp.split(jax.random.split(jax.random.PRNGKey(seed), 2 * n_episodes), 2)
+    motion_keys, noise_keys = jnp.split(jax.random.split(jax.random.PRNGKey(_checks.seed(seed)), 2 * n_episodes), 2)
     half = n_episodes // 2
     motions = jax.tree.map(
         lambda a, b: jnp.concatenate([a, b]),
@@ -111,7 +112,7 @@ def score_filter(tracker: Tracker, tracks) -> FilterTrial:
     """The filter ``tracker`` over the tuning tracks: MLE per controller and the mean position NEES."""
     mle, nees = [], []
     for r, sens, anchors, t_s in tracks:
-        track = Track(r.ranges, r.valid, r.command, jnp.full(r.ranges.shape[0], t_s, jnp.float32))
+        track = r.track(t_s)
         run = ekf.run(track, anchors, tracker, sens)
         err = np.asarray(run.mean[..., :2]) - np.asarray(r.tag)
         mle.append(100 * float(np.linalg.norm(err, axis=-1).mean()))

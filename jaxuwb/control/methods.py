@@ -118,7 +118,9 @@ def controller(method: Union[str, Path], noise="paper", actuation=None, robot=No
 @functools.lru_cache(maxsize=64)
 def _controller(method: str, identity, overrides: tuple, robot) -> Controller:
     del identity  # part of the cache key only
-    env_fields = dict(terminate_on_collision=False) | dict(overrides)
+    # evaluation runs one fixed model: episodes do not end on collision, and a policy trained
+    # with domain randomisation (``EnvConfig.vary``) is scored on the nominal numbers
+    env_fields = dict(terminate_on_collision=False, vary=None) | dict(overrides)
     if is_checkpoint(method):
         METHODS.names()  # discovery registers the checkpoint loader
         if not _CHECKPOINTS:

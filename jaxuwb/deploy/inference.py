@@ -173,7 +173,10 @@ class TagTracker:
 
         tracker = TagTracker(policy.anchors, "realistic", policy.t_s, sequential=True)
         every t_s seconds:
-            position, cov = tracker.step(reading, (v, omega))   # the command of the period just ended
+            position, cov = tracker.step(reading, (v, omega))   # the period just ended's odometry
+
+    ``(v, omega)`` is the robot's odometry over the period just ended: its wheel encoders' (v, ω)
+    where it has them (they see the drive train's lag and latency, not the slip), else the command.
     """
 
     def __init__(
@@ -211,7 +214,8 @@ class TagTracker:
 
     def step(self, reading, command=(0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
         """One period: ``reading`` (N,) m — lost ranges as NaN, inf, negative or None — and the
-        ``command`` (v m/s, ω rad/s) that drove the period just ended. Returns the tag's position
+        odometry ``command`` (v m/s, ω rad/s) of the period just ended (the wheels' where known,
+        else the command). Returns the tag's position
         (2,) m in the body frame and its covariance (2, 2) m². The filter starts at the first
         reading with every range valid; until then ``ValueError``."""
         r = np.array([np.nan if v is None else v for v in np.ravel(np.asarray(reading, object))], np.float64)

@@ -122,3 +122,37 @@ def test_shipped_policies_never_collide_on_heldout_motions(name):
         assert r.collision_fraction == 0.0, (method, name)
         layout = method.split("-")[1]
         assert r.mu_cm < 0.7 * evaluation.evaluate(f"SUL-{layout}", name, 0.85, n_realizations=50).mu_cm
+
+
+def test_odometry_is_what_the_wheels_executed_and_the_filter_propagates_with_it():
+    ideal = E.controller("AUL-IS")
+    r = E.rollout(ideal, scenario("square", 0.85), 4, duration=5.0)
+    np.testing.assert_array_equal(np.asarray(r.odometry), np.asarray(r.command))  # an ideal robot executes its command
+    # a lagging, late, limited (slip-free) drive train: the odometry integrates to the true path, the command does not
+    drive = A.Actuation(lag=0.15, accel_max=1.0, alpha_max=4.0, latency=1)
+    ctrl = E.controller("AUL-IS", actuation=drive)
+    r = E.rollout(ctrl, scenario("square", 0.85), 4, duration=5.0)
+    odo, cmd, pose = (np.asarray(x, np.float64) for x in (r.odometry, r.command, r.pose))
+    t_s = ctrl.env.t_s
+    step = (
+        lambda vw: (
+            pose[:, :-1]
+            + t_s
+            * np.stack(  # noqa: E731
+                [vw[:, 1:, 0] * np.cos(pose[:, :-1, 2]), vw[:, 1:, 0] * np.sin(pose[:, :-1, 2]), vw[:, 1:, 1]], -1
+            )
+        )
+    )
+    np.testing.assert_allclose(step(odo), pose[:, 1:], atol=1e-4)
+    assert np.abs(step(cmd) - pose[:, 1:]).max() > 1e-3
+    # the filter reads the odometry: with the bare command instead it does worse
+    real = E.controller("AUL-IS", "realistic", "realistic")
+    r = E.rollout(real, scenario("line", 0.85), 64, estimator="ekf")
+    blind = E.reestimate(real, r._replace(odometry=None), "ekf")
+    assert float(np.mean(r.error)) < 0.95 * float(np.mean(blind.error))
+
+
+@pytest.mark.parametrize("seed", [1.5, -1, 2**70, True])
+def test_bad_seeds_get_a_clear_error(seed):
+    with pytest.raises(ValueError, match="seed must"):
+        E.evaluate("SUL-IS", "front", 0.85, n_realizations=2, seed=seed)
