@@ -17,6 +17,7 @@ every tick. JAX is never imported (checked at the end).
 
 from __future__ import annotations
 
+import json
 import sys
 import time
 from pathlib import Path
@@ -24,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from experiments import _cli
+from jaxuwb import fileio
 from jaxuwb.deploy.inference import NumpyPolicy, RangeHistory, TagTracker, trilaterate
 
 
@@ -60,13 +62,34 @@ class SimulatedRanging:
         return np.where(self.rng.random(true.shape) < self.loss, np.nan, np.maximum(r, 0.0))
 
 
+def _plain(v):
+    return tuple(_plain(x) for x in v) if isinstance(v, (list, tuple)) else v
+
+
 class OnnxPolicy:
     """The policy through ONNX Runtime (a model written by ``python -m experiments.export``)."""
 
     def __init__(self, path: Path, reference: NumpyPolicy):
+        """``ValueError`` unless ``path`` is an ONNX model of ``reference``'s policy: one written
+        by the exporter, for the same anchors, history and limits (its ``jaxuwb_spec``)."""
         import onnxruntime as ort
 
-        self.session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+        try:
+            self.session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+        except Exception as e:  # onnxruntime raises its own exception types for a file that is not a model
+            raise ValueError(f"{path} is not an ONNX model: {str(e).splitlines()[0][:200]}") from None
+        raw = self.session.get_modelmeta().custom_metadata_map.get("jaxuwb_spec")
+        try:
+            spec = json.loads(raw) if raw else None
+        except ValueError:
+            spec = None
+        if not isinstance(spec, dict):
+            raise ValueError(f"{path} is not a jaxuwb policy model (no jaxuwb_spec metadata)")
+        for key in ("anchors", "history", "t_s", "v_max", "omega_max"):
+            if _plain(spec.get(key)) != _plain(reference.spec[key]):
+                raise ValueError(
+                    f"{path} is a model of another policy: its {key} {spec.get(key)!r} is not {reference.spec[key]!r}"
+                )
         self.ref = reference
 
     def command(self, obs: np.ndarray) -> tuple[float, float]:
@@ -127,11 +150,12 @@ def run(
             + ",".join(f"range_{i}_m" for i in range(pol.n_anchors))
             + ",x_m,y_m,converged,v_mps,omega_radps,latency_us"
         )
-        log.write_text(
+        fileio.write_text(
+            log,
             head
             + "\n"
             + "\n".join(",".join(f"{x:.6g}" if isinstance(x, float) else str(x) for x in r) for r in rows)
-            + "\n"
+            + "\n",
         )
     lat = np.asarray(latency) * 1e6
     e, f = np.asarray(errors), np.asarray(tracked)
@@ -169,11 +193,13 @@ def main(argv: list[str] | None = None) -> dict:
     if not (np.isfinite(args.seconds) and 0 < args.seconds <= 3600):
         ap.error("--seconds must be in (0, 3600]")
     try:
-        NumpyPolicy.load(args.policy)
+        pol = NumpyPolicy.load(args.policy)
     except (OSError, ValueError) as e:
         ap.error(str(e))
-    if args.log is not None and (args.log.is_dir() or not args.log.parent.is_dir()):
-        ap.error(f"--log {args.log}: give a CSV file in an existing directory")
+    if args.seconds < pol.t_s:
+        ap.error(f"--seconds {args.seconds} is shorter than one control period ({pol.t_s} s)")
+    if args.log is not None and (args.log.exists() or not args.log.parent.is_dir()):
+        ap.error(f"--log {args.log}: give a new CSV file in an existing directory (it is never overwritten)")
     if args.onnx is not None and (args.backend != "onnx" or not args.onnx.is_file()):
         ap.error(f"--onnx {args.onnx}: an existing model file, with --backend onnx")
     onnx_path = args.onnx
@@ -188,6 +214,10 @@ def main(argv: list[str] | None = None) -> dict:
             from jaxuwb.deploy import onnx_export
 
             onnx_path = onnx_export.export(args.policy, Path(tempfile.mkdtemp()) / "policy.onnx")
+        try:
+            OnnxPolicy(onnx_path, pol)
+        except ValueError as e:
+            ap.error(f"--onnx: {e}")
     stats = run(args.policy, args.backend, args.seconds, not args.no_sleep, args.seed, args.log, onnx_path)
     pace = "back to back" if args.no_sleep else "paced at 10 Hz"
     print(

@@ -394,7 +394,7 @@ def main(argv: list[str] | None = None) -> Path:
             base = EnvConfig(anchors=anchor_layouts.canonical_name(args.anchors or "IS"))
     except (ValueError, OSError) as e:
         ap.error(str(e))
-    name = robot.name if robot is not None else base.anchors
+    name = fileio.safe_name(robot.name) if robot is not None else base.anchors
 
     overrides: dict = dict(env=base)
     if args.smoke:

@@ -70,6 +70,41 @@ def number(
     return v
 
 
+#: Physical bounds on a robot's numbers, ``(low, high)`` inclusive: one table for every way they
+#: arrive (an ``EnvConfig``, a robot file, a checkpoint header). A control period under 10 ms
+#: cannot get fresh ranges each step (one two-way range takes a few ms, and the anchors range in
+#: turn); beyond 10 s nothing is tracked. Speeds are a ground robot's; the collision distance is
+#: a body's.
+ROBOT_BOUNDS = {
+    "t_s": (0.01, 10.0),  # s
+    "v_max": (1e-3, 10.0),  # m/s
+    "omega_max": (1e-3, 50.0),  # rad/s
+    "d_m": (0.01, 10.0),  # m
+}
+#: the most anchors one robot carries, and the longest range history a policy observes
+MAX_ANCHORS, MAX_HISTORY = 16, 100
+
+
+def robot_number(name: str, value, owner: str = "EnvConfig") -> float:
+    """``value`` of the robot number ``name`` (a key of :data:`ROBOT_BOUNDS`) as a float inside its bounds."""
+    lo, hi = ROBOT_BOUNDS[name]
+    return number(f"{owner}.{name}", value, minimum=lo, maximum=hi)
+
+
+def robot_anchors(anchors, d_m: float, owner: str = "EnvConfig") -> None:
+    """At most :data:`MAX_ANCHORS` anchors (an ``(N, 2)`` array, m), every one inside the
+    collision distance ``d_m``: an anchor outside it would let the tag sit on it, at range 0."""
+    a = np.asarray(anchors, np.float64)
+    if a.shape[0] > MAX_ANCHORS:
+        raise ValueError(f"{owner}: at most {MAX_ANCHORS} anchors, got {a.shape[0]}")
+    reach = float(np.max(np.hypot(a[:, 0], a[:, 1])))
+    if not reach < d_m:
+        raise ValueError(
+            f"{owner}: every anchor must lie inside the collision distance d_m = {d_m} m (the body), "
+            f"but one is {reach:.3f} m from the centre"
+        )
+
+
 #: the largest seed: what both ``jax.random.PRNGKey`` and numpy's generators take on every platform
 MAX_SEED = 2**32 - 1
 

@@ -48,6 +48,14 @@ def write_text(path: Union[str, Path], text: str) -> Path:
     return atomic_write(path, lambda f: f.write(text.encode()))
 
 
+def safe_name(text: str, limit: int = 64) -> str:
+    """``text`` as one safe path component: every character but letters, digits, ``.``, ``_``
+    and ``-`` becomes ``-``, leading dots go (no ``..``, no hidden file), at most ``limit``
+    characters; ``"unnamed"`` if nothing is left."""
+    out = "".join(c if (c.isascii() and c.isalnum()) or c in "._-" else "-" for c in str(text)).lstrip(".")
+    return out[:limit] or "unnamed"
+
+
 class RunDirError(ValueError):
     """A run directory that cannot be used: a file, in use by another run, holding an earlier
     run's results without ``overwrite``, or refused by the operating system (the path runs

@@ -107,3 +107,15 @@ def test_cli_reports_an_unusable_out_as_a_usage_error(tmp_path):
     for args in (["-m", "experiments.placement_bound"], ["-m", "experiments.train", "--smoke"]):
         r = run_python(*args, "--out", str(tmp_path / "f" / "run"))
         assert r.returncode == 2 and "cannot use" in r.stderr and "Traceback" not in r.stderr, r.stderr[-500:]
+
+
+@pytest.mark.parametrize(
+    "text, want",
+    [("gopigo3-dwm1001", "gopigo3-dwm1001"), ("/etc/passwd", "-etc-passwd"), ("../../x", "-..-x"), ("..", "unnamed")]
+    + [("a b/c\0d", "a-b-c-d"), ("é" * 100, "-" * 64)],
+)
+def test_safe_name_is_one_path_component(text, want):
+    from jaxuwb import fileio
+
+    got = fileio.safe_name(text)
+    assert got == want and "/" not in got and not got.startswith(".")

@@ -19,6 +19,7 @@ from typing import Iterator, Union
 
 import numpy as np
 
+from jaxuwb import _checks
 from jaxuwb.geometry import anchors as _anchors
 
 FORMAT = "jaxuwb-policy-v2"
@@ -98,6 +99,39 @@ def _check_members(path: Path) -> None:
                 raise ValueError(f"member {info.filename} declares {shape} {dtype}, more than it holds")
 
 
+def check_spec(spec: dict, env) -> None:
+    """A header's ``spec`` and ``env`` hold a robot within :data:`jaxuwb._checks.ROBOT_BOUNDS`:
+    the one validation an ``EnvConfig`` also runs, here without JAX. ``ValueError`` otherwise."""
+    for name in ("t_s", "v_max", "omega_max"):
+        _checks.robot_number(name, spec[name], owner="spec")
+    history = _checks.integer("spec.history", spec["history"], minimum=1)
+    if history > _checks.MAX_HISTORY:
+        raise ValueError(f"spec.history must be <= {_checks.MAX_HISTORY}, got {history}")
+    hidden = spec["hidden"]
+    if not isinstance(hidden, list) or not 1 <= len(hidden) <= 8:
+        raise ValueError(f"spec.hidden must list 1 to 8 layer sizes, got {hidden!r}")
+    for h in hidden:
+        _checks.integer("spec.hidden[i]", h, minimum=1)
+    anchors = spec["anchors"]
+    if not isinstance(anchors, str) and (not isinstance(anchors, list) or len(anchors) > _checks.MAX_ANCHORS):
+        raise ValueError(f"spec.anchors must be a layout name or at most {_checks.MAX_ANCHORS} points")
+    a = anchor_array(spec) if isinstance(anchors, str) else _anchors.layout(anchors, name="spec.anchors")
+    if env is not None:
+        if not isinstance(env, dict) or env.get("type") != "EnvConfig":
+            raise ValueError(
+                f"its 'env' is not an EnvConfig (type {env.get('type') if isinstance(env, dict) else env!r})"
+            )
+        d_m = _checks.robot_number("d_m", env.get("d_m"), owner="env")
+        _checks.robot_anchors(a, d_m, owner="env")
+        for name in ("t_s", "v_max", "omega_max", "history", "anchors"):
+            if name in env and _tuples(env[name]) != _tuples(spec[name]):
+                raise ValueError(f"its env's {name} {env[name]!r} differs from its spec's {spec[name]!r}")
+
+
+def _tuples(v):
+    return tuple(_tuples(x) for x in v) if isinstance(v, list) else v
+
+
 def read_raw(name_or_path: Union[str, Path]) -> tuple[dict, list[np.ndarray]]:
     """A checkpoint's header (dict) and parameter leaves, checked: ``FileNotFoundError`` if
     there is no file, ``ValueError`` if it is corrupt, oversized, of an unknown format, or holds
@@ -115,6 +149,7 @@ def read_raw(name_or_path: Union[str, Path]) -> tuple[dict, list[np.ndarray]]:
             spec = header["spec"]
             if not isinstance(spec, dict):
                 raise ValueError("its 'spec' is not an object")
+            check_spec(spec, header.get("env"))
             for i, leaf in enumerate(leaves):
                 if not np.all(np.isfinite(leaf)):
                     raise ValueError(f"parameter leaf {i} holds NaN or inf")
@@ -123,7 +158,17 @@ def read_raw(name_or_path: Union[str, Path]) -> tuple[dict, list[np.ndarray]]:
                 raise ValueError(f"its parameters do not match its network spec {spec}")
             if not isinstance(header.get("extra", {}), dict):
                 raise ValueError("its 'extra' metadata is not an object")
-        except (OSError, KeyError, ValueError, TypeError, EOFError, zipfile.BadZipFile, MemoryError) as e:
+        except (
+            OSError,
+            KeyError,
+            ValueError,
+            TypeError,
+            EOFError,
+            OverflowError,
+            RecursionError,  # a deeply nested JSON header
+            zipfile.BadZipFile,
+            MemoryError,
+        ) as e:
             raise ValueError(f"{path} is not a valid jaxuwb policy checkpoint: {e}") from e
     return header, leaves
 

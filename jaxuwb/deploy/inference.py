@@ -23,9 +23,11 @@ from typing import Any, Union
 
 import numpy as np
 
+from jaxuwb import _checks
 from jaxuwb.deploy import checkpoint
 from jaxuwb.estimation import tracking
 from jaxuwb.estimation.trilateration import DEFAULT_DAMPING, DEFAULT_ITERATIONS, solve_components
+from jaxuwb.geometry import anchors as _anchors
 
 #: Largest range accepted (m): the library's float32-safe bound (``jaxuwb._checks.MAX_COORDINATE``);
 #: a reading beyond it is treated as lost, like NaN.
@@ -101,9 +103,11 @@ class RangeHistory:
     slots, as an episode's first reading does in training)."""
 
     def __init__(self, n_anchors: int, history: int):
-        if int(n_anchors) < 3 or int(history) < 1:
-            raise ValueError(f"need n_anchors >= 3 and history >= 1, got {n_anchors}, {history}")
-        self.n_anchors, self.history = int(n_anchors), int(history)
+        n_anchors = _checks.integer("n_anchors", n_anchors, minimum=3)
+        history = _checks.integer("history", history, minimum=1)
+        if n_anchors > _checks.MAX_ANCHORS or history > _checks.MAX_HISTORY:
+            raise ValueError(f"need n_anchors <= {_checks.MAX_ANCHORS} and history <= {_checks.MAX_HISTORY}")
+        self.n_anchors, self.history = n_anchors, history
         self.buffer = np.zeros((self.history, self.n_anchors), np.float32)
         self.seen = np.zeros(self.n_anchors, bool)
         self.dropped = np.zeros(self.n_anchors, bool)
@@ -120,9 +124,7 @@ class RangeHistory:
     def push(self, reading) -> np.ndarray:
         """Add one reading (N values, metres; lost ones as NaN/inf/negative/None). Returns the
         dropped flags (N,)."""
-        r = np.array([np.nan if v is None else v for v in np.ravel(np.asarray(reading, object))], np.float64)
-        if r.shape != (self.n_anchors,):
-            raise ValueError(f"a reading has {self.n_anchors} ranges, got {r.shape[0]}")
+        r = reading_array(reading, self.n_anchors)
         valid = np.isfinite(r) & (r >= 0) & (r <= MAX_RANGE)
         first = valid & ~self.seen
         self.buffer[:, first] = r[first]
@@ -139,6 +141,31 @@ class RangeHistory:
         return self.buffer.reshape(-1).copy()
 
 
+def reading_array(reading, n: int) -> np.ndarray:
+    """One reading as (n,) float64 metres: a list, tuple or 1-D array of ``n`` ranges, each a
+    real number or ``None`` (lost: NaN). ``ValueError`` for anything else — another length, a
+    nested or non-sequence value, a string, a bool or a complex number."""
+    if isinstance(reading, np.ndarray):
+        if reading.ndim != 1:
+            raise ValueError(f"a reading is a 1-D sequence of {n} ranges, got an array of shape {reading.shape}")
+        values = list(reading)
+    elif isinstance(reading, (list, tuple)):
+        values = list(reading)
+    else:
+        raise ValueError(f"a reading is a sequence of {n} ranges (m), got {type(reading).__name__}")
+    if len(values) != n:
+        raise ValueError(f"a reading has {n} ranges, got {len(values)}")
+    out = np.empty(n, np.float64)
+    for i, v in enumerate(values):
+        if v is None:
+            out[i] = np.nan
+        elif isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)):
+            raise ValueError(f"range {i} of a reading must be a number of metres or None, got {v!r}")
+        else:
+            out[i] = float(v)
+    return out
+
+
 def trilaterate(
     ranges, anchors, iterations: int = DEFAULT_ITERATIONS, damping: float = DEFAULT_DAMPING
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -146,11 +173,13 @@ def trilaterate(
     (:func:`jaxuwb.estimation.trilateration.solve_components`, in float64): ranges (…, N) in
     metres to ``anchors`` (N, 2) → position (…, 2) in the anchors' frame and a converged flag
     (…). Invalid ranges (NaN, inf, negative, beyond :data:`MAX_RANGE`) give ``converged=False``
-    and a finite position; never NaN."""
-    a = np.asarray(anchors, np.float64)
+    and a finite position; never NaN. ``ValueError`` for anchors with no 2-D fix (fewer than
+    three, duplicate or collinear: :func:`jaxuwb.geometry.anchors.layout`) and for fewer than one
+    iteration."""
+    a = _anchors.layout(anchors, name="trilaterate")
+    iterations = _checks.integer("iterations", iterations, minimum=1)
+    damping = _checks.number("damping", damping, minimum=0.0)
     d = np.asarray(ranges, np.float64)
-    if a.ndim != 2 or a.shape[1] != 2 or a.shape[0] < 3:
-        raise ValueError(f"anchors must have shape (N, 2) with N >= 3, got {a.shape}")
     if d.ndim < 1 or d.shape[-1] != a.shape[0]:
         raise ValueError(f"ranges must have shape (..., {a.shape[0]}), got {d.shape}")
     valid = np.all(np.isfinite(d) & (d >= 0) & (d <= MAX_RANGE), axis=-1)
@@ -218,9 +247,7 @@ class TagTracker:
         else the command). Returns the tag's position
         (2,) m in the body frame and its covariance (2, 2) m². The filter starts at the first
         reading with every range valid; until then ``ValueError``."""
-        r = np.array([np.nan if v is None else v for v in np.ravel(np.asarray(reading, object))], np.float64)
-        if r.shape != (self.anchors.shape[0],):
-            raise ValueError(f"a reading has {self.anchors.shape[0]} ranges, got {r.shape[0]}")
+        r = reading_array(reading, self.anchors.shape[0])
         valid = np.isfinite(r) & (r >= 0) & (r <= MAX_RANGE)
         z = np.where(valid, r, 0.0)
         cmd = np.asarray(command, np.float64)

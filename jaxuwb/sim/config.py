@@ -82,10 +82,9 @@ class EnvConfig:
     vary: Optional["EnvConfig"] = None
 
     def __post_init__(self):
-        for name in ("t_s", "v_max", "omega_max", "d_m", "r_max"):
-            object.__setattr__(
-                self, name, _checks.number(f"EnvConfig.{name}", getattr(self, name), minimum=0.0, strict=True)
-            )
+        for name in ("t_s", "v_max", "omega_max", "d_m"):
+            object.__setattr__(self, name, _checks.robot_number(name, getattr(self, name)))
+        object.__setattr__(self, "r_max", _checks.number("EnvConfig.r_max", self.r_max, minimum=0.0, strict=True))
         object.__setattr__(
             self,
             "reward_power",
@@ -97,6 +96,8 @@ class EnvConfig:
             object.__setattr__(self, name, _checks.number(f"EnvConfig.{name}", getattr(self, name), minimum=0.0))
         for name in ("history", "episode_steps"):
             object.__setattr__(self, name, _checks.integer(f"EnvConfig.{name}", getattr(self, name), minimum=1))
+        if self.history > _checks.MAX_HISTORY:
+            raise ValueError(f"EnvConfig.history must be <= {_checks.MAX_HISTORY}, got {self.history}")
         if self.d_m >= self.r_max:
             raise ValueError(f"EnvConfig.d_m ({self.d_m}) must be < r_max ({self.r_max})")
         if isinstance(self.noise, str):
@@ -129,8 +130,11 @@ class EnvConfig:
         if isinstance(self.anchors, str):
             object.__setattr__(self, "anchors", _anchors.canonical_name(self.anchors))
         else:
+            if not hasattr(self.anchors, "__len__") or len(self.anchors) > _checks.MAX_ANCHORS:
+                raise ValueError(f"EnvConfig.anchors: at most {_checks.MAX_ANCHORS} (x, y) points in metres")
             object.__setattr__(self, "anchors", tuple(tuple(float(c) for c in a) for a in self.anchors))
             _anchors.layout(self.anchors)
+        _checks.robot_anchors(self.anchor_array, self.d_m)
         if self.vary is not None:
             self._check_vary()
 

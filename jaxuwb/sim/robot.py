@@ -185,8 +185,27 @@ def load(path: Union[str, Path]) -> Robot:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no robot description file at {path}")
+    if path.stat().st_size > MAX_FILE_BYTES:
+        raise ValueError(f"{path}: {path.stat().st_size} bytes; a robot file is at most {MAX_FILE_BYTES}")
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
         raise ValueError(f"{path}: not valid TOML: {e}") from None
+    except RecursionError:
+        raise ValueError(f"{path}: not valid TOML: arrays or tables nested too deeply") from None
+    if _depth(data) > MAX_DEPTH:
+        raise ValueError(f"{path}: arrays or tables nested deeper than {MAX_DEPTH} levels")
     return from_dict(data, str(path))
+
+
+#: a robot file's largest size and deepest nesting (its deepest legitimate value, the anchor
+#: list of pairs inside a table, is 3 levels down)
+MAX_FILE_BYTES, MAX_DEPTH = 64 << 10, 6
+
+
+def _depth(value, level: int = 0) -> int:
+    """How deeply ``value`` nests lists and dicts (stops counting past :data:`MAX_DEPTH`)."""
+    if level > MAX_DEPTH or not isinstance(value, (list, dict)):
+        return level
+    items = value.values() if isinstance(value, dict) else value
+    return max((_depth(v, level + 1) for v in items), default=level + 1)

@@ -75,19 +75,64 @@ def test_leaf_declaring_a_huge_shape_is_a_value_error(tmp_path):
 
 
 @pytest.mark.parametrize(
-    "leaf",
+    "leaf, says",
     [
-        np.full((30, 8), np.nan, np.float32),
-        np.ones((30, 8), np.int32),
-        np.ones((30, 8), np.complex64),
-        np.array(["x"] * 240).reshape(30, 8),
+        (
+            np.full(8, np.nan, np.float32),
+            "NaN or inf",
+        ),  # the (8,) bias slot, right shape and dtype: only the value is bad
+        (np.array([0, 0, 0, np.inf, 0, 0, 0, 0], np.float64), "NaN or inf"),
+        (np.ones(8, np.int32), "dtype int32"),
+        (np.ones(8, np.complex64), "dtype complex64"),
+        (np.array(["x"] * 8), "dtype <U1"),
+        (np.ones((30, 8), np.float32), "do not match its network spec"),
     ],
 )
-def test_bad_parameter_values_are_rejected(tmp_path, leaf):
+def test_bad_parameter_values_are_rejected(tmp_path, leaf, says):
     good, _, _ = _good(tmp_path)
     bad = _rewrite(good, tmp_path / "bad.npz", lambda n, b: _npy(leaf) if n == "leaf_000.npy" else b)
-    with pytest.raises(ValueError, match="not a valid"):
-        policy.load(bad)
+    for read in (policy.load, inference.NumpyPolicy.load):
+        with pytest.raises(ValueError, match=f"not a valid.*{says}"):
+            read(bad)
+
+
+def _header(tmp_path, edit):
+    good, _, _ = _good(tmp_path)
+    with np.load(good) as z:
+        header = json.loads(bytes(z["header"]).decode())
+    text = edit(header) or json.dumps(header)
+    blob = _npy(np.frombuffer(text.encode(), np.uint8))
+    return _rewrite(good, tmp_path / "crafted.npz", lambda n, b: blob if n == "header.npy" else b)
+
+
+def _deep(header):
+    """The header as text, with 100 000 nested lists in its metadata (json.dumps cannot write it)."""
+    header["extra"] = {"deep": "@"}
+    return json.dumps(header).replace('"@"', "[" * 100_000 + "0" + "]" * 100_000)
+
+
+@pytest.mark.parametrize(
+    "edit, says",
+    [
+        (_deep, "recursion|nest"),
+        (lambda h: h["spec"].update(history=float("inf")), "history"),
+        (lambda h: h["spec"].update(v_max=float("nan")), "v_max"),
+        (lambda h: h["spec"].update(v_max=1e9), "v_max"),
+        (lambda h: h["spec"].update(t_s=-0.1), "t_s"),
+        (lambda h: h["spec"].update(anchors=[[0, 0], [0.1, 0.1], [0.2, 0.2]]), "collinear"),
+        (lambda h: h["spec"].update(anchors=[[0.01 * k, 0.1 * (k % 2)] for k in range(40)]), "at most 16"),
+        (lambda h: h.update(env={"type": "Robot", "name": "x"}), "not an EnvConfig"),
+        (lambda h: h.update(env={"type": "TrainConfig"}), "not an EnvConfig"),
+        (lambda h: h["env"].update(d_m=1e-9), "d_m"),
+        (lambda h: h["env"].update(v_max=0.3), "differs from its spec"),
+        (lambda h: h["spec"].update(hidden=[8] * 50), "hidden"),
+    ],
+)
+def test_crafted_headers_are_refused_by_both_readers(tmp_path, edit, says):
+    bad = _header(tmp_path, edit)
+    for read in (policy.load, inference.NumpyPolicy.load):
+        with pytest.raises(ValueError, match=f"not a valid.*({says})"):
+            read(bad)
 
 
 @pytest.mark.parametrize("header", [[1, 2], "text", {"format": "jaxuwb-policy-v2", "spec": [1]}, {"format": "other"}])

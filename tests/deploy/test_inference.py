@@ -88,6 +88,11 @@ def test_trilateration_bad_input():
         inference.trilaterate(np.ones(4), a)
     with pytest.raises(ValueError, match="anchors"):
         inference.trilaterate(np.ones(2), a[:2])
+    with pytest.raises(ValueError, match="collinear"):  # no 2-D fix: it used to report a saddle as converged
+        inference.trilaterate(np.ones(3), np.array([[0.0, 0.0], [0.1, 0.0], [0.2, 0.0]]))
+    for bad in (0, -1, 1.5):
+        with pytest.raises(ValueError, match="iterations"):
+            inference.trilaterate(np.ones(3), a, iterations=bad)
 
 
 def test_range_history_holds_lost_ranges_and_flags_them():
@@ -136,11 +141,35 @@ def test_range_history_never_holds_a_bad_value(readings):
     from jaxuwb.deploy.inference import RangeHistory
 
     h = RangeHistory(3, 4)
+    last = [None] * 3  # each anchor's last valid range: what a lost one must hold
     for r in readings:
         h.push(r)
+        good = [v is not None and bool(np.isfinite(v)) and 0 <= v <= inference.MAX_RANGE for v in r]
+        for i, v in enumerate(r):
+            if good[i]:
+                last[i] = np.float32(v)
+        assert h.dropped.tolist() == [not g for g in good]
+        for i in range(3):
+            if last[i] is not None:
+                assert h.latest[i] == last[i]
     if h.ready:
         obs = h.observation()
         assert np.all(np.isfinite(obs)) and np.all(obs >= 0)
+
+
+@pytest.mark.parametrize(
+    "reading", [{"a": 1.0}, [1.0, 2.0, 1j], ["1.0", 2.0, 3.0], [True, 2.0, 3.0], [[1.0], 2.0, 3.0], 3.0, "abc"]
+)
+def test_readings_that_are_not_ranges_are_value_errors(reading):
+    for take in (inference.RangeHistory(3, 4).push, inference.TagTracker(ju.anchors.IS).step):
+        with pytest.raises(ValueError, match="reading"):
+            take(reading)
+
+
+def test_range_history_sizes_are_integers():
+    for bad in ((3.7, 2), (3, 2.5), (True, 2), (2, 4), (3, 0), (3, 1000)):
+        with pytest.raises(ValueError, match="n_anchors|history"):
+            inference.RangeHistory(*bad)
 
 
 def test_tag_tracker_is_the_simulators_filter():

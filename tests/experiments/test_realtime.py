@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
-onnx = pytest.importorskip("onnx", reason="the [deploy] extra")
+
+def _log(path) -> np.ndarray:
+    return np.genfromtxt(path, delimiter=",", names=True)
 
 
 def test_realtime_loop(tmp_path):
@@ -12,20 +15,31 @@ def test_realtime_loop(tmp_path):
 
     log = tmp_path / "ticks.csv"
     stats = realtime.main(["--seconds", "3", "--no-sleep", "--log", str(log)])
-    assert stats["ticks"] == 30 and stats["misses"] == 0
-    assert 0 < stats["median_us"] <= stats["p99_us"] <= stats["max_us"]
+    assert stats["ticks"] == 30 and stats["median_us"] > 0
     assert stats["mle_cm"] < 100 and stats["mle_filter_cm"] < 100
+    rows = _log(log)
+    assert len(rows) == 30 and np.all(np.isfinite(rows["v_mps"])) and np.all(np.abs(rows["v_mps"]) <= 0.5)
     long = realtime.main(["--seconds", "30", "--no-sleep"])
     assert long["mle_filter_cm"] < 0.9 * long["mle_cm"]  # the filter beats the per-step fix on the robot too
-    assert len(log.read_text().splitlines()) == 31
-    onnx_stats = realtime.main(["--seconds", "3", "--no-sleep", "--backend", "onnx"])
-    assert onnx_stats["mle_cm"] == pytest.approx(stats["mle_cm"], abs=1.0)
+
+
+def test_onnx_backend_drives_the_robot_as_numpy_does(tmp_path):
+    pytest.importorskip("onnxruntime", reason="the [deploy] extra")
+    from experiments import realtime
+
+    realtime.main(["--seconds", "3", "--no-sleep", "--log", str(tmp_path / "np.csv")])
+    realtime.main(["--seconds", "3", "--no-sleep", "--backend", "onnx", "--log", str(tmp_path / "onnx.csv")])
+    a, b = _log(tmp_path / "np.csv"), _log(tmp_path / "onnx.csv")
+    for col in ("v_mps", "omega_radps", "x_m", "y_m"):
+        np.testing.assert_allclose(a[col], b[col], atol=1e-4)
 
 
 @pytest.mark.parametrize(
     "argv, says",
     [
         (["--seconds", "0"], "--seconds"),
+        (["--seconds", "0.01"], "shorter than one control period"),
+        (["--seed", "-1"], "seed"),
         (["--policy", "no-such-policy"], "no policy checkpoint"),
         (["--log", "/no/such/dir/ticks.csv"], "--log"),
         (["--onnx", "missing.onnx", "--backend", "onnx"], "--onnx"),
@@ -37,3 +51,22 @@ def test_realtime_cli_errors(argv, says, capsys):
     with pytest.raises(SystemExit) as e:
         realtime.main(argv)
     assert e.value.code == 2 and says in capsys.readouterr().err
+
+
+def test_realtime_refuses_to_overwrite_a_log_or_run_a_wrong_model(tmp_path, capsys):
+    pytest.importorskip("onnxruntime", reason="the [deploy] extra")
+    from experiments import realtime
+    from jaxuwb.deploy import onnx_export
+
+    kept = tmp_path / "model.onnx"
+    kept.write_bytes(b"precious")
+    with pytest.raises(SystemExit):
+        realtime.main(["--seconds", "1", "--no-sleep", "--log", str(kept)])
+    assert kept.read_bytes() == b"precious" and "never overwritten" in capsys.readouterr().err
+    with pytest.raises(SystemExit):  # a file that is not a model
+        realtime.main(["--seconds", "1", "--no-sleep", "--backend", "onnx", "--onnx", str(kept)])
+    assert "not an ONNX model" in capsys.readouterr().err
+    other = onnx_export.export("aul-eq", tmp_path / "eq.onnx")
+    with pytest.raises(SystemExit):  # the EQ robot's model driving the IS robot
+        realtime.main(["--seconds", "1", "--no-sleep", "--backend", "onnx", "--onnx", str(other)])
+    assert "another policy" in capsys.readouterr().err

@@ -85,7 +85,7 @@ def test_sigterm_leaves_a_consistent_run_directory(tmp_path):
     "argv, says",
     [
         (["--summary-realizations", "0"], "--summary-realizations"),
-        (["--seed", str(2**64)], "seeds must be"),
+        (["--seed", str(2**64)], "seed must be an integer in"),
         (["--steps", "30000", "--evals", "1000"], "--evals 1000 is too many"),
         (["--steps", "1000"], "replay warm-up"),
         (["--steps", "0"], "num_timesteps"),

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
@@ -77,8 +78,22 @@ def test_examples_load():
         ('name = "x"\n[noise_params]\nsigma = -1\n', "sigma"),
         ('name = "x"\nactuation = "jerky"\n', "'actuation' must be one of"),
         ('name = "x"\n[actuation_params]\nlatency = 3\n', "latency"),
-        ('name = "x"\nd_m = 0.01\n', "anchor lies inside"),
+        ('name = "x"\nd_m = 0.1\n', "inside the collision distance"),
+        ('name = "x"\nd_m = 1e-9\n', "d_m"),
+        ('name = "x"\nt_s = 1e-9\n', "t_s"),
+        ('name = "x"\nt_s = 1e-6\n', "t_s"),
+        ('name = "x"\nv_max = 1e30\n', "v_max"),
+        ('name = "x"\nomega_max = 1e9\n', "omega_max"),
+        (
+            'name = "x"\nanchors = ['
+            + ", ".join(f"[{0.2 * np.cos(k / 3):.4f}, {0.2 * np.sin(k / 3):.4f}]" for k in range(17))
+            + "]\n",
+            "at most 16",
+        ),
         ('name = "x"\nanchors = [[0.14, 0.175]\n', "not valid TOML"),
+        ('name = "x"\nextra = ' + "[" * 20_000 + "]" * 20_000 + "\n", "nested"),
+        ('name = "x"\n[a.b.c.d.e.f.g.h]\nv = 1\n', "nested deeper"),
+        ('name = "x"\n# ' + "x" * 70_000 + "\n", "at most"),
     ],
 )
 def test_bad_robot_files_are_clear_errors(tmp_path, text, says):
