@@ -129,7 +129,9 @@ def test_eq_argmin_is_in_the_front_sector():
 
 def test_region_touching_an_anchor_is_rejected():
     with pytest.raises(ValueError, match="anchor lies inside"):
-        C.EnvConfig(d_m=0.1).loss_bounds()
+        ju.loss_bounds(ju.anchors.IS, region=ju.AdmissibleRegion(d_min=0.1))
+    with pytest.raises(ValueError, match="inside the collision distance"):  # an EnvConfig refuses it up front
+        C.EnvConfig(d_m=0.1)
     for bad in (np.nan, np.inf, -1.0):
         with pytest.raises(ValueError):
             ju.AdmissibleRegion(d_min=bad)
