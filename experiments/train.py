@@ -21,6 +21,7 @@ import argparse
 import contextlib
 import dataclasses
 import json
+import math
 import signal
 import time
 from pathlib import Path
@@ -92,9 +93,10 @@ def run(cfg: TrainConfig, out: Path, label: str, summary_realizations: int, robo
     state_path = out / "sac_state.npz"
     rows: list[dict] = []
     saved = None
+    run_identity = training.identity(_config_record(cfg, label, robot))
     if resume:
         saved = training.load_state(state_path)
-        rows = [r for r in _read_rows(out / "metrics.jsonl") if r["step"] <= saved.step]
+        rows = [r for r in read_rows(out / "metrics.jsonl") if r["step"] <= saved.step]
     else:
         fileio.write_text(out / "config.json", json.dumps(_config_record(cfg, label, robot), indent=2))
     updates_per_env_step = cfg.grad_updates_per_step / cfg.num_envs
@@ -167,7 +169,8 @@ def run(cfg: TrainConfig, out: Path, label: str, summary_realizations: int, robo
         )
         if "sac" in latest:
             keep_buffer = state == "interrupted"  # the buffer is large: written when a run stops early only
-            training.save_state(state_path, latest["sac"] if keep_buffer else latest["sac"].without_buffer())
+            sac = latest["sac"] if keep_buffer else latest["sac"].without_buffer()
+            training.save_state(state_path, dataclasses.replace(sac, identity=run_identity))
         return ckpt
 
     def progress_and_save(step: int, seconds: float, m: dict) -> None:
@@ -249,11 +252,28 @@ def _config_record(cfg: TrainConfig, label: str, robot) -> dict:
     return record
 
 
-def _read_rows(path: Path) -> list[dict]:
-    try:
-        return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
-    except (OSError, ValueError):
+def read_rows(path: Path) -> list[dict]:
+    """A run's ``metrics.jsonl``: one JSON object a line, each with a finite ``step`` and
+    ``seconds``, steps increasing. ``ValueError`` naming the first bad line (a run's files are
+    written atomically, so a bad line is damage, not an interrupted write); no file: no rows."""
+    if not path.exists():
         return []
+    rows = []
+    for i, line in enumerate(path.read_text().splitlines(), 1):
+        if not line.strip():
+            continue
+        try:
+            row = json.loads(line)
+            ok = isinstance(row, dict) and all(
+                isinstance(row.get(k), (int, float)) and not isinstance(row.get(k), bool) and math.isfinite(row[k])
+                for k in ("step", "seconds")
+            )
+        except (ValueError, RecursionError):
+            ok = False
+        if not ok or (rows and row["step"] <= rows[-1]["step"]):
+            raise ValueError(f"{path} line {i} is not a metrics row (a JSON object with increasing step and seconds)")
+        rows.append(row)
+    return rows
 
 
 def select_seed(records: list[dict]) -> int:
@@ -448,12 +468,29 @@ def _resume(ap: argparse.ArgumentParser, args) -> Path:
         robot = configio.from_dict(record["robot"], expect="Robot") if isinstance(record.get("robot"), dict) else None
     except (OSError, ValueError, KeyError, TypeError) as e:
         ap.error(f"{out} is not a resumable run directory: {e}")
-    state = status.get("state")
+    state = status.get("state") if isinstance(status, dict) else None
     if state in ("trained", "complete"):
         ap.error(f"{out} already finished training (state {state!r}); nothing to resume")
     if state not in ("running", "interrupted") or not (out / "sac_state.npz").exists():
         ap.error(
             f"{out} has no learner state to resume from (state {state!r}): no evaluation had finished; start it again"
+        )
+    try:
+        saved = training.load_state(out / "sac_state.npz")
+        rows = read_rows(out / "metrics.jsonl")
+    except ValueError as e:
+        ap.error(str(e))
+    want = training.identity(record)
+    if saved.identity is not None and saved.identity != want:
+        ap.error(
+            f"{out}/sac_state.npz belongs to another run (seed {saved.identity.get('seed')}, config "
+            f"{str(saved.identity.get('config_sha256'))[:12]}…) than its config.json (seed {want['seed']}, config "
+            f"{want['config_sha256'][:12]}…): the state or the config was copied or edited; start a new run"
+        )
+    if saved.step != status.get("step") or not any(r["step"] == saved.step for r in rows):
+        ap.error(
+            f"{out}: the learner state is at step {saved.step:,} but status.json says {status.get('step')!r} "
+            "and metrics.jsonl has no row for it: the state is from another run or another point of this one"
         )
     with _sigterm_as_interrupt():
         try:

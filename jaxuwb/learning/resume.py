@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import hashlib
 import json
 import sys
 import types as _pytypes
@@ -26,7 +27,7 @@ import_brax()
 from brax.training import replay_buffers  # noqa: E402
 from brax.training.agents.sac import train as sac  # noqa: E402
 
-from jaxuwb import fileio  # noqa: E402
+from jaxuwb import _checks, fileio  # noqa: E402
 from jaxuwb.learning.presets import TrainConfig, epoch_steps, prefill_steps  # noqa: E402
 
 
@@ -45,10 +46,13 @@ class SACState:
     epochs: int
     arrays: dict
     buffer_rows: int = 0
+    #: the run it belongs to (:func:`identity`); ``None`` in a state saved before it was recorded
+    identity: Optional[dict] = None
 
     def without_buffer(self) -> "SACState":
         """This state with the learner only (a buffer is large: it is written on interrupt only)."""
-        return SACState(self.step, self.epochs, {k: v for k, v in self.arrays.items() if k.startswith("ts/")}, 0)
+        ts = {k: v for k, v in self.arrays.items() if k.startswith("ts/")}
+        return SACState(self.step, self.epochs, ts, 0, self.identity)
 
 
 def _named(prefix: str, tree: Any) -> dict:
@@ -154,9 +158,25 @@ def remaining(config: TrainConfig, state: SACState) -> tuple[int, int]:
 STATE_FORMAT = "jaxuwb-sac-state-v1"
 
 
+def identity(config_record: dict) -> dict:
+    """What ties a learner state to its run: the run's seed and a hash of its whole config
+    record (the ``config.json`` of the run directory: the training config and the robot)."""
+    text = json.dumps(config_record.get("train", config_record), sort_keys=True) + json.dumps(
+        config_record.get("robot"), sort_keys=True
+    )
+    seed = config_record.get("train", {}).get("seed")
+    return {"seed": seed, "config_sha256": hashlib.sha256(text.encode()).hexdigest()}
+
+
 def save_state(path, state: SACState) -> None:
     """Write ``state`` to ``path`` (.npz, uncompressed) atomically."""
-    meta = {"format": STATE_FORMAT, "step": state.step, "epochs": state.epochs, "buffer_rows": state.buffer_rows}
+    meta = {
+        "format": STATE_FORMAT,
+        "step": state.step,
+        "epochs": state.epochs,
+        "buffer_rows": state.buffer_rows,
+        "identity": state.identity,
+    }
     keys = sorted(state.arrays)
     named = {f"a{i:04d}": state.arrays[k] for i, k in enumerate(keys)}
 
@@ -172,7 +192,8 @@ def save_state(path, state: SACState) -> None:
 
 
 def load_state(path) -> SACState:
-    """Read what :func:`save_state` wrote; ``ValueError`` if it is not such a file."""
+    """Read what :func:`save_state` wrote; ``ValueError`` if it is not such a file, or if any of
+    its floating-point numbers is NaN or infinite (a learner that diverged is not resumed)."""
     try:
         with np.load(path, allow_pickle=False) as z:
             meta = json.loads(bytes(z["meta"]).decode())
@@ -180,6 +201,13 @@ def load_state(path) -> SACState:
             if meta.get("format") != STATE_FORMAT or len(keys) != len(z.files) - 2:
                 raise ValueError("not a jaxuwb SAC state")
             arrays = {k: z[f"a{i:04d}"] for i, k in enumerate(keys)}
-        return SACState(int(meta["step"]), int(meta["epochs"]), arrays, int(meta["buffer_rows"]))
-    except (OSError, KeyError, ValueError, TypeError, EOFError, zipfile.BadZipFile) as e:
+        for k, v in arrays.items():
+            if np.issubdtype(v.dtype, np.floating) and not np.all(np.isfinite(v)):
+                raise ValueError(f"{k} holds NaN or inf")
+        ident = meta.get("identity")
+        if ident is not None and not isinstance(ident, dict):
+            raise ValueError("its identity is not an object")
+        step, epochs, rows = (_checks.integer(k, meta[k], minimum=0) for k in ("step", "epochs", "buffer_rows"))
+        return SACState(step, epochs, arrays, rows, ident)
+    except (OSError, KeyError, ValueError, TypeError, EOFError, OverflowError, zipfile.BadZipFile) as e:
         raise ValueError(f"{path} is not a valid jaxuwb SAC state: {e}") from e

@@ -15,7 +15,57 @@ from jaxuwb.control import policy
 from tests.helpers import ROOT
 
 
-def test_sigterm_leaves_a_consistent_run_directory(tmp_path):
+def _damaged_copies_are_not_resumed(out, tmp_path, capsys):
+    """Each damage to a copy of the interrupted run ``out`` is a usage error naming it; the copy is left as it was."""
+    import shutil
+
+    from experiments import train
+    from jaxuwb.learning import training
+
+    def nan_state(d):
+        st = training.load_state(d / "sac_state.npz")
+        k = next(k for k, v in st.arrays.items() if v.dtype.kind == "f" and v.size)
+        st.arrays[k] = np.full_like(st.arrays[k], np.nan)
+        training.save_state(d / "sac_state.npz", st)
+
+    def edit_json(name, edit):
+        def do(d):
+            data = json.loads((d / name).read_text())
+            edit(data)
+            (d / name).write_text(json.dumps(data))
+
+        return do
+
+    def other_seed(record):
+        record["train"]["seed"] = 7
+
+    def other_layout(record):
+        record["train"]["env"]["anchors"] = "EQ"
+
+    def other_step(status):
+        status["step"] = status["step"] + 1000
+
+    cases = [
+        (nan_state, "NaN or inf"),
+        (edit_json("config.json", other_seed), "belongs to another run"),
+        (edit_json("config.json", other_layout), "belongs to another run"),
+        (edit_json("status.json", other_step), "another point"),
+        (lambda d: (d / "metrics.jsonl").write_text((d / "metrics.jsonl").read_text() + "{not json\n"), "line"),
+        (lambda d: (d / "metrics.jsonl").write_text('{"step": "x", "seconds": 1}\n'), "line 1"),
+    ]
+    for i, (damage, says) in enumerate(cases):
+        d = tmp_path / f"damaged{i}"
+        shutil.copytree(out, d)
+        damage(d)
+        before = {p.name: p.read_bytes() for p in d.iterdir()}
+        capsys.readouterr()
+        with pytest.raises(SystemExit) as e:
+            train.main(["--resume", str(d)])
+        assert e.value.code == 2 and says in capsys.readouterr().err, says
+        assert {p.name: p.read_bytes() for p in d.iterdir()} == before, says
+
+
+def test_sigterm_leaves_a_consistent_run_directory(tmp_path, capsys):
     import signal
     import subprocess
     import sys
@@ -55,6 +105,9 @@ def test_sigterm_leaves_a_consistent_run_directory(tmp_path):
     state = training.load_state(out / "sac_state.npz")  # the whole learner, with the buffer on interrupt
     assert state.step == status["step"] and state.buffer_rows > 0
     assert any("q_optimizer_state" in k for k in state.arrays) and "ts/.alpha_params" in state.arrays
+
+    assert state.identity == training.identity(json.loads((out / "config.json").read_text()))
+    _damaged_copies_are_not_resumed(out, tmp_path, capsys)
 
     # ... and --resume finishes the run in the same directory
     done = subprocess.run(
