@@ -22,6 +22,10 @@ from jaxuwb.assessment import plots
 RADII = (0.50, 0.74, 1.00)
 
 
+#: the most grid points one map may have (the default 2 m at 1 cm: 160 801)
+MAX_CELLS = 4_000_000
+
+
 def main(argv: list[str] | None = None) -> dict[str, Path]:
     ap = _cli.parser("gdop_maps", __doc__)
     _cli.add_output(ap, "figures")
@@ -47,8 +51,16 @@ def main(argv: list[str] | None = None) -> dict[str, Path]:
     for value, flag, lo, hi in checks:
         if not (np.isfinite(value) and lo < value <= hi):
             ap.error(f"{flag} must be in ({lo:g}, {hi:g}], got {value}")
-    if args.bearings < 1 or args.samples < 2:
-        ap.error(f"--bearings must be >= 1 and --samples >= 2, got {args.bearings}, {args.samples}")
+    if not (1 <= args.bearings <= 100_000 and 2 <= args.samples <= 1_000_000):
+        ap.error(
+            f"--bearings must be in [1, 100000] and --samples in [2, 1000000], got {args.bearings}, {args.samples}"
+        )
+    cells = (2 * args.extent / args.resolution + 1) ** 2
+    if cells > MAX_CELLS:
+        ap.error(
+            f"--extent {args.extent:g} m at --resolution {args.resolution:g} m is {cells:,.0f} grid points per map; "
+            f"at most {MAX_CELLS:,} (raise --resolution)"
+        )
     for name in {*args.maps, *args.layouts}:
         if name not in ju.anchors.LAYOUTS:
             ap.error(f"unknown layout {name!r}; valid: {', '.join(ju.anchors.LAYOUTS)}")

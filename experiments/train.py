@@ -40,6 +40,9 @@ from jaxuwb.sim.config import REWARDS, EnvConfig
 from jaxuwb.sim.scenarios import SCENARIOS
 
 #: ``--smoke``: the smallest run that exercises every stage.
+#: the longest run the CLI takes, env steps (the aligned preset's converged run is 400 000)
+MAX_STEPS = 10**9
+
 SMOKE = dict(
     num_timesteps=600,
     num_envs=4,
@@ -393,8 +396,12 @@ def main(argv: list[str] | None = None) -> Path:
         help="tiny envs/batches/episodes: checks the pipeline end to end in seconds (CI)",
     )
     args = ap.parse_args(argv)
-    if args.summary_realizations < 1:
-        ap.error("--summary-realizations must be >= 1")
+    if not 1 <= args.summary_realizations <= evaluation.MAX_REALIZATIONS:
+        ap.error(f"--summary-realizations must be in [1, {evaluation.MAX_REALIZATIONS:,}]")
+    if args.steps is not None and not 1 <= args.steps <= MAX_STEPS:
+        ap.error(f"--steps must be in [1, {MAX_STEPS:,}] env steps")
+    if args.evals is not None and not 1 <= args.evals <= 10_000:
+        ap.error("--evals must be in [1, 10000]")
     if args.resume is not None:
         return _resume(ap, args)
     if args.seed is not None and args.seeds is not None:

@@ -24,6 +24,7 @@ from jaxuwb.control.methods import Act, Controller, controller
 from jaxuwb.estimation import estimators
 from jaxuwb.sensing import ranging
 from jaxuwb.sim import dynamics
+from jaxuwb.sim import params as params_mod
 from jaxuwb.sim.actuation import command
 from jaxuwb.sim.config import EnvConfig
 from jaxuwb.sim.params import EnvParams
@@ -218,6 +219,7 @@ def rollout_batch(
             raise ValueError(
                 f"batched env_params have {np.shape(env_params.t_s)[0]} entries for {keys.shape[0]} realizations"
             )
+        params_mod.check(env_params)
     return _rollout(
         ctrl.params,
         env_params,

@@ -21,7 +21,9 @@ from typing import Union
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
+from jaxuwb import _checks
 from jaxuwb.geometry.loss import LossWeightsParams
 from jaxuwb.sensing.noise import RandomizedNoiseParams, RangeNoiseParams, RealisticNoiseParams
 from jaxuwb.sim.actuation import ActuationParams
@@ -61,6 +63,31 @@ def stack(params: list[EnvParams], repeat: int = 1) -> EnvParams:
     if isinstance(repeat, bool) or not isinstance(repeat, int) or repeat < 1:
         raise ValueError(f"repeat must be an integer >= 1, got {repeat!r}")
     return jax.tree.map(lambda *xs: jnp.repeat(jnp.stack(xs), repeat, axis=0), *params)
+
+
+def check(params: EnvParams) -> None:
+    """``ValueError`` unless concrete ``params`` hold numbers a robot can have: every one finite
+    (an unlimited acceleration step may be +inf), t_s, v_max, omega_max and d_m inside
+    :data:`jaxuwb._checks.ROBOT_BOUNDS`, every probability in [0, 1], every other ranging and
+    actuation number ≥ 0 (but the signed constant ``bias``). Traced params are not checked."""
+    leaves = jax.tree_util.tree_flatten_with_path(params)[0]
+    if not all(_checks.is_concrete(v) for _, v in leaves):
+        return
+    for path, leaf in leaves:
+        name = jax.tree_util.keystr(path)
+        field = name.rsplit(".", 1)[-1]
+        v = np.asarray(leaf, np.float64)
+        unlimited = field in ("dv_max", "dw_max")
+        bad = np.isnan(v) | (np.isinf(v) & ~(unlimited & (v > 0)))
+        if field in _checks.ROBOT_BOUNDS and not name.startswith(".actuation"):
+            lo, hi = _checks.ROBOT_BOUNDS[field]
+            bad |= (v < lo) | (v > hi)
+        elif field.endswith("_prob") or field == "latency":
+            bad |= (v < 0) | (v > 1)
+        elif name.startswith((".noise", ".actuation")) and field != "bias":
+            bad |= v < 0
+        if np.any(bad):
+            raise ValueError(f"env_params{name} holds {v[bad].ravel()[:3].tolist()}: not a number a robot can have")
 
 
 def resolve(config, params: EnvParams | None) -> EnvParams:

@@ -156,3 +156,24 @@ def test_odometry_is_what_the_wheels_executed_and_the_filter_propagates_with_it(
 def test_bad_seeds_get_a_clear_error(seed):
     with pytest.raises(ValueError, match="seed must"):
         E.evaluate("SUL-IS", "front", 0.85, n_realizations=2, seed=seed)
+
+
+def test_rollout_batch_refuses_numbers_no_robot_has():
+    import dataclasses
+
+    import jax.numpy as jnp
+
+    ctrl = E.controller("SUL-IS", "realistic")
+    p = ctrl.env.params()
+    motions = jax.tree.map(lambda x: jnp.asarray(x)[None], scenario("front", 0.85))
+    keys = jax.random.split(jax.random.PRNGKey(0), 1)
+    for bad, says in (
+        (dataclasses.replace(p, t_s=np.float32(np.nan)), "t_s"),
+        (dataclasses.replace(p, t_s=np.float32(1e-6)), "t_s"),
+        (dataclasses.replace(p, noise=dataclasses.replace(p.noise, sigma=np.float32(-0.1))), "sigma"),
+        (dataclasses.replace(p, noise=dataclasses.replace(p.noise, dropout_prob=np.float32(1.5))), "dropout_prob"),
+    ):
+        with pytest.raises(ValueError, match=says):
+            E.rollout_batch(ctrl, motions, keys, duration=1.0, env_params=bad)
+    r = E.rollout_batch(ctrl, motions, keys, duration=1.0, env_params=p)  # the good numbers run
+    assert np.all(np.isfinite(np.asarray(r.estimate)))

@@ -23,6 +23,8 @@ def test_gdop_maps_writes_all_figures(tmp_path):
         (["--sigma", "-1"], "--sigma must be"),
         (["--maps", "XX"], "unknown layout"),
         (["--samples", "1"], "--samples"),
+        (["--extent", "100", "--resolution", "0.001"], "grid points per map"),
+        (["--samples", str(10**9)], "--samples"),
     ],
 )
 def test_gdop_maps_rejects_bad_arguments_up_front(argv, says, tmp_path, capsys):
