@@ -58,14 +58,16 @@ class Actuation:
     def ideal(self) -> bool:
         return self == Actuation()
 
-    def params(self, t_s: float) -> "ActuationParams":
-        """The numbers one step of period ``t_s`` (s) uses (see :class:`ActuationParams`)."""
+    def params(self, t_s: float | None = None) -> "ActuationParams":
+        """This model's numbers as traced arrays (see :class:`ActuationParams`); a step derives
+        what it needs for its own period from them, so they hold for any t_s (``t_s`` is unused,
+        kept for callers that pass it)."""
+        del t_s
         f = np.float32
-        gain = 1.0 - np.exp(-t_s / self.lag) if self.lag > 0 else 1.0
         return ActuationParams(
-            f(gain),
-            f(self.accel_max * t_s if self.accel_max else np.inf),
-            f(self.alpha_max * t_s if self.alpha_max else np.inf),
+            f(self.lag),
+            f(self.accel_max if self.accel_max else np.inf),
+            f(self.alpha_max if self.alpha_max else np.inf),
             f(self.slip),
             f(self.latency),
         )
@@ -90,16 +92,25 @@ def actuation_model(actuation) -> Actuation:
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
 class ActuationParams:
-    """:class:`Actuation`'s numbers in the form one step uses: ``gain`` =
-    1 − e^(−t_s/lag) (1 without lag), ``dv_max`` / ``dw_max`` the largest change of v (m/s) and
-    ω (rad/s) in one step (inf without a limit), ``slip`` (dimensionless) and ``latency``
-    (0 or 1 steps, as a float)."""
+    """:class:`Actuation`'s numbers: ``lag`` (s, 0: instant), ``accel_max`` (m/s²) and
+    ``alpha_max`` (rad/s²; inf without a limit), ``slip`` (dimensionless) and ``latency`` (0 or 1
+    steps, as a float). A step derives its gain 1 − e^(−t_s/lag) and its largest change of v and
+    ω from them and its own t_s (:func:`step_limits`), so an episode that draws its own t_s
+    (``EnvConfig.vary``) keeps the lag and limits it drew."""
 
-    gain: jax.Array
-    dv_max: jax.Array
-    dw_max: jax.Array
+    lag: jax.Array
+    accel_max: jax.Array
+    alpha_max: jax.Array
     slip: jax.Array
     latency: jax.Array
+
+
+def step_limits(ap: ActuationParams, t_s) -> tuple[jax.Array, jax.Array]:
+    """``(gain, (dv_max, dw_max))`` of one period ``t_s`` s: the lag's gain 1 − e^(−t_s/lag)
+    (1 without lag) and the largest change of v (m/s) and ω (rad/s) in it (inf without a limit)."""
+    lagging = ap.lag > 0
+    gain = jnp.where(lagging, -jnp.expm1(-t_s / jnp.where(lagging, ap.lag, 1.0)), 1.0)
+    return gain, jnp.stack([ap.accel_max * t_s, ap.alpha_max * t_s])
 
 
 def clean_action(action: jax.Array) -> jax.Array:
@@ -142,10 +153,10 @@ def actuate(
     if not actuated:
         return integrate(pose, command(a, p), p.t_s), velocity, pending
     ap = p.actuation
+    gain, limits = step_limits(ap, p.t_s)
     issued = jnp.where(ap.latency >= 0.5, pending, a)
     cmd = issued * jnp.stack([p.v_max, p.omega_max])
-    vel = jnp.where(ap.gain >= 1.0, cmd, velocity + (cmd - velocity) * ap.gain)
-    limits = jnp.stack([ap.dv_max, ap.dw_max])
+    vel = jnp.where(gain >= 1.0, cmd, velocity + (cmd - velocity) * gain)
     vel = velocity + jnp.clip(vel - velocity, -limits, limits)
     executed = vel * (1.0 + ap.slip * gauss(u)) if slipping else vel
     return integrate(pose, executed, p.t_s), vel, a

@@ -144,6 +144,11 @@ class EnvConfig:
             raise ValueError(f"EnvConfig.vary must be an EnvConfig (the other end of each number's range), got {v!r}")
         if v.vary is not None:
             raise ValueError("EnvConfig.vary must not vary itself")
+        if v.motion != self.motion:
+            raise ValueError(
+                "EnvConfig.vary must keep the TagBot: motions are drawn from this config's motion "
+                f"({type(self.motion).__name__}) every episode, and vary.motion would be ignored"
+            )
         for name in ("anchors", "history", "episode_steps", "footprint", "terminate_on_collision"):
             if getattr(v, name) != getattr(self, name):
                 raise ValueError(

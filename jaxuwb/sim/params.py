@@ -77,7 +77,7 @@ def check(params: EnvParams) -> None:
         name = jax.tree_util.keystr(path)
         field = name.rsplit(".", 1)[-1]
         v = np.asarray(leaf, np.float64)
-        unlimited = field in ("dv_max", "dw_max")
+        unlimited = field in ("accel_max", "alpha_max")
         bad = np.isnan(v) | (np.isinf(v) & ~(unlimited & (v > 0)))
         if field in _checks.ROBOT_BOUNDS and not name.startswith(".actuation"):
             lo, hi = _checks.ROBOT_BOUNDS[field]

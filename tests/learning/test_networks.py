@@ -58,3 +58,23 @@ def test_one_draw_init_is_brax_lecun_uniform():
                 assert np.std(w) == pytest.approx(limit / np.sqrt(3), rel=0.05)
     p1, p2 = nets.policy_network.init(jax.random.PRNGKey(1)), nets.policy_network.init(jax.random.PRNGKey(2))
     assert not np.array_equal(p1["params"]["hidden_0"]["kernel"], p2["params"]["hidden_0"]["kernel"])
+
+
+@pytest.mark.parametrize("name", ["aul-is", "aul-is-robust"])
+def test_shipped_policies_on_the_robot_act_as_braxs_own_deterministic_policy(name):
+    """An independent reference for the robot's numpy policy: Brax's SAC inference function
+    (deterministic) on the same parameters, through the training networks."""
+    from brax.training.agents.sac import networks as sac_networks
+
+    from jaxuwb.deploy import checkpoint, inference
+
+    pol = inference.NumpyPolicy.load(name)
+    header, leaves = checkpoint.read_raw(name)
+    hidden = tuple(int(h) for h in header["spec"]["hidden"])
+    nets = make_networks(pol.input_size + 3, 2, actor_size=pol.input_size, policy_hidden=hidden, q_hidden=hidden)
+    params = jax.tree.map(jnp.asarray, checkpoint.params_tree(header["spec"], leaves))
+    act = sac_networks.make_inference_fn(nets)((None, params), deterministic=True)
+    x = np.random.default_rng(1).uniform(0.0, 3.0, (256, pol.input_size)).astype(np.float32)
+    obs = np.concatenate([x, np.zeros((256, 3), np.float32)], -1)  # the critic's privileged tail: unused by the actor
+    want = np.asarray(act(jnp.asarray(obs), jax.random.PRNGKey(0))[0])
+    np.testing.assert_allclose(pol(x), want, atol=1e-5)

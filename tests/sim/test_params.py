@@ -68,11 +68,9 @@ def test_params_are_float32_leaves():
         leaves = jax.tree.leaves(cfg.params())
         assert leaves and all(np.asarray(x).dtype == np.float32 and np.ndim(x) == 0 for x in leaves)
     p = C.EnvConfig(actuation=A.Actuation(lag=0.1, accel_max=2.0)).params().actuation
-    assert (
-        float(p.gain) == pytest.approx(1 - np.exp(-1.0))
-        and float(p.dv_max) == pytest.approx(0.2)
-        and np.isinf(p.dw_max)
-    )
+    gain, limits = A.step_limits(p, 0.1)
+    assert float(gain) == pytest.approx(1 - np.exp(-1.0)) and float(limits[0]) == pytest.approx(0.2)
+    assert np.isinf(float(limits[1])) and np.isinf(p.alpha_max)
 
 
 def test_step_rejects_loss_bounds_for_params():
@@ -165,8 +163,8 @@ def test_vary_draws_every_number_per_episode():
     v = np.asarray(states.params.v_max)
     assert 0.3 <= v.min() < 0.32 and 0.68 < v.max() <= 0.7 and abs(v.mean() - 0.5) < 0.01
     assert abs(np.mean(np.asarray(states.params.k_u)) - 0.2) < 0.005
-    limited = np.isfinite(np.asarray(states.params.actuation.dv_max))  # unlimited at one end: either end
-    assert 0.45 < limited.mean() < 0.55 and np.allclose(np.asarray(states.params.actuation.dv_max)[limited], 0.1)
+    limited = np.isfinite(np.asarray(states.params.actuation.accel_max))  # unlimited at one end: either end
+    assert 0.45 < limited.mean() < 0.55 and np.allclose(np.asarray(states.params.actuation.accel_max)[limited], 1.0)
     late = np.asarray(states.params.actuation.latency) >= 0.5
     assert 0.45 < late.mean() < 0.55
     moved, _, _ = jax.vmap(lambda s: D.step(s, jnp.array([1.0, 0.0]), cfg))(states)
@@ -185,3 +183,21 @@ def test_vary_checks_structure_and_round_trips():
     cfg = C.EnvConfig(noise="realistic", vary=C.EnvConfig(noise=RealisticNoise(sigma=0.1, dropout_prob=0.1)))
     assert C.EnvConfig.from_dict(cfg.to_dict()) == cfg
     assert D.reset(jax.random.PRNGKey(0), C.EnvConfig()).params is None  # no vary: nothing drawn, nothing stored
+
+
+def test_vary_over_the_period_keeps_each_episodes_lag_and_limits_physical():
+    """An episode that draws its own t_s executes the lag and acceleration limit it drew at
+    that t_s: one period's speed change is at most accel_max·t_s, whatever t_s was drawn."""
+    drive = A.Actuation(lag=0.0, accel_max=1.0, alpha_max=4.0)
+    cfg = C.EnvConfig(t_s=0.05, actuation=drive, vary=C.EnvConfig(t_s=0.2, actuation=drive))
+    states = jax.vmap(lambda k: D.reset(k, cfg))(jax.random.split(jax.random.PRNGKey(0), 512))
+    moved, _, _ = jax.vmap(lambda s: D.step(s, jnp.array([1.0, 0.0]), cfg))(states)
+    t_s = np.asarray(states.params.t_s)
+    v = np.asarray(moved.velocity[:, 0])
+    assert t_s.min() < 0.07 and t_s.max() > 0.18
+    np.testing.assert_allclose(v, np.minimum(1.0 * t_s, 0.5), rtol=1e-5)  # 1 m/s² over each episode's own period
+
+
+def test_vary_must_keep_the_tagbot():
+    with pytest.raises(ValueError, match="motion"):
+        C.EnvConfig(vary=C.EnvConfig(motion=scenario("line", 0.85)))
