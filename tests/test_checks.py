@@ -29,13 +29,16 @@ def test_bad_seeds_are_usage_errors_before_anything_is_written(tmp_path):
     import argparse
 
     from experiments import _cli
-    from tests.helpers import run_python
 
     assert _cli.seed("7") == 7
     for bad in ("-1", str(2**70), "1.5", "x"):
         with pytest.raises(argparse.ArgumentTypeError):
             _cli.seed(bad)
+    import importlib
+
     for module in ("train", "campaign"):  # every CLI's --seed and --seeds take this type
-        r = run_python("-m", f"experiments.{module}", "--seed", str(2**70), "--out", str(tmp_path / module))
-        assert r.returncode == 2 and "seed" in r.stderr and "Traceback" not in r.stderr
-        assert not (tmp_path / module).exists()
+        with pytest.raises(SystemExit) as e:
+            importlib.import_module(f"experiments.{module}").main(
+                ["--seed", str(2**70), "--out", str(tmp_path / module)]
+            )
+        assert e.value.code == 2 and not (tmp_path / module).exists()

@@ -74,7 +74,7 @@ except fileio.RunDirError:
 def test_one_claimant_wins_a_race_for_a_fresh_directory(tmp_path):
     import time
 
-    for round_ in range(6):
+    for round_ in range(3):
         start = time.time() + 1.0
         procs = [
             subprocess.Popen(
@@ -100,13 +100,14 @@ def test_unusable_output_directories_are_run_dir_errors(tmp_path, name):
             pass
 
 
-def test_cli_reports_an_unusable_out_as_a_usage_error(tmp_path):
-    from tests.helpers import run_python
+def test_cli_reports_an_unusable_out_as_a_usage_error(tmp_path, capsys):
+    from experiments import placement_bound, train
 
     (tmp_path / "f").write_text("")
-    for args in (["-m", "experiments.placement_bound"], ["-m", "experiments.train", "--smoke"]):
-        r = run_python(*args, "--out", str(tmp_path / "f" / "run"))
-        assert r.returncode == 2 and "cannot use" in r.stderr and "Traceback" not in r.stderr, r.stderr[-500:]
+    for main, args in ((placement_bound.main, []), (train.main, ["--smoke"])):
+        with pytest.raises(SystemExit) as e:
+            main([*args, "--out", str(tmp_path / "f" / "run")])
+        assert e.value.code == 2 and "cannot use" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize(

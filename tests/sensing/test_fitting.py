@@ -10,7 +10,7 @@ import pytest
 from experiments import fit_ranging
 from jaxuwb.sensing import fitting
 from jaxuwb.sensing.noise import MILUV, NOISE_MODELS, RealisticNoise
-from tests.helpers import ROOT, run_python
+from tests.helpers import ROOT
 
 DATA = ROOT / "data" / "miluv" / "range_data.csv"
 
@@ -139,7 +139,7 @@ def test_bad_correlated_numbers_are_refused(field, value):
         RealisticNoise(**{field: value})
 
 
-def test_bad_logs_get_clear_errors(tmp_path, log):
+def test_bad_logs_get_clear_errors(tmp_path, log, capsys):
     short = tmp_path / "short.csv"
     short.write_text("timestamp,from_id,to_id,gt_range\n0,10,20,1.0\n")
     with pytest.raises(ValueError, match="missing columns"):
@@ -149,7 +149,6 @@ def test_bad_logs_get_clear_errors(tmp_path, log):
     with pytest.raises(ValueError, match="links"):
         few = slice(0, 30)
         fitting.fit(fitting.RangeLog(*(getattr(log, f.name)[few] for f in dataclasses.fields(log))))
-    r = run_python(
-        "-m", "experiments.fit_ranging", "--data", str(tmp_path / "absent.csv"), "--out", str(tmp_path / "o")
-    )
-    assert r.returncode == 2 and "--data" in r.stderr and not (tmp_path / "o").exists()
+    with pytest.raises(SystemExit) as e:
+        fit_ranging.main(["--data", str(tmp_path / "absent.csv"), "--out", str(tmp_path / "o")])
+    assert e.value.code == 2 and "--data" in capsys.readouterr().err and not (tmp_path / "o").exists()
