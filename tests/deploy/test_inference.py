@@ -49,15 +49,15 @@ def test_numpy_policy_matches_jax_policy(name):
 
 @settings(max_examples=30, deadline=None)
 @given(
-    x=st.floats(-2.0, 2.0),
-    y=st.floats(-2.0, 2.0),
+    r=st.floats(0.45, 2.5),
+    bearing=st.floats(-np.pi, np.pi),
     noise=st.lists(st.floats(-0.05, 0.05), min_size=3, max_size=3),
 )
-def test_numpy_trilateration_matches_nlls(x, y, noise):
+def test_numpy_trilateration_matches_nlls(r, bearing, noise):
+    """Every drawn tag is ≥ 0.2 m from every anchor (IS's anchors lie within 0.25 m of the centre),
+    where the two solvers share their minimum: no example is discarded."""
     a = ju.anchors.IS
-    p = np.array([x, y])
-    if np.min(np.linalg.norm(p - a, axis=-1)) < 0.2:
-        return  # near an anchor the two solvers may stop at different local minima
+    p = r * np.array([np.cos(bearing), np.sin(bearing)])
     d = np.maximum(np.linalg.norm(p - a, axis=-1) + np.array(noise), 0.0)
     ref = ju.nlls(jnp.asarray(d, jnp.float32), a)
     pos, ok = inference.trilaterate(d, a)
