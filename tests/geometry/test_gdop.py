@@ -6,7 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, reject
 from hypothesis import strategies as st
 
 import jaxuwb as ju
@@ -52,12 +52,22 @@ def test_lower_bound_three_anchors(x, y):
         assert not np.isnan(g)
 
 
-@given(st.lists(st.tuples(coord, coord), min_size=3, max_size=6), coord, coord)
-def test_lower_bound_any_layout(points, x, y):
-    try:
-        a = ju.anchors.layout(points)
+@given(
+    st.lists(st.tuples(st.floats(0.05, 2.0), st.floats(0.3, 1.5)), min_size=3, max_size=6),
+    st.floats(0.0, 2 * np.pi),
+    coord,
+    coord,
+)
+def test_lower_bound_any_layout(polar, turn, x, y):
+    """Layouts drawn valid by construction (radii 0.05–2 m, bearings at least 0.3 rad apart), so
+    every example reaches the bound; invalid layouts are test_anchors' business."""
+    bearings = turn + np.cumsum([gap for _, gap in polar]) * (2 * np.pi - 0.3) / max(
+        sum(g for _, g in polar), 2 * np.pi
+    )
+    try:  # a near-collinear draw within the layout check's tolerance is rare here (not 57 % of draws)
+        a = ju.anchors.layout([(r * np.cos(t), r * np.sin(t)) for (r, _), t in zip(polar, bearings)])
     except ValueError:
-        return
+        reject()
     g = float(ju.gdop([x, y], a))
     assert not np.isnan(g)
     assert g >= 2 / np.sqrt(len(a)) * (1 - 1e-4)
