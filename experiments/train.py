@@ -26,6 +26,7 @@ import signal
 import time
 from pathlib import Path
 
+import jax
 import numpy as np
 
 from experiments import _cli
@@ -39,7 +40,12 @@ from jaxuwb.sim import robot as robot_file
 from jaxuwb.sim.config import REWARDS, EnvConfig
 from jaxuwb.sim.scenarios import SCENARIOS
 
+
 #: ``--smoke``: the smallest run that exercises every stage.
+class Diverged(RuntimeError):
+    """Training produced non-finite parameters; the run directory keeps the last finite state."""
+
+
 #: the longest run the CLI takes, env steps (the aligned preset's converged run is 400 000)
 MAX_STEPS = 10**9
 
@@ -162,6 +168,12 @@ def run(cfg: TrainConfig, out: Path, label: str, summary_realizations: int, robo
         }
         if robot is not None:
             extra["robot"] = robot.name
+        if not all(np.all(np.isfinite(np.asarray(x))) for x in jax.tree.leaves(jax.device_get(params))):
+            fileio.write_text(out / "status.json", json.dumps({"state": "diverged", "step": step}))
+            raise Diverged(
+                f"training diverged at step {step:,}: the policy's parameters are NaN or inf. {out} keeps the last "
+                "finite policy, metrics and learner state (status 'diverged'); lower the learning rate or start again"
+            )
         ckpt = policy.save(out / "policy.npz", spec, params, extra=extra)
         fileio.write_text(out / "metrics.jsonl", "".join(json.dumps(r) + "\n" for r in rows))
         if rows:
@@ -342,6 +354,14 @@ def seeds_report(records: list[dict], label: str, wall_seconds: float) -> tuple[
 
 
 def main(argv: list[str] | None = None) -> Path:
+    """The CLI (see the module docstring); a run that diverges ends with exit 1 and one line, not a traceback."""
+    try:
+        return _main(argv)
+    except Diverged as e:
+        raise SystemExit(f"python -m experiments.train: {e}") from None
+
+
+def _main(argv: list[str] | None = None) -> Path:
     ap = _cli.parser("train", __doc__)
     ap.add_argument("--anchors", default=None, help="anchor layout: IS, EQ, RT or SQ, any case (default: IS)")
     ap.add_argument(

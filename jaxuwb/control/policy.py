@@ -122,9 +122,12 @@ class Policy:
 def save(path: Union[str, Path], spec: PolicySpec, params: Any, extra: dict | None = None) -> Path:
     """Write ``params`` (the policy network's) and ``spec`` to ``path`` (.npz), atomically:
     the file is written beside ``path`` and renamed over it, so a failure leaves any
-    existing checkpoint intact."""
+    existing checkpoint intact. ``ValueError`` if a parameter is NaN or infinite (a diverged
+    policy is never written: its own reader would refuse it)."""
     path = Path(path)
     leaves = jax.tree.leaves(jax.device_get(params))
+    if not all(np.all(np.isfinite(np.asarray(x))) for x in leaves):
+        raise ValueError("the policy's parameters hold NaN or inf (training diverged); nothing was written")
     fields = {f.name: getattr(spec, f.name) for f in dataclasses.fields(spec) if f.name != "env"}
     env = spec.env if spec.env is not None else spec.env_config()
     header = {"format": FORMAT, "spec": fields, "env": env.to_dict(), "extra": extra or {}}

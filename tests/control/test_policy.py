@@ -91,3 +91,14 @@ def test_a_policy_trained_with_domain_randomisation_can_be_scored(tmp_path):
     for noise in (None, "paper", "miluv"):
         r = evaluation.evaluate(path, "line", 0.85, n_realizations=2, duration=2.0, noise=noise)
         assert np.isfinite(r.mu_cm)
+
+
+def test_a_diverged_policy_is_never_written(tmp_path):
+    spec = policy.PolicySpec.from_env(C.EnvConfig(), (8, 8))
+    params = policy.Policy(spec, None).init_params(jax.random.PRNGKey(0))
+    good = policy.save(tmp_path / "p.npz", spec, params)
+    before = good.read_bytes()
+    bad = jax.tree.map(lambda x: x * np.nan, params)
+    with pytest.raises(ValueError, match="NaN or inf"):
+        policy.save(good, spec, bad)
+    assert good.read_bytes() == before and [p.name for p in tmp_path.iterdir()] == ["p.npz"]
