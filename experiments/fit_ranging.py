@@ -67,7 +67,8 @@ def shipped_mismatches(fit: fitting.RangeFit) -> list[str]:
 
 
 def compare(log: fitting.RangeLog, fit: fitting.RangeFit, replicas: int, seed: int) -> tuple[list[dict], dict]:
-    """Rows of data-vs-model statistics and the variograms (lag s → γ m²) for the figure; the
+    """Rows of data-vs-model statistics and, for the figure, each source's variogram (lag s → γ m²),
+    its 5–95 % band and the simulated errors (``None`` for the data); the
     core and the tail are the fit's (|r − μ| < 2.5 σ_core, r > μ + 3 σ_core)."""
     link = fitting.link_ids(log.initiator, log.responder)
 
@@ -82,14 +83,14 @@ def compare(log: fitting.RangeLog, fit: fitting.RangeFit, replicas: int, seed: i
     rows, curves = [], {}
     st, vg = stats(log.error)
     rows.append(_row("MILUV data", st, vg[1]))
-    curves["MILUV data"] = (vg, None)
+    curves["MILUV data"] = (vg, None, None)
     for name in ("miluv", "realistic"):
         sims = fitting.simulate_log(log, NOISE_MODELS[name], jax.random.PRNGKey(seed), replicas)
         per = [stats(e) for e in sims]
         mean = {k: float(np.mean([p[0][k] for p in per])) for k in per[0][0]}
         vgs = np.stack([p[1] for p in per])
         rows.append(_row(f'noise="{name}" (mean of {replicas})', mean, vgs[:, 1].mean(0)))
-        curves[f'noise="{name}"'] = (vgs.mean(0), np.percentile(vgs[:, 1], [5, 95], axis=0))
+        curves[f'noise="{name}"'] = (vgs.mean(0), np.percentile(vgs[:, 1], [5, 95], axis=0), sims)
     return rows, curves
 
 
@@ -106,16 +107,16 @@ def _row(source: str, st: dict, gamma: np.ndarray) -> dict:
     )
 
 
-def figure(log: fitting.RangeLog, curves: dict, replicas: int, seed: int, path: Path) -> None:
+def figure(log: fitting.RangeLog, curves: dict, path: Path) -> None:
+    """Error histograms (the data, and the first 50 of each model's simulated logs) and variograms."""
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4))
     bins = np.linspace(-0.4, 1.0, 71)
     ax1.hist(log.error, bins, density=True, histtype="stepfilled", alpha=0.4, label="MILUV data", color="k")
-    for name, color in (("miluv", "C0"), ("realistic", "C3")):
-        sims = fitting.simulate_log(log, NOISE_MODELS[name], jax.random.PRNGKey(seed), min(replicas, 50))
-        ax1.hist(sims.ravel(), bins, density=True, histtype="step", lw=1.5, color=color, label=f'noise="{name}"')
+    for (name, (_, _, sims)), color in zip(list(curves.items())[1:], ("C0", "C3")):
+        ax1.hist(sims[:50].ravel(), bins, density=True, histtype="step", lw=1.5, color=color, label=name)
     ax1.set(xlabel="range error, measured − true (m)", ylabel="density", yscale="log", title="Range errors, 1.4–5.3 m")
     ax1.legend()
-    for (name, (vg, band)), color in zip(curves.items(), ("k", "C0", "C3")):
+    for (name, (vg, band, _)), color in zip(curves.items(), ("k", "C0", "C3")):
         ax2.plot(vg[0], 1e4 * vg[1], "o-" if band is None else "-", color=color, label=name)
         if band is not None:
             ax2.fill_between(vg[0], 1e4 * band[0], 1e4 * band[1], color=color, alpha=0.15)
@@ -187,7 +188,7 @@ def main(argv: list[str] | None = None) -> Path:
         t0 = time.perf_counter()
         fit = fitting.fit(log, seed=args.seed)
         rows, curves = compare(log, fit, args.replicas, args.seed)
-        figure(log, curves, args.replicas, args.seed, args.out / "fit.png")
+        figure(log, curves, args.out / "fit.png")
         bad = shipped_mismatches(fit) if args.data.resolve() == DATA else []
         fileio.write_text(args.out / "fit.json", json.dumps(dataclasses.asdict(fit), indent=1) + "\n")
         _cli.write_tables(

@@ -62,10 +62,6 @@ class SimulatedRanging:
         return np.where(self.rng.random(true.shape) < self.loss, np.nan, np.maximum(r, 0.0))
 
 
-def _plain(v):
-    return tuple(_plain(x) for x in v) if isinstance(v, (list, tuple)) else v
-
-
 class OnnxPolicy:
     """The policy through ONNX Runtime (a model written by ``python -m experiments.export``)."""
 
@@ -86,7 +82,7 @@ class OnnxPolicy:
         if not isinstance(spec, dict):
             raise ValueError(f"{path} is not a jaxuwb policy model (no jaxuwb_spec metadata)")
         for key in ("anchors", "history", "t_s", "v_max", "omega_max"):
-            if _plain(spec.get(key)) != _plain(reference.spec[key]):
+            if spec.get(key) != reference.spec[key]:  # both parsed from JSON: lists compare as lists
                 raise ValueError(
                     f"{path} is a model of another policy: its {key} {spec.get(key)!r} is not {reference.spec[key]!r}"
                 )

@@ -26,7 +26,6 @@ import signal
 import time
 from pathlib import Path
 
-import jax
 import numpy as np
 
 from experiments import _cli
@@ -168,7 +167,7 @@ def run(cfg: TrainConfig, out: Path, label: str, summary_realizations: int, robo
         }
         if robot is not None:
             extra["robot"] = robot.name
-        if not all(np.all(np.isfinite(np.asarray(x))) for x in jax.tree.leaves(jax.device_get(params))):
+        if not policy.finite(params):
             fileio.write_text(out / "status.json", json.dumps({"state": "diverged", "step": step}))
             raise Diverged(
                 f"training diverged at step {step:,}: the policy's parameters are NaN or inf. {out} keeps the last "

@@ -117,11 +117,14 @@ def seed(value, name: str = "seed") -> int:
     return v
 
 
-def integer(name: str, value, *, minimum: int | None = None) -> int:
-    """``value`` as a Python int: accepts Python and NumPy integers (not bools or floats)."""
+def integer(name: str, value, *, minimum: int | None = None, maximum: int | None = None) -> int:
+    """``value`` as a Python int: accepts Python and NumPy integers (not bools or floats), within
+    ``[minimum, maximum]`` where given."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
         raise ValueError(f"{name} must be an integer, got {value!r}")
     v = int(value)
     if minimum is not None and v < minimum:
         raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    if maximum is not None and v > maximum:
+        raise ValueError(f"{name} must be an integer <= {maximum}, got {value!r}")
     return v

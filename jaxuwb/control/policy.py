@@ -119,6 +119,11 @@ class Policy:
         return self._call(self.params, obs)
 
 
+def finite(params: Any) -> bool:
+    """Whether every number in the parameter tree ``params`` is finite."""
+    return all(np.all(np.isfinite(np.asarray(x))) for x in jax.tree.leaves(jax.device_get(params)))
+
+
 def save(path: Union[str, Path], spec: PolicySpec, params: Any, extra: dict | None = None) -> Path:
     """Write ``params`` (the policy network's) and ``spec`` to ``path`` (.npz), atomically:
     the file is written beside ``path`` and renamed over it, so a failure leaves any
@@ -126,7 +131,7 @@ def save(path: Union[str, Path], spec: PolicySpec, params: Any, extra: dict | No
     policy is never written: its own reader would refuse it)."""
     path = Path(path)
     leaves = jax.tree.leaves(jax.device_get(params))
-    if not all(np.all(np.isfinite(np.asarray(x))) for x in leaves):
+    if not finite(leaves):
         raise ValueError("the policy's parameters hold NaN or inf (training diverged); nothing was written")
     fields = {f.name: getattr(spec, f.name) for f in dataclasses.fields(spec) if f.name != "env"}
     env = spec.env if spec.env is not None else spec.env_config()

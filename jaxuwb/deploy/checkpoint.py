@@ -104,9 +104,7 @@ def check_spec(spec: dict, env) -> None:
     the one validation an ``EnvConfig`` also runs, here without JAX. ``ValueError`` otherwise."""
     for name in ("t_s", "v_max", "omega_max"):
         _checks.robot_number(name, spec[name], owner="spec")
-    history = _checks.integer("spec.history", spec["history"], minimum=1)
-    if history > _checks.MAX_HISTORY:
-        raise ValueError(f"spec.history must be <= {_checks.MAX_HISTORY}, got {history}")
+    _checks.integer("spec.history", spec["history"], minimum=1, maximum=_checks.MAX_HISTORY)
     hidden = spec["hidden"]
     if not isinstance(hidden, list) or not 1 <= len(hidden) <= 8:
         raise ValueError(f"spec.hidden must list 1 to 8 layer sizes, got {hidden!r}")
@@ -124,12 +122,8 @@ def check_spec(spec: dict, env) -> None:
         d_m = _checks.robot_number("d_m", env.get("d_m"), owner="env")
         _checks.robot_anchors(a, d_m, owner="env")
         for name in ("t_s", "v_max", "omega_max", "history", "anchors"):
-            if name in env and _tuples(env[name]) != _tuples(spec[name]):
+            if name in env and env[name] != spec[name]:  # both parsed from JSON
                 raise ValueError(f"its env's {name} {env[name]!r} differs from its spec's {spec[name]!r}")
-
-
-def _tuples(v):
-    return tuple(_tuples(x) for x in v) if isinstance(v, list) else v
 
 
 def read_raw(name_or_path: Union[str, Path]) -> tuple[dict, list[np.ndarray]]:

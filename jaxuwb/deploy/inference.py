@@ -103,11 +103,8 @@ class RangeHistory:
     slots, as an episode's first reading does in training)."""
 
     def __init__(self, n_anchors: int, history: int):
-        n_anchors = _checks.integer("n_anchors", n_anchors, minimum=3)
-        history = _checks.integer("history", history, minimum=1)
-        if n_anchors > _checks.MAX_ANCHORS or history > _checks.MAX_HISTORY:
-            raise ValueError(f"need n_anchors <= {_checks.MAX_ANCHORS} and history <= {_checks.MAX_HISTORY}")
-        self.n_anchors, self.history = n_anchors, history
+        self.n_anchors = _checks.integer("n_anchors", n_anchors, minimum=3, maximum=_checks.MAX_ANCHORS)
+        self.history = _checks.integer("history", history, minimum=1, maximum=_checks.MAX_HISTORY)
         self.buffer = np.zeros((self.history, self.n_anchors), np.float32)
         self.seen = np.zeros(self.n_anchors, bool)
         self.dropped = np.zeros(self.n_anchors, bool)

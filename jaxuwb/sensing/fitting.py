@@ -330,19 +330,19 @@ def _correlated_params(noise):
     p = noise.params()
     base = ranging.RealisticNoise()
     full = {f: jnp.float32(getattr(base, f) if getattr(p, f) is None else getattr(p, f)) for f in EXTENDED_FIELDS}
-    if p.burst_prob is None:
-        full["burst_prob"] = jnp.float32(0.0)
     return dataclasses.replace(p, **full)
+
+
+#: the structure :func:`_simulate` runs every model under: correlated errors (their numbers may be 0)
+_CORRELATED = RealisticNoise(drift_sigma=0.01)
 
 
 @functools.partial(jax.jit, static_argnames="n_links")
 def _simulate(params, keys, t, true, idx, n_links: int):
     def one(k):
         k_start, k_rows = jax.random.split(k)
-        u0 = jax.random.uniform(k_start, (1 + CORRELATED_DRAWS, n_links))
-        offsets = params.offset_sigma * ranging.gauss(u0[0])
-        drift = params.drift_sigma * ranging.gauss(u0[1])
-        burst = jnp.where(u0[2] < params.burst_prob, -params.burst_mean * jnp.log1p(-u0[3]), 0.0)
+        u0 = jax.random.uniform(k_start, (ranging.episode_uniforms(_CORRELATED, n_links),))
+        offsets, _, link_error = ranging.episode(u0, _CORRELATED, params, n_links)
         u = jax.random.uniform(k_rows, (t.shape[0], ranging.RealisticNoise.draws + CORRELATED_DRAWS))
 
         def row(carry, xs):
@@ -361,7 +361,7 @@ def _simulate(params, keys, t, true, idx, n_links: int):
             )
             return (state.at[:, li].set(mine[:, 0]), last.at[li].set(ti)), m[0] - di
 
-        start = (jnp.stack([drift, burst]), jnp.full(n_links, jnp.inf, jnp.float32))
+        start = (link_error, jnp.full(n_links, jnp.inf, jnp.float32))
         return jax.lax.scan(row, start, (t, true, idx, u))[1]
 
     return jax.vmap(one)(keys)

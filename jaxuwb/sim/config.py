@@ -94,10 +94,9 @@ class EnvConfig:
             raise ValueError("EnvConfig.reward_power must be in (0, 1], got 0")
         for name in ("k_u", "k_c"):
             object.__setattr__(self, name, _checks.number(f"EnvConfig.{name}", getattr(self, name), minimum=0.0))
-        for name in ("history", "episode_steps"):
-            object.__setattr__(self, name, _checks.integer(f"EnvConfig.{name}", getattr(self, name), minimum=1))
-        if self.history > _checks.MAX_HISTORY:
-            raise ValueError(f"EnvConfig.history must be <= {_checks.MAX_HISTORY}, got {self.history}")
+        for name, most in (("history", _checks.MAX_HISTORY), ("episode_steps", None)):
+            value = _checks.integer(f"EnvConfig.{name}", getattr(self, name), minimum=1, maximum=most)
+            object.__setattr__(self, name, value)
         if self.d_m >= self.r_max:
             raise ValueError(f"EnvConfig.d_m ({self.d_m}) must be < r_max ({self.r_max})")
         if isinstance(self.noise, str):
