@@ -40,7 +40,6 @@ from jaxuwb.sim.config import REWARDS, EnvConfig
 from jaxuwb.sim.scenarios import SCENARIOS
 
 
-#: ``--smoke``: the smallest run that exercises every stage.
 class Diverged(RuntimeError):
     """Training produced non-finite parameters; the run directory keeps the last finite state."""
 
@@ -48,6 +47,7 @@ class Diverged(RuntimeError):
 #: the longest run the CLI takes, env steps (the aligned preset's converged run is 400 000)
 MAX_STEPS = 10**9
 
+#: ``--smoke``: the smallest run that exercises every stage.
 SMOKE = dict(
     num_timesteps=600,
     num_envs=4,
@@ -108,9 +108,15 @@ def run(cfg: TrainConfig, out: Path, label: str, summary_realizations: int, robo
     else:
         fileio.write_text(out / "config.json", json.dumps(_config_record(cfg, label, robot), indent=2))
     updates_per_env_step = cfg.grad_updates_per_step / cfg.num_envs
+    total = training.total_steps(cfg)
+    rounded = (
+        f" (asked {cfg.num_timesteps:,}, rounded up to whole evaluation intervals)"
+        if total != cfg.num_timesteps
+        else ""
+    )
     print(
         f"{'resuming' if resume else 'training'} AUL-{name} ({label}, seed {cfg.seed}): "
-        f"{cfg.num_timesteps:,} env steps, {cfg.num_envs} envs, networks {cfg.policy_hidden}/{cfg.q_hidden}, "
+        f"{total:,} env steps{rounded}, {cfg.num_envs} envs, networks {cfg.policy_hidden}/{cfg.q_hidden}, "
         f"{cfg.grad_updates_per_step} gradient updates per {cfg.num_envs} env steps "
         f"({updates_per_env_step:g} per env step) → {out}"
         + (
@@ -130,7 +136,7 @@ def run(cfg: TrainConfig, out: Path, label: str, summary_realizations: int, robo
     def progress(step: int, seconds: float, m: dict) -> None:
         seconds += offset
         rate = (step - last["step"]) / max(seconds - last["t"], 1e-9) if step > last["step"] else 0.0
-        eta = (cfg.num_timesteps - step) / rate if rate > 0 and last["calls"] >= first_timed_call else float("nan")
+        eta = (total - step) / rate if rate > 0 and last["calls"] >= first_timed_call else float("nan")
         last.update(step=step, t=seconds, calls=last["calls"] + 1)
         row = {
             "step": step,
@@ -142,9 +148,8 @@ def run(cfg: TrainConfig, out: Path, label: str, summary_realizations: int, robo
         }
         rows.append(row)
         eta_s = fmt_time(max(eta, 0.0)) if np.isfinite(eta) else ("compiling" if step == 0 else "measuring")
-        shown = min(step, cfg.num_timesteps)
         print(
-            f"[{fmt_time(seconds)}] step {shown:>9,}/{cfg.num_timesteps:,}  eval return {row['eval_return']:7.1f} ± "
+            f"[{fmt_time(seconds)}] step {step:>9,}/{total:,}  eval return {row['eval_return']:7.1f} ± "
             f"{row['eval_return_std'] or 0:5.1f}  "
             f"{rate:8,.0f} steps/s  ETA {eta_s}",
             flush=True,
@@ -549,15 +554,13 @@ def run_length_problem(cfg: TrainConfig) -> str | None:
     """Why Brax SAC would not run ``cfg`` as asked (``None`` if it would): the warm-up must fit
     in the run, and evaluations must not stretch it (Brax rounds each evaluation interval
     up to whole batch steps)."""
-    prefill = -(-cfg.min_replay_size // cfg.num_envs) * cfg.num_envs
+    prefill = training.prefill_steps(cfg)
     if cfg.num_timesteps <= prefill:
         return (
             f"--steps {cfg.num_timesteps:,} must exceed the replay warm-up of {prefill:,} env steps "
             f"(min_replay_size {cfg.min_replay_size:,} rounded up to {cfg.num_envs} envs)"
         )
-    intervals = max(cfg.num_evals - 1, 1)
-    per_interval = -(-(cfg.num_timesteps - prefill) // (intervals * cfg.num_envs)) * cfg.num_envs
-    actual = prefill + intervals * per_interval
+    actual = training.total_steps(cfg)
     if actual > 1.1 * cfg.num_timesteps:
         most = max(1, (cfg.num_timesteps - prefill) // cfg.num_envs) + 1
         return (

@@ -137,3 +137,9 @@ def epoch_steps(config: TrainConfig) -> int:
     intervals = max(config.num_evals - 1, 1)
     batches = -(-(config.num_timesteps - prefill_steps(config)) // (intervals * config.num_envs))
     return batches * config.num_envs
+
+
+def total_steps(config: TrainConfig) -> int:
+    """Env steps the run does in all: the warm-up plus whole epochs, so ``config.num_timesteps``
+    rounded up as Brax SAC rounds it."""
+    return prefill_steps(config) + max(config.num_evals - 1, 1) * epoch_steps(config)

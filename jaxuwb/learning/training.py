@@ -25,7 +25,7 @@ from brax.training.agents.sac import train as sac  # noqa: E402
 
 from jaxuwb.learning.env import UWBEnv, wrap_for_training  # noqa: E402
 from jaxuwb.learning.networks import make_networks  # noqa: E402, F401 — the public face of training
-from jaxuwb.learning.presets import ROBUST_MOTION, TrainConfig, epoch_steps, prefill_steps  # noqa: E402, F401
+from jaxuwb.learning.presets import ROBUST_MOTION, TrainConfig, epoch_steps, prefill_steps, total_steps  # noqa: E402, F401
 from jaxuwb.learning.resume import (  # noqa: E402, F401
     SACState,
     capture,

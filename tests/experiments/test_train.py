@@ -67,15 +67,12 @@ def _damaged_copies_are_not_resumed(out, tmp_path, capsys):
 
 def test_sigterm_leaves_a_consistent_run_directory(tmp_path, capsys):
     import signal
-    import subprocess
-    import sys
     import time
 
-    root = ROOT
     out = tmp_path / "run"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "experiments.train", "--smoke", "--steps", "40000", "--evals", "40", "--out", str(out)],
-        cwd=root,
+        [sys.executable, "-m", "experiments.train", "--smoke", "--steps", "12000", "--evals", "9", "--out", str(out)],
+        cwd=ROOT,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
@@ -93,7 +90,7 @@ def test_sigterm_leaves_a_consistent_run_directory(tmp_path, capsys):
     finally:
         proc.kill()
     status = json.loads((out / "status.json").read_text())
-    assert status["state"] == "interrupted" and 0 < status["step"] < 40000
+    assert status["state"] == "interrupted" and 0 < status["step"] < 12000
     rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
     assert rows[-1]["step"] == status["step"]
     spec, _, extra = policy.read(out / "policy.npz")
@@ -110,28 +107,20 @@ def test_sigterm_leaves_a_consistent_run_directory(tmp_path, capsys):
     _damaged_copies_are_not_resumed(out, tmp_path, capsys)
 
     # ... and --resume finishes the run in the same directory
-    done = subprocess.run(
-        [sys.executable, "-m", "experiments.train", "--resume", str(out), "--summary-realizations", "2"],
-        cwd=root,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert done.returncode == 0, done.stderr[-2000:]
-    assert f"from step {status['step']:,}" in done.stdout and "replay buffer restored" in done.stdout
+    from experiments import train
+
+    capsys.readouterr()
+    assert train.main(["--resume", str(out), "--summary-realizations", "2"]) == out
+    said = capsys.readouterr().out
+    assert f"from step {status['step']:,}" in said and "replay buffer restored" in said
     final = json.loads((out / "status.json").read_text())
-    assert final["state"] == "complete" and final["step"] == 40000
+    assert final["state"] == "complete" and final["step"] == 12000
     steps = [json.loads(line)["step"] for line in (out / "metrics.jsonl").read_text().splitlines()]
-    assert steps == sorted(set(steps)) and steps[-1] == 40000 and status["step"] in steps
-    assert policy.read(out / "policy.npz")[2]["steps"] == 40000
-    again = subprocess.run(
-        [sys.executable, "-m", "experiments.train", "--resume", str(out)],
-        cwd=root,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert again.returncode == 2 and "already finished" in again.stderr and "Traceback" not in again.stderr
+    assert steps == sorted(set(steps)) and steps[-1] == 12000 and status["step"] in steps
+    assert policy.read(out / "policy.npz")[2]["steps"] == 12000
+    with pytest.raises(SystemExit) as again:
+        train.main(["--resume", str(out)])
+    assert again.value.code == 2 and "already finished" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize(
@@ -176,11 +165,27 @@ def test_resume_cli_errors(argv, says, capsys):
 
 
 def test_two_train_runs_in_one_process_report_their_own_policies(tmp_path):
-    """Run 2 into run 1's directory (--overwrite): its summary is run 2's policy's, not a cached run 1."""
+    """Run 2 into run 1's directory (--overwrite): its summary is run 2's policy's, not a cached run 1.
+    Each run writes the whole run directory, with a policy that loads and acts."""
     from experiments import train as cli
 
     out = tmp_path / "run"
-    cli.main(["--smoke", "--out", str(out), "--summary-realizations", "3", "--seed", "0"])
+    assert cli.main(["--smoke", "--out", str(out), "--summary-realizations", "3", "--seed", "0"]) == out
+    for name in (
+        "config.json",
+        "status.json",
+        "policy.npz",
+        "sac_state.npz",
+        "metrics.jsonl",
+        "metrics.csv",
+        "training_curve.png",
+        "summary.md",
+        "summary.json",
+    ):
+        assert (out / name).is_file(), name
+    assert len((out / "metrics.jsonl").read_text().splitlines()) >= 2
+    a = policy.load(out / "policy.npz")(np.ones(30))
+    assert a.shape == (2,) and np.all(np.abs(np.asarray(a)) <= 1)
     first = json.loads((out / "summary.json").read_text())
     cli.main(["--smoke", "--out", str(out), "--summary-realizations", "3", "--seed", "1", "--overwrite"])
     second = json.loads((out / "summary.json").read_text())
@@ -189,83 +194,21 @@ def test_two_train_runs_in_one_process_report_their_own_policies(tmp_path):
     assert next(r for r in second if r["scenario"] == "line")["policy_mu_cm"] == pytest.approx(again.mu_cm)
 
 
-def test_train_and_campaign_take_a_robot_file(tmp_path):
+def test_train_and_campaign_take_a_robot_file(tmp_path, capsys):
+    from experiments import campaign
+    from experiments import train as cli
+
     out = tmp_path / "run"
-    r = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "experiments.train",
-            "--smoke",
-            "--robot",
-            "robots/square4.toml",
-            "--out",
-            str(out),
-            "--summary-realizations",
-            "2",
-        ],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    assert r.returncode == 0, r.stderr[-2000:]
+    cli.main(["--smoke", "--robot", "robots/square4.toml", "--out", str(out), "--summary-realizations", "2"])
     spec, _, extra = policy.read(out / "policy.npz")
     assert extra["robot"] == "square-4-anchors" and spec.env.n_anchors == 4 and spec.env.footprint == (0.4, 0.3)
     assert "under square-4-anchors's own ranging model" in (out / "summary.md").read_text()
-    c = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "experiments.campaign",
-            "--robot",
-            "robots/square4.toml",
-            "--methods",
-            "SUL",
-            "GEO",
-            str(out / "policy.npz"),
-            "--realizations",
-            "2",
-            "--distances",
-            "85",
-            "--scenarios",
-            "front",
-            "circle",
-            "--no-figures",
-            "--estimators",
-            "nlls",  # the filter on a 4-anchor robot: tests/estimation/test_ekf.py
-            "--out",
-            str(tmp_path / "c"),
-        ],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    assert c.returncode == 0, c.stderr[-2000:]
+    argv = ["--robot", "robots/square4.toml", "--methods", "SUL", "GEO", str(out / "policy.npz")]
+    argv += ["--realizations", "2", "--distances", "85", "--scenarios", "front", "circle", "--no-figures"]
+    argv += ["--estimators", "nlls"]  # the filter on a 4-anchor robot: tests/estimation/test_ekf.py
+    campaign.main(argv + ["--out", str(tmp_path / "c")])
     md = (tmp_path / "c" / "results.md").read_text()
     assert "GEO-square-4-anchors vs SUL-square-4-anchors" in md and "Robot: square-4-anchors" in md
-
-
-def test_cli_tiny_run_writes_loadable_checkpoint(tmp_path):
-    from experiments import train as cli
-
-    out = cli.main(["--smoke", "--out", str(tmp_path / "run"), "--summary-realizations", "4"])
-    for name in (
-        "config.json",
-        "policy.npz",
-        "metrics.jsonl",
-        "metrics.csv",
-        "training_curve.png",
-        "summary.md",
-        "summary.json",
-    ):
-        assert (out / name).is_file(), name
-    pol = policy.load(out / "policy.npz")
-    a = pol(np.ones(30))
-    assert a.shape == (2,) and np.all(np.abs(np.asarray(a)) <= 1)
-    lines = (out / "metrics.jsonl").read_text().splitlines()
-    assert len(lines) >= 2
 
 
 def test_cli_several_seeds_write_a_seed_report(tmp_path):

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import os
 import subprocess
@@ -85,11 +84,7 @@ def test_same_seed_same_parameters():
     a, b = train(cfg), train(cfg)
     for x, y in zip(jax.tree.leaves(a.params), jax.tree.leaves(b.params)):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
-    c = train(dataclasses.replace(cfg, seed=1))
-    assert not all(
-        np.array_equal(np.asarray(x), np.asarray(y))
-        for x, y in zip(jax.tree.leaves(a.params), jax.tree.leaves(c.params))
-    )
+    # another seed giving other parameters: tests/experiments/test_train.py (two runs, two summaries)
     assert all(np.isfinite(m["eval/episode_reward"]) for _, _, m in a.history)
 
 
