@@ -164,34 +164,50 @@ def test_resume_cli_errors(argv, says, capsys):
     assert e.value.code == 2 and says in capsys.readouterr().err
 
 
-def test_two_train_runs_in_one_process_report_their_own_policies(tmp_path):
-    """Run 2 into run 1's directory (--overwrite): its summary is run 2's policy's, not a cached run 1.
-    Each run writes the whole run directory, with a policy that loads and acts."""
+def test_train_runs_in_one_process_write_their_own_directories_and_report_their_own_policies(tmp_path):
+    """Two seeds in one process (each its own directory and summary, and a seed report), then a
+    third run into one seed's directory (--overwrite): each summary is its own policy's, not a
+    cached earlier run's."""
+    import csv
+
     from experiments import train as cli
 
-    out = tmp_path / "run"
-    assert cli.main(["--smoke", "--out", str(out), "--summary-realizations", "3", "--seed", "0"]) == out
-    for name in (
-        "config.json",
-        "status.json",
-        "policy.npz",
-        "sac_state.npz",
-        "metrics.jsonl",
-        "metrics.csv",
-        "training_curve.png",
-        "summary.md",
-        "summary.json",
-    ):
-        assert (out / name).is_file(), name
-    assert len((out / "metrics.jsonl").read_text().splitlines()) >= 2
-    a = policy.load(out / "policy.npz")(np.ones(30))
-    assert a.shape == (2,) and np.all(np.abs(np.asarray(a)) <= 1)
-    first = json.loads((out / "summary.json").read_text())
-    cli.main(["--smoke", "--out", str(out), "--summary-realizations", "3", "--seed", "1", "--overwrite"])
-    second = json.loads((out / "summary.json").read_text())
-    assert first != second
-    again = evaluation.evaluate(out / "policy.npz", "line", 0.85, n_realizations=3)
-    assert next(r for r in second if r["scenario"] == "line")["policy_mu_cm"] == pytest.approx(again.mu_cm)
+    many = cli.main(["--smoke", "--seeds", "3", "1", "--out", str(tmp_path / "many"), "--summary-realizations", "2"])
+    with open(many / "seeds.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [r["seed"] for r in rows] == ["3", "1", "mean", "std", "min", "max"]
+    assert sum(r["selected"] == "1" for r in rows) == 1
+    for col in ("front_cm", "side_cm", "behind_cm", "line_cm", "circle_cm", "square_cm"):
+        vals = [float(r[col]) for r in rows[:2]]
+        assert float(rows[2][col]) == pytest.approx(np.mean(vals), abs=1e-3)
+        assert float(rows[4][col]) == pytest.approx(min(vals), abs=1e-3)
+    md = (many / "seeds.md").read_text()
+    assert "mean ± std" in md and "min – max" in md and "Selected for shipping" in md
+    for s in (3, 1):
+        for name in (
+            "config.json",
+            "status.json",
+            "policy.npz",
+            "sac_state.npz",
+            "metrics.jsonl",
+            "metrics.csv",
+            "training_curve.png",
+            "summary.md",
+            "summary.json",
+        ):
+            assert (many / f"s{s}" / name).is_file(), (s, name)
+        assert len((many / f"s{s}" / "metrics.jsonl").read_text().splitlines()) >= 2
+        a = policy.load(many / f"s{s}" / "policy.npz")(np.ones(30))
+        assert a.shape == (2,) and np.all(np.abs(np.asarray(a)) <= 1)
+    summaries = [json.loads((many / f"s{s}" / "summary.json").read_text()) for s in (3, 1)]
+    assert summaries[0] != summaries[1]
+
+    out = many / "s1"
+    assert cli.main(["--smoke", "--out", str(out), "--summary-realizations", "2", "--seed", "0", "--overwrite"]) == out
+    third = json.loads((out / "summary.json").read_text())
+    assert third not in summaries
+    again = evaluation.evaluate(out / "policy.npz", "line", 0.85, n_realizations=2)
+    assert next(r for r in third if r["scenario"] == "line")["policy_mu_cm"] == pytest.approx(again.mu_cm)
 
 
 def test_train_and_campaign_take_a_robot_file(tmp_path, capsys):
@@ -209,26 +225,6 @@ def test_train_and_campaign_take_a_robot_file(tmp_path, capsys):
     campaign.main(argv + ["--out", str(tmp_path / "c")])
     md = (tmp_path / "c" / "results.md").read_text()
     assert "GEO-square-4-anchors vs SUL-square-4-anchors" in md and "Robot: square-4-anchors" in md
-
-
-def test_cli_several_seeds_write_a_seed_report(tmp_path):
-    import csv
-
-    from experiments import train as cli
-
-    out = cli.main(["--smoke", "--seeds", "3", "1", "--out", str(tmp_path / "many"), "--summary-realizations", "2"])
-    for s in (3, 1):
-        assert (out / f"s{s}" / "policy.npz").is_file() and (out / f"s{s}" / "summary.md").is_file()
-    with open(out / "seeds.csv") as f:
-        rows = list(csv.DictReader(f))
-    assert [r["seed"] for r in rows] == ["3", "1", "mean", "std", "min", "max"]
-    assert sum(r["selected"] == "1" for r in rows) == 1
-    for col in ("front_cm", "side_cm", "behind_cm", "line_cm", "circle_cm", "square_cm"):
-        vals = [float(r[col]) for r in rows[:2]]
-        assert float(rows[2][col]) == pytest.approx(np.mean(vals), abs=1e-3)
-        assert float(rows[4][col]) == pytest.approx(min(vals), abs=1e-3)
-    md = (out / "seeds.md").read_text()
-    assert "mean ± std" in md and "min – max" in md and "Selected for shipping" in md
 
 
 def test_shipping_rule_is_the_median_training_return():

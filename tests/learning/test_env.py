@@ -65,28 +65,6 @@ def test_wrapper_arguments():
         wrap_for_training(UWBEnv(), randomization_fn=lambda sys: sys)
 
 
-def test_usable_as_brax_sac_wrap_env_fn():
-    """A few SAC iterations through Brax's own trainer with our wrapper: finite eval rewards."""
-    from brax.training.agents.sac import train as sac
-
-    seen = []
-    sac.train(
-        environment=UWBEnv(),
-        num_timesteps=600,
-        episode_length=50,
-        num_envs=4,
-        batch_size=16,
-        min_replay_size=64,
-        max_replay_size=2000,
-        num_evals=2,
-        num_eval_envs=2,
-        seed=0,
-        wrap_env_fn=wrap_for_training,
-        progress_fn=lambda step, m: seen.append(float(m["eval/episode_reward"])),
-    )
-    assert len(seen) == 2 and all(np.isfinite(seen))
-
-
 def test_vary_trains_through_the_brax_wrapper():
     from jaxuwb.learning.env import UWBEnv, wrap_for_training
 

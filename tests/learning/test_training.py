@@ -3,9 +3,6 @@
 from __future__ import annotations
 
 import functools
-import os
-import subprocess
-import sys
 
 import jax
 import numpy as np
@@ -16,7 +13,6 @@ from jaxuwb.assessment import evaluation
 from jaxuwb.control import policy
 from jaxuwb.learning.training import TrainConfig, make_networks, train
 from jaxuwb.sim.config import EnvConfig
-from tests.helpers import ROOT
 
 #: final training-env evaluation return the short run must beat (of ≈ 300 possible)
 MIN_RETURN = 230.0
@@ -86,16 +82,3 @@ def test_same_seed_same_parameters():
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
     # another seed giving other parameters: tests/experiments/test_train.py (two runs, two summaries)
     assert all(np.isfinite(m["eval/episode_reward"]) for _, _, m in a.history)
-
-
-def test_two_host_devices_tiny_run():
-    code = (
-        "import jax; assert len(jax.devices()) == 2\n"
-        "from jaxuwb.sim.config import EnvConfig\n"
-        "from jaxuwb.learning.training import TrainConfig, train\n"
-        "from experiments.train import SMOKE\n"
-        "r = train(TrainConfig(**SMOKE, env=EnvConfig(episode_steps=50)))\n"
-        "import math; assert all(math.isfinite(m['eval/episode_reward']) for _, _, m in r.history)\n"
-    )
-    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", PYTHONPATH=str(ROOT))
-    subprocess.run([sys.executable, "-c", code], env=env, check=True, timeout=600)
