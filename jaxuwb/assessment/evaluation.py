@@ -22,11 +22,11 @@ import numpy as np
 from jaxuwb import _checks
 from jaxuwb.control.methods import Act, Controller, controller
 from jaxuwb.estimation import estimators
-from jaxuwb.sensing import ranging
-from jaxuwb.sim import dynamics
+from jaxuwb.sim import dynamics, onboard
 from jaxuwb.sim import params as params_mod
 from jaxuwb.sim.actuation import command
 from jaxuwb.sim.config import EnvConfig
+from jaxuwb.sim.onboard import sensing  # noqa: F401 — what a robot knows of its ranging, used and re-exported
 from jaxuwb.sim.params import EnvParams
 from jaxuwb.sim.reward import in_collision
 from jaxuwb.sim.scenarios import HELDOUT_SCENARIOS, SCENARIOS, TagMotion, scenario
@@ -79,7 +79,7 @@ class Rollout(NamedTuple):
         return estimators.Track(self.ranges, self.valid, odometry, t_s)
 
 
-@functools.partial(jax.jit, static_argnames=("env", "act", "steps", "batched", "estimator"))
+@functools.partial(jax.jit, static_argnames=("env", "act", "steps", "batched", "estimator", "sees_filter"))
 def _rollout(
     params,
     env_params: EnvParams,
@@ -91,6 +91,7 @@ def _rollout(
     steps: int,
     batched: bool,
     estimator: str,
+    sees_filter: bool = False,
 ) -> Rollout:
     """Realizations batched over a leading axis of ``motions`` and ``keys`` (and of
     ``env_params`` where ``batched``). ``env`` is a skeleton: one program per structure."""
@@ -101,7 +102,8 @@ def _rollout(
         p0 = dynamics.numbers(s0, env, p)
 
         def body(s, _):
-            a = act(params, s.history.reshape(-1))
+            obs = s.history.reshape(-1)
+            a = act(params, obs, onboard.estimate(s.track)[0]) if sees_filter else act(params, obs)
             cmd = command(a, dynamics.numbers(s, env, p))
             s, _, col = dynamics.step(s, a, env, p)
             odometry = s.velocity if env.actuated else cmd  # the wheels' (v, ω) this step, before slip
@@ -126,15 +128,6 @@ def _rollout(
     track = estimators.Track(ranges, ~dropped, odo, t_s)
     est = estimators.get(estimator)[1](track, anchors, sensing(env))
     return Rollout(tag, est.position, pose, col, est.converged, cmd, ranges, ~dropped, est.covariance, odo)
-
-
-def sensing(env: EnvConfig) -> estimators.Sensing:
-    """What a robot with ``env``'s ranging knows of it: the model kind, whether it is sequential,
-    and the robot's body."""
-    realistic = ranging.realistic(env.noise)
-    return estimators.Sensing(
-        "realistic" if realistic else "paper", bool(realistic and env.noise.sequential), tuple(env.footprint)
-    )
 
 
 def steps_for(duration: float, t_s: float) -> int:
@@ -230,6 +223,7 @@ def rollout_batch(
         steps=steps_for(duration, ctrl.env.t_s),
         batched=batched,
         estimator=estimators.get(estimator)[0],
+        sees_filter=ctrl.sees_filter,
     )
 
 

@@ -5,7 +5,9 @@ using only what the policy sees, the last H range triplets:
 
 1. estimate: the NLLS fix of each of the last ``smooth`` readings, averaged (a 1 s moving
    average at the defaults; the readings' frames differ by the robot's motion over that
-   window, which is small at these speeds);
+   window, which is small at these speeds) — or, for ``GEO-<layout>-filter``, the onboard
+   tracking filter's estimate (:mod:`jaxuwb.sim.onboard`: the ``ekf`` estimator run online)
+   wherever it agrees with that average to :data:`FILTER_FALLBACK_M`;
 2. control: drive the estimate to a target p* in front, on the x axis, with a proportional
    unicycle law: γ = atan2(ŷ − y*, x̂), v = k_v·(x̂ − x*)·max(cos γ, 0),
    ω = k_ω·γ, clipped to the same limits as the policy (the action is normalised by v_max
@@ -34,25 +36,35 @@ from jaxuwb.sim.config import ALIGNED_HOLD_DISTANCE, EnvConfig
 
 @dataclasses.dataclass(frozen=True)
 class GeoConfig:
-    """target (m, in B): where to hold the tag; k_v (1/s), k_w (1/s): gains; smooth: readings averaged."""
+    """target (m, in B): where to hold the tag; k_v (1/s), k_w (1/s): gains; smooth: readings
+    averaged; by_filter: steer by the onboard tracking filter's estimate instead of the average."""
 
     target: tuple[float, float]
     k_v: float = 1.5
     k_w: float = 2.5
     smooth: int = 10
+    by_filter: bool = False
 
 
 #: The target distance :func:`~jaxuwb.assessment.tuning.tune_target` chose for IS with the defaults (m): the same rule
 #: and the same number as the ``aligned`` reward's minimum, so one constant serves both
 #: (the assessment tests re-run the rule).
 TUNED_TARGET_X = ALIGNED_HOLD_DISTANCE
+#: The same rule's choice for GEO steered by the filter (the assessment tests re-run it).
+TUNED_TARGET_X_FILTER = ALIGNED_HOLD_DISTANCE
+#: GEO steered by the filter falls back to its moving average where the two disagree by more than
+#: this (m): a filter started from a wrong first fix can lock on the tag's mirror image, and a
+#: controller that follows it drives away from the tag (docs/tracking.md).
+FILTER_FALLBACK_M = 0.30
 #: Candidate target distances for :func:`~jaxuwb.assessment.tuning.tune_target`, metres in front.
 TARGETS = tuple(round(0.40 + 0.05 * i, 2) for i in range(10))
 
 
-def default_params(env: EnvConfig) -> GeoConfig:
+def default_params(env: EnvConfig, by_filter: bool = False) -> GeoConfig:
     """Hold the tag at the tuned target distance, straight ahead."""
-    return GeoConfig((TUNED_TARGET_X, 0.0), smooth=env.history)
+    return GeoConfig(
+        (TUNED_TARGET_X_FILTER if by_filter else TUNED_TARGET_X, 0.0), smooth=env.history, by_filter=by_filter
+    )
 
 
 def make_act(env: EnvConfig, params: GeoConfig):
@@ -62,9 +74,12 @@ def make_act(env: EnvConfig, params: GeoConfig):
     k = min(params.smooth, env.history)
     target = np.asarray(params.target, np.float32)
 
-    def act(_, obs: jax.Array) -> jax.Array:
+    def act(_, obs: jax.Array, filtered: jax.Array | None = None) -> jax.Array:
         ranges = obs.reshape(obs.shape[:-1] + (env.history, n))[..., :k, :]
         est = nlls(ranges, anchors).position.mean(axis=-2)
+        if params.by_filter:  # the filter, unless it has locked on a wrong solution the fixes disagree with
+            agree = jnp.linalg.norm(filtered - est, axis=-1, keepdims=True) < FILTER_FALLBACK_M
+            est = jnp.where(agree, filtered, est)
         bearing = jnp.arctan2(est[..., 1] - target[1], est[..., 0])
         # drive only while roughly facing the tag: turn in place first when it is behind
         v = params.k_v * (est[..., 0] - target[0]) * jnp.maximum(jnp.cos(bearing), 0.0)
@@ -75,18 +90,26 @@ def make_act(env: EnvConfig, params: GeoConfig):
 
 
 def controller(env: EnvConfig, config: GeoConfig | None = None, name: str = "GEO") -> methods.Controller:
-    """GEO on ``env`` with ``config`` (default :func:`default_params`)."""
-    return methods.Controller(name, env, make_act(env, default_params(env) if config is None else config), None)
+    """GEO on ``env`` with ``config`` (default :func:`default_params`); steering by the filter runs
+    it onboard (``env.onboard_filter``)."""
+    config = default_params(env) if config is None else config
+    if config.by_filter:
+        env = dataclasses.replace(env, onboard_filter=True)
+    return methods.Controller(name, env, make_act(env, config), None, sees_filter=config.by_filter)
 
 
-def _geo(layout: str | None):
+def _geo(layout: str | None, by_filter: bool):
     def build(env_fields: dict, robot) -> methods.Controller:
         where, env = methods.layout_env(layout, env_fields, robot)
-        return controller(env, name=f"GEO-{where}")
+        # GEO-IS-filter on a layout; on a robot GEO-filter-<robot> (the robot's name last, as every robot method)
+        name = f"GEO-{where}-filter" if layout and by_filter else f"GEO-filter-{where}" if by_filter else f"GEO-{where}"
+        return controller(env, default_params(env, by_filter), name=name)
 
     return build
 
 
-for _name in LAYOUTS:
-    methods.register(f"GEO-{_name}", _geo(_name))
-methods.register("GEO", _geo(None), for_robot=True)
+for _by_filter in (False, True):
+    _suffix = "-filter" if _by_filter else ""
+    for _name in LAYOUTS:
+        methods.register(f"GEO-{_name}{_suffix}", _geo(_name, _by_filter))
+    methods.register(f"GEO{_suffix}", _geo(None, _by_filter), for_robot=True)

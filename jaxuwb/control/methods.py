@@ -20,17 +20,20 @@ from jaxuwb.sensing.noise import noise_model
 from jaxuwb.sim.actuation import actuation_model
 from jaxuwb.sim.config import EnvConfig
 
-#: act(params, actor_obs (N·H,)) → action (2,)
-Act = Callable[[Any, jax.Array], jax.Array]
+#: act(params, actor_obs (N·H,)) → action (2,); a controller that ``sees_filter`` takes a third
+#: argument, the onboard tracking filter's position estimate (2,) m in B
+Act = Callable[..., jax.Array]
 
 
 class Controller(NamedTuple):
-    """How a method drives the AnchorBot: its env (anchors, limits), ``act`` and ``act``'s params."""
+    """How a method drives the AnchorBot: its env (anchors, limits), ``act`` and ``act``'s params;
+    ``sees_filter``: ``act`` also reads the onboard filter's estimate (``env.onboard_filter``)."""
 
     name: str
     env: EnvConfig
     act: Act
     params: Any
+    sees_filter: bool = False
 
 
 @dataclasses.dataclass(frozen=True)
@@ -120,7 +123,9 @@ def _controller(method: str, identity, overrides: tuple, robot) -> Controller:
     del identity  # part of the cache key only
     # evaluation runs one fixed model: episodes do not end on collision, and a policy trained
     # with domain randomisation (``EnvConfig.vary``) is scored on the nominal numbers
-    env_fields = dict(terminate_on_collision=False, vary=None) | dict(overrides)
+    # and runs the onboard filter only for a controller that steers by it
+    env_fields = dict(terminate_on_collision=False, vary=None, onboard_filter=False, objective="geometry")
+    env_fields |= dict(overrides)
     if is_checkpoint(method):
         METHODS.names()  # discovery registers the checkpoint loader
         if not _CHECKPOINTS:

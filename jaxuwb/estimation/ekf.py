@@ -17,7 +17,7 @@ from jaxuwb.estimation import estimators, tracking
 from jaxuwb.estimation.tracking import TUNED, Tracker, TrackerParams
 
 
-def _fori(n: int, body, carry):
+def fori(n: int, body, carry):
     """:func:`jaxuwb.estimation.trilateration.python_loop`'s signature as a ``fori_loop``."""
     return jax.lax.fori_loop(0, n, body, carry)
 
@@ -70,7 +70,7 @@ def _run(
             resets=resets,
             footprint=footprint,
             xp=jnp,
-            loop=_fori,
+            loop=fori,
         )
         return state, out
 

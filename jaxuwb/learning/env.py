@@ -19,7 +19,7 @@ import_brax()
 from brax.envs.base import Env, State, Wrapper  # noqa: E402
 from brax.envs.wrappers.training import EpisodeWrapper, VmapWrapper  # noqa: E402
 
-from jaxuwb.sim import dynamics  # noqa: E402
+from jaxuwb.sim import dynamics, onboard  # noqa: E402
 from jaxuwb.sim.config import EnvConfig  # noqa: E402
 
 
@@ -30,8 +30,9 @@ class UWBEnv(Env):
     ``step(state, action)`` takes an action of shape ``(2,)``. ``state.pipeline_state`` is a
     :class:`jaxuwb.sim.dynamics.EnvState`; ``state.metrics`` holds ``collision`` (0/1) and
     ``tag_distance`` (m), ``nan_action`` (1 where the action had a NaN, which the robot
-    executes as 0, see :func:`jaxuwb.sim.actuation.clean_action`) and ``dropped_ranges`` (ranges
-    lost this step, held at their last valid value). Episodes end early on collision when
+    executes as 0, see :func:`jaxuwb.sim.actuation.clean_action`), ``dropped_ranges`` (ranges
+    lost this step, held at their last valid value) and, with ``config.onboard_filter``,
+    ``filter_error`` (m: the onboard tracking filter's). Episodes end early on collision when
     ``config.terminate_on_collision``; their length is set by the episode wrapper.
     """
 
@@ -50,6 +51,8 @@ class UWBEnv(Env):
             nan_action=nan_action,
             dropped_ranges=jnp.sum(es.dropped).astype(jnp.float32),
         )
+        if es.track is not None:
+            metrics["filter_error"] = jnp.linalg.norm(onboard.estimate(es.track)[0] - es.tag)
         return State(pipeline_state=es, obs=dynamics.observe(es), reward=reward, done=done, metrics=metrics)
 
     def reset(self, rng: jax.Array) -> State:

@@ -28,7 +28,7 @@ FOOTPRINT = _anchors.FOOTPRINT
 Motion = Union[TrainingMotion, Scenario]
 
 #: Named reward objectives for :meth:`EnvConfig.with_reward`.
-REWARDS: tuple[str, ...] = ("aligned", "paper")
+REWARDS: tuple[str, ...] = ("aligned", "paper", "filter", "blend")
 #: Where the ``aligned`` reward's ℓ has its minimum: metres in front of the AnchorBot.
 #: The closest 5 cm grid point that a controller holding the tag there keeps ≥ 5 cm clear of
 #: the collision disk over 256 training-distribution episodes (experiments.choose_objective).
@@ -37,6 +37,12 @@ ALIGNED_HOLD_DISTANCE = 0.60
 ALIGNED_R_MAX = 1.5
 #: The ``aligned`` reward's p in r_l = max(0, 1 − ℓ_s^p).
 ALIGNED_REWARD_POWER = 0.5
+#: What r_l scores (structure): ``geometry`` — ℓ at the true tag (design §7, every preset);
+#: ``filter`` — the onboard tracking filter's error e = ‖p̂ − p‖, r_l = max(0, 1 − (e/E)^p)
+#: with E = :data:`FILTER_ERROR_SCALE`; ``blend`` — the mean of the two.
+OBJECTIVES: tuple[str, ...] = ("geometry", "filter", "blend")
+#: E (m): the filter error at which the ``filter`` objective's r_l reaches 0.
+FILTER_ERROR_SCALE = 0.30
 
 
 @configio.register()
@@ -55,6 +61,9 @@ class EnvConfig:
     actuation: how the robot executes commands ("ideal" | "realistic" or an :class:`Actuation`).
     footprint: the AnchorBot's body (length along x, width along y, m, centred on B's origin):
     what shadows ranges under the realistic models.
+    onboard_filter: the robot runs the tuned tracking filter online (the state carries it, and the
+    critic sees its error and spread); needed by ``objective`` other than ``"geometry"`` and by
+    controllers that steer by the filter.   objective: what r_l scores (:data:`OBJECTIVES`).
     vary: domain randomisation of the numbers — every episode draws each number of
     :meth:`params` independently and uniformly between its value here and in ``vary`` (an
     EnvConfig of the same layout, H, episode length, footprint and ranging-model kind; a number
@@ -79,6 +88,8 @@ class EnvConfig:
     reward_power: float = 1.0
     actuation: Actuation = Actuation()
     footprint: tuple[float, float] = FOOTPRINT
+    onboard_filter: bool = False
+    objective: str = "geometry"
     vary: Optional["EnvConfig"] = None
 
     def __post_init__(self):
@@ -115,6 +126,13 @@ class EnvConfig:
         if not isinstance(self.terminate_on_collision, (bool, np.bool_)):
             raise ValueError(f"EnvConfig.terminate_on_collision must be a bool, got {self.terminate_on_collision!r}")
         object.__setattr__(self, "terminate_on_collision", bool(self.terminate_on_collision))
+        if not isinstance(self.onboard_filter, (bool, np.bool_)):
+            raise ValueError(f"EnvConfig.onboard_filter must be a bool, got {self.onboard_filter!r}")
+        object.__setattr__(self, "onboard_filter", bool(self.onboard_filter))
+        if self.objective not in OBJECTIVES:
+            raise ValueError(f"unknown objective {self.objective!r}; valid: {', '.join(OBJECTIVES)}")
+        if self.objective != "geometry" and not self.onboard_filter:
+            raise ValueError(f"objective {self.objective!r} scores the onboard filter: set onboard_filter=True")
         fp = self.footprint
         if not isinstance(fp, (tuple, list)) or len(fp) != 2:
             raise ValueError(f"EnvConfig.footprint must be (length, width) in metres, got {fp!r}")
@@ -148,7 +166,15 @@ class EnvConfig:
                 "EnvConfig.vary must keep the TagBot: motions are drawn from this config's motion "
                 f"({type(self.motion).__name__}) every episode, and vary.motion would be ignored"
             )
-        for name in ("anchors", "history", "episode_steps", "footprint", "terminate_on_collision"):
+        for name in (
+            "anchors",
+            "history",
+            "episode_steps",
+            "footprint",
+            "terminate_on_collision",
+            "onboard_filter",
+            "objective",
+        ):
             if getattr(v, name) != getattr(self, name):
                 raise ValueError(
                     f"EnvConfig.vary must keep the structure: its {name} {getattr(v, name)!r} differs "
@@ -182,14 +208,21 @@ class EnvConfig:
         d_m–:data:`ALIGNED_R_MAX`, and r_l = max(0, 1 − √ℓ_s) (:data:`ALIGNED_REWARD_POWER`):
         ℓ is quadratic at its minimum, so the paper's r_l barely tells holding points apart
         by little; the square root makes it a cusp. docs/training.md, "Choosing the
-        objective", gives the measurements.
+        objective", gives the measurements. ``"filter"`` and ``"blend"``: the aligned numbers
+        with the onboard tracking filter, r_l scoring the filter's error (or the mean of that and
+        the aligned r_l; :data:`OBJECTIVES`).
         """
         if name == "paper":
-            return dataclasses.replace(self, loss=LossWeights(), r_max=3.0, reward_power=1.0)
-        if name == "aligned":
+            return dataclasses.replace(self, loss=LossWeights(), r_max=3.0, reward_power=1.0, objective="geometry")
+        if name in ("aligned", "filter", "blend"):
             alpha = alpha_for_minimum(self.anchor_array, ALIGNED_HOLD_DISTANCE)
             return dataclasses.replace(
-                self, loss=LossWeights(alpha=round(alpha, 4)), r_max=ALIGNED_R_MAX, reward_power=ALIGNED_REWARD_POWER
+                self,
+                loss=LossWeights(alpha=round(alpha, 4)),
+                r_max=ALIGNED_R_MAX,
+                reward_power=ALIGNED_REWARD_POWER,
+                onboard_filter=self.onboard_filter or name != "aligned",
+                objective="geometry" if name == "aligned" else name,
             )
         raise ValueError(f"unknown reward {name!r}; valid: {', '.join(REWARDS)}")
 
@@ -256,7 +289,7 @@ class EnvConfig:
 
     @property
     def observation_size(self) -> int:
-        return self.n_anchors * self.history + 3
+        return self.n_anchors * self.history + 3 + (4 if self.onboard_filter else 0)
 
     @property
     def actor_observation_size(self) -> int:

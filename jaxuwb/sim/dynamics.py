@@ -15,6 +15,8 @@ entries                 meaning
                         (newest first; at reset every slot holds the first reading)
 ``[3H]``, ``[3H + 1]``  x_t, y_t: the true tag position in B (m)  — privileged
 ``[3H + 2]``            θ: the AnchorBot heading in W, wrapped to (−π, π] (rad) — privileged
+``[3H + 3 : 3H + 7]``   with ``onboard_filter`` only: the filter's error p̂ − p (m, in B) and
+                        the standard deviations of its x̂, ŷ (m) — privileged
 ======================  ======================================================
 
 The actor sees only the first 3H entries; the privileged tail is for the critic.
@@ -32,8 +34,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxuwb.estimation.tracker import TrackState
 from jaxuwb.sensing import ranging
-from jaxuwb.sim import threefry
+from jaxuwb.sim import onboard, threefry
 from jaxuwb.sim.actuation import SLIP_DRAWS, actuate, command, integrate
 from jaxuwb.sim.config import EnvConfig
 from jaxuwb.sim.params import EnvParams, resolve
@@ -55,7 +58,9 @@ class EnvState:
     numbers under ``EnvConfig.vary`` (``None`` otherwise: the step's ``params`` argument); episode_noise (K,): the
     episode's ranging numbers under :class:`~jaxuwb.sensing.noise.RandomizedNoise` (K = 0 otherwise);
     link_error (2, N): each anchor's correlated range error, its drift and its burst excess (m;
-    0 unless the ranging model's errors are correlated, :attr:`~jaxuwb.sensing.noise.RealisticNoise.correlated`)."""
+    0 unless the ranging model's errors are correlated, :attr:`~jaxuwb.sensing.noise.RealisticNoise.correlated`);
+    track: the onboard tracking filter under ``EnvConfig.onboard_filter`` (:mod:`jaxuwb.sim.onboard`;
+    ``None`` otherwise)."""
 
     pose: jax.Array
     step: jax.Array
@@ -70,6 +75,7 @@ class EnvState:
     episode_noise: jax.Array
     link_error: jax.Array
     params: Optional[EnvParams] = None
+    track: Optional[TrackState] = None
 
 
 def wrap_angle(theta: jax.Array) -> jax.Array:
@@ -100,8 +106,14 @@ def to_body(pose: jax.Array, p_world: jax.Array) -> jax.Array:
 
 
 def observe(state: EnvState) -> jax.Array:
-    """The flat observation [history (newest first) | x_t, y_t, θ] (see the module table)."""
-    return jnp.concatenate([state.history.reshape(-1), state.tag, wrap_angle(state.pose[2:3])])
+    """The flat observation [history (newest first) | x_t, y_t, θ (| filter error, σx, σy)] (see
+    the module table)."""
+    parts = [state.history.reshape(-1), state.tag, wrap_angle(state.pose[2:3])]
+    if state.track is not None:
+        position, cov = onboard.estimate(state.track)
+        sd = jnp.sqrt(jnp.maximum(jnp.diagonal(cov), 0.0))
+        parts += [jnp.clip(position - state.tag, -1.0, 1.0), jnp.minimum(sd, 1.0)]
+    return jnp.concatenate(parts)
 
 
 def draw(key: jax.Array, n: int) -> tuple[jax.Array, jax.Array]:
@@ -165,6 +177,7 @@ def _start(key: jax.Array, motion: TagMotion, u: jax.Array, config: EnvConfig, p
     tag = to_body(pose, tag_position(motion, jnp.float32(0.0)))
     first, _, _ = _measure(u[k:], tag, offsets, episode_noise, link_error, config, params)  # never dropped
     history = jnp.broadcast_to(first, (config.history, first.shape[0]))
+    track = onboard.start(config, first) if config.onboard_filter else None
     zero2 = jnp.zeros(2, jnp.float32)
     return EnvState(
         pose,
@@ -180,6 +193,7 @@ def _start(key: jax.Array, motion: TagMotion, u: jax.Array, config: EnvConfig, p
         episode_noise,
         link_error,
         drawn,
+        track,
     )
 
 
@@ -242,7 +256,11 @@ def step(
     )
     ranges = jnp.where(valid, measured, state.history[0])  # a dropped range holds the last valid one
     history = jnp.concatenate([ranges[None], state.history[:-1]], axis=0)
-    r, collision = reward(tag, action, config, p)
+    track, estimate = None, None
+    if config.onboard_filter:  # what the wheels executed, before slip: the robot's odometry
+        odometry = velocity if config.actuated else command(action, p)
+        track, estimate, _ = onboard.advance(config, state.track, ranges, valid, odometry, p.t_s)
+    r, collision = reward(tag, action, config, p, estimate)
     return (
         EnvState(
             pose,
@@ -258,6 +276,7 @@ def step(
             state.episode_noise,
             link_error,
             state.params,
+            track,
         ),
         r,
         collision,

@@ -7,6 +7,7 @@ import jax.numpy as jnp
 
 from jaxuwb.geometry.loss import loss_value
 from jaxuwb.sim.actuation import clean_action
+from jaxuwb.sim.config import FILTER_ERROR_SCALE
 from jaxuwb.sim.params import EnvParams, resolve
 
 
@@ -22,8 +23,12 @@ def in_collision(tag: jax.Array, params) -> jax.Array:
     return jnp.linalg.norm(tag, axis=-1) < params.d_m
 
 
-def reward(tag: jax.Array, action: jax.Array, config, params: EnvParams | None = None) -> tuple[jax.Array, jax.Array]:
-    """design §7 reward and the collision flag for tag position ``tag`` in B and ``action``."""
+def reward(
+    tag: jax.Array, action: jax.Array, config, params: EnvParams | None = None, estimate: jax.Array | None = None
+) -> tuple[jax.Array, jax.Array]:
+    """design §7 reward and the collision flag for tag position ``tag`` in B and ``action``;
+    ``estimate``: the onboard filter's position (m, in B), which ``config.objective`` other than
+    ``"geometry"`` scores (:data:`~jaxuwb.sim.config.OBJECTIVES`)."""
     p = resolve(config, params)
     norm_a = safe_norm(clean_action(action))
     r_u = norm_a / (1.0 + norm_a)
@@ -32,6 +37,12 @@ def reward(tag: jax.Array, action: jax.Array, config, params: EnvParams | None =
     # ℓ_s can dip just below 0 between grid points: clamp before the power (p = 1: ℓ_s as it is)
     ell_s = jnp.where(p.reward_power == 1.0, ell_s, jnp.maximum(ell_s, 0.0) ** p.reward_power)
     r_l = jnp.maximum(0.0, 1.0 - ell_s)
+    if config.objective != "geometry":
+        if estimate is None:
+            raise ValueError(f"objective {config.objective!r} needs the onboard filter's estimate")
+        e = safe_norm(estimate - tag) / FILTER_ERROR_SCALE
+        r_f = jnp.maximum(0.0, 1.0 - jnp.where(p.reward_power == 1.0, e, e**p.reward_power))
+        r_l = r_f if config.objective == "filter" else 0.5 * (r_l + r_f)
     in_front = (tag[0] > 0) & (jnp.abs(jnp.arctan2(tag[1], tag[0])) < jnp.pi / 4)
     collision = in_collision(tag, p)
     r = jnp.where(collision, -p.k_c, jnp.where(in_front, r_l, 0.0) - p.k_u * r_u)

@@ -1,0 +1,71 @@
+"""The robot's tracking filter run online, inside the simulator's step.
+
+The estimator ``ekf`` (:mod:`jaxuwb.estimation.ekf`) scores a finished rollout offline. A
+controller that steers by the filter's estimate, or a reward on the filter's error, needs it
+while the episode runs: with ``EnvConfig.onboard_filter`` the env state carries the filter
+(:class:`~jaxuwb.estimation.tracker.TrackState`), started from the first reading at reset and
+advanced at every step with that step's ranges, their valid flags and the odometry — the very
+inputs the offline estimator reads from the rollout, so the two give the same estimates. The
+tuning is the estimator's: one per ranging kind (:func:`jaxuwb.estimation.ekf.tuned`).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from jaxuwb.estimation import ekf, estimators, tracking
+from jaxuwb.estimation.tracker import TrackState
+from jaxuwb.sensing import ranging
+
+
+def sensing(env) -> estimators.Sensing:
+    """What a robot with ``env``'s ranging knows of it (structure: ``env`` may be a skeleton):
+    the model kind, whether it is sequential, and the robot's body."""
+    realistic = ranging.realistic(env.noise)
+    return estimators.Sensing(
+        "realistic" if realistic else "paper", bool(realistic and env.noise.sequential), tuple(env.footprint)
+    )
+
+
+def _setup(env):
+    config = ekf.tuned(sensing(env))
+    return config, config.params(), ekf.structure(config, sensing(env)), jnp.asarray(env.anchor_array, jnp.float32)
+
+
+def start(env, ranges: jax.Array) -> TrackState:
+    """The filter at an episode's first reading ``ranges`` (N,) m."""
+    config, params, s, anchors = _setup(env)
+    if s["imm"]:
+        return tracking.initial_imm(ranges, anchors, params, jnp, s["offsets"])
+    return tracking.initial(ranges, anchors, params, s["order"], jnp, s["offsets"])
+
+
+def advance(
+    env, state: TrackState, ranges: jax.Array, valid: jax.Array, odometry: jax.Array, t_s: jax.Array
+) -> tuple[TrackState, jax.Array, jax.Array]:
+    """One step: ``(state, position (2,) m, position covariance (2, 2) m²)`` after propagating with
+    the step's ``odometry`` (v m/s, ω rad/s) over ``t_s`` s and updating with its ``ranges`` (N,)
+    (a dropped range, ``valid`` False, is skipped)."""
+    config, params, s, anchors = _setup(env)
+    state, out = tracking.step(
+        state,
+        ranges,
+        valid,
+        odometry,
+        t_s,
+        anchors,
+        params,
+        sequential=s["sequential"],
+        resets=s["resets"],
+        footprint=s["footprint"],
+        xp=jnp,
+        loop=ekf.fori,
+    )
+    return state, out.mean[:2], out.cov[:2, :2]
+
+
+def estimate(state: TrackState) -> tuple[jax.Array, jax.Array]:
+    """The filter's position (2,) m and its covariance (2, 2) m² (the IMM's combined estimate)."""
+    mean, cov = tracking.combine(state, jnp) if state.probs is not None else (state.mean, state.cov)
+    return mean[:2], cov[:2, :2]

@@ -1,0 +1,45 @@
+"""Tests of ``python -m experiments.filter_policy``."""
+
+from __future__ import annotations
+
+import pytest
+
+from experiments import filter_policy as fp
+
+
+def _rows(seeds, trained_mu):
+    rows = []
+    for noise in fp.NOISES:
+        for m, mu in [("AUL-IS", 3.0), ("AUL-IS-robust", 2.9), ("GEO-IS", 3.2), ("GEO-IS-filter", 3.1)] + [
+            (str(p), trained_mu + 0.1 * i) for i, p in enumerate(seeds)
+        ]:
+            for s in fp.SCENARIOS:
+                for est, scale in (("ekf", 1.0), ("nlls", 3.0)):
+                    rows.append(dict(noise=noise, method=m, estimator=est, scenario=s, mu_cm=scale * mu))
+    return rows
+
+
+def test_summary_reports_the_seeds_and_the_verdict(tmp_path):
+    for s in (0, 1, 2):
+        (tmp_path / f"s{s}").mkdir()
+        (tmp_path / f"s{s}" / "policy.npz").write_bytes(b"")
+    (tmp_path / "seeds.csv").write_text("seed,selected\n0,0\n1,1\n2,0\nmean,\n")
+    seeds, chosen = fp.seed_policies(tmp_path)
+    assert [p.parent.name for p in seeds] == ["s0", "s1", "s2"] and chosen == 1
+    md, wins = fp.summarize(_rows(seeds, 3.5), seeds, chosen)
+    assert not wins and "is not shipped" in md
+    assert "3.60 ± 0.08 [3.50–3.70] (10.8)" in md  # mean ± std [min–max] (NLLS mean) over the seeds
+    assert "| paper | … seed 1 | 3.60 | 3.60 | 3.60 |" in md
+    assert "| realistic | … mean ÷ best GEO + filter (bar 0.85) | 1.16 | 1.16 | 1.16 |" in md
+    md, wins = fp.summarize(_rows(seeds, 2.0), seeds, chosen)
+    assert wins and "qualifies for shipping" in md
+
+
+def test_cli_errors(tmp_path, capsys):
+    with pytest.raises(SystemExit) as e:
+        fp.main(["--seeds-dir", str(tmp_path), "--out", str(tmp_path / "o")])
+    assert e.value.code == 2 and "holds no s<seed>/policy.npz" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as e:
+        fp.main(["--seeds-dir", str(tmp_path), "--realizations", "0"])
+    assert e.value.code == 2 and "--realizations must be in" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
