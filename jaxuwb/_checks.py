@@ -31,6 +31,8 @@ def point_array(p, name: str = "p") -> Any:
         raise ValueError(f"{name} must have shape (..., 2) (x, y in metres), got {shape}")
     if is_concrete(p):
         v = np.asarray(p)
+        if v.dtype.kind not in "biuf":
+            raise ValueError(f"{name} must hold real numbers (x, y in metres), got dtype {v.dtype}")
         if not np.all(np.isfinite(v)):
             raise ValueError(f"{name} contains NaN or inf")
         if v.size and np.abs(v).max() > MAX_COORDINATE:

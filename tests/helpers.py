@@ -86,3 +86,15 @@ any_float = st.one_of(
 
 #: anything at all where a number is expected
 junk = st.one_of(any_float, st.none(), st.text(max_size=3), st.booleans(), st.just(1 + 2j), st.integers(-10, 10))
+
+
+def mostly(valid, bad=junk):
+    """A fuzz strategy that draws from ``valid`` two times in three and from ``bad`` otherwise, so
+    a fuzz test's success path is drawn as often as its error paths."""
+    return st.one_of(valid, valid, bad)
+
+
+def names_one_of(error: Exception, *names: str) -> None:
+    """A fuzz test's error check: the message names the argument it is about (not any message)."""
+    text = str(error)
+    assert text and any(n in text for n in names), f"{text!r} names none of {names}"

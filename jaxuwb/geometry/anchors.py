@@ -43,7 +43,10 @@ def layout(points, *, name: str = "layout") -> np.ndarray:
       ValueError: wrong shape, fewer than 3 anchors, non-finite values, duplicate
         anchors, or all anchors on one line (no 2-D fix is possible).
     """
-    a = np.array(points, dtype=np.float64)
+    try:
+        a = np.array(points, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        raise ValueError(f"{name}: anchors must be (x, y) numbers in metres, got {points!r:.80}") from None
     if a.ndim != 2 or a.shape[1] != 2:
         raise ValueError(f"{name}: anchors must have shape (N, 2), got {a.shape}")
     n = a.shape[0]

@@ -106,7 +106,7 @@ def alpha_for_minimum(anchors, distance: float, c1: float = 0.51, k1: float = -3
     )
     alpha = float(-g / f)
     if not (math.isfinite(alpha) and alpha > 0):
-        raise ValueError(f"no positive α puts ℓ's minimum at x = {d} m for these anchors")
+        raise ValueError(f"distance {d} m: no positive α puts ℓ's minimum there for these anchors")
     return alpha
 
 

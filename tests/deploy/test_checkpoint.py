@@ -9,10 +9,13 @@ import zipfile
 import jax
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from jaxuwb.control import policy
 from jaxuwb.deploy import inference
 from jaxuwb.sim import config as C
+from tests.helpers import FUZZ, junk, names_one_of
 
 
 def test_corrupt_checkpoint_is_rejected_by_the_numpy_reader(tmp_path):
@@ -142,3 +145,47 @@ def test_malformed_headers_are_value_errors(tmp_path, header):
     bad = _rewrite(good, tmp_path / "hdr.npz", lambda n, b: blob if n == "header.npy" else b)
     with pytest.raises(ValueError, match="not a valid"):
         policy.load(bad)
+
+
+_HEADER_FIELDS = [("spec", k) for k in ("t_s", "v_max", "omega_max", "history", "hidden", "anchors")] + [
+    ("env", k) for k in ("d_m", "t_s", "v_max", "history", "anchors", "footprint", "noise", "episode_steps")
+]
+
+
+@FUZZ
+@given(
+    field=st.sampled_from(_HEADER_FIELDS),
+    value=st.one_of(
+        json_junk := junk.filter(lambda v: type(v) in (type(None), bool, int, float, str)),  # what JSON holds
+        st.lists(json_junk, max_size=4),
+        st.lists(st.lists(st.floats(-1.0, 1.0), min_size=2, max_size=2), max_size=5),
+        st.dictionaries(st.sampled_from(["type", "sigma"]), json_junk, max_size=2),
+    ),
+    keep=st.booleans(),
+)
+def test_fuzzed_header_fields_load_or_name_the_field(field, value, keep):
+    """Any value in a header field of either part (the network spec, the env record): both
+    readers refuse it with one error naming the file and that field, or load a policy whose
+    command is finite. ``keep`` writes the field's own value back (the success path)."""
+    import tempfile
+    from pathlib import Path
+
+    where, key = field
+    with tempfile.TemporaryDirectory() as d:
+        good, _, _ = _good(Path(d))
+
+        def edit(h):
+            h[where][key] = h[where][key] if keep else value
+
+        bad = _header(Path(d), edit)
+        for read in (policy.load, inference.NumpyPolicy.load):
+            try:
+                read(bad)
+            except ValueError as e:
+                assert not keep, e
+                assert "is not a valid jaxuwb policy checkpoint" in str(e)
+                names_one_of(e, key, key.rstrip("s"), "EnvConfig", "layout")
+                continue
+            npol = inference.NumpyPolicy.load(bad)
+            v, w = npol.command(np.full(npol.input_size, 0.8, np.float32))
+            assert np.isfinite(v) and np.isfinite(w)

@@ -10,16 +10,16 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import jaxuwb as ju
-from tests.helpers import FUZZ, any_float, linear_init_numpy, noisy_problem, scipy_nlls
+from tests.helpers import FUZZ, any_float, linear_init_numpy, mostly, names_one_of, noisy_problem, scipy_nlls
 
 
 @FUZZ
-@given(r=st.lists(any_float, min_size=3, max_size=3))
+@given(r=st.lists(mostly(st.floats(0.0, 5.0), any_float), min_size=3, max_size=3))
 def test_nlls_clear_error_or_finite(r):
     try:
         res = ju.nlls(np.array(r, dtype=np.float64), ju.anchors.IS)
     except ValueError as e:
-        assert str(e)
+        names_one_of(e, "ranges")
         return
     assert np.all(np.isfinite(np.asarray(res.position)))
 

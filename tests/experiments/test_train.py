@@ -9,10 +9,12 @@ import sys
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
 
 from jaxuwb.assessment import evaluation
 from jaxuwb.control import policy
-from tests.helpers import ROOT
+from tests.helpers import ROOT, junk
 
 
 def _damaged_copies_are_not_resumed(out, tmp_path, capsys):
@@ -53,16 +55,81 @@ def _damaged_copies_are_not_resumed(out, tmp_path, capsys):
         (lambda d: (d / "metrics.jsonl").write_text((d / "metrics.jsonl").read_text() + "{not json\n"), "line"),
         (lambda d: (d / "metrics.jsonl").write_text('{"step": "x", "seconds": 1}\n'), "line 1"),
     ]
-    for i, (damage, says) in enumerate(cases):
-        d = tmp_path / f"damaged{i}"
-        shutil.copytree(out, d)
-        damage(d)
+
+    def refused(d, says):
         before = {p.name: p.read_bytes() for p in d.iterdir()}
         capsys.readouterr()
         with pytest.raises(SystemExit) as e:
             train.main(["--resume", str(d)])
-        assert e.value.code == 2 and says in capsys.readouterr().err, says
+        err = capsys.readouterr().err
+        assert e.value.code == 2 and says in err and "Traceback" not in err, (says, err)
+        lines = err.strip().splitlines()  # argparse's usage, then one line
+        assert lines[-1].startswith("python -m experiments.train: error: ") and err.count("error:") == 1, err
         assert {p.name: p.read_bytes() for p in d.iterdir()} == before, says
+
+    for i, (damage, says) in enumerate(cases):
+        d = tmp_path / f"damaged{i}"
+        shutil.copytree(out, d)
+        damage(d)
+        refused(d, says)
+
+    # fuzz: any other value in the fields a resume checks is refused the same way
+    status = json.loads((out / "status.json").read_text())
+    record = json.loads((out / "config.json").read_text())
+    json_junk = junk.filter(lambda v: type(v) in (type(None), bool, int, float, str))
+
+    def set_in(name, *path):
+        def damage(d, v):
+            def put(data):
+                for k in path[:-1]:
+                    data = data[k]
+                data[path[-1]] = v
+
+            edit_json(name, put)(d)
+
+        return damage
+
+    def metrics_seconds(d, v):
+        lines = (d / "metrics.jsonl").read_text().splitlines()
+        (d / "metrics.jsonl").write_text("\n".join(json.dumps(dict(json.loads(x), seconds=v)) for x in lines))
+
+    fields = {
+        "status state": (set_in("status.json", "state"), status["state"]),
+        "status step": (set_in("status.json", "step"), status["step"]),
+        "train seed": (set_in("config.json", "train", "seed"), record["train"]["seed"]),
+        "env t_s": (set_in("config.json", "train", "env", "t_s"), 0.1),
+        "metrics seconds": (metrics_seconds, None),
+    }
+
+    def resumable(field, value) -> bool:
+        """Values a resume would take (it would train): the fuzz draws only the others."""
+        if value == fields[field][1]:
+            return True
+        if field == "status state":
+            return value in ("running", "interrupted")
+        number = isinstance(value, (int, float)) and not isinstance(value, bool)
+        return field == "metrics seconds" and number and bool(np.isfinite(value))
+
+    @settings(max_examples=25, deadline=None, suppress_health_check=list(HealthCheck))
+    @given(field=st.sampled_from(sorted(fields)), value=json_junk)
+    def fuzz(field, value):
+        damage, original = fields[field]
+        assume(value != original and not (field == "status state" and value in ("running", "interrupted")))
+        assume(
+            not (
+                field == "metrics seconds"
+                and isinstance(value, (int, float))
+                and not isinstance(value, bool)
+                and np.isfinite(value)
+            )
+        )
+        d = tmp_path / "fuzzed"
+        shutil.rmtree(d, ignore_errors=True)
+        shutil.copytree(out, d)
+        damage(d, value)
+        refused(d, "")
+
+    fuzz()
 
 
 def test_sigterm_leaves_a_consistent_run_directory(tmp_path, capsys):

@@ -10,7 +10,7 @@ from hypothesis import given, reject
 from hypothesis import strategies as st
 
 import jaxuwb as ju
-from tests.helpers import FUZZ, any_float, gdop_numpy
+from tests.helpers import FUZZ, any_float, gdop_numpy, mostly, names_one_of
 
 
 def _finite_or_inf(x):
@@ -20,13 +20,13 @@ def _finite_or_inf(x):
 
 
 @FUZZ
-@given(x=any_float, y=any_float)
+@given(x=mostly(st.floats(-4.0, 4.0), any_float), y=mostly(st.floats(-4.0, 4.0), any_float))
 def test_gdop_and_loss_never_nan(x, y):
     for fn in (ju.gdop, ju.loss):
         try:
             out = fn([x, y], ju.anchors.IS)
         except ValueError as e:
-            assert str(e)
+            names_one_of(e, "p ")
             continue
         assert _finite_or_inf(out)
 

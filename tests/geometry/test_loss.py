@@ -8,33 +8,32 @@ import jax
 import numpy as np
 import pytest
 from hypothesis import given
+from hypothesis import strategies as st
 
 import jaxuwb as ju
 from jaxuwb.geometry.loss import alpha_for_minimum
 from jaxuwb.sim import config as C
-from tests.helpers import FUZZ, gdop_numpy, junk
+from tests.helpers import FUZZ, gdop_numpy, mostly, names_one_of
 
 
 @FUZZ
-@given(alpha=junk, c1=junk, k1=junk)
+@given(alpha=mostly(st.floats(0.0, 50.0)), c1=mostly(st.floats(-2.0, 2.0)), k1=mostly(st.floats(-5.0, 5.0)))
 def test_loss_params_validate(alpha, c1, k1):
     try:
         p = ju.LossWeights(alpha, c1, k1)
     except ValueError as e:
-        assert str(e)
+        names_one_of(e, "LossWeights.alpha", "LossWeights.c1", "LossWeights.k1")
         return
     assert all(math.isfinite(v) for v in (p.alpha, p.c1, p.k1))
 
 
 @FUZZ
-@given(distance=junk)
+@given(distance=mostly(st.floats(0.45, 2.0)))
 def test_alpha_for_minimum_clear_error_or_positive(distance):
-    from jaxuwb.geometry.loss import alpha_for_minimum
-
     try:
         a = alpha_for_minimum(ju.anchors.IS, distance)
     except ValueError as e:
-        assert str(e)
+        names_one_of(e, "distance")
         return
     assert math.isfinite(a) and a > 0
 

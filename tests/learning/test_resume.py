@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from experiments.train import SMOKE
 from jaxuwb.learning.training import TrainConfig, train
 from jaxuwb.sim.config import EnvConfig
+from tests.helpers import FUZZ, junk
 
 
 def test_resume_restores_the_whole_learner():
@@ -49,3 +52,40 @@ def test_sac_state_file_round_trip_and_corruption(tmp_path):
     (tmp_path / "bad.npz").write_bytes(b"garbage")
     with pytest.raises(ValueError, match="not a valid jaxuwb SAC state"):
         training.load_state(tmp_path / "bad.npz")
+
+
+@FUZZ
+@given(
+    field=st.sampled_from(["format", "step", "epochs", "buffer_rows", "identity"]),
+    value=st.one_of(junk.filter(lambda v: type(v) in (type(None), bool, int, float, str)), st.lists(st.integers())),
+    keep=st.booleans(),
+)
+def test_fuzzed_state_metadata_loads_or_is_a_clear_error(field, value, keep):
+    """Any value in a saved learner state's metadata: it loads with whole, non-negative counters and
+    an identity object (or none), or raises one error naming the file as not a SAC state."""
+    import json
+    import tempfile
+    from pathlib import Path
+
+    from jaxuwb.learning import training
+
+    st_ = training.SACState(7, 1, {"ts/.a": np.arange(3.0)}, 0, {"seed": 0, "config_sha256": "ab"})
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "s.npz"
+        training.save_state(path, st_)
+        with np.load(path) as z:
+            members = {k: z[k] for k in z.files}
+        meta = json.loads(bytes(members["meta"]).decode())
+        if not keep:
+            meta[field] = value
+        members["meta"] = np.frombuffer(json.dumps(meta).encode(), np.uint8)
+        np.savez(path, **members)
+        try:
+            back = training.load_state(path)
+        except ValueError as e:
+            assert not keep, e
+            assert "is not a valid jaxuwb SAC state" in str(e)
+            return
+        assert all(isinstance(v, int) and v >= 0 for v in (back.step, back.epochs, back.buffer_rows))
+        assert back.identity is None or isinstance(back.identity, dict)
+        np.testing.assert_array_equal(back.arrays["ts/.a"], np.arange(3.0))

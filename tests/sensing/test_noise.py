@@ -9,20 +9,21 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 from hypothesis import given
+from hypothesis import strategies as st
 
 from jaxuwb.sensing.noise import RangeNoise, RealisticNoise
 from jaxuwb.sim import config as C
 from jaxuwb.sim import dynamics as D
-from tests.helpers import FUZZ, junk
+from tests.helpers import FUZZ, mostly, names_one_of
 
 
 @FUZZ
-@given(sigma=junk, p=junk, bias=junk)
+@given(sigma=mostly(st.floats(0.0, 0.5)), p=mostly(st.floats(0.0, 1.0)), bias=mostly(st.floats(-1.0, 1.0)))
 def test_range_noise_validates(sigma, p, bias):
     try:
         n = RangeNoise(sigma, p, bias)
     except ValueError as e:
-        assert str(e)
+        names_one_of(e, "sigma", "nlos_prob", "nlos_bias")
         return
     assert all(math.isfinite(v) for v in (n.sigma, n.nlos_prob, n.nlos_bias)) and 0 <= n.nlos_prob <= 1
 

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from jaxuwb.sensing.noise import RealisticNoise
 from jaxuwb.sim import robot
 from jaxuwb.sim.config import EnvConfig
-from tests.helpers import FUZZ, ROOT, any_float, junk
+from tests.helpers import FUZZ, ROOT, any_float, junk, names_one_of
 
 _robot_value = st.one_of(
     junk,
@@ -37,7 +37,8 @@ def test_robot_descriptions_are_a_robot_or_a_value_error(data):
         r = robot.from_dict(data, "fuzz.toml")
         r.env_config().loss_bounds()
     except ValueError as e:
-        assert str(e)
+        assert str(e).startswith("fuzz.toml: "), e  # the file, then the key it is about
+        names_one_of(e, "unknown keys", *data)
 
 
 EXAMPLES = sorted((ROOT / "robots").glob("*.toml"))

@@ -11,16 +11,16 @@ from hypothesis import strategies as st
 
 from jaxuwb.sim import scenarios as S
 from jaxuwb.sim.scenarios import SCENARIOS, scenario
-from tests.helpers import FUZZ, junk
+from tests.helpers import FUZZ, mostly, names_one_of
 
 
 @FUZZ
-@given(name=st.sampled_from(SCENARIOS), distance=junk, duration=junk)
+@given(name=st.sampled_from(SCENARIOS), distance=mostly(st.floats(0.4, 3.0)), duration=mostly(st.floats(1.0, 60.0)))
 def test_scenarios_validate(name, distance, duration):
     try:
         m = scenario(name, distance, duration)
     except ValueError as e:
-        assert str(e)
+        names_one_of(e, "distance", "duration")
         return
     for leaf in (m.origin, m.amplitude, m.frequency, m.waypoints, m.times):
         assert np.all(np.isfinite(np.asarray(leaf)))
