@@ -1,7 +1,8 @@
 """Train the active localization policy (AUL) with Brax SAC — the project's main job.
 
     python -m experiments.train [--anchors IS|EQ|RT|SQ | --robot FILE.toml] [--preset default|paper|robust]
-                                [--reward aligned|paper] [--steps N] [--seeds S [S ...]] [--out DIR] [--resume DIR]
+                                [--reward aligned|paper|filter|blend] [--steps N] [--seeds S [S ...]]
+                                [--out DIR] [--resume DIR]
 
 Prints live progress (env steps, evaluation return, steps/s, ETA) and writes a run directory:
 ``config.json``, ``policy.npz`` (load with ``jaxuwb.control.policy.load``), ``metrics.jsonl`` and

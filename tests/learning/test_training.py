@@ -18,30 +18,37 @@ from jaxuwb.sim.config import EnvConfig
 MIN_RETURN = 230.0
 
 
+#: the seeds the short run trains: a learning claim that holds for one seed may be luck
+SEEDS = (0, 1)
+
+
 @pytest.fixture(scope="module")
-def short_run(tmp_path_factory):
-    cfg = TrainConfig.preset("default", num_timesteps=15_000, num_evals=2, num_eval_envs=64, seed=0)
-    result = train(cfg)
-    path = policy.save(
-        tmp_path_factory.mktemp("learn") / "policy.npz",
-        policy.PolicySpec.from_env(cfg.env, cfg.policy_hidden),
-        result.params[1],
-    )
-    return result, path
+def short_runs(tmp_path_factory):
+    out = []
+    for seed in SEEDS:
+        cfg = TrainConfig.preset("default", num_timesteps=15_000, num_evals=2, num_eval_envs=64, seed=seed)
+        result = train(cfg)
+        path = policy.save(
+            tmp_path_factory.mktemp("learn") / f"policy{seed}.npz",
+            policy.PolicySpec.from_env(cfg.env, cfg.policy_hidden),
+            result.params[1],
+        )
+        out.append((result, path))
+    return out
 
 
-def test_short_default_run_reaches_a_high_return(short_run):
-    result, _ = short_run
-    final = result.history[-1][2]["eval/episode_reward"]
-    assert final > MIN_RETURN, result.history
+def test_short_default_runs_reach_a_high_return(short_runs):
+    for seed, (result, _) in zip(SEEDS, short_runs):
+        final = result.history[-1][2]["eval/episode_reward"]
+        assert final > MIN_RETURN, (seed, result.history)
 
 
-def test_short_default_run_localizes_far_better_than_static(short_run):
-    _, path = short_run
-    ours = evaluation.evaluate(path, "line", 0.85, n_realizations=50)
+def test_short_default_runs_localize_far_better_than_static(short_runs):
     static = evaluation.evaluate("SUL-IS", "line", 0.85, n_realizations=50)
-    assert ours.mu_cm < 0.5 * static.mu_cm, (ours.mu_cm, static.mu_cm)
-    assert ours.collision_fraction == 0.0
+    for seed, (_, path) in zip(SEEDS, short_runs):
+        ours = evaluation.evaluate(path, "line", 0.85, n_realizations=50)
+        assert ours.mu_cm < 0.5 * static.mu_cm, (seed, ours.mu_cm, static.mu_cm)
+        assert ours.collision_fraction == 0.0, seed
 
 
 TINY = dict(SMOKE, env=EnvConfig(episode_steps=50))

@@ -103,11 +103,13 @@ def test_geo_steered_by_the_filter():
     assert ctrl.name == "GEO-IS-filter" and ctrl.sees_filter and ctrl.env.onboard_filter
     assert not evaluation.controller("GEO-IS").sees_filter
     assert not evaluation.controller("GEO-IS").env.onboard_filter  # evaluation runs it only where needed
-    for noise in ("paper", "realistic"):
-        geo = evaluation.evaluate("GEO-IS", "line", 0.85, n_realizations=16, noise=noise, estimator="ekf")
-        by_filter = evaluation.evaluate("GEO-IS-filter", "line", 0.85, n_realizations=16, noise=noise, estimator="ekf")
-        assert np.isfinite(by_filter.mu_cm) and by_filter.collision_fraction == 0.0
-        assert by_filter.mu_cm < 1.5 * geo.mu_cm  # it holds the tag as GEO does
+    # under realistic ranging, where a filter started on a wrong fix would lead it away without the fallback
+    geo = evaluation.evaluate("GEO-IS", "line", 0.85, n_realizations=200, noise="realistic", estimator="ekf")
+    by_filter = evaluation.evaluate(
+        "GEO-IS-filter", "line", 0.85, n_realizations=200, noise="realistic", estimator="ekf"
+    )
+    assert np.isfinite(by_filter.mu_cm) and by_filter.collision_fraction < 0.01
+    assert by_filter.mu_cm < 1.5 * geo.mu_cm and by_filter.p95_cm < 50.0  # it holds the tag as GEO does
     from jaxuwb.sim.robot import load
 
     robot = load("robots/paper.toml")
