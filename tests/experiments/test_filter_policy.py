@@ -7,12 +7,14 @@ import pytest
 from experiments import filter_policy as fp
 
 
-def _rows(seeds, trained_mu):
+def _rows(seeds, trained_mu, other=()):
     rows = []
     for noise in fp.NOISES:
-        for m, mu in [("AUL-IS", 3.0), ("AUL-IS-robust", 2.9), ("GEO-IS", 3.2), ("GEO-IS-filter", 3.1)] + [
-            (str(p), trained_mu + 0.1 * i) for i, p in enumerate(seeds)
-        ]:
+        for m, mu in (
+            [("AUL-IS", 3.0), ("AUL-IS-robust", 2.9), ("GEO-IS", 3.2), ("GEO-IS-filter", 3.1)]
+            + [(str(p), trained_mu + 0.1 * i) for i, p in enumerate(seeds)]
+            + [(str(p), 2.0) for p in other]
+        ):
             for s in fp.SCENARIOS:
                 for est, scale in (("ekf", 1.0), ("nlls", 3.0)):
                     rows.append(dict(noise=noise, method=m, estimator=est, scenario=s, mu_cm=scale * mu))
@@ -26,13 +28,27 @@ def test_summary_reports_the_seeds_and_the_verdict(tmp_path):
     (tmp_path / "seeds.csv").write_text("seed,selected\n0,0\n1,1\n2,0\nmean,\n")
     seeds, chosen = fp.seed_policies(tmp_path)
     assert [p.parent.name for p in seeds] == ["s0", "s1", "s2"] and chosen == 1
-    md, wins = fp.summarize(_rows(seeds, 3.5), seeds, chosen)
-    assert not wins and "is not shipped" in md
+    group = fp.Group("filter-seeds", seeds, chosen)
+    md, wins = fp.summarize(_rows(seeds, 3.5), [group])
+    assert not wins and "filter-seeds: does not beat every baseline + filter on every cell; it is not shipped" in md
+    assert "| paper | filter-seeds (3 seeds) | 3.60 ± 0.08" in md
     assert "3.60 ± 0.08 [3.50–3.70] (10.8)" in md  # mean ± std [min–max] (NLLS mean) over the seeds
     assert "| paper | … seed 1 | 3.60 | 3.60 | 3.60 |" in md
     assert "| realistic | … mean ÷ best GEO + filter (bar 0.85) | 1.16 | 1.16 | 1.16 |" in md
-    md, wins = fp.summarize(_rows(seeds, 2.0), seeds, chosen)
-    assert wins and "qualifies for shipping" in md
+    better = [tmp_path / "b" / "s0" / "policy.npz"]
+    md, wins = fp.summarize(_rows(seeds, 3.5, better), [group, fp.Group("b", better, None)])
+    assert wins and "b: beats every baseline + filter on every cell; it qualifies for shipping" in md
+    assert "filter-seeds: does not beat" in md
+
+
+def test_fit_recovers_a_linear_law():
+    import numpy as np
+
+    rng = np.random.default_rng(0)
+    x = np.c_[np.ones(20), rng.uniform(0.5, 0.8, 20), rng.uniform(5, 20, 20)]
+    coef, r2 = fp.fit(x, x @ np.array([2.0, 20.0, -0.4]))
+    np.testing.assert_allclose(coef, [2.0, 20.0, -0.4], atol=1e-9)
+    assert r2 == pytest.approx(1.0)
 
 
 def test_cli_errors(tmp_path, capsys):
