@@ -304,3 +304,30 @@ def test_shipping_rule_is_the_median_training_return():
     assert select_seed(recs) == 2  # median return, whatever the evaluation numbers say
     assert select_seed(recs[:4]) == 0  # even count: the lower median (270, **280**, 285, 290)
     assert select_seed(recs[:1]) == 0
+
+
+def test_a_run_that_diverges_stops_with_one_line_and_keeps_its_last_finite_state(tmp_path, monkeypatch, capsys):
+    """Parameters that turn NaN after the first evaluation (made so here, as a too-high learning
+    rate would): exit 1 with one line, status 'diverged', and the step-0 policy and metrics kept."""
+    from experiments import train as cli
+
+    calls = []
+
+    def finite_once(params):  # the step-0 evaluation's check and its save's pass; the next is NaN
+        calls.append(1)
+        return len(calls) <= 2
+
+    monkeypatch.setattr(cli.policy, "finite", finite_once)
+    out = tmp_path / "run"
+    with pytest.raises(SystemExit) as e:
+        cli.main(["--smoke", "--out", str(out), "--summary-realizations", "2"])
+    assert str(e.value.code).startswith("python -m experiments.train: training diverged at step 600")
+    assert "\n" not in str(e.value.code)
+    assert json.loads((out / "status.json").read_text()) == {"state": "diverged", "step": 600}
+    monkeypatch.undo()
+    assert policy.read(out / "policy.npz")[2]["steps"] == 0  # the last finite policy
+    assert [json.loads(x)["step"] for x in (out / "metrics.jsonl").read_text().splitlines()] == [0]
+    assert not (out / "summary.md").exists()
+    with pytest.raises(SystemExit) as again:  # nothing to resume from a diverged run
+        cli.main(["--resume", str(out)])
+    assert again.value.code == 2
