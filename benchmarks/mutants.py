@@ -75,6 +75,20 @@ MUTANTS = (
         ("tests/experiments/test_train.py::test_sigterm_leaves_a_consistent_run_directory",),
     ),
     Mutant(
+        "GEO-filter follows a filter that has lost the tag",
+        "jaxuwb/control/geometric.py",
+        "FILTER_FALLBACK_M = 0.30",
+        "FILTER_FALLBACK_M = 1e9",
+        ("tests/sim/test_onboard.py::test_geo_steered_by_the_filter",),
+    ),
+    Mutant(
+        "the filter objective scores the geometry",
+        "jaxuwb/sim/reward.py",
+        'r_l = r_f if config.objective == "filter" else 0.5 * (r_l + r_f)',
+        'r_l = r_l if config.objective == "filter" else 0.5 * (r_l + r_f)',
+        ("tests/sim/test_onboard.py::test_filter_objective_scores_the_filter_error",),
+    ),
+    Mutant(
         "physical bounds let any period through",
         "jaxuwb/_checks.py",
         '"t_s": (0.01, 10.0),  # s',
