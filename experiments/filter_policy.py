@@ -128,7 +128,7 @@ def holding(methods: list[str], n_realizations: int, label) -> tuple[list[dict],
         both = np.c_[np.ones_like(d), d, sp]
         coef, r2 = fit(both, e)
         fits.append(
-            f"- {noise}: error ≈ {coef[0]:.1f} + {coef[1]:.1f}·distance − {-coef[2]:.2f}·spread cm "
+            f"- {noise}: error ≈ {coef[0]:.1f} {coef[1]:+.1f}·distance {coef[2]:+.2f}·spread cm "
             f"(R² {r2:.2f}; distance alone {fit(both[:, :2], e)[1]:.2f})"
         )
     return rows, "\n".join(lines + ["", "Fit over the controllers above:", *fits]) + "\n"
@@ -137,7 +137,7 @@ def holding(methods: list[str], n_realizations: int, label) -> tuple[list[dict],
 def figure(rows: list[dict], groups: list[Group], out: Path) -> Path:
     """Filtered MLE per method, both ranging models; each trained run as a mean bar with its seeds' range."""
     plt = plots.plt
-    fig, axes = plt.subplots(1, len(NOISES), figsize=(11, 3.8))
+    fig, axes = plt.subplots(1, len(NOISES), figsize=(11, 4.6))
     mu = {(r["noise"], r["method"], r["estimator"], r["scenario"]): r["mu_cm"] for r in rows}
     bars = len(BASELINES) + len(groups)
     width = 0.8 / bars
@@ -153,8 +153,9 @@ def figure(rows: list[dict], groups: list[Group], out: Path) -> Path:
         ax.set_xticks(x, SCENARIOS)
         ax.set_title(f"{noise} ranging, 85 cm")
         ax.set_ylabel("filtered MLE (cm)")
-    axes[0].legend(fontsize=7)
-    fig.tight_layout()
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=8)
+    fig.tight_layout(rect=(0, 0.16, 1, 1))
     return plots.save(fig, out / "filter_policy.png")
 
 
