@@ -4,6 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import event, given
+from hypothesis import strategies as st
+
+from tests.helpers import FUZZ, mostly, names_one_of
 
 
 def _log(path) -> np.ndarray:
@@ -70,3 +74,53 @@ def test_realtime_refuses_to_overwrite_a_log_or_run_a_wrong_model(tmp_path, caps
     with pytest.raises(SystemExit):  # the EQ robot's model driving the IS robot
         realtime.main(["--seconds", "1", "--no-sleep", "--backend", "onnx", "--onnx", str(other)])
     assert "another policy" in capsys.readouterr().err
+
+
+_SECONDS = (["0.3", "1"], ["0", "-1", "nan", "inf", "1e9", "abc", "", "0.01"])
+_SEEDS = (["0", "7"], ["-1", "1.5", "x", str(2**64)])
+_POLICIES = (["aul-is", "AUL-IS-robust"], ["no-such", "robots/paper.toml", ""])
+_BACKENDS = (["numpy"], ["cuda", ""])
+_LOGS = (["new", None], ["exists", "no-dir"])
+
+
+def _flag(good_and_bad):
+    good, bad = good_and_bad
+    return mostly(st.sampled_from(good), st.sampled_from(bad))  # the success path about one time in eight
+
+
+@FUZZ
+@given(seconds=_flag(_SECONDS), seed=_flag(_SEEDS), policy=_flag(_POLICIES), backend=_flag(_BACKENDS), log=_flag(_LOGS))
+def test_fuzzed_realtime_command_lines_run_or_name_the_flag(seconds, seed, policy, backend, log):
+    """Any mix of good and bad flag values: one usage error (exit 2) naming the flag, or a run
+    with finite numbers and a log of one row per tick."""
+    import contextlib
+    import io
+    import tempfile
+    from pathlib import Path
+
+    from experiments import realtime
+
+    with tempfile.TemporaryDirectory() as d:
+        path = {"new": Path(d) / "t.csv", "exists": Path(d) / "old.csv", "no-dir": Path(d) / "x" / "t.csv"}.get(log)
+        if log == "exists":
+            path.write_text("keep\n")
+        argv = ["--no-sleep", "--seconds", seconds, "--seed", seed, "--policy", policy, "--backend", backend]
+        argv += [] if path is None else ["--log", str(path)]
+        err = io.StringIO()
+        try:
+            with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+                stats = realtime.main(argv)
+        except SystemExit as e:
+            text = err.getvalue()
+            assert e.code == 2 and "Traceback" not in text, text
+            last = text.strip().splitlines()[-1]
+            assert last.startswith("python -m experiments.realtime: error: "), text
+            names_one_of(SystemExit(last), "--seconds", "--seed", "seed", "--policy", "policy", "--backend", "--log")
+            if log == "exists":
+                assert path.read_text() == "keep\n"  # never overwritten
+            event("refused")
+            return
+        event("ran")
+        assert all(np.isfinite(stats[k]) for k in ("median_us", "mle_cm", "mle_filter_cm", "final_distance_m"))
+        if path is not None:
+            assert len(_log(path)) == stats["ticks"] >= 1
