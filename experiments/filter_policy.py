@@ -5,7 +5,8 @@
 Each ``DIR`` is a multi-seed training run (``python -m experiments.train --seeds …``): every
 ``DIR/s<seed>/policy.npz`` is scored with the filter (and, on the same runs, the per-step NLLS)
 on the 85 cm ``line``, ``circle`` and ``square`` under the paper's ranging model and the realistic
-one, beside AUL-IS, AUL-IS-robust, GEO-IS and GEO-IS-filter (GEO steered by the filter's estimate).
+one, beside AUL-IS, AUL-IS-robust, GEO-IS, GEO-IS-filter (GEO steered by the filter's estimate) and
+GEO-IS-tracking (GEO with its turn gain tuned for the filter).
 Writes ``results.csv`` (every cell of every method, each seed its own row), ``summary.md`` (the
 seeds as mean ± std and min–max, and the seed the shipping rule picks, against the baselines; then
 how each controller holds the tag on the line — mean distance and bearing spread from 5 s on —
@@ -25,7 +26,7 @@ from jaxuwb import fileio
 from jaxuwb.assessment import evaluation, plots
 from jaxuwb.sim.scenarios import scenario
 
-BASELINES = ("AUL-IS", "AUL-IS-robust", "GEO-IS", "GEO-IS-filter")
+BASELINES = ("AUL-IS", "AUL-IS-robust", "GEO-IS", "GEO-IS-filter", "GEO-IS-tracking")
 SCENARIOS = ("line", "circle", "square")
 NOISES = ("paper", "realistic")
 #: the issue's bar: the learned policy + filter at most this times GEO + filter
@@ -75,7 +76,7 @@ def summarize(rows: list[dict], groups: list[Group]) -> tuple[str, bool]:
                 v = np.array([mu[noise, str(p), "ekf", s] for p in g.seeds])
                 n = np.array([mu[noise, str(p), "nlls", s] for p in g.seeds])
                 cells.append(f"{v.mean():.2f} ± {v.std():.2f} [{v.min():.2f}–{v.max():.2f}] ({n.mean():.1f})")
-                best_geo = min(mu[noise, "GEO-IS", "ekf", s], mu[noise, "GEO-IS-filter", "ekf", s])
+                best_geo = min(mu[noise, g, "ekf", s] for g in BASELINES if g.startswith("GEO"))
                 best = min(best_geo, mu[noise, "AUL-IS", "ekf", s], mu[noise, "AUL-IS-robust", "ekf", s])
                 ratios.append(f"{v.mean() / best_geo:.2f}")
                 wins[g.name] &= bool(v.mean() < best)

@@ -3,7 +3,8 @@
 :func:`tune_target` picks GEO's hold distance on episodes of the *training* TagBot
 distribution: the closest target in front whose closest approach stays a margin clear of the
 collision disk. The ``aligned`` reward's minimum is chosen by the same rule. :func:`tune_filter`
-picks the tracking filter's one tuning per ranging kind on training-distribution tracks too.
+picks the tracking filter's one tuning per ranging kind on training-distribution tracks too, and
+:func:`tune_gain` GEO's turn gain for that filter.
 """
 
 from __future__ import annotations
@@ -70,6 +71,48 @@ def tune_target(
     if not ok:
         raise ValueError(f"no target in {targets} keeps the tag {margin} m clear of the collision disk")
     return ok[0], trials
+
+
+class GainTrial(NamedTuple):
+    """One candidate of :func:`tune_gain`: turn gain k_ω (1/s), filtered MLE (cm), spread of the
+    tag's bearing (°) and fraction of steps in collision over the tuning episodes."""
+
+    k_w: float
+    mle_cm: float
+    bearing_sd_deg: float
+    collision_fraction: float
+
+
+def tune_gain(
+    env: EnvConfig,
+    gains: tuple[float, ...] = geometric.GAINS,
+    n_episodes: int = 256,
+    seed: int = 123,
+) -> tuple[float, list[GainTrial]]:
+    """GEO's turn gain for the tracking filter (``GEO-<layout>-tracking``): of ``gains``, the one
+    with the lowest filtered MLE over ``n_episodes`` episodes of the training TagBot under
+    ``env``'s ranging, among those that collide no more often than the lowest gain (GEO's own);
+    and every trial. The evaluation scenarios are not used."""
+    env = dataclasses.replace(env, terminate_on_collision=False)
+    motion_keys, noise_keys = jnp.split(jax.random.split(jax.random.PRNGKey(_checks.seed(seed)), 2 * n_episodes), 2)
+    motions = jax.vmap(env.motion.sample)(motion_keys)
+    base = geometric.default_params(env)
+    trials = []
+    for k_w in sorted(gains):
+        ctrl = geometric.controller(env, dataclasses.replace(base, k_w=float(k_w)), name=f"GEO@k_w={k_w}")
+        r = rollout_batch(ctrl, motions, noise_keys, estimator="ekf")
+        tag = np.asarray(r.tag)
+        bearing = np.degrees(np.arctan2(tag[..., 1], tag[..., 0]))
+        trials.append(
+            GainTrial(
+                float(k_w),
+                100 * float(np.asarray(r.error).mean()),
+                float(bearing.std()),
+                float(np.asarray(r.collision).mean()),
+            )
+        )
+    ok = [t for t in trials if t.collision_fraction <= trials[0].collision_fraction]
+    return min(ok, key=lambda t: t.mle_cm).k_w, trials
 
 
 #: The controllers whose tracks the filter is tuned on: a static robot, the geometric baseline and

@@ -31,6 +31,7 @@ import numpy as np
 from jaxuwb.control import methods
 from jaxuwb.estimation.nlls import nlls
 from jaxuwb.geometry.anchors import LAYOUTS
+from jaxuwb.sim import onboard
 from jaxuwb.sim.config import ALIGNED_HOLD_DISTANCE, EnvConfig
 
 
@@ -60,11 +61,27 @@ FILTER_FALLBACK_M = 0.30
 TARGETS = tuple(round(0.40 + 0.05 * i, 2) for i in range(10))
 
 
-def default_params(env: EnvConfig, by_filter: bool = False) -> GeoConfig:
-    """Hold the tag at the tuned target distance, straight ahead."""
-    return GeoConfig(
-        (TUNED_TARGET_X_FILTER if by_filter else TUNED_TARGET_X, 0.0), smooth=env.history, by_filter=by_filter
-    )
+#: GEO's variants, each registered as ``GEO-<layout>[-variant]``: ``""`` — tuned for the per-step
+#: fix; ``"filter"`` — steered by the onboard filter's estimate; ``"tracking"`` — its turn gain
+#: tuned for the tracking filter per ranging kind (:data:`TUNED_TURN_GAIN`).
+VARIANTS = ("", "filter", "tracking")
+#: Candidate turn gains k_ω (1/s) for :func:`~jaxuwb.assessment.tuning.tune_gain`.
+GAINS = (2.5, 5.0, 7.5, 10.0)
+#: The turn gain :func:`~jaxuwb.assessment.tuning.tune_gain` chose per ranging kind (the
+#: assessment tests re-run the rule). Under biased ranging the high gain pays: with the 1 s moving
+#: average's delay it makes GEO weave, and a view of the tag that moves lets the filter calibrate
+#: the anchors' offsets (docs/tracking.md); under the paper's white noise it does not.
+TUNED_TURN_GAIN = {"paper": 2.5, "realistic": 10.0}
+
+
+def default_params(env: EnvConfig, variant: str = "") -> GeoConfig:
+    """Hold the tag at the tuned target distance, straight ahead, as the ``variant`` (:data:`VARIANTS`) does."""
+    if variant not in VARIANTS:
+        raise ValueError(f"unknown GEO variant {variant!r}; valid: {', '.join(repr(v) for v in VARIANTS)}")
+    by_filter = variant == "filter"
+    k_w = TUNED_TURN_GAIN[onboard.sensing(env).kind] if variant == "tracking" else GeoConfig.k_w
+    x = TUNED_TARGET_X_FILTER if by_filter else TUNED_TARGET_X
+    return GeoConfig((x, 0.0), k_w=k_w, smooth=env.history, by_filter=by_filter)
 
 
 def make_act(env: EnvConfig, params: GeoConfig):
@@ -98,18 +115,18 @@ def controller(env: EnvConfig, config: GeoConfig | None = None, name: str = "GEO
     return methods.Controller(name, env, make_act(env, config), None, sees_filter=config.by_filter)
 
 
-def _geo(layout: str | None, by_filter: bool):
+def _geo(layout: str | None, variant: str):
     def build(env_fields: dict, robot) -> methods.Controller:
         where, env = methods.layout_env(layout, env_fields, robot)
         # GEO-IS-filter on a layout; on a robot GEO-filter-<robot> (the robot's name last, as every robot method)
-        name = f"GEO-{where}-filter" if layout and by_filter else f"GEO-filter-{where}" if by_filter else f"GEO-{where}"
-        return controller(env, default_params(env, by_filter), name=name)
+        name = f"GEO-{where}" if not variant else f"GEO-{where}-{variant}" if layout else f"GEO-{variant}-{where}"
+        return controller(env, default_params(env, variant), name=name)
 
     return build
 
 
-for _by_filter in (False, True):
-    _suffix = "-filter" if _by_filter else ""
+for _variant in VARIANTS:
+    _suffix = f"-{_variant}" if _variant else ""
     for _name in LAYOUTS:
-        methods.register(f"GEO-{_name}{_suffix}", _geo(_name, _by_filter))
-    methods.register(f"GEO{_suffix}", _geo(None, _by_filter), for_robot=True)
+        methods.register(f"GEO-{_name}{_suffix}", _geo(_name, _variant))
+    methods.register(f"GEO{_suffix}", _geo(None, _variant), for_robot=True)

@@ -40,3 +40,21 @@ def test_filter_tuning_rule_reproduces_the_stored_tuning():
     assert 1.0 < trials[0].nees < 3.0  # χ²(2) has mean 2
     with pytest.raises(ValueError, match="at least one candidate"):
         tuning.tune_filter([], tracks)
+
+
+@pytest.mark.parametrize("noise", ["paper", "realistic"])
+def test_gain_tuning_rule_reproduces_the_stored_gain(noise):
+    """On training-distribution episodes under each ranging kind, the rule picks the stored turn
+    gain of GEO-<layout>-tracking over its neighbour in :data:`geometric.GAINS`; under realistic
+    ranging the higher gain makes the tag's bearing wander more, and that is what pays."""
+    from jaxuwb.sim import onboard
+
+    env = C.EnvConfig(noise=noise)
+    stored = geometric.TUNED_TURN_GAIN[onboard.sensing(env).kind]
+    i = geometric.GAINS.index(stored)
+    candidates = tuple(sorted({geometric.GAINS[0], stored, geometric.GAINS[min(i + 1, len(geometric.GAINS) - 1)]}))
+    candidates = candidates if len(candidates) > 1 else geometric.GAINS[:2]
+    k_w, trials = tuning.tune_gain(env, gains=candidates)
+    assert k_w == stored, trials
+    if noise == "realistic":
+        assert trials[-1].bearing_sd_deg > 1.5 * trials[0].bearing_sd_deg and trials[-1].mle_cm < 0.9 * trials[0].mle_cm
