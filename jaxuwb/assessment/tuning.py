@@ -19,7 +19,6 @@ import numpy as np
 from jaxuwb import _checks
 from jaxuwb.assessment.evaluation import Rollout, controller, rollout_batch, sensing
 from jaxuwb.control import geometric
-from jaxuwb.control.geometric import GeoConfig
 from jaxuwb.estimation import ekf
 from jaxuwb.estimation.estimators import Sensing
 from jaxuwb.estimation.tracking import Tracker
@@ -37,26 +36,35 @@ class TargetTrial(NamedTuple):
     collision_fraction: float
 
 
+def _training_episodes(env: EnvConfig, n_episodes: int, seed: int):
+    """``env`` with episodes that do not end on collision, ``n_episodes`` motions of its training
+    TagBot and their noise keys: the episodes GEO's tuning rules run on."""
+    env = dataclasses.replace(env, terminate_on_collision=False)
+    motion_keys, noise_keys = jnp.split(jax.random.split(jax.random.PRNGKey(_checks.seed(seed)), 2 * n_episodes), 2)
+    return env, jax.vmap(env.motion.sample)(motion_keys), noise_keys
+
+
 def tune_target(
     env: EnvConfig,
     targets: tuple[float, ...] = geometric.TARGETS,
     n_episodes: int = 256,
     seed: int = 123,
     margin: float = 0.05,
+    variant: str = "",
 ) -> tuple[float, list[TargetTrial]]:
     """The closest target x (m) whose closest approach over ``n_episodes`` episodes of
-    ``env.motion`` (the training TagBot) stays ≥ ``env.d_m + margin``, and every trial.
+    ``env.motion`` (the training TagBot) stays ≥ ``env.d_m + margin``, and every trial, for GEO's
+    ``variant`` (:data:`~jaxuwb.control.geometric.VARIANTS`).
 
     Each episode draws its own motion and noise (``env``'s model); episodes do not end on
     collision. The evaluation scenarios are not used.
     """
 
-    env = dataclasses.replace(env, terminate_on_collision=False)
-    motion_keys, noise_keys = jnp.split(jax.random.split(jax.random.PRNGKey(_checks.seed(seed)), 2 * n_episodes), 2)
-    motions = jax.vmap(env.motion.sample)(motion_keys)
+    env, motions, noise_keys = _training_episodes(env, n_episodes, seed)
+    base = geometric.default_params(env, variant)
     trials = []
     for x in sorted(targets):
-        ctrl = geometric.controller(env, GeoConfig((x, 0.0), smooth=env.history), name=f"GEO@{x}")
+        ctrl = geometric.controller(env, dataclasses.replace(base, target=(x, 0.0)), name=f"GEO@{x}")
         r = rollout_batch(ctrl, motions, noise_keys)
         dist = np.linalg.norm(np.asarray(r.tag), axis=-1)
         trials.append(
@@ -93,9 +101,7 @@ def tune_gain(
     with the lowest filtered MLE over ``n_episodes`` episodes of the training TagBot under
     ``env``'s ranging, among those that collide no more often than the lowest gain (GEO's own);
     and every trial. The evaluation scenarios are not used."""
-    env = dataclasses.replace(env, terminate_on_collision=False)
-    motion_keys, noise_keys = jnp.split(jax.random.split(jax.random.PRNGKey(_checks.seed(seed)), 2 * n_episodes), 2)
-    motions = jax.vmap(env.motion.sample)(motion_keys)
+    env, motions, noise_keys = _training_episodes(env, n_episodes, seed)
     base = geometric.default_params(env)
     trials = []
     for k_w in sorted(gains):
