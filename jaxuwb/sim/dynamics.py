@@ -259,7 +259,8 @@ def step(
     track, estimate = None, None
     if config.onboard_filter:  # what the wheels executed, before slip: the robot's odometry
         odometry = velocity if config.actuated else command(action, p)
-        track, estimate, _ = onboard.advance(config, state.track, ranges, valid, odometry, p.t_s)
+        track = onboard.advance(config, state.track, ranges, valid, odometry, p.t_s)
+        estimate = onboard.estimate(track)[0]
     r, collision = reward(tag, action, config, p, estimate)
     return (
         EnvState(

@@ -43,12 +43,12 @@ def start(env, ranges: jax.Array) -> TrackState:
 
 def advance(
     env, state: TrackState, ranges: jax.Array, valid: jax.Array, odometry: jax.Array, t_s: jax.Array
-) -> tuple[TrackState, jax.Array, jax.Array]:
-    """One step: ``(state, position (2,) m, position covariance (2, 2) m²)`` after propagating with
-    the step's ``odometry`` (v m/s, ω rad/s) over ``t_s`` s and updating with its ``ranges`` (N,)
-    (a dropped range, ``valid`` False, is skipped)."""
+) -> TrackState:
+    """The filter after one step: propagated with the step's ``odometry`` (v m/s, ω rad/s) over
+    ``t_s`` s and updated with its ``ranges`` (N,) (a dropped range, ``valid`` False, is skipped);
+    :func:`estimate` reads it."""
     config, params, s, anchors = _setup(env)
-    state, out = tracking.step(
+    state, _ = tracking.step(
         state,
         ranges,
         valid,
@@ -62,7 +62,7 @@ def advance(
         xp=jnp,
         loop=ekf.fori,
     )
-    return state, out.mean[:2], out.cov[:2, :2]
+    return state
 
 
 def estimate(state: TrackState) -> tuple[jax.Array, jax.Array]:

@@ -34,14 +34,15 @@ def reward(
     r_u = norm_a / (1.0 + norm_a)
     ell = loss_value(tag, jnp.asarray(config.anchor_array, jnp.float32), p.loss)
     ell_s = (ell - p.ell_min) / (p.ell_max - p.ell_min)
-    # ℓ_s can dip just below 0 between grid points: clamp before the power (p = 1: ℓ_s as it is)
-    ell_s = jnp.where(p.reward_power == 1.0, ell_s, jnp.maximum(ell_s, 0.0) ** p.reward_power)
-    r_l = jnp.maximum(0.0, 1.0 - ell_s)
+
+    def score(x):  # r = max(0, 1 − x^p); x (ℓ_s) can dip just below 0 between grid points: clamp before the power
+        return jnp.maximum(0.0, 1.0 - jnp.where(p.reward_power == 1.0, x, jnp.maximum(x, 0.0) ** p.reward_power))
+
+    r_l = score(ell_s)
     if config.objective != "geometry":
         if estimate is None:
             raise ValueError(f"objective {config.objective!r} needs the onboard filter's estimate")
-        e = safe_norm(estimate - tag) / FILTER_ERROR_SCALE
-        r_f = jnp.maximum(0.0, 1.0 - jnp.where(p.reward_power == 1.0, e, e**p.reward_power))
+        r_f = score(safe_norm(estimate - tag) / FILTER_ERROR_SCALE)
         r_l = r_f if config.objective == "filter" else 0.5 * (r_l + r_f)
     in_front = (tag[0] > 0) & (jnp.abs(jnp.arctan2(tag[1], tag[0])) < jnp.pi / 4)
     collision = in_collision(tag, p)
