@@ -25,14 +25,15 @@ from jaxuwb.estimation.tracking import GATE_99, Tracker
 #: the candidates per ranging kind: every combination of these values
 GRIDS = {
     "paper": dict(
-        motion=["cv", "ca", "imm"],
+        motion=["cv", "ca", "imm", "ct", "imm-ct"],
         process_sigma=[0.005, 0.01, 0.02, 0.03, 0.05],
         maneuver_sigma=[0.1, 0.3],
         imm_stay=[0.95, 0.99],
+        turn_sigma=[0.01, 0.05],
         gate=[0.0, GATE_99],
     ),
     "realistic": dict(
-        motion=["cv", "imm"],
+        motion=["cv", "imm", "imm-ct"],
         process_sigma=[0.01, 0.03],
         maneuver_sigma=[0.3],
         imm_stay=[0.95, 0.99],
@@ -41,11 +42,13 @@ GRIDS = {
         shadow_bias=[0.0, 0.1],
         shadow_sigma=[0.0, 0.15],
         offset_sigma=[0.0, 0.03, 0.05],
+        turn_sigma=[0.01],
         reset_after=[5],
     ),
 }
-#: grid axes that only the IMM reads
+#: grid axes that only the IMMs read, and those that only the turning models read
 IMM_ONLY = ("maneuver_sigma", "imm_stay")
+TURN_ONLY = ("turn_sigma",)
 
 
 def candidates(kind: str) -> list[Tracker]:
@@ -55,11 +58,14 @@ def candidates(kind: str) -> list[Tracker]:
     out = []
     for values in itertools.product(*grid.values()):
         fields = dict(zip(grid, values))
-        if fields["motion"] != "imm" and any(fields[k] != grid[k][0] for k in IMM_ONLY):
+        tracker = Tracker(**fields)
+        if tracker.models == 1 and any(fields[k] != grid[k][0] for k in IMM_ONLY if k in grid):
+            continue
+        if not tracker.turn and any(fields[k] != grid[k][0] for k in TURN_ONLY if k in grid):
             continue
         if "shadow_bias" in fields and (fields["shadow_bias"] > 0) != (fields["shadow_sigma"] > 0):
             continue
-        out.append(Tracker(**fields))
+        out.append(tracker)
     return out
 
 
@@ -69,8 +75,9 @@ def _row(kind: str, trial: tuning.FilterTrial) -> dict:
         noise=kind,
         motion=t.motion,
         process_sigma=t.process_sigma,
-        maneuver_sigma=t.maneuver_sigma if t.motion == "imm" else "",
-        imm_stay=t.imm_stay if t.motion == "imm" else "",
+        maneuver_sigma=t.maneuver_sigma if t.models > 1 else "",
+        imm_stay=t.imm_stay if t.models > 1 else "",
+        turn_sigma=t.turn_sigma if t.turn else "",
         offset_sigma=t.offset_sigma,
         range_sigma=t.range_sigma,
         gate=t.gate,
@@ -107,15 +114,16 @@ def main(argv: list[str] | None = None) -> Path:
                 md += [
                     f"## {kind} ranging: chosen `{best!r}`",
                     "",
-                    "| motion | σ_q | σ_man | stay | σ_r | gate | shadow bias / σ | offset σ | "
+                    "| motion | σ_q | σ_man | stay | σ_ω | σ_r | gate | shadow bias / σ | offset σ | "
                     + " | ".join(f"{m} (cm)" for m in tuning.FILTER_TUNING_METHODS)
                     + " | mean (cm) | NEES |",
-                    "|---|---:|---:|---:|---:|---|" + "---:|" * (len(tuning.FILTER_TUNING_METHODS) + 2),
+                    "|---|---:|---:|---:|---:|---:|---|---:|---:|" + "---:|" * (len(tuning.FILTER_TUNING_METHODS) + 2),
                 ]
                 for t in sorted(trials, key=lambda t: t.mean_mle_cm)[:10]:
                     r = _row(kind, t)
                     md.append(
                         f"| {r['motion']} | {r['process_sigma']:g} | {r['maneuver_sigma']} | {r['imm_stay']} | "
+                        f"{r['turn_sigma']} | "
                         f"{r['range_sigma']:g} | {r['gate']:g} | {r['shadow_bias']:g} / {r['shadow_sigma']:g} | "
                         f"{r['offset_sigma']:g} | "
                         + " | ".join(f"{v:.2f}" for v in t.mle_cm)

@@ -253,10 +253,7 @@ class TagTracker:
         if self.state is None:
             if not valid.all():
                 raise ValueError("the filter starts from a reading with every range valid")
-            if self.config.models > 1:
-                self.state = tracking.initial_imm(z, self.anchors, self.params, np, self.config.offsets)
-            else:
-                self.state = tracking.initial(z, self.anchors, self.params, self.config.order, np, self.config.offsets)
+            self.state = tracking.begin(z, self.anchors, self.params, **self.config.shape, xp=np)
             mean, cov = tracking.combine(self.state) if self.config.models > 1 else (self.state.mean, self.state.cov)
             return mean[:2].copy(), cov[:2, :2].copy()
         self.state, self.last = tracking.step(

@@ -33,13 +33,14 @@ class TrackRun(NamedTuple):
     reset: jax.Array
 
 
-@functools.partial(jax.jit, static_argnames=("order", "imm", "offsets", "sequential", "resets", "footprint"))
+@functools.partial(jax.jit, static_argnames=("order", "models", "turn", "offsets", "sequential", "resets", "footprint"))
 def _run(
     track: estimators.Track,
     anchors: jax.Array,
     params: TrackerParams,
     order: int,
-    imm: bool,
+    models: int,
+    turn: bool,
     offsets: bool,
     sequential: bool,
     resets: bool,
@@ -51,10 +52,7 @@ def _run(
         jnp.broadcast_to(track.t_s, lead).reshape(-1),
     )
     z0 = flat.ranges[:, 0]
-    if imm:
-        start = tracking.initial_imm(z0, anchors, params, jnp, offsets)
-    else:
-        start = tracking.initial(z0, anchors, params, order, jnp, offsets)
+    start = tracking.begin(z0, anchors, params, order=order, models=models, turn=turn, offsets=offsets, xp=jnp)
 
     def body(state, inputs):
         z, valid, command = inputs
@@ -77,20 +75,18 @@ def _run(
     time_major = (jnp.swapaxes(x, 0, 1)[1:] for x in (flat.ranges, flat.valid, flat.command))
     _, outs = jax.lax.scan(body, start, tuple(time_major))
     zero = jnp.zeros(flat.t_s.shape, jnp.float32)
-    mean0, cov0 = tracking.combine(start, jnp) if imm else (start.mean, start.cov)
+    mean0, cov0 = tracking.combine(start, jnp) if models > 1 else (start.mean, start.cov)
     first = tracking.TrackStep(mean0, cov0, zero, zero, zero > 0)
     full = [jnp.concatenate([f[None], o]) for f, o in zip(first, outs)]
     return TrackRun(*(jnp.swapaxes(x, 0, 1).reshape(lead + x.shape[:1] + x.shape[2:]) for x in full))
 
 
 def structure(config: Tracker, sensing: estimators.Sensing) -> dict:
-    """The static arguments of a run: the motion model's order, sequential ranging, the restart
-    rule, the body model."""
+    """The static arguments of a run: the state's structure (:attr:`Tracker.shape`), sequential
+    ranging, the restart rule, the body model."""
     body = config.shadow_bias > 0 or config.shadow_sigma > 0
     return dict(
-        order=config.order,
-        imm=config.models > 1,
-        offsets=config.offsets,
+        **config.shape,
         sequential=bool(sensing.sequential),
         resets=config.reset_after > 0,
         footprint=tuple(float(v) for v in sensing.footprint) if body else None,

@@ -12,8 +12,16 @@ import numpy as np
 from jaxuwb import _checks, configio
 
 #: motion models by name → order: the highest derivative of the tag's position in the state
-#: (cv: velocity, white acceleration; ca: acceleration, white jerk)
-MOTIONS = {"cv": 1, "ca": 2, "imm": 1}
+#: (cv: velocity, white acceleration; ca: acceleration, white jerk; ct: velocity and the tag's
+#: turn rate, a coordinated turn)
+MOTIONS = {"cv": 1, "ca": 2, "imm": 1, "ct": 1, "imm-ct": 1}
+#: the interacting models of each IMM, as (quiet or manoeuvring, turns): the quiet ones use
+#: ``process_sigma``, the manoeuvring one ``maneuver_sigma``; a turning one propagates with the
+#: state's turn rate
+IMM_MODELS = {
+    "imm": (("quiet", False), ("maneuver", False)),
+    "imm-ct": (("quiet", False), ("quiet", True), ("maneuver", False)),
+}
 #: χ²₀.₉₉(1): the usual per-range gate
 GATE_99 = 6.635
 #: position variance (m²) the filter starts with where the first fix's geometry is singular
@@ -25,15 +33,20 @@ FALLBACK_VAR = 1.0
 class Tracker:
     """The tracking filter's tuning (its numbers: :class:`TrackerParams`, from :meth:`params`).
 
-    motion: ``"cv"`` (constant velocity), ``"ca"`` (constant acceleration) or ``"imm"`` (an
-    interacting-multiple-model pair of constant-velocity models, a quiet one with
-    ``process_sigma`` and a manoeuvring one with ``maneuver_sigma``, which stays in its mode
-    with probability ``imm_stay`` per step): structure.
+    motion: ``"cv"`` (constant velocity), ``"ca"`` (constant acceleration), ``"ct"``
+    (coordinated turn: the state also holds the tag's turn rate, a random walk of density
+    ``turn_sigma``), ``"imm"`` (an interacting-multiple-model pair of constant-velocity models, a
+    quiet one with ``process_sigma`` and a manoeuvring one with ``maneuver_sigma``, which stays in
+    its mode with probability ``imm_stay`` per step) or ``"imm-ct"`` (three models: quiet
+    constant velocity, coordinated turn and manoeuvring constant velocity; :data:`IMM_MODELS`):
+    structure.
     process_sigma: the white-noise density of the motion model's highest derivative —
     acceleration for cv (m/s²/√s), jerk for ca (m/s³/√s).
     range_sigma (m): the std of one range.     slip: odometry std per unit of commanded motion.
     gate: χ²(1) threshold on a range's normalised innovation (0: no gating).
     init_speed (m/s), init_accel (m/s²): the initial std of each velocity (acceleration) component.
+    turn_sigma (rad/s/√s): the white-noise density of the turn rate's random walk (``ct`` models).
+    init_turn (rad/s): the turn rate's initial std (it starts at 0).
     reset_after: restart from the NLLS fix after this many steps with every range gated (0: never).
     offset_sigma (m): the prior std of each anchor's constant range offset, estimated as a state
     of its own (self-calibration; 0: no offset states — structure).
@@ -55,13 +68,24 @@ class Tracker:
     maneuver_sigma: float = 0.5
     imm_stay: float = 0.95
     offset_sigma: float = 0.0
+    turn_sigma: float = 0.05
+    init_turn: float = 0.3
 
     def __post_init__(self):
         if self.motion not in MOTIONS:
             raise ValueError(f"unknown motion model {self.motion!r}; valid: {', '.join(MOTIONS)}")
-        for name in ("process_sigma", "slip", "gate", "shadow_bias", "shadow_sigma", "maneuver_sigma", "offset_sigma"):
+        for name in (
+            "process_sigma",
+            "slip",
+            "gate",
+            "shadow_bias",
+            "shadow_sigma",
+            "maneuver_sigma",
+            "offset_sigma",
+            "turn_sigma",
+        ):
             object.__setattr__(self, name, _checks.number(f"Tracker.{name}", getattr(self, name), minimum=0.0))
-        for name in ("range_sigma", "init_speed", "init_accel"):
+        for name in ("range_sigma", "init_speed", "init_accel", "init_turn"):
             object.__setattr__(
                 self, name, _checks.number(f"Tracker.{name}", getattr(self, name), minimum=0.0, strict=True)
             )
@@ -82,8 +106,24 @@ class Tracker:
 
     @property
     def models(self) -> int:
-        """Structure: the number of interacting motion models (1 unless ``imm``)."""
-        return 2 if self.motion == "imm" else 1
+        """Structure: the number of interacting motion models (1 unless an IMM)."""
+        return len(IMM_MODELS.get(self.motion, ((),)))
+
+    @property
+    def turn(self) -> bool:
+        """Structure: whether the state holds the tag's turn rate (``ct``, ``imm-ct``)."""
+        return self.motion in ("ct", "imm-ct")
+
+    @property
+    def turning(self) -> float:
+        """1 where the single model propagates with the turn rate (``ct``), else 0 (an IMM sets
+        it per model)."""
+        return 1.0 if self.motion == "ct" else 0.0
+
+    @property
+    def shape(self) -> dict:
+        """The state's structure, the keywords of :func:`jaxuwb.estimation.tracking.begin`."""
+        return dict(order=self.order, models=self.models, turn=self.turn, offsets=self.offsets)
 
     def params(self) -> "TrackerParams":
         """The tuning's numbers as float32 (``reset_after`` too: a traced count)."""
@@ -106,14 +146,17 @@ class TrackerParams(NamedTuple):
     maneuver_sigma: Any
     imm_stay: Any
     offset_sigma: Any
+    turn_sigma: Any
+    init_turn: Any
+    turning: Any
 
 
 class TrackState(NamedTuple):
     """The filter's state: ``mean`` (…, n), ``cov`` (…, n, n) — position, velocity (and
-    acceleration), each (x, y) in B, then with offset states each anchor's range offset (m): n =
-    2·(order + 1) (+ N) — and ``lost`` (…): steps in a row with every
-    range rejected by the gate. An IMM holds one state per model on a leading axis (M, …) and the
-    models' probabilities ``probs`` (M, …); ``probs`` is ``None`` for a single model."""
+    acceleration), each (x, y) in B, with a turning model the tag's turn rate (rad/s), then with
+    offset states each anchor's range offset (m): n = 2·(order + 1) (+ 1) (+ N) — and ``lost``
+    (…): steps in a row with every range rejected by the gate. An IMM holds one state per model on
+    a leading axis (M, …) and the models' probabilities ``probs`` (M, …); ``probs`` is ``None`` for a single model."""
 
     mean: Any
     cov: Any

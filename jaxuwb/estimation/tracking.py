@@ -39,6 +39,7 @@ import numpy as np
 from jaxuwb.estimation.tracker import (  # noqa: F401 — the filter's config, state and tunings, used and re-exported
     FALLBACK_VAR,
     GATE_99,
+    IMM_MODELS,
     MOTIONS,
     TUNED,
     Tracker,
@@ -63,10 +64,11 @@ def _blocks(rows, xp):
     return xp.concatenate([xp.concatenate(row, -1) for row in rows], -2)
 
 
-def fix(z, anchors, params: TrackerParams, order: int = 1, xp: Any = np, offsets: bool = False):
+def fix(z, anchors, params: TrackerParams, order: int = 1, xp: Any = np, offsets: bool = False, turn: bool = False):
     """The filter's start from one reading ``z`` (…, N): the NLLS fix with its covariance
     σ²(HᵀH)⁻¹ (a fallback where singular), zero velocity (and acceleration) with std
-    ``init_speed`` (``init_accel``), and — with ``offsets`` — zero offsets of std ``offset_sigma``."""
+    ``init_speed`` (``init_accel``), with ``turn`` a zero turn rate of std ``init_turn``, and —
+    with ``offsets`` — zero offsets of std ``offset_sigma``."""
     n = anchors.shape[0]
     x, y, _ = solve_components(tuple(z[..., i] for i in range(n)), anchors, xp=xp)
     finite = xp.isfinite(x) & xp.isfinite(y)
@@ -85,6 +87,8 @@ def fix(z, anchors, params: TrackerParams, order: int = 1, xp: Any = np, offsets
     diag = [block(pxx, pxy, pyy)] + [block(zero + sds[k] ** 2, zero, zero + sds[k] ** 2) for k in range(1, order + 1)]
     cov = _blocks([[diag[i] if i == j else zeros for j in range(order + 1)] for i in range(order + 1)], xp)
     mean = xp.stack([x, y] + [zero, zero] * order, axis=-1)
+    if turn:
+        mean, cov = _augment(mean, cov, 1, params.init_turn**2, xp)
     if offsets:
         mean, cov = _augment(mean, cov, n, params.offset_sigma**2, xp)
     return mean, cov
@@ -102,17 +106,44 @@ def _augment(mean, cov, n: int, var, xp):
     return mean, xp.concatenate([top, bottom], -2)
 
 
-def layout(size: int, n_anchors: int) -> tuple[int, int]:
-    """``(order, offset states)`` of a state of ``size`` entries for ``n_anchors`` anchors."""
-    n_off = n_anchors if size - n_anchors in (4, 6) else 0
-    return (size - n_off) // 2 - 1, n_off
+def layout(size: int, n_anchors: int) -> tuple[int, int, bool]:
+    """``(order, offset states, turn)`` of a state of ``size`` entries for ``n_anchors`` (≥ 3)
+    anchors: the motion part has 4 (cv), 5 (ct: with the turn rate) or 6 (ca) entries."""
+    n_off = n_anchors if size > 6 else 0
+    order, turn = _motion(size - n_off)
+    return order, n_off, turn
 
 
-def initial(z, anchors, params: TrackerParams, order: int = 1, xp: Any = np, offsets: bool = False) -> TrackState:
+def _motion(size: int) -> tuple[int, bool]:
+    """``(order, turn)`` of a motion state of ``size`` entries: 4 (cv), 5 (ct) or 6 (ca)."""
+    return (2 if size == 6 else 1), size == 5
+
+
+def initial(
+    z, anchors, params: TrackerParams, order: int = 1, xp: Any = np, offsets: bool = False, turn: bool = False
+) -> TrackState:
     """The filter's state at the first reading ``z`` (…, N), for a motion model of ``order``
-    (with each anchor's offset as a state when ``offsets``)."""
-    mean, cov = fix(z, anchors, params, order, xp, offsets)
+    (with the turn rate when ``turn``, each anchor's offset as a state when ``offsets``)."""
+    mean, cov = fix(z, anchors, params, order, xp, offsets, turn)
     return TrackState(mean, cov, xp.zeros(mean.shape[:-1], mean.dtype))
+
+
+def begin(
+    z,
+    anchors,
+    params: TrackerParams,
+    *,
+    order: int = 1,
+    models: int = 1,
+    turn: bool = False,
+    offsets: bool = False,
+    xp: Any = np,
+) -> TrackState:
+    """The filter's state at its first reading ``z`` (…, N), for any structure
+    (:attr:`Tracker.shape`): one model, or ``models`` interacting ones."""
+    if models > 1:
+        return initial_imm(z, anchors, params, xp, offsets, models, turn)
+    return initial(z, anchors, params, order, xp, offsets, turn)
 
 
 def transition(d, dtheta, dt, order: int = 1, xp: Any = np, n_off: int = 0):
@@ -145,14 +176,71 @@ def _blockdiag(a, b, xp):
     return xp.concatenate([top, bottom], -2)
 
 
+def _sincs(x, xp):
+    """sin(x)/x, (1 − cos x)/x and their derivatives, by series where |x| < 0.1 (float32-safe)."""
+    small = xp.abs(x) < 0.1
+    xs = xp.where(small, 1.0, x)
+    x2 = x * x
+    sx, cx = xp.sin(xs), xp.cos(xs)
+    sinc = xp.where(small, 1.0 - x2 / 6.0 + x2 * x2 / 120.0, sx / xs)
+    cosc = xp.where(small, x * (0.5 - x2 / 24.0 + x2 * x2 / 720.0), (1.0 - cx) / xs)
+    dsinc = xp.where(small, x * (-1.0 / 3.0 + x2 / 30.0 - x2 * x2 / 840.0), (xs * cx - sx) / (xs * xs))
+    dcosc = xp.where(small, 0.5 - x2 / 8.0 + x2 * x2 / 144.0, (xs * sx - (1.0 - cx)) / (xs * xs))
+    return sinc, cosc, dsinc, dcosc
+
+
+def turn_transition(mean, d, dtheta, dt, turning, xp: Any = np):
+    """The coordinated turn over ``dt`` s: the propagated ``(mean, F)`` of the (p, u, ω) part of
+    ``mean`` (…, 5) — the tag's velocity turns at ω (``turning`` 0: it does not; ω stays) while
+    the robot moves by ``d`` (…, 2) and turns by ``dtheta`` — and F, its Jacobian (…, 5, 5):
+
+        p' = R (p + A(ω) u − d),    u' = R R(ω·Δt) u,    ω' = ω,
+
+    A(ω) = ∫₀^Δt R(ω·t) dt, R = R(−Δθ)."""
+    c, s = _rot(dtheta, xp)
+    dt = xp.asarray(dt)
+    w = mean[..., 4] * turning
+    x = w * dt
+    sinc, cosc, dsinc, dcosc = _sincs(x, xp)
+    cw, sw = xp.cos(x), xp.sin(x)
+    mat = lambda a, b, c_, d_: xp.stack([xp.stack([a, b], -1), xp.stack([c_, d_], -1)], -2)  # noqa: E731
+    r = mat(c, s, -s, c)
+    a = dt[..., None, None] * mat(sinc, -cosc, cosc, sinc)
+    rw = mat(cw, -sw, sw, cw)
+    g = xp.asarray(turning * dt)[..., None, None]
+    da = g * dt[..., None, None] * mat(dsinc, -dcosc, dcosc, dsinc)  # dA/dω
+    drw = g * mat(-sw, -cw, cw, -sw)  # dR(ω·Δt)/dω
+    p, u = mean[..., :2], mean[..., 2:4]
+    ra, rrw = _mm(r, a), _mm(r, rw)
+    p1 = _mv(r, p - d) + _mv(ra, u)
+    u1 = _mv(rrw, u)
+    col_p = _mv(_mm(r, da), u)  # ∂p'/∂ω
+    col_u = _mv(_mm(r, drw), u)  # ∂u'/∂ω
+    zero2 = xp.zeros_like(ra)
+    top = xp.concatenate([zero2 + r, ra, col_p[..., None]], -1)
+    mid = xp.concatenate([zero2, rrw, col_u[..., None]], -1)
+    bottom = xp.concatenate([xp.zeros_like(top[..., :1, :4]), xp.ones_like(top[..., :1, :1])], -1)
+    return xp.concatenate([p1, u1, mean[..., 4:5]], -1), xp.concatenate([top, mid, bottom], -2)
+
+
 def predict(state: TrackState, d, dtheta, dt, params: TrackerParams, xp: Any = np, n_off: int = 0) -> TrackState:
     """Propagate over ``dt`` s with the robot's displacement ``d`` (…, 2) m and turn ``dtheta`` (…)
     rad; the last ``n_off`` entries of the state are offset states."""
-    order = (state.mean.shape[-1] - n_off) // 2 - 1
-    f, b = transition(d, dtheta, dt, order, xp, n_off)
-    mean = _mv(f, state.mean) + b
+    size = state.mean.shape[-1] - n_off
+    order, turn = _motion(size)
+    if turn:
+        motion, f = turn_transition(state.mean[..., :size], d, dtheta, dt, params.turning, xp)
+        mean = xp.concatenate([motion, state.mean[..., size:]], -1)
+        if n_off:
+            f = _blockdiag(f, xp.zeros(f.shape[:-2] + (n_off, n_off), f.dtype) + np.eye(n_off, dtype=np.float32), xp)
+    else:
+        f, b = transition(d, dtheta, dt, order, xp, n_off)
+        mean = _mv(f, state.mean) + b
     cov = _mm(_mm(f, state.cov), xp.swapaxes(f, -1, -2))
-    q = process_noise(mean[..., : mean.shape[-1] - n_off], d, dtheta, dt, params, xp)
+    q = process_noise(mean[..., : 2 * (order + 1)], d, dtheta, dt, params, xp)
+    if turn:
+        qw = params.turning * params.turn_sigma * params.turn_sigma * xp.asarray(dt)
+        q = _blockdiag(q, xp.zeros(q.shape[:-2] + (1, 1), q.dtype) + xp.asarray(qw)[..., None, None], xp)
     if n_off:
         q = _blockdiag(q, xp.zeros(q.shape[:-2] + (n_off, n_off), q.dtype), xp)
     return state._replace(mean=mean, cov=cov + q)
@@ -191,7 +279,7 @@ def update(state: TrackState, z, mask, anchors, params: TrackerParams, footprint
     diff = p - anchors  # (…, N, 2)
     dist = xp.sqrt(xp.maximum(xp.sum(diff * diff, -1), 1e-12))
     n = z.shape[-1]
-    _, n_off = layout(state.mean.shape[-1], n)
+    _, n_off, _ = layout(state.mean.shape[-1], n)
     rest = xp.zeros(diff.shape[:-1] + (state.mean.shape[-1] - 2 - n_off,), diff.dtype)
     parts = [diff / dist[..., None], rest] + (
         [xp.zeros_like(rest[..., :1]) + np.eye(n, dtype=np.float32)] if n_off else []
@@ -249,7 +337,7 @@ def _period(state: TrackState, z, valid, command, t_s, anchors, params, sequenti
     the commanded (v, ω) and update with the period's ranges, each at its own time when
     ``sequential`` (the sub-steps run through ``loop``). Returns ``(state, nis, used, loglik)``."""
     n = anchors.shape[0]
-    _, n_off = layout(state.mean.shape[-1], n)
+    _, n_off, _ = layout(state.mean.shape[-1], n)
     v, w = command[..., 0], command[..., 1]
     if not sequential:
         d = xp.stack([v * t_s, xp.zeros_like(v)], -1)
@@ -272,11 +360,14 @@ def _period(state: TrackState, z, valid, command, t_s, anchors, params, sequenti
     return loop(n, sub, (state, zero, zero, zero))
 
 
-def initial_imm(z, anchors, params: TrackerParams, xp: Any = np, offsets: bool = False) -> TrackState:
-    """An IMM pair's state at the first reading: both models at the NLLS fix, equally likely."""
-    one = initial(z, anchors, params, 1, xp, offsets)
-    two = lambda x: xp.stack([x, x])  # noqa: E731
-    return TrackState(two(one.mean), two(one.cov), one.lost, xp.full((2,) + one.lost.shape, 0.5, one.mean.dtype))
+def initial_imm(
+    z, anchors, params: TrackerParams, xp: Any = np, offsets: bool = False, models: int = 2, turn: bool = False
+) -> TrackState:
+    """An IMM's state at the first reading: every one of its ``models`` at the NLLS fix, equally likely."""
+    one = initial(z, anchors, params, 1, xp, offsets, turn)
+    many = lambda x: xp.stack([x] * models)  # noqa: E731
+    probs = xp.full((models,) + one.lost.shape, 1.0 / models, one.mean.dtype)
+    return TrackState(many(one.mean), many(one.cov), one.lost, probs)
 
 
 def combine(state: TrackState, xp: Any = np) -> tuple[Any, Any]:
@@ -289,18 +380,26 @@ def combine(state: TrackState, xp: Any = np) -> tuple[Any, Any]:
 
 
 def _imm_period(state: TrackState, z, valid, command, t_s, anchors, params, sequential, footprint, xp, loop):
-    """One period of the IMM pair: mix the models by their switching probabilities, run each
-    model's period, and weigh the models by the likelihood of the ranges."""
+    """One period of an IMM (:data:`IMM_MODELS`: the pair, or the triple with a coordinated turn,
+    told apart by the state's model count): mix the models by their switching probabilities, run
+    each model's period, and weigh the models by the likelihood of the ranges."""
     mu, stay = state.probs, params.imm_stay
-    switch = xp.stack([xp.stack([stay, 1.0 - stay]), xp.stack([1.0 - stay, stay])])  # Π[i, j]: i → j
-    pi = switch.reshape((2, 2) + (1,) * (mu.ndim - 1))
+    m = mu.shape[0]
+    models = IMM_MODELS["imm" if m == 2 else "imm-ct"]
+    eye = np.eye(m, dtype=np.float32)
+    switch = stay * eye + (1.0 - stay) / (m - 1) * (1.0 - eye)  # Π[i, j]: i → j
+    pi = xp.reshape(switch, (m, m) + (1,) * (mu.ndim - 1))
     c = xp.sum(pi * mu[:, None], 0)  # (M_j, …)
     mix = pi * mu[:, None] / c[None]  # μ_{i|j}: (M_i, M_j, …)
     x0 = xp.sum(mix[..., None] * state.mean[:, None], 0)  # (M_j, …, n)
     dx = state.mean[:, None] - x0[None]
     p0 = xp.sum(mix[..., None, None] * (state.cov[:, None] + dx[..., :, None] * dx[..., None, :]), 0)
-    sigmas = xp.stack([params.process_sigma, params.maneuver_sigma])
-    per_model = params._replace(process_sigma=sigmas.reshape((2,) + (1,) * (x0.ndim - 2) + (1, 1)))
+    sigmas = xp.stack([params.process_sigma if kind == "quiet" else params.maneuver_sigma for kind, _ in models])
+    turning = np.array([1.0 if turns else 0.0 for _, turns in models], np.float32)
+    per_model = params._replace(
+        process_sigma=xp.reshape(sigmas, (m,) + (1,) * (x0.ndim - 2) + (1, 1)),
+        turning=xp.reshape(turning, (m,) + (1,) * (x0.ndim - 2)),
+    )
     mixed = TrackState(x0, p0, state.lost + xp.zeros_like(c))  # per model: a fixed shape through the sub-steps
     out, nis, used, loglik = _period(mixed, z, valid, command, t_s, anchors, per_model, sequential, footprint, xp, loop)
     w = c * xp.exp(loglik - xp.max(loglik, 0))
@@ -341,11 +440,9 @@ def step(
     if not resets:
         return state, TrackStep(mean, cov, nis, used, xp.zeros_like(nis) > 0)
     reset = (params.reset_after > 0) & (state.lost >= params.reset_after)
-    order, n_off = layout(state.mean.shape[-1], anchors.shape[0])
-    if imm:
-        fresh = initial_imm(z, anchors, params, xp, n_off > 0)
-    else:
-        fresh = initial(z, anchors, params, order, xp, n_off > 0)
+    order, n_off, turn = layout(state.mean.shape[-1], anchors.shape[0])
+    models = state.probs.shape[0] if imm else 1
+    fresh = begin(z, anchors, params, order=order, models=models, turn=turn, offsets=n_off > 0, xp=xp)
 
     def pick(new, old):  # the fresh start where the filter resets (entries of a model axis too)
         flag = reset[None] if imm else reset

@@ -36,9 +36,7 @@ def _setup(env):
 def start(env, ranges: jax.Array) -> TrackState:
     """The filter at an episode's first reading ``ranges`` (N,) m."""
     config, params, s, anchors = _setup(env)
-    if s["imm"]:
-        return tracking.initial_imm(ranges, anchors, params, jnp, s["offsets"])
-    return tracking.initial(ranges, anchors, params, s["order"], jnp, s["offsets"])
+    return tracking.begin(ranges, anchors, params, **config.shape, xp=jnp)
 
 
 def advance(

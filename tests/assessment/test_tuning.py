@@ -34,11 +34,12 @@ def test_filter_tuning_rule_reproduces_the_stored_tuning():
         dataclasses.replace(tuned, motion="cv"),
         dataclasses.replace(tuned, process_sigma=0.05),
         dataclasses.replace(tuned, imm_stay=0.95),
+        dataclasses.replace(tuned, motion="imm-ct", turn_sigma=0.01),  # the grid's closest rival
     ]
     tracks = tuning.filter_tracks("paper")
     best, trials = tuning.tune_filter([tuned, *neighbours], tracks)
     assert best == tuned
-    assert len(trials) == 4 and all(t.mean_mle_cm >= trials[0].mean_mle_cm for t in trials)
+    assert len(trials) == 5 and all(t.mean_mle_cm >= trials[0].mean_mle_cm for t in trials)
     assert 1.0 < trials[0].nees < 3.0  # χ²(2) has mean 2
     with pytest.raises(ValueError, match="at least one candidate"):
         tuning.tune_filter([], tracks)

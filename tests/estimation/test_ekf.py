@@ -83,6 +83,8 @@ def test_ungated_filter_matches_filterpy_over_whole_episodes(tracks):
         (Tracker(motion="imm", gate=6.635, reset_after=3), estimators.Sensing("realistic", True)),
         (Tracker(motion="ca", shadow_bias=0.1, shadow_sigma=0.1), estimators.Sensing("realistic", False)),
         (Tracker(motion="imm", offset_sigma=0.05, gate=6.635), estimators.Sensing("realistic", True)),
+        (Tracker(motion="ct", turn_sigma=0.1), estimators.Sensing()),
+        (Tracker(motion="imm-ct", offset_sigma=0.03, gate=6.635, reset_after=3), estimators.Sensing("realistic", True)),
     ],
 )
 def test_numpy_filter_is_the_jax_filter(tracks, config, sensing):
@@ -91,10 +93,7 @@ def test_numpy_filter_is_the_jax_filter(tracks, config, sensing):
     static = ekf.structure(config, sensing)
     z, valid, cmd = np.asarray(r.ranges, np.float64), np.asarray(r.valid), np.asarray(r.command, np.float64)
     p64 = tracking.TrackerParams(*(float(v) for v in config.params()))
-    if config.models > 1:
-        state = tracking.initial_imm(z[:, 0], ANCHORS, p64, np, config.offsets)
-    else:
-        state = tracking.initial(z[:, 0], ANCHORS, p64, config.order, np, config.offsets)
+    state = tracking.begin(z[:, 0], ANCHORS, p64, **config.shape, xp=np)
     means = [tracking.combine(state, np)[0] if config.models > 1 else state.mean]
     for k in range(1, z.shape[1]):
         state, out = tracking.step(
@@ -105,7 +104,7 @@ def test_numpy_filter_is_the_jax_filter(tracks, config, sensing):
             0.1,
             ANCHORS,
             p64,
-            **{k: v for k, v in static.items() if k not in ("order", "imm", "offsets")},
+            **{k: v for k, v in static.items() if k not in config.shape},
         )
         means.append(out.mean)
     np.testing.assert_allclose(np.stack(means, 1)[..., :2], np.asarray(run.mean[..., :2]), atol=1e-4)
@@ -176,7 +175,7 @@ def test_four_anchors_with_offset_states_and_a_body():
     assert run.mean.shape == (2, 301, 4 + 4)  # position, velocity, one offset per anchor
     p64 = tracking.TrackerParams(*(float(v) for v in config.params()))
     state = tracking.initial_imm(np.asarray(r.ranges[:, 0], np.float64), a, p64, np, True)
-    static = {k: v for k, v in ekf.structure(config, sens).items() if k not in ("order", "imm", "offsets")}
+    static = {k: v for k, v in ekf.structure(config, sens).items() if k not in config.shape}
     for k in range(1, 151):  # the first half of the episode: every structure is exercised by then
         state, out = tracking.step(
             state,
