@@ -9,7 +9,8 @@ with the same tuning, transition, noise and start (jaxuwb's is ``jaxuwb.estimati
 written once over an array namespace: the numpy baseline runs that code with numpy, vectorised
 over tracks, looping over time; filterpy's ``ExtendedKalmanFilter`` loops over tracks and time).
 Prints filter steps per second (one step = one track's predict + 3-range update), the ratios, and
-the cost of a step against one NLLS solve on the same batch. filterpy runs ``--filterpy-tracks``
+the cost of a step against one NLLS solve on the same batch — jaxuwb's filter's, and the floor's:
+the same EKF written bare in JAX (``bare_filter``, none of the filter's options). filterpy runs ``--filterpy-tracks``
 tracks (its rate does not depend on the count); dynamax's ``extended_kalman_filter`` needs
 ``tfp-nightly`` (the ``[dynamax]`` extra) and changes jax's default matmul precision on import, so
 it runs in a separate interpreter (``--dynamax-python``; default this one, if it has dynamax).
@@ -54,6 +55,45 @@ def numpy_filter(z: np.ndarray, cmd: np.ndarray, anchors: np.ndarray) -> np.ndar
         state, out = tracking.step(state, z[:, k], valid, cmd[:, k], 0.1, anchors, p, sequential=False, resets=False)
         means.append(out.mean)
     return np.stack(means, 1)
+
+
+@jax.jit
+def bare_filter(z: jax.Array, cmd: jax.Array, anchors: jax.Array, m0: jax.Array, p0: jax.Array) -> jax.Array:
+    """The floor: the same constant-velocity EKF written bare in JAX — no gate, restart, body
+    model, likelihood or covariance output — as one ``lax.scan``; only the positions come out.
+    What any EKF of this arithmetic costs on this backend, to set the cost target against."""
+    p = CONFIG.params()
+    q, r2, dt = p.process_sigma**2, p.range_sigma**2, 0.1
+    qm = q * jnp.asarray(np.kron([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]], np.eye(2)), jnp.float32)
+    mv = lambda m, v: (m * v[..., None, :]).sum(-1)  # noqa: E731
+    mm = lambda a, b: (a[..., :, :, None] * b[..., None, :, :]).sum(-2)  # noqa: E731
+
+    def body(carry, inputs):
+        mean, cov = carry
+        zk, (v, w) = inputs[0], (inputs[1][:, 0], inputs[1][:, 1])
+        c, s = jnp.cos(w * dt), jnp.sin(w * dt)
+        r = jnp.stack([jnp.stack([c, s], -1), jnp.stack([-s, c], -1)], -2)
+        f = jnp.concatenate([jnp.concatenate([r, r * dt], -1), jnp.concatenate([jnp.zeros_like(r), r], -1)], -2)
+        mean = mv(f, mean) - jnp.concatenate([r[..., 0] * (v * dt)[:, None], jnp.zeros_like(r[..., 0])], -1)
+        cov = mm(mm(f, cov), jnp.swapaxes(f, -1, -2)) + qm
+        prior = mean
+        diff = mean[:, None, :2] - anchors
+        dist = jnp.sqrt((diff**2).sum(-1))
+        h = jnp.concatenate([diff / dist[..., None], jnp.zeros_like(diff)], -1)
+        y = zk - dist
+        for i in range(anchors.shape[0]):
+            hi = h[:, i]
+            yi = y[:, i] - (hi * (mean - prior)).sum(-1)
+            pi = mv(cov, hi)
+            si = (hi * pi).sum(-1) + r2
+            ki = pi / si[:, None]
+            mean = mean + ki * yi[:, None]
+            kp = ki[:, :, None] * pi[:, None, :]
+            cov = cov - kp - jnp.swapaxes(kp, -1, -2) + si[:, None, None] * ki[:, :, None] * ki[:, None, :]
+        return (mean, cov), mean[:, :2]
+
+    _, out = jax.lax.scan(body, (m0, p0), (jnp.swapaxes(z, 0, 1)[1:], jnp.swapaxes(cmd, 0, 1)[1:]))
+    return jnp.concatenate([m0[None, :, :2], out]).swapaxes(0, 1)
 
 
 def filterpy_filter(z: np.ndarray, cmd: np.ndarray, anchors: np.ndarray) -> np.ndarray:
@@ -114,6 +154,11 @@ def main(argv: list[str] | None = None) -> dict:
     t_jax = best_time(lambda: ekf.run(track, anchors, CONFIG).mean)
     z32 = jnp.asarray(z, jnp.float32)
     t_nlls = best_time(lambda: ju.nlls(z32, anchors).position, warmup=True)
+    p64 = tracking.TrackerParams(*(float(v) for v in CONFIG.params()))
+    m0, p0 = (jnp.asarray(x, jnp.float32) for x in tracking.fix(z[:, 0], anchors, p64, 1, np))
+    bare_args = (z32, jnp.asarray(cmd, jnp.float32), jnp.asarray(anchors, jnp.float32), m0, p0)
+    t_bare = best_time(bare_filter, *bare_args, warmup=True)
+    bare_mle = 100 * float(np.linalg.norm(np.asarray(bare_filter(*bare_args)) - tag, axis=-1).mean())
     t_np = best_time(lambda: numpy_filter(z, cmd, anchors), repeats=1)
     m = args.filterpy_tracks
     t_fp = best_time(lambda: filterpy_filter(z[:m], cmd[:m], anchors), repeats=1)
@@ -126,6 +171,8 @@ def main(argv: list[str] | None = None) -> dict:
         filterpy_steps_per_s=m * (z.shape[1] - 1) / t_fp,
         jax_compile_s=t_compile,
         filter_step_over_nlls_solve=t_jax / t_nlls * z.shape[1] / (z.shape[1] - 1),
+        bare_filter_step_over_nlls_solve=t_bare / t_nlls * z.shape[1] / (z.shape[1] - 1),
+        bare_filter_mle_cm=bare_mle,
         mle_cm=mle,
     )
     if args.dynamax_python is not None:
@@ -143,6 +190,10 @@ def main(argv: list[str] | None = None) -> dict:
     else:
         print("  dynamax: not run (give --dynamax-python, a venv with dynamax 1.0.3: docs/benchmarks.md)")
     print(f"  one filter step costs {res['filter_step_over_nlls_solve']:.2f}× one NLLS solve on the same batch")
+    print(
+        f"  the floor, the same EKF written bare (positions out, no options): "
+        f"{res['bare_filter_step_over_nlls_solve']:.2f}× one NLLS solve (MLE {bare_mle:.2f} cm)"
+    )
     print(json.dumps(res))
     return res
 

@@ -190,3 +190,18 @@ def test_four_anchors_with_offset_states_and_a_body():
     np.testing.assert_allclose(out.mean[:, :2], np.asarray(run.mean[:, 150, :2]), atol=1e-4)
     err = np.linalg.norm(np.asarray(run.mean[..., :2]) - np.asarray(r.tag), axis=-1).mean()
     assert err < float(r.error.mean())
+
+
+def test_the_benchmarks_bare_floor_is_the_same_filter():
+    """``benchmarks.tracking.bare_filter``, the cost floor the docs quote, computes this filter's
+    estimates (float32 order of operations aside)."""
+    from benchmarks import tracking as bench
+
+    z, cmd, tag = bench.make_tracks(16)
+    p64 = tracking.TrackerParams(*(float(v) for v in bench.CONFIG.params()))
+    m0, p0 = (jnp.asarray(x, jnp.float32) for x in tracking.fix(z[:, 0], ANCHORS, p64, 1, np))
+    f32 = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
+    bare = np.asarray(bench.bare_filter(f32(z), f32(cmd), f32(ANCHORS), m0, p0))
+    track = estimators.Track(f32(z), np.ones(z.shape, bool), f32(cmd), np.float32(0.1))
+    ours = np.asarray(ekf.run(track, ANCHORS, bench.CONFIG).mean[..., :2])
+    assert np.median(np.abs(bare - ours)) < 1e-4 and np.abs(bare - ours).max() < 5e-3
