@@ -20,6 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxuwb import _checks
+from jaxuwb.control import safety as _safety
 from jaxuwb.control.methods import Act, Controller, controller
 from jaxuwb.estimation import estimators
 from jaxuwb.sim import dynamics, onboard
@@ -79,7 +80,7 @@ class Rollout(NamedTuple):
         return estimators.Track(self.ranges, self.valid, odometry, t_s)
 
 
-@functools.partial(jax.jit, static_argnames=("env", "act", "steps", "batched", "estimator", "sees_filter"))
+@functools.partial(jax.jit, static_argnames=("env", "act", "steps", "batched", "estimator", "sees_filter", "shield"))
 def _rollout(
     params,
     env_params: EnvParams,
@@ -92,9 +93,11 @@ def _rollout(
     batched: bool,
     estimator: str,
     sees_filter: bool = False,
+    shield: _safety.SafetyLayer | None = None,
 ) -> Rollout:
     """Realizations batched over a leading axis of ``motions`` and ``keys`` (and of
-    ``env_params`` where ``batched``). ``env`` is a skeleton: one program per structure."""
+    ``env_params`` where ``batched``). ``env`` is a skeleton: one program per structure;
+    ``shield``: the safety layer every command passes (``None``: none)."""
     anchors = jnp.asarray(env.anchor_array, jnp.float32)
 
     def one(motion, key, p):
@@ -104,6 +107,8 @@ def _rollout(
         def body(s, _):
             obs = s.history.reshape(-1)
             a = act(params, obs, onboard.estimate(s.track)[0]) if sees_filter else act(params, obs)
+            if shield is not None:
+                a = _safety.guard(shield, a, s, env, dynamics.numbers(s, env, p))
             cmd = command(a, dynamics.numbers(s, env, p))
             s, _, col = dynamics.step(s, a, env, p)
             odometry = s.velocity if env.actuated else cmd  # the wheels' (v, ω) this step, before slip
@@ -224,6 +229,7 @@ def rollout_batch(
         batched=batched,
         estimator=estimators.get(estimator)[0],
         sees_filter=ctrl.sees_filter,
+        shield=ctrl.shield,
     )
 
 
@@ -298,12 +304,14 @@ def evaluate(
     actuation=None,
     robot=None,
     estimator: str = "nlls",
+    safety: _safety.SafetyLayer | None = None,
 ) -> EvalResult:
     """MLE of ``method`` on scenario ``scenario_name`` at spawn ``distance`` metres over
     ``duration`` seconds (design §5, §8), under ranging model ``noise`` (default the paper's) and
     robot model ``actuation`` (default the method's own), on ``robot`` if given (see :func:`controller`),
     with the tag estimated by ``estimator`` (a name of :data:`jaxuwb.estimation.estimators.ESTIMATORS`;
-    ``"nlls"``, the paper's per-step fix, by default)."""
+    ``"nlls"``, the paper's per-step fix, by default), and its commands through the safety layer
+    ``safety`` where given (:func:`jaxuwb.control.safety.shielded`)."""
     if scenario_name not in SCENARIOS + HELDOUT_SCENARIOS:
         raise ValueError(f"unknown scenario {scenario_name!r}; valid: {', '.join(SCENARIOS + HELDOUT_SCENARIOS)}")
     n_realizations = _checks.integer("n_realizations", n_realizations, minimum=1)
@@ -313,6 +321,8 @@ def evaluate(
             f"median and 95th percentile), got {n_realizations:,}"
         )
     ctrl = controller(method, noise, actuation, robot)
+    if safety is not None:
+        ctrl = _safety.shielded(ctrl, safety)
     estimator = estimators.get(estimator)[0]
     motion = scenario(scenario_name, distance, duration)
     keys = jax.random.split(jax.random.PRNGKey(_checks.seed(seed)), n_realizations)

@@ -27,13 +27,16 @@ Act = Callable[..., jax.Array]
 
 class Controller(NamedTuple):
     """How a method drives the AnchorBot: its env (anchors, limits), ``act`` and ``act``'s params;
-    ``sees_filter``: ``act`` also reads the onboard filter's estimate (``env.onboard_filter``)."""
+    ``sees_filter``: ``act`` also reads the onboard filter's estimate (``env.onboard_filter``);
+    ``shield``: the :class:`~jaxuwb.deploy.shield.SafetyLayer` its commands pass through
+    (``None``: none; :func:`jaxuwb.control.safety.shielded`)."""
 
     name: str
     env: EnvConfig
     act: Act
     params: Any
     sees_filter: bool = False
+    shield: Any = None
 
 
 @dataclasses.dataclass(frozen=True)

@@ -1,6 +1,7 @@
 """A range-domain tracking filter (EKF) over an array namespace ``xp``: one implementation for the
 simulator (``jax.numpy``, in :mod:`~jaxuwb.estimation.ekf`) and the robot (``numpy``, in
-:mod:`jaxuwb.deploy.inference`). This module imports numpy only.
+:mod:`jaxuwb.deploy.inference`); its motion models are :mod:`~jaxuwb.estimation.motion`. This
+module imports numpy only.
 
 **State**: the tag relative to the AnchorBot, in its body frame B at the filter's time: its
 position p (m), its own (world) velocity u expressed in B (m/s) and — with the constant-
@@ -31,11 +32,21 @@ covariance σ²(HᵀH)⁻¹ for the position and ``init_speed`` for each velocit
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 
+from jaxuwb.estimation.motion import (  # noqa: F401 — the motion models, used and re-exported
+    blockdiag,
+    blocks,
+    mm,
+    motion_shape,
+    mv,
+    predict,
+    process_noise,
+    transition,
+    turn_transition,
+)
 from jaxuwb.estimation.tracker import (  # noqa: F401 — the filter's config, state and tunings, used and re-exported
     FALLBACK_VAR,
     GATE_99,
@@ -50,18 +61,6 @@ from jaxuwb.estimation.tracker import (  # noqa: F401 — the filter's config, s
 from jaxuwb.estimation.trilateration import python_loop, solve_components
 from jaxuwb.geometry import shadow
 from jaxuwb.geometry.normal import SINGULAR_DET, normal_matrix
-
-_EYE2 = np.eye(2, dtype=np.float32)
-
-
-def _rot(dtheta, xp):
-    """R(−Δθ) as its entries (c, s): [[c, s], [−s, c]]."""
-    return xp.cos(dtheta), xp.sin(dtheta)
-
-
-def _blocks(rows, xp):
-    """A block matrix from rows of (…, 2, 2) blocks."""
-    return xp.concatenate([xp.concatenate(row, -1) for row in rows], -2)
 
 
 def fix(z, anchors, params: TrackerParams, order: int = 1, xp: Any = np, offsets: bool = False, turn: bool = False):
@@ -85,7 +84,7 @@ def fix(z, anchors, params: TrackerParams, order: int = 1, xp: Any = np, offsets
     zeros = block(zero, zero, zero)
     sds = [None, params.init_speed, params.init_accel]
     diag = [block(pxx, pxy, pyy)] + [block(zero + sds[k] ** 2, zero, zero + sds[k] ** 2) for k in range(1, order + 1)]
-    cov = _blocks([[diag[i] if i == j else zeros for j in range(order + 1)] for i in range(order + 1)], xp)
+    cov = blocks([[diag[i] if i == j else zeros for j in range(order + 1)] for i in range(order + 1)], xp)
     mean = xp.stack([x, y] + [zero, zero] * order, axis=-1)
     if turn:
         mean, cov = _augment(mean, cov, 1, params.init_turn**2, xp)
@@ -110,13 +109,8 @@ def layout(size: int, n_anchors: int) -> tuple[int, int, bool]:
     """``(order, offset states, turn)`` of a state of ``size`` entries for ``n_anchors`` (≥ 3)
     anchors: the motion part has 4 (cv), 5 (ct: with the turn rate) or 6 (ca) entries."""
     n_off = n_anchors if size > 6 else 0
-    order, turn = _motion(size - n_off)
+    order, turn = motion_shape(size - n_off)
     return order, n_off, turn
-
-
-def _motion(size: int) -> tuple[int, bool]:
-    """``(order, turn)`` of a motion state of ``size`` entries: 4 (cv), 5 (ct) or 6 (ca)."""
-    return (2 if size == 6 else 1), size == 5
 
 
 def initial(
@@ -146,127 +140,6 @@ def begin(
     return initial(z, anchors, params, order, xp, offsets, turn)
 
 
-def transition(d, dtheta, dt, order: int = 1, xp: Any = np, n_off: int = 0):
-    """``(F, b)`` of one propagation: x' = F x + b for a robot displacement ``d`` (…, 2) along B and
-    turn ``dtheta`` (…) over ``dt`` seconds (see the module docstring): each derivative block k
-    gets R·Δt^(j−k)/(j−k)! of the higher ones j, and the position −R·d; ``n_off`` offset states
-    stay as they are."""
-    c, s = _rot(dtheta, xp)
-    r = xp.stack([xp.stack([c, s], -1), xp.stack([-s, c], -1)], -2)  # (…, 2, 2)
-    dt = xp.asarray(dt)[..., None, None]
-    zero = xp.zeros_like(r)
-    rows = [
-        [r * (dt ** (j - i) / math.factorial(j - i)) if j > i else (r if j == i else zero) for j in range(order + 1)]
-        for i in range(order + 1)
-    ]
-    b = xp.concatenate([-_mv(r, d)] + [xp.zeros_like(d)] * order, -1)
-    f = _blocks(rows, xp)
-    if n_off:
-        f = _blockdiag(f, xp.zeros(f.shape[:-2] + (n_off, n_off), f.dtype) + np.eye(n_off, dtype=np.float32), xp)
-        b = xp.concatenate([b, xp.zeros(b.shape[:-1] + (n_off,), b.dtype)], -1)
-    return f, b
-
-
-def _blockdiag(a, b, xp):
-    """[[a, 0], [0, b]] for batches of square blocks."""
-    za = xp.zeros(a.shape[:-1] + (b.shape[-1],), a.dtype)
-    zb = xp.zeros(b.shape[:-1] + (a.shape[-1],), b.dtype)
-    top = xp.concatenate([a, za + xp.zeros_like(b[..., :1, :1])], -1)
-    bottom = xp.concatenate([zb + xp.zeros_like(a[..., :1, :1]), b], -1)
-    return xp.concatenate([top, bottom], -2)
-
-
-def _sincs(x, xp):
-    """sin(x)/x, (1 − cos x)/x and their derivatives, by series where |x| < 0.1 (float32-safe)."""
-    small = xp.abs(x) < 0.1
-    xs = xp.where(small, 1.0, x)
-    x2 = x * x
-    sx, cx = xp.sin(xs), xp.cos(xs)
-    sinc = xp.where(small, 1.0 - x2 / 6.0 + x2 * x2 / 120.0, sx / xs)
-    cosc = xp.where(small, x * (0.5 - x2 / 24.0 + x2 * x2 / 720.0), (1.0 - cx) / xs)
-    dsinc = xp.where(small, x * (-1.0 / 3.0 + x2 / 30.0 - x2 * x2 / 840.0), (xs * cx - sx) / (xs * xs))
-    dcosc = xp.where(small, 0.5 - x2 / 8.0 + x2 * x2 / 144.0, (xs * sx - (1.0 - cx)) / (xs * xs))
-    return sinc, cosc, dsinc, dcosc
-
-
-def turn_transition(mean, d, dtheta, dt, turning, xp: Any = np):
-    """The coordinated turn over ``dt`` s: the propagated ``(mean, F)`` of the (p, u, ω) part of
-    ``mean`` (…, 5) — the tag's velocity turns at ω (``turning`` 0: it does not; ω stays) while
-    the robot moves by ``d`` (…, 2) and turns by ``dtheta`` — and F, its Jacobian (…, 5, 5):
-
-        p' = R (p + A(ω) u − d),    u' = R R(ω·Δt) u,    ω' = ω,
-
-    A(ω) = ∫₀^Δt R(ω·t) dt, R = R(−Δθ)."""
-    c, s = _rot(dtheta, xp)
-    dt = xp.asarray(dt)
-    w = mean[..., 4] * turning
-    x = w * dt
-    sinc, cosc, dsinc, dcosc = _sincs(x, xp)
-    cw, sw = xp.cos(x), xp.sin(x)
-    mat = lambda a, b, c_, d_: xp.stack([xp.stack([a, b], -1), xp.stack([c_, d_], -1)], -2)  # noqa: E731
-    r = mat(c, s, -s, c)
-    a = dt[..., None, None] * mat(sinc, -cosc, cosc, sinc)
-    rw = mat(cw, -sw, sw, cw)
-    g = xp.asarray(turning * dt)[..., None, None]
-    da = g * dt[..., None, None] * mat(dsinc, -dcosc, dcosc, dsinc)  # dA/dω
-    drw = g * mat(-sw, -cw, cw, -sw)  # dR(ω·Δt)/dω
-    p, u = mean[..., :2], mean[..., 2:4]
-    ra, rrw = _mm(r, a), _mm(r, rw)
-    p1 = _mv(r, p - d) + _mv(ra, u)
-    u1 = _mv(rrw, u)
-    col_p = _mv(_mm(r, da), u)  # ∂p'/∂ω
-    col_u = _mv(_mm(r, drw), u)  # ∂u'/∂ω
-    zero2 = xp.zeros_like(ra)
-    top = xp.concatenate([zero2 + r, ra, col_p[..., None]], -1)
-    mid = xp.concatenate([zero2, rrw, col_u[..., None]], -1)
-    bottom = xp.concatenate([xp.zeros_like(top[..., :1, :4]), xp.ones_like(top[..., :1, :1])], -1)
-    return xp.concatenate([p1, u1, mean[..., 4:5]], -1), xp.concatenate([top, mid, bottom], -2)
-
-
-def predict(state: TrackState, d, dtheta, dt, params: TrackerParams, xp: Any = np, n_off: int = 0) -> TrackState:
-    """Propagate over ``dt`` s with the robot's displacement ``d`` (…, 2) m and turn ``dtheta`` (…)
-    rad; the last ``n_off`` entries of the state are offset states."""
-    size = state.mean.shape[-1] - n_off
-    order, turn = _motion(size)
-    if turn:
-        motion, f = turn_transition(state.mean[..., :size], d, dtheta, dt, params.turning, xp)
-        mean = xp.concatenate([motion, state.mean[..., size:]], -1)
-        if n_off:
-            f = _blockdiag(f, xp.zeros(f.shape[:-2] + (n_off, n_off), f.dtype) + np.eye(n_off, dtype=np.float32), xp)
-    else:
-        f, b = transition(d, dtheta, dt, order, xp, n_off)
-        mean = _mv(f, state.mean) + b
-    cov = _mm(_mm(f, state.cov), xp.swapaxes(f, -1, -2))
-    q = process_noise(mean[..., : 2 * (order + 1)], d, dtheta, dt, params, xp)
-    if turn:
-        qw = params.turning * params.turn_sigma * params.turn_sigma * xp.asarray(dt)
-        q = _blockdiag(q, xp.zeros(q.shape[:-2] + (1, 1), q.dtype) + xp.asarray(qw)[..., None, None], xp)
-    if n_off:
-        q = _blockdiag(q, xp.zeros(q.shape[:-2] + (n_off, n_off), q.dtype), xp)
-    return state._replace(mean=mean, cov=cov + q)
-
-
-def process_noise(mean, d, dtheta, dt, params: TrackerParams, xp: Any = np):
-    """Q of one propagation, at the propagated ``mean``: white noise of density
-    ``process_sigma``² on the highest derivative (block (i, j): q·Δt^p/(p·(m−i)!·(m−j)!), p =
-    2m + 1 − i − j) plus odometry error ∝ the commanded translation ``d`` (isotropic, on the
-    position) and turn ``dtheta`` (which turns every block about B's origin)."""
-    m = mean.shape[-1] // 2 - 1
-    q = params.process_sigma * params.process_sigma
-    dt = xp.asarray(dt)[..., None, None]
-    st2 = xp.asarray((params.slip * xp.sqrt(xp.sum(d * d, -1))) ** 2)[..., None, None]
-    eye = xp.zeros_like(dt + st2) + _EYE2  # every block on the batch's shape
-
-    def coef(i, j):
-        p = 2 * m + 1 - i - j
-        return q * dt**p / (p * math.factorial(m - i) * math.factorial(m - j))
-
-    rows = [[(coef(i, j) + (st2 if i == j == 0 else 0.0)) * eye for j in range(m + 1)] for i in range(m + 1)]
-    sr2 = xp.asarray((params.slip * xp.abs(dtheta)) ** 2)[..., None, None]
-    g = xp.stack([x for k in range(m + 1) for x in (mean[..., 2 * k + 1], -mean[..., 2 * k])], -1)
-    return _blocks(rows, xp) + sr2 * (g[..., :, None] * g[..., None, :])
-
-
 def update(state: TrackState, z, mask, anchors, params: TrackerParams, footprint=None, xp: Any = np, only=None):
     """The range update with the ranges ``z`` (…, N) where ``mask`` (…, N) is True (the others are
     skipped), each gated on its own normalised innovation. ``footprint`` (length, width m): the
@@ -292,7 +165,7 @@ def update(state: TrackState, z, mask, anchors, params: TrackerParams, footprint
         y = y - xp.where(blocked, params.shadow_bias, 0.0)
         r2 = r2 + xp.where(blocked, params.shadow_sigma * params.shadow_sigma, 0.0)
     cov = state.cov
-    ph = _mv(cov[..., None, :, :], h)  # P h_i for every range: (…, N, n)
+    ph = mv(cov[..., None, :, :], h)  # P h_i for every range: (…, N, n)
     s_diag = xp.sum(h * ph, -1) + r2  # (…, N)
     gated = (params.gate > 0) & (y * y > params.gate * s_diag)
     use = mask & ~gated
@@ -304,7 +177,7 @@ def update(state: TrackState, z, mask, anchors, params: TrackerParams, footprint
     for i in range(n) if only is None else (only,):
         hi = h[..., i, :]
         yi = y[..., i] - xp.sum(hi * (mean - state.mean), -1)
-        pi = _mv(cov, hi)
+        pi = mv(cov, hi)
         si = xp.sum(hi * pi, -1) + r2[..., i]
         ki = xp.where(use[..., i, None], pi / si[..., None], 0.0)
         mean = mean + ki * yi[..., None]
@@ -315,17 +188,6 @@ def update(state: TrackState, z, mask, anchors, params: TrackerParams, footprint
     used = xp.sum(xp.where(use, 1.0, 0.0), -1)
     lost = xp.where(xp.any(mask, -1) & (used == 0), state.lost + 1.0, 0.0)
     return TrackState(mean, cov, lost, state.probs), nis, used, loglik
-
-
-def _mv(m, v):
-    """``m @ v`` for batches of small matrices (…, a, b) and vectors (…, b), as one fused multiply-sum
-    (XLA:CPU runs batches of tiny matmuls far slower than elementwise work)."""
-    return (m * v[..., None, :]).sum(-1)
-
-
-def _mm(a, b):
-    """``a @ b`` for batches of small matrices, as one fused multiply-sum."""
-    return (a[..., :, :, None] * b[..., None, :, :]).sum(-2)
 
 
 def _outer(u, v):

@@ -63,7 +63,13 @@ def advance(
     return state
 
 
+def belief(state: TrackState) -> tuple[jax.Array, jax.Array]:
+    """The filter's whole mean (n,) and covariance (n, n) (the IMM's combined estimate): position
+    (m), the tag's velocity (m/s), … as :class:`~jaxuwb.estimation.tracker.TrackState` lays them out."""
+    return tracking.combine(state, jnp) if state.probs is not None else (state.mean, state.cov)
+
+
 def estimate(state: TrackState) -> tuple[jax.Array, jax.Array]:
     """The filter's position (2,) m and its covariance (2, 2) m² (the IMM's combined estimate)."""
-    mean, cov = tracking.combine(state, jnp) if state.probs is not None else (state.mean, state.cov)
+    mean, cov = belief(state)
     return mean[:2], cov[:2, :2]

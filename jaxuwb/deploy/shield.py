@@ -1,0 +1,102 @@
+"""The safety layer: a control-barrier-function filter on the commanded (v, ω), shared by every
+controller, learned or geometric. Written once over an array namespace ``xp``: the simulator runs
+it in JAX (:mod:`jaxuwb.control.safety`), the robot in numpy (this module imports numpy only).
+
+It sees only what the robot knows: the tag's estimated position p̂ in the body frame B (m), that
+estimate's covariance P (m²) and, where a tracking filter gives one, the tag's estimated velocity
+(m/s, in B). The barrier is the distance from the tag to a point ℓ ahead of the robot's origin,
+
+    h = ‖p̂ − (ℓ, 0)‖ − (d_m + margin + ℓ + k·σ_d),     σ_d = √(nᵀ P n),  n = (p̂ − (ℓ, 0)) / ‖·‖,
+
+so h ≥ 0 keeps the tag outside d_m + margin + k·σ_d of the origin, and the margin grows with the
+estimate's uncertainty along the line of sight. In B the tag moves as ṗ = u − (v, 0) − ω·J p, so
+ḣ = n·u − v·n_x − ω·ℓ·n_y: with the point ahead (ℓ > 0) both v and ω move h, as a unicycle's
+point ahead does. The filter keeps ḣ ≥ −α·h — the half-plane v·n_x + ω·ℓ·n_y ≤ α·h + n·u of
+commands — and projects a command outside it onto it (the least change in the normalised
+action), then clips to the action box. A command that already keeps the barrier is unchanged.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from jaxuwb import _checks, configio
+
+#: where the safety layer reads the tag: the tracking filter's estimate, covariance and velocity,
+#: or the per-step NLLS fix with its covariance σ²(HᵀH)⁻¹ (the tag taken as still)
+ESTIMATES = ("ekf", "nlls")
+
+
+@configio.register()
+@dataclasses.dataclass(frozen=True)
+class SafetyLayer:
+    """The safety layer's tuning (its numbers: :class:`SafetyNumbers`, from :meth:`numbers`).
+
+    margin (m): the clearance kept beyond the collision distance d_m.
+    sigmas: the margin grows by this many standard deviations of the estimated distance.
+    rate (1/s): α, how fast the barrier may shrink (ḣ ≥ −α·h); smaller is more cautious.
+    lookahead (m): ℓ, the point ahead of the origin whose distance is the barrier (> 0, so that
+    turning moves it too).
+    estimate: ``"ekf"`` (the tracking filter) or ``"nlls"`` (the per-step fix): structure.
+    """
+
+    margin: float = 0.05
+    sigmas: float = 2.0
+    rate: float = 1.0
+    lookahead: float = 0.10
+    estimate: str = "ekf"
+
+    def __post_init__(self):
+        for name in ("margin", "sigmas"):
+            object.__setattr__(
+                self, name, _checks.number(f"SafetyLayer.{name}", getattr(self, name), minimum=0.0, maximum=10.0)
+            )
+        for name in ("rate", "lookahead"):
+            object.__setattr__(
+                self,
+                name,
+                _checks.number(f"SafetyLayer.{name}", getattr(self, name), minimum=0.0, maximum=100.0, strict=True),
+            )
+        if self.estimate not in ESTIMATES:
+            raise ValueError(f"unknown SafetyLayer.estimate {self.estimate!r}; valid: {', '.join(ESTIMATES)}")
+
+    def numbers(self) -> "SafetyNumbers":
+        """The tuning's numbers as float32."""
+        return SafetyNumbers(*(np.float32(getattr(self, name)) for name in SafetyNumbers._fields))
+
+
+class SafetyNumbers(NamedTuple):
+    """:class:`SafetyLayer`'s numbers (scalars or arrays; traced under ``jit``)."""
+
+    margin: Any
+    sigmas: Any
+    rate: Any
+    lookahead: Any
+
+
+def barrier(position, covariance, numbers: SafetyNumbers, d_m, xp: Any = np):
+    """``(h, n)``: the barrier h (m, ≥ 0 where safe) at the estimate ``position`` (…, 2) m with
+    ``covariance`` (…, 2, 2) m², and the unit vector n (…, 2) from the point ahead to the tag."""
+    q = position - xp.stack([numbers.lookahead, 0.0 * numbers.lookahead])
+    dist = xp.sqrt(xp.maximum(xp.sum(q * q, -1), 1e-12))
+    n = q / dist[..., None]
+    var = xp.sum(n * xp.sum(covariance * n[..., None, :], -1), -1)
+    sd = xp.sqrt(xp.maximum(var, 0.0))
+    return dist - (d_m + numbers.margin + numbers.lookahead + numbers.sigmas * sd), n
+
+
+def shield(action, position, covariance, velocity, numbers: SafetyNumbers, v_max, omega_max, d_m, xp: Any = np):
+    """The safe action (…, 2) in [−1, 1]² nearest ``action`` (v/v_max, ω/ω_max): unchanged where it
+    keeps ḣ ≥ −α·h, else projected onto that half-plane and clipped (see the module docstring).
+    ``position`` (…, 2) m and ``covariance`` (…, 2, 2) m² are the robot's estimate of the tag in B,
+    ``velocity`` (…, 2) m/s its estimated velocity (zeros: taken as still)."""
+    a = xp.clip(action, -1.0, 1.0)
+    h, n = barrier(position, covariance, numbers, d_m, xp)
+    g = xp.stack([n[..., 0] * v_max, n[..., 1] * numbers.lookahead * omega_max], -1)  # −∂ḣ/∂a
+    bound = numbers.rate * h + xp.sum(n * velocity, -1)
+    excess = xp.sum(g * a, -1) - bound
+    step = xp.where(excess > 0, excess / xp.maximum(xp.sum(g * g, -1), 1e-12), 0.0)
+    return xp.clip(a - step[..., None] * g, -1.0, 1.0)
