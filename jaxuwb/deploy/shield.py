@@ -13,7 +13,7 @@ estimate's uncertainty along the line of sight. In B the tag moves as ṗ = u �
 ḣ = n·u − v·n_x − ω·ℓ·n_y: with the point ahead (ℓ > 0) both v and ω move h, as a unicycle's
 point ahead does. The filter keeps ḣ ≥ −α·h — the half-plane v·n_x + ω·ℓ·n_y ≤ α·h + n·u of
 commands — and projects a command outside it onto it (the least change in the normalised
-action), then clips to the action box. A command that already keeps the barrier is unchanged.
+action), staying in the action box. A command that already keeps the barrier is unchanged.
 """
 
 from __future__ import annotations
@@ -46,7 +46,7 @@ class SafetyLayer:
     margin: float = 0.05
     sigmas: float = 2.0
     rate: float = 1.0
-    lookahead: float = 0.10
+    lookahead: float = 0.05
     estimate: str = "ekf"
 
     def __post_init__(self):
@@ -89,14 +89,25 @@ def barrier(position, covariance, numbers: SafetyNumbers, d_m, xp: Any = np):
 
 
 def shield(action, position, covariance, velocity, numbers: SafetyNumbers, v_max, omega_max, d_m, xp: Any = np):
-    """The safe action (…, 2) in [−1, 1]² nearest ``action`` (v/v_max, ω/ω_max): unchanged where it
-    keeps ḣ ≥ −α·h, else projected onto that half-plane and clipped (see the module docstring).
-    ``position`` (…, 2) m and ``covariance`` (…, 2, 2) m² are the robot's estimate of the tag in B,
-    ``velocity`` (…, 2) m/s its estimated velocity (zeros: taken as still)."""
+    """The safe action (…, 2) in [−1, 1]² near ``action`` (v/v_max, ω/ω_max): unchanged where it
+    keeps ḣ ≥ −α·h; else projected onto that half-plane, and if the box clips the projection
+    out of it again, moved along one axis back into it (the nearer of the two fixes); where no
+    command in the box keeps the barrier, the box's corner that opens the distance fastest (see
+    the module docstring). ``position`` (…, 2) m and ``covariance`` (…, 2, 2) m² are the robot's
+    estimate of the tag in B, ``velocity`` (…, 2) m/s its estimated velocity (zeros: still)."""
     a = xp.clip(action, -1.0, 1.0)
     h, n = barrier(position, covariance, numbers, d_m, xp)
     g = xp.stack([n[..., 0] * v_max, n[..., 1] * numbers.lookahead * omega_max], -1)  # −∂ḣ/∂a
     bound = numbers.rate * h + xp.sum(n * velocity, -1)
-    excess = xp.sum(g * a, -1) - bound
-    step = xp.where(excess > 0, excess / xp.maximum(xp.sum(g * g, -1), 1e-12), 0.0)
-    return xp.clip(a - step[..., None] * g, -1.0, 1.0)
+    excess = lambda x: xp.sum(g * x, -1) - bound  # noqa: E731 — > 0: the barrier is broken
+    step = xp.where(excess(a) > 0, excess(a) / xp.maximum(xp.sum(g * g, -1), 1e-12), 0.0)
+    b = xp.clip(a - step[..., None] * g, -1.0, 1.0)
+    # the box clipped it out of the half-plane: solve the constraint for v, or for ω, instead
+    safe = lambda x: xp.where(xp.abs(x) > 1e-9, x, 1e-9)  # noqa: E731
+    fix_v = xp.stack([xp.clip((bound - g[..., 1] * b[..., 1]) / safe(g[..., 0]), -1.0, 1.0), b[..., 1]], -1)
+    fix_w = xp.stack([b[..., 0], xp.clip((bound - g[..., 0] * b[..., 0]) / safe(g[..., 1]), -1.0, 1.0)], -1)
+    ok_v, ok_w = excess(fix_v) <= 1e-6, excess(fix_w) <= 1e-6
+    nearer_v = xp.sum((fix_v - b) ** 2, -1) <= xp.sum((fix_w - b) ** 2, -1)
+    use_v = ok_v & (nearer_v | ~ok_w)
+    fixed = xp.where(use_v[..., None], fix_v, xp.where(ok_w[..., None], fix_w, -xp.sign(g)))
+    return xp.where((excess(b) > 1e-6)[..., None], fixed, b)

@@ -1,0 +1,71 @@
+"""Tests of ``jaxuwb.control.safety``: the safety layer on any controller, fed only what the robot
+knows, and what it buys where the realistic drive train collides."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxuwb import evaluation
+from jaxuwb.control import safety
+from jaxuwb.control.safety import SafetyLayer
+from jaxuwb.sim import dynamics
+from jaxuwb.sim.config import EnvConfig
+from jaxuwb.sim.scenarios import Scenario, scenario
+
+#: the tag close ahead, so that the guard acts
+CLOSE = Scenario("front", 0.5)
+
+
+def test_shielded_wraps_any_controller_once():
+    ctrl = evaluation.controller("GEO-IS")
+    shielded = safety.shielded(ctrl)
+    assert shielded.name == "GEO-IS+shield" and shielded.shield == SafetyLayer()
+    assert shielded.env.onboard_filter and not ctrl.env.onboard_filter  # the filter's belief, onboard
+    assert not safety.shielded(ctrl, SafetyLayer(estimate="nlls")).env.onboard_filter
+    with pytest.raises(ValueError, match="already shielded"):
+        safety.shielded(shielded)
+    with pytest.raises(ValueError, match="layer must be a SafetyLayer"):
+        safety.shielded(ctrl, {"margin": 0.1})
+
+
+@pytest.mark.parametrize("estimate", ["ekf", "nlls"])
+def test_the_guard_never_reads_the_truth(estimate):
+    """The true tag, the robot's true pose and the TagBot's path changed: the same action."""
+    env = EnvConfig(noise="realistic", onboard_filter=estimate == "ekf", motion=CLOSE)
+    p = env.params()
+    s = dynamics.reset(jax.random.PRNGKey(0), env)
+    for _ in range(5):
+        s, _, _ = dynamics.step(s, jnp.array([0.5, 0.2]), env)
+    layer = SafetyLayer(estimate=estimate)
+    action = jnp.array([1.0, 0.0])
+    other = dataclasses.replace(
+        s,
+        tag=s.tag + 1.0,
+        pose=s.pose + 3.0,
+        motion=jax.tree.map(lambda x: x + 0.5, s.motion),
+    )
+    a = safety.guard(layer, action, s, env, p)
+    np.testing.assert_array_equal(np.asarray(a), np.asarray(safety.guard(layer, action, other, env, p)))
+
+
+def test_the_guard_acts_on_a_tag_close_ahead():
+    env = EnvConfig(motion=CLOSE, onboard_filter=True)
+    s = dynamics.reset(jax.random.PRNGKey(1), env)
+    a = safety.guard(SafetyLayer(), jnp.array([1.0, 0.0]), s, env, env.params())
+    assert float(a[0]) < 0.0  # 0.5 m ahead is inside d_m + margin + 2σ + ℓ: back off
+
+
+def test_the_shield_stops_the_realistic_drive_trains_collisions():
+    """AUL-IS-robust under realistic ranging and drive train, a tag coming head-on: the shield cuts
+    the steps in collision, on the very same noise."""
+    ctrl = evaluation.controller("AUL-IS-robust", "realistic", "realistic")
+    motion = scenario("approach", 0.85)
+    plain = evaluation.rollout(ctrl, motion, 64, seed=0)
+    shielded = evaluation.rollout(safety.shielded(ctrl), motion, 64, seed=0)
+    before, after = float(np.mean(plain.collision)), float(np.mean(shielded.collision))
+    assert before > 0.005 and after < 0.2 * before, (before, after)
