@@ -93,11 +93,13 @@ def _rollout(
     batched: bool,
     estimator: str,
     sees_filter: bool = False,
-    shield: _safety.SafetyLayer | None = None,
+    shield: str | None = None,
+    shield_numbers: _safety.SafetyNumbers | None = None,
 ) -> Rollout:
     """Realizations batched over a leading axis of ``motions`` and ``keys`` (and of
     ``env_params`` where ``batched``). ``env`` is a skeleton: one program per structure;
-    ``shield``: the safety layer every command passes (``None``: none)."""
+    ``shield``: the estimate of the safety layer every command passes (``None``: none), with its
+    traced ``shield_numbers``."""
     anchors = jnp.asarray(env.anchor_array, jnp.float32)
 
     def one(motion, key, p):
@@ -108,7 +110,7 @@ def _rollout(
             obs = s.history.reshape(-1)
             a = act(params, obs, onboard.estimate(s.track)[0]) if sees_filter else act(params, obs)
             if shield is not None:
-                a = _safety.guard(shield, a, s, env, dynamics.numbers(s, env, p))
+                a = _safety.guard(shield, shield_numbers, a, s, env, dynamics.numbers(s, env, p))
             cmd = command(a, dynamics.numbers(s, env, p))
             s, _, col = dynamics.step(s, a, env, p)
             odometry = s.velocity if env.actuated else cmd  # the wheels' (v, ω) this step, before slip
@@ -229,7 +231,8 @@ def rollout_batch(
         batched=batched,
         estimator=estimators.get(estimator)[0],
         sees_filter=ctrl.sees_filter,
-        shield=ctrl.shield,
+        shield=None if ctrl.shield is None else ctrl.shield.estimate,
+        shield_numbers=None if ctrl.shield is None else ctrl.shield.numbers(),
     )
 
 

@@ -4,7 +4,8 @@
 distribution: the closest target in front whose closest approach stays a margin clear of the
 collision disk. The ``aligned`` reward's minimum is chosen by the same rule. :func:`tune_filter`
 picks the tracking filter's one tuning per ranging kind on training-distribution tracks too, and
-:func:`tune_gain` GEO's turn gain for that filter.
+:func:`tune_gain` GEO's turn gain for that filter, and :func:`tune_safety` the safety layer on
+the same kind of episodes under the hardest drive train it is measured with.
 """
 
 from __future__ import annotations
@@ -18,10 +19,12 @@ import numpy as np
 
 from jaxuwb import _checks
 from jaxuwb.assessment.evaluation import Rollout, controller, rollout_batch, sensing
-from jaxuwb.control import geometric
+from jaxuwb.control import geometric, safety
+from jaxuwb.control.safety import SafetyLayer
 from jaxuwb.estimation import ekf
 from jaxuwb.estimation.estimators import Sensing
 from jaxuwb.estimation.tracking import Tracker
+from jaxuwb.sim.actuation import ACTUATIONS
 from jaxuwb.sim.config import EnvConfig
 from jaxuwb.sim.scenarios import ROBUST_MOTION, TrainingMotion
 
@@ -136,12 +139,9 @@ class FilterTrial(NamedTuple):
     nees: float
 
 
-def filter_tracks(
-    noise: str, n_episodes: int = 256, seed: int = 321
-) -> list[tuple[Rollout, Sensing, np.ndarray, float]]:
-    """Tracks to tune the filter on: ``n_episodes`` training-distribution episodes (half the
-    default training TagBot, half the robust preset's) under each of :data:`FILTER_TUNING_METHODS`,
-    ranging model ``noise``; the evaluation scenarios are not used."""
+def _tuning_motions(n_episodes: int, seed: int):
+    """``n_episodes`` training-distribution TagBot motions — half the default training TagBot's,
+    half the robust preset's — and a noise key for each."""
     motion_keys, noise_keys = jnp.split(jax.random.split(jax.random.PRNGKey(_checks.seed(seed)), 2 * n_episodes), 2)
     half = n_episodes // 2
     motions = jax.tree.map(
@@ -149,6 +149,16 @@ def filter_tracks(
         jax.vmap(TrainingMotion().sample)(motion_keys[:half]),
         jax.vmap(ROBUST_MOTION.sample)(motion_keys[half:]),
     )
+    return motions, noise_keys
+
+
+def filter_tracks(
+    noise: str, n_episodes: int = 256, seed: int = 321
+) -> list[tuple[Rollout, Sensing, np.ndarray, float]]:
+    """Tracks to tune the filter on: ``n_episodes`` training-distribution episodes (half the
+    default training TagBot, half the robust preset's) under each of :data:`FILTER_TUNING_METHODS`,
+    ranging model ``noise``; the evaluation scenarios are not used."""
+    motions, noise_keys = _tuning_motions(n_episodes, seed)
     out = []
     for method in FILTER_TUNING_METHODS:
         ctrl = controller(method, noise)
@@ -177,3 +187,47 @@ def tune_filter(candidates: list[Tracker], tracks) -> tuple[Tracker, list[Filter
         raise ValueError("tune_filter needs at least one candidate")
     trials = [score_filter(c, tracks) for c in candidates]
     return min(trials, key=lambda t: t.mean_mle_cm).tracker, trials
+
+
+#: The controllers the safety layer is tuned on — the learned and the geometric kind of active
+#: motion — and the drive train it is tuned under: the realistic one with twice its lag, the
+#: hardest of those the safety table measures, under realistic ranging.
+SAFETY_TUNING_METHODS = ("AUL-IS-robust", "GEO-IS")
+SAFETY_TUNING_ACTUATION = dataclasses.replace(ACTUATIONS["realistic"], lag=2 * ACTUATIONS["realistic"].lag)
+
+
+class SafetyTrial(NamedTuple):
+    """One candidate of :func:`tune_safety` (``layer`` ``None``: no safety layer), per tuning
+    controller: the fraction of steps in collision, the closest approach (m) and the NLLS MLE (cm)."""
+
+    layer: SafetyLayer | None
+    collision_fraction: tuple[float, ...]
+    closest_m: tuple[float, ...]
+    mle_cm: tuple[float, ...]
+
+
+def tune_safety(
+    candidates: list[SafetyLayer], n_episodes: int = 256, seed: int = 654, margin: float = 0.05
+) -> tuple[SafetyLayer, list[SafetyTrial]]:
+    """The safety layer's rule: over ``n_episodes`` training-distribution episodes under realistic
+    ranging and :data:`SAFETY_TUNING_ACTUATION`, driven by each of :data:`SAFETY_TUNING_METHODS`,
+    the candidate with the lowest mean NLLS MLE among those with no step in collision and a
+    closest approach ≥ d_m + ``margin`` for every controller (GEO's hold-distance rule, the same
+    5 cm); and every trial, the unshielded controllers' first. The evaluation scenarios are not used."""
+    if not candidates:
+        raise ValueError("tune_safety needs at least one candidate")
+    motions, noise_keys = _tuning_motions(n_episodes, seed)
+    ctrls = [controller(m, "realistic", SAFETY_TUNING_ACTUATION) for m in SAFETY_TUNING_METHODS]
+    trials = []
+    for layer in [None, *candidates]:
+        stats = []
+        for ctrl in ctrls:
+            r = rollout_batch(ctrl if layer is None else safety.shielded(ctrl, layer), motions, noise_keys)
+            closest = float(np.linalg.norm(np.asarray(r.tag), axis=-1).min())
+            stats.append((float(np.asarray(r.collision).mean()), closest, 100 * float(np.asarray(r.error).mean())))
+        trials.append(SafetyTrial(layer, *(tuple(x) for x in zip(*stats))))
+    d_m = ctrls[0].env.d_m
+    ok = [t for t in trials[1:] if max(t.collision_fraction) == 0.0 and min(t.closest_m) >= d_m + margin]
+    if not ok:
+        raise ValueError(f"no candidate keeps every tuning controller {margin} m clear of the collision disk")
+    return min(ok, key=lambda t: float(np.mean(t.mle_cm))).layer, trials

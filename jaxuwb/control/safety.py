@@ -11,7 +11,14 @@ import jax
 import jax.numpy as jnp
 
 from jaxuwb.control.methods import Controller
-from jaxuwb.deploy.shield import ESTIMATES, SafetyLayer, SafetyNumbers, barrier, shield  # noqa: F401 — re-exported
+from jaxuwb.deploy.shield import (  # noqa: F401 — re-exported
+    ESTIMATES,
+    SafetyLayer,
+    SafetyNumbers,
+    barrier,
+    nearer,
+    shield,
+)
 from jaxuwb.estimation import ekf, tracking
 from jaxuwb.sim import onboard
 from jaxuwb.sim.config import EnvConfig
@@ -26,19 +33,24 @@ def shielded(ctrl: Controller, layer: SafetyLayer | None = None) -> Controller:
         raise ValueError(f"layer must be a SafetyLayer, got {type(layer).__name__}")
     if ctrl.shield is not None:
         raise ValueError(f"{ctrl.name} is already shielded")
-    env = dataclasses.replace(ctrl.env, onboard_filter=True) if layer.estimate == "ekf" else ctrl.env
+    env = dataclasses.replace(ctrl.env, onboard_filter=True) if layer.estimate != "nlls" else ctrl.env
     return ctrl._replace(name=f"{ctrl.name}+shield", env=env, shield=layer)
 
 
-def guard(layer: SafetyLayer, action: jax.Array, state, env: EnvConfig, p) -> jax.Array:
-    """The action (2,) the safety layer lets through at env ``state`` (before the step runs), from
-    the robot's belief in that state: the onboard filter's mean and covariance, or the per-step fix
-    of the latest reading with the filter's range σ. ``p``: the env's numbers."""
-    if layer.estimate == "ekf":
+def guard(estimate: str, numbers: SafetyNumbers, action: jax.Array, state, env: EnvConfig, p) -> jax.Array:
+    """The action (2,) a safety layer (its ``estimate``, structure, and its ``numbers``, traced:
+    :meth:`SafetyLayer.numbers`) lets through at env ``state`` (before the step runs), from the
+    robot's belief in that state — the onboard filter's mean and covariance, the per-step fix of
+    the latest reading with the filter's range σ, or the nearer of the two — and its odometry,
+    the (v, ω) its wheels executed last. ``p``: the env's numbers."""
+    odometry = state.velocity
+    beliefs = []
+    if estimate in ("ekf", "both"):
         mean, cov = onboard.belief(state.track)
-        position, velocity = mean[:2], mean[2:4]
-    else:
+        beliefs.append((mean[:2], cov[:2, :2], mean[2:4]))
+    if estimate in ("nlls", "both"):
         params = ekf.tuned(onboard.sensing(env)).params()
         mean, cov = tracking.fix(state.history[0], jnp.asarray(env.anchor_array, jnp.float32), params, 1, jnp)
-        position, velocity = mean[:2], jnp.zeros(2, jnp.float32)
-    return shield(action, position, cov[:2, :2], velocity, layer.numbers(), p.v_max, p.omega_max, p.d_m, xp=jnp)
+        beliefs.append((mean[:2], cov[:2, :2], jnp.zeros(2, jnp.float32)))
+    belief = beliefs[0] if len(beliefs) == 1 else nearer(*beliefs, odometry, numbers, p.d_m, xp=jnp)
+    return shield(action, *belief, odometry, numbers, p.v_max, p.omega_max, p.d_m, xp=jnp)

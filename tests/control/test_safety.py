@@ -27,16 +27,17 @@ def test_shielded_wraps_any_controller_once():
     assert shielded.name == "GEO-IS+shield" and shielded.shield == SafetyLayer()
     assert shielded.env.onboard_filter and not ctrl.env.onboard_filter  # the filter's belief, onboard
     assert not safety.shielded(ctrl, SafetyLayer(estimate="nlls")).env.onboard_filter
+    assert safety.shielded(ctrl, SafetyLayer(estimate="both")).env.onboard_filter
     with pytest.raises(ValueError, match="already shielded"):
         safety.shielded(shielded)
     with pytest.raises(ValueError, match="layer must be a SafetyLayer"):
         safety.shielded(ctrl, {"margin": 0.1})
 
 
-@pytest.mark.parametrize("estimate", ["ekf", "nlls"])
+@pytest.mark.parametrize("estimate", ["ekf", "nlls", "both"])
 def test_the_guard_never_reads_the_truth(estimate):
     """The true tag, the robot's true pose and the TagBot's path changed: the same action."""
-    env = EnvConfig(noise="realistic", onboard_filter=estimate == "ekf", motion=CLOSE)
+    env = EnvConfig(noise="realistic", actuation="realistic", onboard_filter=estimate != "nlls", motion=CLOSE)
     p = env.params()
     s = dynamics.reset(jax.random.PRNGKey(0), env)
     for _ in range(5):
@@ -49,14 +50,16 @@ def test_the_guard_never_reads_the_truth(estimate):
         pose=s.pose + 3.0,
         motion=jax.tree.map(lambda x: x + 0.5, s.motion),
     )
-    a = safety.guard(layer, action, s, env, p)
-    np.testing.assert_array_equal(np.asarray(a), np.asarray(safety.guard(layer, action, other, env, p)))
+    a = safety.guard(estimate, layer.numbers(), action, s, env, p)
+    np.testing.assert_array_equal(
+        np.asarray(a), np.asarray(safety.guard(estimate, layer.numbers(), action, other, env, p))
+    )
 
 
 def test_the_guard_acts_on_a_tag_close_ahead():
     env = EnvConfig(motion=CLOSE, onboard_filter=True)
     s = dynamics.reset(jax.random.PRNGKey(1), env)
-    a = safety.guard(SafetyLayer(), jnp.array([1.0, 0.0]), s, env, env.params())
+    a = safety.guard("ekf", SafetyLayer().numbers(), jnp.array([1.0, 0.0]), s, env, env.params())
     assert float(a[0]) < 0.0  # 0.5 m ahead is inside d_m + margin + 2σ + ℓ: back off
 
 

@@ -1,0 +1,97 @@
+"""Tune the safety layer by a rule that never sees the evaluation scenarios.
+
+    python -m experiments.tune_safety [--episodes 256] [--out DIR]
+
+Every candidate of a grid (the estimate it reads, the margin, how many σ the margin grows by,
+the barrier's rate) runs over 256 training-distribution episodes (half the default training
+TagBot, half the robust preset's) under realistic ranging and the realistic drive train with
+twice its lag, driven by AUL-IS-robust and GEO-IS; the rule
+(``jaxuwb.assessment.tuning.tune_safety``) takes the lowest mean NLLS MLE among the candidates
+with no step in collision and a closest approach 5 cm clear of the collision disk for both, which
+``jaxuwb.control.safety.TUNED`` holds. Writes ``tuning.csv`` (every trial) and ``tuning.md``.
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+
+from experiments import _cli
+from jaxuwb.assessment import tuning
+from jaxuwb.control.safety import ESTIMATES, SafetyLayer
+
+#: the candidates: every combination of these values
+GRID = dict(estimate=list(ESTIMATES), reaction=[0.0, 0.2, 0.4], margin=[0.0, 0.05], sigmas=[1.0, 2.0], rate=[1.0, 2.0])
+FIELDS = ("estimate", "reaction", "decel", "margin", "sigmas", "rate", "lookahead")
+COLUMNS = (*FIELDS, "collision_fraction", "closest_m", "mle_cm")
+
+
+def candidates() -> list[SafetyLayer]:
+    """The grid as safety layers."""
+    return [SafetyLayer(**dict(zip(GRID, values))) for values in itertools.product(*GRID.values())]
+
+
+def rows(trials: list[tuning.SafetyTrial]) -> list[dict]:
+    """One row per trial and tuning controller."""
+    out = []
+    for t in trials:
+        layer = {
+            k: getattr(t.layer, k) if t.layer else "" for k in ("estimate", "margin", "sigmas", "rate", "lookahead")
+        }
+        for i, m in enumerate(tuning.SAFETY_TUNING_METHODS):
+            out.append(
+                dict(
+                    method=m,
+                    **layer,
+                    collision_fraction=t.collision_fraction[i],
+                    closest_m=t.closest_m[i],
+                    mle_cm=t.mle_cm[i],
+                )
+            )
+    return out
+
+
+def markdown(best: SafetyLayer, trials: list[tuning.SafetyTrial], episodes: int, seconds: float) -> str:
+    names = tuning.SAFETY_TUNING_METHODS
+    lines = [
+        "# The safety layer's tuning, by the rule (training-distribution episodes only)",
+        "",
+        f"Realistic ranging, the realistic drive train with twice its lag; {episodes} episodes per "
+        f"controller; {seconds:.0f} s. Chosen: `{best!r}`.",
+        "",
+        "| estimate | reaction (s) | margin (m) | σ | rate (1/s) | "
+        + " | ".join(f"{m}: collision / closest (m) / MLE (cm)" for m in names)
+        + " | mean MLE (cm) |",
+        "|---|---:|---:|---:|---:|" + "---|" * len(names) + "---:|",
+    ]
+    for t in trials:
+        head = (
+            "none | | | "
+            if t.layer is None
+            else f"{t.layer.estimate} | {t.layer.margin:g} | {t.layer.sigmas:g} | {t.layer.rate:g} "
+        )
+        cells = " | ".join(
+            f"{c:.5f} / {d:.3f} / {e:.2f}" for c, d, e in zip(t.collision_fraction, t.closest_m, t.mle_cm)
+        )
+        mark = " **(chosen)**" if t.layer == best else ""
+        lines.append(f"| {head}| {cells} | {sum(t.mle_cm) / len(names):.2f}{mark} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None):
+    ap = _cli.parser("tune_safety", __doc__)
+    ap.add_argument("--episodes", type=int, default=256, help="tuning episodes per controller (default: %(default)s)")
+    _cli.add_output(ap, "safety-tuning")
+    args = ap.parse_args(argv)
+    if not 2 <= args.episodes <= 4096:
+        ap.error("--episodes must be in [2, 4096]")
+    with _cli.claimed(ap, args) as out:
+        t0 = time.perf_counter()
+        best, trials = tuning.tune_safety(candidates(), args.episodes)
+        md = markdown(best, trials, args.episodes, time.perf_counter() - t0)
+        _cli.write_tables(out, "tuning", rows(trials), ("method",) + COLUMNS, md)
+    return best
+
+
+if __name__ == "__main__":
+    main()
