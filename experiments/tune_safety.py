@@ -65,10 +65,11 @@ def markdown(best: SafetyLayer, trials: list[tuning.SafetyTrial], episodes: int,
         "|---|---:|---:|---:|---:|" + "---|" * len(names) + "---:|",
     ]
     for t in trials:
+        lay = t.layer
         head = (
-            "none | | | "
-            if t.layer is None
-            else f"{t.layer.estimate} | {t.layer.margin:g} | {t.layer.sigmas:g} | {t.layer.rate:g} "
+            "none | | | | "
+            if lay is None
+            else f"{lay.estimate} | {lay.reaction:g} | {lay.margin:g} | {lay.sigmas:g} | {lay.rate:g} "
         )
         cells = " | ".join(
             f"{c:.5f} / {d:.3f} / {e:.2f}" for c, d, e in zip(t.collision_fraction, t.closest_m, t.mle_cm)

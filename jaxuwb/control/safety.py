@@ -23,12 +23,18 @@ from jaxuwb.estimation import ekf, tracking
 from jaxuwb.sim import onboard
 from jaxuwb.sim.config import EnvConfig
 
+#: The safety layer's tuning, chosen by :func:`jaxuwb.assessment.tuning.tune_safety` on
+#: training-distribution episodes under realistic ranging and the realistic drive train at twice
+#: its lag — never on the evaluation scenarios (``python -m experiments.tune_safety``;
+#: docs/safety-tuning/tuning.md)
+TUNED = SafetyLayer(margin=0.05, sigmas=2.0, rate=2.0, reaction=0.0, estimate="nlls")
+
 
 def shielded(ctrl: Controller, layer: SafetyLayer | None = None) -> Controller:
-    """``ctrl`` with the safety layer ``layer`` (default :class:`SafetyLayer`'s) between its
+    """``ctrl`` with the safety layer ``layer`` (default :data:`TUNED`) between its
     commands and the wheels; with the filter's estimate, the robot runs the filter onboard. Its
     name gains ``+shield``."""
-    layer = SafetyLayer() if layer is None else layer
+    layer = TUNED if layer is None else layer
     if not isinstance(layer, SafetyLayer):
         raise ValueError(f"layer must be a SafetyLayer, got {type(layer).__name__}")
     if ctrl.shield is not None:
