@@ -3,7 +3,7 @@
     python -m experiments.safety [--realizations 1000] [--methods …] [--out DIR]
 
 Every method (default: the shipped policies and GEO-IS), without and with the safety layer
-(``jaxuwb.control.safety.TUNED``, chosen by ``experiments.tune_safety``'s rule), on every Table-I
+(``jaxuwb.deploy.shield.TUNED``, chosen by ``experiments.tune_safety``'s rule), on every Table-I
 scenario at every campaign distance and every held-out motion at 85 and 150 cm, under four
 conditions: the paper's ranging with the ideal drive train, realistic ranging with the ideal one,
 with the realistic one, and with the realistic one at twice its lag. Each cell is

@@ -2,13 +2,14 @@
 
     python -m experiments.tune_safety [--episodes 256] [--out DIR]
 
-Every candidate of a grid (the estimate it reads, the margin, how many σ the margin grows by,
-the barrier's rate) runs over 256 training-distribution episodes (half the default training
-TagBot, half the robust preset's) under realistic ranging and the realistic drive train with
-twice its lag, driven by AUL-IS-robust and GEO-IS; the rule
-(``jaxuwb.assessment.tuning.tune_safety``) takes the lowest mean NLLS MLE among the candidates
-with no step in collision and a closest approach 5 cm clear of the collision disk for both, which
-``jaxuwb.control.safety.TUNED`` holds. Writes ``tuning.csv`` (every trial) and ``tuning.md``.
+Every candidate of a grid (the estimate it reads, the drive train's reaction time, the margin, how
+many σ the margin grows by, the barrier's rate) runs over 256 training-distribution episodes
+(half the default training TagBot, half the robust preset's) and 128 random fly-bys of the tag
+past the robot under realistic ranging and the realistic drive train with twice its lag, driven
+by AUL-IS-robust and GEO-IS; the rule
+(``jaxuwb.assessment.tuning.tune_safety``) takes the candidate with the fewest steps in collision
+over all of them (ties: the lowest NLLS MLE on the training episodes), which
+``jaxuwb.deploy.shield.TUNED`` holds. Writes ``tuning.csv`` (every trial) and ``tuning.md``.
 """
 
 from __future__ import annotations
@@ -21,9 +22,9 @@ from jaxuwb.assessment import tuning
 from jaxuwb.control.safety import ESTIMATES, SafetyLayer
 
 #: the candidates: every combination of these values
-GRID = dict(estimate=list(ESTIMATES), reaction=[0.0, 0.2, 0.4], margin=[0.0, 0.05], sigmas=[1.0, 2.0], rate=[1.0, 2.0])
+GRID = dict(estimate=list(ESTIMATES), reaction=[0.0, 0.2, 0.4], margin=[0.05, 0.15], sigmas=[1.0, 2.0], rate=[1.0, 2.0])
 FIELDS = ("estimate", "reaction", "decel", "margin", "sigmas", "rate", "lookahead")
-COLUMNS = (*FIELDS, "collision_fraction", "closest_m", "mle_cm")
+COLUMNS = (*FIELDS, "collision_fraction", "flyby_collision_fraction", "closest_m", "mle_cm")
 
 
 def candidates() -> list[SafetyLayer]:
@@ -35,15 +36,14 @@ def rows(trials: list[tuning.SafetyTrial]) -> list[dict]:
     """One row per trial and tuning controller."""
     out = []
     for t in trials:
-        layer = {
-            k: getattr(t.layer, k) if t.layer else "" for k in ("estimate", "margin", "sigmas", "rate", "lookahead")
-        }
+        layer = {k: getattr(t.layer, k) if t.layer else "" for k in FIELDS}
         for i, m in enumerate(tuning.SAFETY_TUNING_METHODS):
             out.append(
                 dict(
                     method=m,
                     **layer,
                     collision_fraction=t.collision_fraction[i],
+                    flyby_collision_fraction=t.flyby_collision_fraction[i],
                     closest_m=t.closest_m[i],
                     mle_cm=t.mle_cm[i],
                 )
@@ -56,11 +56,11 @@ def markdown(best: SafetyLayer, trials: list[tuning.SafetyTrial], episodes: int,
     lines = [
         "# The safety layer's tuning, by the rule (training-distribution episodes only)",
         "",
-        f"Realistic ranging, the realistic drive train with twice its lag; {episodes} episodes per "
-        f"controller; {seconds:.0f} s. Chosen: `{best!r}`.",
+        f"Realistic ranging, the realistic drive train with twice its lag; {episodes} training episodes "
+        f"and {episodes // 2} fly-bys per controller; {seconds:.0f} s. Chosen: `{best!r}`.",
         "",
         "| estimate | reaction (s) | margin (m) | σ | rate (1/s) | "
-        + " | ".join(f"{m}: collision / closest (m) / MLE (cm)" for m in names)
+        + " | ".join(f"{m}: collision (training / fly-bys) · closest (m) · MLE (cm)" for m in names)
         + " | mean MLE (cm) |",
         "|---|---:|---:|---:|---:|" + "---|" * len(names) + "---:|",
     ]
@@ -72,7 +72,8 @@ def markdown(best: SafetyLayer, trials: list[tuning.SafetyTrial], episodes: int,
             else f"{lay.estimate} | {lay.reaction:g} | {lay.margin:g} | {lay.sigmas:g} | {lay.rate:g} "
         )
         cells = " | ".join(
-            f"{c:.5f} / {d:.3f} / {e:.2f}" for c, d, e in zip(t.collision_fraction, t.closest_m, t.mle_cm)
+            f"{c:.5f} / {f:.5f} · {d:.3f} · {e:.2f}"
+            for c, f, d, e in zip(t.collision_fraction, t.flyby_collision_fraction, t.closest_m, t.mle_cm)
         )
         mark = " **(chosen)**" if t.layer == best else ""
         lines.append(f"| {head}| {cells} | {sum(t.mle_cm) / len(names):.2f}{mark} |")

@@ -26,7 +26,7 @@ from jaxuwb.estimation.estimators import Sensing
 from jaxuwb.estimation.tracking import Tracker
 from jaxuwb.sim.actuation import ACTUATIONS
 from jaxuwb.sim.config import EnvConfig
-from jaxuwb.sim.scenarios import ROBUST_MOTION, TrainingMotion
+from jaxuwb.sim.scenarios import ROBUST_MOTION, TrainingMotion, custom
 
 
 class TargetTrial(NamedTuple):
@@ -196,38 +196,62 @@ SAFETY_TUNING_METHODS = ("AUL-IS-robust", "GEO-IS")
 SAFETY_TUNING_ACTUATION = dataclasses.replace(ACTUATIONS["realistic"], lag=2 * ACTUATIONS["realistic"].lag)
 
 
+def flyby_motions(n_episodes: int, seed: int, duration: float = 30.0):
+    """``n_episodes`` random fly-bys — the hazard a safety layer exists for, which the training
+    TagBot's slow sinusoids seldom pose: the tag crosses the robot's start on a straight line at a
+    uniform bearing, passing it at an offset uniform in ±0.5 m, at 0.1–0.4 m/s, from 1.5–2.5 m
+    away; none of them is an evaluation motion. Returns the stacked motions."""
+    rng = np.random.default_rng(_checks.seed(seed))
+    out = []
+    for _ in range(n_episodes):
+        psi, offset = rng.uniform(-np.pi, np.pi), rng.uniform(-0.5, 0.5)
+        speed, lead = rng.uniform(0.1, 0.4), rng.uniform(1.5, 2.5)
+        heading, normal = np.array([np.cos(psi), np.sin(psi)]), np.array([-np.sin(psi), np.cos(psi)])
+        start = offset * normal - lead * heading
+        out.append(custom(start, waypoints=[(0.0, 0.0), tuple(speed * duration * heading)], times=[0.0, duration]))
+    return jax.tree.map(lambda *xs: jnp.stack(xs), *out)
+
+
 class SafetyTrial(NamedTuple):
     """One candidate of :func:`tune_safety` (``layer`` ``None``: no safety layer), per tuning
-    controller: the fraction of steps in collision, the closest approach (m) and the NLLS MLE (cm)."""
+    controller: the fraction of steps in collision on the training episodes and on the fly-bys,
+    the closest approach over both (m) and the NLLS MLE on the training episodes (cm)."""
 
     layer: SafetyLayer | None
     collision_fraction: tuple[float, ...]
+    flyby_collision_fraction: tuple[float, ...]
     closest_m: tuple[float, ...]
     mle_cm: tuple[float, ...]
 
 
 def tune_safety(
-    candidates: list[SafetyLayer], n_episodes: int = 256, seed: int = 654, margin: float = 0.05
+    candidates: list[SafetyLayer], n_episodes: int = 256, seed: int = 654
 ) -> tuple[SafetyLayer, list[SafetyTrial]]:
-    """The safety layer's rule: over ``n_episodes`` training-distribution episodes under realistic
-    ranging and :data:`SAFETY_TUNING_ACTUATION`, driven by each of :data:`SAFETY_TUNING_METHODS`,
-    the candidate with the lowest mean NLLS MLE among those with no step in collision and a
-    closest approach ≥ d_m + ``margin`` for every controller (GEO's hold-distance rule, the same
-    5 cm); and every trial, the unshielded controllers' first. The evaluation scenarios are not used."""
+    """The safety layer's rule: over ``n_episodes`` training-distribution episodes and half as many
+    random fly-bys (:func:`flyby_motions`) under realistic ranging and
+    :data:`SAFETY_TUNING_ACTUATION`, driven by each of :data:`SAFETY_TUNING_METHODS`, the
+    candidate with the fewest steps in collision (the mean over controllers and both sets of
+    episodes), ties going to the lowest mean NLLS MLE on the training episodes; and every trial,
+    the unshielded controllers' first. The evaluation scenarios are not used."""
     if not candidates:
         raise ValueError("tune_safety needs at least one candidate")
     motions, noise_keys = _tuning_motions(n_episodes, seed)
+    n_fly = max(n_episodes // 2, 1)
+    motions = jax.tree.map(lambda a, b: jnp.concatenate([a, b]), motions, flyby_motions(n_fly, seed + 1))
+    noise_keys = jnp.concatenate([noise_keys, jax.random.split(jax.random.PRNGKey(_checks.seed(seed + 2)), n_fly)])
     ctrls = [controller(m, "realistic", SAFETY_TUNING_ACTUATION) for m in SAFETY_TUNING_METHODS]
     trials = []
     for layer in [None, *candidates]:
         stats = []
         for ctrl in ctrls:
             r = rollout_batch(ctrl if layer is None else safety.shielded(ctrl, layer), motions, noise_keys)
+            col = np.asarray(r.collision)
             closest = float(np.linalg.norm(np.asarray(r.tag), axis=-1).min())
-            stats.append((float(np.asarray(r.collision).mean()), closest, 100 * float(np.asarray(r.error).mean())))
+            mle = 100 * float(np.asarray(r.error)[:n_episodes].mean())
+            stats.append((float(col[:n_episodes].mean()), float(col[n_episodes:].mean()), closest, mle))
         trials.append(SafetyTrial(layer, *(tuple(x) for x in zip(*stats))))
-    d_m = ctrls[0].env.d_m
-    ok = [t for t in trials[1:] if max(t.collision_fraction) == 0.0 and min(t.closest_m) >= d_m + margin]
-    if not ok:
-        raise ValueError(f"no candidate keeps every tuning controller {margin} m clear of the collision disk")
-    return min(ok, key=lambda t: float(np.mean(t.mle_cm))).layer, trials
+    best = min(
+        trials[1:],
+        key=lambda t: (np.mean(t.collision_fraction) + np.mean(t.flyby_collision_fraction), np.mean(t.mle_cm)),
+    )
+    return best.layer, trials

@@ -13,6 +13,7 @@ import jax.numpy as jnp
 from jaxuwb.control.methods import Controller
 from jaxuwb.deploy.shield import (  # noqa: F401 — re-exported
     ESTIMATES,
+    TUNED,
     SafetyLayer,
     SafetyNumbers,
     barrier,
@@ -22,12 +23,6 @@ from jaxuwb.deploy.shield import (  # noqa: F401 — re-exported
 from jaxuwb.estimation import ekf, tracking
 from jaxuwb.sim import onboard
 from jaxuwb.sim.config import EnvConfig
-
-#: The safety layer's tuning, chosen by :func:`jaxuwb.assessment.tuning.tune_safety` on
-#: training-distribution episodes under realistic ranging and the realistic drive train at twice
-#: its lag — never on the evaluation scenarios (``python -m experiments.tune_safety``;
-#: docs/safety-tuning/tuning.md)
-TUNED = SafetyLayer(margin=0.05, sigmas=2.0, rate=2.0, reaction=0.0, estimate="nlls")
 
 
 def shielded(ctrl: Controller, layer: SafetyLayer | None = None) -> Controller:

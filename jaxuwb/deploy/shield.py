@@ -91,6 +91,13 @@ class SafetyNumbers(NamedTuple):
     decel: Any
 
 
+#: The safety layer's tuning, chosen by :func:`jaxuwb.assessment.tuning.tune_safety` on
+#: training-distribution episodes under realistic ranging and the realistic drive train at twice
+#: its lag — never on the evaluation scenarios (``python -m experiments.tune_safety``;
+#: docs/safety-tuning/tuning.md)
+TUNED = SafetyLayer(margin=0.15, sigmas=2.0, rate=1.0, reaction=0.0, estimate="ekf")
+
+
 def barrier(position, covariance, velocity, odometry, numbers: SafetyNumbers, d_m, xp: Any = np):
     """``(h, n)``: the barrier h (m, ≥ 0 where safe; see the module docstring) for the estimate
     ``position`` (…, 2) m with ``covariance`` (…, 2, 2) m² and ``velocity`` (…, 2) m/s of the tag,

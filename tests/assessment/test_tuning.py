@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import jax
+import jax.numpy as jnp
+import numpy as np
 import pytest
 
 from jaxuwb.assessment import tuning
@@ -61,3 +64,32 @@ def test_gain_tuning_rule_reproduces_the_stored_gain(noise):
     assert k_w == stored, trials
     if noise == "realistic":
         assert trials[-1].bearing_sd_deg > 1.5 * trials[0].bearing_sd_deg and trials[-1].mle_cm < 0.9 * trials[0].mle_cm
+
+
+def test_flybys_cross_the_robots_start_at_the_stated_speeds():
+    from jaxuwb.sim.scenarios import tag_position
+
+    motions = tuning.flyby_motions(32, seed=1)
+    t = jnp.linspace(0.0, 30.0, 301)
+    path = np.asarray(jax.vmap(lambda m: jax.vmap(lambda s: tag_position(m, s))(t))(motions))  # (32, 301, 2)
+    speed = np.linalg.norm(np.diff(path, axis=1), axis=-1) / 0.1
+    assert np.all((speed > 0.1 - 1e-3) & (speed < 0.4 + 1e-3))
+    closest = np.linalg.norm(path, axis=-1).min(1)
+    assert np.all(closest <= 0.5 + 1e-3)  # each passes the start within its offset
+    assert np.all(np.linalg.norm(path[:, 0], axis=-1) >= 1.5)
+
+
+def test_safety_rule_mechanics():
+    """The rule on a handful of episodes: the unshielded controllers first, one trial per
+    candidate, fewest collisions chosen; no candidate is an error."""
+    from jaxuwb.control.safety import SafetyLayer
+
+    cands = [SafetyLayer(estimate="nlls", margin=0.05), SafetyLayer(estimate="nlls", margin=0.15)]
+    best, trials = tuning.tune_safety(cands, n_episodes=4)
+    assert [t.layer for t in trials] == [None, *cands] and best in cands
+    for t in trials:
+        assert len(t.collision_fraction) == len(t.flyby_collision_fraction) == len(tuning.SAFETY_TUNING_METHODS)
+    key = lambda t: (np.mean(t.collision_fraction) + np.mean(t.flyby_collision_fraction), np.mean(t.mle_cm))  # noqa: E731
+    assert key(next(t for t in trials if t.layer == best)) == min(key(t) for t in trials[1:])
+    with pytest.raises(ValueError, match="at least one candidate"):
+        tuning.tune_safety([], n_episodes=4)
