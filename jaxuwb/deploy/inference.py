@@ -238,6 +238,12 @@ class TagTracker:
     def ready(self) -> bool:
         return self.state is not None
 
+    @property
+    def velocity(self) -> np.ndarray:
+        """The tag's estimated velocity (2,) m/s in the body frame (zeros until the filter has
+        stepped once): what the safety layer (:mod:`jaxuwb.deploy.shield`) reads with the position."""
+        return np.zeros(2) if self.last is None else self.last.mean[2:4].copy()
+
     def step(self, reading, command=(0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
         """One period: ``reading`` (N,) m — lost ranges as NaN, inf, negative or None — and the
         odometry ``command`` (v m/s, ω rad/s) of the period just ended (the wheels' where known,

@@ -95,7 +95,7 @@ class SafetyNumbers(NamedTuple):
 #: training-distribution episodes under realistic ranging and the realistic drive train at twice
 #: its lag — never on the evaluation scenarios (``python -m experiments.tune_safety``;
 #: docs/safety-tuning/tuning.md)
-TUNED = SafetyLayer(margin=0.15, sigmas=2.0, rate=1.0, reaction=0.0, estimate="ekf")
+TUNED = SafetyLayer(margin=0.15, sigmas=1.0, rate=1.0, reaction=0.2, estimate="both")
 
 
 def barrier(position, covariance, velocity, odometry, numbers: SafetyNumbers, d_m, xp: Any = np):
@@ -132,8 +132,8 @@ def shield(
     """The safe action (…, 2) in [−1, 1]² near ``action`` (v/v_max, ω/ω_max): unchanged where it
     keeps ḣ ≥ −α·h; else projected onto that half-plane, and if the box clips the projection
     out of it again, v solved back into it at that ω — or, where no v can, the most opening v with
-    ω solved (the box's most opening corner where nothing in the box keeps the barrier; see the
-    module docstring). ``position`` (…, 2) m and ``covariance`` (…, 2, 2) m² are the robot's
+    ω solved; where nothing in the box keeps the barrier, the most opening v at the projection's
+    ω (see the module docstring). ``position`` (…, 2) m and ``covariance`` (…, 2, 2) m² are the robot's
     estimate of the tag in B, ``velocity`` (…, 2) m/s its estimated velocity (zeros: still),
     ``odometry`` (…, 2) the (v, ω) its wheels execute now."""
     a = xp.clip(action, -1.0, 1.0)
@@ -149,5 +149,8 @@ def shield(
     fix_v = xp.stack([xp.clip((bound - g[..., 1] * b[..., 1]) / safe(g[..., 0]), -1.0, 1.0), b[..., 1]], -1)
     v_open = -xp.sign(g[..., 0])
     fix_w = xp.stack([v_open, xp.clip((bound - g[..., 0] * v_open) / safe(g[..., 1]), -1.0, 1.0)], -1)
+    # where even that cannot, the most opening v at the planned ω: spinning would not get there
+    reverse = xp.stack([v_open, b[..., 1]], -1)
+    fix_w = xp.where((excess(fix_w) > 1e-6)[..., None], reverse, fix_w)
     fixed = xp.where((excess(fix_v) > 1e-6)[..., None], fix_w, fix_v)
     return xp.where((excess(b) > 1e-6)[..., None], fixed, b)

@@ -79,8 +79,8 @@ def test_the_output_keeps_the_barrier_where_the_box_allows(position, action, sd,
         np.testing.assert_array_equal(out, a)
     elif -np.abs(g).sum() <= bound - 1e-6:  # some command in the box keeps it: the output does
         assert g @ out <= bound + 1e-5
-    else:  # none does: the box's most opening corner
-        assert out[0] == -np.sign(g[0]) and (abs(g[1]) < 1e-9 or out[1] == -np.sign(g[1]))
+    else:  # none does: the most opening v, no pointless spin
+        assert out[0] == -np.sign(g[0])
 
 
 def test_numpy_and_jax_agree():
