@@ -225,7 +225,10 @@ class SafetyTrial(NamedTuple):
 
 
 def tune_safety(
-    candidates: list[SafetyLayer], n_episodes: int = 256, seed: int = 654
+    candidates: list[SafetyLayer],
+    n_episodes: int = 256,
+    seed: int = 654,
+    methods: tuple[str, ...] = SAFETY_TUNING_METHODS,
 ) -> tuple[SafetyLayer, list[SafetyTrial]]:
     """The safety layer's rule: over ``n_episodes`` training-distribution episodes and half as many
     random fly-bys (:func:`flyby_motions`) under realistic ranging and
@@ -239,7 +242,7 @@ def tune_safety(
     n_fly = max(n_episodes // 2, 1)
     motions = jax.tree.map(lambda a, b: jnp.concatenate([a, b]), motions, flyby_motions(n_fly, seed + 1))
     noise_keys = jnp.concatenate([noise_keys, jax.random.split(jax.random.PRNGKey(_checks.seed(seed + 2)), n_fly)])
-    ctrls = [controller(m, "realistic", SAFETY_TUNING_ACTUATION) for m in SAFETY_TUNING_METHODS]
+    ctrls = [controller(m, "realistic", SAFETY_TUNING_ACTUATION) for m in methods]
     trials = []
     for layer in [None, *candidates]:
         stats = []

@@ -61,15 +61,20 @@ def blockdiag(a, b, xp):
 
 
 def _sincs(x, xp):
-    """sin(x)/x, (1 − cos x)/x and their derivatives, by series where |x| < 0.1 (float32-safe)."""
+    """sin(x)/x, (1 − cos x)/x and their derivatives, by series where |x| < 0.1 (float32-safe; the
+    series' next terms are below 1e-13 there, so the two branches meet smoothly)."""
     small = xp.abs(x) < 0.1
     xs = xp.where(small, 1.0, x)
     x2 = x * x
     sx, cx = xp.sin(xs), xp.cos(xs)
-    sinc = xp.where(small, 1.0 - x2 / 6.0 + x2 * x2 / 120.0, sx / xs)
-    cosc = xp.where(small, x * (0.5 - x2 / 24.0 + x2 * x2 / 720.0), (1.0 - cx) / xs)
-    dsinc = xp.where(small, x * (-1.0 / 3.0 + x2 / 30.0 - x2 * x2 / 840.0), (xs * cx - sx) / (xs * xs))
-    dcosc = xp.where(small, 0.5 - x2 / 8.0 + x2 * x2 / 144.0, (xs * sx - (1.0 - cx)) / (xs * xs))
+    sinc = xp.where(small, 1.0 + x2 * (-1.0 / 6.0 + x2 * (1.0 / 120.0 - x2 / 5040.0)), sx / xs)
+    cosc = xp.where(small, x * (0.5 + x2 * (-1.0 / 24.0 + x2 * (1.0 / 720.0 - x2 / 40320.0))), (1.0 - cx) / xs)
+    dsinc = xp.where(
+        small, x * (-1.0 / 3.0 + x2 * (1.0 / 30.0 + x2 * (-1.0 / 840.0 + x2 / 45360.0))), (xs * cx - sx) / (xs * xs)
+    )
+    dcosc = xp.where(
+        small, 0.5 + x2 * (-1.0 / 8.0 + x2 * (1.0 / 144.0 - 7.0 * x2 / 40320.0)), (xs * sx - (1.0 - cx)) / (xs * xs)
+    )
     return sinc, cosc, dsinc, dcosc
 
 

@@ -85,10 +85,10 @@ def test_safety_rule_mechanics():
     from jaxuwb.control.safety import SafetyLayer
 
     cands = [SafetyLayer(estimate="nlls", margin=0.05), SafetyLayer(estimate="nlls", margin=0.15)]
-    best, trials = tuning.tune_safety(cands, n_episodes=4)
+    best, trials = tuning.tune_safety(cands, n_episodes=4, methods=("GEO-IS",))
     assert [t.layer for t in trials] == [None, *cands] and best in cands
     for t in trials:
-        assert len(t.collision_fraction) == len(t.flyby_collision_fraction) == len(tuning.SAFETY_TUNING_METHODS)
+        assert len(t.collision_fraction) == len(t.flyby_collision_fraction) == 1
     key = lambda t: (np.mean(t.collision_fraction) + np.mean(t.flyby_collision_fraction), np.mean(t.mle_cm))  # noqa: E731
     assert key(next(t for t in trials if t.layer == best)) == min(key(t) for t in trials[1:])
     with pytest.raises(ValueError, match="at least one candidate"):

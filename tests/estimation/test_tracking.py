@@ -41,7 +41,9 @@ def test_turn_propagation_is_exact_for_a_turning_tag(tag_turn):
 @settings(max_examples=40, deadline=None)
 @given(
     st.tuples(*[st.floats(-2.0, 2.0)] * 4),
-    st.one_of(st.floats(-3.0, 3.0), st.floats(-1e-3, 1e-3)),
+    st.one_of(
+        st.floats(-3.0, 3.0), st.floats(-1e-3, 1e-3), st.sampled_from([1.0, -1.0, 0.0])
+    ),  # |ωΔt| = 0.1: the series' edge
     st.floats(-0.5, 0.5),
     st.floats(0.0, 0.3),
     st.sampled_from([0.0, 1.0]),
