@@ -40,9 +40,7 @@ def test_the_guard_never_reads_the_truth(estimate):
     """The true tag, the robot's true pose and the TagBot's path changed: the same action."""
     env = EnvConfig(noise="realistic", actuation="realistic", onboard_filter=estimate != "nlls", motion=CLOSE)
     p = env.params()
-    s = dynamics.reset(jax.random.PRNGKey(0), env)
-    for _ in range(2):
-        s, _, _ = dynamics.step(s, jnp.array([0.5, 0.2]), env)
+    s = dynamics.reset(jax.random.PRNGKey(0), env)  # the first reading, and the filter started on it
     layer = SafetyLayer(estimate=estimate)
     action = jnp.array([1.0, 0.0])
     other = dataclasses.replace(

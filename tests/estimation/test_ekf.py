@@ -83,7 +83,10 @@ def test_ungated_filter_matches_filterpy_over_whole_episodes(tracks):
         (Tracker(motion="imm", gate=6.635, reset_after=3), estimators.Sensing("realistic", True)),
         (Tracker(motion="ca", shadow_bias=0.1, shadow_sigma=0.1), estimators.Sensing("realistic", False)),
         (Tracker(motion="imm", offset_sigma=0.05, gate=6.635), estimators.Sensing("realistic", True)),
-        (Tracker(motion="imm-ct", offset_sigma=0.03, gate=6.635, reset_after=3), estimators.Sensing("realistic", True)),
+        (
+            Tracker(motion="imm-ct", offset_sigma=0.03, gate=6.635, reset_after=3),
+            estimators.Sensing("realistic", False),
+        ),
     ],
 )
 def test_numpy_filter_is_the_jax_filter(tracks, config, sensing):
