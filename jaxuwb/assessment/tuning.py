@@ -232,7 +232,8 @@ def tune_safety(
 ) -> tuple[SafetyLayer, list[SafetyTrial]]:
     """The safety layer's rule: over ``n_episodes`` training-distribution episodes and half as many
     random fly-bys (:func:`flyby_motions`) under realistic ranging and
-    :data:`SAFETY_TUNING_ACTUATION`, driven by each of :data:`SAFETY_TUNING_METHODS`, the
+    :data:`SAFETY_TUNING_ACTUATION`, driven by each of ``methods`` (default
+    :data:`SAFETY_TUNING_METHODS`), the
     candidate with the fewest steps in collision (the mean over controllers and both sets of
     episodes), ties going to the lowest mean NLLS MLE on the training episodes; and every trial,
     the unshielded controllers' first. The evaluation scenarios are not used."""

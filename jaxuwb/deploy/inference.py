@@ -260,7 +260,7 @@ class TagTracker:
             if not valid.all():
                 raise ValueError("the filter starts from a reading with every range valid")
             self.state = tracking.begin(z, self.anchors, self.params, **self.config.shape, xp=np)
-            mean, cov = tracking.combine(self.state) if self.config.models > 1 else (self.state.mean, self.state.cov)
+            mean, cov = tracking.combine(self.state)
             return mean[:2].copy(), cov[:2, :2].copy()
         self.state, self.last = tracking.step(
             self.state, z, valid, cmd, self.t_s, self.anchors, self.params, **self._static

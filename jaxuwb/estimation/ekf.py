@@ -75,7 +75,7 @@ def _run(
     time_major = (jnp.swapaxes(x, 0, 1)[1:] for x in (flat.ranges, flat.valid, flat.command))
     _, outs = jax.lax.scan(body, start, tuple(time_major))
     zero = jnp.zeros(flat.t_s.shape, jnp.float32)
-    mean0, cov0 = tracking.combine(start, jnp) if models > 1 else (start.mean, start.cov)
+    mean0, cov0 = tracking.combine(start, jnp)
     first = tracking.TrackStep(mean0, cov0, zero, zero, zero > 0)
     full = [jnp.concatenate([f[None], o]) for f, o in zip(first, outs)]
     return TrackRun(*(jnp.swapaxes(x, 0, 1).reshape(lead + x.shape[:1] + x.shape[2:]) for x in full))

@@ -233,7 +233,10 @@ def initial_imm(
 
 
 def combine(state: TrackState, xp: Any = np) -> tuple[Any, Any]:
-    """The IMM's estimate: the probability-weighted mean (…, n) and covariance (…, n, n) of its models."""
+    """The filter's estimate, mean (…, n) and covariance (…, n, n): an IMM's probability-weighted
+    mixture of its models, a single model's own."""
+    if state.probs is None:
+        return state.mean, state.cov
     mu = state.probs
     mean = xp.sum(mu[..., None] * state.mean, 0)
     dx = state.mean - mean
@@ -295,10 +298,9 @@ def step(
     imm = state.probs is not None
     if imm:
         state, nis, used = _imm_period(state, z, valid, command, t_s, anchors, params, sequential, footprint, xp, loop)
-        mean, cov = combine(state, xp)
     else:
         state, nis, used, _ = _period(state, z, valid, command, t_s, anchors, params, sequential, footprint, xp, loop)
-        mean, cov = state.mean, state.cov
+    mean, cov = combine(state, xp)
     if not resets:
         return state, TrackStep(mean, cov, nis, used, xp.zeros_like(nis) > 0)
     reset = (params.reset_after > 0) & (state.lost >= params.reset_after)
@@ -316,5 +318,5 @@ def step(
         xp.where(reset, 0.0, state.lost),
         pick(fresh.probs, state.probs) if imm else None,
     )
-    mean, cov = combine(state, xp) if imm else (state.mean, state.cov)
+    mean, cov = combine(state, xp)
     return state, TrackStep(mean, cov, nis, used, reset)

@@ -66,7 +66,7 @@ def advance(
 def belief(state: TrackState) -> tuple[jax.Array, jax.Array]:
     """The filter's whole mean (n,) and covariance (n, n) (the IMM's combined estimate): position
     (m), the tag's velocity (m/s), … as :class:`~jaxuwb.estimation.tracker.TrackState` lays them out."""
-    return tracking.combine(state, jnp) if state.probs is not None else (state.mean, state.cov)
+    return tracking.combine(state, jnp)
 
 
 def estimate(state: TrackState) -> tuple[jax.Array, jax.Array]:

@@ -96,7 +96,7 @@ def test_numpy_filter_is_the_jax_filter(tracks, config, sensing):
     z, valid, cmd = np.asarray(r.ranges, np.float64), np.asarray(r.valid), np.asarray(r.command, np.float64)
     p64 = tracking.TrackerParams(*(float(v) for v in config.params()))
     state = tracking.begin(z[:, 0], ANCHORS, p64, **config.shape, xp=np)
-    means = [tracking.combine(state, np)[0] if config.models > 1 else state.mean]
+    means = [tracking.combine(state, np)[0]]
     for k in range(1, z.shape[1]):
         state, out = tracking.step(
             state,
