@@ -3,9 +3,10 @@
     python -m experiments.export NAME_OR_PATH --onnx OUT.onnx [--overwrite]
 
 ``NAME_OR_PATH``: a shipped policy (``aul-is``, ``aul-eq``, ``aul-is-robust``; any case) or a
-checkpoint ``.npz``. The model takes ``ranges`` (B, N·H) float32 — the H newest range readings
-in metres, newest first — and gives ``action`` (B, 2) in [−1, 1]: v = action[0]·v_max (m/s),
-ω = action[1]·ω_max (rad/s); its metadata holds those limits, the anchors and H. When ONNX
+checkpoint ``.npz``. The model takes ``observation`` (B, N·H + 2K) float32 — the H newest range
+readings in metres, newest first, then the policy's K last normalised commands (K = 0 for the
+shipped ranges-only policies) — and gives ``action`` (B, 2) in [−1, 1]: v = action[0]·v_max (m/s),
+ω = action[1]·ω_max (rad/s); its metadata holds those limits, the anchors, H and K. When ONNX
 Runtime is installed (``pip install -e '.[deploy]'``) the written model is run on 1 024 random
 inputs and compared with the numpy policy; the largest difference is printed.
 """
@@ -31,7 +32,7 @@ def compare(onnx_path: Path, name_or_path: str, n: int = 1024, seed: int = 0) ->
     pol = NumpyPolicy.load(name_or_path)
     x = np.random.default_rng(seed).uniform(0.0, 3.0, (n, pol.input_size)).astype(np.float32)
     sess = ort.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
-    return float(np.abs(sess.run(["action"], {"ranges": x})[0] - pol(x)).max())
+    return float(np.abs(sess.run(["action"], {"observation": x})[0] - pol(x)).max())
 
 
 def main(argv: list[str] | None = None) -> Path:

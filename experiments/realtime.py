@@ -26,7 +26,7 @@ import numpy as np
 
 from experiments import _cli
 from jaxuwb import fileio
-from jaxuwb.deploy.inference import NumpyPolicy, RangeHistory, TagTracker, trilaterate
+from jaxuwb.deploy.inference import NumpyPolicy, TagTracker, trilaterate
 
 
 class SimulatedRanging:
@@ -81,15 +81,14 @@ class OnnxPolicy:
             spec = None
         if not isinstance(spec, dict):
             raise ValueError(f"{path} is not a jaxuwb policy model (no jaxuwb_spec metadata)")
-        for key in ("anchors", "history", "t_s", "v_max", "omega_max"):
-            if spec.get(key) != reference.spec[key]:  # both parsed from JSON: lists compare as lists
-                raise ValueError(
-                    f"{path} is a model of another policy: its {key} {spec.get(key)!r} is not {reference.spec[key]!r}"
-                )
+        for key in ("anchors", "history", "t_s", "v_max", "omega_max", "command_history"):
+            theirs, ours = spec.get(key, 0), reference.spec.get(key, 0)  # both parsed from JSON; K defaults to 0
+            if theirs != ours:
+                raise ValueError(f"{path} is a model of another policy: its {key} {theirs!r} is not {ours!r}")
         self.ref = reference
 
     def command(self, obs: np.ndarray) -> tuple[float, float]:
-        a = self.session.run(["action"], {"ranges": obs[None].astype(np.float32)})[0][0]
+        a = self.session.run(["action"], {"observation": obs[None].astype(np.float32)})[0][0]
         return float(a[0]) * self.ref.v_max, float(a[1]) * self.ref.omega_max
 
 
@@ -106,7 +105,7 @@ def run(
     pol = NumpyPolicy.load(policy_name)
     driver = pol if backend == "numpy" else OnnxPolicy(onnx_path, pol)
     source = SimulatedRanging(pol.anchors, seed=seed)
-    history = RangeHistory(pol.n_anchors, pol.history)
+    history = pol.inputs()
     tracker = TagTracker(pol.anchors, "paper", pol.t_s)
     pose = np.zeros(3)
     ticks = int(round(seconds / pol.t_s))
@@ -124,6 +123,7 @@ def run(
         if history.ready:
             v, w = driver.command(history.observation())
             est, ok = trilaterate(history.latest, pol.anchors)
+        history.sent(v, w)  # what the wheels get this period (0 before the first full reading)
         if tracker.ready or np.all(np.isfinite(reading)):
             filt, _ = tracker.step(reading, last)
         latency.append(time.perf_counter() - t0)

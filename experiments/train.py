@@ -1,8 +1,8 @@
 """Train the active localization policy (AUL) with Brax SAC — the project's main job.
 
-    python -m experiments.train [--anchors IS|EQ|RT|SQ | --robot FILE.toml] [--preset default|paper|robust]
-                                [--reward aligned|paper|filter|blend] [--steps N] [--seeds S [S ...]]
-                                [--out DIR] [--resume DIR]
+    python -m experiments.train [--anchors IS|EQ|RT|SQ | --robot FILE.toml] [--preset default|paper|robust|drive]
+                                [--reward aligned|paper|filter|blend] [--command-history K] [--steps N]
+                                [--seeds S [S ...]] [--out DIR] [--resume DIR]
 
 Prints live progress (env steps, evaluation return, steps/s, ETA) and writes a run directory:
 ``config.json``, ``policy.npz`` (load with ``jaxuwb.control.policy.load``), ``metrics.jsonl`` and
@@ -385,6 +385,13 @@ def _main(argv: list[str] | None = None) -> Path:
         default=None,
         help="reward objective (default: the preset's — aligned for default and robust, paper for paper)",
     )
+    ap.add_argument(
+        "--command-history",
+        type=int,
+        default=None,
+        metavar="K",
+        help="the actor also sees its last K commands (default: the preset's — 3 for drive, 0 otherwise)",
+    )
     ap.add_argument("--steps", type=int, default=None, help="env steps (default: the preset's)")
     ap.add_argument("--seed", type=_cli.seed, default=None, help="one seed (default: 0)")
     ap.add_argument(
@@ -427,6 +434,8 @@ def _main(argv: list[str] | None = None) -> Path:
         ap.error(f"--steps must be in [1, {MAX_STEPS:,}] env steps")
     if args.evals is not None and not 1 <= args.evals <= 10_000:
         ap.error("--evals must be in [1, 10000]")
+    if args.command_history is not None and not 0 <= args.command_history <= 100:
+        ap.error("--command-history must be in [0, 100] commands")
     if args.resume is not None:
         return _resume(ap, args)
     if args.seed is not None and args.seeds is not None:
@@ -456,7 +465,10 @@ def _main(argv: list[str] | None = None) -> Path:
     if args.evals is not None:
         overrides["num_evals"] = args.evals
     try:
-        configs = [TrainConfig.preset(preset, reward=args.reward, seed=s, **overrides) for s in seeds]
+        configs = [
+            TrainConfig.preset(preset, reward=args.reward, command_history=args.command_history, seed=s, **overrides)
+            for s in seeds
+        ]
     except ValueError as e:
         ap.error(str(e))
     for cfg in configs[:1]:
@@ -467,6 +479,9 @@ def _main(argv: list[str] | None = None) -> Path:
     own_reward = reward == TrainConfig.PRESET_REWARDS[preset]
     label = preset if own_reward else f"{preset} preset, {reward} reward"
     stem = f"{name}-{preset}" + ("" if own_reward else f"-{reward}")
+    if args.command_history is not None:
+        label += f", K = {args.command_history}"
+        stem += f"-k{args.command_history}"
     out = args.out or Path("runs") / (f"{stem}-s{seeds[0]}" if len(seeds) == 1 else f"{stem}-seeds")
     with _sigterm_as_interrupt():
         try:
@@ -484,7 +499,7 @@ def _resume(ap: argparse.ArgumentParser, args) -> Path:
     """``--resume DIR``: check that DIR holds an unfinished single-seed run, then continue it."""
     others = [
         f"--{k.replace('_', '-')}"
-        for k in ("anchors", "robot", "preset", "reward", "steps", "seed", "seeds", "evals", "out")
+        for k in ("anchors", "robot", "preset", "reward", "command_history", "steps", "seed", "seeds", "evals", "out")
         if getattr(args, k) is not None
     ]
     others += [f"--{k}" for k in ("overwrite", "smoke") if getattr(args, k)]

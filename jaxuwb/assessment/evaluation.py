@@ -107,7 +107,7 @@ def _rollout(
         p0 = dynamics.numbers(s0, env, p)
 
         def body(s, _):
-            obs = s.history.reshape(-1)
+            obs = dynamics.actor_observation(s)
             a = act(params, obs, onboard.estimate(s.track)[0]) if sees_filter else act(params, obs)
             if shield is not None:
                 a = _safety.guard(shield, shield_numbers, a, s, env, dynamics.numbers(s, env, p))

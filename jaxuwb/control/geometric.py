@@ -92,7 +92,7 @@ def make_act(env: EnvConfig, params: GeoConfig):
     target = np.asarray(params.target, np.float32)
 
     def act(_, obs: jax.Array, filtered: jax.Array | None = None) -> jax.Array:
-        ranges = obs.reshape(obs.shape[:-1] + (env.history, n))[..., :k, :]
+        ranges = obs[..., : env.history * n].reshape(obs.shape[:-1] + (env.history, n))[..., :k, :]
         est = nlls(ranges, anchors).position.mean(axis=-2)
         if params.by_filter:  # the filter, unless it has locked on a wrong solution the fixes disagree with
             agree = jnp.linalg.norm(filtered - est, axis=-1, keepdims=True) < FILTER_FALLBACK_M

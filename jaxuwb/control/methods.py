@@ -20,7 +20,7 @@ from jaxuwb.sensing.noise import noise_model
 from jaxuwb.sim.actuation import actuation_model
 from jaxuwb.sim.config import EnvConfig
 
-#: act(params, actor_obs (N·H,)) → action (2,); a controller that ``sees_filter`` takes a third
+#: act(params, actor_obs (N·H + 2K,)) → action (2,); a controller that ``sees_filter`` takes a third
 #: argument, the onboard tracking filter's position estimate (2,) m in B
 Act = Callable[..., jax.Array]
 

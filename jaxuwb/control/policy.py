@@ -28,8 +28,9 @@ from jaxuwb.sim.config import EnvConfig
 @dataclasses.dataclass(frozen=True)
 class PolicySpec:
     """What a checkpoint says about its policy: anchors (layout name or points, m), history H,
-    control period t_s (s), v_max (m/s), omega_max (rad/s), hidden layer sizes, and ``env``:
-    the full :class:`EnvConfig` it was trained in (``None`` for v1 checkpoints)."""
+    control period t_s (s), v_max (m/s), omega_max (rad/s), hidden layer sizes, ``env``:
+    the full :class:`EnvConfig` it was trained in (``None`` for v1 checkpoints), and
+    ``command_history``: K, the actor's own last commands it sees after the ranges (0: none)."""
 
     anchors: Union[str, tuple[tuple[float, float], ...]]
     history: int
@@ -38,10 +39,11 @@ class PolicySpec:
     omega_max: float
     hidden: tuple[int, ...]
     env: EnvConfig | None = None
+    command_history: int = 0
 
     @classmethod
     def from_env(cls, env: EnvConfig, hidden: tuple[int, ...]) -> "PolicySpec":
-        return cls(env.anchors, env.history, env.t_s, env.v_max, env.omega_max, tuple(hidden), env)
+        return cls(env.anchors, env.history, env.t_s, env.v_max, env.omega_max, tuple(hidden), env, env.command_history)
 
     def env_config(self, **overrides: Any) -> EnvConfig:
         """The policy's training :class:`EnvConfig` with ``overrides`` (a v1 checkpoint's is
@@ -54,6 +56,7 @@ class PolicySpec:
             t_s=self.t_s,
             v_max=self.v_max,
             omega_max=self.omega_max,
+            command_history=self.command_history,
             **overrides,
         )
 
@@ -94,7 +97,8 @@ def lecun_uniform(key: jax.Array, shapes: Any) -> Any:
 
 
 class Policy:
-    """A deterministic policy: actor observation (…, 3H) of ranges in metres → action (…, 2) in [−1, 1].
+    """A deterministic policy: actor observation (…, N·H + 2K) — ranges in metres, newest first,
+    then its last K commands — → action (…, 2) in [−1, 1].
 
     Calling it is jitted; ``policy.apply(params, obs)`` is the pure function for use inside
     other jitted code (with ``policy.params``). Needs neither brax nor the training code.
@@ -115,7 +119,7 @@ class Policy:
 
     def __call__(self, actor_obs) -> jax.Array:
         obs = jnp.asarray(actor_obs, jnp.float32)
-        check_observation(obs.shape, self.spec.history, self.spec.actor_size // self.spec.history)
+        check_observation(obs.shape, self.spec.history, self.spec.env_config().n_anchors, self.spec.command_history)
         return self._call(self.params, obs)
 
 
@@ -152,6 +156,7 @@ def _spec_from_dict(d: dict, env: dict | None) -> PolicySpec:
         float(d["omega_max"]),
         tuple(int(h) for h in d["hidden"]),
         env_config,
+        checkpoint.commands(d),
     )
 
 

@@ -1,7 +1,8 @@
 """The policy checkpoint file, read with numpy alone (no JAX): what a robot needs to load a policy.
 
 A checkpoint is one ``.npz``: ``header`` (JSON, uint8 bytes) — its ``format``, the policy's
-``spec`` (anchors, history H, t_s, v_max, omega_max, hidden sizes), the full training ``env``
+``spec`` (anchors, history H, t_s, v_max, omega_max, hidden sizes and — where the actor sees
+its own commands — ``command_history`` K, 0 when absent), the full training ``env``
 config and free-form ``extra`` metadata — and ``leaf_000`` … the network's parameters in the
 order of :func:`param_names`. :func:`read_raw` validates a file before it trusts it: sizes and
 dtypes from the zip and .npy headers before anything is decompressed, then finite float
@@ -48,9 +49,15 @@ def anchor_array(spec: dict) -> np.ndarray:
     return _anchors.get(anchors).astype(np.float64) if isinstance(anchors, str) else np.asarray(anchors, np.float64)
 
 
+def commands(spec: dict) -> int:
+    """K: how many of its own last commands the actor of a header ``spec`` sees (0 when the spec
+    does not say: every checkpoint written before the field existed)."""
+    return int(spec.get("command_history", 0))
+
+
 def actor_size(spec: dict) -> int:
-    """The actor's input size N·H for a header ``spec``."""
-    return len(anchor_array(spec)) * int(spec["history"])
+    """The actor's input size N·H + 2K for a header ``spec``."""
+    return len(anchor_array(spec)) * int(spec["history"]) + 2 * commands(spec)
 
 
 def layer_sizes(spec: dict) -> list[int]:
@@ -105,6 +112,7 @@ def check_spec(spec: dict, env) -> None:
     for name in ("t_s", "v_max", "omega_max"):
         _checks.robot_number(name, spec[name], owner="spec")
     _checks.integer("spec.history", spec["history"], minimum=1, maximum=_checks.MAX_HISTORY)
+    _checks.integer("spec.command_history", spec.get("command_history", 0), minimum=0, maximum=_checks.MAX_HISTORY)
     hidden = spec["hidden"]
     if not isinstance(hidden, list) or not 1 <= len(hidden) <= 8:
         raise ValueError(f"spec.hidden must list 1 to 8 layer sizes, got {hidden!r}")
@@ -124,6 +132,9 @@ def check_spec(spec: dict, env) -> None:
         for name in ("t_s", "v_max", "omega_max", "history", "anchors"):
             if name in env and env[name] != spec[name]:  # both parsed from JSON
                 raise ValueError(f"its env's {name} {env[name]!r} differs from its spec's {spec[name]!r}")
+        k = env.get("command_history", 0)
+        if k != commands(spec):
+            raise ValueError(f"its env's command_history {k!r} differs from its spec's {commands(spec)!r}")
 
 
 def read_raw(name_or_path: Union[str, Path]) -> tuple[dict, list[np.ndarray]]:

@@ -1,18 +1,21 @@
 """Running a trained policy on a robot with numpy alone: no JAX, brax, flax or training code.
 
-    from jaxuwb.deploy.inference import NumpyPolicy, RangeHistory, trilaterate
+    from jaxuwb.deploy.inference import NumpyPolicy, trilaterate
 
     policy = NumpyPolicy.load("aul-is")          # or a checkpoint path
-    ranges = RangeHistory(policy.n_anchors, policy.history)
+    ranges = policy.inputs()                     # a RangeHistory sized for this policy
     every t_s seconds:
         ranges.push(reading)                     # (N,) metres; NaN / inf / < 0 = lost, held
         v, omega = policy.command(ranges.observation())    # m/s, rad/s
+        ranges.sent(v, omega)                    # what the wheels were given (after any safety layer)
         position, ok = trilaterate(ranges.latest, policy.anchors)   # tag in the body frame, m
 
-:class:`RangeHistory` keeps the H newest readings (newest first, the layout the policy was
-trained on) and does what the simulator does with a dropped range: hold the last valid value
-and flag it. :func:`trilaterate` is the per-step NLLS fix, the simulator's own algorithm run in numpy.
-``experiments/realtime.py`` runs the loop at 10 Hz and
+:class:`RangeHistory` builds the actor's observation: the H newest readings (newest first, the
+layout the policy was trained on), doing what the simulator does with a dropped range — hold the
+last valid value and flag it — and, for a policy that sees its own commands (K =
+``command_history`` > 0), the K newest commands sent, normalised as in training. ``sent`` is
+harmless for a ranges-only policy. :func:`trilaterate` is the per-step NLLS fix, the
+simulator's own algorithm run in numpy. ``experiments/realtime.py`` runs the loop at 10 Hz and
 measures its latency; ``experiments/export.py`` writes the same network as ONNX.
 """
 
@@ -36,7 +39,7 @@ MAX_RANGE = 1e6
 
 def mode_action(params: Any, actor_obs: Any, xp: Any = np) -> Any:
     """The deterministic action tanh(loc) of the policy network ``params`` at ``actor_obs``
-    (…, N·H) → (…, 2); ``xp`` = ``numpy`` or ``jax.numpy`` (the same arithmetic, one function
+    (…, N·H + 2K) → (…, 2); ``xp`` = ``numpy`` or ``jax.numpy`` (the same arithmetic, one function
     for both)."""
     layers = params["params"]
     x = actor_obs
@@ -48,19 +51,23 @@ def mode_action(params: Any, actor_obs: Any, xp: Any = np) -> Any:
     return xp.tanh(x[..., :2])
 
 
-def check_observation(shape: tuple[int, ...], history: int, n_anchors: int) -> None:
-    """``ValueError`` unless ``shape`` is (…, N·H): ``history`` readings of ``n_anchors`` ranges."""
-    size = history * n_anchors
+def check_observation(shape: tuple[int, ...], history: int, n_anchors: int, commands: int = 0) -> None:
+    """``ValueError`` unless ``shape`` is (…, N·H + 2K): ``history`` readings of ``n_anchors``
+    ranges, then ``commands`` (v, ω) commands."""
+    size = history * n_anchors + 2 * commands
     if len(shape) < 1 or shape[-1] != size:
+        also = f", then {commands} commands (v, ω), newest first" if commands else ""
         raise ValueError(
             f"actor observation must have shape (..., {size}) "
-            f"({history} readings of {n_anchors} ranges, newest first), got {tuple(shape)}"
+            f"({history} readings of {n_anchors} ranges, newest first{also}), got {tuple(shape)}"
         )
 
 
 class NumpyPolicy:
     """A checkpoint's deterministic policy in numpy (float32): ranges (…, N·H) in metres, newest
-    triplet first → action (…, 2) in [−1, 1]; :meth:`command` scales it to (v m/s, ω rad/s)."""
+    triplet first, then — K = :attr:`commands` > 0 — its K last normalised commands → action
+    (…, 2) in [−1, 1]; :meth:`command` scales it to (v m/s, ω rad/s), and :meth:`inputs` builds
+    the observation."""
 
     def __init__(self, spec: dict, params: dict):
         self.spec = spec
@@ -71,6 +78,7 @@ class NumpyPolicy:
         self.omega_max = float(spec["omega_max"])
         self.anchors = checkpoint.anchor_array(spec)
         self.n_anchors = self.anchors.shape[0]
+        self.commands = checkpoint.commands(spec)
         self.input_size = checkpoint.actor_size(spec)
 
     @classmethod
@@ -81,7 +89,7 @@ class NumpyPolicy:
 
     def __call__(self, actor_obs) -> np.ndarray:
         obs = np.asarray(actor_obs, np.float32)
-        check_observation(obs.shape, self.history, self.n_anchors)
+        check_observation(obs.shape, self.history, self.n_anchors, self.commands)
         if not np.all(np.isfinite(obs)):
             raise ValueError("actor observation holds NaN or inf (RangeHistory holds lost readings)")
         return mode_action(self.params, obs)
@@ -93,19 +101,33 @@ class NumpyPolicy:
             raise ValueError("command takes one observation; call the policy itself for a batch")
         return float(a[0]) * self.v_max, float(a[1]) * self.omega_max
 
+    def inputs(self) -> "RangeHistory":
+        """A fresh observation builder sized for this policy: its anchors, H and K, and its
+        limits to normalise the commands it is told were sent."""
+        return RangeHistory(self.n_anchors, self.history, self.commands, self.v_max, self.omega_max)
+
 
 class RangeHistory:
-    """The policy's input from a stream of readings: the ``history`` newest range vectors of
-    ``n_anchors`` ranges (m), newest first. A lost range (NaN, ±inf, negative, beyond
+    """The actor's observation from a stream of readings (and, with ``commands`` = K > 0, of the
+    commands sent): the ``history`` newest range vectors of ``n_anchors`` ranges (m), newest
+    first, then the K newest commands as the policy's normalised actions (v/v_max, ω/ω_max,
+    clipped to [−1, 1]; zeros before the first), newest first — the simulator's layout
+    (:func:`jaxuwb.sim.dynamics.actor_observation`). A lost range (NaN, ±inf, negative, beyond
     :data:`MAX_RANGE` or ``None``) holds
     that anchor's last valid value, and :attr:`dropped` flags it; until every anchor has given
     one valid range, :attr:`ready` is False (the first valid one fills all of that anchor's
-    slots, as an episode's first reading does in training)."""
+    slots, as an episode's first reading does in training). ``v_max`` (m/s) and ``omega_max``
+    (rad/s) normalise the commands; :meth:`NumpyPolicy.inputs` fills them in."""
 
-    def __init__(self, n_anchors: int, history: int):
+    def __init__(self, n_anchors: int, history: int, commands: int = 0, v_max: float = 1.0, omega_max: float = 1.0):
         self.n_anchors = _checks.integer("n_anchors", n_anchors, minimum=3, maximum=_checks.MAX_ANCHORS)
         self.history = _checks.integer("history", history, minimum=1, maximum=_checks.MAX_HISTORY)
+        self.commands = _checks.integer("commands", commands, minimum=0, maximum=_checks.MAX_HISTORY)
+        v_max = _checks.robot_number("v_max", v_max, owner="RangeHistory")
+        omega_max = _checks.robot_number("omega_max", omega_max, owner="RangeHistory")
+        self.limits = np.array([v_max, omega_max], np.float32)
         self.buffer = np.zeros((self.history, self.n_anchors), np.float32)
+        self.sent_buffer = np.zeros((self.commands, 2), np.float32)
         self.seen = np.zeros(self.n_anchors, bool)
         self.dropped = np.zeros(self.n_anchors, bool)
 
@@ -131,11 +153,23 @@ class RangeHistory:
         self.dropped = ~valid
         return self.dropped.copy()
 
+    def sent(self, v: float, omega: float) -> None:
+        """Record the command the wheels were given this period: ``v`` (m/s) and ``omega``
+        (rad/s), after any safety layer. A NaN entry counts as 0, as the simulator executes it;
+        ``ValueError`` for anything but two real numbers."""
+        for name, x in (("v", v), ("omega", omega)):
+            if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, float, np.integer, np.floating)):
+                raise ValueError(f"sent: {name} must be a real number (m/s, rad/s), got {x!r}")
+        cmd = np.array([v, omega], np.float64)
+        a = np.where(np.isnan(cmd), 0.0, np.clip(cmd / self.limits, -1.0, 1.0)).astype(np.float32)
+        if self.commands:
+            self.sent_buffer = np.concatenate([a[None], self.sent_buffer[:-1]])
+
     def observation(self) -> np.ndarray:
-        """The flat actor observation (N·H,), newest reading first."""
+        """The flat actor observation (N·H + 2K,): readings newest first, then commands newest first."""
         if not self.ready:
             raise ValueError(f"no valid range yet from anchor(s) {np.flatnonzero(~self.seen).tolist()}")
-        return self.buffer.reshape(-1).copy()
+        return np.concatenate([self.buffer.reshape(-1), self.sent_buffer.reshape(-1)])
 
 
 def reading_array(reading, n: int) -> np.ndarray:

@@ -1,10 +1,12 @@
 """A policy checkpoint as an ONNX model, built with the ``onnx`` package (the ``[deploy]`` extra).
 
-The graph is the actor MLP exactly: input ``ranges`` (B, N·H) float32 — the H newest range
-readings in metres, newest first, B free — then MatMul + Add + Relu per hidden layer, MatMul +
+The graph is the actor MLP exactly: input ``observation`` (B, N·H + 2K) float32 — the H newest
+range readings in metres, newest first, then (K = ``command_history`` > 0) the K last normalised
+commands, newest first, as :class:`~jaxuwb.deploy.inference.RangeHistory` builds it; B free —
+then MatMul + Add + Relu per hidden layer, MatMul +
 Add, the first two outputs (the tanh-normal's loc) and Tanh: output ``action`` (B, 2) in
 [−1, 1], the deterministic action; v = action[0]·v_max (m/s), ω = action[1]·ω_max (rad/s).
-The model's metadata carries the spec (anchors, H, t_s, v_max, ω_max) as JSON. The weights
+The model's metadata carries the spec (anchors, H, K, t_s, v_max, ω_max) as JSON. The weights
 come from the numpy checkpoint reader, so exporting needs neither JAX nor brax.
 
 Written by hand rather than through a converter: jax2onnx-style exporters trace JAX at pinned
@@ -26,6 +28,8 @@ from jaxuwb.deploy import checkpoint
 OPSET = 17
 #: IR version: ONNX Runtime 1.17 and later read it
 IR_VERSION = 8
+#: the model's input and output names
+INPUT, OUTPUT = "observation", "action"
 
 
 def _onnx():
@@ -47,7 +51,7 @@ def to_onnx(name_or_path: Union[str, Path]):
     params = checkpoint.params_tree(spec, leaves)["params"]
     n_in = checkpoint.actor_size(spec)
     inits, nodes = [], []
-    x = "ranges"
+    x = INPUT
     n_layers = len(params)
     for i in range(n_layers):
         w, b = f"hidden_{i}.kernel", f"hidden_{i}.bias"
@@ -66,23 +70,25 @@ def to_onnx(name_or_path: Union[str, Path]):
     ]
     nodes += [
         helper.make_node("Slice", [x, "loc_start", "loc_end", "loc_axis"], ["loc"]),
-        helper.make_node("Tanh", ["loc"], ["action"]),
+        helper.make_node("Tanh", ["loc"], [OUTPUT]),
     ]
     graph = helper.make_graph(
         nodes,
         "jaxuwb_policy",
-        [helper.make_tensor_value_info("ranges", TensorProto.FLOAT, ["batch", n_in])],
-        [helper.make_tensor_value_info("action", TensorProto.FLOAT, ["batch", 2])],
+        [helper.make_tensor_value_info(INPUT, TensorProto.FLOAT, ["batch", n_in])],
+        [helper.make_tensor_value_info(OUTPUT, TensorProto.FLOAT, ["batch", 2])],
         initializer=inits,
     )
     model = helper.make_model(
         graph,
         opset_imports=[helper.make_opsetid("", OPSET)],
         producer_name="jaxuwb",
-        doc_string="UWB active-localization policy: ranges (B, N*H) m, newest first -> action (B, 2)",
+        doc_string="UWB active-localization policy: observation (B, N*H + 2K) = ranges (m, newest first) "
+        "then the K last normalised commands -> action (B, 2)",
     )
     model.ir_version = IR_VERSION
     meta = {k: spec[k] for k in ("anchors", "history", "t_s", "v_max", "omega_max", "hidden")}
+    meta["command_history"] = checkpoint.commands(spec)
     helper.set_model_props(model, {"jaxuwb_spec": json.dumps(meta), "format": header["format"]})
     onnx.checker.check_model(model, full_check=True)
     return model

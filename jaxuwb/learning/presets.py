@@ -15,8 +15,20 @@ from brax.training.agents.sac import networks as sac_networks  # noqa: E402
 from jaxuwb import _checks, configio  # noqa: E402
 from jaxuwb.learning.networks import make_networks  # noqa: E402
 from jaxuwb.sensing.noise import RandomizedNoise  # noqa: E402
+from jaxuwb.sim.actuation import Actuation  # noqa: E402
 from jaxuwb.sim.config import EnvConfig  # noqa: E402
 from jaxuwb.sim.scenarios import ROBUST_MOTION  # noqa: E402
+
+#: The ``drive`` preset's drive trains: every episode draws its actuation between these two ends
+#: (``EnvConfig.vary``) — lag 0–0.3 s (2× the realistic 0.15 s), slip 0–5 %, acceleration limits
+#: 4 → 0.5 m/s² and 16 → 2 rad/s² (the realistic 1 m/s², 4 rad/s² inside), and one period of
+#: latency in half the episodes.
+DRIVE_TRAINS = (
+    Actuation(accel_max=4.0, alpha_max=16.0),
+    Actuation(lag=0.3, accel_max=0.5, alpha_max=2.0, slip=0.05, latency=1),
+)
+#: K: how many of its last commands the ``drive`` preset's actor sees (docs/training.md, "Drive trains")
+DRIVE_COMMANDS = 3
 
 
 @configio.register()
@@ -45,9 +57,9 @@ class TrainConfig:
     num_eval_envs: int = 128
     seed: int = 0
 
-    PRESETS = ("default", "paper", "robust")
+    PRESETS = ("default", "paper", "robust", "drive")
     #: the reward objective (``EnvConfig.with_reward``) each preset trains on unless told otherwise
-    PRESET_REWARDS = {"default": "aligned", "paper": "paper", "robust": "aligned"}
+    PRESET_REWARDS = {"default": "aligned", "paper": "paper", "robust": "aligned", "drive": "aligned"}
 
     def __post_init__(self):
         for name in ("num_timesteps", "num_envs", "batch_size", "grad_updates_per_step", "num_evals", "num_eval_envs"):
@@ -78,7 +90,13 @@ class TrainConfig:
             raise ValueError("hidden layer sizes must not be empty")
 
     @classmethod
-    def preset(cls, name: str = "default", reward: Optional[str] = None, **overrides: Any) -> "TrainConfig":
+    def preset(
+        cls,
+        name: str = "default",
+        reward: Optional[str] = None,
+        command_history: Optional[int] = None,
+        **overrides: Any,
+    ) -> "TrainConfig":
         """``default``: sized for a 2-core CPU by measurement — 2×64 ReLU, Adam 1e-3, batch 128,
         rewards scaled ×10, 64 envs, 32 updates per 64 env steps, 400 k env steps
         (benchmarks/train_vs_sb3.py, docs/training.md), on the ``aligned`` reward. ``paper``: the source
@@ -92,17 +110,30 @@ class TrainConfig:
         the realistic one (lag, limits, slip, latency) the same 400 k steps learned far less
         (docs/training.md).
 
+        ``drive``: the robust preset over randomised drive trains — every episode draws its
+        actuation between the two ends of :data:`DRIVE_TRAINS` (lag, latency, acceleration
+        limits, slip) — with an actor that also sees its last :data:`DRIVE_COMMANDS` commands
+        (``EnvConfig.command_history``), so that a lagging, late drive train is predictable to it.
+
         ``reward`` (``"aligned"`` | ``"paper"``) overrides the preset's objective; it is
         applied to ``overrides["env"]`` when one is given (its layout, noise, … are kept, except
-        what the robust preset sets).
+        what the robust and drive presets set). ``command_history`` (K ≥ 0) overrides how many
+        commands the actor sees (the preset's: 0, or :data:`DRIVE_COMMANDS` for ``drive``).
         """
         if name not in cls.PRESETS:
             raise ValueError(f"unknown preset {name!r}; valid: {', '.join(cls.PRESETS)}")
         env = overrides.pop("env", EnvConfig())
-        if name == "robust":
+        if name in ("robust", "drive"):
             env = dataclasses.replace(env, noise=RandomizedNoise(), motion=ROBUST_MOTION)
-        overrides["env"] = env.with_reward(reward or cls.PRESET_REWARDS[name])
-        if name in ("default", "robust"):
+        if name == "drive":
+            env = dataclasses.replace(env, actuation=DRIVE_TRAINS[0], command_history=DRIVE_COMMANDS)
+        if command_history is not None:
+            env = dataclasses.replace(env, command_history=command_history)
+        env = env.with_reward(reward or cls.PRESET_REWARDS[name])
+        if name == "drive":  # after the reward, so that only the actuation varies
+            env = dataclasses.replace(env, vary=dataclasses.replace(env, actuation=DRIVE_TRAINS[1]))
+        overrides["env"] = env
+        if name in ("default", "robust", "drive"):
             base = cls()
         elif name == "paper":
             base = cls(

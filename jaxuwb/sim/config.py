@@ -52,6 +52,8 @@ class EnvConfig:
 
     anchors: layout name or ((x, y), …) in B, metres.     t_s: control period, s.
     v_max (m/s), omega_max (rad/s): action scales.         history: H range triplets observed.
+    command_history: K of the actor's own last commands it also observes (normalised actions
+    in [−1, 1], newest first; 0: ranges only — what makes a lagging, late drive train Markov).
     noise: range model ("paper" | "realistic" or one).    k_u, k_c: effort and collision weights.
     d_m: collision distance, m.                            episode_steps: steps per episode.
     motion: the TagBot (training sinusoid or a scenario).  terminate_on_collision: end episodes
@@ -76,6 +78,7 @@ class EnvConfig:
     v_max: float = 0.5
     omega_max: float = 2.0
     history: int = 10
+    command_history: int = 0
     noise: Union[RangeNoise, RealisticNoise, RandomizedNoise] = RangeNoise()
     k_u: float = 0.1
     k_c: float = 10.0
@@ -108,6 +111,11 @@ class EnvConfig:
         for name, most in (("history", _checks.MAX_HISTORY), ("episode_steps", None)):
             value = _checks.integer(f"EnvConfig.{name}", getattr(self, name), minimum=1, maximum=most)
             object.__setattr__(self, name, value)
+        object.__setattr__(
+            self,
+            "command_history",
+            _checks.integer("EnvConfig.command_history", self.command_history, minimum=0, maximum=_checks.MAX_HISTORY),
+        )
         if self.d_m >= self.r_max:
             raise ValueError(f"EnvConfig.d_m ({self.d_m}) must be < r_max ({self.r_max})")
         if isinstance(self.noise, str):
@@ -169,6 +177,7 @@ class EnvConfig:
         for name in (
             "anchors",
             "history",
+            "command_history",
             "episode_steps",
             "footprint",
             "terminate_on_collision",
@@ -289,11 +298,12 @@ class EnvConfig:
 
     @property
     def observation_size(self) -> int:
-        return self.n_anchors * self.history + 3 + (4 if self.onboard_filter else 0)
+        return self.actor_observation_size + 3 + (4 if self.onboard_filter else 0)
 
     @property
     def actor_observation_size(self) -> int:
-        return self.n_anchors * self.history
+        """What the actor sees: N·H ranges and 2K command entries."""
+        return self.n_anchors * self.history + 2 * self.command_history
 
     def loss_bounds(self) -> LossBounds:
         """ℓ_min, ℓ_max over d_m ≤ ‖p‖ ≤ r_max (cached per layout)."""

@@ -6,20 +6,23 @@ Brax ``Env`` interface. Frames: the world frame W has the AnchorBot starting at 
 with θ = 0; the body frame B (x forward, y left) moves with the AnchorBot. Metres, seconds,
 radians throughout.
 
-Observation (flat, ``3H + 3`` values; H = ``history``):
+Observation (flat, ``A + 3`` values; H = ``history``, K = ``command_history``, A = 3H + 2K):
 
 ======================  ======================================================
 entries                 meaning
 ======================  ======================================================
 ``[3k : 3k + 3]``       the N = 3 measured ranges (m) from k steps ago, k = 0..H−1
                         (newest first; at reset every slot holds the first reading)
-``[3H]``, ``[3H + 1]``  x_t, y_t: the true tag position in B (m)  — privileged
-``[3H + 2]``            θ: the AnchorBot heading in W, wrapped to (−π, π] (rad) — privileged
-``[3H + 3 : 3H + 7]``   with ``onboard_filter`` only: the filter's error p̂ − p (m, in B) and
+``[3H + 2j : 3H+2j+2]`` the action the actor issued j + 1 steps ago, j = 0..K−1, clipped to
+                        [−1, 1] (NaN as 0: what the robot executes); zeros at reset
+``[A]``, ``[A + 1]``    x_t, y_t: the true tag position in B (m)  — privileged
+``[A + 2]``             θ: the AnchorBot heading in W, wrapped to (−π, π] (rad) — privileged
+``[A + 3 : A + 7]``     with ``onboard_filter`` only: the filter's error p̂ − p (m, in B) and
                         the standard deviations of its x̂, ŷ (m) — privileged
 ======================  ======================================================
 
-The actor sees only the first 3H entries; the privileged tail is for the critic.
+The actor sees only the first A entries (:func:`actor_observation`); the privileged tail is for
+the critic.
 
 Action (2 values in [−1, 1], clipped): ``[0]`` forward speed v = a0·v_max (m/s),
 ``[1]`` turn rate ω = a1·ω_max (rad/s).
@@ -37,7 +40,7 @@ import numpy as np
 from jaxuwb.estimation.tracker import TrackState
 from jaxuwb.sensing import ranging
 from jaxuwb.sim import onboard, threefry
-from jaxuwb.sim.actuation import SLIP_DRAWS, actuate, command, integrate
+from jaxuwb.sim.actuation import SLIP_DRAWS, actuate, clean_action, command, integrate
 from jaxuwb.sim.config import EnvConfig
 from jaxuwb.sim.params import EnvParams, resolve
 from jaxuwb.sim.reward import reward
@@ -54,7 +57,8 @@ class EnvState:
     offsets (N,): the episode's per-anchor range offsets (m; 0 under the paper's noise);
     dropped (N,): True where the newest reading was lost and history[0] holds the last valid one;
     velocity (2,): the executed (v, ω) of the last step (m/s, rad/s); pending (2,): the command
-    issued last step, executed this step under one period of latency; params: the episode's
+    issued last step, executed this step under one period of latency; commands (K, 2): the last K
+    actions issued (clipped, newest first; K = ``command_history``, 0 by default); params: the episode's
     numbers under ``EnvConfig.vary`` (``None`` otherwise: the step's ``params`` argument); episode_noise (K,): the
     episode's ranging numbers under :class:`~jaxuwb.sensing.noise.RandomizedNoise` (K = 0 otherwise);
     link_error (2, N): each anchor's correlated range error, its drift and its burst excess (m;
@@ -72,6 +76,7 @@ class EnvState:
     dropped: jax.Array
     velocity: jax.Array
     pending: jax.Array
+    commands: jax.Array
     episode_noise: jax.Array
     link_error: jax.Array
     params: Optional[EnvParams] = None
@@ -105,10 +110,16 @@ def to_body(pose: jax.Array, p_world: jax.Array) -> jax.Array:
     return jnp.stack([c * dx + s * dy, -s * dx + c * dy])
 
 
+def actor_observation(state: EnvState) -> jax.Array:
+    """What the actor sees: [range history (newest first) | its last K commands (newest first)],
+    (N·H + 2K,); every controller that reads an observation reads this one."""
+    return jnp.concatenate([state.history.reshape(-1), state.commands.reshape(-1)])
+
+
 def observe(state: EnvState) -> jax.Array:
-    """The flat observation [history (newest first) | x_t, y_t, θ (| filter error, σx, σy)] (see
+    """The flat observation [actor observation | x_t, y_t, θ (| filter error, σx, σy)] (see
     the module table)."""
-    parts = [state.history.reshape(-1), state.tag, wrap_angle(state.pose[2:3])]
+    parts = [actor_observation(state), state.tag, wrap_angle(state.pose[2:3])]
     if state.track is not None:
         position, cov = onboard.estimate(state.track)
         sd = jnp.sqrt(jnp.maximum(jnp.diagonal(cov), 0.0))
@@ -190,6 +201,7 @@ def _start(key: jax.Array, motion: TagMotion, u: jax.Array, config: EnvConfig, p
         jnp.zeros(n, bool),
         zero2,
         zero2,
+        jnp.zeros((config.command_history, 2), jnp.float32),
         episode_noise,
         link_error,
         drawn,
@@ -274,6 +286,7 @@ def step(
             ~valid,
             velocity,
             pending,
+            jnp.concatenate([clean_action(action).astype(jnp.float32)[None], state.commands])[: config.command_history],
             state.episode_noise,
             link_error,
             state.params,

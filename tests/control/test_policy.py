@@ -82,12 +82,14 @@ def test_a_policy_trained_with_domain_randomisation_can_be_scored(tmp_path):
 
     env = C.EnvConfig(
         noise="realistic",
-        vary=C.EnvConfig(noise="realistic", v_max=0.6, actuation=Actuation(lag=0.2, latency=1)),
+        command_history=2,  # and one that sees its last commands: the rollout builds the same observation
+        vary=C.EnvConfig(noise="realistic", v_max=0.6, actuation=Actuation(lag=0.2, latency=1), command_history=2),
     )
     spec = policy.PolicySpec.from_env(env, (8, 8))
     path = policy.save(tmp_path / "vary.npz", spec, policy.Policy(spec, None).init_params(jax.random.PRNGKey(0)))
     ctrl = evaluation.controller(path)
     assert ctrl.env.vary is None and not ctrl.env.terminate_on_collision  # scored on the nominal numbers
+    assert ctrl.env.command_history == 2 and policy.load(path).spec.actor_size == 34
     for noise in (None, "paper", "miluv"):
         r = evaluation.evaluate(path, "line", 0.85, n_realizations=2, duration=2.0, noise=noise)
         assert np.isfinite(r.mu_cm)

@@ -129,6 +129,9 @@ def _deep(header):
         (lambda h: h["env"].update(d_m=1e-9), "d_m"),
         (lambda h: h["env"].update(v_max=0.3), "differs from its spec"),
         (lambda h: h["spec"].update(hidden=[8] * 50), "hidden"),
+        (lambda h: h["spec"].update(command_history=-1), "command_history"),
+        (lambda h: h["spec"].update(command_history=2), "command_history"),
+        (lambda h: h["env"].update(command_history=2), "command_history"),
     ],
 )
 def test_crafted_headers_are_refused_by_both_readers(tmp_path, edit, says):

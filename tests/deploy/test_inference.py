@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -115,6 +116,67 @@ def test_range_history_holds_lost_ranges_and_flags_them():
         inference.RangeHistory(2, 4)
 
 
+def _commanding_policy(tmp_path, k=3):
+    """A random-weight checkpoint of an actor that sees its last ``k`` commands, under realistic
+    ranging that loses 10 % of the ranges."""
+    from jaxuwb.sensing.noise import RealisticNoise
+    from jaxuwb.sim.config import EnvConfig
+
+    env = EnvConfig(noise=RealisticNoise(dropout_prob=0.1), actuation="realistic", command_history=k)
+    spec = policy.PolicySpec.from_env(env, (16, 16))
+    return env, policy.save(tmp_path / "k.npz", spec, policy.Policy(spec, None).init_params(jax.random.PRNGKey(3)))
+
+
+def test_the_observation_builder_is_the_simulators(tmp_path):
+    """Fed an episode's readings (lost ones as NaN) and the commands sent, a policy's RangeHistory
+    builds exactly the simulator's actor observation, ranges and commands, step by step, and the
+    numpy policy acts on it as the JAX policy does on the simulator's."""
+    from jaxuwb.sim import dynamics
+
+    env, path = _commanding_policy(tmp_path)
+    jp, npol = policy.load(path), inference.NumpyPolicy.load(path)
+    assert npol.commands == 3 and npol.input_size == 36 == jp.spec.actor_size
+    step = jax.jit(lambda s, a: dynamics.step(s, a, env)[0])
+    s = dynamics.reset(jax.random.PRNGKey(5), env)
+    obs = npol.inputs()
+    obs.push(np.asarray(s.history[0]))
+    lost = 0
+    for t in range(40):
+        np.testing.assert_array_equal(obs.observation(), np.asarray(dynamics.actor_observation(s)))
+        a = npol(obs.observation())
+        np.testing.assert_allclose(a, np.asarray(jp(dynamics.actor_observation(s))), atol=1e-5)
+        a = a if t % 7 else np.array([3.0, np.nan], np.float32)  # out of range and NaN: clipped and zeroed alike
+        obs.sent(float(a[0]) * npol.v_max, float(a[1]) * npol.omega_max)
+        s = step(s, jnp.asarray(a))
+        lost += int(np.sum(s.dropped))
+        obs.push(np.where(np.asarray(s.dropped), np.nan, np.asarray(s.history[0])))
+    assert lost > 0  # the realistic ranging dropped some: the hold was exercised too
+
+
+def test_sent_commands_are_checked_and_harmless_without_commands():
+    h = inference.RangeHistory(3, 2, commands=2, v_max=0.5, omega_max=2.0)
+    h.push([1.0, 1.0, 1.0])
+    h.sent(0.25, -4.0)
+    h.sent(np.nan, np.float32(1.0))
+    np.testing.assert_array_equal(h.observation()[6:], [0.0, 0.5, 0.5, -1.0])
+    for bad in (("fast", 0.0), (True, 0.0), (0.1, None), (1j, 0.0)):
+        with pytest.raises(ValueError, match="real number"):
+            h.sent(*bad)
+    with pytest.raises(ValueError, match="v_max"):
+        inference.RangeHistory(3, 2, commands=1, v_max=0.0)
+    plain = inference.NumpyPolicy.load("aul-is").inputs()
+    plain.push([1.0, 1.0, 1.0])
+    plain.sent(0.1, 0.1)
+    assert plain.commands == 0 and plain.observation().shape == (30,)
+
+
+def test_a_commanding_policy_names_the_commands_in_its_shape_error(tmp_path):
+    _, path = _commanding_policy(tmp_path, k=2)
+    for pol in (inference.NumpyPolicy.load(path), policy.load(path)):
+        with pytest.raises(ValueError, match=r"\(\.\.\., 34\).*2 commands"):
+            pol(np.zeros(30, np.float32))
+
+
 def test_numpy_policy_rejects_bad_observations():
     p = inference.NumpyPolicy.load("aul-is")
     with pytest.raises(ValueError, match="shape"):
@@ -167,8 +229,8 @@ def test_readings_that_are_not_ranges_are_value_errors(reading):
 
 
 def test_range_history_sizes_are_integers():
-    for bad in ((3.7, 2), (3, 2.5), (True, 2), (2, 4), (3, 0), (3, 1000)):
-        with pytest.raises(ValueError, match="n_anchors|history"):
+    for bad in ((3.7, 2), (3, 2.5), (True, 2), (2, 4), (3, 0), (3, 1000), (3, 2, -1), (3, 2, 0.5)):
+        with pytest.raises(ValueError, match="n_anchors|history|commands"):
             inference.RangeHistory(*bad)
 
 

@@ -28,11 +28,29 @@ def test_onnx_model_matches_the_jax_policy(name, tmp_path):
     rng = np.random.default_rng(1)
     for batch in (1, 7, 1000):
         x = rng.uniform(0.0, 3.0, (batch, jp.spec.actor_size)).astype(np.float32)
-        got = sess.run(["action"], {"ranges": x})[0]
+        got = sess.run(["action"], {"observation": x})[0]
         assert got.shape == (batch, 2)
         np.testing.assert_allclose(got, np.asarray(jp(x)), atol=1e-5)
     props = {p.key: p.value for p in onnx.load(str(out)).metadata_props}
     assert '"history": 10' in props["jaxuwb_spec"]
+
+
+def test_a_commanding_policy_exports_with_its_commands(tmp_path):
+    """An actor that sees its last K commands exports with the wider input and K in its metadata."""
+    import jax
+
+    from jaxuwb.deploy import onnx_export
+    from jaxuwb.sim.config import EnvConfig
+
+    spec = policy.PolicySpec.from_env(EnvConfig(command_history=2), (8, 8))
+    path = policy.save(tmp_path / "k.npz", spec, policy.Policy(spec, None).init_params(jax.random.PRNGKey(0)))
+    out = onnx_export.export(path, tmp_path / "k.onnx")
+    sess = ort.InferenceSession(str(out), providers=["CPUExecutionProvider"])
+    assert sess.get_inputs()[0].name == onnx_export.INPUT and sess.get_inputs()[0].shape[1] == 34
+    x = np.random.default_rng(2).uniform(-1.0, 3.0, (9, 34)).astype(np.float32)
+    np.testing.assert_allclose(sess.run(["action"], {"observation": x})[0], np.asarray(policy.load(path)(x)), atol=1e-5)
+    props = {p.key: p.value for p in onnx.load(str(out)).metadata_props}
+    assert '"command_history": 2' in props["jaxuwb_spec"]
 
 
 def test_export_needs_no_jax(tmp_path):

@@ -31,12 +31,36 @@ def test_robust_preset():
     assert cfg.env.loss_bounds().argmin[0] == pytest.approx(C.ALIGNED_HOLD_DISTANCE, abs=0.011)
 
 
+def test_drive_preset_varies_the_drive_train_alone():
+    """The drive preset is the robust one with every episode's actuation drawn between the two ends
+    of DRIVE_TRAINS and an actor that sees its last DRIVE_COMMANDS commands: its ``vary`` differs
+    from it in the actuation only, so the reward's numbers and the ranging are not randomised twice."""
+    import dataclasses
+
+    from jaxuwb.learning import presets
+
+    robust, drive = TrainConfig.preset("robust"), TrainConfig.preset("drive")
+    env = drive.env
+    assert env.command_history == presets.DRIVE_COMMANDS > 0
+    assert env.actor_observation_size == 30 + 2 * env.command_history
+    assert (env.actuation, env.vary.actuation) == presets.DRIVE_TRAINS
+    assert dataclasses.replace(env.vary, actuation=env.actuation) == dataclasses.replace(env, vary=None)
+    assert dataclasses.replace(env, actuation=A.Actuation(), command_history=0, vary=None) == robust.env
+    lo, hi = presets.DRIVE_TRAINS
+    assert (lo.lag, hi.lag, lo.slip, hi.slip, lo.latency, hi.latency) == (0.0, 0.3, 0.0, 0.05, 0, 1)
+    real = A.ACTUATIONS["realistic"]
+    assert hi.accel_max <= real.accel_max <= lo.accel_max and hi.alpha_max <= real.alpha_max <= lo.alpha_max
+    assert env.actuated and env.slipping and drive.network_factory().keywords["actor_size"] == 36
+    assert TrainConfig.preset("drive", command_history=0).env.actor_observation_size == 30
+    assert TrainConfig.preset("robust", command_history=2).env.command_history == 2
+
+
 def test_presets():
     paper = TrainConfig.preset("paper")
     assert paper.policy_hidden == paper.q_hidden == (256, 256, 256)
     assert paper.learning_rate == 3e-4 and paper.discounting == 0.99 and paper.batch_size == 256
     assert TrainConfig.preset("default").policy_hidden == (64, 64)
-    with pytest.raises(ValueError, match="default, paper"):
+    with pytest.raises(ValueError, match="default, paper, robust, drive"):
         TrainConfig.preset("huge")
     with pytest.raises(ValueError):
         TrainConfig(num_envs=0)
@@ -51,3 +75,6 @@ def test_paper_reward_stays_available():
         cli.main(["--reward", "nope"])
     with pytest.raises(SystemExit):
         cli.main(["--seed", "1", "--seeds", "2", "3"])
+    for bad in ("-1", "101", "two"):
+        with pytest.raises(SystemExit):
+            cli.main(["--command-history", bad])

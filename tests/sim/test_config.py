@@ -33,6 +33,9 @@ from tests.helpers import FUZZ, junk
         dict(anchors="XX"),
         dict(anchors=((0, 0), (1, 0), (2, 0))),
         dict(k_u=-1.0),
+        dict(command_history=-1),
+        dict(command_history=1.5),
+        dict(command_history=1000),
     ],
 )
 def test_invalid_config_rejected(kwargs):

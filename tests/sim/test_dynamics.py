@@ -44,6 +44,28 @@ def test_history_newest_first():
     np.testing.assert_array_equal(hist[5:], np.broadcast_to(readings[0], (5, 3)))
 
 
+def test_the_actor_sees_its_last_commands_newest_first():
+    """With ``command_history`` K the actor observation is the ranges, then the last K actions as
+    the robot executes them (clipped, NaN as 0), newest first, zeros at reset; the critic's
+    privileged tail follows; K = 0 is the ranges alone."""
+    cfg = C.EnvConfig(command_history=3)
+    assert cfg.actor_observation_size == 36 and cfg.observation_size == 39
+    env = UWBEnv(cfg)
+    s = env.reset(jax.random.PRNGKey(2))
+    np.testing.assert_array_equal(s.obs[30:36], np.zeros(6))
+    actions = [[0.3, -0.2], [2.0, np.nan], [-0.5, -4.0], [0.1, 0.9]]
+    for a in actions:
+        s = env.step(s, jnp.array(a, jnp.float32))
+    seen = np.array([[0.1, 0.9], [-0.5, -1.0], [1.0, 0.0]], np.float32)
+    np.testing.assert_array_equal(np.asarray(s.obs[30:36]).reshape(3, 2), seen)
+    es = s.pipeline_state
+    np.testing.assert_array_equal(D.actor_observation(es), s.obs[:36])
+    np.testing.assert_array_equal(s.obs[:30], np.asarray(es.history).reshape(-1))
+    np.testing.assert_allclose(s.obs[36:38], es.tag)
+    plain = D.reset(jax.random.PRNGKey(2), CFG)
+    assert plain.commands.shape == (0, 2) and D.actor_observation(plain).shape == (30,)
+
+
 def test_unicycle_matches_hand_computed_trajectory():
     pose = jnp.zeros(3)
     # 10 steps straight at full speed: 0.5 m/s · 0.1 s · 10 = 0.5 m along x

@@ -180,6 +180,8 @@ def test_vary_checks_structure_and_round_trips():
         C.EnvConfig(vary=C.EnvConfig(noise="realistic"))
     with pytest.raises(ValueError, match="must not vary itself"):
         C.EnvConfig(vary=C.EnvConfig(vary=C.EnvConfig()))
+    with pytest.raises(ValueError, match="command_history"):
+        C.EnvConfig(vary=C.EnvConfig(command_history=2))
     cfg = C.EnvConfig(noise="realistic", vary=C.EnvConfig(noise=RealisticNoise(sigma=0.1, dropout_prob=0.1)))
     assert C.EnvConfig.from_dict(cfg.to_dict()) == cfg
     assert D.reset(jax.random.PRNGKey(0), C.EnvConfig()).params is None  # no vary: nothing drawn, nothing stored
