@@ -2,7 +2,7 @@
 
     python -m experiments.export NAME_OR_PATH --onnx OUT.onnx [--overwrite]
 
-``NAME_OR_PATH``: a shipped policy (``aul-is``, ``aul-eq``, ``aul-is-robust``; any case) or a
+``NAME_OR_PATH``: a shipped policy (``aul-is``, ``aul-eq``, ``aul-is-robust``, ``aul-is-drive``; any case) or a
 checkpoint ``.npz``. The model takes ``observation`` (B, N·H + 2K) float32 — the H newest range
 readings in metres, newest first, then the policy's K last normalised commands (K = 0 for the
 shipped ranges-only policies) — and gives ``action`` (B, 2) in [−1, 1]: v = action[0]·v_max (m/s),

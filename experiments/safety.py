@@ -2,8 +2,9 @@
 
     python -m experiments.safety [--realizations 1000] [--methods …] [--out DIR]
 
-Every method (default: the shipped policies and GEO-IS), without and with the safety layer
-(``jaxuwb.deploy.shield.TUNED``, chosen by ``experiments.tune_safety``'s rule), on every Table-I
+Every method (default: the shipped policies and GEO-IS), without and with the safety layer (each
+tuned controller's own tuning, ``jaxuwb.deploy.shield.TUNED_FOR``, the others ``TUNED``; chosen by
+``experiments.tune_safety``'s rule), on every Table-I
 scenario at every campaign distance and every held-out motion at 85 and 150 cm, under four
 conditions: the paper's ranging with the ideal drive train, realistic ranging with the ideal one,
 with the realistic one, and with the realistic one at twice its lag. Each cell is
@@ -49,7 +50,7 @@ def run(methods: list[str], n_realizations: int, seed: int = 0, log=print) -> li
     for cond, (noise, drive) in CONDITIONS.items():
         for m in methods:
             plain = evaluation.controller(m, noise, drive)
-            for shielded, ctrl in ((False, plain), (True, safety.shielded(plain, safety.TUNED))):
+            for shielded, ctrl in ((False, plain), (True, safety.shielded(plain))):
                 for name, distances in cells():
                     r = evaluation.rollout_cells(
                         ctrl, [scenario(name, d / 100) for d in distances], n_realizations, seed

@@ -6,10 +6,12 @@ Every candidate of a grid (the estimate it reads, the drive train's reaction tim
 many σ the margin grows by, the barrier's rate) runs over 256 training-distribution episodes
 (half the default training TagBot, half the robust preset's) and 128 random fly-bys of the tag
 past the robot under realistic ranging and the realistic drive train with twice its lag, driven
-by AUL-IS-robust and GEO-IS; the rule
-(``jaxuwb.assessment.tuning.tune_safety``) takes the candidate with the fewest steps in collision
-over all of them (ties: the lowest NLLS MLE on the training episodes), which
-``jaxuwb.deploy.shield.TUNED`` holds. Writes ``tuning.csv`` (every trial) and ``tuning.md``.
+by AUL-IS-drive, AUL-IS-robust and GEO-IS (``SAFETY_TUNING_METHODS``); the rule
+(``jaxuwb.assessment.tuning.tune_safety``) takes the candidate with the fewest steps in collision,
+then one that keeps 5 cm clear of the collision distance over every episode, then the lowest NLLS
+MLE on the training episodes — for each controller on its own runs (its tuning,
+``jaxuwb.deploy.shield.TUNED_FOR``) and over all of them (the tuning for any other controller,
+``jaxuwb.deploy.shield.TUNED``). Writes ``tuning.csv`` (every trial) and ``tuning.md``.
 """
 
 from __future__ import annotations
@@ -51,13 +53,17 @@ def rows(trials: list[tuning.SafetyTrial]) -> list[dict]:
     return out
 
 
-def markdown(best: SafetyLayer, trials: list[tuning.SafetyTrial], episodes: int, seconds: float) -> str:
+def markdown(
+    best: SafetyLayer, own: dict[str, SafetyLayer], trials: list[tuning.SafetyTrial], episodes: int, seconds: float
+) -> str:
     names = tuning.SAFETY_TUNING_METHODS
     lines = [
         "# The safety layer's tuning, by the rule (training-distribution episodes only)",
         "",
         f"Realistic ranging, the realistic drive train with twice its lag; {episodes} training episodes "
         f"and {episodes // 2} fly-bys per controller; {seconds:.0f} s. Chosen: `{best!r}`.",
+        "",
+        *[f"- {m}'s own: `{layer!r}`" for m, layer in own.items()],
         "",
         "| estimate | reaction (s) | margin (m) | σ | rate (1/s) | "
         + " | ".join(f"{m}: collision (training / fly-bys) · closest (m) · MLE (cm)" for m in names)
@@ -76,6 +82,7 @@ def markdown(best: SafetyLayer, trials: list[tuning.SafetyTrial], episodes: int,
             for c, f, d, e in zip(t.collision_fraction, t.flyby_collision_fraction, t.closest_m, t.mle_cm)
         )
         mark = " **(chosen)**" if t.layer == best else ""
+        mark += "".join(f" ({m}'s own)" for m, layer in own.items() if t.layer == layer)
         lines.append(f"| {head}| {cells} | {sum(t.mle_cm) / len(names):.2f}{mark} |")
     return "\n".join(lines) + "\n"
 
@@ -89,8 +96,8 @@ def main(argv: list[str] | None = None):
         ap.error("--episodes must be in [2, 4096]")
     with _cli.claimed(ap, args) as out:
         t0 = time.perf_counter()
-        best, trials = tuning.tune_safety(candidates(), args.episodes)
-        md = markdown(best, trials, args.episodes, time.perf_counter() - t0)
+        best, own, trials = tuning.tune_safety(candidates(), args.episodes)
+        md = markdown(best, own, trials, args.episodes, time.perf_counter() - t0)
         _cli.write_tables(out, "tuning", rows(trials), ("method",) + COLUMNS, md)
     return best
 

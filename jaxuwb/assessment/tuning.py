@@ -192,7 +192,7 @@ def tune_filter(candidates: list[Tracker], tracks) -> tuple[Tracker, list[Filter
 #: The controllers the safety layer is tuned on — the learned and the geometric kind of active
 #: motion — and the drive train it is tuned under: the realistic one with twice its lag, the
 #: hardest of those the safety table measures, under realistic ranging.
-SAFETY_TUNING_METHODS = ("AUL-IS-robust", "GEO-IS")
+SAFETY_TUNING_METHODS = ("AUL-IS-drive", "AUL-IS-robust", "GEO-IS")
 SAFETY_TUNING_ACTUATION = dataclasses.replace(ACTUATIONS["realistic"], lag=2 * ACTUATIONS["realistic"].lag)
 
 
@@ -224,19 +224,34 @@ class SafetyTrial(NamedTuple):
     mle_cm: tuple[float, ...]
 
 
+#: the clearance (m) beyond d_m that the safety rule prefers a tuning to keep over every tuning episode
+SAFETY_CLEARANCE = 0.05
+
+
+def safety_key(trial: SafetyTrial, index: int | None, d_m: float = 0.35) -> tuple:
+    """The safety rule's order of trials, for tuning controller ``index`` (``None``: all of them,
+    averaged): fewest steps in collision over the training episodes and the fly-bys; then, among
+    those, keeping the closest approach ≥ d_m + :data:`SAFETY_CLEARANCE` (a margin that a rare
+    collision count alone cannot show) before not keeping it; then the lowest NLLS MLE."""
+    pick = (lambda x: float(np.mean(x))) if index is None else (lambda x: float(x[index]))
+    closest = min(trial.closest_m) if index is None else trial.closest_m[index]
+    collisions = pick(trial.collision_fraction) + pick(trial.flyby_collision_fraction)
+    return (collisions, closest < d_m + SAFETY_CLEARANCE, pick(trial.mle_cm))
+
+
 def tune_safety(
     candidates: list[SafetyLayer],
     n_episodes: int = 256,
     seed: int = 654,
     methods: tuple[str, ...] = SAFETY_TUNING_METHODS,
-) -> tuple[SafetyLayer, list[SafetyTrial]]:
+) -> tuple[SafetyLayer, dict[str, SafetyLayer], list[SafetyTrial]]:
     """The safety layer's rule: over ``n_episodes`` training-distribution episodes and half as many
     random fly-bys (:func:`flyby_motions`) under realistic ranging and
     :data:`SAFETY_TUNING_ACTUATION`, driven by each of ``methods`` (default
-    :data:`SAFETY_TUNING_METHODS`), the
-    candidate with the fewest steps in collision (the mean over controllers and both sets of
-    episodes), ties going to the lowest mean NLLS MLE on the training episodes; and every trial,
-    the unshielded controllers' first. The evaluation scenarios are not used."""
+    :data:`SAFETY_TUNING_METHODS`), the first candidate in the order of :func:`safety_key` — for
+    each controller on its own runs (its tuning), and over all of them (the tuning for any other
+    controller). Returns ``(overall, {method: its tuning}, trials)``, the unshielded controllers'
+    trial first. The evaluation scenarios are not used."""
     if not candidates:
         raise ValueError("tune_safety needs at least one candidate")
     motions, noise_keys = _tuning_motions(n_episodes, seed)
@@ -254,8 +269,7 @@ def tune_safety(
             mle = 100 * float(np.asarray(r.error)[:n_episodes].mean())
             stats.append((float(col[:n_episodes].mean()), float(col[n_episodes:].mean()), closest, mle))
         trials.append(SafetyTrial(layer, *(tuple(x) for x in zip(*stats))))
-    best = min(
-        trials[1:],
-        key=lambda t: (np.mean(t.collision_fraction) + np.mean(t.flyby_collision_fraction), np.mean(t.mle_cm)),
-    )
-    return best.layer, trials
+    d_m = float(ctrls[0].env.d_m)
+    best = min(trials[1:], key=lambda t: safety_key(t, None, d_m))
+    own = {ctrl.name: min(trials[1:], key=lambda t: safety_key(t, i, d_m)).layer for i, ctrl in enumerate(ctrls)}
+    return best.layer, own, trials

@@ -172,7 +172,7 @@ def read(path: Union[str, Path]) -> tuple[PolicySpec, list[np.ndarray], dict]:
 
 
 def load(name_or_path: Union[str, Path]) -> Policy:
-    """``"aul-is"``, ``"aul-eq"``, ``"aul-is-robust"`` (shipped with the package; any case) or a
+    """``"aul-is"``, ``"aul-eq"``, ``"aul-is-robust"``, ``"aul-is-drive"`` (shipped with the package; any case) or a
     checkpoint path → :class:`Policy`. The file is read and checked by the robot's own reader
     (:func:`jaxuwb.deploy.checkpoint.read_raw`), so the simulator runs what the robot would."""
     header, leaves = checkpoint.read_raw(name_or_path)

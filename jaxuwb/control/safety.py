@@ -14,11 +14,13 @@ from jaxuwb.control.methods import Controller
 from jaxuwb.deploy.shield import (  # noqa: F401 — re-exported
     ESTIMATES,
     TUNED,
+    TUNED_FOR,
     SafetyLayer,
     SafetyNumbers,
     barrier,
-    nearer,
     shield,
+    shield_all,
+    tuned,
 )
 from jaxuwb.estimation import ekf, tracking
 from jaxuwb.sim import onboard
@@ -26,10 +28,10 @@ from jaxuwb.sim.config import EnvConfig
 
 
 def shielded(ctrl: Controller, layer: SafetyLayer | None = None) -> Controller:
-    """``ctrl`` with the safety layer ``layer`` (default :data:`TUNED`) between its
-    commands and the wheels; with the filter's estimate, the robot runs the filter onboard. Its
-    name gains ``+shield``."""
-    layer = TUNED if layer is None else layer
+    """``ctrl`` with the safety layer ``layer`` (default: the controller's own tuning,
+    :func:`~jaxuwb.deploy.shield.tuned`) between its commands and the wheels; with the filter's
+    estimate, the robot runs the filter onboard. Its name gains ``+shield``."""
+    layer = tuned(ctrl.name) if layer is None else layer
     if not isinstance(layer, SafetyLayer):
         raise ValueError(f"layer must be a SafetyLayer, got {type(layer).__name__}")
     if ctrl.shield is not None:
@@ -42,16 +44,15 @@ def guard(estimate: str, numbers: SafetyNumbers, action: jax.Array, state, env: 
     """The action (2,) a safety layer (its ``estimate``, structure, and its ``numbers``, traced:
     :meth:`SafetyLayer.numbers`) lets through at env ``state`` (before the step runs), from the
     robot's belief in that state — the onboard filter's mean and covariance, the per-step fix of
-    the latest reading with the filter's range σ, or the nearer of the two — and its odometry,
+    the latest reading with the filter's range σ, or both at once — and its odometry,
     the (v, ω) its wheels executed last. ``p``: the env's numbers."""
     odometry = state.velocity
-    beliefs = []
-    if estimate in ("ekf", "both"):
-        mean, cov = onboard.belief(state.track)
-        beliefs.append((mean[:2], cov[:2, :2], mean[2:4]))
+    beliefs = []  # the per-step fix first: the belief trusted where the two contradict each other
     if estimate in ("nlls", "both"):
         params = ekf.tuned(onboard.sensing(env)).params()
         mean, cov = tracking.fix(state.history[0], jnp.asarray(env.anchor_array, jnp.float32), params, 1, jnp)
         beliefs.append((mean[:2], cov[:2, :2], jnp.zeros(2, jnp.float32)))
-    belief = beliefs[0] if len(beliefs) == 1 else nearer(*beliefs, odometry, numbers, p.d_m, xp=jnp)
-    return shield(action, *belief, odometry, numbers, p.v_max, p.omega_max, p.d_m, xp=jnp)
+    if estimate in ("ekf", "both"):
+        mean, cov = onboard.belief(state.track)
+        beliefs.append((mean[:2], cov[:2, :2], mean[2:4]))
+    return shield_all(action, beliefs, odometry, numbers, p.v_max, p.omega_max, p.d_m, xp=jnp)

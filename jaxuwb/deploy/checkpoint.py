@@ -27,7 +27,12 @@ FORMAT = "jaxuwb-policy-v2"
 #: older formats still read (v1 stored no EnvConfig: its env is rebuilt from the spec's fields)
 READS = ("jaxuwb-policy-v1", FORMAT)
 #: policies shipped in the package, by name (any case)
-SHIPPED = {"aul-is": "aul_is.npz", "aul-eq": "aul_eq.npz", "aul-is-robust": "aul_is_robust.npz"}
+SHIPPED = {
+    "aul-is": "aul_is.npz",
+    "aul-eq": "aul_eq.npz",
+    "aul-is-robust": "aul_is_robust.npz",
+    "aul-is-drive": "aul_is_drive.npz",
+}
 #: limits on what :func:`read_raw` will decompress: members, bytes per member, bytes in all
 MAX_MEMBERS, MAX_MEMBER_BYTES, MAX_TOTAL_BYTES = 256, 64 << 20, 256 << 20
 

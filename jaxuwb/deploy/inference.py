@@ -83,7 +83,8 @@ class NumpyPolicy:
 
     @classmethod
     def load(cls, name_or_path: Union[str, Path]) -> "NumpyPolicy":
-        """A shipped policy (``"aul-is"``, ``"aul-eq"``, ``"aul-is-robust"``; any case) or a checkpoint path."""
+        """A shipped policy (``"aul-is"``, ``"aul-eq"``, ``"aul-is-robust"``, ``"aul-is-drive"``; any case) or a
+        checkpoint path."""
         header, leaves = checkpoint.read_raw(name_or_path)
         return cls(header["spec"], checkpoint.params_tree(header["spec"], leaves))
 

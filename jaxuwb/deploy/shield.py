@@ -16,8 +16,10 @@ so h ≥ 0 keeps the tag outside d_m + margin + k·σ_d of the origin, and the m
 estimate's uncertainty along the line of sight. In B the tag moves as ṗ = u − (v, 0) − ω·J p, so
 ḣ = n·u − v·n_x − ω·ℓ·n_y: with the point ahead (ℓ > 0) both v and ω move h, as a unicycle's
 point ahead does. The filter keeps ḣ ≥ −α·h — the half-plane v·n_x + ω·ℓ·n_y ≤ α·h + n·u of
-commands — and projects a command outside it onto it (the least change in the normalised
-action), staying in the action box. A command that already keeps the barrier is unchanged.
+commands — and moves a command outside it to the nearest command of the action box inside it
+(the least change in the normalised action; :func:`nearest_feasible`). A command that already
+keeps the barrier is unchanged. With several beliefs of the tag (:func:`shield_all`) the command
+keeps every one's half-plane.
 """
 
 from __future__ import annotations
@@ -31,8 +33,8 @@ from jaxuwb import _checks, configio
 
 #: where the safety layer reads the tag: the tracking filter's estimate, covariance and velocity,
 #: the per-step NLLS fix with its covariance σ²(HᵀH)⁻¹ (the tag taken as still), or ``both``:
-#: at each step whichever of the two puts the tag nearer the barrier (a filter locked on a wrong
-#: solution cannot then steer the robot into the tag)
+#: the command must keep both beliefs' barriers (:func:`shield_all`), so that a filter locked on a
+#: wrong solution — the tag behind when it is ahead — cannot steer the robot into the tag
 ESTIMATES = ("ekf", "nlls", "both")
 
 
@@ -91,11 +93,25 @@ class SafetyNumbers(NamedTuple):
     decel: Any
 
 
-#: The safety layer's tuning, chosen by :func:`jaxuwb.assessment.tuning.tune_safety` on
+#: The safety layer's tuning for any controller, chosen by
+#: :func:`jaxuwb.assessment.tuning.tune_safety` over all its tuning controllers on
 #: training-distribution episodes under realistic ranging and the realistic drive train at twice
 #: its lag — never on the evaluation scenarios (``python -m experiments.tune_safety``;
 #: docs/safety-tuning/tuning.md)
-TUNED = SafetyLayer(margin=0.15, sigmas=1.0, rate=1.0, reaction=0.2, estimate="both")
+TUNED = SafetyLayer(margin=0.15, sigmas=2.0, rate=1.0, reaction=0.4, estimate="both")
+#: Each tuning controller's own tuning, by the same rule on its own runs: a controller that holds
+#: the tag farther off or reacts faster needs less margin, and pays less error for it
+TUNED_FOR: dict[str, SafetyLayer] = {
+    "AUL-IS-drive": SafetyLayer(margin=0.05, sigmas=1.0, rate=2.0, reaction=0.2, estimate="both"),
+    "AUL-IS-robust": SafetyLayer(margin=0.05, sigmas=1.0, rate=1.0, reaction=0.0, estimate="both"),
+    "GEO-IS": SafetyLayer(margin=0.15, sigmas=2.0, rate=2.0, reaction=0.2, estimate="ekf"),
+}
+
+
+def tuned(method: str) -> SafetyLayer:
+    """The safety layer's tuning for controller ``method``: its own (:data:`TUNED_FOR`) where the
+    rule tuned one for it, else :data:`TUNED`."""
+    return TUNED_FOR.get(method, TUNED)
 
 
 def barrier(position, covariance, velocity, odometry, numbers: SafetyNumbers, d_m, xp: Any = np):
@@ -115,42 +131,72 @@ def barrier(position, covariance, velocity, odometry, numbers: SafetyNumbers, d_
     return dist - (d_m + numbers.margin + numbers.lookahead + numbers.sigmas * sd) - braking, n
 
 
-def nearer(first, second, odometry, numbers: SafetyNumbers, d_m, xp: Any = np):
-    """Of two beliefs ``(position, covariance, velocity)`` of the tag, the one whose barrier is
-    lower, entry by entry: what the ``both`` estimate feeds :func:`shield`."""
-    h1 = barrier(*first, odometry, numbers, d_m, xp)[0]
-    h2 = barrier(*second, odometry, numbers, d_m, xp)[0]
-    take = h1 <= h2
-    return tuple(
-        xp.where(xp.reshape(take, take.shape + (1,) * (a.ndim - take.ndim)), a, b) for a, b in zip(first, second)
-    )
+#: the four faces of the action box |a| ≤ 1, as half-planes e·a ≤ 1
+_BOX = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
+
+
+def nearest_feasible(action, g, bound, xp: Any = np):
+    """``(x, ok)``: the point x (…, 2) of the box |x| ≤ 1 nearest ``action`` (…, 2) that keeps
+    every half-plane g_k·x ≤ bound_k (``g`` (…, m, 2), ``bound`` (…, m)), and whether one exists.
+    The nearest point of a convex polygon is the action itself, its projection on one face, or a
+    vertex: every such candidate is formed and the nearest feasible one kept (closed form, the
+    same arithmetic in numpy and JAX; 2 + m faces' worth, a handful for the safety layer's one or
+    two beliefs). Where none is feasible, ``x`` is the action clipped to the box."""
+    box = xp.asarray(_BOX, g.dtype) if xp is not np else _BOX
+    faces = xp.concatenate([g, xp.broadcast_to(box, g.shape[:-2] + box.shape)], -2)
+    rhs = xp.concatenate([bound, xp.ones(bound.shape[:-1] + (4,), bound.dtype)], -1)
+    a = action[..., None, :]
+    norm2 = xp.maximum(xp.sum(faces * faces, -1), 1e-12)
+    proj = a - ((xp.sum(faces * a, -1) - rhs) / norm2)[..., None] * faces
+    i, j = np.triu_indices(faces.shape[-2], 1)  # every pair of faces meets at a candidate vertex
+    fi, fj, ri, rj = faces[..., i, :], faces[..., j, :], rhs[..., i], rhs[..., j]
+    det = fi[..., 0] * fj[..., 1] - fi[..., 1] * fj[..., 0]
+    parallel = xp.abs(det) < 1e-9
+    det = xp.where(parallel, 1.0, det)
+    vert = xp.stack([(ri * fj[..., 1] - rj * fi[..., 1]) / det, (fi[..., 0] * rj - fj[..., 0] * ri) / det], -1)
+    vert = xp.where(parallel[..., None], 1e3, vert)  # parallel faces meet nowhere: never feasible
+    cand = xp.concatenate([a, proj, vert], -2)  # (…, C, 2)
+    slack = xp.max(xp.sum(faces[..., None, :, :] * cand[..., :, None, :], -1) - rhs[..., None, :], -1)
+    feasible = slack <= 1e-5
+    dist = xp.where(feasible, xp.sum((cand - a) ** 2, -1), xp.inf)
+    best = xp.argmin(dist, -1)
+    x = xp.take_along_axis(cand, best[..., None, None], -2)[..., 0, :]
+    ok = xp.any(feasible, -1)
+    return xp.where(ok[..., None], xp.clip(x, -1.0, 1.0), xp.clip(action, -1.0, 1.0)), ok
+
+
+def constraint(position, covariance, velocity, odometry, numbers: SafetyNumbers, v_max, omega_max, d_m, xp: Any = np):
+    """``(g, bound, h)``: one belief's barrier as the half-plane g·a ≤ bound of normalised actions
+    a = (v/v_max, ω/ω_max) that keep ḣ ≥ −α·h (g = −∂ḣ/∂a), and h itself (see the module docstring)."""
+    h, n = barrier(position, covariance, velocity, odometry, numbers, d_m, xp)
+    g = xp.stack([n[..., 0] * v_max, n[..., 1] * numbers.lookahead * omega_max], -1)
+    return g, numbers.rate * h + xp.sum(n * velocity, -1), h
 
 
 def shield(
     action, position, covariance, velocity, odometry, numbers: SafetyNumbers, v_max, omega_max, d_m, xp: Any = np
 ):
-    """The safe action (…, 2) in [−1, 1]² near ``action`` (v/v_max, ω/ω_max): unchanged where it
-    keeps ḣ ≥ −α·h; else projected onto that half-plane, and if the box clips the projection
-    out of it again, v solved back into it at that ω — or, where no v can, the most opening v with
-    ω solved; where nothing in the box keeps the barrier, the most opening v at the projection's
-    ω (see the module docstring). ``position`` (…, 2) m and ``covariance`` (…, 2, 2) m² are the robot's
+    """The safe action (…, 2) in [−1, 1]² nearest ``action`` (v/v_max, ω/ω_max): unchanged where it
+    keeps ḣ ≥ −α·h; else the nearest command in the box that does; where nothing in the box keeps
+    the barrier, the most opening v at the planned ω, clipped (spinning would not get there; see
+    the module docstring). ``position`` (…, 2) m and ``covariance`` (…, 2, 2) m² are the robot's
     estimate of the tag in B, ``velocity`` (…, 2) m/s its estimated velocity (zeros: still),
-    ``odometry`` (…, 2) the (v, ω) its wheels execute now."""
+    ``odometry`` (…, 2) the (v, ω) its wheels execute now. :func:`shield_all` keeps several
+    beliefs' barriers at once."""
+    return shield_all(action, [(position, covariance, velocity)], odometry, numbers, v_max, omega_max, d_m, xp)
+
+
+def shield_all(action, beliefs, odometry, numbers: SafetyNumbers, v_max, omega_max, d_m, xp: Any = np):
+    """:func:`shield` for several beliefs ``[(position, covariance, velocity), …]`` of the tag at
+    once: the nearest command that keeps *every* belief's barrier (the robot cannot tell which is
+    right, and escaping one must not drive into another). Where no command keeps them all, the
+    beliefs contradict each other, and the first one given is trusted: the most opening v for it,
+    at the planned ω (the simulator passes the per-step fix first, so that a filter locked on a
+    wrong solution cannot steer the robot into the tag for step after step)."""
     a = xp.clip(action, -1.0, 1.0)
-    h, n = barrier(position, covariance, velocity, odometry, numbers, d_m, xp)
-    g = xp.stack([n[..., 0] * v_max, n[..., 1] * numbers.lookahead * omega_max], -1)  # −∂ḣ/∂a
-    bound = numbers.rate * h + xp.sum(n * velocity, -1)
-    excess = lambda x: xp.sum(g * x, -1) - bound  # noqa: E731 — > 0: the barrier is broken
-    step = xp.where(excess(a) > 0, excess(a) / xp.maximum(xp.sum(g * g, -1), 1e-12), 0.0)
-    b = xp.clip(a - step[..., None] * g, -1.0, 1.0)
-    # the box clipped it out of the half-plane: solve the constraint for v at that ω; where no v
-    # can, drive at the most opening v and solve for ω (turning only where it must)
-    safe = lambda x: xp.where(xp.abs(x) > 1e-9, x, xp.where(x < 0, -1e-9, 1e-9))  # noqa: E731 — sign kept
-    fix_v = xp.stack([xp.clip((bound - g[..., 1] * b[..., 1]) / safe(g[..., 0]), -1.0, 1.0), b[..., 1]], -1)
-    v_open = -xp.sign(g[..., 0])
-    fix_w = xp.stack([v_open, xp.clip((bound - g[..., 0] * v_open) / safe(g[..., 1]), -1.0, 1.0)], -1)
-    # where even that cannot, the most opening v at the planned ω: spinning would not get there
-    reverse = xp.stack([v_open, b[..., 1]], -1)
-    fix_w = xp.where((excess(fix_w) > 1e-6)[..., None], reverse, fix_w)
-    fixed = xp.where((excess(fix_v) > 1e-6)[..., None], fix_w, fix_v)
-    return xp.where((excess(b) > 1e-6)[..., None], fixed, b)
+    parts = [constraint(*b, odometry, numbers, v_max, omega_max, d_m, xp) for b in beliefs]
+    g = xp.stack([p[0] for p in parts], -2)
+    bound = xp.stack([p[1] for p in parts], -1)
+    x, ok = nearest_feasible(a, g, bound, xp)
+    reverse = xp.stack([-xp.sign(parts[0][0][..., 0]), a[..., 1]], -1)
+    return xp.where(ok[..., None], x, reverse)

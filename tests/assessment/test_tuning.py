@@ -81,15 +81,22 @@ def test_flybys_cross_the_robots_start_at_the_stated_speeds():
 
 def test_safety_rule_mechanics():
     """The rule on a handful of episodes: the unshielded controllers first, one trial per
-    candidate, fewest collisions chosen; no candidate is an error."""
+    candidate, fewest collisions chosen — overall and for each controller on its own runs; no
+    candidate is an error. The order: collisions, then keeping 5 cm clear of d_m, then the MLE."""
     from jaxuwb.control.safety import SafetyLayer
 
     cands = [SafetyLayer(estimate="nlls", margin=0.05), SafetyLayer(estimate="nlls", margin=0.15)]
-    best, trials = tuning.tune_safety(cands, n_episodes=4, methods=("GEO-IS",))
-    assert [t.layer for t in trials] == [None, *cands] and best in cands
+    best, own, trials = tuning.tune_safety(cands, n_episodes=4, methods=("GEO-IS",))
+    assert [t.layer for t in trials] == [None, *cands] and best in cands and list(own) == ["GEO-IS"]
     for t in trials:
         assert len(t.collision_fraction) == len(t.flyby_collision_fraction) == 1
-    key = lambda t: (np.mean(t.collision_fraction) + np.mean(t.flyby_collision_fraction), np.mean(t.mle_cm))  # noqa: E731
-    assert key(next(t for t in trials if t.layer == best)) == min(key(t) for t in trials[1:])
+    for index, chosen in ((None, best), (0, own["GEO-IS"])):
+        keys = [tuning.safety_key(t, index) for t in trials[1:]]
+        assert keys[[t.layer for t in trials[1:]].index(chosen)] == min(keys)
+    near = tuning.SafetyTrial(cands[0], (0.0, 0.0), (0.0, 0.0), (0.37, 0.5), (20.0, 20.0))
+    clear = near._replace(closest_m=(0.41, 0.5), mle_cm=(22.0, 22.0))
+    hit = clear._replace(collision_fraction=(0.001, 0.0), mle_cm=(1.0, 1.0))
+    assert sorted([hit, near, clear], key=lambda t: tuning.safety_key(t, 0)) == [clear, near, hit]
+    assert tuning.safety_key(near, 1) < tuning.safety_key(clear, 1)  # both kept clear for controller 1: MLE decides
     with pytest.raises(ValueError, match="at least one candidate"):
         tuning.tune_safety([], n_episodes=4)

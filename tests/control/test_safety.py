@@ -24,7 +24,7 @@ CLOSE = Scenario("front", 0.5)
 def test_shielded_wraps_any_controller_once():
     ctrl = evaluation.controller("GEO-IS")
     shielded = safety.shielded(ctrl)
-    assert shielded.name == "GEO-IS+shield" and shielded.shield == safety.TUNED
+    assert shielded.name == "GEO-IS+shield" and shielded.shield == safety.TUNED_FOR["GEO-IS"]
     assert safety.shielded(ctrl, SafetyLayer(estimate="ekf")).env.onboard_filter  # the filter's belief, onboard
     assert not ctrl.env.onboard_filter
     assert not safety.shielded(ctrl, SafetyLayer(estimate="nlls")).env.onboard_filter

@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from jaxuwb.deploy.shield import SafetyLayer, barrier, nearer, shield
+from jaxuwb.deploy.shield import SafetyLayer, barrier, constraint, nearest_feasible, shield, shield_all
 
 NUM = SafetyLayer().numbers()
 V_MAX, W_MAX, D_M = 0.5, 2.0, 0.35
@@ -52,11 +52,46 @@ def test_uncertainty_an_approaching_tag_and_a_slow_drive_train_make_it_more_caut
     np.testing.assert_allclose(h0 - h1, 0.4**2 / 2, atol=1e-6)
 
 
-def test_both_takes_the_belief_nearer_the_barrier():
-    far = (np.array([[1.5, 0.0], [0.5, 0.0]]), np.stack([_cov(0.05)] * 2), np.zeros((2, 2)))
-    near = (np.array([[0.6, 0.0], [1.2, 0.0]]), np.stack([_cov(0.05)] * 2), np.zeros((2, 2)))
-    pos, _, _ = nearer(far, near, np.zeros((2, 2)), NUM, D_M)
-    np.testing.assert_array_equal(pos, [[0.6, 0.0], [0.5, 0.0]])
+def test_two_beliefs_keep_both_barriers():
+    """A filter that puts the tag just behind while the fix puts it ahead: escaping the one alone
+    drives full speed into the other. With both, the command keeps both barriers."""
+    ahead = (np.array([0.62, 0.0]), _cov(0.02), STILL)
+    behind = (np.array([-0.40, 0.0]), _cov(0.02), STILL)
+    full = np.array([1.0, 0.0])
+    g_ahead, bound_ahead, _ = constraint(*ahead, STILL, NUM, V_MAX, W_MAX, D_M)
+    alone = shield(full, *behind, STILL, NUM, V_MAX, W_MAX, D_M)
+    assert alone[0] == 1.0 and g_ahead @ alone > bound_ahead  # away from the one, into the other
+    out = shield_all(full, [ahead, behind], STILL, NUM, V_MAX, W_MAX, D_M)
+    for belief in (ahead, behind):
+        g, bound, _ = constraint(*belief, STILL, NUM, V_MAX, W_MAX, D_M)
+        assert g @ out <= bound + 1e-6
+    assert 0.0 < out[0] < 0.5  # forwards from the tag behind, slowly towards the one ahead
+    # one belief is the single-belief shield; a batch of beliefs is shielded entry by entry
+    np.testing.assert_array_equal(
+        shield_all(np.array([1.0, 0.3]), [ahead], STILL, NUM, V_MAX, W_MAX, D_M),
+        shield(np.array([1.0, 0.3]), *ahead, STILL, NUM, V_MAX, W_MAX, D_M),
+    )
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    st.tuples(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0)),
+    st.lists(st.tuples(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0), st.floats(-1.5, 1.5)), min_size=1, max_size=3),
+)
+def test_nearest_feasible_is_the_nearest_point_of_the_polygon(action, planes):
+    """Against a dense grid of the box: the answer is feasible and no feasible grid point is nearer."""
+    a = np.asarray(action)
+    g = np.array([p[:2] for p in planes]).reshape(-1, 2)
+    c = np.array([p[2] for p in planes])
+    x, ok = nearest_feasible(a, g, c)
+    grid = np.stack(np.meshgrid(np.linspace(-1, 1, 201), np.linspace(-1, 1, 201)), -1).reshape(-1, 2)
+    inside = grid[np.all(grid @ g.T <= c, axis=1)]
+    if ok:
+        assert np.all(np.abs(x) <= 1.0) and np.all(g @ x <= c + 1e-5)
+        if len(inside):
+            assert np.sum((x - a) ** 2) <= np.min(np.sum((inside - a) ** 2, 1)) + 1e-9
+    else:
+        assert len(inside) == 0
 
 
 @settings(max_examples=200, deadline=None)
@@ -92,6 +127,12 @@ def test_numpy_and_jax_agree():
     num = SafetyLayer(reaction=0.2).numbers()
     ref = shield(a, p, cov, u, odo, num, V_MAX, W_MAX, D_M)
     out = shield(*(jnp.asarray(x, jnp.float32) for x in (a, p, cov, u, odo)), num, V_MAX, W_MAX, D_M, xp=jnp)
+    np.testing.assert_allclose(np.asarray(out), ref, atol=1e-5)
+    other = (-p, cov, -u)  # two beliefs at once
+    ref = shield_all(a, [(p, cov, u), other], odo, num, V_MAX, W_MAX, D_M)
+    f = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
+    beliefs = [tuple(map(f, (p, cov, u))), tuple(map(f, other))]
+    out = shield_all(f(a), beliefs, f(odo), num, V_MAX, W_MAX, D_M, xp=jnp)
     np.testing.assert_allclose(np.asarray(out), ref, atol=1e-5)
 
 

@@ -16,3 +16,8 @@ def test_the_stored_tuning_is_the_grid_member_the_rule_chose():
     chosen = re.search(r"Chosen: `(SafetyLayer\([^`]*\))`", text).group(1)
     assert chosen == repr(shield.TUNED)
     assert text.count("**(chosen)**") == 1
+    for method, layer in shield.TUNED_FOR.items():
+        assert layer in tune_safety.candidates() and shield.tuned(method) == layer
+        own = re.search(rf"- {re.escape(method)}'s own: `(SafetyLayer\([^`]*\))`", text).group(1)
+        assert own == repr(layer) and text.count(f"({method}'s own)") == 1
+    assert shield.tuned("a policy the rule never saw") == shield.TUNED
