@@ -307,14 +307,15 @@ def evaluate(
     actuation=None,
     robot=None,
     estimator: str = "nlls",
-    safety: _safety.SafetyLayer | None = None,
+    safety: _safety.SafetyLayer | bool | None = None,
 ) -> EvalResult:
     """MLE of ``method`` on scenario ``scenario_name`` at spawn ``distance`` metres over
     ``duration`` seconds (design §5, §8), under ranging model ``noise`` (default the paper's) and
     robot model ``actuation`` (default the method's own), on ``robot`` if given (see :func:`controller`),
     with the tag estimated by ``estimator`` (a name of :data:`jaxuwb.estimation.estimators.ESTIMATORS`;
     ``"nlls"``, the paper's per-step fix, by default), and its commands through the safety layer
-    ``safety`` where given (:func:`jaxuwb.control.safety.shielded`)."""
+    ``safety`` where given (:func:`jaxuwb.control.safety.shielded`; ``True``: the method's own
+    tuning, :func:`jaxuwb.deploy.shield.tuned`)."""
     if scenario_name not in SCENARIOS + HELDOUT_SCENARIOS:
         raise ValueError(f"unknown scenario {scenario_name!r}; valid: {', '.join(SCENARIOS + HELDOUT_SCENARIOS)}")
     n_realizations = _checks.integer("n_realizations", n_realizations, minimum=1)
@@ -324,7 +325,9 @@ def evaluate(
             f"median and 95th percentile), got {n_realizations:,}"
         )
     ctrl = controller(method, noise, actuation, robot)
-    if safety is not None:
+    if safety is True:
+        ctrl = _safety.shielded(ctrl)
+    elif safety is not None and safety is not False:
         ctrl = _safety.shielded(ctrl, safety)
     estimator = estimators.get(estimator)[0]
     motion = scenario(scenario_name, distance, duration)

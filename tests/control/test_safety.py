@@ -71,3 +71,8 @@ def test_the_shield_stops_the_realistic_drive_trains_collisions():
     shielded = evaluation.rollout(safety.shielded(ctrl), motion, 64, seed=0)
     before, after = float(np.mean(plain.collision)), float(np.mean(shielded.collision))
     assert before > 0.005 and after < 0.5 * before, (before, after)
+    # evaluate(safety=True) is the same shield, with the controller's own tuning
+    r = evaluation.evaluate(
+        "AUL-IS-robust", "approach", 0.85, 64, noise="realistic", actuation="realistic", safety=True
+    )
+    assert r.collision_fraction < 0.5 * before, (before, r.collision_fraction)
