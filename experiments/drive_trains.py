@@ -148,12 +148,10 @@ def main(argv: list[str] | None = None) -> Path:
     ap = _cli.parser("drive_trains", __doc__)
     ap.add_argument("--runs", type=Path, nargs="+", default=list(DEFAULT_RUNS), help="multi-seed run directories")
     ap.add_argument("--baseline", default="aul-is-robust", help="a policy to compare with ('' for none)")
-    ap.add_argument("--realizations", type=int, default=200, help="noisy realizations per cell (default: %(default)s)")
-    ap.add_argument("--seed", type=_cli.seed, default=0, help="noise seed (default: %(default)s)")
+    safety.add_cell_arguments(ap, 200)
     _cli.add_output(ap, "drive-trains")
     args = ap.parse_args(argv)
-    if not 1 <= args.realizations <= evaluation.MAX_REALIZATIONS // 5:
-        ap.error(f"--realizations must be in [1, {evaluation.MAX_REALIZATIONS // 5:,}]")
+    safety.check_cell_arguments(ap, args)
     try:
         for r in args.runs:
             seed_policies(r)

@@ -152,15 +152,27 @@ def figure(rows: list[dict], path) -> None:
     plt.close(fig)
 
 
-def main(argv: list[str] | None = None):
-    ap = _cli.parser("safety", __doc__)
-    ap.add_argument("--realizations", type=int, default=1000, help="noisy realizations per cell (default: %(default)s)")
-    ap.add_argument("--methods", nargs="+", default=[*SHIPPED, "GEO-IS"], help="methods (default: %(default)s)")
+def add_cell_arguments(ap, realizations: int) -> None:
+    """``--realizations`` (default ``realizations``) and ``--seed`` of the table's cells."""
+    ap.add_argument(
+        "--realizations", type=int, default=realizations, help="noisy realizations per cell (default: %(default)s)"
+    )
     ap.add_argument("--seed", type=_cli.seed, default=0, help="noise seed (default: %(default)s)")
-    _cli.add_output(ap, "safety")
-    args = ap.parse_args(argv)
+
+
+def check_cell_arguments(ap, args) -> None:
+    """A usage error for a number of realizations the cells cannot hold (five distances share a batch)."""
     if not 1 <= args.realizations <= evaluation.MAX_REALIZATIONS // 5:
         ap.error(f"--realizations must be in [1, {evaluation.MAX_REALIZATIONS // 5:,}]")
+
+
+def main(argv: list[str] | None = None):
+    ap = _cli.parser("safety", __doc__)
+    ap.add_argument("--methods", nargs="+", default=[*SHIPPED, "GEO-IS"], help="methods (default: %(default)s)")
+    add_cell_arguments(ap, 1000)
+    _cli.add_output(ap, "safety")
+    args = ap.parse_args(argv)
+    check_cell_arguments(ap, args)
     try:
         methods = [evaluation.controller(m).name for m in args.methods]
     except ValueError as e:

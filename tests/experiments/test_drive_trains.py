@@ -5,32 +5,24 @@ from __future__ import annotations
 import pytest
 
 from experiments import drive_trains, safety
+from tests.experiments.test_safety import _rows as safety_rows
 
 
 def _rows(recipe, seeds, hit_seed):
-    rows = []
-    for s in seeds:
-        for cond in safety.CONDITIONS:
-            for shield in ("off", "on"):
-                for name, distances in safety.cells():
-                    for d in distances:
-                        hit = s == hit_seed and shield == "off" and name == "approach"
-                        rows.append(
-                            dict(
-                                recipe=recipe,
-                                seed=s,
-                                selected=int(s == seeds[len(seeds) // 2]),
-                                condition=cond,
-                                method="x",
-                                shield=shield,
-                                scenario=name,
-                                distance_cm=d,
-                                n_realizations=10,
-                                collision_fraction=0.02 if hit else 0.0,
-                                mu_cm=20.0 + s,
-                            )
-                        )
-    return rows
+    """The safety table's cells for each seed: seed ``hit_seed`` collides on the approach (both
+    distances) without the layer; seed s has an MLE of 20 + s cm."""
+    return [
+        dict(
+            r,
+            recipe=recipe,
+            seed=s,
+            selected=int(s == seeds[len(seeds) // 2]),
+            collision_fraction=0.02 if (s, r["shield"], r["scenario"]) == (hit_seed, "off", "approach") else 0.0,
+            mu_cm=20.0 + s,
+        )
+        for s in seeds
+        for r in safety_rows()
+    ]
 
 
 def test_the_summary_gives_each_recipe_its_spread_over_seeds(tmp_path):
