@@ -8,7 +8,8 @@ the same preset with K = 0, in ``docs/runs``) and the ``--baseline`` policy (def
 ``aul-is-robust``, trained on ranging alone with the ideal drive train) go through the safety table's
 cells and conditions (``experiments.safety``: every Table-I and held-out cell; the paper's ranging
 with the ideal drive train, realistic ranging with the ideal, the realistic and the 2×-lag drive
-train), with and without the safety layer. Writes ``results.csv`` (every seed and cell),
+train), with and without the safety layer (the generic ``TUNED`` for the seeds' checkpoints, the
+baseline's own tuning for a shipped baseline). Writes ``results.csv`` (every seed and cell),
 ``results.md`` (per recipe: mean ± std over seeds of the cells with a collision, the largest
 collision fraction and the NLLS MLE on the Table-I cells at 70 and 85 cm) and ``drive_trains.png``.
 """
