@@ -8,8 +8,8 @@ tuned controller's own tuning, ``jaxuwb.deploy.shield.TUNED_FOR``, the others ``
 scenario at every campaign distance and every held-out motion at 85 and 150 cm, under four
 conditions: the paper's ranging with the ideal drive train, realistic ranging with the ideal one,
 with the realistic one, and with the realistic one at twice its lag. Each cell is
-``--realizations`` noisy realizations of 30 s. Writes ``results.csv`` (every cell: collision
-fraction, NLLS MLE), ``results.md`` (per method and condition: cells with any step in collision,
+``--realizations`` noisy realizations of 30 s. Writes ``results.csv`` (every cell: steps in
+collision, collision fraction, NLLS MLE), ``results.md`` (per method and condition: cells with any step in collision,
 the largest fraction, the MLE) and ``safety.png``.
 """
 
@@ -35,7 +35,17 @@ CONDITIONS = {
     "realistic ranging, realistic drive at 2× lag": ("realistic", SAFETY_TUNING_ACTUATION),
 }
 HELDOUT_DISTANCES_CM = (85, 150)
-COLUMNS = ("condition", "method", "shield", "scenario", "distance_cm", "n_realizations", "collision_fraction", "mu_cm")
+COLUMNS = (
+    "condition",
+    "method",
+    "shield",
+    "scenario",
+    "distance_cm",
+    "n_realizations",
+    "collision_steps",
+    "collision_fraction",
+    "mu_cm",
+)
 
 
 def cells() -> list[tuple[str, tuple[float, ...]]]:
@@ -65,6 +75,7 @@ def run(methods: list[str], n_realizations: int, seed: int = 0, log=print) -> li
                                 scenario=name,
                                 distance_cm=d,
                                 n_realizations=n_realizations,
+                                collision_steps=int(col[i].sum()),
                                 collision_fraction=float(col[i].mean()),
                                 mu_cm=100 * float(err[i].mean()),
                             )
