@@ -23,7 +23,6 @@ import numpy as np
 
 from experiments import _cli, safety
 from jaxuwb.assessment import evaluation
-from jaxuwb.sim.scenarios import SCENARIOS
 
 DEFAULT_RUNS = (Path("docs/runs/IS-drive-seeds"), Path("docs/runs/IS-drive-k0-seeds"))
 COLUMNS = ("recipe", "seed", "selected", *safety.COLUMNS)
@@ -53,11 +52,6 @@ def run(runs: list[Path], baseline: str | None, n_realizations: int, seed: int =
     return rows
 
 
-def _table_i_mle(rows: list[dict]) -> float:
-    """The mean NLLS MLE (cm) of the rows' Table-I cells at 70 and 85 cm."""
-    return float(np.mean([r["mu_cm"] for r in rows if r["scenario"] in SCENARIOS and r["distance_cm"] in (70, 85)]))
-
-
 def _stat(values: list[float], fmt: str) -> str:
     v = np.asarray(values, float)
     return f"{v.mean():{fmt}}" if v.size == 1 else f"{v.mean():{fmt}} ± {v.std():{fmt}}"
@@ -81,12 +75,11 @@ def markdown(rows: list[dict]) -> str:
         for shield in ("off", "on"):
             out = []
             for cond in safety.CONDITIONS:
-                hit, worst, mle = [], [], []
-                for s in seeds:
-                    sel = [r for r in mine if (r["seed"], r["shield"], r["condition"]) == (s, shield, cond)]
-                    hit.append(sum(r["collision_fraction"] > 0 for r in sel))
-                    worst.append(max(r["collision_fraction"] for r in sel))
-                    mle.append(_table_i_mle(sel))
+                per_seed = [
+                    safety.summary([r for r in mine if (r["seed"], r["shield"], r["condition"]) == (s, shield, cond)])
+                    for s in seeds
+                ]
+                hit, worst, mle = zip(*per_seed)
                 out.append(f"{_stat(hit, '.1f')} · {_stat(worst, '.4f')} · {_stat(mle, '.2f')}")
             lines.append(f"| {recipe} | {len(seeds)} | {shield} | " + " | ".join(out) + " |")
     lines += ["", "The seed each recipe ships by the median-return rule, alone:", ""]
@@ -99,9 +92,10 @@ def markdown(rows: list[dict]) -> str:
         for shield in ("off", "on"):
             out = []
             for cond in safety.CONDITIONS:
-                sel = [r for r in chosen if (r["shield"], r["condition"]) == (shield, cond)]
-                worst = max(r["collision_fraction"] for r in sel)
-                out.append(f"{sum(r['collision_fraction'] > 0 for r in sel)} · {worst:.4f} · {_table_i_mle(sel):.2f}")
+                hits, worst, mle = safety.summary(
+                    [r for r in chosen if (r["shield"], r["condition"]) == (shield, cond)]
+                )
+                out.append(f"{hits} · {worst:.4f} · {mle:.2f}")
             lines.append(f"| {recipe} | {chosen[0]['seed']} | {shield} | " + " | ".join(out) + " |")
     return "\n".join(lines) + "\n"
 
@@ -117,25 +111,16 @@ def figure(rows: list[dict], path: Path) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
     width = 0.8 / len(recipes)
     for k, recipe in enumerate(recipes):
-        seeds = sorted({r["seed"] for r in rows if r["recipe"] == recipe})
-        for ax, what in zip(axes, ("hits", "mle")):
-            per_seed = []
-            for s in seeds:
-                vals = []
-                for cond in conds:
-                    sel = [
-                        r
-                        for r in rows
-                        if (r["recipe"], r["seed"], r["shield"], r["condition"]) == (recipe, s, "off", cond)
-                    ]
-                    if what == "hits":
-                        vals.append(sum(r["collision_fraction"] > 0 for r in sel))
-                    else:
-                        vals.append(_table_i_mle(sel))
-                per_seed.append(vals)
-            v = np.asarray(per_seed)
-            x = np.arange(len(conds)) + (k - (len(recipes) - 1) / 2) * width
-            ax.bar(x, v.mean(0), width, yerr=v.std(0) if len(seeds) > 1 else None, label=recipe, color=f"C{k}")
+        mine = [r for r in rows if r["recipe"] == recipe and r["shield"] == "off"]
+        seeds = sorted({r["seed"] for r in mine})
+        # (seed, condition, summary): cells with a collision, the largest fraction, the MLE
+        v = np.asarray(
+            [[safety.summary([r for r in mine if (r["seed"], r["condition"]) == (s, c)]) for c in conds] for s in seeds]
+        )
+        x = np.arange(len(conds)) + (k - (len(recipes) - 1) / 2) * width
+        for ax, j in zip(axes, (0, 2)):
+            err = v[..., j].std(0) if len(seeds) > 1 else None
+            ax.bar(x, v[..., j].mean(0), width, yerr=err, label=recipe, color=f"C{k}")
     for ax, label in zip(axes, ("cells with a collision (no safety layer)", "NLLS MLE, Table-I at 70/85 cm (cm)")):
         ax.set_xticks(range(len(conds)), [c.replace(", ", ",\n") for c in conds], fontsize=7)
         ax.set_ylabel(label)

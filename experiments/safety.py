@@ -89,6 +89,15 @@ def run(methods: list[str], n_realizations: int, seed: int = 0, log=print) -> li
     return rows
 
 
+def summary(rows: list[dict]) -> tuple[int, float, float]:
+    """Of a set of cells' rows: how many have any step in collision, the largest collision
+    fraction, and the mean NLLS MLE (cm) of the Table-I cells at 70 and 85 cm among them."""
+    hits = sum(r["collision_fraction"] > 0 for r in rows)
+    worst = max((r["collision_fraction"] for r in rows), default=0.0)
+    mle = float(np.mean([r["mu_cm"] for r in rows if r["scenario"] in SCENARIOS and r["distance_cm"] in (70, 85)]))
+    return hits, worst, mle
+
+
 def markdown(rows: list[dict], methods: list[str]) -> str:
     n_cells = sum(len(d) for _, d in cells())
     lines = [
@@ -107,10 +116,8 @@ def markdown(rows: list[dict], methods: list[str]) -> str:
             out = []
             for cond in CONDITIONS:
                 sel = [r for r in rows if r["method"] == m and r["shield"] == shield and r["condition"] == cond]
-                hit = [r for r in sel if r["collision_fraction"] > 0]
-                mle = np.mean([r["mu_cm"] for r in sel if r["scenario"] in SCENARIOS and r["distance_cm"] in (70, 85)])
-                worst = max((r["collision_fraction"] for r in sel), default=0.0)
-                out.append(f"{len(hit)} · {worst:.4f} · {mle:.1f}")
+                hits, worst, mle = summary(sel)
+                out.append(f"{hits} · {worst:.4f} · {mle:.1f}")
             lines.append(f"| {m} | {shield} | " + " | ".join(out) + " |")
     lines += ["", "Cells with a collision, with the layer on:", ""]
     hits = [r for r in rows if r["shield"] == "on" and r["collision_fraction"] > 0]
