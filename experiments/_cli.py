@@ -56,3 +56,29 @@ def write_tables(out: Path, name: str, rows: list[dict], columns, md: str) -> No
     fileio.write_text(out / f"{name}.csv", fileio.csv_text(rows, columns, ".4f"))
     fileio.write_text(out / f"{name}.md", md)
     print("\n" + md)
+
+
+def add_hosts(ap: argparse.ArgumentParser) -> None:
+    """``--coordinator HOST:PORT --num-processes N --process-id I``: run as one of N processes of
+    one JAX runtime (:func:`jaxuwb.hosts.initialize`); every process gets the same command line
+    but its own ``--process-id``."""
+    g = ap.add_argument_group("several processes or hosts (jax.distributed)")
+    g.add_argument("--coordinator", default=None, metavar="HOST:PORT", help="process 0's address, the same for all")
+    g.add_argument("--num-processes", type=int, default=None, metavar="N", help="how many processes take part")
+    g.add_argument("--process-id", type=int, default=None, metavar="I", help="this process's index, 0 … N−1")
+
+
+def join_hosts(ap: argparse.ArgumentParser, args) -> None:
+    """Join the processes ``--coordinator``/``--num-processes``/``--process-id`` name (all three or
+    none); a malformed set is a usage error (exit 2)."""
+    given = [args.coordinator is not None, args.num_processes is not None, args.process_id is not None]
+    if not any(given):
+        return
+    if not all(given):
+        ap.error("--coordinator, --num-processes and --process-id go together")
+    from jaxuwb import hosts
+
+    try:
+        hosts.initialize(args.coordinator, args.num_processes, args.process_id)
+    except ValueError as e:
+        ap.error(str(e))

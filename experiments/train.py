@@ -9,8 +9,9 @@ Prints live progress (env steps, evaluation return, steps/s, ETA) and writes a r
 ``metrics.csv`` (one row per evaluation), ``training_curve.png`` and ``summary.md`` — the
 policy's MLE on the 85 cm scenarios next to the static baseline.
 
-With several ``--seeds`` every seed trains in this one process (later seeds reuse the
-compiled programs) into ``DIR/s<seed>/``, and ``DIR/seeds.csv`` / ``DIR/seeds.md`` give each
+With several ``--seeds`` every seed trains side by side in one vmapped program
+(:func:`jaxuwb.learning.seeds.train_seeds`, the seed axis sharded over every device) into
+``DIR/s<seed>/``, and ``DIR/seeds.csv`` / ``DIR/seeds.md`` give each
 seed's MLE on the six 85 cm scenarios with mean ± std and min–max over seeds, plus the
 seed selected by :func:`select_seed` — the median final training-env evaluation return,
 a rule that never looks at the evaluation scenarios.
@@ -27,14 +28,16 @@ import signal
 import time
 from pathlib import Path
 
+import jax
 import numpy as np
 
 from experiments import _cli
-from jaxuwb import configio, fileio
+from jaxuwb import configio, fileio, hosts
 from jaxuwb.assessment import evaluation, plots
 from jaxuwb.control import policy
 from jaxuwb.geometry import anchors as anchor_layouts
 from jaxuwb.learning import training
+from jaxuwb.learning.seeds import held_seeds, train_seeds
 from jaxuwb.learning.training import TrainConfig, train
 from jaxuwb.sim import robot as robot_file
 from jaxuwb.sim.config import REWARDS, EnvConfig
@@ -91,53 +94,73 @@ def summarize(
     return rows
 
 
-def run(cfg: TrainConfig, out: Path, label: str, summary_realizations: int, robot=None, resume: bool = False) -> dict:
-    """Train ``cfg`` into run directory ``out``; returns the run's record (seed, return, MLE per scenario).
+class RunWriter:
+    """One seed's run directory, written as its training goes: the callbacks of
+    :func:`jaxuwb.learning.training.train` (and, with the seed first, of
+    :func:`jaxuwb.learning.seeds.train_seeds`), then :meth:`finish`.
 
     At each evaluation the directory gets, each atomically and in this order: ``policy.npz``,
     ``metrics.jsonl``/``.csv``, ``status.json`` and ``sac_state.npz`` (the whole learner, see
-    :class:`jaxuwb.learning.training.SACState`); on Ctrl-C or SIGTERM ``sac_state.npz`` is rewritten with
-    the replay buffer too. ``resume``: continue the run ``out`` holds from its ``sac_state.npz``."""
-    name = robot.name if robot is not None else (cfg.env.anchors if isinstance(cfg.env.anchors, str) else "custom")
-    state_path = out / "sac_state.npz"
-    rows: list[dict] = []
-    saved = None
-    run_identity = training.identity(_config_record(cfg, label, robot))
-    if resume:
-        saved = training.load_state(state_path)
-        rows = [r for r in read_rows(out / "metrics.jsonl") if r["step"] <= saved.step]
-    else:
-        fileio.write_text(out / "config.json", json.dumps(_config_record(cfg, label, robot), indent=2))
-    updates_per_env_step = cfg.grad_updates_per_step / cfg.num_envs
-    total = training.total_steps(cfg)
-    rounded = (
-        f" (asked {cfg.num_timesteps:,}, rounded up to whole evaluation intervals)"
-        if total != cfg.num_timesteps
-        else ""
-    )
-    print(
-        f"{'resuming' if resume else 'training'} AUL-{name} ({label}, seed {cfg.seed}): "
-        f"{total:,} env steps{rounded}, {cfg.num_envs} envs, networks {cfg.policy_hidden}/{cfg.q_hidden}, "
-        f"{cfg.grad_updates_per_step} gradient updates per {cfg.num_envs} env steps "
-        f"({updates_per_env_step:g} per env step) → {out}"
-        + (
-            f"; from step {saved.step:,} ({saved.epochs} of {max(cfg.num_evals - 1, 1)} epochs done, replay buffer "
-            f"{'restored' if saved.buffer_rows else 'refilled'})"
-            if saved
-            else ""
-        ),
-        flush=True,
-    )
-    offset = rows[-1]["seconds"] if rows else 0.0  # a resumed run's clock goes on from where it stopped
-    last = {"step": rows[-1]["step"] if rows else 0, "t": offset, "calls": 0}
-    # the first training interval of a process also compiles the training programs: its rate would
-    # inflate the ETA (a fresh run's first call is the evaluation at step 0, before any interval)
-    first_timed_call = 1 if resume else 2
+    :class:`jaxuwb.learning.training.SACState`); on Ctrl-C or SIGTERM ``sac_state.npz`` is
+    rewritten with the replay buffer too (when the trainer captured it). ``resume``: continue the
+    run ``out`` holds from its ``sac_state.npz`` (:attr:`saved`). ``tag``: a prefix for the
+    progress lines (the seed, when several train at once)."""
 
-    def progress(step: int, seconds: float, m: dict) -> None:
-        seconds += offset
+    def __init__(self, cfg: TrainConfig, out: Path, label: str, robot=None, resume: bool = False, tag: str = ""):
+        self.cfg, self.out, self.label, self.robot, self.tag = cfg, out, label, robot, tag
+        self.name = (
+            robot.name if robot is not None else (cfg.env.anchors if isinstance(cfg.env.anchors, str) else "custom")
+        )
+        self.state_path = out / "sac_state.npz"
+        self.rows: list[dict] = []
+        self.saved = None
+        self.identity = training.identity(_config_record(cfg, label, robot))
+        if resume:
+            self.saved = training.load_state(self.state_path)
+            self.rows = [r for r in read_rows(out / "metrics.jsonl") if r["step"] <= self.saved.step]
+        else:
+            fileio.write_text(out / "config.json", json.dumps(_config_record(cfg, label, robot), indent=2))
+        self.total = training.total_steps(cfg)
+        # a resumed run's clock goes on from where it stopped
+        self.offset = self.rows[-1]["seconds"] if self.rows else 0.0
+        self.last = {"step": self.rows[-1]["step"] if self.rows else 0, "t": self.offset, "calls": 0}
+        # the first training interval of a process also compiles the training programs: its rate would
+        # inflate the ETA (a fresh run's first call is the evaluation at step 0, before any interval)
+        self.first_timed_call = 1 if resume else 2
+        self.spec = policy.PolicySpec.from_env(cfg.env, cfg.policy_hidden)
+        self.t0 = time.perf_counter()
+        self.latest: dict = {}  # the policy params and learner state of the latest evaluation
+        if not resume:
+            fileio.write_text(out / "status.json", json.dumps({"state": "starting", "step": 0}))
+
+    def announce(self) -> None:
+        """Print what this run is about to do."""
+        cfg, saved = self.cfg, self.saved
+        rounded = (
+            f" (asked {cfg.num_timesteps:,}, rounded up to whole evaluation intervals)"
+            if self.total != cfg.num_timesteps
+            else ""
+        )
+        print(
+            f"{'resuming' if saved else 'training'} AUL-{self.name} ({self.label}, seed {cfg.seed}): "
+            f"{self.total:,} env steps{rounded}, {cfg.num_envs} envs, networks {cfg.policy_hidden}/{cfg.q_hidden}, "
+            f"{cfg.grad_updates_per_step} gradient updates per {cfg.num_envs} env steps "
+            f"({cfg.grad_updates_per_step / cfg.num_envs:g} per env step) → {self.out}"
+            + (
+                f"; from step {saved.step:,} ({saved.epochs} of {max(cfg.num_evals - 1, 1)} epochs done, replay "
+                f"buffer {'restored' if saved.buffer_rows else 'refilled'})"
+                if saved
+                else ""
+            ),
+            flush=True,
+        )
+
+    def progress(self, step: int, seconds: float, m: dict) -> None:
+        """Record and print one evaluation, then write the run directory (the trainer's ``progress``)."""
+        seconds += self.offset
+        last = self.last
         rate = (step - last["step"]) / max(seconds - last["t"], 1e-9) if step > last["step"] else 0.0
-        eta = (total - step) / rate if rate > 0 and last["calls"] >= first_timed_call else float("nan")
+        eta = (self.total - step) / rate if rate > 0 and last["calls"] >= self.first_timed_call else float("nan")
         last.update(step=step, t=seconds, calls=last["calls"] + 1)
         row = {
             "step": step,
@@ -147,122 +170,135 @@ def run(cfg: TrainConfig, out: Path, label: str, summary_realizations: int, robo
             "eval_episode_length": m.get("eval/avg_episode_length"),
             "steps_per_s": rate,
         }
-        rows.append(row)
+        self.rows.append(row)
         eta_s = fmt_time(max(eta, 0.0)) if np.isfinite(eta) else ("compiling" if step == 0 else "measuring")
         print(
-            f"[{fmt_time(seconds)}] step {step:>9,}/{total:,}  eval return {row['eval_return']:7.1f} ± "
+            f"{self.tag}[{fmt_time(seconds)}] step {step:>9,}/{self.total:,}  eval return {row['eval_return']:7.1f} ± "
             f"{row['eval_return_std'] or 0:5.1f}  "
             f"{rate:8,.0f} steps/s  ETA {eta_s}",
             flush=True,
         )
+        self.write_state(step, self.latest["params"], "running")
 
-    spec = policy.PolicySpec.from_env(cfg.env, cfg.policy_hidden)
-    t0 = time.perf_counter()
-    latest: dict = {}  # the policy params and learner state of the latest evaluation
+    def checkpoint(self, step: int, params) -> None:
+        """The trainer's ``checkpoint``: keep the policy just evaluated."""
+        self.latest.update(params=params)
 
-    def write_state(step: int, params, state: str) -> Path:
+    def on_state(self, state) -> None:
+        """The trainer's ``on_state``: keep the learner just captured."""
+        self.latest.update(sac=state)
+
+    def write_state(self, step: int, params, state: str) -> Path:
         """The policy just evaluated, the metrics up to it, the run's state and the learner, each
         atomically: an interrupt at any point leaves a consistent run directory (a resume reads
         the learner and drops any metrics row past it)."""
+        out, rows = self.out, self.rows
         extra = {
-            "train_seconds": offset + time.perf_counter() - t0,
+            "train_seconds": self.offset + time.perf_counter() - self.t0,
             "steps": step,
-            "seed": cfg.seed,
-            "preset": label,
+            "seed": self.cfg.seed,
+            "preset": self.label,
             "state": state,
         }
-        if robot is not None:
-            extra["robot"] = robot.name
+        if self.robot is not None:
+            extra["robot"] = self.robot.name
         if not policy.finite(params):
             fileio.write_text(out / "status.json", json.dumps({"state": "diverged", "step": step}))
             raise Diverged(
                 f"training diverged at step {step:,}: the policy's parameters are NaN or inf. {out} keeps the last "
                 "finite policy, metrics and learner state (status 'diverged'); lower the learning rate or start again"
             )
-        ckpt = policy.save(out / "policy.npz", spec, params, extra=extra)
+        ckpt = policy.save(out / "policy.npz", self.spec, params, extra=extra)
         fileio.write_text(out / "metrics.jsonl", "".join(json.dumps(r) + "\n" for r in rows))
         if rows:
             fileio.write_text(out / "metrics.csv", fileio.csv_text(rows, rows[0]))
         fileio.write_text(
             out / "status.json",
-            json.dumps({"state": state, "step": step, "seconds": round(offset + time.perf_counter() - t0, 2)}),
+            json.dumps(
+                {"state": state, "step": step, "seconds": round(self.offset + time.perf_counter() - self.t0, 2)}
+            ),
         )
-        if "sac" in latest:
+        if "sac" in self.latest:
             keep_buffer = state == "interrupted"  # the buffer is large: written when a run stops early only
-            sac = latest["sac"] if keep_buffer else latest["sac"].without_buffer()
-            training.save_state(state_path, dataclasses.replace(sac, identity=run_identity))
+            sac = self.latest["sac"] if keep_buffer else self.latest["sac"].without_buffer()
+            training.save_state(self.state_path, dataclasses.replace(sac, identity=self.identity))
         return ckpt
 
-    def progress_and_save(step: int, seconds: float, m: dict) -> None:
-        progress(step, seconds, m)
-        write_state(step, latest["params"], "running")
-
-    if not resume:
-        fileio.write_text(out / "status.json", json.dumps({"state": "starting", "step": 0}))
-    try:
-        result = train(
-            cfg,
-            progress_and_save,
-            lambda step, params: latest.update(params=params),
-            resume=saved,
-            on_state=lambda st: latest.update(sac=st),
-        )
-    except KeyboardInterrupt:
-        if "params" in latest:
-            write_state(rows[-1]["step"] if rows else 0, latest["params"], "interrupted")
+    def interrupted(self) -> None:
+        """Ctrl-C or SIGTERM: keep the last evaluation's policy, metrics and learner."""
+        step = self.rows[-1]["step"] if self.rows else 0
+        if "params" in self.latest:
+            self.write_state(step, self.latest["params"], "interrupted")
         print(
-            f"interrupted: {out} holds the policy, metrics and learner of the last evaluation "
-            f"(step {rows[-1]['step'] if rows else 0:,}); continue with python -m experiments.train --resume {out}",
+            f"interrupted: {self.out} holds the policy, metrics and learner of the last evaluation "
+            f"(step {step:,}); continue with python -m experiments.train --resume {self.out}",
             flush=True,
         )
-        raise
-    seconds = offset + result.seconds
-    ckpt = write_state(rows[-1]["step"], result.params[1], "trained")
-    fig = plots.training_curve(
-        [r["step"] for r in rows],
-        [r["eval_return"] for r in rows],
-        [r["eval_return_std"] or 0 for r in rows],
-        [r["seconds"] for r in rows],
-        title=f"AUL-{name}, {label}, seed {cfg.seed}",
-    )
-    plots.save(fig, out / "training_curve.png")
-    print(f"trained in {fmt_time(seconds)} (compile included); checkpoint {ckpt}", flush=True)
 
-    anchors = cfg.env.anchors if cfg.env.anchors in anchor_layouts.LAYOUTS else "IS"
-    noise_label = "the paper's ranging model" if robot is None else f"{robot.name}'s own ranging model"
-    summary = summarize(
-        ckpt, anchors, n_realizations=summary_realizations, noise="paper" if robot is None else None, robot=robot
-    )
-    lines = [
-        f"# AUL-{name} ({label}, seed {cfg.seed}): MLE at 85 cm under {noise_label}, {summary_realizations} "
-        "realizations",
-        "",
-        f"| scenario | AUL-{name} μ ± σ (cm) | SUL static twin μ ± σ (cm) | reduction |",
-        "|---|---:|---:|---:|",
-    ]
-    for r in summary:
-        red = 100 * (1 - r["policy_mu_cm"] / r["static_mu_cm"])
-        lines.append(
-            f"| {r['scenario']} | {r['policy_mu_cm']:.1f} ± {r['policy_sigma_cm']:.1f} | {r['static_mu_cm']:.1f} ± "
-            f"{r['static_sigma_cm']:.1f} | {red:.0f} % |"
+    def finish(self, result, summary_realizations: int) -> dict:
+        """The trained policy, its training curve and its 85 cm summary; returns the run's record
+        (seed, return, MLE per scenario)."""
+        cfg, out, rows, name, robot = self.cfg, self.out, self.rows, self.name, self.robot
+        seconds = self.offset + result.seconds
+        ckpt = self.write_state(rows[-1]["step"], result.params[1], "trained")
+        fig = plots.training_curve(
+            [r["step"] for r in rows],
+            [r["eval_return"] for r in rows],
+            [r["eval_return_std"] or 0 for r in rows],
+            [r["seconds"] for r in rows],
+            title=f"AUL-{name}, {self.label}, seed {cfg.seed}",
         )
-    text = "\n".join(lines) + f"\n\ntraining time {fmt_time(seconds)} (compile included)\n"
-    fileio.write_text(out / "summary.md", text)
-    fileio.write_text(out / "summary.json", json.dumps(summary, indent=2))
-    fileio.write_text(
-        out / "status.json",
-        json.dumps({"state": "complete", "step": rows[-1]["step"], "seconds": round(seconds, 2)}),
-    )
-    print("\n" + text, flush=True)
-    record = {
-        "seed": cfg.seed,
-        "train_seconds": round(seconds, 1),
-        "final_eval_return": rows[-1]["eval_return"],
-        "curve": ([r["step"] for r in rows], [r["eval_return"] for r in rows]),
-    }
-    record.update({f"{r['scenario']}_cm": r["policy_mu_cm"] for r in summary})
-    record["max_collision_fraction"] = max(r["policy_collision_fraction"] for r in summary)
-    return record
+        plots.save(fig, out / "training_curve.png")
+        print(f"{self.tag}trained in {fmt_time(seconds)} (compile included); checkpoint {ckpt}", flush=True)
+
+        anchors = cfg.env.anchors if cfg.env.anchors in anchor_layouts.LAYOUTS else "IS"
+        noise_label = "the paper's ranging model" if robot is None else f"{robot.name}'s own ranging model"
+        summary = summarize(
+            ckpt, anchors, n_realizations=summary_realizations, noise="paper" if robot is None else None, robot=robot
+        )
+        lines = [
+            f"# AUL-{name} ({self.label}, seed {cfg.seed}): MLE at 85 cm under {noise_label}, {summary_realizations} "
+            "realizations",
+            "",
+            f"| scenario | AUL-{name} μ ± σ (cm) | SUL static twin μ ± σ (cm) | reduction |",
+            "|---|---:|---:|---:|",
+        ]
+        for r in summary:
+            red = 100 * (1 - r["policy_mu_cm"] / r["static_mu_cm"])
+            lines.append(
+                f"| {r['scenario']} | {r['policy_mu_cm']:.1f} ± {r['policy_sigma_cm']:.1f} | {r['static_mu_cm']:.1f} ± "
+                f"{r['static_sigma_cm']:.1f} | {red:.0f} % |"
+            )
+        text = "\n".join(lines) + f"\n\ntraining time {fmt_time(seconds)} (compile included)\n"
+        fileio.write_text(out / "summary.md", text)
+        fileio.write_text(out / "summary.json", json.dumps(summary, indent=2))
+        fileio.write_text(
+            out / "status.json",
+            json.dumps({"state": "complete", "step": rows[-1]["step"], "seconds": round(seconds, 2)}),
+        )
+        print("\n" + text, flush=True)
+        record = {
+            "seed": cfg.seed,
+            "train_seconds": round(seconds, 1),
+            "final_eval_return": rows[-1]["eval_return"],
+            "curve": ([r["step"] for r in rows], [r["eval_return"] for r in rows]),
+        }
+        record.update({f"{r['scenario']}_cm": r["policy_mu_cm"] for r in summary})
+        record["max_collision_fraction"] = max(r["policy_collision_fraction"] for r in summary)
+        return record
+
+
+def run(cfg: TrainConfig, out: Path, label: str, summary_realizations: int, robot=None, resume: bool = False) -> dict:
+    """Train ``cfg`` into run directory ``out`` (see :class:`RunWriter`); returns the run's record
+    (seed, return, MLE per scenario). ``resume``: continue the run ``out`` holds."""
+    w = RunWriter(cfg, out, label, robot, resume)
+    w.announce()
+    try:
+        result = train(cfg, w.progress, w.checkpoint, resume=w.saved, on_state=w.on_state)
+    except KeyboardInterrupt:
+        w.interrupted()
+        raise
+    return w.finish(result, summary_realizations)
 
 
 def _config_record(cfg: TrainConfig, label: str, robot) -> dict:
@@ -338,16 +374,9 @@ def seeds_report(records: list[dict], label: str, wall_seconds: float) -> tuple[
         "",
         f"Selected for shipping: seed {chosen} — the median final training-env evaluation return "
         "(a rule that never looks at the evaluation scenarios).",
-        f"Wall-clock for all {len(records)} seeds in one process: {fmt_time(wall_seconds)} (training, compile and "
-        "the 85 cm summaries); the first seed alone, what a one-seed run costs: "
-        f"{fmt_time(records[0]['train_seconds'])} of "
-        f"training"
-        + (
-            f", later seeds {fmt_time(np.mean([r['train_seconds'] for r in records[1:]]))} on average "
-            "(they reuse compiled programs)."
-            if len(records) > 1
-            else "."
-        ),
+        f"Wall-clock for all {len(records)} seeds: {fmt_time(wall_seconds)} (training, compile and the 85 cm "
+        f"summaries); training alone, all seeds side by side in one vmapped program: "
+        f"{fmt_time(max(r['train_seconds'] for r in records))}.",
     ]
     summary_rows = [
         dict(seed=name, **{c: float(v) for c, v in zip(cols, stat(vals, axis=0))})
@@ -399,7 +428,7 @@ def _main(argv: list[str] | None = None) -> Path:
         type=_cli.seed,
         nargs="+",
         default=None,
-        help="several seeds, trained one after another in this process",
+        help="several seeds, trained side by side in one vmapped program (sharded over every device)",
     )
     ap.add_argument("--evals", type=int, default=None, help="evaluations during training (progress lines)")
     ap.add_argument(
@@ -427,7 +456,11 @@ def _main(argv: list[str] | None = None) -> Path:
         action="store_true",
         help="tiny envs/batches/episodes: checks the pipeline end to end in seconds (CI)",
     )
+    _cli.add_hosts(ap)
     args = ap.parse_args(argv)
+    _cli.join_hosts(ap, args)
+    if hosts.count() > 1 and (args.resume is not None or args.seeds is None):
+        ap.error("several processes train --seeds side by side (one seed, or --resume, runs in one process)")
     if not 1 <= args.summary_realizations <= evaluation.MAX_REALIZATIONS:
         ap.error(f"--summary-realizations must be in [1, {evaluation.MAX_REALIZATIONS:,}]")
     if args.steps is not None and not 1 <= args.steps <= MAX_STEPS:
@@ -485,7 +518,7 @@ def _main(argv: list[str] | None = None) -> Path:
     out = args.out or Path("runs") / (f"{stem}-s{seeds[0]}" if len(seeds) == 1 else f"{stem}-seeds")
     with _sigterm_as_interrupt():
         try:
-            with fileio.claim_dir(out, overwrite=args.overwrite):
+            with _claimed_by_main(out, args.overwrite):
                 if len(seeds) == 1:
                     run(configs[0], out, label, args.summary_realizations, robot)
                 else:
@@ -493,6 +526,21 @@ def _main(argv: list[str] | None = None) -> Path:
         except fileio.RunDirError as e:
             ap.error(str(e))
     return out
+
+
+@contextlib.contextmanager
+def _claimed_by_main(out: Path, overwrite: bool):
+    """``out`` claimed (:func:`jaxuwb.fileio.claim_dir`) by process 0; the other processes of a
+    multi-process run wait for the claim, then write their seeds' directories into it (a
+    shared file system) or into a directory of that name of their own."""
+    if hosts.is_main():
+        with fileio.claim_dir(out, overwrite=overwrite):
+            hosts.barrier("jaxuwb-train-claimed")
+            yield out
+    else:
+        hosts.barrier("jaxuwb-train-claimed")
+        out.mkdir(parents=True, exist_ok=True)
+        yield out
 
 
 def _resume(ap: argparse.ArgumentParser, args) -> Path:
@@ -587,13 +635,43 @@ def run_length_problem(cfg: TrainConfig) -> str | None:
 
 
 def _run_seeds(configs: list[TrainConfig], out: Path, label: str, args, name: str, robot) -> None:
+    """Every seed of ``configs`` in one vmapped program (:func:`jaxuwb.learning.seeds.train_seeds`),
+    each into ``out/s<seed>/``; then ``seeds.csv``, ``seeds.md`` and the curves. With several
+    processes (:mod:`jaxuwb.hosts`) each writes the seeds it trained, and process 0 gathers the
+    records and writes the seed report."""
     t0 = time.perf_counter()
-    records = []
-    for i, cfg in enumerate(configs):
-        print(f"=== seed {cfg.seed} ({i + 1}/{len(configs)}) ===", flush=True)
-        sub = out / f"s{cfg.seed}"
-        sub.mkdir()
-        records.append(run(cfg, sub, label, args.summary_realizations, robot))
+    seeds = [cfg.seed for cfg in configs]
+    held = held_seeds(seeds)
+    writers = {}
+    for cfg in configs:
+        if cfg.seed in held:
+            sub = out / f"s{cfg.seed}"
+            sub.mkdir()
+            writers[cfg.seed] = RunWriter(cfg, sub, label, robot, tag=f"s{cfg.seed} ")
+    if hosts.is_main():
+        writers[seeds[0]].announce()
+        where = f"over {hosts.count()} processes, " if hosts.count() > 1 else ""
+        print(
+            f"all {len(seeds)} seeds ({', '.join(map(str, seeds))}) train side by side in one vmapped program "
+            f"({where}{len(jax.devices())} device{'s' if len(jax.devices()) > 1 else ''})",
+            flush=True,
+        )
+    try:
+        results = train_seeds(
+            configs[0],
+            seeds,
+            progress=lambda seed, *a: writers[seed].progress(*a),
+            checkpoint=lambda seed, *a: writers[seed].checkpoint(*a),
+            on_state=lambda seed, st: writers[seed].on_state(st),
+        )
+    except KeyboardInterrupt:
+        for w in writers.values():
+            w.interrupted()
+        raise
+    mine = {s: writers[s].finish(results[s], args.summary_realizations) for s in held}
+    records = gather_records(mine, seeds)
+    if not hosts.is_main():
+        return
     wall = time.perf_counter() - t0
     csv_text, md = seeds_report(records, f"AUL-{name} ({label})", wall)
     fileio.write_text(out / "seeds.csv", csv_text)
@@ -602,6 +680,37 @@ def _run_seeds(configs: list[TrainConfig], out: Path, label: str, args, name: st
     fig = plots.seeds_training_curve(steps, {r["seed"]: r["curve"][1] for r in records}, title=f"AUL-{name}, {label}")
     plots.save(fig, out / "training_curves.png")
     print("\n" + md, flush=True)
+
+
+#: the numbers of a seed's record (besides its seed and curve), as :func:`gather_records` sends them
+RECORD_FIELDS = ("train_seconds", "final_eval_return", *(f"{s}_cm" for s in SCENARIOS), "max_collision_fraction")
+
+
+def gather_records(mine: dict[int, dict], seeds: list[int]) -> list[dict]:
+    """Every process's records (``mine``: seed → :meth:`RunWriter.finish`'s record, for the seeds
+    this process trained) in the order of ``seeds``, in every process (one process: ``mine``).
+    The training curves' steps are the same for every seed of a run."""
+    if hosts.count() == 1:
+        return [mine[s] for s in seeds]
+    steps = next(iter(mine.values()))["curve"][0] if mine else []
+    n = hosts.stack(np.array([len(steps)]))
+    width = 1 + len(RECORD_FIELDS) + int(n.max())
+    table = np.zeros((len(seeds), width))
+    for i, s in enumerate(seeds):
+        if s in mine:
+            r = mine[s]
+            table[i] = [1.0, *(r[f] for f in RECORD_FIELDS), *r["curve"][1]]
+    every = hosts.stack(table)  # (processes, seeds, width)
+    held_by = every[:, :, 0].argmax(0)
+    if steps == [] and hosts.is_main():
+        raise RuntimeError("process 0 trained no seed")
+    out = []
+    for i, s in enumerate(seeds):
+        row = every[held_by[i], i]
+        rec = {"seed": s, **{f: float(v) for f, v in zip(RECORD_FIELDS, row[1:])}}
+        rec["curve"] = (steps, [float(v) for v in row[1 + len(RECORD_FIELDS) :]])
+        out.append(rec)
+    return out
 
 
 if __name__ == "__main__":

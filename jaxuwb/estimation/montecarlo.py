@@ -6,10 +6,12 @@ estimate each with :func:`jaxuwb.estimation.nlls.solve_components`;
 report GDOP_mc = sqrt(E‖p̂ − mean p̂‖²)/σ, the bias ‖mean p̂ − p‖ and the MLE E‖p̂ − p‖.
 
 One jitted program per (layout size, sample count, chunking, device count): the points are
-cut into fixed-size chunks, the chunks are sharded across all local JAX devices with
-``shard_map``, and each device walks its chunks with ``lax.map``, so memory stays bounded
-for any grid. Each chunk draws its noise from ``fold_in(key, chunk_index)``; the chunk size
-depends only on ``n_samples``, so results do not depend on how many devices there are.
+cut into fixed-size chunks, the chunks are sharded across every JAX device (``jax.devices()``:
+the local ones, or every process's after :func:`jaxuwb.hosts.initialize`) with ``shard_map``,
+and each device walks its chunks with ``lax.map``, so memory stays bounded for any grid. Each
+chunk draws its noise from ``fold_in(key, chunk_index)``; the chunk size depends only on
+``n_samples``, so results do not depend on how many devices or processes there are: with
+several processes each computes its share and every process returns the whole map.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, PartitionSpec
 
-from jaxuwb import _checks
+from jaxuwb import _checks, hosts
 from jaxuwb.estimation.nlls import solve_components
 from jaxuwb.estimation.trilateration import DEFAULT_DAMPING, DEFAULT_ITERATIONS
 from jaxuwb.geometry import anchors as _anchors
@@ -128,23 +130,30 @@ def monte_carlo_gdop(
     if m == 0:
         empty = jnp.zeros(lead, jnp.float32)
         return MonteCarloResult(empty, empty, empty, empty)
-    devices = tuple(jax.local_devices())
+    devices = tuple(jax.devices())
     per_chunk = chunk_points(int(n_samples))
     n_chunks = -(-m // per_chunk)
     n_chunks = -(-n_chunks // len(devices)) * len(devices)
     padded = np.broadcast_to(flat[0], (n_chunks * per_chunk, 2)).copy()
     padded[:m] = flat
     grid = padded.reshape(n_chunks, per_chunk, 2)
+    mesh = _mesh(devices)
+    idx, px, py = np.arange(n_chunks, dtype=np.uint32), grid[..., 0], grid[..., 1]
+    if hosts.count() > 1:  # each process holds its devices' chunks of one global array
+        sharding = jax.sharding.NamedSharding(mesh, PartitionSpec("devices"))
+        idx, px, py = (jax.make_array_from_callback(v.shape, sharding, lambda i, v=v: v[i]) for v in (idx, px, py))
     out = _program(
         key,
-        jnp.arange(n_chunks, dtype=jnp.uint32),
-        grid[..., 0],
-        grid[..., 1],
+        idx,
+        px,
+        py,
         a,
         jnp.float32(damping),
         noise=RangeNoise(float(sigma), float(nlos_prob), float(nlos_bias)),
         n_samples=int(n_samples),
         iterations=int(iterations),
-        mesh=_mesh(devices),
+        mesh=mesh,
     )
+    if hosts.count() > 1:
+        out = tuple(jnp.asarray(o) for o in hosts.gather(out))
     return MonteCarloResult(*(o.reshape(-1)[:m].reshape(lead) for o in out))

@@ -31,6 +31,17 @@ DRIVE_TRAINS = (
 DRIVE_COMMANDS = 3
 
 
+#: The ``massive`` preset's sizes (the rest as ``default``)
+MASSIVE = dict(
+    num_envs=2048,
+    batch_size=512,
+    grad_updates_per_step=64,
+    min_replay_size=16_384,
+    num_timesteps=2_000_000,
+    learning_rate=1e-3,
+)
+
+
 @configio.register()
 @dataclasses.dataclass(frozen=True)
 class TrainConfig:
@@ -57,9 +68,15 @@ class TrainConfig:
     num_eval_envs: int = 128
     seed: int = 0
 
-    PRESETS = ("default", "paper", "robust", "drive")
+    PRESETS = ("default", "paper", "robust", "drive", "massive")
     #: the reward objective (``EnvConfig.with_reward``) each preset trains on unless told otherwise
-    PRESET_REWARDS = {"default": "aligned", "paper": "paper", "robust": "aligned", "drive": "aligned"}
+    PRESET_REWARDS = {
+        "default": "aligned",
+        "paper": "paper",
+        "robust": "aligned",
+        "drive": "aligned",
+        "massive": "aligned",
+    }
 
     def __post_init__(self):
         for name in ("num_timesteps", "num_envs", "batch_size", "grad_updates_per_step", "num_evals", "num_eval_envs"):
@@ -115,6 +132,11 @@ class TrainConfig:
         limits, slip) — with an actor that also sees its last :data:`DRIVE_COMMANDS` commands
         (``EnvConfig.command_history``), so that a lagging, late drive train is predictable to it.
 
+        ``massive``: the default preset's env and networks with thousands of parallel episodes, sized
+        for an accelerator (:data:`MASSIVE`): 2048 envs, batch 512, 64 updates per 2048 env steps,
+        Adam 1e-3, 2 M env steps. It does fewer, larger updates per env step, which an accelerator
+        runs in the time of a small one (docs/training.md, "Thousands of episodes").
+
         ``reward`` (``"aligned"`` | ``"paper"``) overrides the preset's objective; it is
         applied to ``overrides["env"]`` when one is given (its layout, noise, … are kept, except
         what the robust and drive presets set). ``command_history`` (K ≥ 0) overrides how many
@@ -135,6 +157,8 @@ class TrainConfig:
         overrides["env"] = env
         if name in ("default", "robust", "drive"):
             base = cls()
+        elif name == "massive":
+            base = cls(**MASSIVE)
         elif name == "paper":
             base = cls(
                 policy_hidden=(256, 256, 256),

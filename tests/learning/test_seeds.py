@@ -1,0 +1,109 @@
+"""Tests of ``jaxuwb.learning.seeds``: several seeds of Brax SAC in one vmapped program."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import subprocess
+import sys
+
+import jax
+import numpy as np
+import pytest
+
+from experiments.train import SMOKE
+from jaxuwb.learning import seeds as seeds_mod
+from jaxuwb.learning.training import TrainConfig, train
+from jaxuwb.sim.config import EnvConfig
+from tests.helpers import ROOT
+
+#: one short epoch: long enough to learn something, short enough that float32 rounding (the
+#: batched program fuses differently) has not yet been amplified by training
+CFG = TrainConfig(**SMOKE, env=EnvConfig(episode_steps=50))
+SEEDS = [3, 0]
+
+
+def _leaves(params):
+    return [np.asarray(x) for x in jax.tree_util.tree_leaves(params)]
+
+
+@pytest.fixture(scope="module")
+def together():
+    states: dict = {}
+    calls: list = []
+    res = seeds_mod.train_seeds(
+        CFG,
+        SEEDS,
+        progress=lambda s, step, sec, m: calls.append((s, step, m)),
+        on_state=lambda s, st: states.setdefault(s, st),
+    )
+    return res, states, calls
+
+
+def test_each_seed_is_the_one_seed_trainers_run(together):
+    res, _, calls = together
+    assert sorted(res) == sorted(SEEDS)
+    for s in SEEDS:
+        one = train(dataclasses.replace(CFG, seed=s))
+        mine = res[s]
+        # the same schedule, and the same first evaluation: the same initial networks and eval keys
+        assert [h[0] for h in mine.history] == [h[0] for h in one.history]
+        r0, r1 = (h.history[0][2]["eval/episode_reward"] for h in (mine, one))
+        assert r0 == pytest.approx(r1, rel=1e-6, abs=1e-6), s
+        # after an epoch of learning: the same policy, to float32 rounding
+        for a, b in zip(_leaves(mine.params[1]), _leaves(one.params[1])):
+            np.testing.assert_allclose(a, b, rtol=1e-3, atol=1e-4, err_msg=f"seed {s}")
+        end0, end1 = (h.history[-1][2]["eval/episode_reward"] for h in (mine, one))
+        assert end0 == pytest.approx(end1, rel=1e-3, abs=1e-2), s
+    assert {c[0] for c in calls} == set(SEEDS) and all("eval/episode_reward" in c[2] for c in calls)
+
+
+def test_a_rerun_is_bit_identical(together):
+    again = seeds_mod.train_seeds(CFG, SEEDS)
+    for s in SEEDS:
+        for a, b in zip(_leaves(together[0][s].params), _leaves(again[s].params)):
+            np.testing.assert_array_equal(a, b)
+
+
+def test_its_learner_state_resumes_in_the_one_seed_trainer(together):
+    """The captured state has Brax's own layout: ``train`` resumes from it."""
+    _, states, _ = together
+    st = states[SEEDS[0]]
+    assert st.step > 0 and st.epochs == 1 and st.buffer_rows == 0
+    longer = dataclasses.replace(CFG, seed=SEEDS[0], num_timesteps=2 * CFG.num_timesteps, num_evals=3)
+    out = train(longer, resume=st)
+    assert out.history[-1][0] > st.step and np.isfinite(out.history[-1][2]["eval/episode_reward"])
+
+
+def test_bad_seed_lists_are_refused():
+    for bad in ([], [1, 1], [-1], [2**32]):
+        with pytest.raises(ValueError, match="seeds"):
+            seeds_mod.train_seeds(CFG, bad)
+
+
+def test_held_seeds_with_one_process_are_all_of_them():
+    assert seeds_mod.held_seeds([5, 2, 9]) == [5, 2, 9]
+
+
+SCRIPT = """
+import json, sys, numpy as np
+from jaxuwb.learning import seeds
+from tests.learning.test_seeds import CFG
+import jax
+assert len(jax.devices()) == 2
+res = seeds.train_seeds(CFG, [3, 0, 7])  # three seeds on two devices: padded to four
+json.dump({str(s): [h[2]["eval/episode_reward"] for h in r.history] for s, r in res.items()}, open(sys.argv[1], "w"))
+"""
+
+
+def test_seeds_shard_over_two_devices(tmp_path, together):
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", PYTHONPATH=str(ROOT))
+    out = tmp_path / "two.json"
+    subprocess.run([sys.executable, "-c", SCRIPT, str(out)], env=env, cwd=ROOT, check=True, timeout=600)
+    two = json.loads(out.read_text())
+    assert sorted(two) == ["0", "3", "7"]
+    for s in SEEDS:
+        curve = [h[2]["eval/episode_reward"] for h in together[0][s].history]
+        assert two[str(s)][0] == pytest.approx(curve[0], rel=1e-6, abs=1e-6)
+        assert two[str(s)][-1] == pytest.approx(curve[-1], rel=1e-3, abs=1e-2)
