@@ -1,8 +1,10 @@
 """Train the active localization policy (AUL) with Brax SAC — the project's main job.
 
-    python -m experiments.train [--anchors IS|EQ|RT|SQ | --robot FILE.toml] [--preset default|paper|robust|drive]
-                                [--reward aligned|paper|filter|blend] [--command-history K] [--steps N]
+    python -m experiments.train [--anchors IS|EQ|RT|SQ | --robot FILE.toml]
+                                [--preset default|paper|robust|drive|massive] [--reward aligned|paper|filter|blend]
+                                [--command-history K] [--steps N]
                                 [--seeds S [S ...]] [--out DIR] [--resume DIR]
+                                [--coordinator HOST:PORT --num-processes N --process-id I]
 
 Prints live progress (env steps, evaluation return, steps/s, ETA) and writes a run directory:
 ``config.json``, ``policy.npz`` (load with ``jaxuwb.control.policy.load``), ``metrics.jsonl`` and

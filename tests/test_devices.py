@@ -1,5 +1,6 @@
 """Scale: the library on two local devices (``--xla_force_host_platform_device_count=2``),
-held against one device. One fresh interpreter runs both the Monte-Carlo map and a training run."""
+held against one device. One fresh interpreter runs the Monte-Carlo map, a training run and
+seeds side by side (``jaxuwb.learning.seeds``)."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import sys
 
 import jax
 import numpy as np
+import pytest
 
 import jaxuwb as ju
 from experiments.train import SMOKE
@@ -36,6 +38,10 @@ np.savez(tmp + "/ts.npz", **{str(i): ts[k] for i, k in enumerate(sorted(ts))})
 policy.save(tmp + "/policy.npz", policy.PolicySpec.from_env(TINY.env, TINY.policy_hidden), result.params[1])
 json.dump({"keys": sorted(ts), "steps": [h[0] for h in result.history],
            "returns": [m["eval/episode_reward"] for _, _, m in result.history]}, open(tmp + "/run.json", "w"))
+from jaxuwb.learning import seeds
+side = seeds.train_seeds(TINY, [3, 0, 7])  # three seeds on two devices: padded to four, two a device
+json.dump({str(s): [h[2]["eval/episode_reward"] for h in r.history] for s, r in side.items()},
+          open(tmp + "/seeds.json", "w"))
 """
 
 
@@ -68,6 +74,12 @@ def test_two_host_devices_match_one(tmp_path):
         np.testing.assert_array_equal(ts2[k][0], ts2[k][1], err_msg=k)
         assert np.all(np.isfinite(ts2[k])), k
     assert all(np.isfinite(two["returns"]))
+    # seeds side by side, sharded over the two devices: seed 0 is the one-device, one-seed run
+    side = json.loads((tmp_path / "seeds.json").read_text())
+    assert sorted(side) == ["0", "3", "7"]
+    curve = [m["eval/episode_reward"] for _, _, m in single.history]
+    assert side["0"][0] == pytest.approx(curve[0], rel=1e-6, abs=1e-6)
+    assert side["0"][-1] == pytest.approx(curve[-1], rel=1e-3, abs=1e-2)
     # the policy trained on two devices is an ordinary checkpoint: one device scores it
     scored = evaluation.evaluate(tmp_path / "policy.npz", "line", 0.85, n_realizations=4)
     assert np.isfinite(scored.mu_cm) and scored.mu_cm > 0

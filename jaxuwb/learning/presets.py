@@ -35,9 +35,11 @@ DRIVE_COMMANDS = 3
 MASSIVE = dict(
     num_envs=2048,
     batch_size=512,
-    grad_updates_per_step=64,
+    grad_updates_per_step=128,
     min_replay_size=16_384,
     num_timesteps=2_000_000,
+    # the whole run fits: once full, Brax's queue rolls its whole buffer on every insert
+    max_replay_size=2_100_000,
     learning_rate=1e-3,
 )
 
@@ -132,10 +134,11 @@ class TrainConfig:
         limits, slip) — with an actor that also sees its last :data:`DRIVE_COMMANDS` commands
         (``EnvConfig.command_history``), so that a lagging, late drive train is predictable to it.
 
-        ``massive``: the default preset's env and networks with thousands of parallel episodes, sized
-        for an accelerator (:data:`MASSIVE`): 2048 envs, batch 512, 64 updates per 2048 env steps,
-        Adam 1e-3, 2 M env steps. It does fewer, larger updates per env step, which an accelerator
-        runs in the time of a small one (docs/training.md, "Thousands of episodes").
+        ``massive``: the default preset's env and networks with thousands of parallel episodes,
+        sized for an accelerator (:data:`MASSIVE`): 2048 envs, batch 512, 128 updates per 2048 env
+        steps, Adam 1e-3, 2 M env steps, a replay buffer that holds them all. It does fewer,
+        larger updates per env step, which an accelerator runs in the time of small ones
+        (docs/training.md, "Scale").
 
         ``reward`` (``"aligned"`` | ``"paper"``) overrides the preset's objective; it is
         applied to ``overrides["env"]`` when one is given (its layout, noise, … are kept, except

@@ -78,3 +78,15 @@ def test_paper_reward_stays_available():
     for bad in ("-1", "101", "two"):
         with pytest.raises(SystemExit):
             cli.main(["--command-history", bad])
+
+
+def test_massive_preset_is_the_default_env_with_thousands_of_envs():
+    from jaxuwb.learning.presets import MASSIVE
+
+    cfg = TrainConfig.preset("massive")
+    assert cfg.env == TrainConfig.preset("default").env
+    assert cfg.num_envs == MASSIVE["num_envs"] >= 2048 and cfg.batch_size == MASSIVE["batch_size"]
+    assert cfg.policy_hidden == TrainConfig().policy_hidden
+    # the replay buffer holds the whole run: Brax's queue rolls its whole buffer on every insert once full
+    assert cfg.max_replay_size >= cfg.num_timesteps
+    assert TrainConfig.preset("massive", seed=3, num_timesteps=10**6).num_timesteps == 10**6

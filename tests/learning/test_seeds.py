@@ -3,10 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import json
-import os
-import subprocess
-import sys
 
 import jax
 import numpy as np
@@ -16,7 +12,6 @@ from experiments.train import SMOKE
 from jaxuwb.learning import seeds as seeds_mod
 from jaxuwb.learning.training import TrainConfig, train
 from jaxuwb.sim.config import EnvConfig
-from tests.helpers import ROOT
 
 #: one short epoch: long enough to learn something, short enough that float32 rounding (the
 #: batched program fuses differently) has not yet been amplified by training
@@ -84,26 +79,3 @@ def test_bad_seed_lists_are_refused():
 
 def test_held_seeds_with_one_process_are_all_of_them():
     assert seeds_mod.held_seeds([5, 2, 9]) == [5, 2, 9]
-
-
-SCRIPT = """
-import json, sys, numpy as np
-from jaxuwb.learning import seeds
-from tests.learning.test_seeds import CFG
-import jax
-assert len(jax.devices()) == 2
-res = seeds.train_seeds(CFG, [3, 0, 7])  # three seeds on two devices: padded to four
-json.dump({str(s): [h[2]["eval/episode_reward"] for h in r.history] for s, r in res.items()}, open(sys.argv[1], "w"))
-"""
-
-
-def test_seeds_shard_over_two_devices(tmp_path, together):
-    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", PYTHONPATH=str(ROOT))
-    out = tmp_path / "two.json"
-    subprocess.run([sys.executable, "-c", SCRIPT, str(out)], env=env, cwd=ROOT, check=True, timeout=600)
-    two = json.loads(out.read_text())
-    assert sorted(two) == ["0", "3", "7"]
-    for s in SEEDS:
-        curve = [h[2]["eval/episode_reward"] for h in together[0][s].history]
-        assert two[str(s)][0] == pytest.approx(curve[0], rel=1e-6, abs=1e-6)
-        assert two[str(s)][-1] == pytest.approx(curve[-1], rel=1e-3, abs=1e-2)
