@@ -521,7 +521,7 @@ def _main(argv: list[str] | None = None) -> Path:
     with _sigterm_as_interrupt():
         try:
             with _claimed_by_main(out, args.overwrite):
-                if len(seeds) == 1:
+                if len(seeds) == 1 and hosts.count() == 1:
                     run(configs[0], out, label, args.summary_realizations, robot)
                 else:
                     _run_seeds(configs, out, label, args, name, robot)
