@@ -15,6 +15,7 @@ numbers from one run.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 
 import numpy as np
@@ -45,8 +46,7 @@ def main(argv: list[str] | None = None) -> None:
 
     def alone():
         t = time.perf_counter()
-        finals = [train(TrainConfig.preset(args.preset, num_timesteps=args.steps, num_evals=args.evals, seed=s))
-                  .history[-1][2]["eval/episode_reward"] for s in seeds]  # fmt: skip
+        finals = [train(dataclasses.replace(cfg, seed=s)).history[-1][2]["eval/episode_reward"] for s in seeds]
         return time.perf_counter() - t, finals
 
     runs = {}

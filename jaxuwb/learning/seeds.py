@@ -31,6 +31,7 @@ import jax
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from jaxuwb import _checks
 from jaxuwb.learning._quiet import import_brax
 
 import_brax()
@@ -38,7 +39,7 @@ import_brax()
 from brax.training import replay_buffers  # noqa: E402
 
 from jaxuwb.learning.learner import Learner, eval_metrics  # noqa: E402
-from jaxuwb.learning.presets import TrainConfig  # noqa: E402
+from jaxuwb.learning.presets import TrainConfig, epoch_steps, prefill_steps  # noqa: E402
 from jaxuwb.learning.resume import SACState, _named  # noqa: E402
 from jaxuwb.learning.training import TrainResult  # noqa: E402
 
@@ -76,12 +77,20 @@ def _held_rows(padded: list[int], sharded: NamedSharding) -> dict[int, int]:
     return {i: s for s, i in first.items() if i in held}
 
 
+def _padded(seeds: Sequence[int], mesh: Mesh) -> tuple[list[int], list[int]]:
+    """``seeds`` checked (distinct, each a valid seed), and padded to a multiple of the mesh's
+    size with repeats of the last seed (whose duplicate rows are dropped)."""
+    seeds = [_checks.seed(s, "seeds") for s in seeds]
+    if not seeds or len(set(seeds)) != len(seeds):
+        raise ValueError(f"seeds must be distinct integers in [0, 2**32), got {seeds}")
+    return seeds, seeds + [seeds[-1]] * (-len(seeds) % mesh.devices.size)
+
+
 def held_seeds(seeds: Sequence[int], mesh: Optional[Mesh] = None) -> list[int]:
     """The seeds of ``seeds`` whose results :func:`train_seeds` returns in this process (all of
     them with one process), in the order given."""
     mesh = mesh if mesh is not None else seed_mesh()
-    seeds = [int(s) for s in seeds]
-    padded = seeds + [seeds[-1]] * (-len(seeds) % mesh.devices.size)
+    seeds, padded = _padded(seeds, mesh)
     rows = _held_rows(padded, NamedSharding(mesh, PartitionSpec(AXIS)))
     return [s for s in seeds if s in rows.values()]
 
@@ -108,20 +117,15 @@ def train_seeds(
     process). The seed axis is padded to a multiple of the mesh's size with repeats of the last
     seed, whose results are dropped.
     """
-    seeds = [int(s) for s in seeds]
-    if not seeds or len(set(seeds)) != len(seeds) or any(not 0 <= s < 2**32 for s in seeds):
-        raise ValueError(f"seeds must be distinct integers in [0, 2**32), got {seeds}")
+    mesh = mesh if mesh is not None else seed_mesh()
+    seeds, padded = _padded(seeds, mesh)
     if config.min_replay_size >= config.num_timesteps:
         raise ValueError("No training will happen because min_replay_size >= num_timesteps")
-    mesh = mesh if mesh is not None else seed_mesh()
-    n_dev = mesh.devices.size
-    padded = seeds + [seeds[-1]] * (-len(seeds) % n_dev)
     sharded = NamedSharding(mesh, PartitionSpec(AXIS))
     learner = Learner(config)
     c = config
     intervals = max(c.num_evals - 1, 1)
-    prefill_env = -(-c.min_replay_size // c.num_envs) * c.num_envs
-    steps = -(-(c.num_timesteps - prefill_env) // (intervals * c.num_envs))
+    steps = epoch_steps(c) // c.num_envs  # env batches per epoch, as Brax SAC rounds them
 
     keys = np.stack([np.asarray(jax.random.PRNGKey(s)) for s in padded])
     seed_keys = jax.make_array_from_callback(keys.shape, sharded, lambda idx: keys[idx])
@@ -192,7 +196,7 @@ def train_seeds(
     ts, es = ts_es
     if c.num_evals > 1:
         ek = report(ts, ek, 0, 0, {})
-    step = prefill_env
+    step = prefill_steps(c)
     for done in range(1, intervals + 1):
         t = time.perf_counter()
         ts, es, bs, lk, metrics = epoch(ts, es, bs, lk)
