@@ -7,7 +7,7 @@ import contextlib
 from pathlib import Path
 from typing import Iterator
 
-from jaxuwb import _checks, fileio
+from jaxuwb import _checks, fileio, hosts
 
 
 def parser(name: str, doc: str | None) -> argparse.ArgumentParser:
@@ -76,8 +76,6 @@ def join_hosts(ap: argparse.ArgumentParser, args) -> None:
         return
     if not all(given):
         ap.error("--coordinator, --num-processes and --process-id go together")
-    from jaxuwb import hosts
-
     try:
         hosts.initialize(args.coordinator, args.num_processes, args.process_id)
     except ValueError as e:
