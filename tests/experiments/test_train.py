@@ -137,11 +137,12 @@ def test_sigterm_leaves_a_consistent_run_directory(tmp_path, capsys):
     import time
 
     out = tmp_path / "run"
+    log = open(tmp_path / "train.log", "w")  # the run's own output, shown if it does not exit as asked
     proc = subprocess.Popen(
         [sys.executable, "-m", "experiments.train", "--smoke", "--steps", "12000", "--evals", "9", "--out", str(out)],
         cwd=ROOT,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
+        stdout=log,
+        stderr=subprocess.STDOUT,
     )
     try:
         deadline = time.time() + 300
@@ -153,9 +154,12 @@ def test_sigterm_leaves_a_consistent_run_directory(tmp_path, capsys):
                 pass
             time.sleep(0.2)
         proc.send_signal(signal.SIGTERM)
-        assert proc.wait(timeout=120) == 130
+        code = proc.wait(timeout=120)
+        log.close()
+        assert code == 130, (code, (tmp_path / "train.log").read_text()[-4000:])
     finally:
         proc.kill()
+        log.close()
     status = json.loads((out / "status.json").read_text())
     assert status["state"] == "interrupted" and 0 < status["step"] < 12000
     rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
