@@ -1,11 +1,14 @@
 """Monte-Carlo GDOP throughput: jaxuwb vs numpy vs scipy, same grid and sample count, one process.
 
-    python -m benchmarks.gdop_mc [--grid 64] [--samples 1000] [--scipy-solves 2000]
+    python -m benchmarks.gdop_mc [--grid 64] [--samples 1000] [--scipy-solves 2000] [--jax-only]
+    python -m benchmarks.gdop_mc --jax-only --coordinator HOST:PORT --num-processes N --process-id I
 
 Each method does the whole Monte-Carlo — noise draw, NLLS solve, per-point statistics —
 with the same estimator (linear-LS init + 8 damped Newton steps). JAX's CPU backend shows
 one device by default; this script asks for one host device per core (unless XLA_FLAGS
 already sets a count) so ``monte_carlo_gdop`` can shard across them, and prints the count.
+Several processes (``jax.distributed``) time the map sharded over all of their devices; only
+jaxuwb runs then, and process 0 prints.
 """
 
 from __future__ import annotations
@@ -28,6 +31,8 @@ import numpy as np  # noqa: E402
 import jaxuwb as ju  # noqa: E402
 from benchmarks.baselines import numpy_monte_carlo, numpy_nlls, numpy_nlls_components, scipy_solve  # noqa: E402
 from benchmarks.timing import best_time  # noqa: E402
+from experiments._cli import add_hosts, join_hosts  # noqa: E402
+from jaxuwb import hosts  # noqa: E402
 
 
 def grid_points(n: int, extent: float = 2.0, d_min: float = 0.35) -> np.ndarray:
@@ -45,7 +50,12 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--repeats", type=int, default=5, help="timed repeats for jaxuwb (best is kept)")
     ap.add_argument("--scipy-solves", type=int, default=2000, help="solves in the scipy subsample")
     ap.add_argument("--json", type=str, default=None, help="also write the figures here")
+    ap.add_argument("--jax-only", action="store_true", help="time jaxuwb only (no numpy or scipy baselines)")
+    add_hosts(ap)
     args = ap.parse_args(argv)
+    join_hosts(ap, args)
+    if hosts.count() > 1 and not args.jax_only:
+        ap.error("with several processes only jaxuwb is timed: add --jax-only")
 
     a = ju.anchors.IS
     pts = grid_points(args.grid)
@@ -53,7 +63,10 @@ def main(argv: list[str] | None = None) -> dict:
     print(
         f"grid {args.grid}×{args.grid} minus collision disk = {len(pts)} points × {args.samples} draws = {n:,} solves"
     )
-    print(f"jax {jax.__version__}, {len(jax.devices())} {jax.devices()[0].platform} device(s), {os.cpu_count()} cores")
+    print(
+        f"jax {jax.__version__}, {len(jax.devices())} {jax.devices()[0].platform} device(s) in {hosts.count()} "
+        f"process(es), {os.cpu_count()} cores"
+    )
 
     key = jax.random.key(0)
 
@@ -65,6 +78,11 @@ def main(argv: list[str] | None = None) -> dict:
     compile_s = time.perf_counter() - t
     rows = {"jaxuwb": best_time(run_jax, repeats=args.repeats)}
 
+    if args.jax_only:
+        rate = n / rows["jaxuwb"]
+        if hosts.is_main():
+            print(f"\njaxuwb compile + first run: {compile_s:.2f} s; best of {args.repeats}: {rate:,.0f} solves/s")
+        return {"solves": n, "devices": len(jax.devices()), "processes": hosts.count(), "solves_per_s": rate}
     ref = {}
     for name, solver in [("numpy, array style", numpy_nlls), ("numpy, per component", numpy_nlls_components)]:
         t = time.perf_counter()

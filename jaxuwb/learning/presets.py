@@ -118,7 +118,7 @@ class TrainConfig:
     ) -> "TrainConfig":
         """``default``: sized for a 2-core CPU by measurement — 2×64 ReLU, Adam 1e-3, batch 128,
         rewards scaled ×10, 64 envs, 32 updates per 64 env steps, 400 k env steps
-        (benchmarks/train_vs_sb3.py, docs/training.md), on the ``aligned`` reward. ``paper``: the source
+        (benchmarks/train_race.py, docs/training.md), on the ``aligned`` reward. ``paper``: the source
         method's 3×256 ReLU networks, Adam 3e-4, γ 0.99, batch 256, unscaled rewards, on the
         ``paper`` reward.
 
