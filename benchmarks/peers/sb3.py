@@ -105,25 +105,33 @@ def stopper(clock: Clock, line: FinishLine, max_seconds: float, actor_of):
     return Stop()
 
 
-def run(settings: dict, line: FinishLine, seed: int, max_seconds: float) -> Trace:
-    from stable_baselines3 import SAC
-
-    scorer = Scorer(line, seed, settings["hidden"])
-    trace = Trace("SB3", settings_name(SETTINGS, settings), seed, line.name)
-    clock = Clock(trace, line, scorer)
-    env = UWBGymEnv(UWBEnv(line.env), seed=seed)
-
-    model = SAC(
-        asymmetric_sac_policy(env.env.config.actor_observation_size),
-        env,
+def start(trainer: str, table: dict, settings: dict, line: FinishLine, seed: int) -> tuple[Clock, UWBGymEnv, dict]:
+    """What an SB3-API run (SB3's, SBX's) begins with: its clock (started), its gymnasium env,
+    and the SAC arguments both libraries share."""
+    clock = Clock(
+        Trace(trainer, settings_name(table, settings), seed, line.name), line, Scorer(line, seed, settings["hidden"])
+    )
+    shared = dict(
         learning_rate=settings["learning_rate"],
         gamma=0.99,
         batch_size=settings["batch_size"],
         buffer_size=1_000_000,
         learning_starts=1000,
-        policy_kwargs=dict(net_arch=list(settings["hidden"]), share_features_extractor=False),
         seed=seed,
         verbose=0,
+    )
+    return clock, UWBGymEnv(UWBEnv(line.env), seed=seed), shared
+
+
+def run(settings: dict, line: FinishLine, seed: int, max_seconds: float) -> Trace:
+    from stable_baselines3 import SAC
+
+    clock, env, shared = start("SB3", SETTINGS, settings, line, seed)
+    model = SAC(
+        asymmetric_sac_policy(env.env.config.actor_observation_size),
+        env,
+        policy_kwargs=dict(net_arch=list(settings["hidden"]), share_features_extractor=False),
+        **shared,
     )
     assert model.actor.features_extractor.hi == env.env.config.actor_observation_size  # the split is in place
     model.learn(total_timesteps=10**9, callback=stopper(clock, line, max_seconds, lambda m: actor_params(m.actor)))

@@ -10,9 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from benchmarks.peers.sb3 import UWBGymEnv, stopper
-from benchmarks.peers.scoring import Clock, FinishLine, Scorer, Trace, brax_layout, settings_name
-from jaxuwb.learning.env import UWBEnv
+from benchmarks.peers.sb3 import start, stopper
+from benchmarks.peers.scoring import FinishLine, Trace, brax_layout
 
 #: the sweep's candidates (docs/benchmarks.md); ``every``: train_freq = gradient_steps
 SETTINGS = {
@@ -84,28 +83,18 @@ def actor_params(params: dict, n_hidden: int) -> dict:
 def run(settings: dict, line: FinishLine, seed: int, max_seconds: float) -> Trace:
     from sbx import SAC
 
-    scorer = Scorer(line, seed, settings["hidden"])
-    trace = Trace("SBX", settings_name(SETTINGS, settings), seed, line.name)
-    clock = Clock(trace, line, scorer)
-    env = UWBGymEnv(UWBEnv(line.env), seed=seed)
+    clock, env, shared = start("SBX", SETTINGS, settings, line, seed)
     actor_class, critic_class = asymmetric_classes(env.env.config.actor_observation_size)
     n_hidden = len(settings["hidden"])
-
     model = SAC(
         "MlpPolicy",
         env,
-        learning_rate=settings["learning_rate"],
-        gamma=0.99,
-        batch_size=settings["batch_size"],
-        buffer_size=1_000_000,
-        learning_starts=1000,
         train_freq=settings["every"],
         gradient_steps=settings["every"],
         policy_kwargs=dict(
             net_arch=list(settings["hidden"]), actor_class=actor_class, vector_critic_class=critic_class
         ),
-        seed=seed,
-        verbose=0,
+        **shared,
     )
     stop = stopper(clock, line, max_seconds, lambda m: actor_params(m.policy.actor_state.params, n_hidden))
     model.learn(total_timesteps=10**9, callback=stop)
