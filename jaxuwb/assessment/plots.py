@@ -269,3 +269,28 @@ def reduction_figure(reductions, title: str) -> plt.Figure:
     ax.legend(fontsize=8)
     ax.set_title(title)
     return fig
+
+
+def layouts_figure(panels, xs, ys, footprint, region_points, title: str) -> plt.Figure:
+    """GDOP (top) and ℓ (bottom) maps of several layouts side by side, on one colour scale per row:
+    ``panels`` maps a layout name → (anchors (N, 2), GDOP (X, Y), ℓ (X, Y)); the region a layout
+    objective averages over is drawn as dots (m)."""
+    names = list(panels)
+    fig, axes = plt.subplots(2, len(names), figsize=(4.2 * len(names), 7.4), constrained_layout=True, squeeze=False)
+    for row, (label, k) in enumerate((("GDOP", 1), ("loss ℓ", 2))):
+        vals = np.concatenate([np.ravel(panels[n][k]) for n in names])
+        vals = vals[np.isfinite(vals)]
+        norm = LogNorm(vmin=vals.min(), vmax=np.percentile(vals, 99))
+        for ax, name in zip(axes[row], names):
+            anchors, v = panels[name][0], np.where(np.isfinite(panels[name][k]), panels[name][k], np.nan)
+            mesh = ax.pcolormesh(xs, ys, v.T, shading="auto", cmap="viridis_r", norm=norm)
+            ax.contour(xs, ys, v.T, levels=np.percentile(vals, [5, 20, 50]), colors="w", linewidths=0.6)
+            draw_robot(ax, np.asarray(anchors), None, footprint)
+            ax.plot(region_points[:, 0], region_points[:, 1], ".", ms=1.5, color="orange")
+            ax.set_aspect("equal")
+            ax.set_title(f"{label} — {name}")
+            ax.set_xlabel("x (m, forward)")
+            ax.set_ylabel("y (m, left)")
+        _plain_ticks(fig.colorbar(mesh, ax=axes[row].tolist(), label=label, shrink=0.85), True)
+    fig.suptitle(title)
+    return fig

@@ -51,8 +51,10 @@ def perturb_realistic(
     """Realistic ranges from uniforms ``u`` (6, N) at true ``ranges`` (N,) with line-of-sight
     ``blocked`` (N,), the episode's per-anchor ``offsets`` (N,) and the anchors' current
     correlated error ``extra`` (N,) → (measured (N,) clipped at 0, valid (N,): False where the
-    range was dropped). ``noise``: a model (static numbers) or an :class:`RealisticNoiseParams`
-    (traced, per episode)."""
+    range was dropped). ``blocked`` may also be a weight in [0, 1] that scales the shadowing
+    excess (a layout optimiser's smooth shadow, :func:`jaxuwb.geometry.shadow.shadow_weight`);
+    a bool gives the same numbers as a weight of 0 or 1. ``noise``: a model (static numbers) or an
+    :class:`RealisticNoiseParams` (traced, per episode)."""
     bias = noise.bias_scale * jnp.interp(
         ranges, jnp.asarray(BIAS_TABLE_M[0], jnp.float32), jnp.asarray(BIAS_TABLE_M[1], jnp.float32)
     )
@@ -62,7 +64,7 @@ def perturb_realistic(
     sigma = noise.sigma + noise.sigma_short * jnp.exp(-ranges / noise.short_range)
     excess = _exponential
     out = ranges + bias + offsets + sigma * gauss(u[0])
-    out = out + jnp.where(blocked & (u[1] < noise.shadow_prob), excess(noise.shadow_mean, u[2]), 0.0)
+    out = out + jnp.where(u[1] < noise.shadow_prob, excess(noise.shadow_mean, u[2]), 0.0) * blocked
     out = out + jnp.where(u[3] < noise.outlier_prob, excess(noise.outlier_mean, u[4]), 0.0)
     return jnp.maximum(out, 0.0), u[5] >= noise.dropout_prob
 

@@ -209,3 +209,52 @@ def _depth(value, level: int = 0) -> int:
         return level
     items = value.values() if isinstance(value, dict) else value
     return max((_depth(v, level + 1) for v in items), default=level + 1)
+
+
+def _named(model, table: dict, kinds) -> tuple[str, dict]:
+    """``model`` as a name of ``table`` plus the fields that differ from that named model."""
+    for name, base in table.items():
+        if model == base:
+            return name, {}
+    for name, base in table.items():
+        if type(base) is type(model) and name in kinds:
+            diff = {
+                f.name: getattr(model, f.name)
+                for f in dataclasses.fields(model)
+                if getattr(model, f.name) != getattr(base, f.name)
+            }
+            return name, diff
+    raise ValueError(f"a robot file cannot hold the model {model!r}")
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(float(v)) if isinstance(v, float) else str(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    raise ValueError(f"a robot file cannot hold {v!r}")
+
+
+def to_toml(robot: Robot, comment: str = "") -> str:
+    """A robot description file that :func:`load` reads back as ``robot`` (``comment``: lines
+    put at its top as ``#`` comments). Units: metres, seconds, radians."""
+    lines = [f"# {c}" if c else "#" for c in comment.splitlines()] if comment else []
+    anchors = robot.anchors if isinstance(robot.anchors, str) else robot.env_config().anchor_array
+    lines.append(f"name = {_toml_value(robot.name)}")
+    if isinstance(anchors, str):
+        lines.append(f"anchors = {_toml_value(anchors)}")
+    else:
+        pairs = ", ".join(f"[{float(x)!r}, {float(y)!r}]" for x, y in anchors)
+        lines.append(f"anchors = [{pairs}]   # body frame: x forward, y left (m)")
+    lines.append(f"footprint = [{robot.footprint[0]!r}, {robot.footprint[1]!r}]   # length along x, width along y (m)")
+    for key in _NUMBERS:
+        lines.append(f"{key} = {getattr(robot, key)!r}")
+    noise, noise_opts = _named(robot.noise, NOISE_MODELS, ("paper", "realistic", "randomized"))
+    actuation, actuation_opts = _named(robot.actuation, ACTUATIONS, tuple(ACTUATIONS))
+    lines += [f"noise = {_toml_value(noise)}", f"actuation = {_toml_value(actuation)}"]
+    for table, opts in (("noise_params", noise_opts), ("actuation_params", actuation_opts)):
+        if opts:
+            lines += ["", f"[{table}]"] + [f"{k} = {_toml_value(v)}" for k, v in opts.items()]
+    return "\n".join(lines) + "\n"

@@ -105,3 +105,20 @@ def test_bad_robot_files_are_clear_errors(tmp_path, text, says):
 def test_missing_robot_file():
     with pytest.raises(FileNotFoundError):
         robot.load(ROOT / "robots" / "nope.toml")
+
+
+def test_to_toml_reads_back_as_the_same_robot(tmp_path):
+    import dataclasses
+
+    from jaxuwb.sim.actuation import Actuation
+
+    custom = dataclasses.replace(
+        robot.load(ROOT / "robots" / "square4.toml"),
+        name='quote "me"',
+        anchors=((0.2, 0.15), (0.2, -0.15), (-0.123456789, 0.0)),
+        actuation=Actuation(lag=0.1, latency=1),
+    )
+    for bot in (robot.load(ROOT / "robots" / "paper.toml"), custom):
+        path = tmp_path / "bot.toml"
+        path.write_text(robot.to_toml(bot, "made by a test\nsecond line"))
+        assert robot.load(path) == bot

@@ -1,0 +1,66 @@
+"""``python -m experiments.layout``: its files, the robot file it writes, bad arguments."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from experiments import layout
+from jaxuwb.sim import robot as robot_file
+from tests.helpers import ROOT
+
+SMALL = ["--starts", "4", "--steps", "30", "--samples", "16", "--grid", "0.07"]
+
+
+def test_layout_writes_a_robot_file_tables_and_maps(tmp_path):
+    out = layout.main(["--objective", "active", "--form", "monte_carlo", "--out", str(tmp_path / "a"), *SMALL])
+    names = {p.name for p in out.iterdir()}
+    assert {"layout.toml", "layout.md", "layout.csv", "layout.json", "layout.png"} <= names
+    rec = json.loads((out / "layout.json").read_text())
+    bot = robot_file.load(out / "layout.toml")
+    np.testing.assert_allclose(bot.env_config().anchor_array, rec["anchors"], atol=1e-9)
+    assert bot.footprint == (0.28, 0.35) and rec["picked"] in rec["candidates"]
+    md = (out / "layout.md").read_text()
+    for name in ("optimised", "IS", "EQ", "RT", "static analytic", "active MC MLE"):
+        assert name in md
+
+
+def test_layout_four_anchors_on_a_robot_file(tmp_path):
+    out = layout.main(
+        [
+            "--anchors",
+            "4",
+            "--objective",
+            "static",
+            "--noise",
+            "realistic",
+            "--robot",
+            str(ROOT / "robots" / "square4.toml"),
+            "--no-figures",
+            "--out",
+            str(tmp_path / "b"),
+            *SMALL,
+        ]
+    )
+    bot = robot_file.load(out / "layout.toml")
+    assert bot.n_anchors == 4 and bot.footprint == (0.40, 0.30) and bot.noise.sigma == 0.04
+    assert "SQ" in (out / "layout.md").read_text() and not (out / "layout.png").exists()
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["--grid", "0"],
+        ["--starts", "0"],
+        ["--min-spacing", "-1"],
+        ["--hold-distance", "-0.6"],
+        ["--anchors", "5"],
+        ["--robot", "nowhere.toml"],
+    ],
+)
+def test_bad_arguments_are_usage_errors(tmp_path, argv):
+    with pytest.raises(SystemExit) as e:
+        layout.main([*argv, "--out", str(tmp_path / "c")])
+    assert e.value.code == 2
