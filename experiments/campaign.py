@@ -1,19 +1,24 @@
 """The paper's evaluation table (Table I) in one command, with figures.
 
     python -m experiments.campaign [--realizations 1000] [--out DIR] [--methods …] [--distances 70 85 …]
+        [--seeds-dir DIR …]
 
 Every method × scenario × spawn distance (distances given in cm), ``--realizations`` noisy
 realizations per cell, each cell vectorized (all distances of a scenario run in one jitted
 program). Writes ``results.csv`` (method, scenario, distance_cm, mu_cm, sigma_cm,
 n_realizations, collision_fraction), ``results.md`` (the paper's layout, best per cell in
 bold, plus the error reduction of each active method over its static twin) and figures:
-``trajectories.png``, ``error_over_time.png``, ``reduction.png``.
+``trajectories.png``, ``error_over_time.png``, ``reduction.png``. With ``--seeds-dir``, every
+seed of each multi-seed training run is a method too, and ``seeds.md`` reports each run as the
+mean ± std [min–max] over its seeds, and its ratio to every ``--methods`` method.
 """
 
 from __future__ import annotations
 
+import csv
 import time
 from pathlib import Path
+from typing import NamedTuple, Optional
 
 import numpy as np
 
@@ -59,6 +64,66 @@ def parse_distances(values, d_m_cm: float = 35.0) -> list[float]:
             )
         out.append(d)
     return out
+
+
+class Group(NamedTuple):
+    """One multi-seed training run: its name (the directory's), its seeds' checkpoints, and the
+    seed its shipping rule selected (``None`` if its ``seeds.csv`` does not say)."""
+
+    name: str
+    seeds: list[Path]
+    chosen: Optional[int]
+
+
+def seed_policies(seeds_dir: Path) -> tuple[list[Path], int | None]:
+    """The checkpoints ``s<seed>/policy.npz`` of a multi-seed run (``python -m experiments.train
+    --seeds …``), by seed, and the seed its shipping rule selected (``seeds.csv``);
+    ``ValueError`` if it holds none."""
+    paths = [p for p in seeds_dir.glob("s*/policy.npz") if p.parent.name[1:].isdigit()]
+    paths.sort(key=lambda p: int(p.parent.name[1:]))
+    if not paths:
+        raise ValueError(f"{seeds_dir} holds no s<seed>/policy.npz: give a multi-seed training run directory")
+    chosen = None
+    if (seeds_dir / "seeds.csv").is_file():
+        with open(seeds_dir / "seeds.csv") as f:
+            chosen = next((int(r["seed"]) for r in csv.DictReader(f) if r.get("selected") == "1"), None)
+    return paths, chosen
+
+
+def seeds_markdown(rows, named: list[str], groups: list[Group], distances_cm) -> str:
+    """Each trained run's seeds as one row: the MLE μ's mean ± std [min–max] over its seeds per
+    cell, beside the ``named`` methods, and the mean's ratio to each of them (per estimator)."""
+    mu = {(r["method"], r["estimator"], r["scenario"], r["distance_cm"]): r["mu_cm"] for r in rows}
+    scen = list(dict.fromkeys(r["scenario"] for r in rows))
+    ests = list(dict.fromkeys(r.get("estimator", "nlls") for r in rows))
+    head = "| D (cm) | method | " + " | ".join(scen) + " |"
+    lines = [
+        "## Trained runs over their seeds: MLE μ (cm), mean ± std [min–max] over the seeds",
+        "",
+        "Below each run, its mean over the seeds ÷ each named method's μ and ÷ each other run's mean "
+        "(below 1: the run is better).",
+    ]
+    for e in ests:
+        lines += ["", f"### Estimator: {e}", "", head, "|---|---|" + "---:|" * len(scen)]
+        for d in distances_cm:
+
+            def mean(g, s, e=e, d=d):
+                return float(np.mean([mu[str(p), e, s, d] for p in g.seeds]))
+
+            for m in named:
+                lines.append(f"| {d:g} | {m} | " + " | ".join(f"{mu[m, e, s, d]:.2f}" for s in scen) + " |")
+            for g in groups:
+                v = {s: np.array([mu[str(p), e, s, d] for p in g.seeds]) for s in scen}
+                cells = [f"{x.mean():.2f} ± {x.std():.2f} [{x.min():.2f}–{x.max():.2f}]" for x in v.values()]
+                lines.append(f"| {d:g} | {g.name} ({len(g.seeds)} seeds) | " + " | ".join(cells) + " |")
+                for m in named:
+                    ratio = [f"{v[s].mean() / mu[m, e, s, d]:.3f}" for s in scen]
+                    lines.append(f"| {d:g} | … ÷ {m} | " + " | ".join(ratio) + " |")
+                for o in groups:
+                    if o is not g:
+                        ratio = [f"{v[s].mean() / mean(o, s):.3f}" for s in scen]
+                        lines.append(f"| {d:g} | … ÷ {o.name}'s mean | " + " | ".join(ratio) + " |")
+    return "\n".join(lines) + "\n"
 
 
 def twin_pairs(methods: list[str], noise="paper", robot=None) -> list[tuple[str, str]]:
@@ -328,6 +393,15 @@ def main(argv: list[str] | None = None) -> Path:
         help="estimators, each on the same runs: nlls (the paper's metric), ekf (the tracking filter) "
         "(default: %(default)s)",
     )
+    ap.add_argument(
+        "--seeds-dir",
+        type=Path,
+        nargs="+",
+        default=[],
+        metavar="DIR",
+        help="multi-seed training runs (python -m experiments.train --seeds … --out DIR): every seed is run, "
+        "and seeds.md reports each run as mean ± std over its seeds against --methods",
+    )
     ap.add_argument("--no-figures", action="store_true", help="write the tables only")
     args = ap.parse_args(argv)
     if not 1 <= args.realizations <= evaluation.MAX_REALIZATIONS // 5:
@@ -343,6 +417,12 @@ def main(argv: list[str] | None = None) -> Path:
         d_m_cm = 100 * (args.robot_model.d_m if args.robot_model is not None else 0.35)
         distances = parse_distances(args.distances, d_m_cm)
         methods = [evaluation.controller(m, args.noise, robot=args.robot_model).name for m in args.methods]
+        args.groups = [Group(d.name, *seed_policies(d)) for d in args.seeds_dir]
+        if len({g.name for g in args.groups}) < len(args.groups):
+            raise ValueError("--seeds-dir: give directories of distinct names (each names its row)")
+        for g in args.groups:
+            for p in g.seeds:
+                evaluation.controller(str(p), args.noise, robot=args.robot_model)
         args.estimators = list(dict.fromkeys(estimators.get(e)[0] for e in args.estimators))
     except (ValueError, OSError) as e:
         ap.error(str(e))
@@ -357,6 +437,8 @@ def main(argv: list[str] | None = None) -> Path:
 def _campaign(methods: list[str], distances: list[float], args) -> None:
     t0 = time.perf_counter()
     robot = args.robot_model
+    named, groups = methods, getattr(args, "groups", [])
+    methods = named + [str(p) for g in groups for p in g.seeds]
     rows = run_cells(
         methods,
         distances,
@@ -378,6 +460,10 @@ def _campaign(methods: list[str], distances: list[float], args) -> None:
     )
     fileio.write_text(args.out / "results.md", md)
     print("\n" + md)
+    if groups:
+        seeds_md = seeds_markdown(rows, named, groups, distances) + f"\nRanging model: {noise}.\n"
+        fileio.write_text(args.out / "seeds.md", seeds_md)
+        print(seeds_md)
     if not args.no_figures:
         first = [r for r in rows if r["estimator"] == args.estimators[0]]
         for p in figures(first, methods, distances, args.out, args.seed, args.noise, robot, pairs, args.estimators):

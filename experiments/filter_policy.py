@@ -15,13 +15,12 @@ and a least-squares fit of the filtered error on the two) and ``filter_policy.pn
 
 from __future__ import annotations
 
-import csv
 from pathlib import Path
-from typing import NamedTuple, Optional
 
 import numpy as np
 
 from experiments import _cli, campaign
+from experiments.campaign import Group, seed_policies
 from jaxuwb import fileio
 from jaxuwb.assessment import evaluation, plots
 from jaxuwb.sim.scenarios import scenario
@@ -31,26 +30,6 @@ SCENARIOS = ("line", "circle", "square")
 NOISES = ("paper", "realistic")
 #: the issue's bar: the learned policy + filter at most this times GEO + filter
 GEO_RATIO = 0.85
-
-
-def seed_policies(seeds_dir: Path) -> tuple[list[Path], int | None]:
-    """The seeds' checkpoints and the seed the run's shipping rule selected (``seeds.csv``)."""
-    paths = sorted(seeds_dir.glob("s*/policy.npz"), key=lambda p: int(p.parent.name[1:]))
-    if not paths:
-        raise ValueError(f"{seeds_dir} holds no s<seed>/policy.npz: give a multi-seed training run directory")
-    chosen = None
-    if (seeds_dir / "seeds.csv").is_file():
-        with open(seeds_dir / "seeds.csv") as f:
-            chosen = next((int(r["seed"]) for r in csv.DictReader(f) if r.get("selected") == "1"), None)
-    return paths, chosen
-
-
-class Group(NamedTuple):
-    """One multi-seed run: its name (the directory's), its seeds' checkpoints, the selected seed."""
-
-    name: str
-    seeds: list[Path]
-    chosen: Optional[int]
 
 
 def summarize(rows: list[dict], groups: list[Group]) -> tuple[str, bool]:

@@ -8,8 +8,8 @@ Optimises the layout of ``--anchors`` anchors on the robot's footprint (the pape
 ``--robot``'s) for the objective (:mod:`jaxuwb.estimation.layout_objectives`): ``static``, the
 error all around the robot at 0.7–2 m; ``active``, the error where a controller holds the tag
 (from the hold distance to 10 cm beyond, ±15° ahead). It runs the analytic form from many
-random starts (:func:`jaxuwb.geometry.layout_design.optimise`); with ``--form monte_carlo`` it
-also scores the Monte-Carlo NLLS form on every layout of a ``--grid`` grid of the mount and
+random starts (:func:`jaxuwb.geometry.layout_design.optimise`); with ``--form monte_carlo`` (the
+default for ``active``) it also scores the Monte-Carlo NLLS form on every layout of a ``--grid`` grid of the mount and
 polishes the best few by its gradient (the analytic form cannot see the NLLS's ghost fixes in the
 near field: docs/layout.md). **The rule that picks the layout it ships**: among those
 candidates, the lowest Monte-Carlo value on draws that none of them was chosen on.
@@ -220,7 +220,11 @@ def main(argv: list[str] | None = None) -> Path:
         help="the robot whose footprint to use (default: the paper's)",
     )
     ap.add_argument(
-        "--form", choices=objectives.FORMS, default="analytic", help="the form to optimise (default: %(default)s)"
+        "--form",
+        choices=objectives.FORMS,
+        default=None,
+        help="the form to optimise (default: monte_carlo for active, whose near field the analytic form "
+        "misjudges; analytic for static)",
     )
     ap.add_argument("--reduction", choices=layout_design.REDUCTIONS, default="mean", help="(default: %(default)s)")
     ap.add_argument("--placement", choices=layout_design.PLACEMENTS, default="outline", help="(default: %(default)s)")
@@ -240,6 +244,8 @@ def main(argv: list[str] | None = None) -> Path:
     ap.add_argument("--no-figures", action="store_true", help="write the tables only")
     _cli.add_output(ap, "layout")
     args = ap.parse_args(argv)
+    if args.form is None:
+        args.form = "monte_carlo" if args.objective == "active" else "analytic"
     if not (1 <= args.starts <= 4096 and 1 <= args.steps <= 100_000 and 2 <= args.samples <= 100_000):
         ap.error("--starts must be in [1, 4096], --steps in [1, 100000], --samples in [2, 100000]")
     if not (np.isfinite(args.grid) and 0.005 <= args.grid <= 1.0):
@@ -274,7 +280,7 @@ def main(argv: list[str] | None = None) -> Path:
             ),
         )
         record = dict(
-            anchors=found["anchors"].tolist(),
+            anchors=np.round(found["anchors"], 6).tolist(),
             picked=found["picked"],
             candidates=found["candidates"],
             seconds=round(found["seconds"], 2),

@@ -42,10 +42,12 @@ _LAZY = {
 #: short module name → the layer's module (``from jaxuwb import evaluation``)
 _MODULES = {
     "anchors": "jaxuwb.geometry.anchors",
+    "layout_design": "jaxuwb.geometry.layout_design",
     "ranging": "jaxuwb.sensing.ranging",
     "noise": "jaxuwb.sensing.noise",
     "montecarlo": "jaxuwb.estimation.montecarlo",
     "estimators": "jaxuwb.estimation.estimators",
+    "layout_objectives": "jaxuwb.estimation.layout_objectives",
     "tracking": "jaxuwb.estimation.tracking",
     "ekf": "jaxuwb.estimation.ekf",
     "config": "jaxuwb.sim.config",

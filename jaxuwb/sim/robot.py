@@ -246,7 +246,8 @@ def to_toml(robot: Robot, comment: str = "") -> str:
     if isinstance(anchors, str):
         lines.append(f"anchors = {_toml_value(anchors)}")
     else:
-        pairs = ", ".join(f"[{float(x)!r}, {float(y)!r}]" for x, y in anchors)
+        # to the micrometre: a float32 design's 0.17500000000000002 is written 0.175
+        pairs = ", ".join(f"[{round(float(x), 6)!r}, {round(float(y), 6)!r}]" for x, y in anchors)
         lines.append(f"anchors = [{pairs}]   # body frame: x forward, y left (m)")
     lines.append(f"footprint = [{robot.footprint[0]!r}, {robot.footprint[1]!r}]   # length along x, width along y (m)")
     for key in _NUMBERS:

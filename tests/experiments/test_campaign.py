@@ -71,3 +71,43 @@ def test_campaign_rejects_distances_outside_the_valid_range(distance, tmp_path, 
         campaign.main(["--distances", distance, "--out", str(tmp_path / "c"), "--realizations", "2"])
     assert e.value.code == 2 and "collision" in capsys.readouterr().err
     assert not (tmp_path / "c").exists()
+
+
+def test_seeds_dir_reports_a_run_over_its_seeds(tmp_path):
+    """A multi-seed run's seeds are run as methods and summarised as mean ± std [min–max], with
+    the ratio to each named method; here the run's two "seeds" are the shipped AUL-IS and AUL-EQ."""
+    import shutil
+
+    import numpy as np
+
+    from jaxuwb.deploy import checkpoint
+
+    run = tmp_path / "two-seeds"
+    for s, shipped in ((0, "aul-is"), (1, "aul-eq")):
+        (run / f"s{s}").mkdir(parents=True)
+        with checkpoint.locate(shipped) as path:
+            shutil.copy(path, run / f"s{s}" / "policy.npz")
+    (run / "seeds.csv").write_text("seed,selected\n0,0\n1,1\nmean,\n")
+    other = tmp_path / "one-seed"
+    (other / "s3").mkdir(parents=True)
+    shutil.copy(run / "s0" / "policy.npz", other / "s3" / "policy.npz")
+    argv = ["--realizations", "8", "--distances", "85", "--scenarios", "line", "circle", "--estimators", "nlls"]
+    out = campaign.main(
+        argv
+        + ["--methods", "AUL-IS", "AUL-EQ", "--seeds-dir", str(run), str(other), "--no-figures"]
+        + ["--out", str(tmp_path / "c")]
+    )
+    with open(out / "results.csv") as f:
+        mu = {(r["method"], r["scenario"]): float(r["mu_cm"]) for r in csv.DictReader(f)}
+    for s in ("line", "circle"):  # the same policy, the same noise seed: the same numbers
+        assert mu[str(run / "s0" / "policy.npz"), s] == mu["AUL-IS", s]
+        assert mu[str(run / "s1" / "policy.npz"), s] == mu["AUL-EQ", s]
+    md = (out / "seeds.md").read_text()
+    v = np.array([mu["AUL-IS", "line"], mu["AUL-EQ", "line"]])
+    assert f"| 85 | two-seeds (2 seeds) | {v.mean():.2f} ± {v.std():.2f} [{v.min():.2f}–{v.max():.2f}] |" in md
+    assert f"| 85 | … ÷ AUL-IS | {v.mean() / v[0]:.3f} |" in md
+    assert f"| 85 | … ÷ one-seed's mean | {v.mean() / v[0]:.3f} |" in md
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    with pytest.raises(SystemExit):
+        campaign.main(["--seeds-dir", str(empty), "--out", str(tmp_path / "x")])

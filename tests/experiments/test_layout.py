@@ -15,13 +15,15 @@ SMALL = ["--starts", "4", "--steps", "30", "--samples", "16", "--grid", "0.07"]
 
 
 def test_layout_writes_a_robot_file_tables_and_maps(tmp_path):
-    out = layout.main(["--objective", "active", "--form", "monte_carlo", "--out", str(tmp_path / "a"), *SMALL])
+    out = layout.main(["--objective", "active", "--out", str(tmp_path / "a"), *SMALL])
     names = {p.name for p in out.iterdir()}
     assert {"layout.toml", "layout.md", "layout.csv", "layout.json", "layout.png"} <= names
     rec = json.loads((out / "layout.json").read_text())
     bot = robot_file.load(out / "layout.toml")
     np.testing.assert_allclose(bot.env_config().anchor_array, rec["anchors"], atol=1e-9)
     assert bot.footprint == (0.28, 0.35) and rec["picked"] in rec["candidates"]
+    assert rec["settings"]["form"] == "monte_carlo"  # the active use's default: the analytic form misjudges it
+    assert any(name.startswith("grid best") for name in rec["candidates"])
     md = (out / "layout.md").read_text()
     for name in ("optimised", "IS", "EQ", "RT", "static analytic", "active MC MLE"):
         assert name in md
