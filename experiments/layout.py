@@ -12,7 +12,8 @@ random starts (:func:`jaxuwb.geometry.layout_design.optimise`); with ``--form mo
 default for ``active``) it also scores the Monte-Carlo NLLS form on every layout of a ``--grid`` grid of the mount and
 polishes the best few by its gradient (the analytic form cannot see the NLLS's ghost fixes in the
 near field: docs/layout.md). **The rule that picks the layout it ships**: among those
-candidates, the lowest Monte-Carlo value on draws that none of them was chosen on.
+candidates (the robot's own layout among them, where it fits the mount), the lowest Monte-Carlo
+value on draws that none of them was chosen on.
 
 Prints and writes to ``--out``: ``layout.toml`` (a robot file with the optimised layout, for
 ``--robot``), ``layout.md`` / ``layout.csv`` (every objective's value for every layout: the
@@ -40,7 +41,7 @@ from jaxuwb.geometry import layout_design
 from jaxuwb.sim import robot as robot_file
 from jaxuwb.sim.config import ALIGNED_HOLD_DISTANCE
 
-COLUMNS = ("noise", "layout", "fits", "objective", "form", "value_cm", "mean_cm", "worst_cm", "mle_cm")
+COLUMNS = ("noise", "layout", "fits", "objective", "form", "value_cm", "mean_cm", "worst_cm", "mle_cm", "mle_worst_cm")
 #: Monte-Carlo draws per point when scoring (the descent itself uses --samples)
 SCORE_SAMPLES = 1024
 #: how many of the grid's best layouts the Monte-Carlo gradient polishes
@@ -102,6 +103,9 @@ def design(args, robot, log=print) -> dict:
             f"[{time.perf_counter() - t0:5.1f} s] gradient polish of the {len(order)} best: "
             f"{100 * polished.value:.2f} cm"
         )
+    own = robot.env_config().anchor_array
+    if own.shape[0] == args.anchors and mount.violation(own) <= 1e-3:
+        candidates["robot's own layout"] = own  # nothing is shipped that does not beat it
     judge = dataclasses.replace(mc, n_samples=SCORE_SAMPLES)
     fresh = jax.random.fold_in(key, 2)
     scores = {n: objectives.score(judge, a, robot.footprint, key=fresh)["value"] for n, a in candidates.items()}
@@ -148,6 +152,7 @@ def score_rows(layouts: dict, args, robot, mount) -> list[dict]:
                             mean_cm=s["mean"],
                             worst_cm=s["worst"],
                             mle_cm=s["mle"],
+                            mle_worst_cm=s["mle_worst"],
                         )
                     )
     return rows
@@ -167,9 +172,9 @@ def markdown(rows: list[dict], layouts: dict, args, found: dict) -> str:
         lines.append(f"| {n} | {', '.join(f'({x:+.3f}, {y:+.3f})' for x, y in np.asarray(layouts[n]))} | {fits} |")
     lines += [
         "",
-        f"Objective values (cm, {args.reduction} over the region): analytic, the linearised NLLS RMSE (σ·GDOP "
-        "under the paper's model); MC, the NLLS's Monte-Carlo RMSE and MLE (the paper's metric, "
-        "what the Monte-Carlo form minimises).",
+        f"Objective values (cm, the {'largest' if args.reduction == 'worst' else 'mean'} over the region): "
+        "analytic, the linearised NLLS RMSE (σ·GDOP under the paper's model); MC, the NLLS's Monte-Carlo "
+        "RMSE and MLE (the paper's metric, what the Monte-Carlo form minimises).",
         "",
     ]
     for noise in dict.fromkeys(("paper", args.noise)):
@@ -186,7 +191,10 @@ def markdown(rows: list[dict], layouts: dict, args, found: dict) -> str:
                     for r in rows
                     if (r["noise"], r["layout"], r["objective"], r["form"]) == (noise, n, u, "monte_carlo")
                 )
-                cells += [f"{a['value_cm']:.2f}", f"{m['mean_cm']:.2f}", f"{m['mle_cm']:.2f}"]
+                if args.reduction == "worst":
+                    cells += [f"{a['worst_cm']:.2f}", f"{m['worst_cm']:.2f}", f"{m['mle_worst_cm']:.2f}"]
+                else:
+                    cells += [f"{a['mean_cm']:.2f}", f"{m['mean_cm']:.2f}", f"{m['mle_cm']:.2f}"]
             lines.append(f"| {n} | " + " | ".join(cells) + " |")
         lines.append("")
     lines.append(

@@ -243,8 +243,9 @@ def objective_fn(
 
 def score(objective: LayoutObjective, anchors, footprint=FOOTPRINT, *, key: jax.Array | None = None) -> dict:
     """A concrete layout's numbers under ``objective`` (cm): ``value`` (what the optimiser
-    minimises: the analytic RMSE, or the Monte-Carlo MLE, reduced), ``mean`` and ``worst`` RMSE
-    over the region, and the MLE's mean in the Monte-Carlo form (NaN in the analytic one)."""
+    minimises: the analytic RMSE, or the Monte-Carlo MLE, reduced; a worst case is the smooth
+    generalised mean), ``mean`` and ``worst`` (the largest) RMSE over the region, and in the
+    Monte-Carlo form the MLE's ``mle`` mean and ``mle_worst`` largest (NaN in the analytic one)."""
     e = point_errors(objective, anchors, footprint, key=key)
     w = jnp.asarray(objective.region().weights)
     minimised = e.rmse if e.mle is None else e.mle
@@ -253,4 +254,5 @@ def score(objective: LayoutObjective, anchors, footprint=FOOTPRINT, *, key: jax.
         mean=100 * float(jnp.sum(w * e.rmse)),
         worst=100 * float(jnp.max(e.rmse)),
         mle=100 * float(jnp.sum(w * e.mle)) if e.mle is not None else float("nan"),
+        mle_worst=100 * float(jnp.max(e.mle)) if e.mle is not None else float("nan"),
     )

@@ -115,10 +115,14 @@ def test_to_toml_reads_back_as_the_same_robot(tmp_path):
     custom = dataclasses.replace(
         robot.load(ROOT / "robots" / "square4.toml"),
         name='quote "me"',
-        anchors=((0.2, 0.15), (0.2, -0.15), (-0.123456789, 0.0)),
+        anchors=((0.2, 0.15), (0.2, -0.15), (-0.123457, 0.0)),  # micrometres: what a robot file keeps
         actuation=Actuation(lag=0.1, latency=1),
     )
     for bot in (robot.load(ROOT / "robots" / "paper.toml"), custom):
         path = tmp_path / "bot.toml"
         path.write_text(robot.to_toml(bot, "made by a test\nsecond line"))
         assert robot.load(path) == bot
+    # a float32 design's noise is not written out: anchors are kept to the micrometre
+    noisy = dataclasses.replace(custom, anchors=((0.14, 0.17500000000000002), (0.14, -0.175), (-0.1234567891, 0.0)))
+    text = robot.to_toml(noisy)
+    assert "[0.14, 0.175]" in text and "-0.123457" in text and "0.17500000000000002" not in text
