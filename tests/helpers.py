@@ -98,3 +98,16 @@ def names_one_of(error: Exception, *names: str) -> None:
     """A fuzz test's error check: the message names the argument it is about (not any message)."""
     text = str(error)
     assert text and any(n in text for n in names), f"{text!r} names none of {names}"
+
+
+def grad_and_central_differences(f, a, h: float = 1e-3):
+    """``jax.grad(f)(a)`` and the central finite differences of ``f`` at ``a`` (step ``h``, in
+    ``a``'s units), both as numpy arrays of ``a``'s shape: a gradient check's two sides."""
+    import jax.numpy as jnp
+
+    a = jnp.asarray(a)
+    fd = np.zeros(a.shape)
+    for idx in np.ndindex(*a.shape):
+        e = jnp.zeros(a.shape, a.dtype).at[idx].set(h)
+        fd[idx] = (float(f(a + e)) - float(f(a - e))) / (2 * h)
+    return np.asarray(jax.grad(f)(a)), fd

@@ -15,6 +15,7 @@ from jaxuwb.geometry import layout_design as L
 from jaxuwb.sensing import ranging
 from jaxuwb.sensing.noise import RealisticNoise
 from jaxuwb.sim.config import ALIGNED_HOLD_DISTANCE
+from tests.helpers import grad_and_central_differences
 
 
 def test_hold_distance_is_the_aligned_rewards():
@@ -64,12 +65,7 @@ def test_soft_shadow_weight_of_0_or_1_gives_the_hard_models_numbers():
 def test_analytic_gradients_match_finite_differences(noise):
     f = jax.jit(O.objective_fn(O.LayoutObjective(use="active", noise=noise)))
     a = jnp.asarray(ju.anchors.IS, jnp.float32) + jnp.array([[-0.01, 0.0], [0.0, 0.02], [0.03, -0.04]])
-    g = np.asarray(jax.grad(f)(a))
-    h, fd = 1e-3, np.zeros((3, 2))
-    for i in range(3):
-        for j in range(2):
-            e = jnp.zeros((3, 2)).at[i, j].set(h)
-            fd[i, j] = (float(f(a + e)) - float(f(a - e))) / (2 * h)
+    g, fd = grad_and_central_differences(f, a)
     np.testing.assert_allclose(g, fd, rtol=0.03, atol=5e-4)
 
 
@@ -80,12 +76,7 @@ def test_monte_carlo_gradient_matches_finite_differences_where_no_fix_jumps():
         O.objective_fn(O.LayoutObjective(use="static", form="monte_carlo", n_samples=32), key=jax.random.key(0))
     )
     a = jnp.asarray(ju.anchors.IS, jnp.float32) + jnp.array([[-0.01, 0.0], [0.0, 0.02], [0.03, -0.04]])
-    g = np.asarray(jax.grad(f)(a))
-    h, fd = 1e-3, np.zeros((3, 2))
-    for i in range(3):
-        for j in range(2):
-            e = jnp.zeros((3, 2)).at[i, j].set(h)
-            fd[i, j] = (float(f(a + e)) - float(f(a - e))) / (2 * h)
+    g, fd = grad_and_central_differences(f, a)
     np.testing.assert_allclose(g, fd, rtol=0.1, atol=0.03 * np.abs(fd).max())
 
 

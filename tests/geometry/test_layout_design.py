@@ -13,7 +13,7 @@ import jaxuwb as ju
 from jaxuwb.geometry import layout_design as L
 from jaxuwb.geometry import shadow
 from jaxuwb.geometry.anchors import FOOTPRINT
-from tests.helpers import FUZZ
+from tests.helpers import FUZZ, grad_and_central_differences
 
 SIDE = 0.35
 
@@ -117,12 +117,7 @@ def test_gradient_matches_finite_differences():
     pts, w = jnp.asarray(region.points), jnp.asarray(region.weights)
     f = jax.jit(lambda a: L.reduce(L.gdop_error(pts, a, 0.05), w, "worst"))
     a = jnp.asarray(ju.anchors.IS, jnp.float32) + jnp.array([[-0.01, 0.0], [0.0, 0.02], [0.03, -0.04]])
-    g = np.asarray(jax.grad(f)(a))
-    h, fd = 1e-3, np.zeros((3, 2))
-    for i in range(3):
-        for j in range(2):
-            e = jnp.zeros((3, 2)).at[i, j].set(h)
-            fd[i, j] = (float(f(a + e)) - float(f(a - e))) / (2 * h)
+    g, fd = grad_and_central_differences(f, a)
     np.testing.assert_allclose(g, fd, rtol=0.02, atol=2e-4)
 
 
