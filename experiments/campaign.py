@@ -10,7 +10,8 @@ n_realizations, collision_fraction), ``results.md`` (the paper's layout, best pe
 bold, plus the error reduction of each active method over its static twin) and figures:
 ``trajectories.png``, ``error_over_time.png``, ``reduction.png``. With ``--seeds-dir``, every
 seed of each multi-seed training run is a method too, and ``seeds.md`` reports each run as the
-mean ± std [min–max] over its seeds, and its ratio to every ``--methods`` method.
+mean ± std [min–max] over its seeds, and its ratio to every ``--methods`` method and to the other
+runs; ``seeds.png`` draws it as bars.
 """
 
 from __future__ import annotations
@@ -124,6 +125,20 @@ def seeds_markdown(rows, named: list[str], groups: list[Group], distances_cm) ->
                         ratio = [f"{v[s].mean() / mean(o, s):.3f}" for s in scen]
                         lines.append(f"| {d:g} | … ÷ {o.name}'s mean | " + " | ".join(ratio) + " |")
     return "\n".join(lines) + "\n"
+
+
+def seeds_figure(rows, named: list[str], groups: list[Group], distances_cm, path: Path) -> Path:
+    """``seeds.md`` as bars: MLE μ per scenario at the distance nearest 85 cm, one panel per
+    estimator, each multi-seed run as its seeds' mean with a min–max whisker."""
+    mu = {(r["method"], r["estimator"], r["scenario"], r["distance_cm"]): r["mu_cm"] for r in rows}
+    scen = list(dict.fromkeys(r["scenario"] for r in rows))
+    d = min(distances_cm, key=lambda x: abs(x - 85))
+    panels = {
+        f"{e}, {d:g} cm": {m: [mu[m, e, s, d] for s in scen] for m in named}
+        | {g.name: [[mu[str(p), e, s, d] for s in scen] for p in g.seeds] for g in groups}
+        for e in dict.fromkeys(r["estimator"] for r in rows)
+    }
+    return plots.save(plots.seed_bars_figure(panels, scen, "MLE μ (cm)"), path)
 
 
 def twin_pairs(methods: list[str], noise="paper", robot=None) -> list[tuple[str, str]]:
@@ -402,7 +417,11 @@ def main(argv: list[str] | None = None) -> Path:
         help="multi-seed training runs (python -m experiments.train --seeds … --out DIR): every seed is run, "
         "and seeds.md reports each run as mean ± std over its seeds against --methods",
     )
-    ap.add_argument("--no-figures", action="store_true", help="write the tables only")
+    ap.add_argument(
+        "--no-figures",
+        action="store_true",
+        help="skip the rollout figures (seeds.png, drawn from the table, is still written)",
+    )
     args = ap.parse_args(argv)
     if not 1 <= args.realizations <= evaluation.MAX_REALIZATIONS // 5:
         ap.error(f"--realizations must be in [1, {evaluation.MAX_REALIZATIONS // 5:,}], got {args.realizations}")
@@ -464,6 +483,7 @@ def _campaign(methods: list[str], distances: list[float], args) -> None:
         seeds_md = seeds_markdown(rows, named, groups, distances) + f"\nRanging model: {noise}.\n"
         fileio.write_text(args.out / "seeds.md", seeds_md)
         print(seeds_md)
+        print(f"wrote {seeds_figure(rows, named, groups, distances, args.out / 'seeds.png')}")
     if not args.no_figures:
         first = [r for r in rows if r["estimator"] == args.estimators[0]]
         for p in figures(first, methods, distances, args.out, args.seed, args.noise, robot, pairs, args.estimators):

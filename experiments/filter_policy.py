@@ -116,26 +116,13 @@ def holding(methods: list[str], n_realizations: int, label) -> tuple[list[dict],
 
 def figure(rows: list[dict], groups: list[Group], out: Path) -> Path:
     """Filtered MLE per method, both ranging models; each trained run as a mean bar with its seeds' range."""
-    plt = plots.plt
-    fig, axes = plt.subplots(1, len(NOISES), figsize=(11, 4.6))
     mu = {(r["noise"], r["method"], r["estimator"], r["scenario"]): r["mu_cm"] for r in rows}
-    bars = len(BASELINES) + len(groups)
-    width = 0.8 / bars
-    for ax, noise in zip(axes, NOISES):
-        x = np.arange(len(SCENARIOS))
-        for i, m in enumerate(BASELINES):
-            ax.bar(x + (i - bars / 2 + 0.5) * width, [mu[noise, m, "ekf", s] for s in SCENARIOS], width, label=m)
-        for j, g in enumerate(groups):
-            v = np.array([[mu[noise, str(p), "ekf", s] for s in SCENARIOS] for p in g.seeds])
-            err = np.stack([v.mean(0) - v.min(0), v.max(0) - v.mean(0)])
-            at = x + (len(BASELINES) + j - bars / 2 + 0.5) * width
-            ax.bar(at, v.mean(0), width, yerr=err, capsize=3, label=f"{g.name} ({len(g.seeds)} seeds)")
-        ax.set_xticks(x, SCENARIOS)
-        ax.set_title(f"{noise} ranging, 85 cm")
-        ax.set_ylabel("filtered MLE (cm)")
-    handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=8)
-    fig.tight_layout(rect=(0, 0.16, 1, 1))
+    panels = {
+        f"{noise} ranging, 85 cm": {m: [mu[noise, m, "ekf", s] for s in SCENARIOS] for m in BASELINES}
+        | {g.name: [[mu[noise, str(p), "ekf", s] for s in SCENARIOS] for p in g.seeds] for g in groups}
+        for noise in NOISES
+    }
+    fig = plots.seed_bars_figure(panels, SCENARIOS, "filtered MLE (cm)")
     return plots.save(fig, out / "filter_policy.png")
 
 

@@ -294,3 +294,30 @@ def layouts_figure(panels, xs, ys, footprint, region_points, title: str) -> plt.
         _plain_ticks(fig.colorbar(mesh, ax=axes[row].tolist(), label=label, shrink=0.85), True)
     fig.suptitle(title)
     return fig
+
+
+def seed_bars_figure(
+    panels: Mapping[str, Mapping[str, np.ndarray]], scenarios: Sequence[str], ylabel: str
+) -> plt.Figure:
+    """Bars per scenario, one panel per key of ``panels`` (its title), one bar per method in it.
+    A method's values are (scenarios,) for one run, or (seeds, scenarios) for a multi-seed run:
+    then the bar is the seeds' mean and its whisker their min–max."""
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.5 * len(panels), 4.6), squeeze=False)
+    for ax, (title, methods) in zip(axes[0], panels.items()):
+        x, width = np.arange(len(scenarios)), 0.8 / len(methods)
+        for i, (label, v) in enumerate(methods.items()):
+            v = np.asarray(v, float)
+            at = x + (i - len(methods) / 2 + 0.5) * width
+            if v.ndim == 2:
+                err = np.stack([v.mean(0) - v.min(0), v.max(0) - v.mean(0)])
+                ax.bar(at, v.mean(0), width, yerr=err, capsize=3, label=f"{label} ({len(v)} seeds)")
+            else:
+                ax.bar(at, v, width, label=label)
+        ax.set_xticks(x, scenarios)
+        ax.set_title(title)
+        ax.set_ylabel(ylabel)
+        ax.grid(axis="y", alpha=0.3)
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=8)
+    fig.tight_layout(rect=(0, 0.16, 1, 1))
+    return fig

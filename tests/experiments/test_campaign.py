@@ -107,6 +107,7 @@ def test_seeds_dir_reports_a_run_over_its_seeds(tmp_path):
     assert f"| 85 | two-seeds (2 seeds) | {v.mean():.2f} ± {v.std():.2f} [{v.min():.2f}–{v.max():.2f}] |" in md
     assert f"| 85 | … ÷ AUL-IS | {v.mean() / v[0]:.3f} |" in md
     assert f"| 85 | … ÷ one-seed's mean | {v.mean() / v[0]:.3f} |" in md
+    assert (out / "seeds.png").stat().st_size > 10_000  # drawn from the table, even with --no-figures
     empty = tmp_path / "empty"
     empty.mkdir()
     with pytest.raises(SystemExit):

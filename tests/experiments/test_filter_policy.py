@@ -59,3 +59,9 @@ def test_cli_errors(tmp_path, capsys):
         fp.main(["--seeds-dir", str(tmp_path), "--realizations", "0"])
     assert e.value.code == 2 and "--realizations must be in" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
+
+
+def test_figure_draws_every_method_and_run(tmp_path):
+    seeds = [tmp_path / f"s{s}" / "policy.npz" for s in (0, 1, 2)]
+    path = fp.figure(_rows(seeds, 3.5), [fp.Group("filter-seeds", seeds, 1)], tmp_path)
+    assert path == tmp_path / "filter_policy.png" and path.stat().st_size > 10_000
