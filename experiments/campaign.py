@@ -91,6 +91,15 @@ def seed_policies(seeds_dir: Path) -> tuple[list[Path], int | None]:
     return paths, chosen
 
 
+def seed_groups(dirs: list[Path]) -> list[Group]:
+    """One :class:`Group` per multi-seed run directory; ``ValueError`` if one holds no seeds or
+    two share a name (each names its row)."""
+    groups = [Group(d.name, *seed_policies(d)) for d in dirs]
+    if len({g.name for g in groups}) < len(groups):
+        raise ValueError("--seeds-dir: give directories of distinct names (each names its row)")
+    return groups
+
+
 def seeds_markdown(rows, named: list[str], groups: list[Group], distances_cm) -> str:
     """Each trained run's seeds as one row: the MLE μ's mean ± std [min–max] over its seeds per
     cell, beside the ``named`` methods, and the mean's ratio to each of them (per estimator)."""
@@ -107,14 +116,12 @@ def seeds_markdown(rows, named: list[str], groups: list[Group], distances_cm) ->
     for e in ests:
         lines += ["", f"### Estimator: {e}", "", head, "|---|---|" + "---:|" * len(scen)]
         for d in distances_cm:
-
-            def mean(g, s, e=e, d=d):
-                return float(np.mean([mu[str(p), e, s, d] for p in g.seeds]))
-
             for m in named:
                 lines.append(f"| {d:g} | {m} | " + " | ".join(f"{mu[m, e, s, d]:.2f}" for s in scen) + " |")
+            # each run's per-seed μ by scenario, (seeds,)
+            runs = {g.name: {s: np.array([mu[str(p), e, s, d] for p in g.seeds]) for s in scen} for g in groups}
             for g in groups:
-                v = {s: np.array([mu[str(p), e, s, d] for p in g.seeds]) for s in scen}
+                v = runs[g.name]
                 cells = [f"{x.mean():.2f} ± {x.std():.2f} [{x.min():.2f}–{x.max():.2f}]" for x in v.values()]
                 lines.append(f"| {d:g} | {g.name} ({len(g.seeds)} seeds) | " + " | ".join(cells) + " |")
                 for m in named:
@@ -122,7 +129,7 @@ def seeds_markdown(rows, named: list[str], groups: list[Group], distances_cm) ->
                     lines.append(f"| {d:g} | … ÷ {m} | " + " | ".join(ratio) + " |")
                 for o in groups:
                     if o is not g:
-                        ratio = [f"{v[s].mean() / mean(o, s):.3f}" for s in scen]
+                        ratio = [f"{v[s].mean() / runs[o.name][s].mean():.3f}" for s in scen]
                         lines.append(f"| {d:g} | … ÷ {o.name}'s mean | " + " | ".join(ratio) + " |")
     return "\n".join(lines) + "\n"
 
@@ -436,9 +443,7 @@ def main(argv: list[str] | None = None) -> Path:
         d_m_cm = 100 * (args.robot_model.d_m if args.robot_model is not None else 0.35)
         distances = parse_distances(args.distances, d_m_cm)
         methods = [evaluation.controller(m, args.noise, robot=args.robot_model).name for m in args.methods]
-        args.groups = [Group(d.name, *seed_policies(d)) for d in args.seeds_dir]
-        if len({g.name for g in args.groups}) < len(args.groups):
-            raise ValueError("--seeds-dir: give directories of distinct names (each names its row)")
+        args.groups = seed_groups(args.seeds_dir)
         for g in args.groups:
             for p in g.seeds:
                 evaluation.controller(str(p), args.noise, robot=args.robot_model)
@@ -456,7 +461,7 @@ def main(argv: list[str] | None = None) -> Path:
 def _campaign(methods: list[str], distances: list[float], args) -> None:
     t0 = time.perf_counter()
     robot = args.robot_model
-    named, groups = methods, getattr(args, "groups", [])
+    named, groups = methods, args.groups
     methods = named + [str(p) for g in groups for p in g.seeds]
     rows = run_cells(
         methods,

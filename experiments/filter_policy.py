@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from experiments import _cli, campaign
-from experiments.campaign import Group, seed_policies
+from experiments.campaign import Group
 from jaxuwb import fileio
 from jaxuwb.assessment import evaluation, plots
 from jaxuwb.sim.scenarios import scenario
@@ -137,11 +137,9 @@ def main(argv: list[str] | None = None) -> Path:
     if not 1 <= args.realizations <= 10_000:
         ap.error(f"--realizations must be in [1, 10000], got {args.realizations}")
     try:
-        groups = [Group(d.name, *seed_policies(d)) for d in args.seeds_dir]
+        groups = campaign.seed_groups(args.seeds_dir)
     except ValueError as e:
         ap.error(str(e))
-    if len({g.name for g in groups}) < len(groups):
-        ap.error("--seeds-dir: give directories of distinct names (each names its row)")
     trained = [str(p) for g in groups for p in g.seeds]
     with _cli.claimed(ap, args) as out:
         rows = []

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
@@ -103,8 +104,6 @@ def names_one_of(error: Exception, *names: str) -> None:
 def grad_and_central_differences(f, a, h: float = 1e-3):
     """``jax.grad(f)(a)`` and the central finite differences of ``f`` at ``a`` (step ``h``, in
     ``a``'s units), both as numpy arrays of ``a``'s shape: a gradient check's two sides."""
-    import jax.numpy as jnp
-
     a = jnp.asarray(a)
     fd = np.zeros(a.shape)
     for idx in np.ndindex(*a.shape):

@@ -47,7 +47,6 @@ from jaxuwb import _checks, configio
 from jaxuwb.estimation.nlls import solve_components
 from jaxuwb.geometry import layout_design, shadow
 from jaxuwb.geometry.anchors import FOOTPRINT
-from jaxuwb.geometry.normal import SINGULAR_DET, normal_matrix
 from jaxuwb.sensing import ranging
 from jaxuwb.sensing.noise import BIAS_TABLE_M, NOISE_MODELS, RangeNoise, RealisticNoise
 
@@ -132,6 +131,11 @@ class PointErrors(NamedTuple):
     rmse: jax.Array
     mle: jax.Array | None
 
+    @property
+    def minimised(self) -> jax.Array:
+        """What the form's objective reduces: the RMSE in the analytic form, the MLE in the Monte-Carlo one."""
+        return self.rmse if self.mle is None else self.mle
+
 
 def _excess(q, mean):
     """Mean and variance of an excess that is there with probability ``q``, Exponential(``mean``) then."""
@@ -162,8 +166,7 @@ def range_error_moments(ranges: jax.Array, shadowed: jax.Array, noise: RangeNois
 def analytic_errors(points: jax.Array, anchors: jax.Array, noise, footprint=FOOTPRINT) -> jax.Array:
     """The linearised NLLS error (RMSE, m) at ``points`` (M, 2) for ``anchors`` (N, 2) under
     ``noise`` (a model); ``footprint`` (length, width m) is the body that shadows ranges."""
-    m = normal_matrix(points[..., 0], points[..., 1], anchors, xp=jnp)
-    det = jnp.maximum(m.sxx * m.syy - m.sxy * m.sxy, SINGULAR_DET)
+    m, det = layout_design.clamped_normal_matrix(points, anchors)
     ux, uy = jnp.stack(m.ux, -1), jnp.stack(m.uy, -1)  # (M, N)
     kx = (m.syy[..., None] * ux - m.sxy[..., None] * uy) / det[..., None]  # rows of K = (HᵀH)⁻¹Hᵀ
     ky = (m.sxx[..., None] * uy - m.sxy[..., None] * ux) / det[..., None]
@@ -199,19 +202,28 @@ def monte_carlo_errors(points: jax.Array, anchors: jax.Array, noise, u: jax.Arra
     return PointErrors(jnp.sqrt(jnp.mean(e2, -1)), jnp.mean(jnp.sqrt(e2 + 1e-20), -1))
 
 
+def _uniforms(objective: LayoutObjective, n_points: int, n_anchors: int, key: jax.Array | None):
+    """The Monte-Carlo form's draws (``None`` in the analytic form, which needs none)."""
+    if objective.form == "analytic":
+        return None
+    if key is None:
+        raise ValueError("the Monte-Carlo form needs a key")
+    return draws(key, objective.model, n_points, n_anchors, objective.n_samples)
+
+
+def _errors(objective: LayoutObjective, points: jax.Array, anchors: jax.Array, u, footprint) -> PointErrors:
+    if u is None:
+        return PointErrors(analytic_errors(points, anchors, objective.model, footprint), None)
+    return monte_carlo_errors(points, anchors, objective.model, u, footprint)
+
+
 def point_errors(
     objective: LayoutObjective, anchors, footprint=FOOTPRINT, *, key: jax.Array | None = None
 ) -> PointErrors:
     """Per-point errors of a layout over ``objective``'s region (its form and model); the
     Monte-Carlo form needs ``key``."""
-    region = objective.region()
-    pts, a = jnp.asarray(region.points), jnp.asarray(anchors, jnp.float32)
-    if objective.form == "analytic":
-        return PointErrors(analytic_errors(pts, a, objective.model, footprint), None)
-    if key is None:
-        raise ValueError("the Monte-Carlo form needs a key")
-    u = draws(key, objective.model, pts.shape[0], a.shape[0], objective.n_samples)
-    return monte_carlo_errors(pts, a, objective.model, u, footprint)
+    pts, a = jnp.asarray(objective.region().points), jnp.asarray(anchors, jnp.float32)
+    return _errors(objective, pts, a, _uniforms(objective, pts.shape[0], a.shape[0], key), footprint)
 
 
 def objective_fn(
@@ -224,19 +236,10 @@ def objective_fn(
     it is asked about."""
     region = objective.region()
     pts, w = jnp.asarray(region.points), jnp.asarray(region.weights)
-    if objective.form == "analytic":
-
-        def f(a):
-            return layout_design.reduce(analytic_errors(pts, a, objective.model, footprint), w, objective.reduction)
-
-        return f
-    if key is None:
-        raise ValueError("the Monte-Carlo form needs a key")
-    u = draws(key, objective.model, pts.shape[0], n_anchors, objective.n_samples)
+    u = _uniforms(objective, pts.shape[0], n_anchors, key)
 
     def f(a):
-        e = monte_carlo_errors(pts, a, objective.model, u, footprint)
-        return layout_design.reduce(e.mle, w, objective.reduction)
+        return layout_design.reduce(_errors(objective, pts, a, u, footprint).minimised, w, objective.reduction)
 
     return f
 
@@ -248,9 +251,8 @@ def score(objective: LayoutObjective, anchors, footprint=FOOTPRINT, *, key: jax.
     Monte-Carlo form the MLE's ``mle`` mean and ``mle_worst`` largest (NaN in the analytic one)."""
     e = point_errors(objective, anchors, footprint, key=key)
     w = jnp.asarray(objective.region().weights)
-    minimised = e.rmse if e.mle is None else e.mle
     return dict(
-        value=100 * float(layout_design.reduce(minimised, w, objective.reduction)),
+        value=100 * float(layout_design.reduce(e.minimised, w, objective.reduction)),
         mean=100 * float(jnp.sum(w * e.rmse)),
         worst=100 * float(jnp.max(e.rmse)),
         mle=100 * float(jnp.sum(w * e.mle)) if e.mle is not None else float("nan"),

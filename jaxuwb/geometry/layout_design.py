@@ -18,6 +18,7 @@ is :func:`gdop_error`. Pure jax and numpy; randomness only in the starts, from a
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 from typing import Callable, NamedTuple, Optional
 
@@ -179,13 +180,20 @@ def reduce(errors: jax.Array, weights: jax.Array, how: str) -> jax.Array:
     raise ValueError(f"unknown reduction {how!r}; valid: {', '.join(REDUCTIONS)}")
 
 
+def clamped_normal_matrix(points: jax.Array, anchors: jax.Array):
+    """HᵀH at ``points`` (M, 2) for ``anchors`` (N, 2) and its determinant held at the singular
+    floor, so that a layout being optimised never divides by zero (a collinear layout is a
+    large finite error, not an inf): ``(normal matrix, det)``."""
+    m = normal_matrix(points[..., 0], points[..., 1], anchors, xp=jnp)
+    return m, jnp.maximum(m.sxx * m.syy - m.sxy * m.sxy, SINGULAR_DET)
+
+
 def gdop_error(points: jax.Array, anchors: jax.Array, sigma: float | jax.Array) -> jax.Array:
     """σ·GDOP at ``points`` (M, 2): the position RMSE (m) of an unbiased estimator under i.i.d.
     range noise of std ``sigma`` m (the CRLB, design §3), the analytic error under the paper's
-    model. Unlike :func:`jaxuwb.gdop` it stays finite for a collinear layout (det(HᵀH) is held
-    at its singular floor), so a gradient step never meets an inf."""
-    m = normal_matrix(points[..., 0], points[..., 1], anchors, xp=jnp)
-    det = jnp.maximum(m.sxx * m.syy - m.sxy * m.sxy, SINGULAR_DET)
+    model. Unlike :func:`jaxuwb.gdop` it stays finite for a collinear layout
+    (:func:`clamped_normal_matrix`), so a gradient step never meets an inf."""
+    m, det = clamped_normal_matrix(points, anchors)
     return sigma * jnp.sqrt((m.sxx + m.syy) / det)
 
 
@@ -308,8 +316,6 @@ MAX_GRID_LAYOUTS = 200_000
 def grid_layouts(mount: Mount, n_anchors: int, step: float) -> np.ndarray:
     """Every layout of ``n_anchors`` distinct points of :func:`mount_points` (``step`` m) that
     keeps ``min_spacing`` and is not collinear, (K, N, 2) m: a global search's candidates."""
-    import itertools
-
     pts = mount_points(mount, step)
     n_combos = math.comb(len(pts), n_anchors)
     if n_combos > MAX_GRID_LAYOUTS:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 
 from experiments import filter_policy as fp
+from experiments.campaign import seed_policies
 
 
 def _rows(seeds, trained_mu, other=()):
@@ -26,7 +27,7 @@ def test_summary_reports_the_seeds_and_the_verdict(tmp_path):
         (tmp_path / f"s{s}").mkdir()
         (tmp_path / f"s{s}" / "policy.npz").write_bytes(b"")
     (tmp_path / "seeds.csv").write_text("seed,selected\n0,0\n1,1\n2,0\nmean,\n")
-    seeds, chosen = fp.seed_policies(tmp_path)
+    seeds, chosen = seed_policies(tmp_path)
     assert [p.parent.name for p in seeds] == ["s0", "s1", "s2"] and chosen == 1
     group = fp.Group("filter-seeds", seeds, chosen)
     md, wins = fp.summarize(_rows(seeds, 3.5), [group])
