@@ -38,6 +38,7 @@ body in between. The tests hold the weight to the hard test and the two forms to
 from __future__ import annotations
 
 import dataclasses
+import functools
 from typing import Callable, NamedTuple
 
 import jax
@@ -221,9 +222,16 @@ def point_errors(
     objective: LayoutObjective, anchors, footprint=FOOTPRINT, *, key: jax.Array | None = None
 ) -> PointErrors:
     """Per-point errors of a layout over ``objective``'s region (its form and model); the
-    Monte-Carlo form needs ``key``."""
-    pts, a = jnp.asarray(objective.region().points), jnp.asarray(anchors, jnp.float32)
-    return _errors(objective, pts, a, _uniforms(objective, pts.shape[0], a.shape[0], key), footprint)
+    Monte-Carlo form needs ``key``. Jitted: one program per objective, footprint and anchor count."""
+    if objective.form != "analytic" and key is None:
+        raise ValueError("the Monte-Carlo form needs a key")
+    return _point_errors(objective, tuple(float(x) for x in footprint), jnp.asarray(anchors, jnp.float32), key)
+
+
+@functools.partial(jax.jit, static_argnames=("objective", "footprint"))
+def _point_errors(objective: LayoutObjective, footprint: tuple, anchors: jax.Array, key) -> PointErrors:
+    pts = jnp.asarray(objective.region().points)
+    return _errors(objective, pts, anchors, _uniforms(objective, pts.shape[0], anchors.shape[0], key), footprint)
 
 
 def objective_fn(
@@ -251,10 +259,17 @@ def score(objective: LayoutObjective, anchors, footprint=FOOTPRINT, *, key: jax.
     Monte-Carlo form the MLE's ``mle`` mean and ``mle_worst`` largest (NaN in the analytic one)."""
     e = point_errors(objective, anchors, footprint, key=key)
     w = jnp.asarray(objective.region().weights)
+    numbers = _summary(e, w, objective.reduction)
+    return {k: 100 * float(v) if v is not None else float("nan") for k, v in numbers.items()}
+
+
+@functools.partial(jax.jit, static_argnames=("reduction",))
+def _summary(e: PointErrors, w: jax.Array, reduction: str) -> dict:
+    """:func:`score`'s numbers (m), in one program."""
     return dict(
-        value=100 * float(layout_design.reduce(e.minimised, w, objective.reduction)),
-        mean=100 * float(jnp.sum(w * e.rmse)),
-        worst=100 * float(jnp.max(e.rmse)),
-        mle=100 * float(jnp.sum(w * e.mle)) if e.mle is not None else float("nan"),
-        mle_worst=100 * float(jnp.max(e.mle)) if e.mle is not None else float("nan"),
+        value=layout_design.reduce(e.minimised, w, reduction),
+        mean=jnp.sum(w * e.rmse),
+        worst=jnp.max(e.rmse),
+        mle=jnp.sum(w * e.mle) if e.mle is not None else None,
+        mle_worst=jnp.max(e.mle) if e.mle is not None else None,
     )

@@ -18,6 +18,7 @@ is :func:`gdop_error`. Pure jax and numpy; randomness only in the starts, from a
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 import math
 from typing import Callable, NamedTuple, Optional
@@ -98,6 +99,9 @@ class Mount:
 
     def starts(self, key: jax.Array, n_anchors: int, n_starts: int) -> jax.Array:
         """``n_starts`` random layouts of ``n_anchors`` on the mount, (S, N, 2) m."""
+        return _starts(self, key, n_anchors, n_starts)
+
+    def _starts(self, key: jax.Array, n_anchors: int, n_starts: int) -> jax.Array:
         if self.radius is not None:
             k1, k2 = jax.random.split(key)
             th = jax.random.uniform(k1, (n_starts, n_anchors), minval=-np.pi, maxval=np.pi)
@@ -117,9 +121,19 @@ class Mount:
     def violation(self, a) -> float:
         """How far a concrete layout is from the mount (m): the larger of its farthest anchor's
         distance from the mount and its closest pair's shortfall from ``min_spacing``."""
-        a = jnp.asarray(a, jnp.float32)
-        off = float(jnp.max(jnp.linalg.norm(self.project(a) - a, axis=-1)))
-        return max(off, float(jnp.max(self.shortfall(a))))
+        off, short = _violations(self, jnp.asarray(a, jnp.float32))
+        return max(float(off), float(short))
+
+
+@functools.partial(jax.jit, static_argnums=(0, 2, 3))
+def _starts(mount: Mount, key: jax.Array, n_anchors: int, n_starts: int) -> jax.Array:
+    return mount._starts(key, n_anchors, n_starts)
+
+
+@functools.partial(jax.jit, static_argnums=0)
+def _violations(mount: Mount, a: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """:meth:`Mount.violation`'s two distances (m), in one program."""
+    return jnp.max(jnp.linalg.norm(mount.project(a) - a, axis=-1)), jnp.max(mount.shortfall(a))
 
 
 class Region(NamedTuple):
@@ -239,18 +253,20 @@ def optimise(
     a0 = mount.starts(key, n_anchors, n_starts) if init is None else mount.project(jnp.asarray(init, jnp.float32))
     if a0.ndim != 3 or a0.shape[-1] != 2 or a0.shape[1] < 3:
         raise ValueError(f"init must have shape (starts, N >= 3, 2), got {a0.shape}")
-    layouts, values, curves = _run(objective, mount, a0, steps, learning_rate)
-    values = np.asarray(values)
-    short = np.asarray(jnp.max(mount.shortfall(layouts), axis=-1))
+    layouts, values, curves, short = (np.asarray(x) for x in _run(objective, mount, a0, steps, learning_rate))
     ok = np.isfinite(values) & (short <= 1e-3)
     if not ok.any():
         raise ValueError(f"no start ended on a feasible layout (spacing {mount.min_spacing} m on {mount})")
     best = int(np.flatnonzero(ok)[np.argmin(values[ok])])
-    layouts = np.asarray(layouts)
-    return Design(layouts[best], float(values[best]), layouts, values, np.asarray(curves)[best])
+    return Design(layouts[best], float(values[best]), layouts, values, curves[best])
 
 
 def _run(objective, mount: Mount, a0: jax.Array, steps: int, lr: float):
+    """Every start's final layout, value, curve and largest spacing shortfall, in one program."""
+    return jax.jit(functools.partial(_descend, objective, mount, steps=steps, lr=lr))(a0)
+
+
+def _descend(objective, mount: Mount, a0: jax.Array, *, steps: int, lr: float):
     scale = jnp.median(jax.vmap(objective)(a0))
     scale = jnp.where(jnp.isfinite(scale) & (scale > 0), scale, 1.0)
 
@@ -277,9 +293,9 @@ def _run(objective, mount: Mount, a0: jax.Array, steps: int, lr: float):
 
         z = jnp.zeros_like(a)
         (a, _, _), curve = jax.lax.scan(step, (a, z, z), jnp.arange(steps, dtype=jnp.float32))
-        return a, objective(a), curve
+        return a, objective(a), curve, jnp.max(mount.shortfall(a))
 
-    return jax.jit(jax.vmap(one))(a0)
+    return jax.vmap(one)(a0)
 
 
 def mount_points(mount: Mount, step: float) -> np.ndarray:
