@@ -8,7 +8,10 @@ NEES (n = 2) and the NIS per range used are averaged over the runs, and held to 
 95 % bounds χ²_{N·n}(0.025)/N … χ²_{N·n}(0.975)/N (Bar-Shalom et al. §5.4). The first 5 s are
 left out (the start from one NLLS fix). Also on the filter's tuning tracks (training-distribution
 motions). Writes ``consistency.csv`` and ``consistency.md`` (the time-averaged NEES and NIS, and
-the fraction of steps inside the bounds).
+the fraction of steps inside the bounds). With ``--sweep``, also ``sweep.csv`` / ``sweep.md``:
+AUL-IS-robust's runs under the paper's ranging, filtered with each tuning of :data:`SWEEP`
+(constant-velocity and IMM models from almost no process noise up), with the NEES and MLE per
+cell — whether any one tuning puts every cell inside the bounds.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ import numpy as np
 from experiments import _cli
 from jaxuwb.assessment import consistency, evaluation, tuning
 from jaxuwb.estimation import ekf
+from jaxuwb.estimation.tracking import Tracker
 from jaxuwb.sim.scenarios import scenario
 
 METHODS = ("SUL-IS", "GEO-IS", "AUL-IS-robust")
@@ -28,18 +32,70 @@ SCENARIOS = ("front", "line", "circle", "square")
 #: steps left out at the start (the filter starts from one NLLS fix)
 SKIP = 50
 COLUMNS = ("noise", "method", "scenario", "runs", "nees", "nees_inside", "nees_low", "nees_high", "nis_per_range")
+SWEEP_COLUMNS = ("tuning", "scenario", "runs", "nees", "nees_inside", "nees_low", "nees_high", "mle_cm")
+#: ``--sweep``'s filter tunings (paper ranging, σ_r 5 cm): the shipped one, constant velocity from
+#: almost no process noise (σ_q, m/s²/√s) to more than the moving tags need, and IMM pairs
+#: (quiet σ_q, manoeuvre σ) with quieter quiet models than the shipped one
+SWEEP: dict[str, Tracker | None] = {
+    "shipped (IMM 0.02 / 0.1)": None,
+    **{f"CV {q:g}": Tracker(motion="cv", process_sigma=q, range_sigma=0.05) for q in (1e-6, 0.003, 0.01, 0.02, 0.04)},
+    **{
+        f"IMM {q:g} / {m:g}": Tracker(motion="imm", process_sigma=q, maneuver_sigma=m, imm_stay=0.99, range_sigma=0.05)
+        for q, m in ((1e-6, 0.1), (0.005, 0.05), (0.005, 0.1))
+    },
+}
 
 
-def stats(r, ctrl, runs: int) -> dict:
-    """NEES (n = 2) and NIS per range of the estimator's filter over the rollout ``r`` (runs, T)."""
+def stats(r, ctrl, runs: int, tracker: Tracker | None = None) -> dict:
+    """NEES (n = 2), NIS per range and MLE (cm) of a filter (default: the estimator's own tuning)
+    over the rollout ``r`` (runs, T)."""
     sens = evaluation.sensing(ctrl.env)
     track = r.track(ctrl.env.t_s)
-    run = ekf.run(track, ctrl.env.anchor_array, ekf.tuned(sens), sens)
+    run = ekf.run(track, ctrl.env.anchor_array, ekf.tuned(sens) if tracker is None else tracker, sens)
     err = np.asarray(run.mean[..., :2]) - np.asarray(r.tag)
     c = consistency.check(consistency.nees(err, np.asarray(run.cov[..., :2, :2])), 2, SKIP)
     used = np.asarray(run.used)[:, SKIP:]
     nis = float(np.asarray(run.nis)[:, SKIP:].sum() / max(used.sum(), 1))
-    return dict(runs=runs, nees=c.mean, nees_inside=c.inside, nees_low=c.low, nees_high=c.high, nis_per_range=nis)
+    mle = 100 * float(np.linalg.norm(err, axis=-1).mean())
+    return dict(
+        runs=runs, nees=c.mean, nees_inside=c.inside, nees_low=c.low, nees_high=c.high, nis_per_range=nis, mle_cm=mle
+    )
+
+
+def sweep(runs: int, seed: int = 0) -> list[dict]:
+    """AUL-IS-robust's runs (paper ranging: every scenario at 85 cm and the training motions),
+    each filtered with every tuning of :data:`SWEEP` → rows (see :data:`SWEEP_COLUMNS`)."""
+    ctrl = evaluation.controller("AUL-IS-robust", "paper")
+    rolls = {s: evaluation.rollout(ctrl, scenario(s, 0.85), runs, seed) for s in SCENARIOS}
+    tracks = dict(zip(tuning.FILTER_TUNING_METHODS, tuning.filter_tracks("paper", runs)))
+    rolls["training motions"] = tracks["AUL-IS-robust"][0]
+    rows = []
+    for name, tracker in SWEEP.items():
+        for s, r in rolls.items():
+            st = stats(r, ctrl, runs, tracker)
+            rows.append(dict(tuning=name, scenario=s, **{k: st[k] for k in SWEEP_COLUMNS[2:]}))
+    return rows
+
+
+def sweep_markdown(rows: list[dict]) -> str:
+    lo, hi = rows[0]["nees_low"], rows[0]["nees_high"]
+    cells = list(dict.fromkeys(r["scenario"] for r in rows))
+    lines = [
+        f"## AUL-IS-robust, paper ranging, 85 cm: position NEES (consistent: {lo:.2f}–{hi:.2f} for "
+        f"{rows[0]['runs']} runs) · filtered MLE (cm), from 5 s on, for each filter tuning",
+        "",
+        "| tuning | " + " | ".join(cells) + " | cells inside |",
+        "|---|" + "---|" * (len(cells) + 1),
+    ]
+    for name in dict.fromkeys(r["tuning"] for r in rows):
+        mine = [r for r in rows if r["tuning"] == name]
+        inside = sum(lo <= r["nees"] <= hi for r in mine)
+        lines.append(
+            f"| {name} | "
+            + " | ".join(f"{r['nees']:.2f} · {r['mle_cm']:.2f}" for r in mine)
+            + f" | {inside} of {len(mine)} |"
+        )
+    return "\n".join(lines) + "\n"
 
 
 def run(noises: list[str], runs: int, seed: int = 0, log=print) -> list[dict]:
@@ -95,6 +151,7 @@ def main(argv: list[str] | None = None) -> Path:
     )
     ap.add_argument("--runs", type=int, default=100, help="Monte-Carlo runs per cell (default: %(default)s)")
     ap.add_argument("--seed", type=_cli.seed, default=0, help="noise seed (default: %(default)s)")
+    ap.add_argument("--sweep", action="store_true", help="also sweep.md: AUL-IS-robust under other filter tunings")
     _cli.add_output(ap, "filter-consistency")
     args = ap.parse_args(argv)
     if not 2 <= args.runs <= 4096:
@@ -105,6 +162,12 @@ def main(argv: list[str] | None = None) -> Path:
         _cli.write_tables(
             args.out, "consistency", rows, COLUMNS, markdown(rows) + f"\n{time.perf_counter() - t0:.0f} s.\n"
         )
+        if args.sweep:
+            t0 = time.perf_counter()
+            rows = sweep(args.runs, args.seed)
+            _cli.write_tables(
+                args.out, "sweep", rows, SWEEP_COLUMNS, sweep_markdown(rows) + f"\n{time.perf_counter() - t0:.0f} s.\n"
+            )
     return args.out
 
 
