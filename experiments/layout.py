@@ -106,6 +106,9 @@ def design(args, robot, log=print) -> dict:
     own = robot.env_config().anchor_array
     if own.shape[0] == args.anchors and mount.violation(own) <= 1e-3:
         candidates["robot's own layout"] = own  # nothing is shipped that does not beat it
+    for name in [n for n, a in candidates.items() if not bool(ju.anchors.nondegenerate(jnp.asarray(a)))]:
+        log(f"left out the {name}: its anchors are collinear or coincide")  # no 2-D fix: nothing to score
+        del candidates[name]
     judge = dataclasses.replace(mc, n_samples=SCORE_SAMPLES)
     fresh = jax.random.fold_in(key, 2)
     scores = {n: objectives.score(judge, a, robot.footprint, key=fresh)["value"] for n, a in candidates.items()}

@@ -43,9 +43,11 @@ from typing import Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from jaxuwb import _checks, configio
 from jaxuwb.estimation.nlls import solve_components
+from jaxuwb.geometry import anchors as anchor_checks
 from jaxuwb.geometry import layout_design, shadow
 from jaxuwb.geometry.anchors import FOOTPRINT
 from jaxuwb.sensing import ranging
@@ -218,14 +220,32 @@ def _errors(objective: LayoutObjective, points: jax.Array, anchors: jax.Array, u
     return monte_carlo_errors(points, anchors, objective.model, u, footprint)
 
 
+def _footprint(footprint) -> tuple[float, float]:
+    """The body that shadows ranges, (length, width) m, checked: two positive finite numbers."""
+    if np.shape(footprint) != (2,):
+        raise ValueError(f"footprint must be (length, width) in metres, got {footprint!r}")
+    return tuple(_checks.number("footprint (m)", v, minimum=0.0, maximum=100.0, strict=True) for v in footprint)
+
+
+def _arguments(objective, anchors, footprint, key) -> tuple:
+    """:func:`point_errors`' and :func:`score`'s arguments, checked: a :class:`LayoutObjective`, a
+    valid concrete layout (:func:`jaxuwb.geometry.anchors.layout`: (N ≥ 3, 2), finite, distinct,
+    not collinear), a footprint, and a key where the Monte-Carlo form needs one."""
+    if not isinstance(objective, LayoutObjective):
+        raise ValueError(f"objective must be a LayoutObjective, got {type(objective).__name__}")
+    if objective.form != "analytic" and key is None:
+        raise ValueError("the Monte-Carlo form needs a key")
+    return objective, _footprint(footprint), anchor_checks.checked(anchors), key
+
+
 def point_errors(
     objective: LayoutObjective, anchors, footprint=FOOTPRINT, *, key: jax.Array | None = None
 ) -> PointErrors:
-    """Per-point errors of a layout over ``objective``'s region (its form and model); the
-    Monte-Carlo form needs ``key``. Jitted: one program per objective, footprint and anchor count."""
-    if objective.form != "analytic" and key is None:
-        raise ValueError("the Monte-Carlo form needs a key")
-    return _point_errors(objective, tuple(float(x) for x in footprint), jnp.asarray(anchors, jnp.float32), key)
+    """Per-point errors of a layout ``anchors`` (N, 2) m over ``objective``'s region (its form and
+    model); the Monte-Carlo form needs ``key``. A degenerate layout (collinear, duplicate or
+    non-finite anchors) or a bad footprint is a ``ValueError``. Jitted: one program per
+    objective, footprint and anchor count."""
+    return _point_errors(*_arguments(objective, anchors, footprint, key))
 
 
 @functools.partial(jax.jit, static_argnames=("objective", "footprint"))
@@ -242,6 +262,7 @@ def objective_fn(
     metric) in the Monte-Carlo form. In the Monte-Carlo form the
     uniforms for layouts of ``n_anchors`` come from ``key`` once and are shared by every layout
     it is asked about."""
+    footprint = _footprint(footprint)
     region = objective.region()
     pts, w = jnp.asarray(region.points), jnp.asarray(region.weights)
     u = _uniforms(objective, pts.shape[0], n_anchors, key)
@@ -257,7 +278,7 @@ def score(objective: LayoutObjective, anchors, footprint=FOOTPRINT, *, key: jax.
     minimises: the analytic RMSE, or the Monte-Carlo MLE, reduced; a worst case is the smooth
     generalised mean), ``mean`` and ``worst`` (the largest) RMSE over the region, and in the
     Monte-Carlo form the MLE's ``mle`` mean and ``mle_worst`` largest (NaN in the analytic one)."""
-    e = point_errors(objective, anchors, footprint, key=key)
+    e = point_errors(objective, anchors, footprint, key=key)  # checks its arguments
     w = jnp.asarray(objective.region().weights)
     numbers = _summary(e, w, objective.reduction)
     return {k: 100 * float(v) if v is not None else float("nan") for k, v in numbers.items()}

@@ -121,7 +121,10 @@ class Mount:
     def violation(self, a) -> float:
         """How far a concrete layout is from the mount (m): the larger of its farthest anchor's
         distance from the mount and its closest pair's shortfall from ``min_spacing``."""
-        off, short = _violations(self, jnp.asarray(a, jnp.float32))
+        a = np.asarray(a, np.float32)
+        if a.ndim != 2 or a.shape[1] != 2 or not np.all(np.isfinite(a)):
+            raise ValueError(f"a layout must be a finite (N, 2) array of metres, got {a.tolist()!r:.120}")
+        off, short = _violations(self, jnp.asarray(a))
         return max(float(off), float(short))
 
 

@@ -40,7 +40,8 @@ def test_monte_carlo_rmse_is_close_to_the_crlb_under_the_paper_model(use):
 
 
 def test_realistic_analytic_form_ranks_static_layouts_as_the_monte_carlo_does():
-    lay = np.asarray(L.Mount().starts(jax.random.key(5), 3, 12))
+    lay = [x for x in np.asarray(L.Mount().starts(jax.random.key(5), 3, 16)) if ju.anchors.nondegenerate(x)][:12]
+    assert len(lay) == 12  # random outline layouts: three on one side are collinear, and left out
     a = [O.score(O.LayoutObjective(noise="realistic"), x)["value"] for x in lay]
     m = [
         O.score(O.LayoutObjective(noise="realistic", form="monte_carlo"), x, key=jax.random.key(2))["mean"] for x in lay
@@ -118,3 +119,29 @@ def test_bad_objectives_are_clear_errors():
         O.objective_fn(O.LayoutObjective(form="monte_carlo"))
     with pytest.raises(ValueError, match="key"):
         O.score(O.LayoutObjective(form="monte_carlo"), ju.anchors.IS)
+
+
+@pytest.mark.parametrize(
+    "anchors, footprint, says",
+    [
+        ([[np.nan, 0.0], [0.0, 1.0], [1.0, 0.0]], (0.28, 0.35), "finite"),
+        ([[0.0, 0.0], [0.1, 0.0], [0.2, 0.0]], (0.28, 0.35), "collinear"),
+        ([[0.0, 0.0], [0.0, 0.0], [0.2, 0.1]], (0.28, 0.35), "duplicate"),
+        ([[0.0, 0.0], [0.2, 0.1]], (0.28, 0.35), "shape"),
+        (np.zeros((3, 3)), (0.28, 0.35), "shape"),
+        (ju.anchors.IS, (0.28,), "footprint"),
+        (ju.anchors.IS, (-0.28, 0.35), "footprint"),
+        (ju.anchors.IS, (0.28, float("inf")), "footprint"),
+    ],
+)
+def test_a_degenerate_layout_or_footprint_is_a_clear_error_not_a_number(anchors, footprint, says):
+    """A layout with no 2-D fix has no error to score: the analytic form's clamped matrix would
+    return a finite number for it, so the concrete entry points refuse it first."""
+    for form, key in (("analytic", None), ("monte_carlo", jax.random.key(0))):
+        ob = O.LayoutObjective(form=form, n_samples=4)
+        with pytest.raises(ValueError, match=says):
+            O.score(ob, anchors, footprint, key=key)
+        with pytest.raises(ValueError, match=says):
+            O.point_errors(ob, anchors, footprint, key=key)
+    with pytest.raises(ValueError, match="LayoutObjective"):
+        O.score("active", ju.anchors.IS)

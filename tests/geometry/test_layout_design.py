@@ -173,6 +173,9 @@ def test_bad_mounts_and_settings_are_clear_errors():
         L.optimise(f, L.Mount(), key=jax.random.key(0), init=jnp.zeros((2, 2)))
     with pytest.raises(ValueError, match="feasible"):  # four anchors 1 m apart do not fit the box
         L.optimise(f, L.Mount(min_spacing=1.0), key=jax.random.key(0), n_starts=2, steps=2)
+    for bad in ([[np.nan, 0.0], [0.0, 0.1], [0.1, 0.0]], np.zeros((3, 3))):
+        with pytest.raises(ValueError, match="finite"):
+            L.Mount().violation(bad)
 
 
 @FUZZ
