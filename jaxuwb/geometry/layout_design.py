@@ -209,7 +209,12 @@ def gdop_error(points: jax.Array, anchors: jax.Array, sigma: float | jax.Array) 
     """σ·GDOP at ``points`` (M, 2): the position RMSE (m) of an unbiased estimator under i.i.d.
     range noise of std ``sigma`` m (the CRLB, design §3), the analytic error under the paper's
     model. Unlike :func:`jaxuwb.gdop` it stays finite for a collinear layout
-    (:func:`clamped_normal_matrix`), so a gradient step never meets an inf."""
+    (:func:`clamped_normal_matrix`), so a gradient step never meets an inf. Concrete inputs are
+    checked (finite points and anchors, σ ≥ 0); traced ones, inside the optimiser, cannot be."""
+    points = _checks.point_array(points, "points")
+    anchors = _checks.point_array(anchors, "anchors")
+    if _checks.is_concrete(sigma):
+        sigma = _checks.number("sigma (m)", sigma, minimum=0.0, maximum=100.0)
     m, det = clamped_normal_matrix(points, anchors)
     return sigma * jnp.sqrt((m.sxx + m.syy) / det)
 
@@ -335,6 +340,7 @@ MAX_GRID_LAYOUTS = 200_000
 def grid_layouts(mount: Mount, n_anchors: int, step: float) -> np.ndarray:
     """Every layout of ``n_anchors`` distinct points of :func:`mount_points` (``step`` m) that
     keeps ``min_spacing`` and is not collinear, (K, N, 2) m: a global search's candidates."""
+    n_anchors = _checks.integer("n_anchors", n_anchors, minimum=3, maximum=64)
     pts = mount_points(mount, step)
     n_combos = math.comb(len(pts), n_anchors)
     if n_combos > MAX_GRID_LAYOUTS:

@@ -176,6 +176,13 @@ def test_bad_mounts_and_settings_are_clear_errors():
     for bad in ([[np.nan, 0.0], [0.0, 0.1], [0.1, 0.0]], np.zeros((3, 3))):
         with pytest.raises(ValueError, match="finite"):
             L.Mount().violation(bad)
+    pts = np.array([[1.0, 0.0], [0.0, 1.0]])
+    with pytest.raises(ValueError, match="anchors"):
+        L.gdop_error(pts, np.array([[np.nan, 0.0], [0.1, 0.0], [0.2, 0.1]]), 0.05)
+    with pytest.raises(ValueError, match="sigma"):
+        L.gdop_error(pts, ju.anchors.IS, -0.05)
+    with pytest.raises(ValueError, match="n_anchors"):
+        L.grid_layouts(L.Mount(), 2, 0.07)
 
 
 @FUZZ
