@@ -98,16 +98,19 @@ def alpha_for_minimum(anchors, distance: float, c1: float = 0.51, k1: float = -3
     """
     d = _checks.number("distance (m)", distance, minimum=0.0, maximum=_checks.MAX_COORDINATE, strict=True)
     a = jnp.asarray(_anchors.checked(anchors), jnp.float64 if jax.config.jax_enable_x64 else jnp.float32)
-    params = LossWeights(1.0, float(c1), float(k1))
-    point = lambda x: jnp.stack([x, jnp.zeros_like(x)])[None]  # noqa: E731
-    g = jax.grad(lambda x: _gdop(point(x), a)[0])(jnp.asarray(d, a.dtype))
-    f = jax.grad(lambda x: short_range_error(jnp.linalg.norm(point(x) - a, axis=-1), params).sum())(
-        jnp.asarray(d, a.dtype)
-    )
-    alpha = float(-g / f)
+    alpha = float(_alpha(a, jnp.asarray(d, a.dtype), LossWeights(1.0, float(c1), float(k1))))
     if not (math.isfinite(alpha) and alpha > 0):
         raise ValueError(f"distance {d} m: no positive α puts ℓ's minimum there for these anchors")
     return alpha
+
+
+@functools.partial(jax.jit, static_argnames="params")
+def _alpha(a: jax.Array, d: jax.Array, params: LossWeights) -> jax.Array:
+    """−GDOP'(d)/F'(d) along the x axis (:func:`alpha_for_minimum`), in one program."""
+    point = lambda x: jnp.stack([x, jnp.zeros_like(x)])[None]  # noqa: E731
+    g = jax.grad(lambda x: _gdop(point(x), a)[0])(d)
+    f = jax.grad(lambda x: short_range_error(jnp.linalg.norm(point(x) - a, axis=-1), params).sum())(d)
+    return -g / f
 
 
 def short_range_error(d: jax.Array, params: LossWeights = LossWeights()) -> jax.Array:

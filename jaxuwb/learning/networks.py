@@ -33,7 +33,7 @@ def _lecun_uniform_init(net: networks.FeedForwardNetwork) -> Callable[[jax.Array
     same distribution (tested).
     """
     shapes = jax.eval_shape(net.init, jax.random.PRNGKey(0))
-    lecun_uniform(jax.random.PRNGKey(0), shapes)  # validates: a plain MLP
+    jax.eval_shape(lambda k: lecun_uniform(k, shapes), jax.random.PRNGKey(0))  # validates (a plain MLP), runs nothing
     return jax.jit(lambda key: lecun_uniform(key, shapes))
 
 
