@@ -67,8 +67,7 @@ def sweep(runs: int, seed: int = 0) -> list[dict]:
     each filtered with every tuning of :data:`SWEEP` → rows (see :data:`SWEEP_COLUMNS`)."""
     ctrl = evaluation.controller("AUL-IS-robust", "paper")
     rolls = {s: evaluation.rollout(ctrl, scenario(s, 0.85), runs, seed) for s in SCENARIOS}
-    tracks = dict(zip(tuning.FILTER_TUNING_METHODS, tuning.filter_tracks("paper", runs)))
-    rolls["training motions"] = tracks["AUL-IS-robust"][0]
+    ((rolls["training motions"], *_),) = tuning.filter_tracks("paper", runs, methods=("AUL-IS-robust",))
     rows = []
     for name, tracker in SWEEP.items():
         for s, r in rolls.items():

@@ -107,6 +107,13 @@ def robot_anchors(anchors, d_m: float, owner: str = "EnvConfig") -> None:
         )
 
 
+def footprint(value, name: str = "footprint") -> tuple[float, float]:
+    """A robot body's (length, width) in metres: two positive finite numbers, as a tuple of floats."""
+    if isinstance(value, (str, bytes)) or np.shape(value) != (2,):
+        raise ValueError(f"{name} must be (length, width) in metres, got {value!r}")
+    return tuple(number(f"{name}[{i}] (m)", v, minimum=0.0, maximum=100.0, strict=True) for i, v in enumerate(value))
+
+
 #: the largest seed: what both ``jax.random.PRNGKey`` and numpy's generators take on every platform
 MAX_SEED = 2**32 - 1
 

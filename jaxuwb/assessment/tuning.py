@@ -153,14 +153,14 @@ def _tuning_motions(n_episodes: int, seed: int):
 
 
 def filter_tracks(
-    noise: str, n_episodes: int = 256, seed: int = 321
+    noise: str, n_episodes: int = 256, seed: int = 321, methods: tuple[str, ...] = FILTER_TUNING_METHODS
 ) -> list[tuple[Rollout, Sensing, np.ndarray, float]]:
     """Tracks to tune the filter on: ``n_episodes`` training-distribution episodes (half the
-    default training TagBot, half the robust preset's) under each of :data:`FILTER_TUNING_METHODS`,
-    ranging model ``noise``; the evaluation scenarios are not used."""
+    default training TagBot, half the robust preset's) under each of ``methods`` (default
+    :data:`FILTER_TUNING_METHODS`), ranging model ``noise``; the evaluation scenarios are not used."""
     motions, noise_keys = _tuning_motions(n_episodes, seed)
     out = []
-    for method in FILTER_TUNING_METHODS:
+    for method in methods:
         ctrl = controller(method, noise)
         r = rollout_batch(ctrl, motions, noise_keys)
         out.append((r, sensing(ctrl.env), ctrl.env.anchor_array, ctrl.env.t_s))

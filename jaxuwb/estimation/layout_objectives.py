@@ -43,7 +43,6 @@ from typing import Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from jaxuwb import _checks, configio
 from jaxuwb.estimation.nlls import solve_components
@@ -220,22 +219,13 @@ def _errors(objective: LayoutObjective, points: jax.Array, anchors: jax.Array, u
     return monte_carlo_errors(points, anchors, objective.model, u, footprint)
 
 
-def _footprint(footprint) -> tuple[float, float]:
-    """The body that shadows ranges, (length, width) m, checked: two positive finite numbers."""
-    if np.shape(footprint) != (2,):
-        raise ValueError(f"footprint must be (length, width) in metres, got {footprint!r}")
-    return tuple(_checks.number("footprint (m)", v, minimum=0.0, maximum=100.0, strict=True) for v in footprint)
-
-
 def _arguments(objective, anchors, footprint, key) -> tuple:
     """:func:`point_errors`' and :func:`score`'s arguments, checked: a :class:`LayoutObjective`, a
     valid concrete layout (:func:`jaxuwb.geometry.anchors.layout`: (N ≥ 3, 2), finite, distinct,
-    not collinear), a footprint, and a key where the Monte-Carlo form needs one."""
+    not collinear) and a footprint (the key is checked where the draws are made, :func:`_uniforms`)."""
     if not isinstance(objective, LayoutObjective):
         raise ValueError(f"objective must be a LayoutObjective, got {type(objective).__name__}")
-    if objective.form != "analytic" and key is None:
-        raise ValueError("the Monte-Carlo form needs a key")
-    return objective, _footprint(footprint), anchor_checks.checked(anchors), key
+    return objective, _checks.footprint(footprint), anchor_checks.checked(anchors), key
 
 
 def point_errors(
@@ -262,7 +252,7 @@ def objective_fn(
     metric) in the Monte-Carlo form. In the Monte-Carlo form the
     uniforms for layouts of ``n_anchors`` come from ``key`` once and are shared by every layout
     it is asked about."""
-    footprint = _footprint(footprint)
+    footprint = _checks.footprint(footprint)
     region = objective.region()
     pts, w = jnp.asarray(region.points), jnp.asarray(region.weights)
     u = _uniforms(objective, pts.shape[0], n_anchors, key)

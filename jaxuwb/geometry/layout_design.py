@@ -54,14 +54,7 @@ class Mount:
     min_spacing: float = 0.10
 
     def __post_init__(self):
-        fp = tuple(self.footprint)
-        if len(fp) != 2:
-            raise ValueError(f"Mount.footprint must be (length, width) in metres, got {self.footprint!r}")
-        object.__setattr__(
-            self,
-            "footprint",
-            tuple(_checks.number("Mount.footprint (m)", v, minimum=0.0, maximum=100.0, strict=True) for v in fp),
-        )
+        object.__setattr__(self, "footprint", _checks.footprint(self.footprint, "Mount.footprint"))
         if self.radius is not None:
             object.__setattr__(
                 self, "radius", _checks.number("Mount.radius (m)", self.radius, minimum=0.0, maximum=100.0, strict=True)
@@ -97,11 +90,9 @@ class Mount:
             jnp.concatenate([inside[..., :1], side[..., 1:]], -1),
         )
 
+    @functools.partial(jax.jit, static_argnums=(0, 2, 3))
     def starts(self, key: jax.Array, n_anchors: int, n_starts: int) -> jax.Array:
-        """``n_starts`` random layouts of ``n_anchors`` on the mount, (S, N, 2) m."""
-        return _starts(self, key, n_anchors, n_starts)
-
-    def _starts(self, key: jax.Array, n_anchors: int, n_starts: int) -> jax.Array:
+        """``n_starts`` random layouts of ``n_anchors`` on the mount, (S, N, 2) m (one program)."""
         if self.radius is not None:
             k1, k2 = jax.random.split(key)
             th = jax.random.uniform(k1, (n_starts, n_anchors), minval=-np.pi, maxval=np.pi)
@@ -126,11 +117,6 @@ class Mount:
             raise ValueError(f"a layout must be a finite (N, 2) array of metres, got {a.tolist()!r:.120}")
         off, short = _violations(self, jnp.asarray(a))
         return max(float(off), float(short))
-
-
-@functools.partial(jax.jit, static_argnums=(0, 2, 3))
-def _starts(mount: Mount, key: jax.Array, n_anchors: int, n_starts: int) -> jax.Array:
-    return mount._starts(key, n_anchors, n_starts)
 
 
 @functools.partial(jax.jit, static_argnums=0)

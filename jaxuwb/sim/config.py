@@ -141,17 +141,7 @@ class EnvConfig:
             raise ValueError(f"unknown objective {self.objective!r}; valid: {', '.join(OBJECTIVES)}")
         if self.objective != "geometry" and not self.onboard_filter:
             raise ValueError(f"objective {self.objective!r} scores the onboard filter: set onboard_filter=True")
-        fp = self.footprint
-        if not isinstance(fp, (tuple, list)) or len(fp) != 2:
-            raise ValueError(f"EnvConfig.footprint must be (length, width) in metres, got {fp!r}")
-        object.__setattr__(
-            self,
-            "footprint",
-            tuple(
-                _checks.number(f"EnvConfig.footprint[{i}] (m)", v, minimum=0.0, maximum=100.0, strict=True)
-                for i, v in enumerate(fp)
-            ),
-        )
+        object.__setattr__(self, "footprint", _checks.footprint(self.footprint, "EnvConfig.footprint"))
         if isinstance(self.anchors, str):
             object.__setattr__(self, "anchors", _anchors.canonical_name(self.anchors))
         else:
