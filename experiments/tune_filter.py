@@ -4,10 +4,11 @@ evaluation scenarios.
     python -m experiments.tune_filter [--noise paper realistic] [--episodes 256] [--out DIR]
 
 For each ranging model, every candidate of a grid (motion model, process noise, range σ,
-gating, body-shadow model, offset states, restart rule) runs over the tracks of 256 training-distribution
-episodes (half the default training TagBot, half the robust preset's) driven by SUL-IS, GEO-IS
-and AUL-IS-robust; the candidate with the lowest mean MLE over the three is the tuning
-(``jaxuwb.assessment.tuning.tune_filter``), which ``jaxuwb.estimation.ekf.TUNED`` holds. Writes
+gating, body-shadow model, offset states, restart rule and its check of each reading's own
+fix) runs over the tracks of 256 training-distribution episodes (half the default training
+TagBot, half the robust preset's) driven by SUL-IS, GEO-IS and AUL-IS-robust; the candidate with
+the lowest mean MLE over the three is the tuning (``jaxuwb.assessment.tuning.tune_filter``),
+which ``jaxuwb.estimation.ekf.TUNED`` holds. Writes
 ``tuning.csv`` (every trial) and ``tuning.md`` (the best ten per model, the choice).
 """
 
@@ -20,7 +21,7 @@ from pathlib import Path
 from experiments import _cli
 from jaxuwb import fileio
 from jaxuwb.assessment import tuning
-from jaxuwb.estimation.tracking import GATE_99, Tracker
+from jaxuwb.estimation.tracking import GATE2_99, GATE2_999, GATE_99, Tracker
 
 #: the candidates per ranging kind: every combination of these values
 GRIDS = {
@@ -44,6 +45,7 @@ GRIDS = {
         offset_sigma=[0.0, 0.03, 0.05],
         turn_sigma=[0.01],
         reset_after=[5],
+        fix_gate=[0.0, GATE2_99, GATE2_999],
     ),
 }
 #: grid axes that only the IMMs read, and those that only the turning models read
@@ -84,6 +86,7 @@ def _row(kind: str, trial: tuning.FilterTrial) -> dict:
         shadow_bias=t.shadow_bias,
         shadow_sigma=t.shadow_sigma,
         reset_after=t.reset_after,
+        fix_gate=t.fix_gate,
         **{f"mle_{m}_cm": v for m, v in zip(tuning.FILTER_TUNING_METHODS, trial.mle_cm)},
         mean_mle_cm=trial.mean_mle_cm,
         nees=trial.nees,
@@ -114,17 +117,19 @@ def main(argv: list[str] | None = None) -> Path:
                 md += [
                     f"## {kind} ranging: chosen `{best!r}`",
                     "",
-                    "| motion | σ_q | σ_man | stay | σ_ω | σ_r | gate | shadow bias / σ | offset σ | "
+                    "| motion | σ_q | σ_man | stay | σ_ω | σ_r | gate | fix gate | shadow bias / σ | offset σ | "
                     + " | ".join(f"{m} (cm)" for m in tuning.FILTER_TUNING_METHODS)
                     + " | mean (cm) | NEES |",
-                    "|---|---:|---:|---:|---:|---:|---|---:|---:|" + "---:|" * (len(tuning.FILTER_TUNING_METHODS) + 2),
+                    "|---|---:|---:|---:|---:|---:|---|---:|---:|---:|"
+                    + "---:|" * (len(tuning.FILTER_TUNING_METHODS) + 2),
                 ]
                 for t in sorted(trials, key=lambda t: t.mean_mle_cm)[:10]:
                     r = _row(kind, t)
                     md.append(
                         f"| {r['motion']} | {r['process_sigma']:g} | {r['maneuver_sigma']} | {r['imm_stay']} | "
                         f"{r['turn_sigma']} | "
-                        f"{r['range_sigma']:g} | {r['gate']:g} | {r['shadow_bias']:g} / {r['shadow_sigma']:g} | "
+                        f"{r['range_sigma']:g} | {r['gate']:g} | {r['fix_gate']:g} | "
+                        f"{r['shadow_bias']:g} / {r['shadow_sigma']:g} | "
                         f"{r['offset_sigma']:g} | "
                         + " | ".join(f"{v:.2f}" for v in t.mle_cm)
                         + f" | **{t.mean_mle_cm:.2f}** | {t.nees:.2f} |"

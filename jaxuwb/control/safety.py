@@ -18,8 +18,10 @@ from jaxuwb.deploy.shield import (  # noqa: F401 — re-exported
     SafetyLayer,
     SafetyNumbers,
     barrier,
+    checks_fixes,
     shield,
     shield_all,
+    trusted,
     tuned,
 )
 from jaxuwb.estimation import ekf, tracking
@@ -36,7 +38,9 @@ def shielded(ctrl: Controller, layer: SafetyLayer | None = None) -> Controller:
         raise ValueError(f"layer must be a SafetyLayer, got {type(layer).__name__}")
     if ctrl.shield is not None:
         raise ValueError(f"{ctrl.name} is already shielded")
-    env = dataclasses.replace(ctrl.env, onboard_filter=True) if layer.estimate != "nlls" else ctrl.env
+    env = ctrl.env
+    if layer.estimate != "nlls":  # the layer's filter: the estimator's, with the layer's fix check
+        env = dataclasses.replace(env, onboard_filter=True, filter_fix_gate=layer.fix_gate)
     return ctrl._replace(name=f"{ctrl.name}+shield", env=env, shield=layer)
 
 
@@ -47,7 +51,7 @@ def guard(estimate: str, numbers: SafetyNumbers, action: jax.Array, state, env: 
     the latest reading with the filter's range σ, or both at once — and its odometry,
     the (v, ω) its wheels executed last. ``p``: the env's numbers."""
     odometry = state.velocity
-    beliefs = []  # the per-step fix first: the belief trusted where the two contradict each other
+    beliefs = []  # the per-step fix, then the filter: where they contradict, `trust` says which decides
     if estimate in ("nlls", "both"):
         params = ekf.tuned(onboard.sensing(env)).params()
         mean, cov = tracking.fix(state.history[0], jnp.asarray(env.anchor_array, jnp.float32), params, 1, jnp)
@@ -55,4 +59,5 @@ def guard(estimate: str, numbers: SafetyNumbers, action: jax.Array, state, env: 
     if estimate in ("ekf", "both"):
         mean, cov = onboard.belief(state.track)
         beliefs.append((mean[:2], cov[:2, :2], mean[2:4]))
-    return shield_all(action, beliefs, odometry, numbers, p.v_max, p.omega_max, p.d_m, xp=jnp)
+    trust = trusted(onboard.tuning(env)) if estimate == "both" else 0
+    return shield_all(action, beliefs, odometry, numbers, p.v_max, p.omega_max, p.d_m, xp=jnp, trust=trust)

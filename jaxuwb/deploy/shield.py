@@ -30,6 +30,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from jaxuwb import _checks, configio
+from jaxuwb.estimation.tracker import GATE2_999, Tracker
 
 #: where the safety layer reads the tag: the tracking filter's estimate, covariance and velocity,
 #: the per-step NLLS fix with its covariance σ²(HᵀH)⁻¹ (the tag taken as still), or ``both``:
@@ -53,6 +54,11 @@ class SafetyLayer:
     decel (m/s²): a, the braking the drive train can do (its acceleration limit).
     estimate: ``"ekf"`` (the tracking filter), ``"nlls"`` (the per-step fix) or ``"both"``
     (:data:`ESTIMATES`): structure.
+    fix_gate: the filter the layer reads checks each reading's own fix against its estimate at
+    this χ²(2) gate and restarts on the fixes once they disagree for its tuning's ``reset_after``
+    readings in a row (``Tracker.fix_gate``; 0: the estimator's filter as tuned): a design
+    constant, χ²₀.₉₉₉(2), not a tuned number — it bounds how long the filter can stay on a wrong
+    solution, which the estimator's tuning rule (lowest mean error) does not weigh (:func:`trusted`).
     """
 
     margin: float = 0.05
@@ -62,8 +68,10 @@ class SafetyLayer:
     reaction: float = 0.0
     decel: float = 1.0
     estimate: str = "ekf"
+    fix_gate: float = GATE2_999
 
     def __post_init__(self):
+        object.__setattr__(self, "fix_gate", _checks.number("SafetyLayer.fix_gate", self.fix_gate, minimum=0.0))
         for name in ("margin", "sigmas", "reaction"):
             object.__setattr__(
                 self, name, _checks.number(f"SafetyLayer.{name}", getattr(self, name), minimum=0.0, maximum=10.0)
@@ -80,6 +88,11 @@ class SafetyLayer:
     def numbers(self) -> "SafetyNumbers":
         """The tuning's numbers as float32."""
         return SafetyNumbers(*(np.float32(getattr(self, name)) for name in SafetyNumbers._fields))
+
+    def tracker(self, tuning: Tracker) -> Tracker:
+        """The filter this layer reads, from the estimator's ``tuning`` (a
+        :class:`~jaxuwb.estimation.tracker.Tracker`): that tuning with the layer's fix check."""
+        return dataclasses.replace(tuning, fix_gate=self.fix_gate) if self.fix_gate > 0 else tuning
 
 
 class SafetyNumbers(NamedTuple):
@@ -98,14 +111,34 @@ class SafetyNumbers(NamedTuple):
 #: training-distribution episodes under realistic ranging and the realistic drive train at twice
 #: its lag — never on the evaluation scenarios (``python -m experiments.tune_safety``;
 #: docs/safety-tuning/tuning.md)
-TUNED = SafetyLayer(margin=0.15, sigmas=2.0, rate=1.0, reaction=0.4, estimate="both")
+TUNED = SafetyLayer(margin=0.15, sigmas=2.0, rate=2.0, reaction=0.2, estimate="both")
 #: Each tuning controller's own tuning, by the same rule on its own runs: a controller that holds
 #: the tag farther off or reacts faster needs less margin, and pays less error for it
 TUNED_FOR: dict[str, SafetyLayer] = {
     "AUL-IS-drive": SafetyLayer(margin=0.05, sigmas=1.0, rate=2.0, reaction=0.2, estimate="both"),
-    "AUL-IS-robust": SafetyLayer(margin=0.05, sigmas=1.0, rate=1.0, reaction=0.0, estimate="both"),
-    "GEO-IS": SafetyLayer(margin=0.15, sigmas=2.0, rate=2.0, reaction=0.2, estimate="ekf"),
+    "AUL-IS-robust": SafetyLayer(margin=0.05, sigmas=2.0, rate=2.0, reaction=0.0, estimate="both"),
+    "GEO-IS": SafetyLayer(margin=0.15, sigmas=2.0, rate=2.0, reaction=0.2, estimate="both"),
 }
+
+
+def checks_fixes(tracker) -> bool:
+    """Whether a tracking filter tuned as ``tracker`` (a
+    :class:`~jaxuwb.estimation.tracker.Tracker`) checks every reading's own fix against its
+    estimate and restarts on the fix once they disagree for ``reset_after`` readings in a row."""
+    return tracker.fix_gate > 0 and tracker.reset_after > 0
+
+
+def trusted(tracker) -> int:
+    """Which of the beliefs ``[per-step fix, filter]`` :func:`shield_all` trusts where they
+    contradict each other, for a filter tuned as ``tracker``: the filter (1) where it checks the
+    fixes (:func:`checks_fixes`; :attr:`SafetyLayer.fix_gate`) — a fix that contradicts it for a
+    step or two is an outlier, and one that keeps doing so restarts it, so it cannot stay on a
+    wrong solution — otherwise the per-step fix (0), so that a filter locked on a wrong solution
+    (the tag behind while it is ahead) cannot steer the robot into the tag step after step.
+    Trusting the fix with a checked filter made the robot chatter: a fix that flips to the
+    mirror every other reading sent full-speed forward and reverse commands in turn, which a
+    lagging drive train averages into creeping forward."""
+    return 1 if checks_fixes(tracker) else 0
 
 
 def tuned(method: str) -> SafetyLayer:
@@ -186,17 +219,20 @@ def shield(
     return shield_all(action, [(position, covariance, velocity)], odometry, numbers, v_max, omega_max, d_m, xp)
 
 
-def shield_all(action, beliefs, odometry, numbers: SafetyNumbers, v_max, omega_max, d_m, xp: Any = np):
+def shield_all(action, beliefs, odometry, numbers: SafetyNumbers, v_max, omega_max, d_m, xp: Any = np, trust=0):
     """:func:`shield` for several beliefs ``[(position, covariance, velocity), …]`` of the tag at
     once: the nearest command that keeps *every* belief's barrier (the robot cannot tell which is
     right, and escaping one must not drive into another). Where no command keeps them all, the
-    beliefs contradict each other, and the first one given is trusted: the most opening v for it,
-    at the planned ω (the simulator passes the per-step fix first, so that a filter locked on a
-    wrong solution cannot steer the robot into the tag for step after step)."""
+    beliefs contradict each other, and belief number ``trust`` (an int, or one per command) is
+    trusted: the most opening v for it, at the planned ω. Which to trust is
+    :func:`trusted`'s rule."""
     a = xp.clip(action, -1.0, 1.0)
     parts = [constraint(*b, odometry, numbers, v_max, omega_max, d_m, xp) for b in beliefs]
     g = xp.stack([p[0] for p in parts], -2)
     bound = xp.stack([p[1] for p in parts], -1)
     x, ok = nearest_feasible(a, g, bound, xp)
-    reverse = xp.stack([-xp.sign(parts[0][0][..., 0]), a[..., 1]], -1)
+    gx = parts[0][0][..., 0]
+    for k in range(1, len(parts)):
+        gx = xp.where(trust == k, parts[k][0][..., 0], gx)
+    reverse = xp.stack([-xp.sign(gx), a[..., 1]], -1)
     return xp.where(ok[..., None], x, reverse)

@@ -24,6 +24,9 @@ IMM_MODELS = {
 }
 #: χ²₀.₉₉(1): the usual per-range gate
 GATE_99 = 6.635
+#: χ²₀.₉₉(2) and χ²₀.₉₉₉(2): gates on a reading's own fix against the filter's position (``fix_gate``)
+GATE2_99 = 9.210
+GATE2_999 = 13.816
 #: position variance (m²) the filter starts with where the first fix's geometry is singular
 FALLBACK_VAR = 1.0
 
@@ -47,7 +50,13 @@ class Tracker:
     init_speed (m/s), init_accel (m/s²): the initial std of each velocity (acceleration) component.
     turn_sigma (rad/s/√s): the white-noise density of the turn rate's random walk (``ct`` models).
     init_turn (rad/s): the turn rate's initial std (it starts at 0).
-    reset_after: restart from the NLLS fix after this many steps with every range gated (0: never).
+    reset_after: restart from the NLLS fix after this many steps in a row on which the reading was
+    rejected — every range gated, or (with ``fix_gate``) the reading's own fix outside the filter's
+    region (0: never).
+    fix_gate: χ²(2) threshold on the distance between the reading's own NLLS fix and the filter's
+    position, (f − p̂)ᵀ(P̂ + P_f)⁻¹(f − p̂) with the fix's covariance P_f = σ_r²(HᵀH)⁻¹; a reading
+    past it counts towards ``reset_after``, so that a filter started on, or drawn onto, a wrong
+    solution restarts once the fixes disagree with it for that many steps in a row (0: no check).
     offset_sigma (m): the prior std of each anchor's constant range offset, estimated as a state
     of its own (self-calibration; 0: no offset states — structure).
     shadow_bias, shadow_sigma (m): for a range whose line of sight crosses the robot's own body
@@ -70,6 +79,7 @@ class Tracker:
     offset_sigma: float = 0.0
     turn_sigma: float = 0.05
     init_turn: float = 0.3
+    fix_gate: float = 0.0
 
     def __post_init__(self):
         if self.motion not in MOTIONS:
@@ -83,6 +93,7 @@ class Tracker:
             "maneuver_sigma",
             "offset_sigma",
             "turn_sigma",
+            "fix_gate",
         ):
             object.__setattr__(self, name, _checks.number(f"Tracker.{name}", getattr(self, name), minimum=0.0))
         for name in ("range_sigma", "init_speed", "init_accel", "init_turn"):
@@ -149,13 +160,15 @@ class TrackerParams(NamedTuple):
     turn_sigma: Any
     init_turn: Any
     turning: Any
+    fix_gate: Any
 
 
 class TrackState(NamedTuple):
     """The filter's state: ``mean`` (…, n), ``cov`` (…, n, n) — position, velocity (and
     acceleration), each (x, y) in B, with a turning model the tag's turn rate (rad/s), then with
     offset states each anchor's range offset (m): n = 2·(order + 1) (+ 1) (+ N) — and ``lost``
-    (…): steps in a row with every range rejected by the gate. An IMM holds one state per model on
+    (…): steps in a row on which the reading was rejected (every range gated, or its fix outside
+    ``fix_gate``). An IMM holds one state per model on
     a leading axis (M, …) and the models' probabilities ``probs`` (M, …); ``probs`` is ``None`` for a single model."""
 
     mean: Any

@@ -22,8 +22,10 @@ commanded displacement (``slip``).
 **Measurement**: the ranges themselves, h_i(x) = ‖p − a_i‖, each at its own time when the
 ranging is sequential (anchor k at (k + 1)/N of the period: the state is propagated to it
 first). A dropped range is skipped. Each range can be gated on its own normalised innovation
-(y²/S > ``gate``, a χ²(1) quantile; 0: no gate), and after ``reset_after`` steps in a row with
-every range rejected the filter restarts from that step's NLLS fix. Covariances update in
+(y²/S > ``gate``, a χ²(1) quantile; 0: no gate), and the reading as a whole on its own NLLS fix
+(:func:`fix_distance` > ``fix_gate``, a χ²(2) quantile; 0: no check); after ``reset_after``
+steps in a row with the reading rejected — every range gated, or its fix far from the filter —
+the filter restarts from that step's NLLS fix. Covariances update in
 Joseph form (stable in float32).
 
 The filter is initialised from the NLLS fix of the first reading, with the fix's own
@@ -49,6 +51,8 @@ from jaxuwb.estimation.motion import (  # noqa: F401 — the motion models, used
 )
 from jaxuwb.estimation.tracker import (  # noqa: F401 — the filter's config, state and tunings, used and re-exported
     FALLBACK_VAR,
+    GATE2_99,
+    GATE2_999,
     GATE_99,
     IMM_MODELS,
     MOTIONS,
@@ -190,6 +194,18 @@ def update(state: TrackState, z, mask, anchors, params: TrackerParams, footprint
     return TrackState(mean, cov, lost, state.probs), nis, used, loglik
 
 
+def fix_distance(mean, cov, fix_mean, fix_cov, xp: Any = np):
+    """The squared Mahalanobis distance (…) between the filter's position (``mean`` (…, n),
+    ``cov`` (…, n, n)) and a reading's own NLLS fix (``fix_mean``, ``fix_cov``: :func:`fix`'s),
+    over their summed position covariances: χ²(2)-distributed where both are right."""
+    dx, dy = fix_mean[..., 0] - mean[..., 0], fix_mean[..., 1] - mean[..., 1]
+    sxx = cov[..., 0, 0] + fix_cov[..., 0, 0]
+    sxy = cov[..., 0, 1] + fix_cov[..., 0, 1]
+    syy = cov[..., 1, 1] + fix_cov[..., 1, 1]
+    det = xp.maximum(sxx * syy - sxy * sxy, 1e-12)
+    return (syy * dx * dx - 2.0 * sxy * dx * dy + sxx * dy * dy) / det
+
+
 def _outer(u, v):
     return u[..., :, None] * v[..., None, :]
 
@@ -296,6 +312,7 @@ def step(
     sub-steps run (``jax.lax.fori_loop`` under JAX). An IMM state (``probs`` set) runs the IMM;
     its report is the combined estimate and the prior-weighted NIS."""
     imm = state.probs is not None
+    before = state.lost
     if imm:
         state, nis, used = _imm_period(state, z, valid, command, t_s, anchors, params, sequential, footprint, xp, loop)
     else:
@@ -303,10 +320,13 @@ def step(
     mean, cov = combine(state, xp)
     if not resets:
         return state, TrackStep(mean, cov, nis, used, xp.zeros_like(nis) > 0)
-    reset = (params.reset_after > 0) & (state.lost >= params.reset_after)
     order, n_off, turn = layout(state.mean.shape[-1], anchors.shape[0])
     models = state.probs.shape[0] if imm else 1
     fresh = begin(z, anchors, params, order=order, models=models, turn=turn, offsets=n_off > 0, xp=xp)
+    far = fix_distance(mean, cov, *((fresh.mean[0], fresh.cov[0]) if imm else (fresh.mean, fresh.cov)), xp)
+    far = (params.fix_gate > 0) & (far > params.fix_gate) & xp.all(valid, -1)  # a full reading's fix only
+    lost = xp.where(far, before + 1.0, state.lost)
+    reset = (params.reset_after > 0) & (lost >= params.reset_after)
 
     def pick(new, old):  # the fresh start where the filter resets (entries of a model axis too)
         flag = reset[None] if imm else reset
@@ -315,7 +335,7 @@ def step(
     state = TrackState(
         pick(fresh.mean, state.mean),
         pick(fresh.cov, state.cov),
-        xp.where(reset, 0.0, state.lost),
+        xp.where(reset, 0.0, lost),
         pick(fresh.probs, state.probs) if imm else None,
     )
     mean, cov = combine(state, xp)

@@ -66,6 +66,10 @@ class EnvConfig:
     onboard_filter: the robot runs the tuned tracking filter online (the state carries it, and the
     critic sees its error and spread); needed by ``objective`` other than ``"geometry"`` and by
     controllers that steer by the filter.   objective: what r_l scores (:data:`OBJECTIVES`).
+    filter_fix_gate: the onboard filter also checks each reading's own fix against its estimate
+    at this χ²(2) gate and restarts on the fixes after its tuning's ``reset_after`` readings in a
+    row (``Tracker.fix_gate``; 0: the estimator's tuning unchanged); the safety layer sets it
+    (``SafetyLayer.fix_gate``): structure.
     vary: domain randomisation of the numbers — every episode draws each number of
     :meth:`params` independently and uniformly between its value here and in ``vary`` (an
     EnvConfig of the same layout, H, episode length, footprint and ranging-model kind; a number
@@ -92,6 +96,7 @@ class EnvConfig:
     actuation: Actuation = Actuation()
     footprint: tuple[float, float] = FOOTPRINT
     onboard_filter: bool = False
+    filter_fix_gate: float = 0.0
     objective: str = "geometry"
     vary: Optional["EnvConfig"] = None
 
@@ -137,6 +142,9 @@ class EnvConfig:
         if not isinstance(self.onboard_filter, (bool, np.bool_)):
             raise ValueError(f"EnvConfig.onboard_filter must be a bool, got {self.onboard_filter!r}")
         object.__setattr__(self, "onboard_filter", bool(self.onboard_filter))
+        object.__setattr__(
+            self, "filter_fix_gate", _checks.number("EnvConfig.filter_fix_gate", self.filter_fix_gate, minimum=0.0)
+        )
         if self.objective not in OBJECTIVES:
             raise ValueError(f"unknown objective {self.objective!r}; valid: {', '.join(OBJECTIVES)}")
         if self.objective != "geometry" and not self.onboard_filter:
@@ -172,6 +180,7 @@ class EnvConfig:
             "footprint",
             "terminate_on_collision",
             "onboard_filter",
+            "filter_fix_gate",
             "objective",
         ):
             if getattr(v, name) != getattr(self, name):

@@ -6,16 +6,19 @@ while the episode runs: with ``EnvConfig.onboard_filter`` the env state carries 
 (:class:`~jaxuwb.estimation.tracker.TrackState`), started from the first reading at reset and
 advanced at every step with that step's ranges, their valid flags and the odometry — the very
 inputs the offline estimator reads from the rollout, so the two give the same estimates. The
-tuning is the estimator's: one per ranging kind (:func:`jaxuwb.estimation.ekf.tuned`).
+tuning is the estimator's, one per ranging kind (:func:`jaxuwb.estimation.ekf.tuned`), with the
+safety layer's check of each reading's own fix where it sets one (:func:`tuning`).
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import jax
 import jax.numpy as jnp
 
 from jaxuwb.estimation import ekf, estimators, tracking
-from jaxuwb.estimation.tracker import TrackState
+from jaxuwb.estimation.tracker import Tracker, TrackState
 from jaxuwb.sensing import ranging
 
 
@@ -28,8 +31,16 @@ def sensing(env) -> estimators.Sensing:
     )
 
 
-def _setup(env):
+def tuning(env) -> Tracker:
+    """The filter the robot runs: the estimator's tuning for its ranging kind
+    (:func:`jaxuwb.estimation.ekf.tuned`), with ``env.filter_fix_gate``'s check of each reading's
+    own fix where that is set (the safety layer's filter)."""
     config = ekf.tuned(sensing(env))
+    return dataclasses.replace(config, fix_gate=env.filter_fix_gate) if env.filter_fix_gate > 0 else config
+
+
+def _setup(env):
+    config = tuning(env)
     return config, config.params(), ekf.structure(config, sensing(env)), jnp.asarray(env.anchor_array, jnp.float32)
 
 

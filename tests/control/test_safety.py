@@ -13,7 +13,9 @@ import pytest
 from jaxuwb import evaluation
 from jaxuwb.control import safety
 from jaxuwb.control.safety import SafetyLayer
-from jaxuwb.sim import dynamics
+from jaxuwb.estimation import ekf
+from jaxuwb.estimation.tracker import GATE2_999
+from jaxuwb.sim import dynamics, onboard
 from jaxuwb.sim.config import EnvConfig
 from jaxuwb.sim.scenarios import Scenario, scenario
 
@@ -29,6 +31,19 @@ def test_shielded_wraps_any_controller_once():
     assert not ctrl.env.onboard_filter
     assert not safety.shielded(ctrl, SafetyLayer(estimate="nlls")).env.onboard_filter
     assert safety.shielded(ctrl, SafetyLayer(estimate="both")).env.onboard_filter
+    # the layer's filter checks each reading's own fix (and then is the belief trusted in a
+    # contradiction); without the check it is the estimator's filter, and the fix is trusted
+    realistic = evaluation.controller("GEO-IS", "realistic")
+    checked = safety.shielded(realistic, SafetyLayer(estimate="both")).env
+    assert checked.filter_fix_gate == GATE2_999 and onboard.tuning(checked).fix_gate == GATE2_999
+    assert safety.trusted(onboard.tuning(checked)) == 1
+    plain = safety.shielded(realistic, SafetyLayer(estimate="both", fix_gate=0.0)).env
+    assert onboard.tuning(plain) == ekf.tuned(onboard.sensing(plain)) and safety.trusted(onboard.tuning(plain)) == 0
+    assert safety.trusted(onboard.tuning(safety.shielded(ctrl, SafetyLayer(estimate="both")).env)) == 0  # paper
+    with pytest.raises(ValueError, match="SafetyLayer.fix_gate"):
+        SafetyLayer(fix_gate=-1.0)
+    with pytest.raises(ValueError, match="EnvConfig.filter_fix_gate"):
+        EnvConfig(filter_fix_gate=float("inf"))
     with pytest.raises(ValueError, match="already shielded"):
         safety.shielded(shielded)
     with pytest.raises(ValueError, match="layer must be a SafetyLayer"):

@@ -8,7 +8,16 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from jaxuwb.deploy.shield import SafetyLayer, barrier, constraint, nearest_feasible, shield, shield_all
+from jaxuwb.deploy.shield import (
+    SafetyLayer,
+    barrier,
+    constraint,
+    nearest_feasible,
+    shield,
+    shield_all,
+    trusted,
+)
+from jaxuwb.estimation.tracker import GATE2_999, TUNED, Tracker
 
 NUM = SafetyLayer().numbers()
 V_MAX, W_MAX, D_M = 0.5, 2.0, 0.35
@@ -73,6 +82,23 @@ def test_two_beliefs_keep_both_barriers():
     )
 
 
+def test_contradicting_beliefs_follow_the_trusted_one():
+    """Both beliefs inside the margin, one ahead, one behind: no command keeps both barriers, and
+    the trusted belief decides (the fix, 0; the filter, 1, where it checks the fixes)."""
+    ahead = (np.array([0.40, 0.0]), _cov(0.02), STILL)
+    behind = (np.array([-0.40, 0.0]), _cov(0.02), STILL)
+    full = np.array([0.2, 0.3])
+    assert shield_all(full, [ahead, behind], STILL, NUM, V_MAX, W_MAX, D_M)[0] == -1.0
+    out = shield_all(full, [ahead, behind], STILL, NUM, V_MAX, W_MAX, D_M, trust=1)
+    np.testing.assert_array_equal(out, [1.0, 0.3])  # away from the trusted one, at the planned ω
+    trust = np.array([0, 1])  # one per command
+    both = shield_all(np.stack([full, full]), [tuple(np.stack([x, x]) for x in b) for b in (ahead, behind)],
+                      np.zeros((2, 2)), NUM, V_MAX, W_MAX, D_M, trust=trust)  # fmt: skip
+    np.testing.assert_array_equal(both[:, 0], [-1.0, 1.0])
+    assert trusted(Tracker(gate=6.6, reset_after=5, fix_gate=GATE2_999)) == 1
+    assert trusted(Tracker(gate=6.6, reset_after=5)) == 0 and trusted(TUNED["paper"]) == 0
+
+
 @settings(max_examples=100, deadline=None)
 @given(
     st.tuples(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0)),
@@ -87,7 +113,7 @@ def test_nearest_feasible_is_the_nearest_point_of_the_polygon(action, planes):
     grid = np.stack(np.meshgrid(np.linspace(-1, 1, 201), np.linspace(-1, 1, 201)), -1).reshape(-1, 2)
     inside = grid[np.all(grid @ g.T <= c, axis=1)]
     if ok:
-        assert np.all(np.abs(x) <= 1.0) and np.all(g @ x <= c + 1e-5)
+        assert np.all(np.abs(x) <= 1.0) and np.all(g @ x <= c + 2e-5)  # the solver accepts a slack of 1e-5
         if len(inside):
             assert np.sum((x - a) ** 2) <= np.min(np.sum((inside - a) ** 2, 1)) + 1e-9
     else:
@@ -112,7 +138,7 @@ def test_the_output_keeps_the_barrier_where_the_box_allows(position, action, sd,
     bound = NUM.rate * h + n @ u
     if g @ a <= bound:
         np.testing.assert_array_equal(out, a)
-    elif -np.abs(g).sum() <= bound - 1e-6:  # some command in the box keeps it: the output does
+    elif -np.abs(g).sum() <= bound + 1e-6:  # some command in the box keeps it (to float32): the output does
         assert g @ out <= bound + 1e-5
     else:  # none does: the most opening v, no pointless spin
         assert out[0] == -np.sign(g[0])

@@ -81,6 +81,7 @@ def test_ungated_filter_matches_filterpy_over_whole_episodes(tracks):
         (UNGATED, estimators.Sensing()),
         (ekf.TUNED["realistic"], estimators.Sensing("realistic", True)),
         (Tracker(motion="imm", gate=6.635, reset_after=3), estimators.Sensing("realistic", True)),
+        (Tracker(motion="imm", gate=6.635, reset_after=3, fix_gate=tracking.GATE2_99), estimators.Sensing()),
         (Tracker(motion="ca", shadow_bias=0.1, shadow_sigma=0.1), estimators.Sensing("realistic", False)),
         (Tracker(motion="imm", offset_sigma=0.05, gate=6.635), estimators.Sensing("realistic", True)),
         (
@@ -152,11 +153,44 @@ def test_gate_rejects_an_outlier():
     assert np.linalg.norm(np.asarray(plain.mean[0, 30, :2]) - [0.8, 0.0]) > 0.05
 
 
+def _started_wrong(t: int = 12, drop: int | None = None) -> estimators.Track:
+    """A still tag at (0.8, 0.2) m whose first reading is of another place, (−0.5, −0.6) m (a
+    wrong start, as a mirror fix gives); ``drop``: from that step on, anchor 2's range is lost."""
+    rng = np.random.default_rng(1)
+    z = np.tile(np.linalg.norm(np.array([0.8, 0.2]) - ANCHORS, axis=-1), (1, t, 1)) + rng.normal(0, 0.01, (1, t, 3))
+    z[0, 0] = np.linalg.norm(np.array([-0.5, -0.6]) - ANCHORS, axis=-1)
+    valid = np.ones((1, t, 3), bool)
+    if drop is not None:
+        valid[0, drop:, 2] = False
+    return estimators.Track(z.astype(np.float32), valid, np.zeros((1, t, 2)), np.float32(0.1))
+
+
+def test_a_filter_started_wrong_restarts_once_the_fixes_disagree_with_it():
+    """With ``fix_gate``, a reading whose own fix lies outside the filter's region counts towards
+    ``reset_after``: three such readings in a row restart the filter on the fix. Without it, the
+    ungated filter keeps its wrong start's trace, and never restarts."""
+    checked = Tracker(process_sigma=0.02, range_sigma=0.01, reset_after=3, fix_gate=tracking.GATE2_999)
+    plain = Tracker(process_sigma=0.02, range_sigma=0.01, reset_after=3)
+    a, b = (ekf.run(_started_wrong(), ANCHORS, c) for c in (checked, plain))
+    np.testing.assert_array_equal(np.nonzero(np.asarray(a.reset[0]))[0], [3])
+    assert not np.asarray(b.reset).any()
+    assert np.linalg.norm(np.asarray(a.mean[0, 3, :2]) - [0.8, 0.2]) < 0.03  # restarted on the fix
+    assert np.linalg.norm(np.asarray(b.mean[0, 3, :2]) - [0.8, 0.2]) > 0.1
+    # a reading with a dropped range holds a stale value: its fix is not a witness
+    c = ekf.run(_started_wrong(drop=1), ANCHORS, checked)
+    assert not np.asarray(c.reset).any()
+    # the distance is the χ²(2) statistic: identity covariances halve the squared offset
+    d2 = tracking.fix_distance(np.array([0.0, 0.0]), np.eye(2), np.array([1.0, 2.0]), np.eye(2))
+    np.testing.assert_allclose(d2, 5.0 / 2.0)
+
+
 def test_bad_input_is_a_clear_error():
     with pytest.raises(ValueError, match="Tracker.range_sigma"):
         Tracker(range_sigma=0.0)
     with pytest.raises(ValueError, match="Tracker.gate"):
         Tracker(gate=-1.0)
+    with pytest.raises(ValueError, match="Tracker.fix_gate"):
+        Tracker(fix_gate=float("nan"))
     with pytest.raises(ValueError, match="config must be a Tracker"):
         ekf.run(estimators.Track(np.zeros((2, 3)), np.ones((2, 3), bool), np.zeros((2, 2)), 0.1), ANCHORS, "ekf")
     with pytest.raises(ValueError, match=r"track ranges must be \(\.\.\., T, 3\)"):

@@ -12,7 +12,7 @@ import pytest
 
 from jaxuwb.assessment import evaluation
 from jaxuwb.control import policy
-from jaxuwb.estimation import estimators
+from jaxuwb.estimation import ekf, estimators
 from jaxuwb.sim import config as C
 from jaxuwb.sim import dynamics, onboard
 from jaxuwb.sim.actuation import command
@@ -20,11 +20,17 @@ from jaxuwb.sim.reward import reward
 from jaxuwb.sim.scenarios import scenario
 
 
-@pytest.mark.parametrize("noise, actuation", [("paper", "ideal"), ("realistic", "realistic")])
-def test_the_onboard_filter_is_the_offline_estimator(noise, actuation):
+@pytest.mark.parametrize(
+    "noise, actuation, fix_gate",
+    [("paper", "ideal", 0.0), ("realistic", "realistic", 0.0), ("realistic", "ideal", 9.21)],
+)
+def test_the_onboard_filter_is_the_offline_estimator(noise, actuation, fix_gate):
     """Online, step by step, the filter gives what the ``ekf`` estimator gives offline on the
-    rollout's recorded ranges, valid flags and odometry."""
-    env = C.EnvConfig(noise=noise, actuation=actuation, onboard_filter=True, terminate_on_collision=False)
+    rollout's recorded ranges, valid flags and odometry; with the safety layer's fix check
+    (``filter_fix_gate``), what the offline filter of that tuning gives."""
+    env = C.EnvConfig(
+        noise=noise, actuation=actuation, onboard_filter=True, terminate_on_collision=False, filter_fix_gate=fix_gate
+    )
     actions = jax.random.uniform(jax.random.PRNGKey(3), (60, 2), minval=-1.0, maxval=1.0)
 
     def one(key):
@@ -44,8 +50,15 @@ def test_the_onboard_filter_is_the_offline_estimator(noise, actuation):
         return track, cat(onboard.estimate(s0.track)[0], online)
 
     track, online = jax.jit(jax.vmap(one))(jax.random.split(jax.random.PRNGKey(0), 8))
-    offline = estimators.get("ekf")[1](track, jnp.asarray(env.anchor_array, jnp.float32), onboard.sensing(env))
-    np.testing.assert_allclose(np.asarray(online), np.asarray(offline.position), atol=1e-5)
+    anchors = jnp.asarray(env.anchor_array, jnp.float32)
+    if fix_gate:
+        config = onboard.tuning(env)
+        assert config == dataclasses.replace(ekf.tuned(onboard.sensing(env)), fix_gate=fix_gate)
+        offline = ekf.run(track, anchors, config, onboard.sensing(env)).mean[..., :2]
+    else:
+        assert onboard.tuning(env) == ekf.tuned(onboard.sensing(env))
+        offline = estimators.get("ekf")[1](track, anchors, onboard.sensing(env)).position
+    np.testing.assert_allclose(np.asarray(online), np.asarray(offline), atol=1e-5)
 
 
 def test_objectives_need_the_onboard_filter_and_are_structure():
