@@ -2,9 +2,8 @@
 
     python -m experiments.tune_safety [--episodes 256] [--out DIR]
 
-Every candidate of a grid (the estimate it reads — the per-step fix, or the fix and the tracking
-filter — the drive train's reaction time, the margin, how many σ the margin grows by, the
-barrier's rate) runs over 256 training-distribution episodes
+Every candidate of a grid (the estimate it reads, the drive train's reaction time, the margin, how
+many σ the margin grows by, the barrier's rate) runs over 256 training-distribution episodes
 (half the default training TagBot, half the robust preset's) and 128 random fly-bys of the tag
 past the robot under realistic ranging and the realistic drive train with twice its lag, driven
 by AUL-IS-drive, AUL-IS-robust and GEO-IS (``SAFETY_TUNING_METHODS``); the rule
@@ -22,17 +21,10 @@ import time
 
 from experiments import _cli
 from jaxuwb.assessment import tuning
-from jaxuwb.control.safety import SafetyLayer
+from jaxuwb.control.safety import ESTIMATES, SafetyLayer
 
-#: the candidates: every combination of these values. The layer always keeps the per-step fix's
-#: barrier (``nlls``, or ``both`` with the filter's): the filter alone (``ekf``) is left out by
-#: design. The rule chose it once the filter checked the fixes, and on the safety table it then
-#: collided in 33 and 25 of 40 cells under realistic ranging (one or two realizations of 1000
-#: each, where the filter was wrong for a few steps), events too rare for the tuning episodes to
-#: show (docs/safety.md)
-GRID = dict(
-    estimate=["nlls", "both"], reaction=[0.0, 0.2, 0.4], margin=[0.05, 0.15], sigmas=[1.0, 2.0], rate=[1.0, 2.0]
-)
+#: the candidates: every combination of these values
+GRID = dict(estimate=list(ESTIMATES), reaction=[0.0, 0.2, 0.4], margin=[0.05, 0.15], sigmas=[1.0, 2.0], rate=[1.0, 2.0])
 FIELDS = ("estimate", "reaction", "decel", "margin", "sigmas", "rate", "lookahead")
 COLUMNS = (*FIELDS, "collision_fraction", "flyby_collision_fraction", "closest_m", "mle_cm")
 

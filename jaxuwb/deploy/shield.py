@@ -30,7 +30,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from jaxuwb import _checks, configio
-from jaxuwb.estimation.tracker import GATE2_999, Tracker
+from jaxuwb.estimation.tracker import Tracker
 
 #: where the safety layer reads the tag: the tracking filter's estimate, covariance and velocity,
 #: the per-step NLLS fix with its covariance σ²(HᵀH)⁻¹ (the tag taken as still), or ``both``:
@@ -56,9 +56,10 @@ class SafetyLayer:
     (:data:`ESTIMATES`): structure.
     fix_gate: the filter the layer reads checks each reading's own fix against its estimate at
     this χ²(2) gate and restarts on the fixes once they disagree for its tuning's ``reset_after``
-    readings in a row (``Tracker.fix_gate``; 0: the estimator's filter as tuned): a design
-    constant, χ²₀.₉₉₉(2), not a tuned number — it bounds how long the filter can stay on a wrong
-    solution, which the estimator's tuning rule (lowest mean error) does not weigh (:func:`trusted`).
+    readings in a row (``Tracker.fix_gate``), and is then the belief trusted in a contradiction
+    (:func:`trusted`); 0 (the default, what every tuning here uses): the estimator's filter as
+    tuned. Measured with χ²₀.₉₉₉(2) and not adopted: it moved the rare collisions to other cells
+    rather than removing them (docs/safety.md).
     """
 
     margin: float = 0.05
@@ -68,7 +69,7 @@ class SafetyLayer:
     reaction: float = 0.0
     decel: float = 1.0
     estimate: str = "ekf"
-    fix_gate: float = GATE2_999
+    fix_gate: float = 0.0
 
     def __post_init__(self):
         object.__setattr__(self, "fix_gate", _checks.number("SafetyLayer.fix_gate", self.fix_gate, minimum=0.0))
@@ -111,13 +112,13 @@ class SafetyNumbers(NamedTuple):
 #: training-distribution episodes under realistic ranging and the realistic drive train at twice
 #: its lag — never on the evaluation scenarios (``python -m experiments.tune_safety``;
 #: docs/safety-tuning/tuning.md)
-TUNED = SafetyLayer(margin=0.15, sigmas=2.0, rate=2.0, reaction=0.2, estimate="both")
+TUNED = SafetyLayer(margin=0.15, sigmas=2.0, rate=1.0, reaction=0.4, estimate="both")
 #: Each tuning controller's own tuning, by the same rule on its own runs: a controller that holds
 #: the tag farther off or reacts faster needs less margin, and pays less error for it
 TUNED_FOR: dict[str, SafetyLayer] = {
     "AUL-IS-drive": SafetyLayer(margin=0.05, sigmas=1.0, rate=2.0, reaction=0.2, estimate="both"),
-    "AUL-IS-robust": SafetyLayer(margin=0.05, sigmas=2.0, rate=2.0, reaction=0.0, estimate="both"),
-    "GEO-IS": SafetyLayer(margin=0.15, sigmas=2.0, rate=2.0, reaction=0.2, estimate="both"),
+    "AUL-IS-robust": SafetyLayer(margin=0.05, sigmas=1.0, rate=1.0, reaction=0.0, estimate="both"),
+    "GEO-IS": SafetyLayer(margin=0.15, sigmas=2.0, rate=2.0, reaction=0.2, estimate="ekf"),
 }
 
 

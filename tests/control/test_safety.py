@@ -34,10 +34,10 @@ def test_shielded_wraps_any_controller_once():
     # the layer's filter checks each reading's own fix (and then is the belief trusted in a
     # contradiction); without the check it is the estimator's filter, and the fix is trusted
     realistic = evaluation.controller("GEO-IS", "realistic")
-    checked = safety.shielded(realistic, SafetyLayer(estimate="both")).env
+    checked = safety.shielded(realistic, SafetyLayer(estimate="both", fix_gate=GATE2_999)).env
     assert checked.filter_fix_gate == GATE2_999 and onboard.tuning(checked).fix_gate == GATE2_999
     assert safety.trusted(onboard.tuning(checked)) == 1
-    plain = safety.shielded(realistic, SafetyLayer(estimate="both", fix_gate=0.0)).env
+    plain = safety.shielded(realistic, SafetyLayer(estimate="both")).env  # the default: no check
     assert onboard.tuning(plain) == ekf.tuned(onboard.sensing(plain)) and safety.trusted(onboard.tuning(plain)) == 0
     assert safety.trusted(onboard.tuning(safety.shielded(ctrl, SafetyLayer(estimate="both")).env)) == 0  # paper
     with pytest.raises(ValueError, match="SafetyLayer.fix_gate"):
