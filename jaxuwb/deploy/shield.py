@@ -30,7 +30,6 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from jaxuwb import _checks, configio
-from jaxuwb.estimation.tracker import Tracker
 
 #: where the safety layer reads the tag: the tracking filter's estimate, covariance and velocity,
 #: the per-step NLLS fix with its covariance σ²(HᵀH)⁻¹ (the tag taken as still), or ``both``:
@@ -57,9 +56,10 @@ class SafetyLayer:
     fix_gate: the filter the layer reads checks each reading's own fix against its estimate at
     this χ²(2) gate and restarts on the fixes once they disagree for its tuning's ``reset_after``
     readings in a row (``Tracker.fix_gate``), and is then the belief trusted in a contradiction
-    (:func:`trusted`); 0 (the default, what every tuning here uses): the estimator's filter as
-    tuned. Measured with χ²₀.₉₉₉(2) and not adopted: it moved the rare collisions to other cells
-    rather than removing them (docs/safety.md).
+    (:func:`trusted`; the simulator's filter with it: :func:`jaxuwb.sim.onboard.tuning`); 0 (the
+    default, what every tuning here uses): the estimator's filter as tuned. Measured with
+    χ²₀.₉₉₉(2) and not adopted: it moved the rare collisions to other cells rather than removing
+    them (docs/safety.md).
     """
 
     margin: float = 0.05
@@ -89,11 +89,6 @@ class SafetyLayer:
     def numbers(self) -> "SafetyNumbers":
         """The tuning's numbers as float32."""
         return SafetyNumbers(*(np.float32(getattr(self, name)) for name in SafetyNumbers._fields))
-
-    def tracker(self, tuning: Tracker) -> Tracker:
-        """The filter this layer reads, from the estimator's ``tuning`` (a
-        :class:`~jaxuwb.estimation.tracker.Tracker`): that tuning with the layer's fix check."""
-        return dataclasses.replace(tuning, fix_gate=self.fix_gate) if self.fix_gate > 0 else tuning
 
 
 class SafetyNumbers(NamedTuple):
