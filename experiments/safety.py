@@ -2,9 +2,10 @@
 
     python -m experiments.safety [--realizations 1000] [--methods …] [--out DIR]
 
-Every method (default: the shipped policies and GEO-IS), without and with the safety layer (each
-tuned controller's own tuning, ``jaxuwb.deploy.shield.TUNED_FOR``, the others ``TUNED``; chosen by
-``experiments.tune_safety``'s rule), on every Table-I
+Every method (default: the shipped policies and GEO-IS), without and with the safety layer (the
+tuning for the condition's ranging kind: each tuned controller's own,
+``jaxuwb.deploy.shield.TUNED_FOR``, the others ``TUNED``; chosen by ``experiments.tune_safety``'s
+rule), on every Table-I
 scenario at every campaign distance and every held-out motion at 85 and 150 cm, under four
 conditions: the paper's ranging with the ideal drive train, realistic ranging with the ideal one,
 with the realistic one, and with the realistic one at twice its lag. Each cell is

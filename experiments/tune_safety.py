@@ -1,17 +1,18 @@
 """Tune the safety layer by a rule that never sees the evaluation scenarios.
 
-    python -m experiments.tune_safety [--episodes 256] [--out DIR]
+    python -m experiments.tune_safety [--episodes 256] [--kinds paper realistic] [--out DIR]
 
-Every candidate of a grid (the estimate it reads, the drive train's reaction time, the margin, how
+For each ranging kind (the robot's ranging hardware: ``paper``, white ranges, or ``realistic``),
+every candidate of a grid (the estimate it reads, the drive train's reaction time, the margin, how
 many σ the margin grows by, the barrier's rate) runs over 256 training-distribution episodes
 (half the default training TagBot, half the robust preset's) and 128 random fly-bys of the tag
-past the robot under realistic ranging and the realistic drive train with twice its lag, driven
+past the robot under that ranging and the realistic drive train with twice its lag, driven
 by AUL-IS-drive, AUL-IS-robust and GEO-IS (``SAFETY_TUNING_METHODS``); the rule
 (``jaxuwb.assessment.tuning.tune_safety``) takes the candidate with the fewest steps in collision,
 then one that keeps 5 cm clear of the collision distance over every episode, then the lowest NLLS
 MLE on the training episodes — for each controller on its own runs (its tuning,
 ``jaxuwb.deploy.shield.TUNED_FOR``) and over all of them (the tuning for any other controller,
-``jaxuwb.deploy.shield.TUNED``). Writes ``tuning.csv`` (every trial) and ``tuning.md``.
+``jaxuwb.deploy.shield.TUNED``), per kind. Writes ``tuning.csv`` (every trial) and ``tuning.md``.
 """
 
 from __future__ import annotations
@@ -21,12 +22,14 @@ import time
 
 from experiments import _cli
 from jaxuwb.assessment import tuning
-from jaxuwb.control.safety import ESTIMATES, SafetyLayer
+from jaxuwb.control.safety import ESTIMATES, KINDS, SafetyLayer
 
 #: the candidates: every combination of these values
-GRID = dict(estimate=list(ESTIMATES), reaction=[0.0, 0.2, 0.4], margin=[0.05, 0.15], sigmas=[1.0, 2.0], rate=[1.0, 2.0])
+GRID = dict(
+    estimate=list(ESTIMATES), reaction=[0.0, 0.2, 0.4], margin=[0.0, 0.05, 0.15], sigmas=[1.0, 2.0], rate=[1.0, 2.0]
+)
 FIELDS = ("estimate", "reaction", "decel", "margin", "sigmas", "rate", "lookahead")
-COLUMNS = (*FIELDS, "collision_fraction", "flyby_collision_fraction", "closest_m", "mle_cm")
+COLUMNS = ("ranging", *FIELDS, "collision_fraction", "flyby_collision_fraction", "closest_m", "mle_cm")
 
 
 def candidates() -> list[SafetyLayer]:
@@ -34,8 +37,8 @@ def candidates() -> list[SafetyLayer]:
     return [SafetyLayer(**dict(zip(GRID, values))) for values in itertools.product(*GRID.values())]
 
 
-def rows(trials: list[tuning.SafetyTrial]) -> list[dict]:
-    """One row per trial and tuning controller."""
+def rows(kind: str, trials: list[tuning.SafetyTrial]) -> list[dict]:
+    """One row per trial and tuning controller, for ranging of ``kind``."""
     out = []
     for t in trials:
         layer = {k: getattr(t.layer, k) if t.layer else "" for k in FIELDS}
@@ -43,6 +46,7 @@ def rows(trials: list[tuning.SafetyTrial]) -> list[dict]:
             out.append(
                 dict(
                     method=m,
+                    ranging=kind,
                     **layer,
                     collision_fraction=t.collision_fraction[i],
                     flyby_collision_fraction=t.flyby_collision_fraction[i],
@@ -54,13 +58,19 @@ def rows(trials: list[tuning.SafetyTrial]) -> list[dict]:
 
 
 def markdown(
-    best: SafetyLayer, own: dict[str, SafetyLayer], trials: list[tuning.SafetyTrial], episodes: int, seconds: float
+    kind: str,
+    best: SafetyLayer,
+    own: dict[str, SafetyLayer],
+    trials: list[tuning.SafetyTrial],
+    episodes: int,
+    seconds: float,
 ) -> str:
+    """The section of ``tuning.md`` for ranging of ``kind``: the choices, then every trial."""
     names = tuning.SAFETY_TUNING_METHODS
     lines = [
-        "# The safety layer's tuning, by the rule (training-distribution episodes only)",
+        f"## {kind} ranging",
         "",
-        f"Realistic ranging, the realistic drive train with twice its lag; {episodes} training episodes "
+        f"{kind.capitalize()} ranging, the realistic drive train with twice its lag; {episodes} training episodes "
         f"and {episodes // 2} fly-bys per controller; {seconds:.0f} s. Chosen: `{best!r}`.",
         "",
         *[f"- {m}'s own: `{layer!r}`" for m, layer in own.items()],
@@ -87,19 +97,36 @@ def markdown(
     return "\n".join(lines) + "\n"
 
 
-def main(argv: list[str] | None = None):
+def main(argv: list[str] | None = None) -> dict[str, SafetyLayer]:
     ap = _cli.parser("tune_safety", __doc__)
     ap.add_argument("--episodes", type=int, default=256, help="tuning episodes per controller (default: %(default)s)")
+    ap.add_argument(
+        "--kinds", nargs="+", choices=KINDS, default=list(KINDS), help="ranging kinds to tune for (default: all)"
+    )
     _cli.add_output(ap, "safety-tuning")
     args = ap.parse_args(argv)
     if not 2 <= args.episodes <= 4096:
         ap.error("--episodes must be in [2, 4096]")
+    kinds = list(dict.fromkeys(args.kinds))
     with _cli.claimed(ap, args) as out:
-        t0 = time.perf_counter()
-        best, own, trials = tuning.tune_safety(candidates(), args.episodes)
-        md = markdown(best, own, trials, args.episodes, time.perf_counter() - t0)
-        _cli.write_tables(out, "tuning", rows(trials), ("method",) + COLUMNS, md)
-    return best
+        chosen, table, sections = {}, [], []
+        for kind in kinds:
+            t0 = time.perf_counter()
+
+            def progress(done: int, total: int, kind=kind, t0=t0) -> None:
+                if done % 12 == 0 or done == total:
+                    el = time.perf_counter() - t0
+                    eta = el / done * (total - done)
+                    print(f"[{el:5.0f} s] {kind}: {done}/{total} trials, ETA {eta:4.0f} s", flush=True)
+
+            best, own, trials = tuning.tune_safety(candidates(), args.episodes, kind=kind, progress=progress)
+            chosen[kind] = best
+            table += rows(kind, trials)
+            sections.append(markdown(kind, best, own, trials, args.episodes, time.perf_counter() - t0))
+            print(f"{kind}: chosen {best!r}", flush=True)
+        title = "# The safety layer's tuning, by the rule (training-distribution episodes only)\n\n"
+        _cli.write_tables(out, "tuning", table, ("method",) + COLUMNS, title + "\n".join(sections))
+    return chosen
 
 
 if __name__ == "__main__":

@@ -315,7 +315,7 @@ def evaluate(
     with the tag estimated by ``estimator`` (a name of :data:`jaxuwb.estimation.estimators.ESTIMATORS`;
     ``"nlls"``, the paper's per-step fix, by default), and its commands through the safety layer
     ``safety`` where given (:func:`jaxuwb.control.safety.shielded`; ``True``: the method's own
-    tuning, :func:`jaxuwb.deploy.shield.tuned`)."""
+    tuning for the ranging kind of ``noise``, :func:`jaxuwb.deploy.shield.tuned`)."""
     if scenario_name not in SCENARIOS + HELDOUT_SCENARIOS:
         raise ValueError(f"unknown scenario {scenario_name!r}; valid: {', '.join(SCENARIOS + HELDOUT_SCENARIOS)}")
     n_realizations = _checks.integer("n_realizations", n_realizations, minimum=1)

@@ -11,7 +11,7 @@ the same kind of episodes under the hardest drive train it is measured with.
 from __future__ import annotations
 
 import dataclasses
-from typing import NamedTuple
+from typing import Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -244,21 +244,27 @@ def tune_safety(
     n_episodes: int = 256,
     seed: int = 654,
     methods: tuple[str, ...] = SAFETY_TUNING_METHODS,
+    kind: str = "realistic",
+    progress: Callable[[int, int], None] | None = None,
 ) -> tuple[SafetyLayer, dict[str, SafetyLayer], list[SafetyTrial]]:
-    """The safety layer's rule: over ``n_episodes`` training-distribution episodes and half as many
-    random fly-bys (:func:`flyby_motions`) under realistic ranging and
+    """The safety layer's rule for ranging of ``kind`` (``"paper"`` or ``"realistic"``,
+    :data:`jaxuwb.deploy.shield.KINDS`: the robot's ranging hardware, as the filter's tuning is
+    per kind): over ``n_episodes`` training-distribution episodes and half as many
+    random fly-bys (:func:`flyby_motions`) under that ranging and
     :data:`SAFETY_TUNING_ACTUATION`, driven by each of ``methods`` (default
     :data:`SAFETY_TUNING_METHODS`), the first candidate in the order of :func:`safety_key` — for
     each controller on its own runs (its tuning), and over all of them (the tuning for any other
     controller). Returns ``(overall, {method: its tuning}, trials)``, the unshielded controllers'
-    trial first. The evaluation scenarios are not used."""
+    trial first. The evaluation scenarios are not used. ``progress(done, total)`` is called after
+    each trial."""
     if not candidates:
         raise ValueError("tune_safety needs at least one candidate")
+    safety.kind_of(kind)
     motions, noise_keys = _tuning_motions(n_episodes, seed)
     n_fly = max(n_episodes // 2, 1)
     motions = jax.tree.map(lambda a, b: jnp.concatenate([a, b]), motions, flyby_motions(n_fly, seed + 1))
     noise_keys = jnp.concatenate([noise_keys, jax.random.split(jax.random.PRNGKey(_checks.seed(seed + 2)), n_fly)])
-    ctrls = [controller(m, "realistic", SAFETY_TUNING_ACTUATION) for m in methods]
+    ctrls = [controller(m, kind, SAFETY_TUNING_ACTUATION) for m in methods]
     trials = []
     for layer in [None, *candidates]:
         stats = []
@@ -269,6 +275,8 @@ def tune_safety(
             mle = 100 * float(np.asarray(r.error)[:n_episodes].mean())
             stats.append((float(col[:n_episodes].mean()), float(col[n_episodes:].mean()), closest, mle))
         trials.append(SafetyTrial(layer, *(tuple(x) for x in zip(*stats))))
+        if progress is not None:
+            progress(len(trials), len(candidates) + 1)
     d_m = float(ctrls[0].env.d_m)
     best = min(trials[1:], key=lambda t: safety_key(t, None, d_m))
     own = {ctrl.name: min(trials[1:], key=lambda t: safety_key(t, i, d_m)).layer for i, ctrl in enumerate(ctrls)}

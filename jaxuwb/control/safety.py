@@ -13,12 +13,14 @@ import jax.numpy as jnp
 from jaxuwb.control.methods import Controller
 from jaxuwb.deploy.shield import (  # noqa: F401 — re-exported
     ESTIMATES,
+    KINDS,
     TUNED,
     TUNED_FOR,
     SafetyLayer,
     SafetyNumbers,
     barrier,
     checks_fixes,
+    kind_of,
     shield,
     shield_all,
     trusted,
@@ -30,10 +32,10 @@ from jaxuwb.sim.config import EnvConfig
 
 
 def shielded(ctrl: Controller, layer: SafetyLayer | None = None) -> Controller:
-    """``ctrl`` with the safety layer ``layer`` (default: the controller's own tuning,
-    :func:`~jaxuwb.deploy.shield.tuned`) between its commands and the wheels; with the filter's
-    estimate, the robot runs the filter onboard. Its name gains ``+shield``."""
-    layer = tuned(ctrl.name) if layer is None else layer
+    """``ctrl`` with the safety layer ``layer`` (default: the controller's own tuning for its
+    ranging kind, :func:`~jaxuwb.deploy.shield.tuned`) between its commands and the wheels; with
+    the filter's estimate, the robot runs the filter onboard. Its name gains ``+shield``."""
+    layer = tuned(ctrl.name, onboard.sensing(ctrl.env).kind) if layer is None else layer
     if not isinstance(layer, SafetyLayer):
         raise ValueError(f"layer must be a SafetyLayer, got {type(layer).__name__}")
     if ctrl.shield is not None:

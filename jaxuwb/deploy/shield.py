@@ -102,19 +102,41 @@ class SafetyNumbers(NamedTuple):
     decel: Any
 
 
-#: The safety layer's tuning for any controller, chosen by
+#: The ranging kinds the safety layer has a tuning for — the robot's ranging hardware, as the
+#: tracking filter's tuning is per kind (``jaxuwb.estimation.estimators.Sensing.kind``)
+KINDS = ("paper", "realistic")
+
+#: The safety layer's tuning for any controller, per ranging kind, chosen by
 #: :func:`jaxuwb.assessment.tuning.tune_safety` over all its tuning controllers on
-#: training-distribution episodes under realistic ranging and the realistic drive train at twice
-#: its lag — never on the evaluation scenarios (``python -m experiments.tune_safety``;
+#: training-distribution episodes and random fly-bys under that ranging and the realistic drive
+#: train at twice its lag — never on the evaluation scenarios (``python -m experiments.tune_safety``;
 #: docs/safety-tuning/tuning.md)
-TUNED = SafetyLayer(margin=0.15, sigmas=2.0, rate=1.0, reaction=0.4, estimate="both")
-#: Each tuning controller's own tuning, by the same rule on its own runs: a controller that holds
-#: the tag farther off or reacts faster needs less margin, and pays less error for it
-TUNED_FOR: dict[str, SafetyLayer] = {
-    "AUL-IS-drive": SafetyLayer(margin=0.05, sigmas=1.0, rate=2.0, reaction=0.2, estimate="both"),
-    "AUL-IS-robust": SafetyLayer(margin=0.05, sigmas=1.0, rate=1.0, reaction=0.0, estimate="both"),
-    "GEO-IS": SafetyLayer(margin=0.15, sigmas=2.0, rate=2.0, reaction=0.2, estimate="ekf"),
+TUNED: dict[str, SafetyLayer] = {
+    "paper": SafetyLayer(margin=0.05, sigmas=2.0, rate=2.0, reaction=0.0, estimate="ekf"),
+    "realistic": SafetyLayer(margin=0.15, sigmas=2.0, rate=1.0, reaction=0.4, estimate="both"),
 }
+#: Each tuning controller's own tuning per ranging kind, by the same rule on its own runs: a
+#: controller that holds the tag farther off or reacts faster needs less margin, and pays less
+#: error for it
+TUNED_FOR: dict[str, dict[str, SafetyLayer]] = {
+    "paper": {
+        "AUL-IS-drive": SafetyLayer(margin=0.0, sigmas=1.0, rate=2.0, reaction=0.2, estimate="ekf"),
+        "AUL-IS-robust": SafetyLayer(margin=0.0, sigmas=2.0, rate=2.0, reaction=0.2, estimate="ekf"),
+        "GEO-IS": SafetyLayer(margin=0.05, sigmas=2.0, rate=2.0, reaction=0.2, estimate="ekf"),
+    },
+    "realistic": {
+        "AUL-IS-drive": SafetyLayer(margin=0.0, sigmas=2.0, rate=2.0, reaction=0.2, estimate="both"),
+        "AUL-IS-robust": SafetyLayer(margin=0.0, sigmas=1.0, rate=1.0, reaction=0.2, estimate="both"),
+        "GEO-IS": SafetyLayer(margin=0.15, sigmas=2.0, rate=2.0, reaction=0.2, estimate="ekf"),
+    },
+}
+
+
+def kind_of(kind: str) -> str:
+    """``kind`` checked against :data:`KINDS` (``ValueError`` listing them otherwise)."""
+    if kind not in KINDS:
+        raise ValueError(f"unknown ranging kind {kind!r}; valid: {', '.join(KINDS)}")
+    return kind
 
 
 def checks_fixes(tracker) -> bool:
@@ -137,10 +159,12 @@ def trusted(tracker) -> int:
     return 1 if checks_fixes(tracker) else 0
 
 
-def tuned(method: str) -> SafetyLayer:
-    """The safety layer's tuning for controller ``method``: its own (:data:`TUNED_FOR`) where the
-    rule tuned one for it, else :data:`TUNED`."""
-    return TUNED_FOR.get(method, TUNED)
+def tuned(method: str, kind: str = "realistic") -> SafetyLayer:
+    """The safety layer's tuning for controller ``method`` on a robot whose ranging is of ``kind``
+    (:data:`KINDS`; a real robot's is ``realistic``): its own (:data:`TUNED_FOR`) where the rule
+    tuned one for it, else :data:`TUNED`."""
+    kind = kind_of(kind)
+    return TUNED_FOR[kind].get(method, TUNED[kind])
 
 
 def barrier(position, covariance, velocity, odometry, numbers: SafetyNumbers, d_m, xp: Any = np):

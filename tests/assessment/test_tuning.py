@@ -100,3 +100,5 @@ def test_safety_rule_mechanics():
     assert tuning.safety_key(near, 1) < tuning.safety_key(clear, 1)  # both kept clear for controller 1: MLE decides
     with pytest.raises(ValueError, match="at least one candidate"):
         tuning.tune_safety([], n_episodes=4)
+    with pytest.raises(ValueError, match="unknown ranging kind 'ideal'"):
+        tuning.tune_safety(cands, n_episodes=4, kind="ideal")

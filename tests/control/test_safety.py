@@ -26,7 +26,12 @@ CLOSE = Scenario("front", 0.5)
 def test_shielded_wraps_any_controller_once():
     ctrl = evaluation.controller("GEO-IS")
     shielded = safety.shielded(ctrl)
-    assert shielded.name == "GEO-IS+shield" and shielded.shield == safety.TUNED_FOR["GEO-IS"]
+    assert shielded.name == "GEO-IS+shield" and shielded.shield == safety.TUNED_FOR["paper"]["GEO-IS"]
+    # the tuning of the robot's ranging kind, as the filter's
+    assert (
+        safety.shielded(evaluation.controller("GEO-IS", "realistic")).shield == safety.TUNED_FOR["realistic"]["GEO-IS"]
+    )
+    assert safety.shielded(evaluation.controller("GEO-IS", "randomized")).shield == safety.tuned("GEO-IS", "realistic")
     assert safety.shielded(ctrl, SafetyLayer(estimate="ekf")).env.onboard_filter  # the filter's belief, onboard
     assert not ctrl.env.onboard_filter
     assert not safety.shielded(ctrl, SafetyLayer(estimate="nlls")).env.onboard_filter

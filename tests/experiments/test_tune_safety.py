@@ -1,23 +1,38 @@
-"""Tests of ``experiments.tune_safety``: the grid, and that the stored tuning is the rule's
-recorded choice (the rule itself runs in tests/assessment; the full run takes 2 minutes)."""
+"""Tests of ``experiments.tune_safety``: the grid, and that the stored tunings are the rule's
+recorded choices for every ranging kind (the rule itself runs in tests/assessment; the full run
+takes 6 minutes)."""
 
 from __future__ import annotations
 
 import re
+
+import pytest
 
 from experiments import tune_safety
 from jaxuwb.deploy import shield
 from tests.helpers import ROOT
 
 
-def test_the_stored_tuning_is_the_grid_member_the_rule_chose():
-    assert shield.TUNED in tune_safety.candidates()
+@pytest.mark.parametrize("kind", shield.KINDS)
+def test_the_stored_tuning_is_the_grid_member_the_rule_chose(kind):
+    assert set(shield.TUNED) == set(shield.TUNED_FOR) == set(shield.KINDS)
     text = (ROOT / "docs" / "safety-tuning" / "tuning.md").read_text()
-    chosen = re.search(r"Chosen: `(SafetyLayer\([^`]*\))`", text).group(1)
-    assert chosen == repr(shield.TUNED)
-    assert text.count("**(chosen)**") == 1
-    for method, layer in shield.TUNED_FOR.items():
-        assert layer in tune_safety.candidates() and shield.tuned(method) == layer
-        own = re.search(rf"- {re.escape(method)}'s own: `(SafetyLayer\([^`]*\))`", text).group(1)
-        assert own == repr(layer) and text.count(f"({method}'s own)") == 1
-    assert shield.tuned("a policy the rule never saw") == shield.TUNED
+    sections = dict(re.findall(r"^## (\w+) ranging\n(.*?)(?=^## |\Z)", text, flags=re.S | re.M))
+    assert set(sections) == set(shield.KINDS)
+    section = sections[kind]
+    assert shield.TUNED[kind] in tune_safety.candidates()
+    chosen = re.search(r"Chosen: `(SafetyLayer\([^`]*\))`", section).group(1)
+    assert chosen == repr(shield.TUNED[kind])
+    assert section.count("**(chosen)**") == 1
+    for method, layer in shield.TUNED_FOR[kind].items():
+        assert layer in tune_safety.candidates() and shield.tuned(method, kind) == layer
+        own = re.search(rf"- {re.escape(method)}'s own: `(SafetyLayer\([^`]*\))`", section).group(1)
+        assert own == repr(layer) and section.count(f"({method}'s own)") == 1
+    assert shield.tuned("a policy the rule never saw", kind) == shield.TUNED[kind]
+
+
+def test_an_unknown_ranging_kind_is_an_error():
+    with pytest.raises(ValueError, match="unknown ranging kind 'ideal'; valid: paper, realistic"):
+        shield.tuned("GEO-IS", "ideal")
+    with pytest.raises(SystemExit):
+        tune_safety.main(["--kinds", "ideal", "--out", "unused"])
