@@ -1,11 +1,11 @@
 """Tune the safety layer by a rule that never sees the evaluation scenarios.
 
-    python -m experiments.tune_safety [--episodes 256] [--kinds paper realistic] [--out DIR]
+    python -m experiments.tune_safety [--episodes 1024] [--kinds paper realistic] [--out DIR]
 
 For each ranging kind (the robot's ranging hardware: ``paper``, white ranges, or ``realistic``),
 every candidate of a grid (the estimate it reads, the drive train's reaction time, the margin, how
-many σ the margin grows by, the barrier's rate) runs over 256 training-distribution episodes
-(half the default training TagBot, half the robust preset's) and 128 random fly-bys of the tag
+many σ the margin grows by, the barrier's rate) runs over 1024 training-distribution episodes
+(half the default training TagBot, half the robust preset's) and 512 random fly-bys of the tag
 past the robot under that ranging and the realistic drive train with twice its lag, driven
 by AUL-IS-drive, AUL-IS-robust and GEO-IS (``SAFETY_TUNING_METHODS``); the rule
 (``jaxuwb.assessment.tuning.tune_safety``) takes the candidate with the fewest steps in collision,
@@ -22,6 +22,7 @@ import time
 
 from experiments import _cli
 from jaxuwb.assessment import tuning
+from jaxuwb.assessment.tuning import SAFETY_TUNING_EPISODES
 from jaxuwb.control.safety import ESTIMATES, KINDS, SafetyLayer
 
 #: the candidates: every combination of these values
@@ -99,7 +100,12 @@ def markdown(
 
 def main(argv: list[str] | None = None) -> dict[str, SafetyLayer]:
     ap = _cli.parser("tune_safety", __doc__)
-    ap.add_argument("--episodes", type=int, default=256, help="tuning episodes per controller (default: %(default)s)")
+    ap.add_argument(
+        "--episodes",
+        type=int,
+        default=SAFETY_TUNING_EPISODES,
+        help="tuning episodes per controller (default: %(default)s)",
+    )
     ap.add_argument(
         "--kinds", nargs="+", choices=KINDS, default=list(KINDS), help="ranging kinds to tune for (default: all)"
     )

@@ -194,6 +194,10 @@ def tune_filter(candidates: list[Tracker], tracks) -> tuple[Tracker, list[Filter
 #: hardest of those the safety table measures, under realistic ranging.
 SAFETY_TUNING_METHODS = ("AUL-IS-drive", "AUL-IS-robust", "GEO-IS")
 SAFETY_TUNING_ACTUATION = dataclasses.replace(ACTUATIONS["realistic"], lag=2 * ACTUATIONS["realistic"].lag)
+#: training-distribution episodes per controller and candidate (and half as many fly-bys): with 256
+#: every candidate of a light layer had no collision, while the safety table's runs collide about
+#: once in a thousand; four times as many give the rule a chance to see such runs
+SAFETY_TUNING_EPISODES = 1024
 
 
 def flyby_motions(n_episodes: int, seed: int, duration: float = 30.0):
@@ -241,7 +245,7 @@ def safety_key(trial: SafetyTrial, index: int | None, d_m: float = 0.35) -> tupl
 
 def tune_safety(
     candidates: list[SafetyLayer],
-    n_episodes: int = 256,
+    n_episodes: int = SAFETY_TUNING_EPISODES,
     seed: int = 654,
     methods: tuple[str, ...] = SAFETY_TUNING_METHODS,
     kind: str = "realistic",

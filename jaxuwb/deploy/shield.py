@@ -112,7 +112,7 @@ KINDS = ("paper", "realistic")
 #: train at twice its lag — never on the evaluation scenarios (``python -m experiments.tune_safety``;
 #: docs/safety-tuning/tuning.md)
 TUNED: dict[str, SafetyLayer] = {
-    "paper": SafetyLayer(margin=0.05, sigmas=2.0, rate=2.0, reaction=0.0, estimate="ekf"),
+    "paper": SafetyLayer(margin=0.15, sigmas=1.0, rate=2.0, reaction=0.0, estimate="ekf"),
     "realistic": SafetyLayer(margin=0.15, sigmas=2.0, rate=1.0, reaction=0.4, estimate="both"),
 }
 #: Each tuning controller's own tuning per ranging kind, by the same rule on its own runs: a
@@ -120,13 +120,13 @@ TUNED: dict[str, SafetyLayer] = {
 #: error for it
 TUNED_FOR: dict[str, dict[str, SafetyLayer]] = {
     "paper": {
-        "AUL-IS-drive": SafetyLayer(margin=0.0, sigmas=1.0, rate=2.0, reaction=0.2, estimate="ekf"),
-        "AUL-IS-robust": SafetyLayer(margin=0.0, sigmas=2.0, rate=2.0, reaction=0.2, estimate="ekf"),
-        "GEO-IS": SafetyLayer(margin=0.05, sigmas=2.0, rate=2.0, reaction=0.2, estimate="ekf"),
+        "AUL-IS-drive": SafetyLayer(margin=0.15, sigmas=1.0, rate=2.0, reaction=0.0, estimate="ekf"),
+        "AUL-IS-robust": SafetyLayer(margin=0.15, sigmas=1.0, rate=2.0, reaction=0.0, estimate="ekf"),
+        "GEO-IS": SafetyLayer(margin=0.15, sigmas=1.0, rate=2.0, reaction=0.0, estimate="ekf"),
     },
     "realistic": {
-        "AUL-IS-drive": SafetyLayer(margin=0.0, sigmas=2.0, rate=2.0, reaction=0.2, estimate="both"),
-        "AUL-IS-robust": SafetyLayer(margin=0.0, sigmas=1.0, rate=1.0, reaction=0.2, estimate="both"),
+        "AUL-IS-drive": SafetyLayer(margin=0.15, sigmas=2.0, rate=1.0, reaction=0.0, estimate="both"),
+        "AUL-IS-robust": SafetyLayer(margin=0.15, sigmas=1.0, rate=2.0, reaction=0.2, estimate="both"),
         "GEO-IS": SafetyLayer(margin=0.15, sigmas=2.0, rate=2.0, reaction=0.2, estimate="ekf"),
     },
 }
