@@ -191,7 +191,7 @@ def tune_filter(candidates: list[Tracker], tracks) -> tuple[Tracker, list[Filter
 
 #: The controllers the safety layer is tuned on — the learned and the geometric kind of active
 #: motion — and the drive train it is tuned under: the realistic one with twice its lag, the
-#: hardest of those the safety table measures, under realistic ranging.
+#: hardest of those the safety table measures, under each ranging kind.
 SAFETY_TUNING_METHODS = ("AUL-IS-drive", "AUL-IS-robust", "GEO-IS")
 SAFETY_TUNING_ACTUATION = dataclasses.replace(ACTUATIONS["realistic"], lag=2 * ACTUATIONS["realistic"].lag)
 #: training-distribution episodes per controller and candidate (and half as many fly-bys): with 256
