@@ -26,7 +26,7 @@ from jaxuwb.deploy.shield import (  # noqa: F401 — re-exported
     trusted,
     tuned,
 )
-from jaxuwb.estimation import ekf, tracking
+from jaxuwb.estimation import tracking
 from jaxuwb.sim import onboard
 from jaxuwb.sim.config import EnvConfig
 
@@ -53,13 +53,14 @@ def guard(estimate: str, numbers: SafetyNumbers, action: jax.Array, state, env: 
     the latest reading with the filter's range σ, or both at once — and its odometry,
     the (v, ω) its wheels executed last. ``p``: the env's numbers."""
     odometry = state.velocity
+    tracker = onboard.tuning(env)  # the robot's filter: its range σ for the fix, its check for `trust`
     beliefs = []  # the per-step fix, then the filter: where they contradict, `trust` says which decides
     if estimate in ("nlls", "both"):
-        params = ekf.tuned(onboard.sensing(env)).params()
+        params = tracker.params()
         mean, cov = tracking.fix(state.history[0], jnp.asarray(env.anchor_array, jnp.float32), params, 1, jnp)
         beliefs.append((mean[:2], cov[:2, :2], jnp.zeros(2, jnp.float32)))
     if estimate in ("ekf", "both"):
         mean, cov = onboard.belief(state.track)
         beliefs.append((mean[:2], cov[:2, :2], mean[2:4]))
-    trust = trusted(onboard.tuning(env)) if estimate == "both" else 0
+    trust = trusted(tracker) if estimate == "both" else 0
     return shield_all(action, beliefs, odometry, numbers, p.v_max, p.omega_max, p.d_m, xp=jnp, trust=trust)

@@ -1,6 +1,6 @@
 """Tests of ``experiments.tune_safety``: the grid, and that the stored tunings are the rule's
 recorded choices for every ranging kind (the rule itself runs in tests/assessment; the full run
-takes 6 minutes)."""
+takes 14 minutes)."""
 
 from __future__ import annotations
 
