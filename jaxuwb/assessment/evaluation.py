@@ -177,6 +177,9 @@ def rollout_cells(
     random numbers), so a cell's numbers do not depend on which other cells run with it.
     """
     m = len(motions)
+    if m < 1:
+        raise ValueError("motions must hold at least one TagMotion")
+    n_realizations = _checks.integer("n_realizations", n_realizations, minimum=1)
     keys = jax.random.split(jax.random.PRNGKey(_checks.seed(seed)), n_realizations)
     stacked = jax.tree.map(lambda *xs: jnp.repeat(jnp.stack(xs), n_realizations, axis=0), *motions)
     r = rollout_batch(ctrl, stacked, jnp.tile(keys, (m, 1)), duration, estimator=estimator)

@@ -88,6 +88,11 @@ def controller(method: Union[str, Path], noise="paper", actuation=None, robot=No
     footprint, limits and period, and a checkpoint must have been trained for it
     (``ValueError`` otherwise); ``noise=None`` then means the robot's own ranging model.
     """
+    if isinstance(method, Controller):
+        raise ValueError(
+            f"method must be a method name or a checkpoint path, got the controller {method.name!r}; "
+            "score a built controller with evaluation.rollout(ctrl, ...) (safety layer: evaluate(..., safety=True))"
+        )
     if robot is not None:
         noise = robot.noise if noise is None else noise
         actuation = robot.actuation if actuation is None else actuation

@@ -248,9 +248,7 @@ class TagTracker:
         sequential: bool = False,
         footprint: tuple[float, float] = (0.28, 0.35),
     ):
-        self.anchors = np.asarray(anchors, np.float64)
-        if self.anchors.ndim != 2 or self.anchors.shape[1] != 2 or self.anchors.shape[0] < 3:
-            raise ValueError(f"anchors must have shape (N, 2) with N >= 3, got {self.anchors.shape}")
+        self.anchors = np.array(_anchors.layout(anchors, name="TagTracker"))
         if isinstance(tuning, str):
             if tuning not in tracking.TUNED:
                 raise ValueError(f"unknown filter tuning {tuning!r}; valid: {', '.join(tracking.TUNED)} or a Tracker")
@@ -259,7 +257,8 @@ class TagTracker:
             raise ValueError(f"tuning must be a ranging kind or a Tracker, got {tuning!r}")
         self.config = tuning
         self.params = tracking.TrackerParams(*(float(v) for v in tuning.params()))
-        self.t_s = float(t_s)
+        self.t_s = _checks.robot_number("t_s", t_s, owner="TagTracker")
+        footprint = _checks.footprint(footprint)
         body = tuning.shadow_bias > 0 or tuning.shadow_sigma > 0
         self._static = dict(
             sequential=bool(sequential),

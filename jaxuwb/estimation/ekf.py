@@ -14,6 +14,7 @@ import jax
 import jax.numpy as jnp
 
 from jaxuwb.estimation import estimators, tracking
+from jaxuwb.geometry import anchors as _anchors
 from jaxuwb.estimation.tracking import TUNED, Tracker, TrackerParams
 
 
@@ -93,12 +94,19 @@ def structure(config: Tracker, sensing: estimators.Sensing) -> dict:
     )
 
 
-def run(track: estimators.Track, anchors, config: Tracker, sensing: estimators.Sensing | None = None) -> TrackRun:
-    """The filter ``config`` over ``track`` (leading axes batched; the first reading starts it),
-    for a robot whose ranging and body are ``sensing`` (default: the paper's)."""
+def run(
+    track: estimators.Track, anchors, config: Tracker | str, sensing: estimators.Sensing | None = None
+) -> TrackRun:
+    """The filter ``config`` (a :class:`Tracker`, or a ranging kind of :data:`TUNED`: ``"paper"``,
+    ``"realistic"``) over ``track`` (leading axes batched; the first reading starts it) to
+    ``anchors`` (N, 2) m, for a robot whose ranging and body are ``sensing`` (default: the paper's)."""
+    if isinstance(config, str):
+        if config not in TUNED:
+            raise ValueError(f"unknown filter tuning {config!r}; valid: {', '.join(TUNED)} or a Tracker")
+        config = TUNED[config]
     if not isinstance(config, Tracker):
-        raise ValueError(f"config must be a Tracker, got {type(config).__name__}")
-    a = jnp.asarray(anchors, jnp.float32)
+        raise ValueError(f"config must be a Tracker or a ranging kind, got {type(config).__name__}")
+    a = _anchors.checked(anchors)
     if track.ranges.ndim < 2 or track.ranges.shape[-1] != a.shape[0]:
         raise ValueError(f"track ranges must be (..., T, {a.shape[0]}), got {track.ranges.shape}")
     f32 = estimators.Track(

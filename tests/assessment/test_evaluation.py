@@ -177,3 +177,12 @@ def test_rollout_batch_refuses_numbers_no_robot_has():
             E.rollout_batch(ctrl, motions, keys, duration=1.0, env_params=bad)
     r = E.rollout_batch(ctrl, motions, keys, duration=1.0, env_params=p)  # the good numbers run
     assert np.all(np.isfinite(np.asarray(r.estimate)))
+
+
+def test_rollout_refuses_an_empty_batch():
+    ctrl = E.controller("SUL-IS")
+    for n in (0, -3, 2.0):
+        with pytest.raises(ValueError, match="n_realizations must be an integer"):
+            E.rollout(ctrl, scenario("front", 0.85), n)
+    with pytest.raises(ValueError, match="at least one TagMotion"):
+        E.rollout_cells(ctrl, [], 4)

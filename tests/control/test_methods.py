@@ -39,6 +39,8 @@ def test_bad_names():
         E.evaluate("SUL-IS", "line", -1.0, n_realizations=2)
     with pytest.raises(ValueError, match="n_realizations"):
         E.evaluate("SUL-IS", "line", 0.85, n_realizations=0)
+    with pytest.raises(ValueError, match="got the controller 'SUL-IS'; score a built controller with"):
+        E.evaluate(E.controller("SUL-IS"), "line", 0.85, n_realizations=2)
 
 
 def test_checkpoint_stores_its_env_and_evaluation_uses_it(tmp_path):

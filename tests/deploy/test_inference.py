@@ -263,5 +263,12 @@ def test_tag_tracker_bad_input():
         t.step([0.8, 0.85, 1.1], (np.nan, 0.0))
     with pytest.raises(ValueError, match="unknown filter tuning 'sonar'"):
         inference.TagTracker(ju.anchors.IS, "sonar")
-    with pytest.raises(ValueError, match="anchors must have shape"):
+    with pytest.raises(ValueError, match="need at least 3 anchors"):
         inference.TagTracker(np.zeros((2, 2)))
+    with pytest.raises(ValueError, match="collinear"):
+        inference.TagTracker([[0.0, 0.0], [0.1, 0.0], [0.2, 0.0]])
+    for t_s in (0.0, -0.1, float("nan")):
+        with pytest.raises(ValueError, match="TagTracker.t_s"):
+            inference.TagTracker(ju.anchors.IS, t_s=t_s)
+    with pytest.raises(ValueError, match="footprint"):
+        inference.TagTracker(ju.anchors.IS, footprint=(0.28, -1.0))

@@ -122,6 +122,8 @@ def test_filter_beats_the_per_step_fix_and_reports_a_covariance():
     cov = np.asarray(kf.covariance)
     assert cov.shape == (32, 301, 2, 2) and nl.covariance is None
     assert np.all(np.linalg.eigvalsh(cov) > 0)
+    by_kind = ekf.run(nl.track(ctrl.env.t_s), ctrl.env.anchor_array, "paper")  # a kind names its tuning
+    np.testing.assert_array_equal(np.asarray(by_kind.mean[..., :2]), np.asarray(kf.estimate))
 
 
 def test_dropped_ranges_are_skipped_not_used():
@@ -191,8 +193,13 @@ def test_bad_input_is_a_clear_error():
         Tracker(gate=-1.0)
     with pytest.raises(ValueError, match="Tracker.fix_gate"):
         Tracker(fix_gate=float("nan"))
-    with pytest.raises(ValueError, match="config must be a Tracker"):
-        ekf.run(estimators.Track(np.zeros((2, 3)), np.ones((2, 3), bool), np.zeros((2, 2)), 0.1), ANCHORS, "ekf")
+    track = estimators.Track(np.zeros((2, 3)), np.ones((2, 3), bool), np.zeros((2, 2)), 0.1)
+    with pytest.raises(ValueError, match="unknown filter tuning 'ekf'"):
+        ekf.run(track, ANCHORS, "ekf")
+    with pytest.raises(ValueError, match="config must be a Tracker or a ranging kind"):
+        ekf.run(track, ANCHORS, 0.05)
+    with pytest.raises(ValueError, match="collinear"):
+        ekf.run(track, [[0.0, 0.0], [0.1, 0.0], [0.2, 0.0]], UNGATED)
     with pytest.raises(ValueError, match=r"track ranges must be \(\.\.\., T, 3\)"):
         ekf.run(estimators.Track(np.zeros((2, 4)), np.ones((2, 4), bool), np.zeros((2, 2)), 0.1), ANCHORS, UNGATED)
     with pytest.raises(ValueError, match="no filter tuning for ranging kind"):
