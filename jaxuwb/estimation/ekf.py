@@ -14,8 +14,8 @@ import jax
 import jax.numpy as jnp
 
 from jaxuwb.estimation import estimators, tracking
-from jaxuwb.geometry import anchors as _anchors
 from jaxuwb.estimation.tracking import TUNED, Tracker, TrackerParams
+from jaxuwb.geometry import anchors as _anchors
 
 
 def fori(n: int, body, carry):
@@ -94,9 +94,7 @@ def structure(config: Tracker, sensing: estimators.Sensing) -> dict:
     )
 
 
-def run(
-    track: estimators.Track, anchors, config: Tracker | str, sensing: estimators.Sensing | None = None
-) -> TrackRun:
+def run(track: estimators.Track, anchors, config: Tracker | str, sensing: estimators.Sensing | None = None) -> TrackRun:
     """The filter ``config`` (a :class:`Tracker`, or a ranging kind of :data:`TUNED`: ``"paper"``,
     ``"realistic"``) over ``track`` (leading axes batched; the first reading starts it) to
     ``anchors`` (N, 2) m, for a robot whose ranging and body are ``sensing`` (default: the paper's)."""
