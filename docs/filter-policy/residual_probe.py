@@ -1,0 +1,133 @@
+"""A research probe, not library code: a policy that learns a residual on GEO-IS-tracking's weave.
+
+The action the robot executes is clip(GEO-tracking(observation) + scale · a, −1, 1), with a the
+SAC policy's output: the policy starts from the weave (a = 0 is the weave) and may only move
+away from it if the reward pays. It reuses ``python -m experiments.train`` unchanged and patches
+the training env's step (and, per variant, the reward and the ranging model), so nothing here is
+part of the library or its checkpoints: a checkpoint trained here holds the residual network
+only, and ``evaluate`` rebuilds the sum. Results: docs/tracking.md ("Started on the weave").
+
+    python docs/filter-policy/residual_probe.py train A --seeds 0 1 2 --out /tmp/residual-A
+    python docs/filter-policy/residual_probe.py evaluate A /tmp/residual-A
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import glob
+import sys
+
+import jax.numpy as jnp
+import numpy as np
+
+
+@dataclasses.dataclass(frozen=True)
+class Variant:
+    """scale: the residual's authority (normalised action units); residual_effort: the effort
+    penalty k_u·r_u scores the residual a, not the whole command; any_bearing: the filter's score
+    is paid wherever the tag is (the library pays it only with the tag in front, ±45°);
+    realistic: train under the fixed realistic ranging model instead of the robust preset's
+    randomised one."""
+
+    scale: float = 0.5
+    residual_effort: bool = False
+    any_bearing: bool = False
+    realistic: bool = False
+
+
+VARIANTS = {
+    "A": Variant(),
+    "B": Variant(scale=0.25),
+    "C": Variant(residual_effort=True, any_bearing=True),
+    "D": Variant(residual_effort=True, any_bearing=True, realistic=True),
+}
+#: the weave's turn gain: GEO-IS-tracking's under realistic ranging (geometric.TUNED_TURN_GAIN)
+GAIN = 10.0
+
+
+def weave(env):
+    """GEO-IS-tracking's control law on ``env``'s actor observation (normalised action)."""
+    from jaxuwb.control import geometric
+
+    return geometric.make_act(env, geometric.GeoConfig((geometric.TUNED_TARGET_X, 0.0), k_w=GAIN, smooth=env.history))
+
+
+def _effort(x):
+    from jaxuwb.sim.actuation import clean_action
+
+    n = jnp.sqrt(jnp.sum(clean_action(x) ** 2))
+    return n / (1.0 + n)
+
+
+def patch(v: Variant) -> None:
+    """Make the training env execute the weave plus the residual, with ``v``'s reward and ranging."""
+    from jaxuwb.learning import env as env_module
+    from jaxuwb.learning import presets
+    from jaxuwb.sensing.noise import RealisticNoise
+    from jaxuwb.sim import dynamics
+    from jaxuwb.sim.config import FILTER_ERROR_SCALE
+
+    plain = env_module.UWBEnv.step
+
+    def step(self, state, action):
+        residual = jnp.clip(jnp.nan_to_num(action), -1.0, 1.0)
+        base = weave(self.config)(None, dynamics.actor_observation(state.pipeline_state))
+        executed = jnp.clip(base + v.scale * residual, -1.0, 1.0)
+        new = plain(self, state, executed)
+        if not (v.residual_effort or v.any_bearing):
+            return new
+        p, hit = self.params, new.metrics["collision"] > 0
+        effort = _effort(residual if v.residual_effort else executed)
+        if v.any_bearing:
+            x = new.metrics["filter_error"] / FILTER_ERROR_SCALE
+            score = jnp.maximum(0.0, 1.0 - jnp.where(p.reward_power == 1.0, x, jnp.maximum(x, 0.0) ** p.reward_power))
+            return new.replace(reward=jnp.where(hit, -p.k_c, score - p.k_u * effort))
+        fix = p.k_u * (_effort(executed) - effort)  # the library's reward, its effort term on the residual
+        return new.replace(reward=jnp.where(hit, new.reward, new.reward + fix))
+
+    env_module.UWBEnv.step = step
+    if v.realistic:
+        presets.RandomizedNoise = RealisticNoise
+
+
+def evaluate(v: Variant, out: str, n_realizations: int = 200) -> None:
+    """Filtered MLE (cm), collision fraction and mean hold distance on the 85 cm line, circle and
+    square, for each seed's residual policy in ``out`` beside GEO-IS, GEO-IS-tracking and AUL-IS."""
+    from jaxuwb import evaluation
+    from jaxuwb.control import methods
+    from jaxuwb.sim.scenarios import scenario
+
+    def residual(path, noise):
+        c = evaluation.controller(path, noise)
+        base = weave(c.env)
+
+        def act(params, obs, *_):
+            return jnp.clip(base(None, obs) + v.scale * c.act(params, obs), -1.0, 1.0)
+
+        return methods.Controller("residual", c.env, act, c.params)
+
+    for noise in ("realistic", "paper"):
+        ctrls = {m: evaluation.controller(m, noise) for m in ("GEO-IS", "GEO-IS-tracking", "AUL-IS")}
+        for path in sorted(glob.glob(f"{out}/s*/policy.npz")):
+            ctrls[f"residual {path.split('/')[-2]}"] = residual(path, noise)
+        for name, c in ctrls.items():
+            cells = []
+            for s in ("line", "circle", "square"):
+                r = evaluation.rollout(c, scenario(s, 0.85), n_realizations, estimator="ekf")
+                d = float(np.linalg.norm(np.asarray(r.tag), axis=-1)[:, 50:].mean())
+                cells.append(f"{100 * float(np.mean(r.error)):6.2f} ({float(np.mean(r.collision)):.4f}, {d:.2f} m)")
+            print(f"{noise:9s} {name:16s} " + "  ".join(cells), flush=True)
+
+
+if __name__ == "__main__":
+    command, name, *rest = sys.argv[1:]
+    variant = VARIANTS[name]
+    if command == "train":
+        patch(variant)
+        from experiments import train
+
+        train.main(["--preset", "robust", "--reward", "filter", "--overwrite", *rest])
+    elif command == "evaluate":
+        evaluate(variant, rest[0])
+    else:
+        raise SystemExit(f"unknown command {command!r}; valid: train, evaluate")
