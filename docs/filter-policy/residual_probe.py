@@ -9,11 +9,13 @@ only, and ``evaluate`` rebuilds the sum. Results: docs/tracking.md ("Started on 
 
     python docs/filter-policy/residual_probe.py train A --seeds 0 1 2 --out /tmp/residual-A
     python docs/filter-policy/residual_probe.py evaluate A /tmp/residual-A
+    python docs/filter-policy/residual_probe.py returns A /tmp/residual-A
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import glob
 import sys
 
@@ -40,6 +42,7 @@ VARIANTS = {
     "B": Variant(scale=0.25),
     "C": Variant(residual_effort=True, any_bearing=True),
     "D": Variant(residual_effort=True, any_bearing=True, realistic=True),
+    "E": Variant(scale=0.25, residual_effort=True, any_bearing=True),
 }
 #: the weave's turn gain: GEO-IS-tracking's under realistic ranging (geometric.TUNED_TURN_GAIN)
 GAIN = 10.0
@@ -119,6 +122,36 @@ def evaluate(v: Variant, out: str, n_realizations: int = 200) -> None:
             print(f"{noise:9s} {name:16s} " + "  ".join(cells), flush=True)
 
 
+def returns(v: Variant, out: str, n_episodes: int = 512) -> None:
+    """The training env's mean episode return (the reward SAC maximises, ``v``'s) of the weave
+    alone (a = 0) and of each seed's deterministic residual policy in ``out``, on the same episodes."""
+    import jax
+    from brax.envs.wrappers.training import EvalWrapper
+    from brax.training import acting
+
+    patch(v)
+    from jaxuwb.control import policy
+    from jaxuwb.learning.env import UWBEnv, wrap_for_training
+    from jaxuwb.learning.training import TrainConfig
+
+    c = TrainConfig.preset("robust", reward="filter")
+    env = EvalWrapper(wrap_for_training(UWBEnv(c.env), episode_length=c.env.episode_steps, action_repeat=1))
+    n_actor = c.env.actor_observation_size
+    key = jax.random.PRNGKey(123)
+
+    def mean_return(act) -> float:
+        first = env.reset(jax.random.split(key, n_episodes))
+        final, _ = acting.generate_unroll(
+            env, first, lambda obs, _: (act(obs[..., :n_actor]), {}), key, unroll_length=c.env.episode_steps
+        )
+        return float(final.info["eval_metrics"].episode_metrics["reward"].mean())
+
+    print(f"the weave alone (a = 0): {mean_return(lambda o: jnp.zeros(o.shape[:-1] + (2,))):.1f}")
+    for path in sorted(glob.glob(f"{out}/s*/policy.npz")):
+        act = functools.partial(policy.Policy.apply, policy.load(path).params)
+        print(f"residual {path.split('/')[-2]}: {mean_return(act):.1f}")
+
+
 if __name__ == "__main__":
     command, name, *rest = sys.argv[1:]
     variant = VARIANTS[name]
@@ -129,5 +162,7 @@ if __name__ == "__main__":
         train.main(["--preset", "robust", "--reward", "filter", "--overwrite", *rest])
     elif command == "evaluate":
         evaluate(variant, rest[0])
+    elif command == "returns":
+        returns(variant, rest[0])
     else:
-        raise SystemExit(f"unknown command {command!r}; valid: train, evaluate")
+        raise SystemExit(f"unknown command {command!r}; valid: train, evaluate, returns")
