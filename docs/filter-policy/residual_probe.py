@@ -29,12 +29,14 @@ class Variant:
     penalty k_u·r_u scores the residual a, not the whole command; any_bearing: the filter's score
     is paid wherever the tag is (the library pays it only with the tag in front, ±45°);
     realistic: train under the fixed realistic ranging model instead of the robust preset's
-    randomised one."""
+    randomised one; start_on_weave: the actor starts with a = 0 and a small spread (its last
+    layer's kernel zero, the tanh normal's scale ≈ 0.05) instead of Brax's random initial actor."""
 
     scale: float = 0.5
     residual_effort: bool = False
     any_bearing: bool = False
     realistic: bool = False
+    start_on_weave: bool = False
 
 
 VARIANTS = {
@@ -43,7 +45,10 @@ VARIANTS = {
     "C": Variant(residual_effort=True, any_bearing=True),
     "D": Variant(residual_effort=True, any_bearing=True, realistic=True),
     "E": Variant(scale=0.25, residual_effort=True, any_bearing=True),
+    "F": Variant(scale=0.25, residual_effort=True, any_bearing=True, start_on_weave=True),
 }
+#: the pre-softplus scale the actor starts with under ``start_on_weave``: softplus(−3) ≈ 0.05
+START_SCALE = -3.0
 #: the weave's turn gain: GEO-IS-tracking's under realistic ranging (geometric.TUNED_TURN_GAIN)
 GAIN = 10.0
 
@@ -91,6 +96,25 @@ def patch(v: Variant) -> None:
     env_module.UWBEnv.step = step
     if v.realistic:
         presets.RandomizedNoise = RealisticNoise
+    if v.start_on_weave:
+        make = presets.make_networks
+
+        def make_networks(*args, **kwargs):
+            nets = make(*args, **kwargs)
+            init = nets.policy_network.init
+
+            def start(key):
+                params = init(key)
+                layers = params["params"]
+                last = sorted(layers, key=lambda k: int(k.split("_")[-1]))[-1]
+                kernel, bias = layers[last]["kernel"], layers[last]["bias"]
+                bias = jnp.concatenate([jnp.zeros(2), jnp.full((bias.shape[0] - 2,), START_SCALE)]).astype(bias.dtype)
+                layers = {**layers, last: {"kernel": jnp.zeros_like(kernel), "bias": bias}}
+                return {**params, "params": layers}
+
+            return dataclasses.replace(nets, policy_network=dataclasses.replace(nets.policy_network, init=start))
+
+        presets.make_networks = make_networks
 
 
 def evaluate(v: Variant, out: str, n_realizations: int = 200) -> None:
