@@ -30,13 +30,17 @@ class Variant:
     is paid wherever the tag is (the library pays it only with the tag in front, ±45°);
     realistic: train under the fixed realistic ranging model instead of the robust preset's
     randomised one; start_on_weave: the actor starts with a = 0 and a small spread (its last
-    layer's kernel zero, the tanh normal's scale ≈ 0.05) instead of Brax's random initial actor."""
+    layer's kernel zero, the tanh normal's scale ≈ 0.05) instead of Brax's random initial actor;
+    critic_first: for this many gradient steps only the critics learn (the actor and α are held),
+    so that the actor first follows a critic of the weave (``--seeds`` runs only, whose trainer is
+    :class:`jaxuwb.learning.learner.Learner`)."""
 
     scale: float = 0.5
     residual_effort: bool = False
     any_bearing: bool = False
     realistic: bool = False
     start_on_weave: bool = False
+    critic_first: int = 0
 
 
 VARIANTS = {
@@ -46,6 +50,7 @@ VARIANTS = {
     "D": Variant(residual_effort=True, any_bearing=True, realistic=True),
     "E": Variant(scale=0.25, residual_effort=True, any_bearing=True),
     "F": Variant(scale=0.25, residual_effort=True, any_bearing=True, start_on_weave=True),
+    "G": Variant(scale=0.25, residual_effort=True, any_bearing=True, start_on_weave=True, critic_first=20_000),
 }
 #: the pre-softplus scale the actor starts with under ``start_on_weave``: softplus(−3) ≈ 0.05
 START_SCALE = -3.0
@@ -115,6 +120,30 @@ def patch(v: Variant) -> None:
             return dataclasses.replace(nets, policy_network=dataclasses.replace(nets.policy_network, init=start))
 
         presets.make_networks = make_networks
+    if v.critic_first:
+        import jax
+
+        from jaxuwb.learning import learner
+
+        sgd = learner.Learner._sgd_step
+
+        def critic_first(self, carry, transitions):
+            (ts, key), metrics = sgd(self, carry, transitions)
+            old = carry[0]
+            held = old.gradient_steps.lo < v.critic_first
+
+            def hold(a, b):
+                return jax.tree_util.tree_map(lambda x, y: jnp.where(held, x, y), a, b)
+
+            ts = ts.replace(
+                policy_params=hold(old.policy_params, ts.policy_params),
+                policy_optimizer_state=hold(old.policy_optimizer_state, ts.policy_optimizer_state),
+                alpha_params=hold(old.alpha_params, ts.alpha_params),
+                alpha_optimizer_state=hold(old.alpha_optimizer_state, ts.alpha_optimizer_state),
+            )
+            return (ts, key), metrics
+
+        learner.Learner._sgd_step = critic_first
 
 
 def evaluate(v: Variant, out: str, n_realizations: int = 200) -> None:
