@@ -249,12 +249,7 @@ class TagTracker:
         footprint: tuple[float, float] = (0.28, 0.35),
     ):
         self.anchors = np.array(_anchors.layout(anchors, name="TagTracker"))
-        if isinstance(tuning, str):
-            if tuning not in tracking.TUNED:
-                raise ValueError(f"unknown filter tuning {tuning!r}; valid: {', '.join(tracking.TUNED)} or a Tracker")
-            tuning = tracking.TUNED[tuning]
-        if not isinstance(tuning, tracking.Tracker):
-            raise ValueError(f"tuning must be a ranging kind or a Tracker, got {tuning!r}")
+        tuning = tracking.tuning_of(tuning)
         self.config = tuning
         self.params = tracking.TrackerParams(*(float(v) for v in tuning.params()))
         self.t_s = _checks.robot_number("t_s", t_s, owner="TagTracker")

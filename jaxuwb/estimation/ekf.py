@@ -98,12 +98,7 @@ def run(track: estimators.Track, anchors, config: Tracker | str, sensing: estima
     """The filter ``config`` (a :class:`Tracker`, or a ranging kind of :data:`TUNED`: ``"paper"``,
     ``"realistic"``) over ``track`` (leading axes batched; the first reading starts it) to
     ``anchors`` (N, 2) m, for a robot whose ranging and body are ``sensing`` (default: the paper's)."""
-    if isinstance(config, str):
-        if config not in TUNED:
-            raise ValueError(f"unknown filter tuning {config!r}; valid: {', '.join(TUNED)} or a Tracker")
-        config = TUNED[config]
-    if not isinstance(config, Tracker):
-        raise ValueError(f"config must be a Tracker or a ranging kind, got {type(config).__name__}")
+    config = tracking.tuning_of(config, "config")
     a = _anchors.checked(anchors)
     if track.ranges.ndim < 2 or track.ranges.shape[-1] != a.shape[0]:
         raise ValueError(f"track ranges must be (..., T, {a.shape[0]}), got {track.ranges.shape}")

@@ -206,3 +206,15 @@ TUNED: dict[str, Tracker] = {
         reset_after=5,
     ),
 }
+
+
+def tuning_of(tuning: "Tracker | str", name: str = "tuning") -> Tracker:
+    """``tuning`` as a :class:`Tracker`: a ranging kind's shipped one (:data:`TUNED`, ``"paper"``,
+    ``"realistic"``) by name, or a ``Tracker`` as it is; ``ValueError`` (naming ``name``) otherwise."""
+    if isinstance(tuning, str):
+        if tuning not in TUNED:
+            raise ValueError(f"unknown filter tuning {tuning!r}; valid: {', '.join(TUNED)} or a Tracker")
+        return TUNED[tuning]
+    if not isinstance(tuning, Tracker):
+        raise ValueError(f"{name} must be a Tracker or a ranging kind, got {type(tuning).__name__}")
+    return tuning

@@ -61,6 +61,7 @@ from jaxuwb.estimation.tracker import (  # noqa: F401 — the filter's config, s
     TrackerParams,
     TrackState,
     TrackStep,
+    tuning_of,
 )
 from jaxuwb.estimation.trilateration import python_loop, solve_components
 from jaxuwb.geometry import shadow
