@@ -19,8 +19,23 @@ import functools
 import glob
 import sys
 
+import jax
 import jax.numpy as jnp
 import numpy as np
+from brax.envs.wrappers.training import EvalWrapper
+from brax.training import acting
+
+from experiments import train
+from jaxuwb import evaluation
+from jaxuwb.control import geometric, methods, policy
+from jaxuwb.learning import learner, presets
+from jaxuwb.learning.env import UWBEnv, wrap_for_training
+from jaxuwb.learning.training import TrainConfig
+from jaxuwb.sensing.noise import RealisticNoise
+from jaxuwb.sim import dynamics
+from jaxuwb.sim.config import FILTER_ERROR_SCALE
+from jaxuwb.sim.reward import effort, score
+from jaxuwb.sim.scenarios import scenario
 
 
 @dataclasses.dataclass(frozen=True)
@@ -60,27 +75,14 @@ GAIN = 10.0
 
 def weave(env):
     """GEO-IS-tracking's control law on ``env``'s actor observation (normalised action)."""
-    from jaxuwb.control import geometric
 
     return geometric.make_act(env, geometric.GeoConfig((geometric.TUNED_TARGET_X, 0.0), k_w=GAIN, smooth=env.history))
 
 
-def _effort(x):
-    from jaxuwb.sim.actuation import clean_action
-
-    n = jnp.sqrt(jnp.sum(clean_action(x) ** 2))
-    return n / (1.0 + n)
-
-
 def patch(v: Variant) -> None:
     """Make the training env execute the weave plus the residual, with ``v``'s reward and ranging."""
-    from jaxuwb.learning import env as env_module
-    from jaxuwb.learning import presets
-    from jaxuwb.sensing.noise import RealisticNoise
-    from jaxuwb.sim import dynamics
-    from jaxuwb.sim.config import FILTER_ERROR_SCALE
 
-    plain = env_module.UWBEnv.step
+    plain = UWBEnv.step
 
     def step(self, state, action):
         residual = jnp.clip(jnp.nan_to_num(action), -1.0, 1.0)
@@ -90,15 +92,14 @@ def patch(v: Variant) -> None:
         if not (v.residual_effort or v.any_bearing):
             return new
         p, hit = self.params, new.metrics["collision"] > 0
-        effort = _effort(residual if v.residual_effort else executed)
+        cost = effort(residual if v.residual_effort else executed)
         if v.any_bearing:
-            x = new.metrics["filter_error"] / FILTER_ERROR_SCALE
-            score = jnp.maximum(0.0, 1.0 - jnp.where(p.reward_power == 1.0, x, jnp.maximum(x, 0.0) ** p.reward_power))
-            return new.replace(reward=jnp.where(hit, -p.k_c, score - p.k_u * effort))
-        fix = p.k_u * (_effort(executed) - effort)  # the library's reward, its effort term on the residual
+            r_f = score(new.metrics["filter_error"] / FILTER_ERROR_SCALE, p.reward_power)
+            return new.replace(reward=jnp.where(hit, -p.k_c, r_f - p.k_u * cost))
+        fix = p.k_u * (effort(executed) - cost)  # the library's reward, its effort term on the residual
         return new.replace(reward=jnp.where(hit, new.reward, new.reward + fix))
 
-    env_module.UWBEnv.step = step
+    UWBEnv.step = step
     if v.realistic:
         presets.RandomizedNoise = RealisticNoise
     if v.start_on_weave:
@@ -121,10 +122,6 @@ def patch(v: Variant) -> None:
 
         presets.make_networks = make_networks
     if v.critic_first:
-        import jax
-
-        from jaxuwb.learning import learner
-
         sgd = learner.Learner._sgd_step
 
         def critic_first(self, carry, transitions):
@@ -149,9 +146,6 @@ def patch(v: Variant) -> None:
 def evaluate(v: Variant, out: str, n_realizations: int = 200) -> None:
     """Filtered MLE (cm), collision fraction and mean hold distance on the 85 cm line, circle and
     square, for each seed's residual policy in ``out`` beside GEO-IS, GEO-IS-tracking and AUL-IS."""
-    from jaxuwb import evaluation
-    from jaxuwb.control import methods
-    from jaxuwb.sim.scenarios import scenario
 
     def residual(path, noise):
         c = evaluation.controller(path, noise)
@@ -178,15 +172,7 @@ def evaluate(v: Variant, out: str, n_realizations: int = 200) -> None:
 def returns(v: Variant, out: str, n_episodes: int = 512) -> None:
     """The training env's mean episode return (the reward SAC maximises, ``v``'s) of the weave
     alone (a = 0) and of each seed's deterministic residual policy in ``out``, on the same episodes."""
-    import jax
-    from brax.envs.wrappers.training import EvalWrapper
-    from brax.training import acting
-
     patch(v)
-    from jaxuwb.control import policy
-    from jaxuwb.learning.env import UWBEnv, wrap_for_training
-    from jaxuwb.learning.training import TrainConfig
-
     c = TrainConfig.preset("robust", reward="filter")
     env = EvalWrapper(wrap_for_training(UWBEnv(c.env), episode_length=c.env.episode_steps, action_repeat=1))
     n_actor = c.env.actor_observation_size
@@ -210,8 +196,6 @@ if __name__ == "__main__":
     variant = VARIANTS[name]
     if command == "train":
         patch(variant)
-        from experiments import train
-
         train.main(["--preset", "robust", "--reward", "filter", "--overwrite", *rest])
     elif command == "evaluate":
         evaluate(variant, rest[0])

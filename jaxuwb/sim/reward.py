@@ -18,6 +18,18 @@ def safe_norm(x: jax.Array) -> jax.Array:
     return jnp.where(pos, jnp.sqrt(jnp.where(pos, sq, 1.0)), 0.0)
 
 
+def effort(action: jax.Array) -> jax.Array:
+    """r_u = ‖a‖ / (1 + ‖a‖) of the (cleaned) normalised action: the reward's effort term, in [0, 1)."""
+    norm_a = safe_norm(clean_action(action))
+    return norm_a / (1.0 + norm_a)
+
+
+def score(x: jax.Array, power) -> jax.Array:
+    """r = max(0, 1 − x^power) of a normalised loss or error ``x`` (≥ 0); ``x`` can dip just below 0
+    (ℓ_s between grid points), so it is clamped before the power."""
+    return jnp.maximum(0.0, 1.0 - jnp.where(power == 1.0, x, jnp.maximum(x, 0.0) ** power))
+
+
 def in_collision(tag: jax.Array, params) -> jax.Array:
     """True where the tag (in B, metres) is inside the collision distance ``params.d_m``."""
     return jnp.linalg.norm(tag, axis=-1) < params.d_m
@@ -30,19 +42,14 @@ def reward(
     ``estimate``: the onboard filter's position (m, in B), which ``config.objective`` other than
     ``"geometry"`` scores (:data:`~jaxuwb.sim.config.OBJECTIVES`)."""
     p = resolve(config, params)
-    norm_a = safe_norm(clean_action(action))
-    r_u = norm_a / (1.0 + norm_a)
+    r_u = effort(action)
     ell = loss_value(tag, jnp.asarray(config.anchor_array, jnp.float32), p.loss)
     ell_s = (ell - p.ell_min) / (p.ell_max - p.ell_min)
-
-    def score(x):  # r = max(0, 1 − x^p); x (ℓ_s) can dip just below 0 between grid points: clamp before the power
-        return jnp.maximum(0.0, 1.0 - jnp.where(p.reward_power == 1.0, x, jnp.maximum(x, 0.0) ** p.reward_power))
-
-    r_l = score(ell_s)
+    r_l = score(ell_s, p.reward_power)
     if config.objective != "geometry":
         if estimate is None:
             raise ValueError(f"objective {config.objective!r} needs the onboard filter's estimate")
-        r_f = score(safe_norm(estimate - tag) / FILTER_ERROR_SCALE)
+        r_f = score(safe_norm(estimate - tag) / FILTER_ERROR_SCALE, p.reward_power)
         r_l = r_f if config.objective == "filter" else 0.5 * (r_l + r_f)
     in_front = (tag[0] > 0) & (jnp.abs(jnp.arctan2(tag[1], tag[0])) < jnp.pi / 4)
     collision = in_collision(tag, p)
