@@ -1,12 +1,13 @@
 """Tune the tracking filter: one tuning per ranging kind, by a rule that never sees the
 evaluation scenarios.
 
-    python -m experiments.tune_filter [--noise paper realistic] [--episodes 256] [--out DIR]
+    python -m experiments.tune_filter [--noise paper realistic miluv] [--episodes 256] [--out DIR]
 
 For each ranging model, every candidate of a grid (motion model, process noise, range σ,
-gating, body-shadow model, offset states, restart rule and its check of each reading's own
-fix) runs over the tracks of 256 training-distribution episodes (half the default training
-TagBot, half the robust preset's) driven by SUL-IS, GEO-IS and AUL-IS-robust; the candidate with
+gating, body-shadow model, offset states and their drift, the ranges' known bias, restart rule
+and its check of each reading's own fix) runs over the tracks of 256 training-distribution
+episodes (half the default training TagBot, half the robust preset's) driven by SUL-IS, GEO-IS
+and AUL-IS-robust; the candidate with
 the lowest mean MLE over the three is the tuning (``jaxuwb.assessment.tuning.tune_filter``),
 which ``jaxuwb.estimation.ekf.TUNED`` holds. Writes
 ``tuning.csv`` (every trial) and ``tuning.md`` (the best ten per model, the choice).
@@ -21,7 +22,8 @@ from pathlib import Path
 from experiments import _cli
 from jaxuwb import fileio
 from jaxuwb.assessment import tuning
-from jaxuwb.estimation.tracking import GATE2_99, GATE2_999, GATE_99, Tracker
+from jaxuwb.estimation.tracking import GATE2_99, GATE2_999, GATE_95, GATE_99, Tracker
+from jaxuwb.sensing.noise import MILUV
 
 #: the candidates per ranging kind: every combination of these values
 GRIDS = {
@@ -47,10 +49,26 @@ GRIDS = {
         reset_after=[5],
         fix_gate=[0.0, GATE2_99, GATE2_999],
     ),
+    # the realistic grid's winners' neighbourhood, with what the fitted errors add: offsets that
+    # drift (Gauss–Markov, correlation time τ) and the known mean excess of uncalibrated ranges
+    "miluv": dict(
+        motion=["cv", "imm"],
+        process_sigma=[0.03],
+        maneuver_sigma=[0.3],
+        imm_stay=[0.99],
+        range_sigma=[0.08, 0.10, 0.12, 0.15, 0.20],
+        gate=[GATE_95, GATE_99],
+        offset_sigma=[0.0, 0.03, 0.06, 0.09],
+        offset_tau=[0.0, 1.0, 3.0],
+        range_bias=[0.0, MILUV.bias],
+        reset_after=[5],
+    ),
 }
 #: grid axes that only the IMMs read, and those that only the turning models read
 IMM_ONLY = ("maneuver_sigma", "imm_stay")
 TURN_ONLY = ("turn_sigma",)
+#: grid axes that only a filter with offset states reads
+OFFSET_ONLY = ("offset_tau",)
 
 
 def candidates(kind: str) -> list[Tracker]:
@@ -67,6 +85,8 @@ def candidates(kind: str) -> list[Tracker]:
             continue
         if "shadow_bias" in fields and (fields["shadow_bias"] > 0) != (fields["shadow_sigma"] > 0):
             continue
+        if not tracker.offsets and any(fields[k] != grid[k][0] for k in OFFSET_ONLY if k in grid):
+            continue
         out.append(tracker)
     return out
 
@@ -81,6 +101,8 @@ def _row(kind: str, trial: tuning.FilterTrial) -> dict:
         imm_stay=t.imm_stay if t.models > 1 else "",
         turn_sigma=t.turn_sigma if t.turn else "",
         offset_sigma=t.offset_sigma,
+        offset_tau=t.offset_tau if t.offsets else "",
+        range_bias=t.range_bias,
         range_sigma=t.range_sigma,
         gate=t.gate,
         shadow_bias=t.shadow_bias,
@@ -117,10 +139,11 @@ def main(argv: list[str] | None = None) -> Path:
                 md += [
                     f"## {kind} ranging: chosen `{best!r}`",
                     "",
-                    "| motion | σ_q | σ_man | stay | σ_ω | σ_r | gate | fix gate | shadow bias / σ | offset σ | "
+                    "| motion | σ_q | σ_man | stay | σ_ω | σ_r | gate | fix gate | shadow bias / σ | "
+                    "offset σ | offset τ | range bias | "
                     + " | ".join(f"{m} (cm)" for m in tuning.FILTER_TUNING_METHODS)
                     + " | mean (cm) | NEES |",
-                    "|---|---:|---:|---:|---:|---:|---|---:|---:|---:|"
+                    "|---|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|"
                     + "---:|" * (len(tuning.FILTER_TUNING_METHODS) + 2),
                 ]
                 for t in sorted(trials, key=lambda t: t.mean_mle_cm)[:10]:
@@ -130,7 +153,7 @@ def main(argv: list[str] | None = None) -> Path:
                         f"{r['turn_sigma']} | "
                         f"{r['range_sigma']:g} | {r['gate']:g} | {r['fix_gate']:g} | "
                         f"{r['shadow_bias']:g} / {r['shadow_sigma']:g} | "
-                        f"{r['offset_sigma']:g} | "
+                        f"{r['offset_sigma']:g} | {r['offset_tau']} | {r['range_bias']:g} | "
                         + " | ".join(f"{v:.2f}" for v in t.mle_cm)
                         + f" | **{t.mean_mle_cm:.2f}** | {t.nees:.2f} |"
                     )

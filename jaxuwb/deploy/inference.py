@@ -228,7 +228,7 @@ class TagTracker:
     (:mod:`jaxuwb.estimation.tracking`) stepped once per reading.
 
     ``anchors`` (N, 2) m; ``tuning``: a ranging kind of :data:`~jaxuwb.estimation.tracker.TUNED`
-    (``"paper"``, ``"realistic"``) or a :class:`~jaxuwb.estimation.tracker.Tracker`; ``t_s`` (s):
+    (``"paper"``, ``"realistic"``, ``"miluv"``) or a :class:`~jaxuwb.estimation.tracker.Tracker`; ``t_s`` (s):
     the control period; ``sequential``: the anchors range one after another within a period;
     ``footprint`` (length, width m): the robot's body, for the tuning's shadow model.
 

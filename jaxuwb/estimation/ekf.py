@@ -96,7 +96,7 @@ def structure(config: Tracker, sensing: estimators.Sensing) -> dict:
 
 def run(track: estimators.Track, anchors, config: Tracker | str, sensing: estimators.Sensing | None = None) -> TrackRun:
     """The filter ``config`` (a :class:`Tracker`, or a ranging kind of :data:`TUNED`: ``"paper"``,
-    ``"realistic"``) over ``track`` (leading axes batched; the first reading starts it) to
+    ``"realistic"``, ``"miluv"``) over ``track`` (leading axes batched; the first reading starts it) to
     ``anchors`` (N, 2) m, for a robot whose ranging and body are ``sensing`` (default: the paper's)."""
     config = tracking.tuning_of(config, "config")
     a = _anchors.checked(anchors)
@@ -112,10 +112,10 @@ def run(track: estimators.Track, anchors, config: Tracker | str, sensing: estima
 
 
 def tuned(sensing: estimators.Sensing) -> Tracker:
-    """The estimator's tuning for this ranging kind."""
-    if sensing.kind not in TUNED:
-        raise ValueError(f"no filter tuning for ranging kind {sensing.kind!r}; valid: {', '.join(TUNED)}")
-    return TUNED[sensing.kind]
+    """The estimator's tuning for this ranging hardware (:attr:`Sensing.tuning`)."""
+    if sensing.tuning not in TUNED:
+        raise ValueError(f"no filter tuning for ranging kind {sensing.tuning!r}; valid: {', '.join(TUNED)}")
+    return TUNED[sensing.tuning]
 
 
 def _estimate(track: estimators.Track, anchors: jax.Array, sensing: estimators.Sensing) -> estimators.Estimate:

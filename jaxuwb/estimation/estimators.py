@@ -36,12 +36,22 @@ class Track(NamedTuple):
 class Sensing:
     """What the robot knows of its ranging and its body (structure, hashable): ``kind`` —
     ``"paper"`` (i.i.d. Gaussian ranges) or ``"realistic"`` (biased, outlier-prone, dropped
-    ranges) — ``sequential``: anchor k ranges at (k + 1)/N of the period, and ``footprint``:
-    its body (length, width m, centred on B's origin), which can block a range."""
+    ranges) — ``sequential``: anchor k ranges at (k + 1)/N of the period, ``footprint``: its
+    body (length, width m, centred on B's origin), which can block a range, and ``correlated``:
+    its ranges' errors drift and come in bursts, as real DW1000 two-way ranges do (the ``miluv``
+    model), rather than being white."""
 
     kind: str = "paper"
     sequential: bool = False
     footprint: tuple[float, float] = (0.28, 0.35)
+    correlated: bool = False
+
+    @property
+    def tuning(self) -> str:
+        """The name of the tracking filter's tuning for this hardware
+        (:data:`jaxuwb.estimation.tracker.TUNED`): ``"miluv"`` for realistic ranging with
+        correlated errors, else the kind."""
+        return "miluv" if self.kind == "realistic" and self.correlated else self.kind
 
 
 class Estimate(NamedTuple):

@@ -131,8 +131,35 @@ def predict(state: TrackState, d, dtheta, dt, params: TrackerParams, xp: Any = n
         qw = params.turning * params.turn_sigma * params.turn_sigma * xp.asarray(dt)
         q = blockdiag(q, xp.zeros(q.shape[:-2] + (1, 1), q.dtype) + xp.asarray(qw)[..., None, None], xp)
     if n_off:
-        q = blockdiag(q, xp.zeros(q.shape[:-2] + (n_off, n_off), q.dtype), xp)
+        mean, cov, q_off = _drift(mean, cov, dt, params, n_off, xp)
+        q = blockdiag(q, q_off, xp)
     return state._replace(mean=mean, cov=cov + q)
+
+
+def offset_decay(dt, params: TrackerParams, xp: Any = np):
+    """ρ = exp(−Δt/τ) of the offset states over ``dt`` s: their Gauss–Markov correlation
+    (``offset_tau`` τ s; 1 where τ is 0: constant offsets)."""
+    tau = params.offset_tau
+    return xp.where(tau > 0, xp.exp(-xp.asarray(dt) / xp.where(tau > 0, tau, 1.0)), 1.0)
+
+
+def _drift(mean, cov, dt, params: TrackerParams, n_off: int, xp):
+    """The last ``n_off`` entries (offset states) of a propagated ``mean`` (…, n) and ``cov`` (…,
+    n, n) decayed by ρ (:func:`offset_decay`), and their process noise (…, n_off, n_off),
+    σ²(1 − ρ²)·I with σ = ``offset_sigma``: a first-order Gauss–Markov error of stationary std σ,
+    which holds its prior's variance; constant offsets (ρ = 1) get none."""
+    rho = offset_decay(dt, params, xp) + xp.zeros(mean.shape[:-1], mean.dtype)  # (…)
+    size = mean.shape[-1] - n_off
+    scale = xp.concatenate(
+        [
+            xp.ones(mean.shape[:-1] + (size,), mean.dtype),
+            xp.zeros(mean.shape[:-1] + (n_off,), mean.dtype) + rho[..., None],
+        ],
+        -1,
+    )
+    var = params.offset_sigma * params.offset_sigma * (1.0 - rho * rho)
+    q_off = var[..., None, None] * np.eye(n_off, dtype=np.float32)
+    return mean * scale, cov * scale[..., :, None] * scale[..., None, :], q_off
 
 
 def process_noise(mean, d, dtheta, dt, params: TrackerParams, xp: Any = np):

@@ -22,8 +22,9 @@ IMM_MODELS = {
     "imm": (("quiet", False), ("maneuver", False)),
     "imm-ct": (("quiet", False), ("quiet", True), ("maneuver", False)),
 }
-#: χ²₀.₉₉(1): the usual per-range gate
+#: χ²₀.₉₉(1): the usual per-range gate, and χ²₀.₉₅(1): a tighter one
 GATE_99 = 6.635
+GATE_95 = 3.841
 #: χ²₀.₉₉(2) and χ²₀.₉₉₉(2): gates on a reading's own fix against the filter's position (``fix_gate``)
 GATE2_99 = 9.210
 GATE2_999 = 13.816
@@ -57,8 +58,13 @@ class Tracker:
     position, (f − p̂)ᵀ(P̂ + P_f)⁻¹(f − p̂) with the fix's covariance P_f = σ_r²(HᵀH)⁻¹; a reading
     past it counts towards ``reset_after``, so that a filter started on, or drawn onto, a wrong
     solution restarts once the fixes disagree with it for that many steps in a row (0: no check).
-    offset_sigma (m): the prior std of each anchor's constant range offset, estimated as a state
-    of its own (self-calibration; 0: no offset states — structure).
+    offset_sigma (m): the prior std of each anchor's range offset, estimated as a state of its
+    own (self-calibration; 0: no offset states — structure).
+    offset_tau (s): the offsets' correlation time: 0 for constant offsets; above 0 each offset is
+    a first-order Gauss–Markov error of stationary std ``offset_sigma`` (it decays by
+    exp(−Δt/τ) and gains σ²(1 − exp(−2Δt/τ)) of variance per propagation): a slow drift.
+    range_bias (m, within ±1): the ranging hardware's known mean excess (its calibration), subtracted from
+    every range before the filter uses it (0: none).
     shadow_bias, shadow_sigma (m): for a range whose line of sight crosses the robot's own body
     (judged at the estimate, with the body the robot knows), the expected NLOS excess subtracted
     and the extra std added in quadrature (0, 0: no body model).
@@ -80,6 +86,8 @@ class Tracker:
     turn_sigma: float = 0.05
     init_turn: float = 0.3
     fix_gate: float = 0.0
+    offset_tau: float = 0.0
+    range_bias: float = 0.0
 
     def __post_init__(self):
         if self.motion not in MOTIONS:
@@ -94,12 +102,16 @@ class Tracker:
             "offset_sigma",
             "turn_sigma",
             "fix_gate",
+            "offset_tau",
         ):
             object.__setattr__(self, name, _checks.number(f"Tracker.{name}", getattr(self, name), minimum=0.0))
         for name in ("range_sigma", "init_speed", "init_accel", "init_turn"):
             object.__setattr__(
                 self, name, _checks.number(f"Tracker.{name}", getattr(self, name), minimum=0.0, strict=True)
             )
+        object.__setattr__(
+            self, "range_bias", _checks.number("Tracker.range_bias", self.range_bias, minimum=-1.0, maximum=1.0)
+        )
         object.__setattr__(self, "reset_after", _checks.integer("Tracker.reset_after", self.reset_after, minimum=0))
         object.__setattr__(
             self, "imm_stay", _checks.number("Tracker.imm_stay", self.imm_stay, minimum=0.0, maximum=1.0, strict=True)
@@ -161,6 +173,8 @@ class TrackerParams(NamedTuple):
     init_turn: Any
     turning: Any
     fix_gate: Any
+    offset_tau: Any
+    range_bias: Any
 
 
 class TrackState(NamedTuple):
@@ -205,12 +219,26 @@ TUNED: dict[str, Tracker] = {
         offset_sigma=0.03,
         reset_after=5,
     ),
+    # realistic ranging whose errors drift and burst (the model fitted to DW1000 ranges): offsets
+    # that drift, and the 4.2 cm by which those ranges read long (``jaxuwb.sensing.noise.MILUV.bias``)
+    "miluv": Tracker(
+        motion="imm",
+        process_sigma=0.03,
+        maneuver_sigma=0.3,
+        imm_stay=0.99,
+        range_sigma=0.20,
+        gate=GATE_95,
+        offset_sigma=0.06,
+        offset_tau=3.0,
+        range_bias=0.042,
+        reset_after=5,
+    ),
 }
 
 
 def tuning_of(tuning: "Tracker | str", name: str = "tuning") -> Tracker:
     """``tuning`` as a :class:`Tracker`: a ranging kind's shipped one (:data:`TUNED`, ``"paper"``,
-    ``"realistic"``) by name, or a ``Tracker`` as it is; ``ValueError`` (naming ``name``) otherwise."""
+    ``"realistic"``, ``"miluv"``) by name, or a ``Tracker`` as it is; ``ValueError`` (naming ``name``) otherwise."""
     if isinstance(tuning, str):
         if tuning not in TUNED:
             raise ValueError(f"unknown filter tuning {tuning!r}; valid: {', '.join(TUNED)} or a Tracker")

@@ -53,6 +53,7 @@ from jaxuwb.estimation.tracker import (  # noqa: F401 — the filter's config, s
     FALLBACK_VAR,
     GATE2_99,
     GATE2_999,
+    GATE_95,
     GATE_99,
     IMM_MODELS,
     MOTIONS,
@@ -72,8 +73,9 @@ def fix(z, anchors, params: TrackerParams, order: int = 1, xp: Any = np, offsets
     """The filter's start from one reading ``z`` (…, N): the NLLS fix with its covariance
     σ²(HᵀH)⁻¹ (a fallback where singular), zero velocity (and acceleration) with std
     ``init_speed`` (``init_accel``), with ``turn`` a zero turn rate of std ``init_turn``, and —
-    with ``offsets`` — zero offsets of std ``offset_sigma``."""
+    with ``offsets`` — zero offsets of std ``offset_sigma``; the ranges less ``range_bias``."""
     n = anchors.shape[0]
+    z = z - params.range_bias
     x, y, _ = solve_components(tuple(z[..., i] for i in range(n)), anchors, xp=xp)
     finite = xp.isfinite(x) & xp.isfinite(y)
     x, y = xp.where(finite, x, 0.0), xp.where(finite, y, 0.0)
@@ -163,7 +165,7 @@ def update(state: TrackState, z, mask, anchors, params: TrackerParams, footprint
         [xp.zeros_like(rest[..., :1]) + np.eye(n, dtype=np.float32)] if n_off else []
     )
     h = xp.concatenate(parts, -1)  # (…, N, n_state): d‖p − a_i‖/dp, and 1 on anchor i's offset
-    y = z - dist - (state.mean[..., -n_off:] if n_off else 0.0)
+    y = z - params.range_bias - dist - (state.mean[..., -n_off:] if n_off else 0.0)
     r2 = params.range_sigma * params.range_sigma + xp.zeros_like(y)
     if footprint is not None:
         blocked = shadow.line_of_sight_blocked(p + xp.zeros_like(diff), anchors, footprint, xp=xp)

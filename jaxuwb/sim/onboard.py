@@ -24,10 +24,14 @@ from jaxuwb.sensing import ranging
 
 def sensing(env) -> estimators.Sensing:
     """What a robot with ``env``'s ranging knows of it (structure: ``env`` may be a skeleton):
-    the model kind, whether it is sequential, and the robot's body."""
+    the model kind, whether it is sequential, the robot's body, and whether the errors are
+    time-correlated."""
     realistic = ranging.realistic(env.noise)
     return estimators.Sensing(
-        "realistic" if realistic else "paper", bool(realistic and env.noise.sequential), tuple(env.footprint)
+        "realistic" if realistic else "paper",
+        bool(realistic and env.noise.sequential),
+        tuple(env.footprint),
+        bool(ranging.correlated(env.noise)),
     )
 
 

@@ -48,6 +48,25 @@ def test_filter_tuning_rule_reproduces_the_stored_tuning():
         tuning.tune_filter([], tracks)
 
 
+def test_filter_tuning_rule_reproduces_the_stored_tuning_for_correlated_ranging():
+    """Under the ranging fitted to real DW1000 ranges (``miluv``), on the rule's own tracks, the
+    stored tuning beats the same filter with constant offsets, without the known bias, and the
+    ``realistic`` tuning the filter ran before: the drift and the bias are what pay."""
+    import dataclasses
+
+    from jaxuwb.estimation.tracking import TUNED
+
+    tuned = TUNED["miluv"]
+    rivals = [
+        dataclasses.replace(tuned, offset_tau=0.0),
+        dataclasses.replace(tuned, range_bias=0.0),
+        TUNED["realistic"],
+    ]
+    best, trials = tuning.tune_filter([tuned, *rivals], tuning.filter_tracks("miluv"))
+    assert best == tuned
+    assert trials[3].mean_mle_cm > 1.1 * trials[0].mean_mle_cm  # the realistic tuning: over 10 % worse
+
+
 @pytest.mark.parametrize("noise", ["paper", "realistic"])
 def test_gain_tuning_rule_reproduces_the_stored_gain(noise):
     """On training-distribution episodes under each ranging kind, the rule picks the stored turn

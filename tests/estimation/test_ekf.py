@@ -88,6 +88,10 @@ def test_ungated_filter_matches_filterpy_over_whole_episodes(tracks):
             Tracker(motion="imm-ct", offset_sigma=0.03, gate=6.635, reset_after=3),
             estimators.Sensing("realistic", False),
         ),
+        (
+            Tracker(motion="imm", offset_sigma=0.06, offset_tau=1.0, range_bias=0.04, gate=3.841, reset_after=3),
+            estimators.Sensing("realistic", True, correlated=True),
+        ),
     ],
 )
 def test_numpy_filter_is_the_jax_filter(tracks, config, sensing):
