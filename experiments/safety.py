@@ -1,6 +1,6 @@
 """The safety table: how often each method collides, with and without the safety layer.
 
-    python -m experiments.safety [--realizations 1000] [--methods …] [--out DIR]
+    python -m experiments.safety [--realizations 1000] [--methods …] [--miluv] [--out DIR]
 
 Every method (default: the shipped policies and GEO-IS), without and with the safety layer (the
 tuning for the condition's ranging kind: each tuned controller's own,
@@ -8,7 +8,8 @@ tuning for the condition's ranging kind: each tuned controller's own,
 rule), on every Table-I
 scenario at every campaign distance and every held-out motion at 85 and 150 cm, under four
 conditions: the paper's ranging with the ideal drive train, realistic ranging with the ideal one,
-with the realistic one, and with the realistic one at twice its lag. Each cell is
+with the realistic one, and with the realistic one at twice its lag (``--miluv``: the model
+fitted to real ranges with those three drive trains instead). Each cell is
 ``--realizations`` noisy realizations of 30 s. Writes ``results.csv`` (every cell: steps in
 collision, collision fraction, NLLS MLE), ``results.md`` (per method and condition: cells with any step in collision,
 the largest fraction, the MLE) and ``safety.png``.
@@ -35,6 +36,12 @@ CONDITIONS = {
     "realistic ranging, realistic drive": ("realistic", "realistic"),
     "realistic ranging, realistic drive at 2× lag": ("realistic", SAFETY_TUNING_ACTUATION),
 }
+#: the conditions under the ranging fitted to real DW1000 ranges (``--miluv``)
+MILUV_CONDITIONS = {
+    "miluv ranging, ideal drive": ("miluv", "ideal"),
+    "miluv ranging, realistic drive": ("miluv", "realistic"),
+    "miluv ranging, realistic drive at 2× lag": ("miluv", SAFETY_TUNING_ACTUATION),
+}
 HELDOUT_DISTANCES_CM = (85, 150)
 COLUMNS = (
     "condition",
@@ -54,11 +61,11 @@ def cells() -> list[tuple[str, tuple[float, ...]]]:
     return [(s, DISTANCES_CM) for s in SCENARIOS] + [(s, HELDOUT_DISTANCES_CM) for s in HELDOUT_SCENARIOS]
 
 
-def run(methods: list[str], n_realizations: int, seed: int = 0, log=print) -> list[dict]:
-    """Every condition × method × shield off/on × cell → rows (see :data:`COLUMNS`)."""
+def run(methods: list[str], n_realizations: int, seed: int = 0, log=print, conditions: dict = CONDITIONS) -> list[dict]:
+    """Every condition of ``conditions`` × method × shield off/on × cell → rows (see :data:`COLUMNS`)."""
     rows, t0, done = [], time.perf_counter(), 0
-    total = len(CONDITIONS) * len(methods) * 2
-    for cond, (noise, drive) in CONDITIONS.items():
+    total = len(conditions) * len(methods) * 2
+    for cond, (noise, drive) in conditions.items():
         for m in methods:
             plain = evaluation.controller(m, noise, drive)
             for shielded, ctrl in ((False, plain), (True, safety.shielded(plain))):
@@ -101,6 +108,7 @@ def summary(rows: list[dict]) -> tuple[int, float, float]:
 
 def markdown(rows: list[dict], methods: list[str]) -> str:
     n_cells = sum(len(d) for _, d in cells())
+    conditions = list(dict.fromkeys(r["condition"] for r in rows))
     lines = [
         "# The safety table",
         "",
@@ -109,13 +117,13 @@ def markdown(rows: list[dict], methods: list[str]) -> str:
         "with any step in collision, the largest collision fraction, and the NLLS MLE (cm) on the Table-I "
         f"cells at 70 and 85 cm; {rows[0]['n_realizations']} realizations per cell.",
         "",
-        "| method | safety layer | " + " | ".join(CONDITIONS) + " |",
-        "|---|---|" + "---|" * len(CONDITIONS),
+        "| method | safety layer | " + " | ".join(conditions) + " |",
+        "|---|---|" + "---|" * len(conditions),
     ]
     for m in dict.fromkeys(r["method"] for r in rows):
         for shield in ("off", "on"):
             out = []
-            for cond in CONDITIONS:
+            for cond in conditions:
                 sel = [r for r in rows if r["method"] == m and r["shield"] == shield and r["condition"] == cond]
                 hits, worst, mle = summary(sel)
                 out.append(f"{hits} · {worst:.4f} · {mle:.1f}")
@@ -140,8 +148,9 @@ def figure(rows: list[dict], path) -> None:
 
     names = [s for s, _ in cells()]
     methods = list(dict.fromkeys(r["method"] for r in rows))
-    fig, axes = plt.subplots(1, len(CONDITIONS), figsize=(4.2 * len(CONDITIONS), 4.2), sharey=True)
-    for ax, cond in zip(axes, CONDITIONS):
+    conditions = list(dict.fromkeys(r["condition"] for r in rows))
+    fig, axes = plt.subplots(1, len(conditions), figsize=(4.2 * len(conditions), 4.2), sharey=True)
+    for ax, cond in zip(axes, conditions):
         for k, m in enumerate(methods):
             for shield, style in (("off", "o--"), ("on", "s-")):
                 y = [
@@ -188,6 +197,11 @@ def check_cell_arguments(ap, args) -> None:
 def main(argv: list[str] | None = None):
     ap = _cli.parser("safety", __doc__)
     ap.add_argument("--methods", nargs="+", default=[*SHIPPED, "GEO-IS"], help="methods (default: %(default)s)")
+    ap.add_argument(
+        "--miluv",
+        action="store_true",
+        help="the conditions under the ranging fitted to real ranges (miluv) with the three drive trains instead",
+    )
     add_cell_arguments(ap, 1000)
     _cli.add_output(ap, "safety")
     args = ap.parse_args(argv)
@@ -197,7 +211,7 @@ def main(argv: list[str] | None = None):
     except ValueError as e:
         ap.error(str(e))
     with _cli.claimed(ap, args) as out:
-        rows = run(methods, args.realizations, args.seed)
+        rows = run(methods, args.realizations, args.seed, conditions=MILUV_CONDITIONS if args.miluv else CONDITIONS)
         _cli.write_tables(out, "results", rows, COLUMNS, markdown(rows, methods))
         figure(rows, out / "safety.png")
     return out

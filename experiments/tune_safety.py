@@ -1,8 +1,9 @@
 """Tune the safety layer by a rule that never sees the evaluation scenarios.
 
-    python -m experiments.tune_safety [--episodes 1024] [--kinds paper realistic] [--out DIR]
+    python -m experiments.tune_safety [--episodes 1024] [--kinds paper realistic miluv] [--out DIR]
 
-For each ranging kind (the robot's ranging hardware: ``paper``, white ranges, or ``realistic``),
+For each ranging kind (the robot's ranging hardware: ``paper``, white ranges, ``realistic``, or
+``miluv``, realistic ranges whose errors drift and burst; its margins go wider: ``GRIDS``),
 every candidate of a grid (the estimate it reads, the drive train's reaction time, the margin, how
 many σ the margin grows by, the barrier's rate) runs over 1024 training-distribution episodes
 (half the default training TagBot, half the robust preset's) and 512 random fly-bys of the tag
@@ -29,13 +30,17 @@ from jaxuwb.control.safety import ESTIMATES, KINDS, SafetyLayer
 GRID = dict(
     estimate=list(ESTIMATES), reaction=[0.0, 0.2, 0.4], margin=[0.0, 0.05, 0.15], sigmas=[1.0, 2.0], rate=[1.0, 2.0]
 )
+#: per ranging kind where it differs: ranges whose errors drift (``miluv``) read 20–40 cm off for
+#: seconds at a time, so the margins go wider
+GRIDS = {"miluv": {**GRID, "margin": [0.15, 0.25, 0.35]}}
 FIELDS = ("estimate", "reaction", "decel", "margin", "sigmas", "rate", "lookahead")
 COLUMNS = ("ranging", *FIELDS, "collision_fraction", "flyby_collision_fraction", "closest_m", "mle_cm")
 
 
-def candidates() -> list[SafetyLayer]:
-    """The grid as safety layers."""
-    return [SafetyLayer(**dict(zip(GRID, values))) for values in itertools.product(*GRID.values())]
+def candidates(kind: str = "realistic") -> list[SafetyLayer]:
+    """The grid for ranging of ``kind`` as safety layers."""
+    grid = GRIDS.get(kind, GRID)
+    return [SafetyLayer(**dict(zip(grid, values))) for values in itertools.product(*grid.values())]
 
 
 def rows(kind: str, trials: list[tuning.SafetyTrial]) -> list[dict]:
@@ -125,7 +130,7 @@ def main(argv: list[str] | None = None) -> dict[str, SafetyLayer]:
                     eta = el / done * (total - done)
                     print(f"[{el:5.0f} s] {kind}: {done}/{total} trials, ETA {eta:4.0f} s", flush=True)
 
-            best, own, trials = tuning.tune_safety(candidates(), args.episodes, kind=kind, progress=progress)
+            best, own, trials = tuning.tune_safety(candidates(kind), args.episodes, kind=kind, progress=progress)
             chosen[kind] = best
             table += rows(kind, trials)
             sections.append(markdown(kind, best, own, trials, args.episodes, time.perf_counter() - t0))

@@ -251,7 +251,7 @@ def tune_safety(
     kind: str = "realistic",
     progress: Callable[[int, int], None] | None = None,
 ) -> tuple[SafetyLayer, dict[str, SafetyLayer], list[SafetyTrial]]:
-    """The safety layer's rule for ranging of ``kind`` (``"paper"`` or ``"realistic"``,
+    """The safety layer's rule for ranging of ``kind`` (``"paper"``, ``"realistic"`` or ``"miluv"``,
     :data:`jaxuwb.deploy.shield.KINDS`: the robot's ranging hardware, as the filter's tuning is
     per kind): over ``n_episodes`` training-distribution episodes and half as many
     random fly-bys (:func:`flyby_motions`) under that ranging and

@@ -35,7 +35,7 @@ def shielded(ctrl: Controller, layer: SafetyLayer | None = None) -> Controller:
     """``ctrl`` with the safety layer ``layer`` (default: the controller's own tuning for its
     ranging kind, :func:`~jaxuwb.deploy.shield.tuned`) between its commands and the wheels; with
     the filter's estimate, the robot runs the filter onboard. Its name gains ``+shield``."""
-    layer = tuned(ctrl.name, onboard.sensing(ctrl.env).kind) if layer is None else layer
+    layer = tuned(ctrl.name, onboard.sensing(ctrl.env).tuning) if layer is None else layer
     if not isinstance(layer, SafetyLayer):
         raise ValueError(f"layer must be a SafetyLayer, got {type(layer).__name__}")
     if ctrl.shield is not None:

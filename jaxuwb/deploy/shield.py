@@ -103,8 +103,9 @@ class SafetyNumbers(NamedTuple):
 
 
 #: The ranging kinds the safety layer has a tuning for — the robot's ranging hardware, as the
-#: tracking filter's tuning is per kind (``jaxuwb.estimation.estimators.Sensing.kind``)
-KINDS = ("paper", "realistic")
+#: tracking filter's tuning is per kind (``jaxuwb.estimation.estimators.Sensing.tuning``):
+#: white ranges, realistic ones, and realistic ones whose errors drift and burst (``miluv``)
+KINDS = ("paper", "realistic", "miluv")
 
 #: The safety layer's tuning for any controller, per ranging kind, chosen by
 #: :func:`jaxuwb.assessment.tuning.tune_safety` over all its tuning controllers on
@@ -114,6 +115,7 @@ KINDS = ("paper", "realistic")
 TUNED: dict[str, SafetyLayer] = {
     "paper": SafetyLayer(margin=0.15, sigmas=1.0, rate=2.0, reaction=0.0, estimate="ekf"),
     "realistic": SafetyLayer(margin=0.15, sigmas=2.0, rate=1.0, reaction=0.4, estimate="both"),
+    "miluv": SafetyLayer(margin=0.35, sigmas=2.0, rate=2.0, reaction=0.0, estimate="ekf"),
 }
 #: Each tuning controller's own tuning per ranging kind, by the same rule on its own runs: a
 #: controller that holds the tag farther off or reacts faster needs less margin, and pays less
@@ -128,6 +130,11 @@ TUNED_FOR: dict[str, dict[str, SafetyLayer]] = {
         "AUL-IS-drive": SafetyLayer(margin=0.15, sigmas=2.0, rate=1.0, reaction=0.0, estimate="both"),
         "AUL-IS-robust": SafetyLayer(margin=0.15, sigmas=1.0, rate=2.0, reaction=0.2, estimate="both"),
         "GEO-IS": SafetyLayer(margin=0.15, sigmas=2.0, rate=2.0, reaction=0.2, estimate="ekf"),
+    },
+    "miluv": {
+        "AUL-IS-drive": SafetyLayer(margin=0.35, sigmas=2.0, rate=1.0, reaction=0.2, estimate="both"),
+        "AUL-IS-robust": SafetyLayer(margin=0.35, sigmas=2.0, rate=1.0, reaction=0.0, estimate="ekf"),
+        "GEO-IS": SafetyLayer(margin=0.35, sigmas=2.0, rate=2.0, reaction=0.0, estimate="ekf"),
     },
 }
 
@@ -161,7 +168,7 @@ def trusted(tracker) -> int:
 
 def tuned(method: str, kind: str = "realistic") -> SafetyLayer:
     """The safety layer's tuning for controller ``method`` on a robot whose ranging is of ``kind``
-    (:data:`KINDS`; a real robot's is ``realistic``): its own (:data:`TUNED_FOR`) where the rule
+    (:data:`KINDS`): its own (:data:`TUNED_FOR`) where the rule
     tuned one for it, else :data:`TUNED`."""
     kind = kind_of(kind)
     return TUNED_FOR[kind].get(method, TUNED[kind])

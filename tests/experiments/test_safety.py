@@ -8,9 +8,9 @@ import pytest
 from experiments import safety
 
 
-def _rows():
+def _rows(conditions=safety.CONDITIONS):
     rows = []
-    for cond in safety.CONDITIONS:
+    for cond in conditions:
         for shield in ("off", "on"):
             for name, distances in safety.cells():
                 for d in distances:
@@ -45,6 +45,18 @@ def test_the_summary_counts_cells_with_a_collision(tmp_path):
     assert md.rstrip().endswith("- none")  # no cell collides with the layer on
     safety.figure(_rows(), tmp_path / "safety.png")
     assert (tmp_path / "safety.png").stat().st_size > 10_000
+
+
+def test_the_table_under_the_fitted_ranging_has_its_own_conditions():
+    """``--miluv``'s conditions: the fitted ranging under the same three drive trains as the
+    realistic ranging's, and the table and figure show those and no others."""
+    assert [d for _, d in safety.MILUV_CONDITIONS.values()] == [
+        d for n, d in safety.CONDITIONS.values() if n == "realistic"
+    ]
+    assert {n for n, _ in safety.MILUV_CONDITIONS.values()} == {"miluv"}
+    md = safety.markdown(_rows(safety.MILUV_CONDITIONS), ["GEO-IS"])
+    header = next(line for line in md.splitlines() if line.startswith("| method |"))
+    assert header.count("miluv ranging") == 3 and "paper ranging" not in header
 
 
 def test_bad_arguments_are_usage_errors():
