@@ -4,13 +4,14 @@ evaluation scenarios.
     python -m experiments.tune_filter [--noise paper realistic miluv] [--episodes 256] [--out DIR]
 
 For each ranging model, every candidate of a grid (motion model, process noise, range σ,
-gating, body-shadow model, offset states and their drift, the ranges' known bias, restart rule
-and its check of each reading's own fix) runs over the tracks of 256 training-distribution
-episodes (half the default training TagBot, half the robust preset's) driven by SUL-IS, GEO-IS
-and AUL-IS-robust; the candidate with
-the lowest mean MLE over the three is the tuning (``jaxuwb.assessment.tuning.tune_filter``),
-which ``jaxuwb.estimation.ekf.TUNED`` holds. Writes
-``tuning.csv`` (every trial) and ``tuning.md`` (the best ten per model, the choice).
+gating and a one-sided gate for ranges that read long, body-shadow model, offset states and
+their drift, the ranges' known bias, restart rule and its check of each reading's own fix) runs
+over the tracks of 256 training-distribution episodes (half the default training TagBot, half
+the robust preset's) driven by SUL-IS, GEO-IS and AUL-IS-robust; the candidate with the lowest
+mean MLE over the three is the tuning (``jaxuwb.assessment.tuning.tune_filter``), which
+``jaxuwb.estimation.ekf.TUNED`` holds. Writes ``tuning.csv`` (every trial) and ``tuning.md``
+(the best ten per model, the choice). The shipped tunings come from two runs: ``--noise paper
+realistic --out docs/filter-tuning`` and ``--noise miluv --out docs/filter-tuning-miluv``.
 """
 
 from __future__ import annotations
@@ -50,14 +51,16 @@ GRIDS = {
         fix_gate=[0.0, GATE2_99, GATE2_999],
     ),
     # the realistic grid's winners' neighbourhood, with what the fitted errors add: offsets that
-    # drift (Gauss–Markov, correlation time τ) and the known mean excess of uncalibrated ranges
+    # drift (Gauss–Markov, correlation time τ), the known mean excess of uncalibrated ranges, and
+    # a one-sided gate for the bursts' positive excess
     "miluv": dict(
-        motion=["cv", "imm"],
+        motion=["imm"],
         process_sigma=[0.03],
         maneuver_sigma=[0.3],
         imm_stay=[0.99],
-        range_sigma=[0.08, 0.10, 0.12, 0.15, 0.20],
+        range_sigma=[0.12, 0.15, 0.20],
         gate=[GATE_95, GATE_99],
+        gate_long=[0.0, 1.0, 2.0],
         offset_sigma=[0.0, 0.03, 0.06, 0.09],
         offset_tau=[0.0, 1.0, 3.0],
         range_bias=[0.0, MILUV.bias],
@@ -102,6 +105,7 @@ def _row(kind: str, trial: tuning.FilterTrial) -> dict:
         turn_sigma=t.turn_sigma if t.turn else "",
         offset_sigma=t.offset_sigma,
         offset_tau=t.offset_tau if t.offsets else "",
+        gate_long=t.gate_long,
         range_bias=t.range_bias,
         range_sigma=t.range_sigma,
         gate=t.gate,
@@ -139,11 +143,11 @@ def main(argv: list[str] | None = None) -> Path:
                 md += [
                     f"## {kind} ranging: chosen `{best!r}`",
                     "",
-                    "| motion | σ_q | σ_man | stay | σ_ω | σ_r | gate | fix gate | shadow bias / σ | "
+                    "| motion | σ_q | σ_man | stay | σ_ω | σ_r | gate | long gate | fix gate | shadow bias / σ | "
                     "offset σ | offset τ | range bias | "
                     + " | ".join(f"{m} (cm)" for m in tuning.FILTER_TUNING_METHODS)
                     + " | mean (cm) | NEES |",
-                    "|---|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|"
+                    "|---|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|"
                     + "---:|" * (len(tuning.FILTER_TUNING_METHODS) + 2),
                 ]
                 for t in sorted(trials, key=lambda t: t.mean_mle_cm)[:10]:
@@ -151,7 +155,7 @@ def main(argv: list[str] | None = None) -> Path:
                     md.append(
                         f"| {r['motion']} | {r['process_sigma']:g} | {r['maneuver_sigma']} | {r['imm_stay']} | "
                         f"{r['turn_sigma']} | "
-                        f"{r['range_sigma']:g} | {r['gate']:g} | {r['fix_gate']:g} | "
+                        f"{r['range_sigma']:g} | {r['gate']:g} | {r['gate_long']:g} | {r['fix_gate']:g} | "
                         f"{r['shadow_bias']:g} / {r['shadow_sigma']:g} | "
                         f"{r['offset_sigma']:g} | {r['offset_tau']} | {r['range_bias']:g} | "
                         + " | ".join(f"{v:.2f}" for v in t.mle_cm)

@@ -48,6 +48,8 @@ class Tracker:
     acceleration for cv (m/s²/√s), jerk for ca (m/s³/√s).
     range_sigma (m): the std of one range.     slip: odometry std per unit of commanded motion.
     gate: χ²(1) threshold on a range's normalised innovation (0: no gating).
+    gate_long: with gating, the threshold for a range that reads longer than the filter predicts
+    (a positive innovation), where multipath's excess, which only ever adds, shows (0: ``gate``).
     init_speed (m/s), init_accel (m/s²): the initial std of each velocity (acceleration) component.
     turn_sigma (rad/s/√s): the white-noise density of the turn rate's random walk (``ct`` models).
     init_turn (rad/s): the turn rate's initial std (it starts at 0).
@@ -88,6 +90,7 @@ class Tracker:
     fix_gate: float = 0.0
     offset_tau: float = 0.0
     range_bias: float = 0.0
+    gate_long: float = 0.0
 
     def __post_init__(self):
         if self.motion not in MOTIONS:
@@ -103,6 +106,7 @@ class Tracker:
             "turn_sigma",
             "fix_gate",
             "offset_tau",
+            "gate_long",
         ):
             object.__setattr__(self, name, _checks.number(f"Tracker.{name}", getattr(self, name), minimum=0.0))
         for name in ("range_sigma", "init_speed", "init_accel", "init_turn"):
@@ -175,6 +179,7 @@ class TrackerParams(NamedTuple):
     fix_gate: Any
     offset_tau: Any
     range_bias: Any
+    gate_long: Any
 
 
 class TrackState(NamedTuple):
@@ -220,14 +225,16 @@ TUNED: dict[str, Tracker] = {
         reset_after=5,
     ),
     # realistic ranging whose errors drift and burst (the model fitted to DW1000 ranges): offsets
-    # that drift, and the 4.2 cm by which those ranges read long (``jaxuwb.sensing.noise.MILUV.bias``)
+    # that drift, the 4.2 cm by which those ranges read long (``jaxuwb.sensing.noise.MILUV.bias``),
+    # and a tight gate on ranges that read long, where the bursts' excess shows
     "miluv": Tracker(
         motion="imm",
         process_sigma=0.03,
         maneuver_sigma=0.3,
         imm_stay=0.99,
-        range_sigma=0.20,
-        gate=GATE_95,
+        range_sigma=0.15,
+        gate=GATE_99,
+        gate_long=1.0,
         offset_sigma=0.06,
         offset_tau=3.0,
         range_bias=0.042,

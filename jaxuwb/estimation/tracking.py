@@ -174,7 +174,9 @@ def update(state: TrackState, z, mask, anchors, params: TrackerParams, footprint
     cov = state.cov
     ph = mv(cov[..., None, :, :], h)  # P h_i for every range: (…, N, n)
     s_diag = xp.sum(h * ph, -1) + r2  # (…, N)
-    gated = (params.gate > 0) & (y * y > params.gate * s_diag)
+    # a range that reads long (y > 0) against the one-sided gate where set: multipath only adds
+    threshold = xp.where((y > 0) & (params.gate_long > 0), params.gate_long, params.gate)
+    gated = (params.gate > 0) & (y * y > threshold * s_diag)
     use = mask & ~gated
     cap = xp.where(params.gate > 0, params.gate, np.inf)
     loglik = -0.5 * xp.sum(xp.where(mask, xp.minimum(y * y / s_diag, cap) + xp.log(s_diag), 0.0), -1)

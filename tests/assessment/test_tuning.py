@@ -50,8 +50,8 @@ def test_filter_tuning_rule_reproduces_the_stored_tuning():
 
 def test_filter_tuning_rule_reproduces_the_stored_tuning_for_correlated_ranging():
     """Under the ranging fitted to real DW1000 ranges (``miluv``), on the rule's own tracks, the
-    stored tuning beats the same filter with constant offsets, without the known bias, and the
-    ``realistic`` tuning the filter ran before: the drift and the bias are what pay."""
+    stored tuning beats the same filter with constant offsets, without the known bias, without
+    the long gate, and the ``realistic`` tuning the filter ran before: each of the three pays."""
     import dataclasses
 
     from jaxuwb.estimation.tracking import TUNED
@@ -60,11 +60,12 @@ def test_filter_tuning_rule_reproduces_the_stored_tuning_for_correlated_ranging(
     rivals = [
         dataclasses.replace(tuned, offset_tau=0.0),
         dataclasses.replace(tuned, range_bias=0.0),
+        dataclasses.replace(tuned, gate_long=0.0),
         TUNED["realistic"],
     ]
     best, trials = tuning.tune_filter([tuned, *rivals], tuning.filter_tracks("miluv"))
     assert best == tuned
-    assert trials[3].mean_mle_cm > 1.1 * trials[0].mean_mle_cm  # the realistic tuning: over 10 % worse
+    assert trials[4].mean_mle_cm > 1.2 * trials[0].mean_mle_cm  # the realistic tuning: over 20 % worse
 
 
 @pytest.mark.parametrize("noise", ["paper", "realistic"])

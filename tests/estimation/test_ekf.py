@@ -89,7 +89,15 @@ def test_ungated_filter_matches_filterpy_over_whole_episodes(tracks):
             estimators.Sensing("realistic", False),
         ),
         (
-            Tracker(motion="imm", offset_sigma=0.06, offset_tau=1.0, range_bias=0.04, gate=3.841, reset_after=3),
+            Tracker(
+                motion="imm",
+                offset_sigma=0.06,
+                offset_tau=1.0,
+                range_bias=0.04,
+                gate=3.841,
+                gate_long=1.0,
+                reset_after=3,
+            ),
             estimators.Sensing("realistic", True, correlated=True),
         ),
     ],
@@ -157,6 +165,22 @@ def test_gate_rejects_an_outlier():
     assert int(gated.used[0, 30]) == 2 and int(plain.used[0, 30]) == 3
     assert np.linalg.norm(np.asarray(gated.mean[0, 30, :2]) - [0.8, 0.0]) < 0.01
     assert np.linalg.norm(np.asarray(plain.mean[0, 30, :2]) - [0.8, 0.0]) > 0.05
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_the_long_gate_rejects_only_ranges_that_read_long(sign):
+    """A range off by 1.8 σ of its innovation passes the two-sided χ²₀.₉₉(1) gate (2.58 σ); a long
+    gate of 1 (1 σ) rejects it when it reads long and keeps it when it reads short, as multipath
+    only adds."""
+    z = np.tile(np.linalg.norm(np.array([0.8, 0.0]) - ANCHORS, axis=-1), (1, 40, 1)).astype(np.float32)
+    two_sided = Tracker(process_sigma=0.2, gate=tracking.GATE_99)
+    track = estimators.Track(z, np.ones((1, 40, 3), bool), np.zeros((1, 40, 2)), np.float32(0.1))
+    s = float(np.sqrt(ekf.run(track, ANCHORS, two_sided).cov[0, 29, 0, 0] + 0.05**2))  # about the innovation's σ
+    z[0, 30, 1] += sign * 1.8 * s
+    track = estimators.Track(z, np.ones((1, 40, 3), bool), np.zeros((1, 40, 2)), np.float32(0.1))
+    one_sided = Tracker(process_sigma=0.2, gate=tracking.GATE_99, gate_long=1.0)
+    assert int(ekf.run(track, ANCHORS, two_sided).used[0, 30]) == 3
+    assert int(ekf.run(track, ANCHORS, one_sided).used[0, 30]) == (2 if sign > 0 else 3)
 
 
 def _started_wrong(t: int = 12, drop: int | None = None) -> estimators.Track:

@@ -23,7 +23,7 @@ def test_grid_varies_each_axis_only_where_it_is_read():
     drifting = Counter((c.offset_tau, c.range_bias) for c in tune_filter.candidates("miluv") if c.offsets)
     assert len(drifting) == 6 and len(set(drifting.values())) == 1  # every τ with and without the bias
     miluv = tune_filter.candidates("miluv")
-    assert {c.offset_tau for c in miluv if not c.offsets} == {0.0} and len(miluv) == 400
+    assert {c.offset_tau for c in miluv if not c.offsets} == {0.0} and len(miluv) == 360
     motions = Counter(c.motion for c in tune_filter.candidates("paper"))
     assert set(motions) == {"cv", "ca", "imm", "ct", "imm-ct"}
     assert motions["imm-ct"] == 2 * motions["imm"]  # σ_ω's two values
