@@ -115,7 +115,7 @@ KINDS = ("paper", "realistic", "miluv")
 TUNED: dict[str, SafetyLayer] = {
     "paper": SafetyLayer(margin=0.15, sigmas=1.0, rate=2.0, reaction=0.0, estimate="ekf"),
     "realistic": SafetyLayer(margin=0.15, sigmas=2.0, rate=1.0, reaction=0.4, estimate="both"),
-    "miluv": SafetyLayer(margin=0.35, sigmas=2.0, rate=2.0, reaction=0.0, estimate="ekf"),
+    "miluv": SafetyLayer(margin=0.25, sigmas=2.0, rate=1.0, reaction=0.0, estimate="both"),
 }
 #: Each tuning controller's own tuning per ranging kind, by the same rule on its own runs: a
 #: controller that holds the tag farther off or reacts faster needs less margin, and pays less
@@ -132,8 +132,8 @@ TUNED_FOR: dict[str, dict[str, SafetyLayer]] = {
         "GEO-IS": SafetyLayer(margin=0.15, sigmas=2.0, rate=2.0, reaction=0.2, estimate="ekf"),
     },
     "miluv": {
-        "AUL-IS-drive": SafetyLayer(margin=0.35, sigmas=2.0, rate=1.0, reaction=0.2, estimate="both"),
-        "AUL-IS-robust": SafetyLayer(margin=0.35, sigmas=2.0, rate=1.0, reaction=0.0, estimate="ekf"),
+        "AUL-IS-drive": SafetyLayer(margin=0.15, sigmas=2.0, rate=1.0, reaction=0.0, estimate="both"),
+        "AUL-IS-robust": SafetyLayer(margin=0.35, sigmas=1.0, rate=1.0, reaction=0.0, estimate="both"),
         "GEO-IS": SafetyLayer(margin=0.35, sigmas=2.0, rate=2.0, reaction=0.0, estimate="ekf"),
     },
 }
