@@ -36,11 +36,12 @@ CONDITIONS = {
     "realistic ranging, realistic drive": ("realistic", "realistic"),
     "realistic ranging, realistic drive at 2× lag": ("realistic", SAFETY_TUNING_ACTUATION),
 }
-#: the conditions under the ranging fitted to real DW1000 ranges (``--miluv``)
+#: the conditions under the ranging fitted to real DW1000 ranges (``--miluv``): the realistic
+#: ranging's three drive trains
 MILUV_CONDITIONS = {
-    "miluv ranging, ideal drive": ("miluv", "ideal"),
-    "miluv ranging, realistic drive": ("miluv", "realistic"),
-    "miluv ranging, realistic drive at 2× lag": ("miluv", SAFETY_TUNING_ACTUATION),
+    cond.replace("realistic ranging", "miluv ranging"): ("miluv", drive)
+    for cond, (noise, drive) in CONDITIONS.items()
+    if noise == "realistic"
 }
 HELDOUT_DISTANCES_CM = (85, 150)
 COLUMNS = (

@@ -149,14 +149,8 @@ def _drift(mean, cov, dt, params: TrackerParams, n_off: int, xp):
     σ²(1 − ρ²)·I with σ = ``offset_sigma``: a first-order Gauss–Markov error of stationary std σ,
     which holds its prior's variance; constant offsets (ρ = 1) get none."""
     rho = offset_decay(dt, params, xp) + xp.zeros(mean.shape[:-1], mean.dtype)  # (…)
-    size = mean.shape[-1] - n_off
-    scale = xp.concatenate(
-        [
-            xp.ones(mean.shape[:-1] + (size,), mean.dtype),
-            xp.zeros(mean.shape[:-1] + (n_off,), mean.dtype) + rho[..., None],
-        ],
-        -1,
-    )
+    n = mean.shape[-1]
+    scale = xp.where(np.arange(n) >= n - n_off, rho[..., None], 1.0)  # (…, n): 1 on the motion states
     var = params.offset_sigma * params.offset_sigma * (1.0 - rho * rho)
     q_off = var[..., None, None] * np.eye(n_off, dtype=np.float32)
     return mean * scale, cov * scale[..., :, None] * scale[..., None, :], q_off
