@@ -10,6 +10,7 @@ only, and ``evaluate`` rebuilds the sum. Results: docs/tracking.md ("Started on 
     python docs/filter-policy/residual_probe.py train A --seeds 0 1 2 --out /tmp/residual-A
     python docs/filter-policy/residual_probe.py evaluate A /tmp/residual-A
     python docs/filter-policy/residual_probe.py returns A /tmp/residual-A
+    python docs/filter-policy/residual_probe.py discounted H /tmp/residual-H
 """
 
 from __future__ import annotations
@@ -32,8 +33,8 @@ from jaxuwb.learning import learner, presets
 from jaxuwb.learning.env import UWBEnv, wrap_for_training
 from jaxuwb.learning.training import TrainConfig
 from jaxuwb.sensing.noise import RealisticNoise
-from jaxuwb.sim import dynamics
-from jaxuwb.sim.config import FILTER_ERROR_SCALE
+from jaxuwb.sim import dynamics, onboard
+from jaxuwb.sim.config import FILTER_ERROR_SCALE, EnvConfig
 from jaxuwb.sim.reward import effort, score
 from jaxuwb.sim.scenarios import scenario
 
@@ -48,7 +49,10 @@ class Variant:
     layer's kernel zero, the tanh normal's scale ≈ 0.05) instead of Brax's random initial actor;
     critic_first: for this many gradient steps only the critics learn (the actor and α are held),
     so that the actor first follows a critic of the weave (``--seeds`` runs only, whose trainer is
-    :class:`jaxuwb.learning.learner.Learner`)."""
+    :class:`jaxuwb.learning.learner.Learner`); alpha: hold SAC's entropy temperature α at this value
+    from the start instead of Brax's α = 1 that its target entropy then tunes (``--seeds`` runs only);
+    critic_offsets: the critics also see the onboard filter's offset-state errors (estimate − the
+    episode's true offsets, m) and their standard deviations, what the weave calibrates."""
 
     scale: float = 0.5
     residual_effort: bool = False
@@ -56,6 +60,8 @@ class Variant:
     realistic: bool = False
     start_on_weave: bool = False
     critic_first: int = 0
+    alpha: float | None = None
+    critic_offsets: bool = False
 
 
 VARIANTS = {
@@ -66,6 +72,11 @@ VARIANTS = {
     "E": Variant(scale=0.25, residual_effort=True, any_bearing=True),
     "F": Variant(scale=0.25, residual_effort=True, any_bearing=True, start_on_weave=True),
     "G": Variant(scale=0.25, residual_effort=True, any_bearing=True, start_on_weave=True, critic_first=20_000),
+    "H": Variant(scale=0.25, residual_effort=True, any_bearing=True, start_on_weave=True, alpha=0.01),
+    "J": Variant(
+        scale=0.25, residual_effort=True, any_bearing=True, start_on_weave=True, critic_first=20_000, alpha=0.01
+    ),
+    "K": Variant(scale=0.25, residual_effort=True, any_bearing=True, start_on_weave=True, critic_offsets=True),
 }
 #: the pre-softplus scale the actor starts with under ``start_on_weave``: softplus(−3) ≈ 0.05
 START_SCALE = -3.0
@@ -100,6 +111,19 @@ def patch(v: Variant) -> None:
         return new.replace(reward=jnp.where(hit, new.reward, new.reward + fix))
 
     UWBEnv.step = step
+    if v.critic_offsets:
+        observe, size = dynamics.observe, EnvConfig.observation_size
+
+        def observe_offsets(state):
+            mean, cov = onboard.belief(state.track)
+            n = state.offsets.shape[0]
+            assert mean.shape[0] == 4 + n, "the onboard filter must carry one offset state per anchor"
+            error = jnp.clip(mean[-n:] - state.offsets, -1.0, 1.0)
+            sd = jnp.minimum(jnp.sqrt(jnp.maximum(jnp.diagonal(cov)[-n:], 0.0)), 1.0)
+            return jnp.concatenate([observe(state), error, sd])
+
+        dynamics.observe = observe_offsets
+        EnvConfig.observation_size = property(lambda self: size.fget(self) + 2 * self.n_anchors)
     if v.realistic:
         presets.RandomizedNoise = RealisticNoise
     if v.start_on_weave:
@@ -141,6 +165,19 @@ def patch(v: Variant) -> None:
             return (ts, key), metrics
 
         learner.Learner._sgd_step = critic_first
+    if v.alpha is not None:
+        log_alpha = jnp.log(jnp.float32(v.alpha))
+        init, sgd_alpha = learner.Learner.init, learner.Learner._sgd_step
+
+        def init_fixed(self, seed_key):
+            ts, *rest = init(self, seed_key)
+            return (ts.replace(alpha_params=log_alpha), *rest)
+
+        def sgd_fixed(self, carry, transitions):
+            (ts, key), metrics = sgd_alpha(self, carry, transitions)
+            return (ts.replace(alpha_params=log_alpha), key), metrics
+
+        learner.Learner.init, learner.Learner._sgd_step = init_fixed, sgd_fixed
 
 
 def evaluate(v: Variant, out: str, n_realizations: int = 200) -> None:
@@ -191,6 +228,38 @@ def returns(v: Variant, out: str, n_episodes: int = 512) -> None:
         print(f"residual {path.split('/')[-2]}: {mean_return(act):.1f}")
 
 
+def discounted(v: Variant, out: str, n_episodes: int = 256) -> None:
+    """Whether the weave's payoff comes too late for SAC's discount: under ``v``'s reward, the
+    weave's and each seed's mean reward per step in four windows of the episode, and the return
+    discounted from every tenth step (to the episode's end), at three discounts."""
+    patch(v)
+    c = TrainConfig.preset("robust", reward="filter")
+    env = wrap_for_training(UWBEnv(c.env), episode_length=c.env.episode_steps, action_repeat=1)
+    n_actor, n = c.env.actor_observation_size, c.env.episode_steps
+    key = jax.random.PRNGKey(123)
+
+    def report(name, act) -> None:
+        first = env.reset(jax.random.split(key, n_episodes))
+        _, data = acting.generate_unroll(env, first, lambda obs, _: (act(obs[..., :n_actor]), {}), key, unroll_length=n)
+        r = np.asarray(data.reward)  # (steps, episodes)
+        windows = [r[int(a / c.env.t_s) : int(b / c.env.t_s)].mean() for a, b in ((0, 5), (5, 10), (10, 20), (20, 30))]
+        ret = []
+        for gamma in (0.95, 0.99, 0.997):
+            w = gamma ** np.arange(n)
+            ret.append(np.mean([(r[t:] * w[: n - t, None]).sum(0).mean() for t in range(0, n, 10)]))
+        print(
+            f"{name:12s} reward per step 0-5 / 5-10 / 10-20 / 20-30 s: "
+            + " / ".join(f"{x:.3f}" for x in windows)
+            + "   discounted return at 0.95 / 0.99 / 0.997: "
+            + " / ".join(f"{x:.1f}" for x in ret),
+            flush=True,
+        )
+
+    report("the weave", lambda o: jnp.zeros(o.shape[:-1] + (2,)))
+    for path in sorted(glob.glob(f"{out}/s*/policy.npz")):
+        report(f"residual {path.split('/')[-2]}", functools.partial(policy.Policy.apply, policy.load(path).params))
+
+
 if __name__ == "__main__":
     command, name, *rest = sys.argv[1:]
     variant = VARIANTS[name]
@@ -201,5 +270,7 @@ if __name__ == "__main__":
         evaluate(variant, rest[0])
     elif command == "returns":
         returns(variant, rest[0])
+    elif command == "discounted":
+        discounted(variant, rest[0])
     else:
-        raise SystemExit(f"unknown command {command!r}; valid: train, evaluate, returns")
+        raise SystemExit(f"unknown command {command!r}; valid: train, evaluate, returns, discounted")
