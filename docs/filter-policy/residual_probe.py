@@ -25,6 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 from brax.envs.wrappers.training import EvalWrapper
 from brax.training import acting
+from brax.training.agents.sac import losses as sac_losses
 
 from experiments import train
 from jaxuwb import evaluation
@@ -52,7 +53,9 @@ class Variant:
     :class:`jaxuwb.learning.learner.Learner`); alpha: hold SAC's entropy temperature α at this value
     from the start instead of Brax's α = 1 that its target entropy then tunes (``--seeds`` runs only);
     critic_offsets: the critics also see the onboard filter's offset-state errors (estimate − the
-    episode's true offsets, m) and their standard deviations, what the weave calibrates."""
+    episode's true offsets, m) and their standard deviations, what the weave calibrates;
+    bc: a behaviour-cloning term bc · mean ‖tanh(μ)‖² added to the actor's loss, μ the policy's
+    mean: its deterministic residual held towards 0, the weave (TD3+BC's anchor, Fujimoto & Gu 2021)."""
 
     scale: float = 0.5
     residual_effort: bool = False
@@ -62,6 +65,7 @@ class Variant:
     critic_first: int = 0
     alpha: float | None = None
     critic_offsets: bool = False
+    bc: float = 0.0
 
 
 VARIANTS = {
@@ -77,6 +81,8 @@ VARIANTS = {
         scale=0.25, residual_effort=True, any_bearing=True, start_on_weave=True, critic_first=20_000, alpha=0.01
     ),
     "K": Variant(scale=0.25, residual_effort=True, any_bearing=True, start_on_weave=True, critic_offsets=True),
+    "L": Variant(scale=0.25, residual_effort=True, any_bearing=True, start_on_weave=True, bc=16.0),
+    "M": Variant(scale=0.25, residual_effort=True, any_bearing=True, start_on_weave=True, bc=4.0),
 }
 #: the pre-softplus scale the actor starts with under ``start_on_weave``: softplus(−3) ≈ 0.05
 START_SCALE = -3.0
@@ -165,6 +171,20 @@ def patch(v: Variant) -> None:
             return (ts, key), metrics
 
         learner.Learner._sgd_step = critic_first
+    if v.bc:
+        make_losses = sac_losses.make_losses
+
+        def make_losses_bc(sac_network, reward_scaling, discounting, action_size):
+            alpha_loss, critic_loss, actor_loss = make_losses(sac_network, reward_scaling, discounting, action_size)
+
+            def actor_loss_bc(policy_params, normalizer_params, q_params, alpha, transitions, key):
+                loss = actor_loss(policy_params, normalizer_params, q_params, alpha, transitions, key)
+                mu = sac_network.policy_network.apply(normalizer_params, policy_params, transitions.observation)
+                return loss + v.bc * jnp.mean(jnp.sum(jnp.tanh(mu[..., :action_size]) ** 2, axis=-1))
+
+            return alpha_loss, critic_loss, actor_loss_bc
+
+        sac_losses.make_losses = make_losses_bc
     if v.alpha is not None:
         log_alpha = jnp.log(jnp.float32(v.alpha))
         init, sgd_alpha = learner.Learner.init, learner.Learner._sgd_step
