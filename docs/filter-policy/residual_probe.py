@@ -226,58 +226,52 @@ def evaluate(v: Variant, out: str, n_realizations: int = 200) -> None:
             print(f"{noise:9s} {name:16s} " + "  ".join(cells), flush=True)
 
 
-def returns(v: Variant, out: str, n_episodes: int = 512) -> None:
-    """The training env's mean episode return (the reward SAC maximises, ``v``'s) of the weave
-    alone (a = 0) and of each seed's deterministic residual policy in ``out``, on the same episodes."""
+def _unrolls(v: Variant, out: str, n_episodes: int):
+    """Under ``v``'s reward, on the same ``n_episodes`` training episodes: (name, the unroll's final
+    state, its rewards (steps, episodes), the training config) for the weave alone (a = 0) and for
+    each seed's deterministic residual policy in ``out``."""
     patch(v)
     c = TrainConfig.preset("robust", reward="filter")
     env = EvalWrapper(wrap_for_training(UWBEnv(c.env), episode_length=c.env.episode_steps, action_repeat=1))
     n_actor = c.env.actor_observation_size
     key = jax.random.PRNGKey(123)
-
-    def mean_return(act) -> float:
+    acts = [("the weave alone (a = 0)", lambda o: jnp.zeros(o.shape[:-1] + (2,)))] + [
+        (f"residual {path.split('/')[-2]}", functools.partial(policy.Policy.apply, policy.load(path).params))
+        for path in sorted(glob.glob(f"{out}/s*/policy.npz"))
+    ]
+    for name, act in acts:
         first = env.reset(jax.random.split(key, n_episodes))
-        final, _ = acting.generate_unroll(
-            env, first, lambda obs, _: (act(obs[..., :n_actor]), {}), key, unroll_length=c.env.episode_steps
+        final, data = acting.generate_unroll(
+            env, first, lambda obs, _, act=act: (act(obs[..., :n_actor]), {}), key, unroll_length=c.env.episode_steps
         )
-        return float(final.info["eval_metrics"].episode_metrics["reward"].mean())
+        yield name, final, np.asarray(data.reward), c
 
-    print(f"the weave alone (a = 0): {mean_return(lambda o: jnp.zeros(o.shape[:-1] + (2,))):.1f}")
-    for path in sorted(glob.glob(f"{out}/s*/policy.npz")):
-        act = functools.partial(policy.Policy.apply, policy.load(path).params)
-        print(f"residual {path.split('/')[-2]}: {mean_return(act):.1f}")
+
+def returns(v: Variant, out: str, n_episodes: int = 512) -> None:
+    """The training env's mean episode return (the reward SAC maximises, ``v``'s) of the weave
+    alone (a = 0) and of each seed's deterministic residual policy in ``out``, on the same episodes."""
+    for name, final, _, _ in _unrolls(v, out, n_episodes):
+        print(f"{name}: {float(final.info['eval_metrics'].episode_metrics['reward'].mean()):.1f}", flush=True)
 
 
 def discounted(v: Variant, out: str, n_episodes: int = 256) -> None:
     """Whether the weave's payoff comes too late for SAC's discount: under ``v``'s reward, the
     weave's and each seed's mean reward per step in four windows of the episode, and the return
     discounted from every tenth step (to the episode's end), at three discounts."""
-    patch(v)
-    c = TrainConfig.preset("robust", reward="filter")
-    env = wrap_for_training(UWBEnv(c.env), episode_length=c.env.episode_steps, action_repeat=1)
-    n_actor, n = c.env.actor_observation_size, c.env.episode_steps
-    key = jax.random.PRNGKey(123)
-
-    def report(name, act) -> None:
-        first = env.reset(jax.random.split(key, n_episodes))
-        _, data = acting.generate_unroll(env, first, lambda obs, _: (act(obs[..., :n_actor]), {}), key, unroll_length=n)
-        r = np.asarray(data.reward)  # (steps, episodes)
+    for name, _, r, c in _unrolls(v, out, n_episodes):
+        n = r.shape[0]
         windows = [r[int(a / c.env.t_s) : int(b / c.env.t_s)].mean() for a, b in ((0, 5), (5, 10), (10, 20), (20, 30))]
         ret = []
         for gamma in (0.95, 0.99, 0.997):
             w = gamma ** np.arange(n)
             ret.append(np.mean([(r[t:] * w[: n - t, None]).sum(0).mean() for t in range(0, n, 10)]))
         print(
-            f"{name:12s} reward per step 0-5 / 5-10 / 10-20 / 20-30 s: "
+            f"{name:24s} reward per step 0-5 / 5-10 / 10-20 / 20-30 s: "
             + " / ".join(f"{x:.3f}" for x in windows)
             + "   discounted return at 0.95 / 0.99 / 0.997: "
             + " / ".join(f"{x:.1f}" for x in ret),
             flush=True,
         )
-
-    report("the weave", lambda o: jnp.zeros(o.shape[:-1] + (2,)))
-    for path in sorted(glob.glob(f"{out}/s*/policy.npz")):
-        report(f"residual {path.split('/')[-2]}", functools.partial(policy.Policy.apply, policy.load(path).params))
 
 
 if __name__ == "__main__":
