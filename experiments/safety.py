@@ -18,6 +18,7 @@ the largest fraction, the MLE) and ``safety.png``.
 from __future__ import annotations
 
 import time
+from collections.abc import Iterator
 
 import numpy as np
 
@@ -62,6 +63,28 @@ def cells() -> list[tuple[str, tuple[float, ...]]]:
     return [(s, DISTANCES_CM) for s in SCENARIOS] + [(s, HELDOUT_DISTANCES_CM) for s in HELDOUT_SCENARIOS]
 
 
+def cell_runs(ctrl, n_realizations: int, seed: int = 0) -> Iterator[tuple[str, float, np.ndarray, np.ndarray]]:
+    """(scenario, distance cm, collision (runs, steps) bool, error (runs, steps) m) of the controller
+    ``ctrl`` on every cell of :func:`cells`, with the table's noise keys for ``seed``."""
+    for name, distances in cells():
+        r = evaluation.rollout_cells(ctrl, [scenario(name, d / 100) for d in distances], n_realizations, seed)
+        col, err = np.asarray(r.collision), np.asarray(r.error)
+        for i, d in enumerate(distances):
+            yield name, d, col[i], err[i]
+
+
+def cell_metrics(name: str, d: float, col: np.ndarray, err: np.ndarray) -> dict:
+    """One cell's entry of a row (see :data:`COLUMNS`) from :func:`cell_runs`: its steps in
+    collision, their fraction and the NLLS MLE (cm)."""
+    return dict(
+        scenario=name,
+        distance_cm=d,
+        collision_steps=int(col.sum()),
+        collision_fraction=float(col.mean()),
+        mu_cm=100 * float(err.mean()),
+    )
+
+
 def run(methods: list[str], n_realizations: int, seed: int = 0, log=print, conditions: dict = CONDITIONS) -> list[dict]:
     """Every condition of ``conditions`` × method × shield off/on × cell → rows (see :data:`COLUMNS`)."""
     rows, t0, done = [], time.perf_counter(), 0
@@ -70,25 +93,16 @@ def run(methods: list[str], n_realizations: int, seed: int = 0, log=print, condi
         for m in methods:
             plain = evaluation.controller(m, noise, drive)
             for shielded, ctrl in ((False, plain), (True, safety.shielded(plain))):
-                for name, distances in cells():
-                    r = evaluation.rollout_cells(
-                        ctrl, [scenario(name, d / 100) for d in distances], n_realizations, seed
-                    )
-                    col, err = np.asarray(r.collision), np.asarray(r.error)
-                    for i, d in enumerate(distances):
-                        rows.append(
-                            dict(
-                                condition=cond,
-                                method=plain.name,
-                                shield="on" if shielded else "off",
-                                scenario=name,
-                                distance_cm=d,
-                                n_realizations=n_realizations,
-                                collision_steps=int(col[i].sum()),
-                                collision_fraction=float(col[i].mean()),
-                                mu_cm=100 * float(err[i].mean()),
-                            )
+                for cell in cell_runs(ctrl, n_realizations, seed):
+                    rows.append(
+                        dict(
+                            condition=cond,
+                            method=plain.name,
+                            shield="on" if shielded else "off",
+                            n_realizations=n_realizations,
+                            **cell_metrics(*cell),
                         )
+                    )
                 done += 1
                 el = time.perf_counter() - t0
                 eta = el / done * (total - done)

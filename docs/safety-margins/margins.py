@@ -21,13 +21,10 @@ import json
 import sys
 import time
 
-import numpy as np
-
-from experiments.safety import cells
+from experiments.safety import cell_metrics, cell_runs, summary
 from jaxuwb.assessment import evaluation
 from jaxuwb.assessment.tuning import SAFETY_TUNING_ACTUATION
 from jaxuwb.control import safety
-from jaxuwb.sim.scenarios import SCENARIOS, scenario
 
 DRIVES = {"realistic": "realistic", "2x lag": SAFETY_TUNING_ACTUATION}
 
@@ -36,27 +33,21 @@ def measure(method: str, drive: str, margin: float, n: int, seed: int) -> dict:
     """One controller with its shipped layer at ``margin`` (m) over the 40 cells."""
     plain = evaluation.controller(method, "realistic", DRIVES[drive])
     ctrl = safety.shielded(plain, dataclasses.replace(safety.tuned(plain.name, "realistic"), margin=margin))
-    where, runs, steps, mle = [], 0, 0, []
-    for name, distances in cells():
-        r = evaluation.rollout_cells(ctrl, [scenario(name, d / 100) for d in distances], n, seed)
-        col, err = np.asarray(r.collision), np.asarray(r.error)
-        for i, d in enumerate(distances):
-            if col[i].any():
-                where.append(f"{name} {d:g}")
-                runs += int(col[i].any(-1).sum())
-                steps += int(col[i].sum())
-            if name in SCENARIOS and d in (70, 85):
-                mle.append(100 * float(err[i].mean()))
+    rows, runs = [], 0
+    for cell in cell_runs(ctrl, n, seed):
+        rows.append(cell_metrics(*cell))
+        runs += int(cell[2].any(-1).sum())  # realizations with any step in collision
+    hits, _, mle = summary(rows)
     return dict(
         seed=seed,
         method=method,
         drive=drive,
         margin=margin,
-        cells=len(where),
+        cells=hits,
         runs=runs,
-        steps=steps,
-        mle_cm=round(float(np.mean(mle)), 2),
-        where=where,
+        steps=sum(r["collision_steps"] for r in rows),
+        mle_cm=round(mle, 2),
+        where=[f"{r['scenario']} {r['distance_cm']:g}" for r in rows if r["collision_fraction"] > 0],
     )
 
 
