@@ -34,7 +34,9 @@ class TrackRun(NamedTuple):
     reset: jax.Array
 
 
-@functools.partial(jax.jit, static_argnames=("order", "models", "turn", "offsets", "sequential", "resets", "footprint"))
+@functools.partial(
+    jax.jit, static_argnames=("order", "models", "turn", "offsets", "sequential", "resets", "footprint", "gate_width")
+)
 def _run(
     track: estimators.Track,
     anchors: jax.Array,
@@ -46,6 +48,7 @@ def _run(
     sequential: bool,
     resets: bool,
     footprint: tuple[float, float] | None,
+    gate_width: float = 0.0,
 ):
     lead = track.ranges.shape[:-2]
     flat = estimators.Track(
@@ -70,6 +73,7 @@ def _run(
             footprint=footprint,
             xp=jnp,
             loop=fori,
+            gate_width=gate_width,
         )
         return state, out
 
@@ -84,13 +88,14 @@ def _run(
 
 def structure(config: Tracker, sensing: estimators.Sensing) -> dict:
     """The static arguments of a run: the state's structure (:attr:`Tracker.shape`), sequential
-    ranging, the restart rule, the body model."""
+    ranging, the restart rule, the body model, the gate's surrogate width."""
     body = config.shadow_bias > 0 or config.shadow_sigma > 0
     return dict(
         **config.shape,
         sequential=bool(sensing.sequential),
         resets=config.reset_after > 0,
         footprint=tuple(float(v) for v in sensing.footprint) if body else None,
+        gate_width=float(config.gate_width),
     )
 
 

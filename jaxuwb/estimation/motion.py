@@ -164,7 +164,9 @@ def process_noise(mean, d, dtheta, dt, params: TrackerParams, xp: Any = np):
     m = mean.shape[-1] // 2 - 1
     q = params.process_sigma * params.process_sigma
     dt = xp.asarray(dt)[..., None, None]
-    st2 = xp.asarray((params.slip * xp.sqrt(xp.sum(d * d, -1))) ** 2)[..., None, None]
+    dd = xp.sum(d * d, -1)
+    # ‖d‖ with a finite gradient at d = 0 (the robot at rest), the same value everywhere
+    st2 = xp.asarray((params.slip * xp.where(dd > 0, xp.sqrt(xp.where(dd > 0, dd, 1.0)), 0.0)) ** 2)[..., None, None]
     eye = xp.zeros_like(dt + st2) + _EYE2  # every block on the batch's shape
 
     def coef(i, j):

@@ -70,6 +70,10 @@ class Tracker:
     shadow_bias, shadow_sigma (m): for a range whose line of sight crosses the robot's own body
     (judged at the estimate, with the body the robot knows), the expected NLOS excess subtracted
     and the extra std added in quadrature (0, 0: no body model).
+    gate_width: the gate as a smooth surrogate, for gradients through the filter (0: the hard
+    gate): each range's gain is scaled by σ((g − y²/S)/w), g the gate, w this width in the same
+    χ²(1) units, instead of being kept or dropped (``EnvConfig.smooth`` sets it; structure, so
+    the hard gate's program is unchanged).
     """
 
     motion: str = "cv"
@@ -91,6 +95,7 @@ class Tracker:
     offset_tau: float = 0.0
     range_bias: float = 0.0
     gate_long: float = 0.0
+    gate_width: float = 0.0
 
     def __post_init__(self):
         if self.motion not in MOTIONS:
@@ -107,6 +112,7 @@ class Tracker:
             "fix_gate",
             "offset_tau",
             "gate_long",
+            "gate_width",
         ):
             object.__setattr__(self, name, _checks.number(f"Tracker.{name}", getattr(self, name), minimum=0.0))
         for name in ("range_sigma", "init_speed", "init_accel", "init_turn"):

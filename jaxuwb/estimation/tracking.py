@@ -147,14 +147,17 @@ def begin(
     return initial(z, anchors, params, order, xp, offsets, turn)
 
 
-def update(state: TrackState, z, mask, anchors, params: TrackerParams, footprint=None, xp: Any = np, only=None):
+def update(
+    state: TrackState, z, mask, anchors, params: TrackerParams, footprint=None, xp: Any = np, only=None, gate_width=0.0
+):
     """The range update with the ranges ``z`` (…, N) where ``mask`` (…, N) is True (the others are
     skipped), each gated on its own normalised innovation. ``footprint`` (length, width m): the
     robot's body, for the shadow model (``None``: none). Returns ``(state, nis, used, loglik)``:
     ``loglik`` is the ranges' log-likelihood under the prior (per range, with its normalised
     innovation capped at the gate so that one outlier does not decide between IMM models).
     ``only``: the one range to update with (an index, possibly traced; ``mask`` must be False
-    elsewhere) — the sequential update skips the others' work."""
+    elsewhere) — the sequential update skips the others' work. ``gate_width`` (structure; 0: the
+    hard gate): the gate as a soft weight of this width (:attr:`Tracker.gate_width`)."""
     p = state.mean[..., None, :2]  # (…, 1, 2)
     diff = p - anchors  # (…, N, 2)
     dist = xp.sqrt(xp.maximum(xp.sum(diff * diff, -1), 1e-12))
@@ -178,6 +181,9 @@ def update(state: TrackState, z, mask, anchors, params: TrackerParams, footprint
     threshold = xp.where((y > 0) & (params.gate_long > 0), params.gate_long, params.gate)
     gated = (params.gate > 0) & (y * y > threshold * s_diag)
     use = mask & ~gated
+    if gate_width > 0:  # the smooth surrogate of the gate: each gain scaled by σ((g − y²/S)/w)
+        soft = 0.5 + 0.5 * xp.tanh(0.5 * (threshold - y * y / s_diag) / gate_width)
+        soft = xp.where(mask, xp.where(params.gate > 0, soft, 1.0), 0.0)
     cap = xp.where(params.gate > 0, params.gate, np.inf)
     loglik = -0.5 * xp.sum(xp.where(mask, xp.minimum(y * y / s_diag, cap) + xp.log(s_diag), 0.0), -1)
     # the ranges one at a time, every one linearised at the prior: with independent range noise
@@ -188,7 +194,10 @@ def update(state: TrackState, z, mask, anchors, params: TrackerParams, footprint
         yi = y[..., i] - xp.sum(hi * (mean - state.mean), -1)
         pi = mv(cov, hi)
         si = xp.sum(hi * pi, -1) + r2[..., i]
-        ki = xp.where(use[..., i, None], pi / si[..., None], 0.0)
+        if gate_width > 0:
+            ki = soft[..., i, None] * (pi / si[..., None])
+        else:
+            ki = xp.where(use[..., i, None], pi / si[..., None], 0.0)
         mean = mean + ki * yi[..., None]
         # Joseph form (I − k hᵀ) P (I − k hᵀ)ᵀ + r² k kᵀ, expanded: P − k pᵀ − p kᵀ + s k kᵀ
         cov = cov - _outer(ki, pi) - _outer(pi, ki) + si[..., None, None] * _outer(ki, ki)
@@ -215,7 +224,20 @@ def _outer(u, v):
     return u[..., :, None] * v[..., None, :]
 
 
-def _period(state: TrackState, z, valid, command, t_s, anchors, params, sequential, footprint, xp, loop=python_loop):
+def _period(
+    state: TrackState,
+    z,
+    valid,
+    command,
+    t_s,
+    anchors,
+    params,
+    sequential,
+    footprint,
+    xp,
+    loop=python_loop,
+    gate_width=0.0,
+):
     """One control period of one model (or of models stacked on a leading axis): propagate with
     the commanded (v, ω) and update with the period's ranges, each at its own time when
     ``sequential`` (the sub-steps run through ``loop``). Returns ``(state, nis, used, loglik)``."""
@@ -225,7 +247,7 @@ def _period(state: TrackState, z, valid, command, t_s, anchors, params, sequenti
     if not sequential:
         d = xp.stack([v * t_s, xp.zeros_like(v)], -1)
         state = predict(state, d, w * t_s, t_s, params, xp, n_off)
-        return update(state, z, valid, anchors, params, footprint, xp)
+        return update(state, z, valid, anchors, params, footprint, xp, gate_width=gate_width)
     dt = t_s / n
 
     def sub(k, carry):
@@ -236,7 +258,9 @@ def _period(state: TrackState, z, valid, command, t_s, anchors, params, sequenti
         d = (v * dt)[..., None] * xp.stack([xp.cos(back), -xp.sin(back)], -1)
         state = predict(state, d, w * dt, dt, params, xp, n_off)
         only = valid & (np.arange(n) == k)
-        state, nis_k, used_k, ll_k = update(state, z, only, anchors, params, footprint, xp, only=k)
+        state, nis_k, used_k, ll_k = update(
+            state, z, only, anchors, params, footprint, xp, only=k, gate_width=gate_width
+        )
         return state, nis + nis_k, used + used_k, loglik + ll_k
 
     zero = xp.zeros(state.mean.shape[:-1], state.mean.dtype)
@@ -265,7 +289,9 @@ def combine(state: TrackState, xp: Any = np) -> tuple[Any, Any]:
     return mean, cov
 
 
-def _imm_period(state: TrackState, z, valid, command, t_s, anchors, params, sequential, footprint, xp, loop):
+def _imm_period(
+    state: TrackState, z, valid, command, t_s, anchors, params, sequential, footprint, xp, loop, gate_width
+):
     """One period of an IMM (:data:`IMM_MODELS`: the pair, or the triple with a coordinated turn,
     told apart by the state's model count): mix the models by their switching probabilities, run
     each model's period, and weigh the models by the likelihood of the ranges."""
@@ -287,7 +313,9 @@ def _imm_period(state: TrackState, z, valid, command, t_s, anchors, params, sequ
         turning=xp.reshape(turning, (m,) + (1,) * (x0.ndim - 2)),
     )
     mixed = TrackState(x0, p0, state.lost + xp.zeros_like(c))  # per model: a fixed shape through the sub-steps
-    out, nis, used, loglik = _period(mixed, z, valid, command, t_s, anchors, per_model, sequential, footprint, xp, loop)
+    out, nis, used, loglik = _period(
+        mixed, z, valid, command, t_s, anchors, per_model, sequential, footprint, xp, loop, gate_width
+    )
     w = c * xp.exp(loglik - xp.max(loglik, 0))
     probs = w / xp.sum(w, 0)
     lost = xp.min(out.lost, 0)
@@ -308,20 +336,26 @@ def step(
     footprint=None,
     xp: Any = np,
     loop=python_loop,
+    gate_width: float = 0.0,
 ) -> tuple[TrackState, TrackStep]:
     """One control period: propagate with the step's commanded (v, ω) ``command`` (…, 2) over
     ``t_s`` s and update with its ranges ``z`` (…, N), ``valid`` (…, N) False where a range was
     dropped. ``sequential`` (structure): anchor k ranged at (k + 1)/N of the period; ``resets``
     (structure): whether the restart rule runs at all (``reset_after`` > 0); ``footprint``: the
     robot's body for the shadow model (``None``: no body model); ``loop``: how the sequential
-    sub-steps run (``jax.lax.fori_loop`` under JAX). An IMM state (``probs`` set) runs the IMM;
+    sub-steps run (``jax.lax.fori_loop`` under JAX); ``gate_width`` (structure): the gate as a soft
+    weight (:attr:`Tracker.gate_width`; 0: the hard gate). An IMM state (``probs`` set) runs the IMM;
     its report is the combined estimate and the prior-weighted NIS."""
     imm = state.probs is not None
     before = state.lost
     if imm:
-        state, nis, used = _imm_period(state, z, valid, command, t_s, anchors, params, sequential, footprint, xp, loop)
+        state, nis, used = _imm_period(
+            state, z, valid, command, t_s, anchors, params, sequential, footprint, xp, loop, gate_width
+        )
     else:
-        state, nis, used, _ = _period(state, z, valid, command, t_s, anchors, params, sequential, footprint, xp, loop)
+        state, nis, used, _ = _period(
+            state, z, valid, command, t_s, anchors, params, sequential, footprint, xp, loop, gate_width
+        )
     mean, cov = combine(state, xp)
     if not resets:
         return state, TrackStep(mean, cov, nis, used, xp.zeros_like(nis) > 0)

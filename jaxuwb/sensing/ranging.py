@@ -197,6 +197,7 @@ def measure_step(
     footprint: tuple[float, float] = FOOTPRINT,
     link_error: jax.Array | None = None,
     t_s=None,
+    smooth: bool = False,
 ) -> tuple[jax.Array, jax.Array, jax.Array]:
     """One step's measured ranges (N,), valid flags (N,) and the anchors' correlated errors
     (2, N) from its :func:`step_uniforms` uniforms ``u``. ``tags``: the tag in the body frame
@@ -204,12 +205,19 @@ def measure_step(
     ``episode_noise``, ``link_error``: from :func:`episode` (``link_error`` ``None``: zeros);
     ``noise``: the model (structure), ``params``: its numbers; ``footprint``: the body that
     shadows ranges (length, width m). Correlated errors advance by one period ``t_s`` s first
-    (:func:`link_error_step`) unless ``t_s`` is ``None`` (the episode's first reading)."""
+    (:func:`link_error_step`) unless ``t_s`` is ``None`` (the episode's first reading).
+    ``smooth``: body shadowing scaled by the soft indicator
+    :func:`jaxuwb.geometry.shadow.shadow_weight` instead of the hard test (gradients in the tag's
+    position)."""
     n = anchors.shape[0]
     true = jnp.linalg.norm(tags - anchors, axis=-1)
     link_error = jnp.zeros((2, n), jnp.float32) if link_error is None else link_error
     if realistic(noise):
-        blocked = line_of_sight_blocked(jnp.broadcast_to(tags, (n, 2)), anchors, footprint)
+        where = jnp.broadcast_to(tags, (n, 2))
+        if smooth:
+            blocked = shadow.shadow_weight(where, anchors, footprint, xp=jnp)
+        else:
+            blocked = line_of_sight_blocked(where, anchors, footprint)
         model = RealisticNoiseParams.from_vector(episode_noise) if isinstance(noise, RandomizedNoise) else params
         rows = u.reshape(-1, n)
         if correlated(noise) and t_s is not None:

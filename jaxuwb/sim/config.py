@@ -45,6 +45,24 @@ OBJECTIVES: tuple[str, ...] = ("geometry", "filter", "blend")
 FILTER_ERROR_SCALE = 0.30
 
 
+@dataclasses.dataclass(frozen=True)
+class SmoothWidths:
+    """The transition widths of ``EnvConfig.smooth``'s surrogates. collision (m): the penalty is
+    k_c·σ((d_m − ‖p‖)/w) instead of a step at d_m; front (rad): the front-cone weight is
+    σ((π/4 − |bearing|)/w); power: x^p becomes (x + ε)^p − ε^p, whose slope at 0 is finite (p < 1
+    has an infinite one); gate (χ²(1) units): ``Tracker.gate_width``. Body shadowing uses
+    :func:`jaxuwb.geometry.shadow.shadow_weight` (its own ``SHADOW_WIDTH``)."""
+
+    collision: float = 0.02
+    front: float = 0.05
+    power: float = 1e-3
+    gate: float = 0.5
+
+
+#: The widths ``EnvConfig.smooth`` uses (docs/learning.md, "A differentiable step").
+SMOOTH_WIDTHS = SmoothWidths()
+
+
 @configio.register()
 @dataclasses.dataclass(frozen=True)
 class EnvConfig:
@@ -70,6 +88,11 @@ class EnvConfig:
     at this χ²(2) gate and restarts on the fixes after its tuning's ``reset_after`` readings in a
     row (``Tracker.fix_gate``; 0: the estimator's tuning unchanged); the safety layer sets it
     (``SafetyLayer.fix_gate``): structure.
+    smooth: the step as a smooth surrogate, for gradients through it (analytic policy gradients,
+    trajectory optimisation; structure): the collision penalty and the front cone are sigmoids of
+    the tag's distance and bearing, the power in r_l is smoothed at 0, body shadowing is a soft
+    indicator and the onboard filter's gate a soft weight (:data:`SMOOTH_WIDTHS`); ``False``: the
+    step as designed, bit for bit. The collision flag and metrics stay exact.
     vary: domain randomisation of the numbers — every episode draws each number of
     :meth:`params` independently and uniformly between its value here and in ``vary`` (an
     EnvConfig of the same layout, H, episode length, footprint and ranging-model kind; a number
@@ -99,6 +122,7 @@ class EnvConfig:
     filter_fix_gate: float = 0.0
     objective: str = "geometry"
     vary: Optional["EnvConfig"] = None
+    smooth: bool = False
 
     def __post_init__(self):
         for name in ("t_s", "v_max", "omega_max", "d_m"):
@@ -142,6 +166,9 @@ class EnvConfig:
         if not isinstance(self.onboard_filter, (bool, np.bool_)):
             raise ValueError(f"EnvConfig.onboard_filter must be a bool, got {self.onboard_filter!r}")
         object.__setattr__(self, "onboard_filter", bool(self.onboard_filter))
+        if not isinstance(self.smooth, (bool, np.bool_)):
+            raise ValueError(f"EnvConfig.smooth must be a bool, got {self.smooth!r}")
+        object.__setattr__(self, "smooth", bool(self.smooth))
         object.__setattr__(
             self, "filter_fix_gate", _checks.number("EnvConfig.filter_fix_gate", self.filter_fix_gate, minimum=0.0)
         )
@@ -182,6 +209,7 @@ class EnvConfig:
             "onboard_filter",
             "filter_fix_gate",
             "objective",
+            "smooth",
         ):
             if getattr(v, name) != getattr(self, name):
                 raise ValueError(

@@ -172,7 +172,17 @@ def _measure(u, tags, offsets, episode_noise, link_error, config: EnvConfig, par
     """The sensing layer's one call per step: measured ranges (N,), valid flags (N,), link errors (2, N)."""
     anchors = jnp.asarray(config.anchor_array, jnp.float32)
     return ranging.measure_step(
-        u, tags, anchors, offsets, episode_noise, config.noise, params.noise, config.footprint, link_error, t_s
+        u,
+        tags,
+        anchors,
+        offsets,
+        episode_noise,
+        config.noise,
+        params.noise,
+        config.footprint,
+        link_error,
+        t_s,
+        smooth=config.smooth,
     )
 
 

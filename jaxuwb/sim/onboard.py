@@ -20,6 +20,7 @@ import jax.numpy as jnp
 from jaxuwb.estimation import ekf, estimators, tracking
 from jaxuwb.estimation.tracker import Tracker, TrackState
 from jaxuwb.sensing import ranging
+from jaxuwb.sim.config import SMOOTH_WIDTHS
 
 
 def sensing(env) -> estimators.Sensing:
@@ -40,7 +41,11 @@ def tuning(env) -> Tracker:
     (:func:`jaxuwb.estimation.ekf.tuned`), with ``env.filter_fix_gate``'s check of each reading's
     own fix where that is set (the safety layer's filter)."""
     config = ekf.tuned(sensing(env))
-    return dataclasses.replace(config, fix_gate=env.filter_fix_gate) if env.filter_fix_gate > 0 else config
+    if env.filter_fix_gate > 0:
+        config = dataclasses.replace(config, fix_gate=env.filter_fix_gate)
+    if env.smooth:  # a differentiable step: the gate as a soft weight
+        config = dataclasses.replace(config, gate_width=SMOOTH_WIDTHS.gate)
+    return config
 
 
 def _setup(env):
@@ -74,6 +79,7 @@ def advance(
         footprint=s["footprint"],
         xp=jnp,
         loop=ekf.fori,
+        gate_width=s["gate_width"],
     )
     return state
 

@@ -7,7 +7,7 @@ import jax.numpy as jnp
 
 from jaxuwb.geometry.loss import loss_value
 from jaxuwb.sim.actuation import clean_action
-from jaxuwb.sim.config import FILTER_ERROR_SCALE
+from jaxuwb.sim.config import FILTER_ERROR_SCALE, SMOOTH_WIDTHS
 from jaxuwb.sim.params import EnvParams, resolve
 
 
@@ -24,10 +24,20 @@ def effort(action: jax.Array) -> jax.Array:
     return norm_a / (1.0 + norm_a)
 
 
-def score(x: jax.Array, power) -> jax.Array:
+def score(x: jax.Array, power, smooth: bool = False) -> jax.Array:
     """r = max(0, 1 − x^power) of a normalised loss or error ``x`` (≥ 0); ``x`` can dip just below 0
-    (ℓ_s between grid points), so it is clamped before the power."""
+    (ℓ_s between grid points), so it is clamped before the power. ``smooth``: x^p as
+    (x + ε)^p − ε^p (ε = ``SMOOTH_WIDTHS.power``), whose slope at x = 0 is finite."""
+    if smooth:
+        eps = jnp.float32(SMOOTH_WIDTHS.power)
+        x = jnp.maximum(x, 0.0)
+        return jnp.maximum(0.0, 1.0 - jnp.where(power == 1.0, x, (x + eps) ** power - eps**power))
     return jnp.maximum(0.0, 1.0 - jnp.where(power == 1.0, x, jnp.maximum(x, 0.0) ** power))
+
+
+def sigmoid(z: jax.Array) -> jax.Array:
+    """The logistic 1 / (1 + e^−z), as ½(1 + tanh(z/2)): no overflow at any z."""
+    return 0.5 * (1.0 + jnp.tanh(0.5 * z))
 
 
 def in_collision(tag: jax.Array, params) -> jax.Array:
@@ -45,13 +55,20 @@ def reward(
     r_u = effort(action)
     ell = loss_value(tag, jnp.asarray(config.anchor_array, jnp.float32), p.loss)
     ell_s = (ell - p.ell_min) / (p.ell_max - p.ell_min)
-    r_l = score(ell_s, p.reward_power)
+    smooth = bool(getattr(config, "smooth", False))
+    r_l = score(ell_s, p.reward_power, smooth)
     if config.objective != "geometry":
         if estimate is None:
             raise ValueError(f"objective {config.objective!r} needs the onboard filter's estimate")
-        r_f = score(safe_norm(estimate - tag) / FILTER_ERROR_SCALE, p.reward_power)
+        r_f = score(safe_norm(estimate - tag) / FILTER_ERROR_SCALE, p.reward_power, smooth)
         r_l = r_f if config.objective == "filter" else 0.5 * (r_l + r_f)
-    in_front = (tag[0] > 0) & (jnp.abs(jnp.arctan2(tag[1], tag[0])) < jnp.pi / 4)
     collision = in_collision(tag, p)
+    if smooth:  # EnvConfig.smooth: the cone and the collision step as sigmoids (SMOOTH_WIDTHS)
+        w = SMOOTH_WIDTHS
+        front = sigmoid((jnp.pi / 4 - jnp.abs(jnp.arctan2(tag[1], tag[0]))) / w.front)
+        hit = sigmoid((p.d_m - safe_norm(tag)) / w.collision)
+        r = (1.0 - hit) * (front * r_l - p.k_u * r_u) - hit * p.k_c
+        return r, collision
+    in_front = (tag[0] > 0) & (jnp.abs(jnp.arctan2(tag[1], tag[0])) < jnp.pi / 4)
     r = jnp.where(collision, -p.k_c, jnp.where(in_front, r_l, 0.0) - p.k_u * r_u)
     return r, collision
