@@ -1,6 +1,6 @@
-"""Train the active localization policy (AUL) with Brax SAC — the project's main job.
+"""Train the active localization policy (AUL) with Brax SAC, PPO or APG — the project's main job.
 
-    python -m experiments.train [--anchors IS|EQ|RT|SQ | --robot FILE.toml]
+    python -m experiments.train [--algo sac|ppo|apg] [--anchors IS|EQ|RT|SQ | --robot FILE.toml]
                                 [--preset default|paper|robust|drive|massive] [--reward aligned|paper|filter|blend]
                                 [--command-history K] [--steps N]
                                 [--seeds S [S ...]] [--out DIR] [--resume DIR]
@@ -11,12 +11,17 @@ Prints live progress (env steps, evaluation return, steps/s, ETA) and writes a r
 ``metrics.csv`` (one row per evaluation), ``training_curve.png`` and ``summary.md`` — the
 policy's MLE on the 85 cm scenarios next to the static baseline.
 
-With several ``--seeds`` every seed trains side by side in one vmapped program
-(:func:`jaxuwb.learning.seeds.train_seeds`, the seed axis sharded over every device) into
-``DIR/s<seed>/``, and ``DIR/seeds.csv`` / ``DIR/seeds.md`` give each
-seed's MLE on the six 85 cm scenarios with mean ± std and min–max over seeds, plus the
-seed selected by :func:`select_seed` — the median final training-env evaluation return,
-a rule that never looks at the evaluation scenarios.
+``--algo`` picks the trainer (:mod:`jaxuwb.learning.algorithms`): SAC (the default), or Brax's
+PPO or APG (analytic policy gradients through the smooth surrogate of the step), each with its
+own presets (SAC: default, paper, robust, drive, massive; PPO and APG: default, robust, drive)
+and the same run directory.
+
+With several ``--seeds`` every SAC seed trains side by side in one vmapped program
+(:func:`jaxuwb.learning.seeds.train_seeds`, the seed axis sharded over every device), PPO and
+APG seeds one after another (Brax's loops hold their state), each into ``DIR/s<seed>/``, and
+``DIR/seeds.csv`` / ``DIR/seeds.md`` give each seed's MLE on the six 85 cm scenarios with
+mean ± std and min–max over seeds, plus the seed selected by :func:`select_seed` — the median
+final training-env evaluation return, a rule that never looks at the evaluation scenarios.
 """
 
 from __future__ import annotations
@@ -38,7 +43,7 @@ from jaxuwb import configio, fileio, hosts
 from jaxuwb.assessment import evaluation, plots
 from jaxuwb.control import policy
 from jaxuwb.geometry import anchors as anchor_layouts
-from jaxuwb.learning import training
+from jaxuwb.learning import algorithms, training
 from jaxuwb.learning.seeds import held_seeds, train_seeds
 from jaxuwb.learning.training import TrainConfig, train
 from jaxuwb.sim import robot as robot_file
@@ -64,6 +69,14 @@ SMOKE = dict(
     num_evals=2,
     num_eval_envs=4,
 )
+#: ``--smoke`` for each trainer
+SMOKES = {
+    "sac": SMOKE,
+    "ppo": dict(
+        num_timesteps=400, num_envs=4, batch_size=4, num_minibatches=2, unroll_length=10, num_evals=2, num_eval_envs=4
+    ),
+    "apg": dict(num_timesteps=400, num_envs=4, horizon_length=8, num_evals=2, num_eval_envs=4),
+}
 
 
 def fmt_time(seconds: float) -> str:
@@ -99,16 +112,17 @@ def summarize(
 class RunWriter:
     """One seed's run directory, written as its training goes: the callbacks of
     :func:`jaxuwb.learning.training.train` (and, with the seed first, of
-    :func:`jaxuwb.learning.seeds.train_seeds`), then :meth:`finish`.
+    :func:`jaxuwb.learning.seeds.train_seeds`, or of PPO's and APG's ``train``), then :meth:`finish`.
 
     At each evaluation the directory gets, each atomically and in this order: ``policy.npz``,
     ``metrics.jsonl``/``.csv``, ``status.json`` and ``sac_state.npz`` (the whole learner, see
     :class:`jaxuwb.learning.training.SACState`); on Ctrl-C or SIGTERM ``sac_state.npz`` is
-    rewritten with the replay buffer too (when the trainer captured it). ``resume``: continue the
+    rewritten with the replay buffer too (when the trainer captured it; SAC only: PPO's and APG's
+    runs keep no learner state). ``resume``: continue the
     run ``out`` holds from its ``sac_state.npz`` (:attr:`saved`). ``tag``: a prefix for the
     progress lines (the seed, when several train at once)."""
 
-    def __init__(self, cfg: TrainConfig, out: Path, label: str, robot=None, resume: bool = False, tag: str = ""):
+    def __init__(self, cfg, out: Path, label: str, robot=None, resume: bool = False, tag: str = ""):
         self.cfg, self.out, self.label, self.robot, self.tag = cfg, out, label, robot, tag
         self.name = (
             robot.name if robot is not None else (cfg.env.anchors if isinstance(cfg.env.anchors, str) else "custom")
@@ -122,7 +136,7 @@ class RunWriter:
             self.rows = [r for r in read_rows(out / "metrics.jsonl") if r["step"] <= self.saved.step]
         else:
             fileio.write_text(out / "config.json", json.dumps(_config_record(cfg, label, robot), indent=2))
-        self.total = training.total_steps(cfg)
+        self.total = algorithms.total_steps(cfg)
         # a resumed run's clock goes on from where it stopped
         self.offset = self.rows[-1]["seconds"] if self.rows else 0.0
         self.last = {"step": self.rows[-1]["step"] if self.rows else 0, "t": self.offset, "calls": 0}
@@ -143,11 +157,15 @@ class RunWriter:
             if self.total != cfg.num_timesteps
             else ""
         )
+        how = (
+            f"{cfg.num_envs} envs, networks {cfg.policy_hidden}/{cfg.q_hidden}, {cfg.grad_updates_per_step} gradient "
+            f"updates per {cfg.num_envs} env steps ({cfg.grad_updates_per_step / cfg.num_envs:g} per env step)"
+            if isinstance(cfg, TrainConfig)
+            else cfg.describe()
+        )
         print(
             f"{'resuming' if saved else 'training'} AUL-{self.name} ({self.label}, seed {cfg.seed}): "
-            f"{self.total:,} env steps{rounded}, {cfg.num_envs} envs, networks {cfg.policy_hidden}/{cfg.q_hidden}, "
-            f"{cfg.grad_updates_per_step} gradient updates per {cfg.num_envs} env steps "
-            f"({cfg.grad_updates_per_step / cfg.num_envs:g} per env step) → {self.out}"
+            f"{self.total:,} env steps{rounded}, {how} → {self.out}"
             + (
                 f"; from step {saved.step:,} ({saved.epochs} of {max(cfg.num_evals - 1, 1)} epochs done, replay "
                 f"buffer {'restored' if saved.buffer_rows else 'refilled'})"
@@ -290,20 +308,24 @@ class RunWriter:
         return record
 
 
-def run(cfg: TrainConfig, out: Path, label: str, summary_realizations: int, robot=None, resume: bool = False) -> dict:
-    """Train ``cfg`` into run directory ``out`` (see :class:`RunWriter`); returns the run's record
-    (seed, return, MLE per scenario). ``resume``: continue the run ``out`` holds."""
-    w = RunWriter(cfg, out, label, robot, resume)
+def run(cfg, out: Path, label: str, summary_realizations: int, robot=None, resume: bool = False, tag: str = "") -> dict:
+    """Train ``cfg`` (any trainer's config) into run directory ``out`` (see :class:`RunWriter`);
+    returns the run's record (seed, return, MLE per scenario). ``resume``: continue the SAC run
+    ``out`` holds."""
+    w = RunWriter(cfg, out, label, robot, resume, tag=tag)
     w.announce()
     try:
-        result = train(cfg, w.progress, w.checkpoint, resume=w.saved, on_state=w.on_state)
+        if isinstance(cfg, TrainConfig):
+            result = train(cfg, w.progress, w.checkpoint, resume=w.saved, on_state=w.on_state)
+        else:
+            result = algorithms.train(cfg, w.progress, w.checkpoint)
     except KeyboardInterrupt:
         w.interrupted()
         raise
     return w.finish(result, summary_realizations)
 
 
-def _config_record(cfg: TrainConfig, label: str, robot) -> dict:
+def _config_record(cfg, label: str, robot) -> dict:
     record = {"preset": label, "train": configio.to_dict(cfg)}
     if robot is not None:
         record["robot"] = configio.to_dict(robot)
@@ -341,8 +363,9 @@ def select_seed(records: list[dict]) -> int:
     return ranked[(len(ranked) - 1) // 2]["seed"]
 
 
-def seeds_report(records: list[dict], label: str, wall_seconds: float) -> tuple[str, str]:
-    """``seeds.csv`` and ``seeds.md`` texts for the per-seed records of :func:`run`."""
+def seeds_report(records: list[dict], label: str, wall_seconds: float, side_by_side: bool = True) -> tuple[str, str]:
+    """``seeds.csv`` and ``seeds.md`` texts for the per-seed records of :func:`run` (``side_by_side``:
+    the seeds trained in one program, else one after another)."""
     cols = [f"{s}_cm" for s in SCENARIOS]
     chosen = select_seed(records)
     md = [
@@ -377,8 +400,13 @@ def seeds_report(records: list[dict], label: str, wall_seconds: float) -> tuple[
         f"Selected for shipping: seed {chosen} — the median final training-env evaluation return "
         "(a rule that never looks at the evaluation scenarios).",
         f"Wall-clock for all {len(records)} seeds: {fmt_time(wall_seconds)} (training, compile and the 85 cm "
-        f"summaries); training alone, all seeds side by side in one vmapped program: "
-        f"{fmt_time(max(r['train_seconds'] for r in records))}.",
+        + (
+            f"summaries); training alone, all seeds side by side in one vmapped program: "
+            f"{fmt_time(max(r['train_seconds'] for r in records))}."
+            if side_by_side
+            else f"summaries); training alone, one seed after another: "
+            f"{fmt_time(sum(r['train_seconds'] for r in records))}."
+        ),
     ]
     summary_rows = [
         dict(seed=name, **{c: float(v) for c, v in zip(cols, stat(vals, axis=0))})
@@ -399,6 +427,7 @@ def main(argv: list[str] | None = None) -> Path:
 
 def _main(argv: list[str] | None = None) -> Path:
     ap = _cli.parser("train", __doc__)
+    ap.add_argument("--algo", choices=list(algorithms.ALGORITHMS), default="sac", help="trainer (default: %(default)s)")
     ap.add_argument("--anchors", default=None, help="anchor layout: IS, EQ, RT or SQ, any case (default: IS)")
     ap.add_argument(
         "--robot",
@@ -408,7 +437,10 @@ def _main(argv: list[str] | None = None) -> Path:
         help="robot description (anchors, footprint, d_m, limits, t_s, noise; see robots/) instead of --anchors",
     )
     ap.add_argument(
-        "--preset", choices=list(TrainConfig.PRESETS), default=None, help="training preset (default: default)"
+        "--preset",
+        choices=sorted({p for cls, _ in algorithms.ALGORITHMS.values() for p in cls.PRESETS}),
+        default=None,
+        help="training preset (default: default; SAC has all, PPO and APG default, robust and drive)",
     )
     ap.add_argument(
         "--reward",
@@ -430,7 +462,8 @@ def _main(argv: list[str] | None = None) -> Path:
         type=_cli.seed,
         nargs="+",
         default=None,
-        help="several seeds, trained side by side in one vmapped program (sharded over every device)",
+        help="several seeds: SAC's side by side in one vmapped program (sharded over every device), PPO's and APG's "
+        "one after another",
     )
     ap.add_argument("--evals", type=int, default=None, help="evaluations during training (progress lines)")
     ap.add_argument(
@@ -461,8 +494,10 @@ def _main(argv: list[str] | None = None) -> Path:
     _cli.add_hosts(ap)
     args = ap.parse_args(argv)
     _cli.join_hosts(ap, args)
-    if hosts.count() > 1 and (args.resume is not None or args.seeds is None):
-        ap.error("several processes train --seeds side by side (one seed, or --resume, runs in one process)")
+    if hosts.count() > 1 and (args.resume is not None or args.seeds is None or args.algo != "sac"):
+        ap.error(
+            "several processes train SAC --seeds side by side (one seed, --resume, or PPO and APG run in one process)"
+        )
     if not 1 <= args.summary_realizations <= evaluation.MAX_REALIZATIONS:
         ap.error(f"--summary-realizations must be in [1, {evaluation.MAX_REALIZATIONS:,}]")
     if args.steps is not None and not 1 <= args.steps <= MAX_STEPS:
@@ -472,6 +507,8 @@ def _main(argv: list[str] | None = None) -> Path:
     if args.command_history is not None and not 0 <= args.command_history <= 100:
         ap.error("--command-history must be in [0, 100] commands")
     if args.resume is not None:
+        if args.algo != "sac":
+            ap.error("--resume continues a SAC run (drop --algo): Brax's PPO and APG trainers keep no resumable state")
         return _resume(ap, args)
     if args.seed is not None and args.seeds is not None:
         ap.error("give --seed or --seeds, not both")
@@ -481,6 +518,9 @@ def _main(argv: list[str] | None = None) -> Path:
     if len(set(seeds)) != len(seeds) or any(not 0 <= s < 2**32 for s in seeds):
         ap.error("seeds must be distinct integers in [0, 2**32)")
     preset = args.preset or "default"
+    config_class = algorithms.config_class(args.algo)
+    if preset not in config_class.PRESETS:
+        ap.error(f"--algo {args.algo} has the presets {', '.join(config_class.PRESETS)}, not {preset!r}")
     robot = None
     try:
         if args.robot is not None:
@@ -494,14 +534,14 @@ def _main(argv: list[str] | None = None) -> Path:
 
     overrides: dict = dict(env=base)
     if args.smoke:
-        overrides.update(SMOKE, env=dataclasses.replace(base, episode_steps=50))
+        overrides.update(SMOKES[args.algo], env=dataclasses.replace(base, episode_steps=50))
     if args.steps is not None:
         overrides["num_timesteps"] = args.steps
     if args.evals is not None:
         overrides["num_evals"] = args.evals
     try:
         configs = [
-            TrainConfig.preset(preset, reward=args.reward, command_history=args.command_history, seed=s, **overrides)
+            config_class.preset(preset, reward=args.reward, command_history=args.command_history, seed=s, **overrides)
             for s in seeds
         ]
     except ValueError as e:
@@ -510,10 +550,12 @@ def _main(argv: list[str] | None = None) -> Path:
         problem = run_length_problem(cfg)
         if problem:
             ap.error(problem)
-    reward = args.reward or TrainConfig.PRESET_REWARDS[preset]
-    own_reward = reward == TrainConfig.PRESET_REWARDS[preset]
+    reward = args.reward or config_class.PRESET_REWARDS[preset]
+    own_reward = reward == config_class.PRESET_REWARDS[preset]
     label = preset if own_reward else f"{preset} preset, {reward} reward"
     stem = f"{name}-{preset}" + ("" if own_reward else f"-{reward}")
+    if args.algo != "sac":
+        label, stem = f"{args.algo.upper()} {label}", f"{name}-{args.algo}-{stem[len(name) + 1 :]}"
     if args.command_history is not None:
         label += f", K = {args.command_history}"
         stem += f"-k{args.command_history}"
@@ -616,10 +658,19 @@ def _interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
-def run_length_problem(cfg: TrainConfig) -> str | None:
-    """Why Brax SAC would not run ``cfg`` as asked (``None`` if it would): the warm-up must fit
-    in the run, and evaluations must not stretch it (Brax rounds each evaluation interval
-    up to whole batch steps)."""
+def run_length_problem(cfg) -> str | None:
+    """Why the trainer would not run ``cfg`` as asked (``None`` if it would): SAC's warm-up must
+    fit in the run, and evaluations must not stretch any trainer's run (Brax rounds each
+    evaluation interval up to whole batch steps or updates)."""
+    if not isinstance(cfg, TrainConfig):
+        actual = cfg.total_steps()
+        if actual > 1.1 * cfg.num_timesteps:
+            return (
+                f"--evals {cfg.num_evals} is too many for --steps {cfg.num_timesteps:,}: every evaluation interval "
+                f"needs at least one {algorithms.name_of(cfg).upper()} step of {cfg.step_size:,} env steps, so Brax "
+                f"would run {actual:,} steps; use fewer --evals or more --steps"
+            )
+        return None
     prefill = training.prefill_steps(cfg)
     if cfg.num_timesteps <= prefill:
         return (
@@ -636,13 +687,26 @@ def run_length_problem(cfg: TrainConfig) -> str | None:
     return None
 
 
-def _run_seeds(configs: list[TrainConfig], out: Path, label: str, args, name: str, robot) -> None:
-    """Every seed of ``configs`` in one vmapped program (:func:`jaxuwb.learning.seeds.train_seeds`),
-    each into ``out/s<seed>/``; then ``seeds.csv``, ``seeds.md`` and the curves. With several
-    processes (:mod:`jaxuwb.hosts`) each writes the seeds it trained, and process 0 gathers the
-    records and writes the seed report."""
+def _run_seeds(configs: list, out: Path, label: str, args, name: str, robot) -> None:
+    """Every SAC seed of ``configs`` in one vmapped program (:func:`jaxuwb.learning.seeds.train_seeds`),
+    PPO and APG seeds one after another, each into ``out/s<seed>/``; then ``seeds.csv``,
+    ``seeds.md`` and the curves. With several processes (:mod:`jaxuwb.hosts`, SAC) each writes
+    the seeds it trained, and process 0 gathers the records and writes the seed report."""
     t0 = time.perf_counter()
     seeds = [cfg.seed for cfg in configs]
+    if not isinstance(configs[0], TrainConfig):
+        print(
+            f"{len(seeds)} seeds ({', '.join(map(str, seeds))}) train one after another: Brax's "
+            f"{algorithms.name_of(configs[0]).upper()} loop holds its state in Python, so it does not vmap over seeds",
+            flush=True,
+        )
+        records = []
+        for cfg in configs:
+            sub = out / f"s{cfg.seed}"
+            sub.mkdir()
+            records.append(run(cfg, sub, label, args.summary_realizations, robot, tag=f"s{cfg.seed} "))
+        _seeds_files(records, out, label, name, time.perf_counter() - t0, side_by_side=False)
+        return
     held = held_seeds(seeds)
     writers = {}
     for cfg in configs:
@@ -674,8 +738,12 @@ def _run_seeds(configs: list[TrainConfig], out: Path, label: str, args, name: st
     records = gather_records(mine, seeds)
     if not hosts.is_main():
         return
-    wall = time.perf_counter() - t0
-    csv_text, md = seeds_report(records, f"AUL-{name} ({label})", wall)
+    _seeds_files(records, out, label, name, time.perf_counter() - t0)
+
+
+def _seeds_files(records: list[dict], out: Path, label: str, name: str, wall: float, side_by_side: bool = True) -> None:
+    """``seeds.csv``, ``seeds.md`` and ``training_curves.png`` of a multi-seed run's records."""
+    csv_text, md = seeds_report(records, f"AUL-{name} ({label})", wall, side_by_side)
     fileio.write_text(out / "seeds.csv", csv_text)
     fileio.write_text(out / "seeds.md", md)
     steps = records[0]["curve"][0]

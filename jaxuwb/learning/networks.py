@@ -1,9 +1,13 @@
-"""The asymmetric actor-critic networks for Brax SAC (design §9).
+"""The networks of the Brax trainers: the asymmetric actor-critic (design §9).
 
-The flat observation is [actor part (N·H ranges) | privileged part (x_t, y_t, θ)]. Brax SAC
-has no dict observations, so :func:`make_networks` — a ``network_factory`` for
-``brax.training.agents.sac.train`` — splits it inside the networks: the policy reads only
-the actor slice, the Q networks only the privileged slice (plus the action).
+The flat observation is [actor part (N·H ranges) | privileged part (x_t, y_t, θ)]. Brax's
+trainers take no dict observations here, so each ``network_factory`` splits it inside the
+networks: the policy reads only the actor slice, the critics only the privileged slice.
+:func:`make_networks` serves ``sac.train`` (Q networks on the privileged slice and the action),
+:func:`make_ppo_networks` ``ppo.train`` (a value network on the privileged slice) and
+:func:`make_apg_networks` ``apg.train`` (a policy only: its gradient comes through the
+simulator). Every policy is the same plain ReLU MLP with a tanh-normal head, the layout
+:func:`jaxuwb.control.policy.load` and the numpy and ONNX runtimes read.
 """
 
 from __future__ import annotations
@@ -18,6 +22,8 @@ import_brax()
 
 from brax.training import networks, types  # noqa: E402
 from brax.training.acme import running_statistics  # noqa: E402
+from brax.training.agents.apg import networks as apg_networks  # noqa: E402
+from brax.training.agents.ppo import networks as ppo_networks  # noqa: E402
 from brax.training.agents.sac import networks as sac_networks  # noqa: E402
 
 from jaxuwb.control.policy import lecun_uniform  # noqa: E402
@@ -48,6 +54,30 @@ def _sliced(
     return networks.FeedForwardNetwork(init=_lecun_uniform_init(net), apply=apply)
 
 
+def _check(observation_size: int, actor_size: int, preprocess_observations_fn) -> None:
+    if not 0 < actor_size < observation_size:
+        raise ValueError(f"actor_size must be in (0, {observation_size}), got {actor_size}")
+    if preprocess_observations_fn is running_statistics.normalize:
+        # Brax's normalizer spans the full observation, but each network sees a slice of it,
+        # and a checkpoint stores no normalizer: reject instead of mis-normalising.
+        raise ValueError(
+            "normalize_observations=True is not supported by the asymmetric (sliced) networks; "
+            "train with normalize_observations=False (the observations are ranges and poses in metres)"
+        )
+
+
+def _policy(dist, actor_size: int, preprocess_observations_fn, hidden: tuple[int, ...], **kwargs):
+    """The policy MLP every trainer ships: ReLU, no layer norm, the distribution's (loc, scale) out."""
+    return networks.make_policy_network(
+        dist.param_size,
+        actor_size,
+        preprocess_observations_fn=preprocess_observations_fn,
+        hidden_layer_sizes=hidden,
+        activation=jax.nn.relu,
+        **kwargs,
+    )
+
+
 def make_networks(
     observation_size: int,
     action_size: int,
@@ -62,23 +92,9 @@ def make_networks(
     Bind ``actor_size`` (and the hidden sizes) with ``functools.partial`` to get a Brax
     ``network_factory``. ReLU MLPs, tanh-normal policy as in Brax's own SAC networks.
     """
-    if not 0 < actor_size < observation_size:
-        raise ValueError(f"actor_size must be in (0, {observation_size}), got {actor_size}")
-    if preprocess_observations_fn is running_statistics.normalize:
-        # Brax's normalizer spans the full observation, but each network sees a slice of it,
-        # and a checkpoint stores no normalizer: reject instead of mis-normalising.
-        raise ValueError(
-            "normalize_observations=True is not supported by the asymmetric (sliced) networks; "
-            "train with normalize_observations=False (the observations are ranges and poses in metres)"
-        )
+    _check(observation_size, actor_size, preprocess_observations_fn)
     dist = sac_networks.distribution.NormalTanhDistribution(event_size=action_size)
-    policy = networks.make_policy_network(
-        dist.param_size,
-        actor_size,
-        preprocess_observations_fn=preprocess_observations_fn,
-        hidden_layer_sizes=policy_hidden,
-        activation=jax.nn.relu,
-    )
+    policy = _policy(dist, actor_size, preprocess_observations_fn, policy_hidden)
     q = networks.make_q_network(
         observation_size - actor_size,
         action_size,
@@ -89,5 +105,57 @@ def make_networks(
     return sac_networks.SACNetworks(
         policy_network=_sliced(policy, 0, actor_size, with_action=False),
         q_network=_sliced(q, actor_size, None, with_action=True),
+        parametric_action_distribution=dist,
+    )
+
+
+def make_ppo_networks(
+    observation_size: int,
+    action_size: int,
+    preprocess_observations_fn: types.PreprocessObservationFn = types.identity_observation_preprocessor,
+    *,
+    actor_size: int,
+    policy_hidden: tuple[int, ...] = (64, 64),
+    value_hidden: tuple[int, ...] = (64, 64),
+) -> ppo_networks.PPONetworks:
+    """PPO networks: the policy on ``obs[:actor_size]``, the value network on the privileged
+    ``obs[actor_size:]`` (the asymmetric actor-critic). Bind the keywords with ``functools.partial``.
+    ``observation_size``: an int, or the shape ``(size,)`` that ``ppo.train`` passes."""
+    if isinstance(observation_size, tuple):
+        (observation_size,) = observation_size
+    _check(observation_size, actor_size, preprocess_observations_fn)
+    dist = ppo_networks.distribution.NormalTanhDistribution(event_size=action_size)
+    policy = _policy(dist, actor_size, preprocess_observations_fn, policy_hidden)
+    value = networks.make_value_network(
+        observation_size - actor_size,
+        preprocess_observations_fn=preprocess_observations_fn,
+        hidden_layer_sizes=value_hidden,
+        activation=jax.nn.relu,
+    )
+    return ppo_networks.PPONetworks(
+        policy_network=_sliced(policy, 0, actor_size, with_action=False),
+        value_network=_sliced(value, actor_size, None, with_action=False),
+        parametric_action_distribution=dist,
+    )
+
+
+def make_apg_networks(
+    observation_size: int,
+    action_size: int,
+    preprocess_observations_fn: types.PreprocessObservationFn = types.identity_observation_preprocessor,
+    *,
+    actor_size: int,
+    policy_hidden: tuple[int, ...] = (64, 64),
+    var_scale: float = 0.1,
+) -> apg_networks.APGNetworks:
+    """APG's policy on ``obs[:actor_size]`` (no critic: the return's gradient comes through the
+    simulator). The tanh-normal's scale is ``var_scale`` × Brax's (its own APG default, 0.1:
+    sampling noise that the gradient carries). Brax's APG networks use ELU and layer norm; these
+    keep the shipped ReLU MLP (one policy format for every trainer)."""
+    _check(observation_size, actor_size, preprocess_observations_fn)
+    dist = apg_networks.distribution.NormalTanhDistribution(event_size=action_size, var_scale=var_scale)
+    policy = _policy(dist, actor_size, preprocess_observations_fn, policy_hidden)
+    return apg_networks.APGNetworks(
+        policy_network=_sliced(policy, 0, actor_size, with_action=False),
         parametric_action_distribution=dist,
     )

@@ -44,6 +44,54 @@ MASSIVE = dict(
 )
 
 
+def check_fields(
+    config: Any,
+    *,
+    counts: tuple[str, ...] = (),
+    positive: tuple[str, ...] = (),
+    fractions: tuple[str, ...] = (),
+    hidden: tuple[str, ...] = (),
+) -> None:
+    """A trainer config's checks (each field normalised in place): ``counts`` integers ≥ 1,
+    ``positive`` numbers > 0, ``fractions`` in [0, 1], ``hidden`` non-empty tuples of layer sizes
+    ≥ 1; ``seed`` in [0, 2³²) and ``env`` an :class:`EnvConfig`."""
+    owner = type(config).__name__
+    put = functools.partial(object.__setattr__, config)
+    for name in counts:
+        put(name, _checks.integer(f"{owner}.{name}", getattr(config, name), minimum=1))
+    for name in positive:
+        put(name, _checks.number(f"{owner}.{name}", getattr(config, name), minimum=0.0, strict=True))
+    for name in fractions:
+        put(name, _checks.number(f"{owner}.{name}", getattr(config, name), minimum=0.0, maximum=1.0))
+    for name in hidden:
+        sizes = tuple(getattr(config, name))
+        if not sizes:
+            raise ValueError(f"{owner}.{name}: hidden layer sizes must not be empty")
+        put(name, tuple(_checks.integer(f"{owner}.{name}", n, minimum=1) for n in sizes))
+    put("seed", _checks.integer(f"{owner}.seed", config.seed, minimum=0, maximum=2**32 - 1))
+    if not isinstance(config.env, EnvConfig):
+        raise ValueError(f"{owner}.env must be an EnvConfig, got {config.env!r}")
+
+
+def preset_env(name: str, env: EnvConfig, reward: str, command_history: Optional[int] = None) -> EnvConfig:
+    """The training env of preset ``name`` built on ``env`` (every trainer's presets share it):
+    ``robust`` and ``drive`` randomise the ranging (:class:`~jaxuwb.sensing.noise.RandomizedNoise`)
+    and the TagBot's motion (:data:`ROBUST_MOTION`); ``drive`` also randomises the drive train
+    between :data:`DRIVE_TRAINS` with an actor that sees its last :data:`DRIVE_COMMANDS` commands;
+    the others keep ``env``. Then ``reward`` (``EnvConfig.with_reward``) and ``command_history``
+    (K ≥ 0, ``None``: the preset's)."""
+    if name in ("robust", "drive"):
+        env = dataclasses.replace(env, noise=RandomizedNoise(), motion=ROBUST_MOTION)
+    if name == "drive":
+        env = dataclasses.replace(env, actuation=DRIVE_TRAINS[0], command_history=DRIVE_COMMANDS)
+    if command_history is not None:
+        env = dataclasses.replace(env, command_history=command_history)
+    env = env.with_reward(reward)
+    if name == "drive":  # after the reward, so that only the actuation varies
+        env = dataclasses.replace(env, vary=dataclasses.replace(env, actuation=DRIVE_TRAINS[1]))
+    return env
+
+
 @configio.register()
 @dataclasses.dataclass(frozen=True)
 class TrainConfig:
@@ -148,16 +196,7 @@ class TrainConfig:
         if name not in cls.PRESETS:
             raise ValueError(f"unknown preset {name!r}; valid: {', '.join(cls.PRESETS)}")
         env = overrides.pop("env", EnvConfig())
-        if name in ("robust", "drive"):
-            env = dataclasses.replace(env, noise=RandomizedNoise(), motion=ROBUST_MOTION)
-        if name == "drive":
-            env = dataclasses.replace(env, actuation=DRIVE_TRAINS[0], command_history=DRIVE_COMMANDS)
-        if command_history is not None:
-            env = dataclasses.replace(env, command_history=command_history)
-        env = env.with_reward(reward or cls.PRESET_REWARDS[name])
-        if name == "drive":  # after the reward, so that only the actuation varies
-            env = dataclasses.replace(env, vary=dataclasses.replace(env, actuation=DRIVE_TRAINS[1]))
-        overrides["env"] = env
+        overrides["env"] = preset_env(name, env, reward or cls.PRESET_REWARDS[name], command_history)
         if name in ("default", "robust", "drive"):
             base = cls()
         elif name == "massive":

@@ -80,6 +80,35 @@ def _one_eval_program():
         _CommittedEvaluator.latest_params = None
 
 
+#: the context that makes every trainer's evaluator :class:`_CommittedEvaluator` (PPO's and APG's too)
+one_eval_program = _one_eval_program
+
+
+def evaluation_callbacks(
+    history: list,
+    t0: float,
+    progress: Optional[Callable[[int, float, dict], None]],
+    checkpoint: Optional[Callable[[int, Any], None]],
+    steps: Callable[[int], int] = int,
+) -> Callable[[int, dict], None]:
+    """A Brax ``progress_fn`` for a trainer without a resumable state (PPO, APG): at each
+    evaluation it records ``(env steps, seconds, scalar metrics)`` in ``history`` and calls
+    ``checkpoint(env steps, policy params just evaluated)`` then ``progress(env steps, seconds,
+    metrics)``. ``steps``: the env steps of Brax's own count (APG counts iterations). Run it
+    inside :func:`one_eval_program`."""
+
+    def progress_fn(count: int, metrics: dict) -> None:
+        step = int(steps(int(count)))
+        m = {k: float(v) for k, v in metrics.items() if jnp.ndim(v) == 0}
+        history.append((step, time.perf_counter() - t0, m))
+        if checkpoint is not None and _CommittedEvaluator.latest_params is not None:
+            checkpoint(step, jax.device_get(_CommittedEvaluator.latest_params[1]))
+        if progress is not None:
+            progress(step, time.perf_counter() - t0, m)
+
+    return progress_fn
+
+
 def train(
     config: TrainConfig,
     progress: Optional[Callable[[int, float, dict], None]] = None,
