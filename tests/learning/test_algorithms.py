@@ -137,3 +137,13 @@ def test_algo_cli_errors(argv, says, tmp_path, capsys):
         cli.main(argv + ([] if "--resume" in argv else ["--out", str(tmp_path / "run")]))
     assert e.value.code == 2 and says in capsys.readouterr().err
     assert not (tmp_path / "run").exists()
+
+
+def test_the_preset_sweep_writes_its_table(tmp_path, capsys):
+    from experiments import tune_trainers
+
+    out = tune_trainers.main(["--algo", "ppo", "--smoke", "--out", str(tmp_path / "sweep")])
+    text = (out / "sweep.md").read_text()
+    assert "final_eval_return" in text and text.count("**") >= 2  # the best row marked
+    rows = (out / "sweep.csv").read_text().splitlines()
+    assert len(rows) == 2 and rows[0].startswith("num_timesteps,")
