@@ -6,6 +6,9 @@ Times the training-wrapped env (vmap + episode limit + fresh auto-reset, what SA
 and the bare vmapped ``UWBEnv``, with a pre-drawn action sequence (env only, no policy).
 Baseline, on the same env: one env stepped from a Python loop with a jitted ``step`` — the
 way a gymnasium wrapper (and so Stable-Baselines3) drives it.
+
+Then the onboard tracking filter's cost: the wrapped env under realistic ranging with
+``onboard_filter=True`` against the same env without it, as a ratio of steps/s.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ import jax.numpy as jnp
 
 from benchmarks.timing import best_time
 from jaxuwb.learning.env import UWBEnv, wrap_for_training
+from jaxuwb.sim.config import EnvConfig
 
 
 def scan_rollout(env, n_envs: int, n_steps: int):
@@ -77,6 +81,20 @@ def main(argv: list[str] | None = None) -> dict:
         bare = args.steps * n / best_time(scan_rollout(bare_env, n, args.steps), jax.random.PRNGKey(0), warmup=True)
         out[n] = {"wrapped": wrapped, "bare": bare}
         print(f"{n:>6}{wrapped:>24,.0f}{bare:>24,.0f}{wrapped / loop:>17.0f}×")
+    print(
+        f"\nthe onboard filter, realistic ranging\n{'envs':>6}{'without steps/s':>20}{'with steps/s':>20}{'ratio':>10}"
+    )
+    plain = UWBEnv(EnvConfig(noise="realistic"))
+    tracked = UWBEnv(EnvConfig(noise="realistic", onboard_filter=True))
+    for n in args.envs:
+        rates = [
+            args.steps
+            * n
+            / best_time(scan_rollout(wrap_for_training(e), n, args.steps), jax.random.PRNGKey(0), warmup=True)
+            for e in (plain, tracked)
+        ]
+        out[n].update(realistic=rates[0], onboard_filter=rates[1])
+        print(f"{n:>6}{rates[0]:>20,.0f}{rates[1]:>20,.0f}{rates[1] / rates[0]:>9.2f}×")
     return out
 
 

@@ -2,7 +2,7 @@
 
     python -m experiments.train [--algo sac|ppo|apg] [--anchors IS|EQ|RT|SQ | --robot FILE.toml]
                                 [--preset default|paper|robust|drive|massive] [--reward aligned|paper|filter|blend]
-                                [--command-history K] [--steps N]
+                                [--command-history K] [--steps N] [--horizon H]
                                 [--seeds S [S ...]] [--out DIR] [--resume DIR]
                                 [--coordinator HOST:PORT --num-processes N --process-id I]
 
@@ -456,6 +456,13 @@ def _main(argv: list[str] | None = None) -> Path:
         help="the actor also sees its last K commands (default: the preset's — 3 for drive, 0 otherwise)",
     )
     ap.add_argument("--steps", type=int, default=None, help="env steps (default: the preset's)")
+    ap.add_argument(
+        "--horizon",
+        type=int,
+        default=None,
+        metavar="H",
+        help="APG only: steps the gradient runs back through the simulator per update (default: the preset's 32)",
+    )
     ap.add_argument("--seed", type=_cli.seed, default=None, help="one seed (default: 0)")
     ap.add_argument(
         "--seeds",
@@ -537,6 +544,12 @@ def _main(argv: list[str] | None = None) -> Path:
         overrides.update(SMOKES[args.algo], env=dataclasses.replace(base, episode_steps=50))
     if args.steps is not None:
         overrides["num_timesteps"] = args.steps
+    if args.horizon is not None:
+        if args.algo != "apg":
+            ap.error("--horizon is APG's (the gradient's horizon through the simulator); give --algo apg")
+        if not 1 <= args.horizon <= 10_000:
+            ap.error("--horizon must be in [1, 10000] steps")
+        overrides["horizon_length"] = args.horizon
     if args.evals is not None:
         overrides["num_evals"] = args.evals
     try:
@@ -559,6 +572,9 @@ def _main(argv: list[str] | None = None) -> Path:
     if args.command_history is not None:
         label += f", K = {args.command_history}"
         stem += f"-k{args.command_history}"
+    if args.horizon is not None:
+        label += f", horizon {args.horizon}"
+        stem += f"-h{args.horizon}"
     out = args.out or Path("runs") / (f"{stem}-s{seeds[0]}" if len(seeds) == 1 else f"{stem}-seeds")
     with _sigterm_as_interrupt():
         try:
@@ -591,7 +607,19 @@ def _resume(ap: argparse.ArgumentParser, args) -> Path:
     """``--resume DIR``: check that DIR holds an unfinished single-seed run, then continue it."""
     others = [
         f"--{k.replace('_', '-')}"
-        for k in ("anchors", "robot", "preset", "reward", "command_history", "steps", "seed", "seeds", "evals", "out")
+        for k in (
+            "anchors",
+            "robot",
+            "preset",
+            "reward",
+            "command_history",
+            "steps",
+            "horizon",
+            "seed",
+            "seeds",
+            "evals",
+            "out",
+        )
         if getattr(args, k) is not None
     ]
     others += [f"--{k}" for k in ("overwrite", "smoke") if getattr(args, k)]

@@ -128,6 +128,8 @@ def test_a_run_writes_the_run_directory_and_deploys(algo, tmp_path, capsys):
         (["--algo", "ppo", "--resume", "runs/x"], "--resume continues a SAC run"),
         (["--algo", "apg", "--steps", "3000", "--evals", "50"], "--evals 50 is too many"),
         (["--algo", "dqn"], "invalid choice"),
+        (["--horizon", "64"], "--horizon is APG's"),
+        (["--algo", "apg", "--horizon", "0"], "--horizon must be in"),
     ],
 )
 def test_algo_cli_errors(argv, says, tmp_path, capsys):
