@@ -33,14 +33,14 @@ from brax.training.agents.apg import train as brax_apg  # noqa: E402
 from jaxuwb import configio  # noqa: E402
 from jaxuwb.learning.env import FreshAutoResetWrapper, UWBEnv, wrap_for_training  # noqa: E402
 from jaxuwb.learning.networks import make_apg_networks  # noqa: E402
-from jaxuwb.learning.presets import check_fields, preset_env  # noqa: E402
+from jaxuwb.learning.presets import EnvPresets, check_fields  # noqa: E402
 from jaxuwb.learning.training import TrainResult, evaluation_callbacks, one_eval_program  # noqa: E402
 from jaxuwb.sim.config import EnvConfig  # noqa: E402
 
 
 @configio.register()
 @dataclasses.dataclass(frozen=True)
-class APGConfig:
+class APGConfig(EnvPresets):
     """One Brax APG run. ``env``: the env as designed (APG trains on its smooth surrogate);
     ``num_timesteps``: env steps over all envs, done as policy updates of ``num_envs`` ×
     ``horizon_length`` steps (rounded up to whole updates per evaluation interval);
@@ -60,8 +60,6 @@ class APGConfig:
     num_eval_envs: int = 128
     seed: int = 0
 
-    PRESETS = ("default", "robust", "drive")
-    PRESET_REWARDS = {"default": "aligned", "robust": "aligned", "drive": "aligned"}
     algo = "apg"
 
     def __post_init__(self):
@@ -88,11 +86,7 @@ class APGConfig:
         64 envs, 32-step horizons (3.2 s), Adam 1e-3 decayed 0.999 per update, gradients clipped
         to norm 1, 2×64 ReLU, 400 k env steps. ``robust`` and ``drive``: the same on SAC's robust
         and drive envs (:func:`jaxuwb.learning.presets.preset_env`)."""
-        if name not in cls.PRESETS:
-            raise ValueError(f"unknown APG preset {name!r}; valid: {', '.join(cls.PRESETS)}")
-        env = overrides.pop("env", EnvConfig())
-        overrides["env"] = preset_env(name, env, reward or cls.PRESET_REWARDS[name], command_history)
-        return dataclasses.replace(cls(), **overrides)
+        return super().preset(name, reward, command_history, **overrides)
 
     @property
     def step_size(self) -> int:

@@ -30,14 +30,14 @@ from brax.training.agents.ppo import train as brax_ppo  # noqa: E402
 from jaxuwb import configio  # noqa: E402
 from jaxuwb.learning.env import UWBEnv, wrap_for_training  # noqa: E402
 from jaxuwb.learning.networks import make_ppo_networks  # noqa: E402
-from jaxuwb.learning.presets import check_fields, preset_env  # noqa: E402
+from jaxuwb.learning.presets import EnvPresets, check_fields  # noqa: E402
 from jaxuwb.learning.training import TrainResult, evaluation_callbacks, one_eval_program  # noqa: E402
 from jaxuwb.sim.config import EnvConfig  # noqa: E402
 
 
 @configio.register()
 @dataclasses.dataclass(frozen=True)
-class PPOConfig:
+class PPOConfig(EnvPresets):
     """One Brax PPO run. ``num_timesteps`` counts env steps over all envs (rounded up to whole
     training steps of ``batch_size · num_minibatches · unroll_length`` env steps per evaluation
     interval, as Brax rounds it); the rest are ``ppo.train``'s own arguments."""
@@ -62,8 +62,6 @@ class PPOConfig:
     num_eval_envs: int = 128
     seed: int = 0
 
-    PRESETS = ("default", "robust", "drive")
-    PRESET_REWARDS = {"default": "aligned", "robust": "aligned", "drive": "aligned"}
     algo = "ppo"
 
     def __post_init__(self):
@@ -98,11 +96,7 @@ class PPOConfig:
         λ 0.95, 2×64 ReLU networks, 400 k env steps (409 600: 10 intervals of 8 training steps).
         ``robust`` and ``drive``: the same on SAC's
         robust and drive envs (:func:`jaxuwb.learning.presets.preset_env`)."""
-        if name not in cls.PRESETS:
-            raise ValueError(f"unknown PPO preset {name!r}; valid: {', '.join(cls.PRESETS)}")
-        env = overrides.pop("env", EnvConfig())
-        overrides["env"] = preset_env(name, env, reward or cls.PRESET_REWARDS[name], command_history)
-        return dataclasses.replace(cls(), **overrides)
+        return super().preset(name, reward, command_history, **overrides)
 
     @property
     def step_size(self) -> int:

@@ -92,6 +92,28 @@ def preset_env(name: str, env: EnvConfig, reward: str, command_history: Optional
     return env
 
 
+class EnvPresets:
+    """The ``preset`` classmethod of PPO's and APG's configs: the trainer's own defaults on the
+    env of preset ``name`` (:func:`preset_env`; the class names its ``PRESETS`` and their
+    ``PRESET_REWARDS``, and ``algo``)."""
+
+    PRESETS: tuple[str, ...] = ("default", "robust", "drive")
+    PRESET_REWARDS = {"default": "aligned", "robust": "aligned", "drive": "aligned"}
+    algo = ""
+
+    @classmethod
+    def preset(
+        cls, name: str = "default", reward: Optional[str] = None, command_history: Optional[int] = None, **overrides
+    ):
+        """The trainer's defaults on preset ``name``'s env (:func:`preset_env`) with ``overrides``
+        (config fields; ``env``: the env to build on)."""
+        if name not in cls.PRESETS:
+            raise ValueError(f"unknown {cls.algo.upper()} preset {name!r}; valid: {', '.join(cls.PRESETS)}")
+        env = overrides.pop("env", EnvConfig())
+        overrides["env"] = preset_env(name, env, reward or cls.PRESET_REWARDS[name], command_history)
+        return dataclasses.replace(cls(), **overrides)
+
+
 @configio.register()
 @dataclasses.dataclass(frozen=True)
 class TrainConfig:
