@@ -48,11 +48,11 @@ class APGConfig(EnvPresets):
     ``var_scale`` (the sampling noise, × Brax's tanh-normal scale) as ``apg.train`` takes them."""
 
     env: EnvConfig = EnvConfig()
-    num_timesteps: int = 400_000
+    num_timesteps: int = 1_996_800
     num_envs: int = 64
     horizon_length: int = 32
     policy_hidden: tuple[int, ...] = (64, 64)
-    learning_rate: float = 1e-3
+    learning_rate: float = 3e-3
     schedule_decay: float = 0.999
     max_gradient_norm: float = 1.0
     var_scale: float = 0.1
@@ -82,10 +82,11 @@ class APGConfig(EnvPresets):
     def preset(
         cls, name: str = "default", reward: Optional[str] = None, command_history: Optional[int] = None, **overrides
     ) -> "APGConfig":
-        """``default``: sized for a 2-core CPU by a small sweep (docs/learning.md, "PPO and APG"):
-        64 envs, 32-step horizons (3.2 s), Adam 1e-3 decayed 0.999 per update, gradients clipped
-        to norm 1, 2×64 ReLU, 400 k env steps. ``robust`` and ``drive``: the same on SAC's robust
-        and drive envs (:func:`jaxuwb.learning.presets.preset_env`)."""
+        """``default``: sized for a 2-core CPU by a small sweep (``python -m experiments.tune_trainers
+        --algo apg``, docs/learning.md, "The presets' sweep"): 64 envs, 32-step horizons (3.2 s),
+        Adam 3e-3 decayed 0.999 per update, gradients clipped to norm 1, 2×64 ReLU, 1 996 800 env
+        steps (15 intervals of 65 updates). ``robust`` and ``drive``: the same on SAC's robust and
+        drive envs (:func:`jaxuwb.learning.presets.preset_env`)."""
         return super().preset(name, reward, command_history, **overrides)
 
     @property

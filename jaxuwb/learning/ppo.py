@@ -43,7 +43,7 @@ class PPOConfig(EnvPresets):
     interval, as Brax rounds it); the rest are ``ppo.train``'s own arguments."""
 
     env: EnvConfig = EnvConfig()
-    num_timesteps: int = 400_000
+    num_timesteps: int = 2_048_000
     num_envs: int = 64
     unroll_length: int = 20
     batch_size: int = 64
@@ -51,7 +51,7 @@ class PPOConfig(EnvPresets):
     num_updates_per_batch: int = 4
     policy_hidden: tuple[int, ...] = (64, 64)
     value_hidden: tuple[int, ...] = (64, 64)
-    learning_rate: float = 3e-4
+    learning_rate: float = 1e-3
     entropy_cost: float = 1e-3
     discounting: float = 0.99
     gae_lambda: float = 0.95
@@ -91,11 +91,11 @@ class PPOConfig(EnvPresets):
     def preset(
         cls, name: str = "default", reward: Optional[str] = None, command_history: Optional[int] = None, **overrides
     ) -> "PPOConfig":
-        """``default``: sized for a 2-core CPU by a small sweep (docs/learning.md, "PPO and APG"):
-        64 envs, 20-step unrolls, 4 minibatches of 64 × 20 steps, 4 passes, Adam 3e-4, γ 0.99,
-        λ 0.95, 2×64 ReLU networks, 400 k env steps (409 600: 10 intervals of 8 training steps).
-        ``robust`` and ``drive``: the same on SAC's
-        robust and drive envs (:func:`jaxuwb.learning.presets.preset_env`)."""
+        """``default``: sized for a 2-core CPU by a small sweep (``python -m experiments.tune_trainers
+        --algo ppo``, docs/learning.md, "The presets' sweep"): 64 envs, 20-step unrolls, 4
+        minibatches of 64 × 20 steps, 4 passes, Adam 1e-3, γ 0.99, λ 0.95, 2×64 ReLU networks,
+        2 048 000 env steps (10 intervals of 40 training steps). ``robust`` and ``drive``: the same
+        on SAC's robust and drive envs (:func:`jaxuwb.learning.presets.preset_env`)."""
         return super().preset(name, reward, command_history, **overrides)
 
     @property
