@@ -97,10 +97,8 @@ def holding(methods: list[str], n_realizations: int, label) -> tuple[list[dict],
             ctrl = evaluation.controller(m, noise)
             r = evaluation.rollout(ctrl, scenario("line", 0.85), n_realizations, estimator="ekf")
             start = evaluation.steps_for(5.0, ctrl.env.t_s)
-            tag = np.asarray(r.tag)[:, start:]
             err = 100 * float(np.asarray(r.error)[:, start:].mean())
-            d = float(np.linalg.norm(tag, axis=-1).mean())
-            spread = float(np.degrees(np.arctan2(tag[..., 1], tag[..., 0])).std())
+            d, spread = evaluation.holding(r.tag, ctrl.env.t_s, 5.0)
             rows.append(dict(noise=noise, method=m, mle_cm=err, distance_m=d, bearing_sd_deg=spread))
             stats.append((err, d, spread))
             lines.append(f"| {noise} | {label(m)} | {err:.2f} | {d:.3f} | {spread:.1f} |")

@@ -97,7 +97,8 @@ def _rollout(
     shield_numbers: _safety.SafetyNumbers | None = None,
 ) -> Rollout:
     """Realizations batched over a leading axis of ``motions`` and ``keys`` (and of
-    ``env_params`` where ``batched``). ``env`` is a skeleton: one program per structure;
+    ``env_params`` where ``batched``); ``act`` ``None``: open loop, ``params`` the actions
+    (``steps``, 2) every realization executes. ``env`` is a skeleton: one program per structure;
     ``shield``: the estimate of the safety layer every command passes (``None``: none), with its
     traced ``shield_numbers``."""
     anchors = jnp.asarray(env.anchor_array, jnp.float32)
@@ -106,9 +107,12 @@ def _rollout(
         s0 = dynamics.reset_with_motion(key, motion, env, p)
         p0 = dynamics.numbers(s0, env, p)
 
-        def body(s, _):
-            obs = dynamics.actor_observation(s)
-            a = act(params, obs, onboard.estimate(s.track)[0]) if sees_filter else act(params, obs)
+        def body(s, fixed):
+            if act is None:  # open loop: params are the action sequence (steps, 2)
+                a = fixed
+            else:
+                obs = dynamics.actor_observation(s)
+                a = act(params, obs, onboard.estimate(s.track)[0]) if sees_filter else act(params, obs)
             if shield is not None:
                 a = _safety.guard(shield, shield_numbers, a, s, env, dynamics.numbers(s, env, p))
             cmd = command(a, dynamics.numbers(s, env, p))
@@ -116,7 +120,8 @@ def _rollout(
             odometry = s.velocity if env.actuated else cmd  # the wheels' (v, ω) this step, before slip
             return s, (s.tag, s.history[0], s.dropped, s.pose, col, cmd, odometry)
 
-        _, (tag, ranges, dropped, pose, col, cmd, odo) = jax.lax.scan(body, s0, None, length=steps)
+        xs = params if act is None else None
+        _, (tag, ranges, dropped, pose, col, cmd, odo) = jax.lax.scan(body, s0, xs, length=steps)
         cat = lambda first, rest: jnp.concatenate([first[None], rest])  # noqa: E731
         return (
             cat(s0.tag, tag),
@@ -144,6 +149,19 @@ def steps_for(duration: float, t_s: float) -> int:
     if steps < 1:
         raise ValueError(f"duration {duration} s is shorter than one control period ({t_s} s)")
     return steps
+
+
+def holding(tag, t_s: float, after: float = 5.0) -> tuple[float, float]:
+    """How a rollout holds the tag from ``after`` s on, over ``tag`` (…, T+1, 2) m in B at control
+    period ``t_s`` s: the tag's mean distance (m) and the spread (standard deviation) of its
+    bearing (degrees) — a steady hold has little spread, a weave much."""
+    tag = np.asarray(tag)
+    start = steps_for(after, t_s)
+    if start >= tag.shape[-2]:
+        raise ValueError(f"a rollout of {tag.shape[-2]} readings at {t_s} s has none from {after} s on")
+    tag = tag[..., start:, :]
+    bearing = np.degrees(np.arctan2(tag[..., 1], tag[..., 0]))
+    return float(np.linalg.norm(tag, axis=-1).mean()), float(bearing.std())
 
 
 @functools.partial(jax.jit, static_argnames=("estimator", "sensing_info"))
@@ -223,6 +241,12 @@ def rollout_batch(
                 f"batched env_params have {np.shape(env_params.t_s)[0]} entries for {keys.shape[0]} realizations"
             )
         params_mod.check(env_params)
+    steps = steps_for(duration, ctrl.env.t_s)
+    if ctrl.act is None and np.shape(ctrl.params) != (steps, 2):
+        raise ValueError(
+            f"open-loop controller {ctrl.name!r} holds actions of shape {np.shape(ctrl.params)}; "
+            f"{duration} s at {ctrl.env.t_s} s needs ({steps}, 2)"
+        )
     return _rollout(
         ctrl.params,
         env_params,
@@ -230,7 +254,7 @@ def rollout_batch(
         keys,
         env=ctrl.env.skeleton(with_motion=False),
         act=ctrl.act,
-        steps=steps_for(duration, ctrl.env.t_s),
+        steps=steps,
         batched=batched,
         estimator=estimators.get(estimator)[0],
         sees_filter=ctrl.sees_filter,

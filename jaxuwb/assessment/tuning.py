@@ -85,13 +85,45 @@ def tune_target(
 
 
 class GainTrial(NamedTuple):
-    """One candidate of :func:`tune_gain`: turn gain k_ω (1/s), filtered MLE (cm), spread of the
-    tag's bearing (°) and fraction of steps in collision over the tuning episodes."""
+    """One candidate of :func:`tune_gain` or :func:`tune_weave`: turn gain k_ω (1/s), filtered MLE
+    (cm), spread of the tag's bearing (°) and fraction of steps in collision over the tuning
+    episodes, and the hold target x (m)."""
 
     k_w: float
     mle_cm: float
     bearing_sd_deg: float
     collision_fraction: float
+    target_x: float = geometric.TUNED_TARGET_X
+
+
+def tune_weave(
+    env: EnvConfig,
+    gains: tuple[float, ...] = geometric.WEAVE_GAINS,
+    targets: tuple[float, ...] = geometric.WEAVE_TARGETS,
+    n_episodes: int = 256,
+    seed: int = 123,
+) -> tuple[tuple[float, float], list[GainTrial]]:
+    """GEO's turn gain and hold target for the tracking filter: of every (k_ω, x) in ``gains`` ×
+    ``targets``, the pair with the lowest filtered MLE over ``n_episodes`` episodes of the training
+    TagBot under ``env``'s ranging, among those that collide no more often than GEO's own (its
+    default gain at its tuned target, always a candidate); and every trial. All candidates run on
+    the same episodes in one program (their numbers batched), and the evaluation scenarios are not
+    used."""
+    env, motions, noise_keys = _training_episodes(env, n_episodes, seed)
+    base = geometric.default_params(env)
+    pairs = [(geometric.GeoConfig.k_w, base.target[0])]
+    pairs += [(float(k), float(x)) for x in sorted(targets) for k in sorted(gains) if (k, x) != pairs[0]]
+    trials = []
+    for k_w, x in pairs:
+        ctrl = geometric.controller(env, dataclasses.replace(base, k_w=k_w, target=(x, 0.0)), name=f"GEO@{k_w},{x}")
+        r = rollout_batch(ctrl, motions, noise_keys, estimator="ekf")
+        tag = np.asarray(r.tag)
+        bearing = np.degrees(np.arctan2(tag[..., 1], tag[..., 0]))
+        collision = float(np.asarray(r.collision).mean())
+        trials.append(GainTrial(k_w, 100 * float(np.asarray(r.error).mean()), float(bearing.std()), collision, x))
+    ok = [t for t in trials if t.collision_fraction <= trials[0].collision_fraction]
+    best = min(ok, key=lambda t: t.mle_cm)
+    return (best.k_w, best.target_x), sorted(trials, key=lambda t: (t.target_x, t.k_w))
 
 
 def tune_gain(
@@ -100,28 +132,10 @@ def tune_gain(
     n_episodes: int = 256,
     seed: int = 123,
 ) -> tuple[float, list[GainTrial]]:
-    """GEO's turn gain for the tracking filter (``GEO-<layout>-tracking``): of ``gains``, the one
-    with the lowest filtered MLE over ``n_episodes`` episodes of the training TagBot under
-    ``env``'s ranging, among those that collide no more often than the lowest gain (GEO's own);
-    and every trial. The evaluation scenarios are not used."""
-    env, motions, noise_keys = _training_episodes(env, n_episodes, seed)
-    base = geometric.default_params(env)
-    trials = []
-    for k_w in sorted(gains):
-        ctrl = geometric.controller(env, dataclasses.replace(base, k_w=float(k_w)), name=f"GEO@k_w={k_w}")
-        r = rollout_batch(ctrl, motions, noise_keys, estimator="ekf")
-        tag = np.asarray(r.tag)
-        bearing = np.degrees(np.arctan2(tag[..., 1], tag[..., 0]))
-        trials.append(
-            GainTrial(
-                float(k_w),
-                100 * float(np.asarray(r.error).mean()),
-                float(bearing.std()),
-                float(np.asarray(r.collision).mean()),
-            )
-        )
-    ok = [t for t in trials if t.collision_fraction <= trials[0].collision_fraction]
-    return min(ok, key=lambda t: t.mle_cm).k_w, trials
+    """GEO's turn gain for the tracking filter (``GEO-<layout>-tracking``): :func:`tune_weave`'s
+    rule over ``gains`` at GEO's tuned target alone; the gain and every trial."""
+    (k_w, _), trials = tune_weave(env, tuple(gains), (geometric.default_params(env).target[0],), n_episodes, seed)
+    return k_w, trials
 
 
 #: The controllers whose tracks the filter is tuned on: a static robot, the geometric baseline and

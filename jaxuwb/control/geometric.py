@@ -23,10 +23,10 @@ episodes of the *training* TagBot distribution.
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from jaxuwb.control import methods
 from jaxuwb.estimation.nlls import nlls
@@ -63,8 +63,10 @@ TARGETS = tuple(round(0.40 + 0.05 * i, 2) for i in range(10))
 
 #: GEO's variants, each registered as ``GEO-<layout>[-variant]``: ``""`` — tuned for the per-step
 #: fix; ``"filter"`` — steered by the onboard filter's estimate; ``"tracking"`` — its turn gain
-#: tuned for the tracking filter per ranging kind (:data:`TUNED_TURN_GAIN`).
-VARIANTS = ("", "filter", "tracking")
+#: tuned for the tracking filter per ranging kind (:data:`TUNED_TURN_GAIN`); ``"weave"`` — its turn
+#: gain and hold target tuned together for the filter on a finer, wider grid (:data:`TUNED_WEAVE`):
+#: the strongest geometric baseline.
+VARIANTS = ("", "filter", "tracking", "weave")
 #: Candidate turn gains k_ω (1/s) for :func:`~jaxuwb.assessment.tuning.tune_gain`.
 GAINS = (2.5, 5.0, 7.5, 10.0)
 #: The turn gain :func:`~jaxuwb.assessment.tuning.tune_gain` chose per ranging kind (the
@@ -72,6 +74,17 @@ GAINS = (2.5, 5.0, 7.5, 10.0)
 #: average's delay it makes GEO weave, and a view of the tag that moves lets the filter calibrate
 #: the anchors' offsets (docs/tracking.md); under the paper's white noise it does not.
 TUNED_TURN_GAIN = {"paper": 2.5, "realistic": 10.0}
+#: Candidate turn gains k_ω (1/s) and hold targets x (m) for :func:`~jaxuwb.assessment.tuning.tune_weave`:
+#: :data:`GAINS` continued past the end its rule picked, and targets either side of the tuned one.
+WEAVE_GAINS = (2.5, 5.0, 7.5, 10.0, 12.5, 15.0, 20.0, 25.0, 30.0)
+WEAVE_TARGETS = (0.45, 0.50, 0.55, 0.60, 0.65)
+#: The (k_ω, x) :func:`~jaxuwb.assessment.tuning.tune_weave` chose per ranging kind on
+#: training-distribution episodes (the assessment tests re-run the rule). Under the paper's noise
+#: it keeps GEO's own gain and holds 5 cm closer; under realistic ranging it takes the grid's top
+#: gain, but above 15 s⁻¹ the turn command sits at ω_max for nearly any bearing error, so the
+#: trials there are a plateau (7.92–7.95 cm against 7.97 at 10 s⁻¹), not a slope
+#: (docs/learning.md, "The strongest geometric baseline").
+TUNED_WEAVE = {"paper": (2.5, 0.55), "realistic": (30.0, 0.60)}
 
 
 def default_params(env: EnvConfig, variant: str = "") -> GeoConfig:
@@ -79,31 +92,49 @@ def default_params(env: EnvConfig, variant: str = "") -> GeoConfig:
     if variant not in VARIANTS:
         raise ValueError(f"unknown GEO variant {variant!r}; valid: {', '.join(repr(v) for v in VARIANTS)}")
     by_filter = variant == "filter"
-    k_w = TUNED_TURN_GAIN[onboard.sensing(env).kind] if variant == "tracking" else GeoConfig.k_w
+    kind = onboard.sensing(env).kind
+    k_w = TUNED_TURN_GAIN[kind] if variant == "tracking" else GeoConfig.k_w
     x = TUNED_TARGET_X_FILTER if by_filter else TUNED_TARGET_X
+    if variant == "weave":
+        k_w, x = TUNED_WEAVE[kind]
     return GeoConfig((x, 0.0), k_w=k_w, smooth=env.history, by_filter=by_filter)
 
 
-def make_act(env: EnvConfig, params: GeoConfig):
-    """``act(_, actor_obs) → action`` for a :class:`~jaxuwb.control.methods.Controller`."""
+def numbers(config: GeoConfig) -> jax.Array:
+    """GEO's numbers as its controller's params (traced, so candidates share one program):
+    [target x (m), target y (m), k_v (1/s), k_ω (1/s)]."""
+    return jnp.asarray([config.target[0], config.target[1], config.k_v, config.k_w], jnp.float32)
+
+
+@functools.lru_cache(maxsize=64)
+def _law(env: EnvConfig, smooth: int, by_filter: bool):
+    """``act(numbers, actor_obs[, filtered]) → action``: GEO's law for one structure (cached, so
+    every controller of that structure is the same function and the same compiled program)."""
     anchors = jnp.asarray(env.anchor_array, jnp.float32)
     n = anchors.shape[0]
-    k = min(params.smooth, env.history)
-    target = np.asarray(params.target, np.float32)
+    k = min(smooth, env.history)
 
-    def act(_, obs: jax.Array, filtered: jax.Array | None = None) -> jax.Array:
+    def act(numbers: jax.Array, obs: jax.Array, filtered: jax.Array | None = None) -> jax.Array:
+        target_x, target_y, k_v, k_w = numbers[0], numbers[1], numbers[2], numbers[3]
         ranges = obs[..., : env.history * n].reshape(obs.shape[:-1] + (env.history, n))[..., :k, :]
         est = nlls(ranges, anchors).position.mean(axis=-2)
-        if params.by_filter:  # the filter, unless it has locked on a wrong solution the fixes disagree with
+        if by_filter:  # the filter, unless it has locked on a wrong solution the fixes disagree with
             agree = jnp.linalg.norm(filtered - est, axis=-1, keepdims=True) < FILTER_FALLBACK_M
             est = jnp.where(agree, filtered, est)
-        bearing = jnp.arctan2(est[..., 1] - target[1], est[..., 0])
+        bearing = jnp.arctan2(est[..., 1] - target_y, est[..., 0])
         # drive only while roughly facing the tag: turn in place first when it is behind
-        v = params.k_v * (est[..., 0] - target[0]) * jnp.maximum(jnp.cos(bearing), 0.0)
-        w = params.k_w * bearing
+        v = k_v * (est[..., 0] - target_x) * jnp.maximum(jnp.cos(bearing), 0.0)
+        w = k_w * bearing
         return jnp.clip(jnp.stack([v / env.v_max, w / env.omega_max], -1), -1.0, 1.0)
 
     return act
+
+
+def make_act(env: EnvConfig, params: GeoConfig):
+    """``act(_, actor_obs[, filtered]) → action`` with ``params``' numbers built in, for a caller
+    that holds no params (:func:`controller` passes them as the controller's params instead)."""
+    law, fixed = _law(env, params.smooth, params.by_filter), numbers(params)
+    return lambda _, obs, filtered=None: law(fixed, obs, filtered)
 
 
 def controller(env: EnvConfig, config: GeoConfig | None = None, name: str = "GEO") -> methods.Controller:
@@ -112,7 +143,8 @@ def controller(env: EnvConfig, config: GeoConfig | None = None, name: str = "GEO
     config = default_params(env) if config is None else config
     if config.by_filter:
         env = dataclasses.replace(env, onboard_filter=True)
-    return methods.Controller(name, env, make_act(env, config), None, sees_filter=config.by_filter)
+    law = _law(env, config.smooth, config.by_filter)
+    return methods.Controller(name, env, law, numbers(config), sees_filter=config.by_filter)
 
 
 def _geo(layout: str | None, variant: str):

@@ -26,7 +26,9 @@ Act = Callable[..., jax.Array]
 
 
 class Controller(NamedTuple):
-    """How a method drives the AnchorBot: its env (anchors, limits), ``act`` and ``act``'s params;
+    """How a method drives the AnchorBot: its env (anchors, limits), ``act`` and ``act``'s params
+    (``act`` ``None``: open loop, ``params`` the normalised actions (T, 2) it executes in turn,
+    :func:`jaxuwb.assessment.trajopt.open_loop`);
     ``sees_filter``: ``act`` also reads the onboard filter's estimate (``env.onboard_filter``);
     ``shield``: the :class:`~jaxuwb.deploy.shield.SafetyLayer` its commands pass through
     (``None``: none; :func:`jaxuwb.control.safety.shielded`)."""

@@ -86,6 +86,31 @@ def test_gain_tuning_rule_reproduces_the_stored_gain(noise):
         assert trials[-1].bearing_sd_deg > 1.5 * trials[0].bearing_sd_deg and trials[-1].mle_cm < 0.9 * trials[0].mle_cm
 
 
+@pytest.mark.parametrize("noise", ["paper", "realistic"])
+def test_weave_tuning_rule_reproduces_the_stored_gain_and_target(noise):
+    """The 2-D rule, on the stored (k_ω, x) of GEO-<layout>-weave and its neighbours in
+    :data:`geometric.WEAVE_GAINS` × :data:`geometric.WEAVE_TARGETS`, picks the stored pair; the
+    closer target collides more often than GEO's own and is refused, though its error is lower."""
+    from jaxuwb.sim import onboard
+
+    env = C.EnvConfig(noise=noise)
+    k_w, x = geometric.TUNED_WEAVE[onboard.sensing(env).kind]
+    gains, targets = geometric.WEAVE_GAINS, geometric.WEAVE_TARGETS
+    i, j = gains.index(k_w), targets.index(x)
+    near_gains = tuple(gains[max(i - 1, 0) : i + 2])
+    near_targets = tuple(targets[max(j - 1, 0) : j + 2])
+    best, trials = tuning.tune_weave(env, gains=near_gains, targets=near_targets)
+    assert best == (k_w, x), trials
+    own = trials[[(t.k_w, t.target_x) for t in trials].index((geometric.GeoConfig.k_w, geometric.TUNED_TARGET_X))]
+    closer = [t for t in trials if t.target_x < x]
+    assert closer and all(t.collision_fraction > own.collision_fraction for t in closer)
+    assert min(t.mle_cm for t in closer) < min(t.mle_cm for t in trials if t.target_x == x)
+    # the plain controller runs at the chosen numbers, in the program every candidate shares
+    ctrl = geometric.controller(env, geometric.default_params(env, "weave"))
+    np.testing.assert_allclose(np.asarray(ctrl.params), [x, 0.0, geometric.GeoConfig.k_v, k_w])
+    assert ctrl.act is geometric.controller(env).act
+
+
 def test_flybys_cross_the_robots_start_at_the_stated_speeds():
     from jaxuwb.sim.scenarios import tag_position
 

@@ -80,10 +80,11 @@ def test_controller_on_a_robot(tmp_path):
     r = evaluation.evaluate("GEO", "circle", 0.85, 4, robot=square, noise=None, duration=3.0)
     assert np.isfinite(r.mu_cm)
     with pytest.raises(
-        ValueError, match=r"for robot 'square-4-anchors'; valid: GEO, GEO-filter, GEO-tracking, SUL or a checkpoint"
+        ValueError,
+        match=r"for robot 'square-4-anchors'; valid: GEO, GEO-filter, GEO-tracking, GEO-weave, SUL or a checkpoint",
     ):
         evaluation.controller("AUL-IS", robot=square)
-    with pytest.raises(ValueError, match="or with a robot description GEO, GEO-filter, GEO-tracking, SUL"):
+    with pytest.raises(ValueError, match="or with a robot description GEO, GEO-filter, GEO-tracking, GEO-weave, SUL"):
         evaluation.controller("SUL")  # a robot method needs the robot
     with checkpoint.locate("aul-is") as shipped:  # a checkpoint trained for the paper's robot
         shutil.copy(shipped, tmp_path / "is.npz")
