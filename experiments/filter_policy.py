@@ -5,8 +5,9 @@
 Each ``DIR`` is a multi-seed training run (``python -m experiments.train --seeds …``): every
 ``DIR/s<seed>/policy.npz`` is scored with the filter (and, on the same runs, the per-step NLLS)
 on the 85 cm ``line``, ``circle`` and ``square`` under the paper's ranging model and the realistic
-one, beside AUL-IS, AUL-IS-robust, GEO-IS, GEO-IS-filter (GEO steered by the filter's estimate) and
-GEO-IS-tracking (GEO with its turn gain tuned for the filter).
+one, beside AUL-IS, AUL-IS-robust, GEO-IS, GEO-IS-filter (GEO steered by the filter's estimate),
+GEO-IS-tracking (GEO with its turn gain tuned for the filter) and GEO-IS-weave (its gain and hold
+target tuned together: the strongest geometric baseline).
 Writes ``results.csv`` (every cell of every method, each seed its own row), ``summary.md`` (the
 seeds as mean ± std and min–max, and the seed the shipping rule picks, against the baselines; then
 how each controller holds the tag on the line — mean distance and bearing spread from 5 s on —
@@ -25,7 +26,7 @@ from jaxuwb import fileio
 from jaxuwb.assessment import evaluation, plots
 from jaxuwb.sim.scenarios import scenario
 
-BASELINES = ("AUL-IS", "AUL-IS-robust", "GEO-IS", "GEO-IS-filter", "GEO-IS-tracking")
+BASELINES = ("AUL-IS", "AUL-IS-robust", "GEO-IS", "GEO-IS-filter", "GEO-IS-tracking", "GEO-IS-weave")
 SCENARIOS = ("line", "circle", "square")
 NOISES = ("paper", "realistic")
 #: the issue's bar: the learned policy + filter at most this times GEO + filter

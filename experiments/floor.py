@@ -11,8 +11,9 @@ method's own actions (default: the weave, GEO-IS-tracking, and the shipped AUL-I
 the best on those realizations. It is then scored with the filter on the evaluation's ``--realizations`` realizations,
 beside the baselines on the very same ones. Writes ``results.csv`` (every cell: filtered MLE, its
 spread, collisions, hold distance and bearing spread from 5 s on), ``results.md``, ``actions.npz``
-(every kept sequence, ``<noise>/<scenario>``) and ``floor.png`` (the kept search's objective per
-iteration, and the floor's and the weave's paths on each motion).
+(every kept sequence, ``<noise>/<scenario>``, and its objective per iteration,
+``<noise>/<scenario>/objective``), ``objective.png`` and ``floor.png`` (the floor's and the weave's
+paths on each motion).
 """
 
 from __future__ import annotations
@@ -109,7 +110,7 @@ def summarize(rows: list[dict], noises, scenarios) -> str:
             cells = []
             for s in scenarios:
                 r = at[noise, s, method]
-                col = f", collisions {r['collision_fraction']:.4f}" if r["collision_fraction"] > 0 else ""
+                col = f", collisions {r['collision_fraction']:.1g}" if r["collision_fraction"] > 0 else ""
                 cells.append(f"{r['mu_cm']:.2f} ({r['distance_m']:.2f} m, {r['bearing_sd_deg']:.0f}°{col})")
             lines.append(f"| {method} | " + " | ".join(cells) + " |")
         ratio = [at[noise, s, "floor"]["mu_cm"] / at[noise, s, BASELINES[0]]["mu_cm"] for s in scenarios]
@@ -119,18 +120,17 @@ def summarize(rows: list[dict], noises, scenarios) -> str:
     return "\n".join(lines)
 
 
-def figure(floors: dict, rollouts: dict, start: str, out: Path) -> Path:
-    """Top row: the objective per iteration of every cell; below, per cell, realization 0's paths
-    under the floor and under ``start``."""
+def figures(floors: dict, rollouts: dict, out: Path) -> None:
+    """``objective.png``: the kept search's objective per iteration, every cell; ``floor.png``: per
+    cell, realization 0's paths under the floor and under the weave (:data:`BASELINES`' first)."""
     curves = {f"{noise}, {name}": f.history[:, 0] for (noise, name), f in floors.items()}
+    plots.save(plots.objective_figure(curves), out / "objective.png")
+    keep = ("floor", BASELINES[0])
     panels = [
-        (
-            f"{noise} ranging, {name}",
-            {m: (r.pose[0], r.tag[0]) for m, r in rollouts[noise, name].items() if m in ("floor", start)},
-        )
+        (f"{noise} ranging, {name}", {m: (r.pose[0], r.tag[0]) for m, r in rollouts[noise, name].items() if m in keep})
         for noise, name in floors
     ]
-    return plots.save(plots.floor_figure(curves, panels), out / "floor.png")
+    plots.save(plots.paths_figure(panels), out / "floor.png")
 
 
 def main(argv: list[str] | None = None) -> Path:
@@ -177,9 +177,11 @@ def main(argv: list[str] | None = None) -> Path:
         md = summarize(rows, args.noises, args.scenarios)
         _cli.write_tables(out, "results", rows, COLUMNS, md)
         buf = io.BytesIO()
-        np.savez(buf, **{f"{noise}/{name}": f.actions for (noise, name), f in floors.items()})
+        arrays = {f"{noise}/{name}": f.actions for (noise, name), f in floors.items()}
+        arrays |= {f"{noise}/{name}/objective": f.history[:, 0] for (noise, name), f in floors.items()}
+        np.savez(buf, **arrays)
         fileio.atomic_write(out / "actions.npz", lambda fh: fh.write(buf.getvalue()))
-        figure(floors, rollouts, BASELINES[0], out)
+        figures(floors, rollouts, out)
         print(f"done in {time.perf_counter() - t0:.0f} s: {out}")
     return out
 

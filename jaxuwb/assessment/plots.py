@@ -196,31 +196,36 @@ def trajectories_figure(panels, gdop_fn, anchors_by_panel, extent: float = 3.5) 
     return fig
 
 
-def floor_figure(curves: dict, panels: list) -> plt.Figure:
-    """Trajectory optimisation: left, ``curves[label]`` = the objective per iteration (m); then one
-    panel per ``(title, {label: (pose (T, 3) in W, tag (T, 2) in B)})``, each label's AnchorBot
-    path (solid) and the TagBot's (dotted) in the world frame."""
-    n = 1 + len(panels)
-    cols = min(n, 4)
-    rows = -(-n // cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 4.0 * rows), constrained_layout=True, squeeze=False)
-    ax = axes.flat[0]
+def objective_figure(curves: dict, title: str = "trajectory optimisation") -> plt.Figure:
+    """``curves[label]`` = an objective per iteration (m), on a log scale in cm."""
+    fig, ax = plt.subplots(figsize=(6, 4), constrained_layout=True)
     for label, y in curves.items():
         ax.plot(np.arange(1, len(y) + 1), 100 * np.asarray(y), label=label)
+    ax.set_yscale("log")
     ax.set_xlabel("iteration")
     ax.set_ylabel("objective (cm: error + collision term)")
-    ax.set_title("trajectory optimisation")
-    ax.grid(alpha=0.3)
+    ax.set_title(title)
+    ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7)
+    return fig
+
+
+def paths_figure(panels: list) -> plt.Figure:
+    """One panel per ``(title, {label: (pose (T, 3) in W, tag (T, 2) in B)})``: each label's
+    AnchorBot path (solid) and the TagBot's (dotted) in the world frame."""
+    n = len(panels)
+    cols = min(n, 3)
+    rows = -(-n // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols, 4.2 * rows), constrained_layout=True, squeeze=False)
     colors = ("tab:red", "tab:gray", "tab:green", "tab:purple")
-    for ax, (title, paths) in zip(axes.flat[1:], panels):
+    for ax, (title, paths) in zip(axes.flat, panels):
         for color, (label, (pose, tag)) in zip(colors, paths.items()):
             pose, tag = np.asarray(pose), np.asarray(tag)
             tag_w = _to_world(pose, tag)
             ax.plot(pose[:, 0], pose[:, 1], "-", lw=1.5, color=color, label=f"AnchorBot, {label}")
             ax.plot(tag_w[:, 0], tag_w[:, 1], ":", lw=1.5, color="tab:blue")
         ax.plot([], [], ":", color="tab:blue", label="TagBot")
-        ax.set_aspect("equal")
+        ax.set_aspect("equal", adjustable="datalim")
         ax.set_title(title)
         ax.set_xlabel("x (m, world)")
         ax.set_ylabel("y (m, world)")

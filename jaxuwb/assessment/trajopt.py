@@ -9,7 +9,8 @@ floor says how far a target such as 0.9× the weave is from possible.
 
 The objective is the quantity a table reports: the mean over steps and realizations of the
 filter's error ‖p̂ − p‖ (m), plus ``collision_weight`` × the mean of a soft collision indicator
-σ((d_m + clearance − ‖p‖)/w) (w = :data:`~jaxuwb.sim.config.SMOOTH_WIDTHS`'s collision width).
+σ((d_m + clearance − ‖p‖)/w), w = ``collision_width``: 1 cm, so that the term is negligible from
+about 10 cm outside the disk and the floor may hold the tag as close as a collision allows.
 The actions are tanh of free parameters, so they stay in [−1, 1]; Adam on those, each gradient's
 non-finite entries skipped, and the best iterate on the optimisation realizations is kept (never
 the scoring ones). The search starts from a controller's own actions on one realization
@@ -35,7 +36,7 @@ from jaxuwb import _checks
 from jaxuwb.assessment import evaluation
 from jaxuwb.control.methods import Controller, controller
 from jaxuwb.sim import dynamics, onboard
-from jaxuwb.sim.config import SMOOTH_WIDTHS, EnvConfig
+from jaxuwb.sim.config import EnvConfig
 from jaxuwb.sim.reward import safe_norm, sigmoid
 from jaxuwb.sim.scenarios import TagMotion
 
@@ -45,25 +46,25 @@ class FloorConfig:
     """realizations: noise realizations the sequence is optimised over; iterations: Adam steps;
     learning_rate: Adam's step on the pre-tanh actions; collision_weight: metres of mean error one
     unit of the soft collision fraction costs; clearance (m): the soft indicator is ½ at
-    ``d_m + clearance``; chunk: iterations per program call (one progress line each); seed: the
-    optimisation realizations' keys (``fold_in(PRNGKey(seed), 1)``: never the evaluation's
-    ``PRNGKey(seed)`` split)."""
+    ``d_m + clearance``; collision_width (m): its transition width; chunk: iterations per program
+    call (one progress line each); seed: the optimisation realizations' keys
+    (``fold_in(PRNGKey(seed), 1)``: never the evaluation's ``PRNGKey(seed)`` split)."""
 
     realizations: int = 64
     iterations: int = 300
     learning_rate: float = 0.005
     collision_weight: float = 10.0
-    clearance: float = 0.05
+    clearance: float = 0.0
+    collision_width: float = 0.01
     chunk: int = 10
     seed: int = 0
 
     def __post_init__(self):
         for name in ("realizations", "iterations", "chunk"):
             object.__setattr__(self, name, _checks.integer(f"FloorConfig.{name}", getattr(self, name), minimum=1))
-        for name in ("learning_rate", "collision_weight", "clearance"):
-            value = _checks.number(
-                f"FloorConfig.{name}", getattr(self, name), minimum=0.0, strict=name == "learning_rate"
-            )
+        for name in ("learning_rate", "collision_weight", "clearance", "collision_width"):
+            strict = name in ("learning_rate", "collision_width")
+            value = _checks.number(f"FloorConfig.{name}", getattr(self, name), minimum=0.0, strict=strict)
             object.__setattr__(self, name, value)
         object.__setattr__(self, "seed", _checks.seed(self.seed))
 
@@ -118,9 +119,10 @@ def optimisation_keys(config: FloorConfig) -> jax.Array:
     return jax.random.split(jax.random.fold_in(jax.random.PRNGKey(config.seed), 1), config.realizations)
 
 
-def objective_terms(actions: jax.Array, motion: TagMotion, keys: jax.Array, env: EnvConfig, clearance: float):
+def objective_terms(actions: jax.Array, motion: TagMotion, keys: jax.Array, env: EnvConfig, config: FloorConfig):
     """(mean filter error (m), mean soft collision indicator) of ``actions`` (T, 2) over the
-    realizations ``keys`` (R, 2), on the differentiable ``env`` (smooth, filter onboard)."""
+    realizations ``keys`` (R, 2), on the differentiable ``env`` (smooth, filter onboard), with
+    ``config``'s clearance and collision width."""
     p = env.params()
 
     def one(key):
@@ -132,7 +134,8 @@ def objective_terms(actions: jax.Array, motion: TagMotion, keys: jax.Array, env:
 
         _, (err, dist) = jax.lax.scan(body, s0, actions)
         err = jnp.concatenate([safe_norm(onboard.estimate(s0.track)[0] - s0.tag)[None], err])
-        hit = sigmoid((p.d_m + clearance - jnp.concatenate([safe_norm(s0.tag)[None], dist])) / SMOOTH_WIDTHS.collision)
+        dist = jnp.concatenate([safe_norm(s0.tag)[None], dist])
+        hit = sigmoid((p.d_m + config.clearance - dist) / config.collision_width)
         return err.mean(), hit.mean()
 
     err, hit = jax.vmap(one)(keys)
@@ -145,7 +148,7 @@ def _adam_chunk(config: FloorConfig, env: EnvConfig, steps: int):
     b1, b2, eps = 0.9, 0.999, 1e-8
 
     def loss(z, motion, keys):
-        err, hit = objective_terms(jnp.tanh(z), motion, keys, env, config.clearance)
+        err, hit = objective_terms(jnp.tanh(z), motion, keys, env, config)
         return err + config.collision_weight * hit, (err, hit)
 
     grad = jax.value_and_grad(loss, has_aux=True)

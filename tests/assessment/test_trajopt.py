@@ -69,7 +69,10 @@ def test_the_floor_command_optimises_and_scores_on_the_same_realizations(tmp_pat
         assert np.isfinite(float(r["mu_cm"])) and float(r["mu_cm"]) > 0
     actions = np.load(out / "actions.npz")["paper/line"]
     assert actions.shape == (30, 2) and np.abs(actions).max() <= 1.0  # a 3 s smoke episode at 0.1 s
-    assert (out / "floor.png").stat().st_size > 10_000 and (out / "results.md").exists()
+    assert np.load(out / "actions.npz")["paper/line/objective"].shape == (2,)
+    for name in ("floor.png", "objective.png"):
+        assert (out / name).stat().st_size > 10_000
+    assert (out / "results.md").exists()
     # the floor as scored is the sequence in actions.npz, on the evaluation's realizations
     motion = scenario("line", 0.85, 3.0)
     env = controller("GEO-IS-tracking", "paper").env
@@ -88,5 +91,5 @@ def test_optimise_keeps_the_best_iterate_of_a_falling_objective():
     assert f.history[f.best, 0] == f.history[:, 0].min() and f.history[:, 0].min() < f.history[0, 0]
     # the kept actions' objective is the best one recorded (the same keys, the same program)
     keys = trajopt.optimisation_keys(config)
-    err, hit = trajopt.objective_terms(f.actions, motion, keys, trajopt._differentiable(env), config.clearance)
+    err, hit = trajopt.objective_terms(f.actions, motion, keys, trajopt._differentiable(env), config)
     assert float(err + config.collision_weight * hit) == pytest.approx(float(f.history[f.best, 0]), rel=1e-4)

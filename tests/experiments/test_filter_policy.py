@@ -12,7 +12,14 @@ def _rows(seeds, trained_mu, other=()):
     rows = []
     for noise in fp.NOISES:
         for m, mu in (
-            [("AUL-IS", 3.0), ("AUL-IS-robust", 2.9), ("GEO-IS", 3.2), ("GEO-IS-filter", 3.1), ("GEO-IS-tracking", 3.3)]
+            [
+                ("AUL-IS", 3.0),
+                ("AUL-IS-robust", 2.9),
+                ("GEO-IS", 3.2),
+                ("GEO-IS-filter", 3.1),
+                ("GEO-IS-tracking", 3.3),
+                ("GEO-IS-weave", 3.25),
+            ]
             + [(str(p), trained_mu + 0.1 * i) for i, p in enumerate(seeds)]
             + [(str(p), 2.0) for p in other]
         ):
