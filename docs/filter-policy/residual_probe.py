@@ -7,10 +7,10 @@ the training env's step (and, per variant, the reward and the ranging model), so
 part of the library or its checkpoints: a checkpoint trained here holds the residual network
 only, and ``evaluate`` rebuilds the sum. Results: docs/tracking.md ("Started on the weave").
 
-    python docs/filter-policy/residual_probe.py train A --seeds 0 1 2 --out /tmp/residual-A
-    python docs/filter-policy/residual_probe.py evaluate A /tmp/residual-A
-    python docs/filter-policy/residual_probe.py returns A /tmp/residual-A
-    python docs/filter-policy/residual_probe.py discounted H /tmp/residual-H
+    PYTHONPATH=. python docs/filter-policy/residual_probe.py train A --seeds 0 1 2 --out /tmp/residual-A
+    PYTHONPATH=. python docs/filter-policy/residual_probe.py evaluate A /tmp/residual-A
+    PYTHONPATH=. python docs/filter-policy/residual_probe.py returns A /tmp/residual-A
+    PYTHONPATH=. python docs/filter-policy/residual_probe.py discounted H /tmp/residual-H
 """
 
 from __future__ import annotations
