@@ -153,10 +153,10 @@ def steps_for(duration: float, t_s: float) -> int:
 
 def holding(tag, t_s: float, after: float = 5.0) -> tuple[float, float]:
     """How a rollout holds the tag from ``after`` s on, over ``tag`` (…, T+1, 2) m in B at control
-    period ``t_s`` s: the tag's mean distance (m) and the spread (standard deviation) of its
-    bearing (degrees) — a steady hold has little spread, a weave much."""
+    period ``t_s`` s (``after`` 0: every reading): the tag's mean distance (m) and the spread
+    (standard deviation) of its bearing (degrees) — a steady hold has little spread, a weave much."""
     tag = np.asarray(tag)
-    start = steps_for(after, t_s)
+    start = steps_for(after, t_s) if after > 0 else 0
     if start >= tag.shape[-2]:
         raise ValueError(f"a rollout of {tag.shape[-2]} readings at {t_s} s has none from {after} s on")
     tag = tag[..., start:, :]

@@ -18,7 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxuwb import _checks
-from jaxuwb.assessment.evaluation import Rollout, controller, rollout_batch, sensing
+from jaxuwb.assessment.evaluation import Rollout, controller, holding, rollout_batch, sensing
 from jaxuwb.control import geometric, safety
 from jaxuwb.control.safety import SafetyLayer
 from jaxuwb.estimation import ekf
@@ -106,9 +106,9 @@ def tune_weave(
     """GEO's turn gain and hold target for the tracking filter: of every (k_ω, x) in ``gains`` ×
     ``targets``, the pair with the lowest filtered MLE over ``n_episodes`` episodes of the training
     TagBot under ``env``'s ranging, among those that collide no more often than GEO's own (its
-    default gain at its tuned target, always a candidate); and every trial. All candidates run on
-    the same episodes in one program (their numbers batched), and the evaluation scenarios are not
-    used."""
+    default gain at its tuned target, always a candidate); and every trial. Every candidate runs on
+    the same episodes through the same compiled program (GEO's numbers are its controller's traced
+    params), and the evaluation scenarios are not used."""
     env, motions, noise_keys = _training_episodes(env, n_episodes, seed)
     base = geometric.default_params(env)
     pairs = [(geometric.GeoConfig.k_w, base.target[0])]
@@ -117,10 +117,9 @@ def tune_weave(
     for k_w, x in pairs:
         ctrl = geometric.controller(env, dataclasses.replace(base, k_w=k_w, target=(x, 0.0)), name=f"GEO@{k_w},{x}")
         r = rollout_batch(ctrl, motions, noise_keys, estimator="ekf")
-        tag = np.asarray(r.tag)
-        bearing = np.degrees(np.arctan2(tag[..., 1], tag[..., 0]))
+        _, spread = holding(r.tag, env.t_s, 0.0)
         collision = float(np.asarray(r.collision).mean())
-        trials.append(GainTrial(k_w, 100 * float(np.asarray(r.error).mean()), float(bearing.std()), collision, x))
+        trials.append(GainTrial(k_w, 100 * float(np.asarray(r.error).mean()), spread, collision, x))
     ok = [t for t in trials if t.collision_fraction <= trials[0].collision_fraction]
     best = min(ok, key=lambda t: t.mle_cm)
     return (best.k_w, best.target_x), sorted(trials, key=lambda t: (t.target_x, t.k_w))
