@@ -2,7 +2,8 @@
 
     python -m experiments.train [--algo sac|ppo|apg] [--anchors IS|EQ|RT|SQ | --robot FILE.toml]
                                 [--preset default|paper|robust|drive|massive] [--reward aligned|paper|filter|blend]
-                                [--command-history K] [--steps N] [--horizon H]
+                                [--command-history K] [--actor-sees ranges|filter] [--phase-steps P]
+                                [--steps N] [--horizon H]
                                 [--seeds S [S ...]] [--out DIR] [--resume DIR]
                                 [--coordinator HOST:PORT --num-processes N --process-id I]
 
@@ -47,7 +48,7 @@ from jaxuwb.learning import algorithms, training
 from jaxuwb.learning.seeds import held_seeds, train_seeds
 from jaxuwb.learning.training import TrainConfig, train
 from jaxuwb.sim import robot as robot_file
-from jaxuwb.sim.config import REWARDS, EnvConfig
+from jaxuwb.sim.config import ACTOR_SEES, REWARDS, EnvConfig
 from jaxuwb.sim.scenarios import SCENARIOS
 
 
@@ -455,6 +456,20 @@ def _main(argv: list[str] | None = None) -> Path:
         metavar="K",
         help="the actor also sees its last K commands (default: the preset's — 3 for drive, 0 otherwise)",
     )
+    ap.add_argument(
+        "--actor-sees",
+        choices=list(ACTOR_SEES),
+        default=None,
+        help="what the actor observes: its ranges (and commands), or also the onboard filter's belief — estimate, "
+        "covariance, offset uncertainties (default: ranges)",
+    )
+    ap.add_argument(
+        "--phase-steps",
+        type=int,
+        default=None,
+        metavar="P",
+        help="the actor also sees a phase clock, (sin, cos) of 2π·step/P (default: none)",
+    )
     ap.add_argument("--steps", type=int, default=None, help="env steps (default: the preset's)")
     ap.add_argument(
         "--horizon",
@@ -513,6 +528,8 @@ def _main(argv: list[str] | None = None) -> Path:
         ap.error("--evals must be in [1, 10000]")
     if args.command_history is not None and not 0 <= args.command_history <= 100:
         ap.error("--command-history must be in [0, 100] commands")
+    if args.phase_steps is not None and not 1 <= args.phase_steps <= 100_000:
+        ap.error("--phase-steps must be in [1, 100000] steps")
     if args.resume is not None:
         if args.algo != "sac":
             ap.error("--resume continues a SAC run (drop --algo): Brax's PPO and APG trainers keep no resumable state")
@@ -538,6 +555,10 @@ def _main(argv: list[str] | None = None) -> Path:
     except (ValueError, OSError) as e:
         ap.error(str(e))
     name = fileio.safe_name(robot.name) if robot is not None else base.anchors
+    if args.actor_sees == "filter":
+        base = dataclasses.replace(base, onboard_filter=True, actor_sees="filter")
+    if args.phase_steps is not None:
+        base = dataclasses.replace(base, phase_steps=args.phase_steps)
 
     overrides: dict = dict(env=base)
     if args.smoke:
@@ -575,6 +596,12 @@ def _main(argv: list[str] | None = None) -> Path:
     if args.horizon is not None:
         label += f", horizon {args.horizon}"
         stem += f"-h{args.horizon}"
+    if args.actor_sees == "filter":
+        label += ", actor sees the filter"
+        stem += "-sees-filter"
+    if args.phase_steps is not None:
+        label += f", phase clock {args.phase_steps} steps"
+        stem += f"-p{args.phase_steps}"
     out = args.out or Path("runs") / (f"{stem}-s{seeds[0]}" if len(seeds) == 1 else f"{stem}-seeds")
     with _sigterm_as_interrupt():
         try:
@@ -615,6 +642,8 @@ def _resume(ap: argparse.ArgumentParser, args) -> Path:
             "command_history",
             "steps",
             "horizon",
+            "actor_sees",
+            "phase_steps",
             "seed",
             "seeds",
             "evals",

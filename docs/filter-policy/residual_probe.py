@@ -103,7 +103,7 @@ def patch(v: Variant) -> None:
 
     def step(self, state, action):
         residual = jnp.clip(jnp.nan_to_num(action), -1.0, 1.0)
-        base = weave(self.config)(None, dynamics.actor_observation(state.pipeline_state))
+        base = weave(self.config)(None, dynamics.actor_observation(state.pipeline_state, self.config))
         executed = jnp.clip(base + v.scale * residual, -1.0, 1.0)
         new = plain(self, state, executed)
         if not (v.residual_effort or v.any_bearing):
@@ -120,13 +120,13 @@ def patch(v: Variant) -> None:
     if v.critic_offsets:
         observe, size = dynamics.observe, EnvConfig.observation_size
 
-        def observe_offsets(state):
+        def observe_offsets(state, config):
             mean, cov = onboard.belief(state.track)
             n = state.offsets.shape[0]
             assert mean.shape[0] == 4 + n, "the onboard filter must carry one offset state per anchor"
             error = jnp.clip(mean[-n:] - state.offsets, -1.0, 1.0)
             sd = jnp.minimum(jnp.sqrt(jnp.maximum(jnp.diagonal(cov)[-n:], 0.0)), 1.0)
-            return jnp.concatenate([observe(state), error, sd])
+            return jnp.concatenate([observe(state, config), error, sd])
 
         dynamics.observe = observe_offsets
         EnvConfig.observation_size = property(lambda self: size.fget(self) + 2 * self.n_anchors)

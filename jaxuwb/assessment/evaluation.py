@@ -111,7 +111,7 @@ def _rollout(
             if act is None:  # open loop: params are the action sequence (steps, 2)
                 a = fixed
             else:
-                obs = dynamics.actor_observation(s)
+                obs = dynamics.actor_observation(s, env)
                 a = act(params, obs, onboard.estimate(s.track)[0]) if sees_filter else act(params, obs)
             if shield is not None:
                 a = _safety.guard(shield, shield_numbers, a, s, env, dynamics.numbers(s, env, p))

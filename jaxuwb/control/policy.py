@@ -17,11 +17,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxuwb import fileio
+from jaxuwb import configio, fileio
 from jaxuwb.control import methods
 from jaxuwb.deploy import checkpoint
 from jaxuwb.deploy.checkpoint import FORMAT, READS, SHIPPED  # noqa: F401 — the file format is defined there
 from jaxuwb.deploy.inference import check_observation, mode_action
+from jaxuwb.sim import onboard
 from jaxuwb.sim.config import EnvConfig
 
 
@@ -30,7 +31,9 @@ class PolicySpec:
     """What a checkpoint says about its policy: anchors (layout name or points, m), history H,
     control period t_s (s), v_max (m/s), omega_max (rad/s), hidden layer sizes, ``env``:
     the full :class:`EnvConfig` it was trained in (``None`` for v1 checkpoints), and
-    ``command_history``: K, the actor's own last commands it sees after the ranges (0: none)."""
+    ``command_history``: K, the actor's own last commands it sees after the ranges (0: none);
+    ``actor_sees`` and ``phase_steps``: whether the actor also sees the onboard filter's belief
+    (``"filter"``) and a phase clock of that period (steps; 0: none), as ``EnvConfig``'s."""
 
     anchors: Union[str, tuple[tuple[float, float], ...]]
     history: int
@@ -40,10 +43,23 @@ class PolicySpec:
     hidden: tuple[int, ...]
     env: EnvConfig | None = None
     command_history: int = 0
+    actor_sees: str = "ranges"
+    phase_steps: int = 0
 
     @classmethod
     def from_env(cls, env: EnvConfig, hidden: tuple[int, ...]) -> "PolicySpec":
-        return cls(env.anchors, env.history, env.t_s, env.v_max, env.omega_max, tuple(hidden), env, env.command_history)
+        return cls(
+            env.anchors,
+            env.history,
+            env.t_s,
+            env.v_max,
+            env.omega_max,
+            tuple(hidden),
+            env,
+            env.command_history,
+            env.actor_sees,
+            env.phase_steps,
+        )
 
     def env_config(self, **overrides: Any) -> EnvConfig:
         """The policy's training :class:`EnvConfig` with ``overrides`` (a v1 checkpoint's is
@@ -119,7 +135,8 @@ class Policy:
 
     def __call__(self, actor_obs) -> jax.Array:
         obs = jnp.asarray(actor_obs, jnp.float32)
-        check_observation(obs.shape, self.spec.history, self.spec.env_config().n_anchors, self.spec.command_history)
+        n, h, k = self.spec.env_config().n_anchors, self.spec.history, self.spec.command_history
+        check_observation(obs.shape, h, n, k, self.spec.actor_size - n * h - 2 * k)
         return self._call(self.params, obs)
 
 
@@ -139,10 +156,23 @@ def save(path: Union[str, Path], spec: PolicySpec, params: Any, extra: dict | No
         raise ValueError("the policy's parameters hold NaN or inf (training diverged); nothing was written")
     fields = {f.name: getattr(spec, f.name) for f in dataclasses.fields(spec) if f.name != "env"}
     env = spec.env if spec.env is not None else spec.env_config()
+    if env.actor_sees == "filter":  # the filter the robot must run to build the actor's input
+        fields["filter"] = robot_filter(env)
     header = {"format": FORMAT, "spec": fields, "env": env.to_dict(), "extra": extra or {}}
     arrays = {f"leaf_{i:03d}": np.asarray(x) for i, x in enumerate(leaves)}
     blob = np.frombuffer(json.dumps(header).encode(), np.uint8)
     return fileio.atomic_write(path, lambda f: np.savez(f, header=blob, **arrays))
+
+
+def robot_filter(env: EnvConfig) -> dict:
+    """What a robot needs to run the onboard filter of ``env`` (as designed: the hard gate) for a
+    policy that sees it: its tuning (configio form), whether ranging is sequential, the body."""
+    sensing = onboard.sensing(env)
+    return {
+        "tuning": configio.to_dict(onboard.tuning(dataclasses.replace(env, smooth=False))),
+        "sequential": sensing.sequential,
+        "footprint": list(env.footprint),
+    }
 
 
 def _spec_from_dict(d: dict, env: dict | None) -> PolicySpec:
@@ -157,6 +187,8 @@ def _spec_from_dict(d: dict, env: dict | None) -> PolicySpec:
         tuple(int(h) for h in d["hidden"]),
         env_config,
         checkpoint.commands(d),
+        d.get("actor_sees", "ranges"),
+        int(d.get("phase_steps", 0)),
     )
 
 
@@ -186,6 +218,8 @@ def load(name_or_path: Union[str, Path]) -> Policy:
 def controller(name: str, pol: Policy, env_fields: dict, robot=None) -> methods.Controller:
     """A policy's controller, in its own training env with the evaluation's ``env_fields``;
     with a ``robot``, only if the policy was trained for that body."""
+    if pol.spec.actor_sees == "filter":  # its actor reads the filter: the robot runs it
+        env_fields = env_fields | {"onboard_filter": True}
     env = pol.spec.env_config(**env_fields)
     if robot is not None and not robot.matches(env):
         raise ValueError(

@@ -2,7 +2,8 @@
 
 A checkpoint is one ``.npz``: ``header`` (JSON, uint8 bytes) — its ``format``, the policy's
 ``spec`` (anchors, history H, t_s, v_max, omega_max, hidden sizes and — where the actor sees
-its own commands — ``command_history`` K, 0 when absent), the full training ``env``
+its own commands — ``command_history`` K, 0 when absent; where it sees more, ``actor_sees`` and
+``phase_steps``, and for an actor that sees the filter the ``filter`` the robot runs), the full training ``env``
 config and free-form ``extra`` metadata — and ``leaf_000`` … the network's parameters in the
 order of :func:`param_names`. :func:`read_raw` validates a file before it trusts it: sizes and
 dtypes from the zip and .npy headers before anything is decompressed, then finite float
@@ -20,7 +21,9 @@ from typing import Iterator, Union
 
 import numpy as np
 
-from jaxuwb import _checks
+from jaxuwb import _checks, configio
+from jaxuwb.estimation import belief
+from jaxuwb.estimation.tracker import Tracker
 from jaxuwb.geometry import anchors as _anchors
 
 FORMAT = "jaxuwb-policy-v2"
@@ -60,9 +63,28 @@ def commands(spec: dict) -> int:
     return int(spec.get("command_history", 0))
 
 
+def sees(spec: dict) -> tuple[str, int]:
+    """What else the actor of a header ``spec`` sees: ``actor_sees`` (``"ranges"`` or
+    ``"filter"``: the onboard filter's belief too) and ``phase_steps`` (its phase clock's period
+    in steps; 0: none) — ``("ranges", 0)`` when the spec does not say."""
+    return spec.get("actor_sees", "ranges"), int(spec.get("phase_steps", 0))
+
+
 def actor_size(spec: dict) -> int:
-    """The actor's input size N·H + 2K for a header ``spec``."""
-    return len(anchor_array(spec)) * int(spec["history"]) + 2 * commands(spec)
+    """The actor's input size for a header ``spec``: N·H + 2K, plus the filter's belief features
+    and the phase clock where it sees them (:func:`jaxuwb.estimation.belief.extra_inputs`)."""
+    n = len(anchor_array(spec))
+    return n * int(spec["history"]) + 2 * commands(spec) + belief.extra_inputs(n, *sees(spec))
+
+
+def robot_filter(spec: dict) -> tuple[Tracker, bool, tuple[float, float]]:
+    """The onboard filter a filter-seeing policy's header ``spec`` names: its tuning, whether the
+    ranging is sequential, and the robot's body (length, width m); ``ValueError`` if it names none."""
+    f = spec.get("filter")
+    if not isinstance(f, dict) or not isinstance(f.get("sequential"), bool):
+        raise ValueError("its actor sees the filter, but its spec names no filter (tuning, sequential, footprint)")
+    tuning = configio.from_dict(f.get("tuning"), expect="Tracker")
+    return tuning, f["sequential"], _checks.footprint(f.get("footprint"), "spec.filter.footprint")
 
 
 def layer_sizes(spec: dict) -> list[int]:
@@ -118,6 +140,12 @@ def check_spec(spec: dict, env) -> None:
         _checks.robot_number(name, spec[name], owner="spec")
     _checks.integer("spec.history", spec["history"], minimum=1, maximum=_checks.MAX_HISTORY)
     _checks.integer("spec.command_history", spec.get("command_history", 0), minimum=0, maximum=_checks.MAX_HISTORY)
+    actor_sees = spec.get("actor_sees", "ranges")
+    if not isinstance(actor_sees, str) or actor_sees not in belief.ACTOR_SEES:
+        raise ValueError(f"spec.actor_sees must be one of {', '.join(belief.ACTOR_SEES)}, got {actor_sees!r}")
+    _checks.integer("spec.phase_steps", spec.get("phase_steps", 0), minimum=0, maximum=100_000)
+    if actor_sees == "filter":
+        robot_filter(spec)
     hidden = spec["hidden"]
     if not isinstance(hidden, list) or not 1 <= len(hidden) <= 8:
         raise ValueError(f"spec.hidden must list 1 to 8 layer sizes, got {hidden!r}")
@@ -137,9 +165,11 @@ def check_spec(spec: dict, env) -> None:
         for name in ("t_s", "v_max", "omega_max", "history", "anchors"):
             if name in env and env[name] != spec[name]:  # both parsed from JSON
                 raise ValueError(f"its env's {name} {env[name]!r} differs from its spec's {spec[name]!r}")
-        k = env.get("command_history", 0)
-        if k != commands(spec):
-            raise ValueError(f"its env's command_history {k!r} differs from its spec's {commands(spec)!r}")
+        for name, default in (("command_history", 0), ("actor_sees", "ranges"), ("phase_steps", 0)):
+            if env.get(name, default) != spec.get(name, default):
+                raise ValueError(
+                    f"its env's {name} {env.get(name, default)!r} differs from its spec's {spec.get(name, default)!r}"
+                )
 
 
 def read_raw(name_or_path: Union[str, Path]) -> tuple[dict, list[np.ndarray]]:

@@ -28,7 +28,7 @@ import numpy as np
 
 from jaxuwb import _checks
 from jaxuwb.deploy import checkpoint
-from jaxuwb.estimation import tracking
+from jaxuwb.estimation import belief, tracking
 from jaxuwb.estimation.trilateration import DEFAULT_DAMPING, DEFAULT_ITERATIONS, solve_components
 from jaxuwb.geometry import anchors as _anchors
 
@@ -51,12 +51,14 @@ def mode_action(params: Any, actor_obs: Any, xp: Any = np) -> Any:
     return xp.tanh(x[..., :2])
 
 
-def check_observation(shape: tuple[int, ...], history: int, n_anchors: int, commands: int = 0) -> None:
-    """``ValueError`` unless ``shape`` is (…, N·H + 2K): ``history`` readings of ``n_anchors``
-    ranges, then ``commands`` (v, ω) commands."""
-    size = history * n_anchors + 2 * commands
+def check_observation(shape: tuple[int, ...], history: int, n_anchors: int, commands: int = 0, extra: int = 0) -> None:
+    """``ValueError`` unless ``shape`` is (…, N·H + 2K + E): ``history`` readings of ``n_anchors``
+    ranges, then ``commands`` (v, ω) commands, then ``extra`` inputs (the filter's belief and the
+    phase clock, :func:`jaxuwb.estimation.belief.extra_inputs`)."""
+    size = history * n_anchors + 2 * commands + extra
     if len(shape) < 1 or shape[-1] != size:
         also = f", then {commands} commands (v, ω), newest first" if commands else ""
+        also += f", then {extra} filter and phase inputs (ActorInputs)" if extra else ""
         raise ValueError(
             f"actor observation must have shape (..., {size}) "
             f"({history} readings of {n_anchors} ranges, newest first{also}), got {tuple(shape)}"
@@ -79,7 +81,9 @@ class NumpyPolicy:
         self.anchors = checkpoint.anchor_array(spec)
         self.n_anchors = self.anchors.shape[0]
         self.commands = checkpoint.commands(spec)
+        self.actor_sees, self.phase_steps = checkpoint.sees(spec)
         self.input_size = checkpoint.actor_size(spec)
+        self.extra = self.input_size - self.n_anchors * self.history - 2 * self.commands
 
     @classmethod
     def load(cls, name_or_path: Union[str, Path]) -> "NumpyPolicy":
@@ -90,7 +94,7 @@ class NumpyPolicy:
 
     def __call__(self, actor_obs) -> np.ndarray:
         obs = np.asarray(actor_obs, np.float32)
-        check_observation(obs.shape, self.history, self.n_anchors, self.commands)
+        check_observation(obs.shape, self.history, self.n_anchors, self.commands, self.extra)
         if not np.all(np.isfinite(obs)):
             raise ValueError("actor observation holds NaN or inf (RangeHistory holds lost readings)")
         return mode_action(self.params, obs)
@@ -102,10 +106,22 @@ class NumpyPolicy:
             raise ValueError("command takes one observation; call the policy itself for a batch")
         return float(a[0]) * self.v_max, float(a[1]) * self.omega_max
 
-    def inputs(self) -> "RangeHistory":
+    def inputs(self, tuning: Union[str, tracking.Tracker, None] = None) -> Union["RangeHistory", "ActorInputs"]:
         """A fresh observation builder sized for this policy: its anchors, H and K, and its
-        limits to normalise the commands it is told were sent."""
-        return RangeHistory(self.n_anchors, self.history, self.commands, self.v_max, self.omega_max)
+        limits to normalise the commands it is told were sent — a :class:`RangeHistory`, or for
+        a policy that sees the filter or a phase clock an :class:`ActorInputs`, whose filter has
+        the policy's training tuning unless ``tuning`` names another (a ranging kind of
+        :data:`~jaxuwb.estimation.tracker.TUNED` or a ``Tracker``)."""
+        ranges = RangeHistory(self.n_anchors, self.history, self.commands, self.v_max, self.omega_max)
+        if self.actor_sees == "ranges" and not self.phase_steps:
+            if tuning is not None:
+                raise ValueError("this policy sees no filter: inputs() takes no tuning")
+            return ranges
+        tracker = None
+        if self.actor_sees == "filter":
+            trained, sequential, footprint = checkpoint.robot_filter(self.spec)
+            tracker = TagTracker(self.anchors, trained if tuning is None else tuning, self.t_s, sequential, footprint)
+        return ActorInputs(ranges, tracker, self.phase_steps)
 
 
 class RangeHistory:
@@ -171,6 +187,76 @@ class RangeHistory:
         if not self.ready:
             raise ValueError(f"no valid range yet from anchor(s) {np.flatnonzero(~self.seen).tolist()}")
         return np.concatenate([self.buffer.reshape(-1), self.sent_buffer.reshape(-1)])
+
+
+class ActorInputs:
+    """The observation of an actor that sees more than its readings: a :class:`RangeHistory`
+    (``ranges``), then — with a ``tracker`` (:class:`TagTracker`) — the filter's belief
+    (:func:`jaxuwb.estimation.belief.features`), then — with ``phase_steps`` P > 0 — the phase
+    clock, (sin, cos) of 2π·k/P at the k-th reading since the observation became ready: the
+    simulator's layout (:func:`jaxuwb.sim.dynamics.actor_observation`). :meth:`NumpyPolicy.inputs`
+    builds one; the loop is :class:`RangeHistory`'s, the filter stepping at each :meth:`push`:
+
+        inputs = policy.inputs()
+        every t_s seconds:
+            inputs.push(reading)                  # the filter steps with the last command sent
+            v, omega = policy.command(inputs.observation())
+            inputs.sent(v, omega)
+
+    The filter propagates with the period's odometry: ``push(reading, odometry=(v, ω))`` where
+    the wheels report it, else the last command :meth:`sent` (clipped to the limits, NaN as 0:
+    what the simulator's ideal robot executes)."""
+
+    def __init__(self, ranges: RangeHistory, tracker: "TagTracker | None" = None, phase_steps: int = 0):
+        self.ranges = ranges
+        self.tracker = tracker
+        self.phase_steps = _checks.integer("phase_steps", phase_steps, minimum=0, maximum=100_000)
+        self.step = -1  # readings since the observation became ready (−1: not yet)
+        self._odometry = np.zeros(2)
+
+    @property
+    def ready(self) -> bool:
+        return self.ranges.ready and (self.tracker is None or self.tracker.ready)
+
+    @property
+    def latest(self) -> np.ndarray:
+        return self.ranges.latest
+
+    @property
+    def dropped(self) -> np.ndarray:
+        return self.ranges.dropped
+
+    def push(self, reading, odometry=None) -> np.ndarray:
+        """Add one reading (N values, metres; lost ones as NaN/inf/negative/None) and step the
+        filter with ``odometry`` (v m/s, ω rad/s) of the period just ended (``None``: the last
+        command sent). Returns the dropped flags (N,)."""
+        dropped = self.ranges.push(reading)
+        if self.tracker is not None:
+            odo = self._odometry if odometry is None else odometry
+            if self.tracker.ready or not dropped.any():  # the filter starts from a complete reading
+                self.tracker.step(reading, odo)
+        if self.ready:
+            self.step += 1
+        return dropped
+
+    def sent(self, v: float, omega: float) -> None:
+        """Record the command the wheels were given this period (m/s, rad/s), as
+        :meth:`RangeHistory.sent`; it is also the filter's next odometry."""
+        self.ranges.sent(v, omega)
+        cmd = np.array([v, omega], np.float64)
+        limits = self.ranges.limits.astype(np.float64)
+        self._odometry = np.where(np.isnan(cmd), 0.0, np.clip(cmd / limits, -1.0, 1.0)) * limits
+
+    def observation(self) -> np.ndarray:
+        """The flat actor observation: readings, commands, belief features, phase clock."""
+        parts = [self.ranges.observation()]
+        if self.tracker is not None:
+            if not self.tracker.ready:
+                raise ValueError("the filter has not started: it starts from a reading with every range valid")
+            parts.append(belief.features(self.tracker.state, self.ranges.n_anchors))
+        if self.phase_steps:
+            parts.append(belief.phase(self.step, self.phase_steps))
+        return np.concatenate(parts).astype(np.float32)
 
 
 def reading_array(reading, n: int) -> np.ndarray:

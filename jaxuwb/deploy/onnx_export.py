@@ -2,11 +2,14 @@
 
 The graph is the actor MLP exactly: input ``observation`` (B, N·H + 2K) float32 — the H newest
 range readings in metres, newest first, then (K = ``command_history`` > 0) the K last normalised
-commands, newest first, as :class:`~jaxuwb.deploy.inference.RangeHistory` builds it; B free —
+commands, newest first, as :class:`~jaxuwb.deploy.inference.RangeHistory` builds it (for an actor
+that sees the filter or a phase clock, those inputs after them, as
+:class:`~jaxuwb.deploy.inference.ActorInputs` builds it); B free —
 then MatMul + Add + Relu per hidden layer, MatMul +
 Add, the first two outputs (the tanh-normal's loc) and Tanh: output ``action`` (B, 2) in
 [−1, 1], the deterministic action; v = action[0]·v_max (m/s), ω = action[1]·ω_max (rad/s).
-The model's metadata carries the spec (anchors, H, K, t_s, v_max, ω_max) as JSON. The weights
+The model's metadata carries the spec (anchors, H, K, t_s, v_max, ω_max, what else the actor
+sees and the filter it needs) as JSON. The weights
 come from the numpy checkpoint reader, so exporting needs neither JAX nor brax.
 
 Written by hand rather than through a converter: jax2onnx-style exporters trace JAX at pinned
@@ -83,12 +86,16 @@ def to_onnx(name_or_path: Union[str, Path]):
         graph,
         opset_imports=[helper.make_opsetid("", OPSET)],
         producer_name="jaxuwb",
-        doc_string="UWB active-localization policy: observation (B, N*H + 2K) = ranges (m, newest first) "
-        "then the K last normalised commands -> action (B, 2)",
+        doc_string="UWB active-localization policy: observation (B, N*H + 2K [+ filter, phase]) = ranges "
+        "(m, newest first) then the K last normalised commands [then the filter's belief, the phase clock] "
+        "-> action (B, 2)",
     )
     model.ir_version = IR_VERSION
     meta = {k: spec[k] for k in ("anchors", "history", "t_s", "v_max", "omega_max", "hidden")}
     meta["command_history"] = checkpoint.commands(spec)
+    meta["actor_sees"], meta["phase_steps"] = checkpoint.sees(spec)
+    if "filter" in spec:
+        meta["filter"] = spec["filter"]
     helper.set_model_props(model, {"jaxuwb_spec": json.dumps(meta), "format": header["format"]})
     onnx.checker.check_model(model, full_check=True)
     return model

@@ -16,6 +16,8 @@ import jax
 import numpy as np
 
 from jaxuwb import _checks, configio
+from jaxuwb.estimation import belief
+from jaxuwb.estimation.belief import ACTOR_SEES
 from jaxuwb.geometry import anchors as _anchors
 from jaxuwb.geometry.loss import AdmissibleRegion, LossBounds, LossWeights, alpha_for_minimum, loss_bounds
 from jaxuwb.sensing.noise import RandomizedNoise, RangeNoise, RealisticNoise, noise_model
@@ -93,6 +95,11 @@ class EnvConfig:
     the tag's distance and bearing, the power in r_l is smoothed at 0, body shadowing is a soft
     indicator and the onboard filter's gate a soft weight (:data:`SMOOTH_WIDTHS`); ``False``: the
     step as designed, bit for bit. The collision flag and metrics stay exact.
+    actor_sees: what the actor observes (:data:`ACTOR_SEES`): ``"ranges"``, its range history
+    (and commands); ``"filter"``, also the onboard filter's belief
+    (:mod:`jaxuwb.estimation.belief`: estimate, covariance, offset uncertainties; needs
+    ``onboard_filter``). phase_steps: P > 0 adds a phase clock, (sin, cos) of 2π·step/P, to the
+    actor's observation (0: none). Both structure.
     vary: domain randomisation of the numbers — every episode draws each number of
     :meth:`params` independently and uniformly between its value here and in ``vary`` (an
     EnvConfig of the same layout, H, episode length, footprint and ranging-model kind; a number
@@ -123,6 +130,8 @@ class EnvConfig:
     objective: str = "geometry"
     vary: Optional["EnvConfig"] = None
     smooth: bool = False
+    actor_sees: str = "ranges"
+    phase_steps: int = 0
 
     def __post_init__(self):
         for name in ("t_s", "v_max", "omega_max", "d_m"):
@@ -169,6 +178,13 @@ class EnvConfig:
         if not isinstance(self.smooth, (bool, np.bool_)):
             raise ValueError(f"EnvConfig.smooth must be a bool, got {self.smooth!r}")
         object.__setattr__(self, "smooth", bool(self.smooth))
+        if self.actor_sees not in ACTOR_SEES:
+            raise ValueError(f"unknown EnvConfig.actor_sees {self.actor_sees!r}; valid: {', '.join(ACTOR_SEES)}")
+        if self.actor_sees == "filter" and not self.onboard_filter:
+            raise ValueError("EnvConfig.actor_sees='filter' shows the actor the onboard filter: set onboard_filter=True")
+        object.__setattr__(
+            self, "phase_steps", _checks.integer("EnvConfig.phase_steps", self.phase_steps, minimum=0, maximum=100_000)
+        )
         object.__setattr__(
             self, "filter_fix_gate", _checks.number("EnvConfig.filter_fix_gate", self.filter_fix_gate, minimum=0.0)
         )
@@ -210,6 +226,8 @@ class EnvConfig:
             "filter_fix_gate",
             "objective",
             "smooth",
+            "actor_sees",
+            "phase_steps",
         ):
             if getattr(v, name) != getattr(self, name):
                 raise ValueError(
@@ -329,8 +347,10 @@ class EnvConfig:
 
     @property
     def actor_observation_size(self) -> int:
-        """What the actor sees: N·H ranges and 2K command entries."""
-        return self.n_anchors * self.history + 2 * self.command_history
+        """What the actor sees: N·H ranges, 2K command entries, with ``actor_sees="filter"`` the
+        filter's 7 + N belief features and with ``phase_steps`` the 2 of the phase clock."""
+        n = self.n_anchors
+        return n * self.history + 2 * self.command_history + belief.extra_inputs(n, self.actor_sees, self.phase_steps)
 
     def loss_bounds(self) -> LossBounds:
         """ℓ_min, ℓ_max over d_m ≤ ‖p‖ ≤ r_max (cached per layout)."""

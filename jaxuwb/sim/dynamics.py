@@ -6,7 +6,8 @@ Brax ``Env`` interface. Frames: the world frame W has the AnchorBot starting at 
 with θ = 0; the body frame B (x forward, y left) moves with the AnchorBot. Metres, seconds,
 radians throughout.
 
-Observation (flat, ``A + 3`` values; H = ``history``, K = ``command_history``, A = 3H + 2K):
+Observation (flat, ``A + 3`` values; H = ``history``, K = ``command_history``, A = 3H + 2K,
++ 7 + N with ``actor_sees="filter"``, + 2 with ``phase_steps``: ``EnvConfig.actor_observation_size``):
 
 ======================  ======================================================
 entries                 meaning
@@ -15,6 +16,9 @@ entries                 meaning
                         (newest first; at reset every slot holds the first reading)
 ``[3H + 2j : 3H+2j+2]`` the action the actor issued j + 1 steps ago, j = 0..K−1, clipped to
                         [−1, 1] (NaN as 0: what the robot executes); zeros at reset
+``[3H + 2K : A]``       with ``actor_sees="filter"``: the onboard filter's belief
+                        (:func:`jaxuwb.estimation.belief.features`, 7 + N values); then, with
+                        ``phase_steps`` P: sin, cos of 2π·step/P
 ``[A]``, ``[A + 1]``    x_t, y_t: the true tag position in B (m)  — privileged
 ``[A + 2]``             θ: the AnchorBot heading in W, wrapped to (−π, π] (rad) — privileged
 ``[A + 3 : A + 7]``     with ``onboard_filter`` only: the filter's error p̂ − p (m, in B) and
@@ -37,6 +41,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxuwb.estimation import belief
 from jaxuwb.estimation.tracker import TrackState
 from jaxuwb.sensing import ranging
 from jaxuwb.sim import onboard, threefry
@@ -110,16 +115,23 @@ def to_body(pose: jax.Array, p_world: jax.Array) -> jax.Array:
     return jnp.stack([c * dx + s * dy, -s * dx + c * dy])
 
 
-def actor_observation(state: EnvState) -> jax.Array:
-    """What the actor sees: [range history (newest first) | its last K commands (newest first)],
-    (N·H + 2K,); every controller that reads an observation reads this one."""
-    return jnp.concatenate([state.history.reshape(-1), state.commands.reshape(-1)])
+def actor_observation(state: EnvState, config: EnvConfig) -> jax.Array:
+    """What the actor sees: [range history (newest first) | its last K commands (newest first)
+    (| the filter's belief features, with ``config.actor_sees="filter"``) (| the phase clock, with
+    ``config.phase_steps``)], (``config.actor_observation_size``,); every controller that reads
+    an observation reads this one (``config`` may be a skeleton)."""
+    parts = [state.history.reshape(-1), state.commands.reshape(-1)]
+    if config.actor_sees == "filter":
+        parts.append(belief.features(state.track, config.n_anchors, jnp))
+    if config.phase_steps:
+        parts.append(belief.phase(state.step, config.phase_steps, jnp))
+    return jnp.concatenate(parts)
 
 
-def observe(state: EnvState) -> jax.Array:
+def observe(state: EnvState, config: EnvConfig) -> jax.Array:
     """The flat observation [actor observation | x_t, y_t, θ (| filter error, σx, σy)] (see
     the module table)."""
-    parts = [actor_observation(state), state.tag, wrap_angle(state.pose[2:3])]
+    parts = [actor_observation(state, config), state.tag, wrap_angle(state.pose[2:3])]
     if state.track is not None:
         position, cov = onboard.estimate(state.track)
         sd = jnp.sqrt(jnp.maximum(jnp.diagonal(cov), 0.0))

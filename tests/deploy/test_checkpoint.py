@@ -132,6 +132,10 @@ def _deep(header):
         (lambda h: h["spec"].update(command_history=-1), "command_history"),
         (lambda h: h["spec"].update(command_history=2), "command_history"),
         (lambda h: h["env"].update(command_history=2), "command_history"),
+        (lambda h: h["spec"].update(actor_sees="oracle"), "actor_sees"),
+        (lambda h: h["spec"].update(actor_sees="filter"), "names no filter"),
+        (lambda h: h["env"].update(phase_steps=20), "phase_steps"),
+        (lambda h: h["spec"].update(phase_steps=-1), "phase_steps"),
     ],
 )
 def test_crafted_headers_are_refused_by_both_readers(tmp_path, edit, says):

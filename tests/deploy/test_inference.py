@@ -142,9 +142,9 @@ def test_the_observation_builder_is_the_simulators(tmp_path):
     obs.push(np.asarray(s.history[0]))
     lost = 0
     for t in range(40):
-        np.testing.assert_array_equal(obs.observation(), np.asarray(dynamics.actor_observation(s)))
+        np.testing.assert_array_equal(obs.observation(), np.asarray(dynamics.actor_observation(s, env)))
         a = npol(obs.observation())
-        np.testing.assert_allclose(a, np.asarray(jp(dynamics.actor_observation(s))), atol=1e-5)
+        np.testing.assert_allclose(a, np.asarray(jp(dynamics.actor_observation(s, env))), atol=1e-5)
         a = a if t % 7 else np.array([3.0, np.nan], np.float32)  # out of range and NaN: clipped and zeroed alike
         obs.sent(float(a[0]) * npol.v_max, float(a[1]) * npol.omega_max)
         s = step(s, jnp.asarray(a))
@@ -272,3 +272,87 @@ def test_tag_tracker_bad_input():
             inference.TagTracker(ju.anchors.IS, t_s=t_s)
     with pytest.raises(ValueError, match="footprint"):
         inference.TagTracker(ju.anchors.IS, footprint=(0.28, -1.0))
+
+
+def _seeing_policy(tmp_path, phase_steps=0, **noise):
+    """A random-weight checkpoint of an actor that sees the onboard filter (and a phase clock of
+    ``phase_steps``), under realistic ranging that loses 10 % of the ranges."""
+    from jaxuwb.sensing.noise import RealisticNoise
+    from jaxuwb.sim.config import EnvConfig
+
+    env = EnvConfig(
+        noise=RealisticNoise(dropout_prob=0.1, **noise), onboard_filter=True, actor_sees="filter", phase_steps=phase_steps
+    )
+    spec = policy.PolicySpec.from_env(env, (16, 16))
+    params = policy.Policy(spec, None).init_params(jax.random.PRNGKey(4))
+    return env, policy.save(tmp_path / "f.npz", spec, params)
+
+
+@pytest.mark.parametrize("phase_steps", [0, 7])
+def test_a_filter_seeing_actor_reads_on_the_robot_what_it_trained_on(tmp_path, phase_steps):
+    """A policy that sees the filter: fed an episode's readings (lost ones as NaN) and the
+    commands sent, ActorInputs runs the numpy filter and builds the simulator's actor
+    observation — ranges exactly, the float64 filter's belief features within float32 rounding,
+    the phase clock — step by step, and the numpy policy acts on it as the JAX policy does."""
+    from jaxuwb.estimation import belief
+    from jaxuwb.sim import dynamics
+
+    env, path = _seeing_policy(tmp_path, phase_steps)
+    jp, npol = policy.load(path), inference.NumpyPolicy.load(path)
+    n_range = 30
+    extra = belief.size(3) + (2 if phase_steps else 0)
+    assert npol.input_size == n_range + extra == jp.spec.actor_size == env.actor_observation_size
+    step = jax.jit(lambda s, a: dynamics.step(s, a, env)[0])
+    see = jax.jit(lambda s: dynamics.actor_observation(s, env))
+    s = dynamics.reset(jax.random.PRNGKey(5), env)
+    obs = npol.inputs()
+    assert isinstance(obs, inference.ActorInputs) and not obs.ready
+    obs.push(np.asarray(s.history[0]))
+    lost = 0
+    for t in range(60):
+        sim, robot = np.asarray(see(s)), obs.observation()
+        np.testing.assert_array_equal(robot[:n_range], sim[:n_range])
+        np.testing.assert_allclose(robot[n_range:], sim[n_range:], atol=2e-3)
+        a = npol(robot)
+        np.testing.assert_allclose(a, np.asarray(jp(sim)), atol=2e-3)
+        a = a if t % 9 else np.array([3.0, np.nan], np.float32)  # clipped and zeroed alike
+        obs.sent(float(a[0]) * npol.v_max, float(a[1]) * npol.omega_max)
+        s = step(s, jnp.asarray(a))
+        lost += int(np.sum(s.dropped))
+        obs.push(np.where(np.asarray(s.dropped), np.nan, np.asarray(s.history[0])))
+    assert lost > 0 and obs.step == 60
+
+
+def test_actor_inputs_wait_for_the_filter_and_check_what_they_are_given(tmp_path):
+    """Until a complete reading has started the filter, the observation is refused; a policy that
+    sees no filter takes no tuning; the filter runs the policy's training tuning by default."""
+    _, path = _seeing_policy(tmp_path)
+    npol = inference.NumpyPolicy.load(path)
+    obs = npol.inputs()
+    assert obs.tracker.config == tracking.TUNED["realistic"]
+    obs.push([1.0, None, 1.2])
+    assert not obs.ready
+    with pytest.raises(ValueError, match="anchor|filter"):
+        obs.observation()
+    obs.push([1.0, 1.1, 1.2])
+    assert obs.ready and obs.observation().shape == (npol.input_size,)
+    with pytest.raises(ValueError, match="real number"):
+        obs.sent("fast", 0.0)
+    assert npol.inputs("paper").tracker.config == tracking.TUNED["paper"]
+    code = (  # the robot's loop with jax unimportable
+        "import sys\n"
+        "for m in ('jax', 'jaxlib', 'flax', 'brax', 'optax'): sys.modules[m] = None\n"
+        "from jaxuwb.deploy.inference import NumpyPolicy\n"
+        f"p = NumpyPolicy.load({str(path)!r})\n"
+        "x = p.inputs()\n"
+        "for r in ([0.8, 0.9, 1.0], [0.81, None, 1.0], [0.82, 0.9, 1.01]):\n"
+        "    x.push(r)\n"
+        "    x.sent(*p.command(x.observation()))\n"
+        "print('ok')\n"
+    )
+    r = run_python("-c", code)
+    assert r.returncode == 0 and r.stdout.strip() == "ok", r.stderr
+    with pytest.raises(ValueError, match="takes no tuning"):
+        inference.NumpyPolicy.load("aul-is").inputs("paper")
+    with pytest.raises(ValueError, match="shape"):
+        npol(np.zeros(30, np.float32))

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -51,6 +53,27 @@ def test_a_commanding_policy_exports_with_its_commands(tmp_path):
     np.testing.assert_allclose(sess.run(["action"], {"observation": x})[0], np.asarray(policy.load(path)(x)), atol=1e-5)
     props = {p.key: p.value for p in onnx.load(str(out)).metadata_props}
     assert '"command_history": 2' in props["jaxuwb_spec"]
+
+
+def test_a_filter_seeing_policy_exports_with_its_filter(tmp_path):
+    """An actor that sees the onboard filter and a phase clock exports with the wider input (ranges,
+    then the belief's 7 + N, then the clock's 2) and names the filter it needs in its metadata."""
+    import jax
+
+    from jaxuwb.deploy import onnx_export
+    from jaxuwb.sim.config import EnvConfig
+
+    env = EnvConfig(noise="realistic", onboard_filter=True, actor_sees="filter", phase_steps=20)
+    spec = policy.PolicySpec.from_env(env, (8, 8))
+    path = policy.save(tmp_path / "f.npz", spec, policy.Policy(spec, None).init_params(jax.random.PRNGKey(1)))
+    out = onnx_export.export(path, tmp_path / "f.onnx")
+    sess = ort.InferenceSession(str(out), providers=["CPUExecutionProvider"])
+    assert sess.get_inputs()[0].shape[1] == 30 + 10 + 2 == env.actor_observation_size
+    x = np.random.default_rng(3).uniform(-2.0, 3.0, (5, 42)).astype(np.float32)
+    np.testing.assert_allclose(sess.run(["action"], {"observation": x})[0], np.asarray(policy.load(path)(x)), atol=1e-5)
+    meta = json.loads({p.key: p.value for p in onnx.load(str(out)).metadata_props}["jaxuwb_spec"])
+    assert meta["actor_sees"] == "filter" and meta["phase_steps"] == 20
+    assert meta["filter"]["tuning"]["type"] == "Tracker" and meta["filter"]["sequential"] is True
 
 
 def test_export_needs_no_jax(tmp_path):

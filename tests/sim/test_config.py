@@ -36,6 +36,11 @@ from tests.helpers import FUZZ, junk
         dict(command_history=-1),
         dict(command_history=1.5),
         dict(command_history=1000),
+        dict(actor_sees="oracle"),
+        dict(actor_sees="filter"),  # without the onboard filter
+        dict(actor_sees=None),
+        dict(phase_steps=-1),
+        dict(phase_steps=2.5),
     ],
 )
 def test_invalid_config_rejected(kwargs):

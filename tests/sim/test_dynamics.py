@@ -59,11 +59,11 @@ def test_the_actor_sees_its_last_commands_newest_first():
     seen = np.array([[0.1, 0.9], [-0.5, -1.0], [1.0, 0.0]], np.float32)
     np.testing.assert_array_equal(np.asarray(s.obs[30:36]).reshape(3, 2), seen)
     es = s.pipeline_state
-    np.testing.assert_array_equal(D.actor_observation(es), s.obs[:36])
+    np.testing.assert_array_equal(D.actor_observation(es, cfg), s.obs[:36])
     np.testing.assert_array_equal(s.obs[:30], np.asarray(es.history).reshape(-1))
     np.testing.assert_allclose(s.obs[36:38], es.tag)
     plain = D.reset(jax.random.PRNGKey(2), CFG)
-    assert plain.commands.shape == (0, 2) and D.actor_observation(plain).shape == (30,)
+    assert plain.commands.shape == (0, 2) and D.actor_observation(plain, CFG).shape == (30,)
 
 
 def test_unicycle_matches_hand_computed_trajectory():

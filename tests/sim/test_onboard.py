@@ -106,7 +106,7 @@ def test_filter_objective_scores_the_filter_error():
     s, r, _ = dynamics.step(s, jnp.array([0.2, 0.0]), env)
     position, cov = onboard.estimate(s.track)
     assert float(r) == pytest.approx(float(reward(s.tag, jnp.array([0.2, 0.0]), env, estimate=position)[0]), abs=1e-6)
-    obs = dynamics.observe(s)
+    obs = dynamics.observe(s, env)
     np.testing.assert_allclose(obs[-4:-2], position - s.tag, atol=1e-6)
     np.testing.assert_allclose(obs[-2:], np.sqrt(np.diagonal(cov)), atol=1e-6)
 
