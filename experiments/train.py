@@ -3,6 +3,7 @@
     python -m experiments.train [--algo sac|ppo|apg] [--anchors IS|EQ|RT|SQ | --robot FILE.toml]
                                 [--preset default|paper|robust|drive|massive] [--reward aligned|paper|filter|blend]
                                 [--command-history K] [--actor-sees ranges|filter] [--phase-steps P]
+                                [--exploration-correlation BETA]
                                 [--steps N] [--horizon H]
                                 [--seeds S [S ...]] [--out DIR] [--resume DIR]
                                 [--coordinator HOST:PORT --num-processes N --process-id I]
@@ -470,6 +471,14 @@ def _main(argv: list[str] | None = None) -> Path:
         metavar="P",
         help="the actor also sees a phase clock, (sin, cos) of 2π·step/P (default: none)",
     )
+    ap.add_argument(
+        "--exploration-correlation",
+        type=float,
+        default=None,
+        metavar="BETA",
+        help="SAC only: the acting noise is AR(1) per env with this per-step correlation in [0, 1), persisting "
+        "≈ 1/(1 − BETA) steps; trains in the side-by-side seeds loop, even for one seed (default: 0, white noise)",
+    )
     ap.add_argument("--steps", type=int, default=None, help="env steps (default: the preset's)")
     ap.add_argument(
         "--horizon",
@@ -573,6 +582,12 @@ def _main(argv: list[str] | None = None) -> Path:
         overrides["horizon_length"] = args.horizon
     if args.evals is not None:
         overrides["num_evals"] = args.evals
+    if args.exploration_correlation is not None:
+        if args.algo != "sac":
+            ap.error("--exploration-correlation is SAC's (Brax's PPO and APG draw their own noise)")
+        if not 0 <= args.exploration_correlation < 1:
+            ap.error("--exploration-correlation must be in [0, 1)")
+        overrides["exploration_correlation"] = args.exploration_correlation
     try:
         configs = [
             config_class.preset(preset, reward=args.reward, command_history=args.command_history, seed=s, **overrides)
@@ -602,11 +617,14 @@ def _main(argv: list[str] | None = None) -> Path:
     if args.phase_steps is not None:
         label += f", phase clock {args.phase_steps} steps"
         stem += f"-p{args.phase_steps}"
+    if args.exploration_correlation:
+        label += f", exploration correlated at {args.exploration_correlation:g}"
+        stem += f"-x{args.exploration_correlation:g}"
     out = args.out or Path("runs") / (f"{stem}-s{seeds[0]}" if len(seeds) == 1 else f"{stem}-seeds")
     with _sigterm_as_interrupt():
         try:
             with _claimed_by_main(out, args.overwrite):
-                if len(seeds) == 1 and hosts.count() == 1:
+                if len(seeds) == 1 and hosts.count() == 1 and not getattr(configs[0], "exploration_correlation", 0):
                     run(configs[0], out, label, args.summary_realizations, robot)
                 else:
                     _run_seeds(configs, out, label, args, name, robot)
@@ -644,6 +662,7 @@ def _resume(ap: argparse.ArgumentParser, args) -> Path:
             "horizon",
             "actor_sees",
             "phase_steps",
+            "exploration_correlation",
             "seed",
             "seeds",
             "evals",

@@ -33,6 +33,10 @@ from jaxuwb.learning.env import UWBEnv, wrap_for_training  # noqa: E402
 from jaxuwb.learning.presets import TrainConfig  # noqa: E402
 
 
+#: the key of the env state's ``info`` that carries correlated exploration noise
+EXPLORE = "exploration_noise"
+
+
 @dataclasses.dataclass(frozen=True)
 class Learner:
     """Brax SAC's pieces for one config, as ``sac.train`` builds them (one device)."""
@@ -114,6 +118,13 @@ class Learner:
         )
         local_key, rb_key, env_key, eval_key = jax.random.split(local_key, 4)
         env_state = self.env.reset(jax.random.split(env_key, self.config.num_envs))
+        if self.config.exploration_correlation:
+            env_state = env_state.replace(
+                info={  # stationary from the start: ε_0 standard normal, off the loop's keys
+                    **env_state.info,
+                    EXPLORE: jax.random.normal(jax.random.fold_in(env_key, 1), (self.config.num_envs, self.env.action_size)),
+                }
+            )
         buffer_state = self.buffer.init(jax.random.split(rb_key, 1)[0])
         prefill_key, local_key = jax.random.split(local_key)
         return ts, env_state, buffer_state, jax.random.split(prefill_key, 1)[0], local_key, eval_key
@@ -172,12 +183,34 @@ class Learner:
         return (ts, key), metrics
 
     def _experience(self, ts, env_state, buffer_state, key):
-        policy = self.make_policy((ts.normalizer_params, ts.policy_params))
+        beta = self.config.exploration_correlation
+        if beta == 0:
+            policy = self.make_policy((ts.normalizer_params, ts.policy_params))
+        else:  # correlated exploration: the noise carried per env in the state's info
+            noise = beta * env_state.info[EXPLORE] + np.sqrt(1.0 - beta**2) * jax.random.normal(
+                key, env_state.info[EXPLORE].shape
+            )
+            policy = self._correlated_policy(ts, noise)
         env_state, transitions = acting.actor_step(self.env, env_state, policy, key, extra_fields=("truncation",))
+        if beta != 0:
+            env_state = env_state.replace(info={**env_state.info, EXPLORE: noise})
         normalizer = running_statistics.update(ts.normalizer_params, transitions.observation, pmap_axis_name=None)
         buffer_state = self.buffer.insert(buffer_state, transitions)
         ts = ts.replace(normalizer_params=normalizer, env_steps=ts.env_steps + self.config.num_envs)
         return ts, env_state, buffer_state
+
+    def _correlated_policy(self, ts, noise: jax.Array):
+        """The acting policy with the given standard-normal ``noise`` (num_envs, A) in place of
+        fresh draws: tanh(loc + scale·noise), Brax's tanh-normal with its own loc and scale."""
+        dist = self.net.parametric_action_distribution
+
+        def policy(obs, key):
+            del key
+            logits = self.net.policy_network.apply(ts.normalizer_params, ts.policy_params, obs)
+            d = dist.create_dist(logits)
+            return dist.postprocess(d.loc + d.scale * noise), {}
+
+        return policy
 
     def prefill(self, ts, env_state, buffer_state, key):
         """Fill the queue with ``min_replay_size`` transitions of the initial policy."""

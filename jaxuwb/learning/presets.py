@@ -120,7 +120,9 @@ class TrainConfig:
     """Everything one training run needs. Build presets with :meth:`preset`.
 
     Sizes are counts; ``num_timesteps`` counts env steps (over all envs); learning rate
-    and γ as in Brax SAC.
+    and γ as in Brax SAC. ``exploration_correlation`` β in [0, 1): the acting policy's Gaussian
+    noise (before the tanh) is an AR(1) process per env, ε_t = β·ε_{t−1} + √(1 − β²)·ξ_t, so that
+    exploration persists for about 1/(1 − β) steps (0: Brax's white noise, bit for bit).
     """
 
     env: EnvConfig = EnvConfig()
@@ -139,6 +141,7 @@ class TrainConfig:
     num_evals: int = 16
     num_eval_envs: int = 128
     seed: int = 0
+    exploration_correlation: float = 0.0
 
     PRESETS = ("default", "paper", "robust", "drive", "massive")
     #: the reward objective (``EnvConfig.with_reward``) each preset trains on unless told otherwise
@@ -171,6 +174,13 @@ class TrainConfig:
             _checks.number("TrainConfig.reward_scaling", self.reward_scaling, minimum=0.0, strict=True),
         )
         object.__setattr__(self, "tau", _checks.number("TrainConfig.tau", self.tau, minimum=0.0, maximum=1.0))
+        object.__setattr__(
+            self,
+            "exploration_correlation",
+            _checks.number("TrainConfig.exploration_correlation", self.exploration_correlation, minimum=0.0),
+        )
+        if self.exploration_correlation >= 1:
+            raise ValueError(f"TrainConfig.exploration_correlation must be < 1, got {self.exploration_correlation}")
         if self.discounting == 0:
             raise ValueError("TrainConfig needs 0 < discounting <= 1")
         if not isinstance(self.env, EnvConfig):

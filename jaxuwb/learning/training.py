@@ -128,6 +128,11 @@ def train(
     new noise (the seed is folded with the step), so a resumed run goes on statistically, not
     bit for bit, from where it stopped.
     """
+    if config.exploration_correlation:
+        raise ValueError(
+            "correlated exploration (TrainConfig.exploration_correlation) runs in the side-by-side loop of "
+            "jaxuwb.learning.seeds.train_seeds, not in Brax's sac.train: train it with train_seeds (one seed is fine)"
+        )
     env = UWBEnv(config.env)
     history: list = []
     t0 = time.perf_counter()

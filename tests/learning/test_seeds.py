@@ -79,3 +79,33 @@ def test_bad_seed_lists_are_refused():
 
 def test_held_seeds_with_one_process_are_all_of_them():
     assert seeds_mod.held_seeds([5, 2, 9]) == [5, 2, 9]
+
+
+def test_correlated_exploration_is_an_ar1_process_through_the_tanh():
+    """With ``exploration_correlation`` β the acting noise carried per env is
+    ε_t = β·ε_{t−1} + √(1 − β²)·ξ_t (ξ from the step's key), and the actions stored are
+    tanh(loc + scale·ε_t) of Brax's own tanh-normal; one-seed ``train`` refuses it (Brax's loop
+    draws white noise) and a β outside [0, 1) is refused."""
+    import jax.numpy as jnp
+
+    from jaxuwb.learning.learner import EXPLORE, Learner
+
+    beta = 0.9
+    learner = Learner(dataclasses.replace(CFG, exploration_correlation=beta))
+    ts, es, bs, _, _, _ = learner.init(jax.random.PRNGKey(0))
+    eps0 = es.info[EXPLORE]
+    assert eps0.shape == (CFG.num_envs, 2) and float(jnp.std(eps0)) > 0.3  # stationary from the start
+    key = jax.random.PRNGKey(7)
+    ts1, es1, bs1 = learner._experience(ts, es, bs, key)
+    eps1 = es1.info[EXPLORE]
+    np.testing.assert_allclose(eps1, beta * eps0 + np.sqrt(1 - beta**2) * jax.random.normal(key, eps0.shape), atol=1e-6)
+    dist = learner.net.parametric_action_distribution
+    d = dist.create_dist(learner.net.policy_network.apply(ts.normalizer_params, ts.policy_params, es.obs))
+    acted, _ = learner._correlated_policy(ts, eps1)(es.obs, key)
+    np.testing.assert_allclose(acted, jnp.tanh(d.loc + d.scale * eps1), atol=1e-6)
+    assert int(bs1.insert_position) == int(bs.insert_position) + CFG.num_envs  # one batch of them stored
+    with pytest.raises(ValueError, match="side-by-side"):
+        train(dataclasses.replace(CFG, exploration_correlation=beta))
+    for bad in (1.0, -0.1, float("nan")):
+        with pytest.raises(ValueError, match="exploration_correlation"):
+            dataclasses.replace(CFG, exploration_correlation=bad)
