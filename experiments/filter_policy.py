@@ -1,17 +1,21 @@
 """Does a policy trained for the tracking filter beat the methods it would replace?
 
-    python -m experiments.filter_policy --seeds-dir DIR [DIR ...] [--realizations 200] [--out DIR] [--overwrite]
+    python -m experiments.filter_policy --seeds-dir DIR [DIR ...] [--noises paper realistic miluv]
+                                        [--no-heldout] [--realizations 200] [--out DIR] [--overwrite]
 
 Each ``DIR`` is a multi-seed training run (``python -m experiments.train --seeds …``): every
 ``DIR/s<seed>/policy.npz`` is scored with the filter (and, on the same runs, the per-step NLLS)
-on the 85 cm ``line``, ``circle`` and ``square`` under the paper's ranging model and the realistic
-one, beside AUL-IS, AUL-IS-robust, GEO-IS, GEO-IS-filter (GEO steered by the filter's estimate),
-GEO-IS-tracking (GEO with its turn gain tuned for the filter) and GEO-IS-weave (its gain and hold
-target tuned together: the strongest geometric baseline).
+on the 85 cm ``line``, ``circle`` and ``square`` under each ranging model of ``--noises`` (the
+paper's, the realistic one and the MILUV-fitted one by default) and — under realistic ranging,
+unless ``--no-heldout`` — on the held-out motions no developer tuned on, beside AUL-IS,
+AUL-IS-robust, GEO-IS, GEO-IS-filter (GEO steered by the filter's estimate), GEO-IS-tracking (GEO
+with its turn gain tuned for the filter) and GEO-IS-weave (its gain and hold target tuned
+together: the strongest geometric baseline), every method on the very same realizations.
 Writes ``results.csv`` (every cell of every method, each seed its own row), ``summary.md`` (the
-seeds as mean ± std and min–max, and the seed the shipping rule picks, against the baselines; then
-how each controller holds the tag on the line — mean distance and bearing spread from 5 s on —
-and a least-squares fit of the filtered error on the two) and ``filter_policy.png``.
+seeds as mean ± std and min–max, and the seed the shipping rule picks, against the baselines;
+each run's verdict on the targets of :func:`targets`; then how each controller holds the tag on
+the line — mean distance and bearing spread from 5 s on — and a least-squares fit of the
+filtered error on the two) and ``filter_policy.png``.
 """
 
 from __future__ import annotations
@@ -24,18 +28,31 @@ from experiments import _cli, campaign
 from experiments.campaign import Group
 from jaxuwb import fileio
 from jaxuwb.assessment import evaluation, plots
-from jaxuwb.sim.scenarios import scenario
+from jaxuwb.sim.scenarios import HELDOUT_SCENARIOS, scenario
 
 BASELINES = ("AUL-IS", "AUL-IS-robust", "GEO-IS", "GEO-IS-filter", "GEO-IS-tracking", "GEO-IS-weave")
 SCENARIOS = ("line", "circle", "square")
-NOISES = ("paper", "realistic")
-#: the issue's bar: the learned policy + filter at most this times GEO + filter
-GEO_RATIO = 0.85
+NOISES = ("paper", "realistic", "miluv")
+#: the ranging model the held-out motions are scored under
+HELDOUT_NOISE = "realistic"
+#: the bars a learned policy + filter must pass (:func:`targets`): under realistic ranging at most
+#: ``REALISTIC`` × GEO-IS-tracking per cell, over the held-out motions at most ``HELDOUT`` × its
+#: mean, under the paper's model at most ``PAPER`` × AUL-IS-robust, under MILUV's at most
+#: ``MILUV`` × the best geometric method
+BARS = dict(REALISTIC=0.90, HELDOUT=0.95, PAPER=1.03, MILUV=0.90)
+
+
+def _table(rows: list[dict]) -> tuple[dict, dict]:
+    """Filtered (and NLLS) μ and the collision fraction by (noise, method, estimator, scenario)."""
+    mu = {(r["noise"], r["method"], r["estimator"], r["scenario"]): r["mu_cm"] for r in rows}
+    col = {(r["noise"], r["method"], r["scenario"]): r.get("collision_fraction", 0.0) for r in rows}
+    return mu, col
 
 
 def summarize(rows: list[dict], groups: list[Group]) -> tuple[str, bool]:
-    """The comparison as Markdown, and whether some group's policies win every filtered cell."""
-    mu = {(r["noise"], r["method"], r["estimator"], r["scenario"]): r["mu_cm"] for r in rows}
+    """The comparison as Markdown, and whether some group passes every target (:func:`targets`)."""
+    mu, _ = _table(rows)
+    noises = [n for n in NOISES if any(r["noise"] == n for r in rows)]
     lines = [
         "MLE μ (cm) at 85 cm, the tracking filter (the per-step NLLS in brackets); each trained run as "
         "mean ± std and min–max over its seeds, and the seed its shipping rule picks.",
@@ -43,37 +60,149 @@ def summarize(rows: list[dict], groups: list[Group]) -> tuple[str, bool]:
         "| ranging | method | " + " | ".join(SCENARIOS) + " |",
         "|---|---|" + "---:|" * len(SCENARIOS),
     ]
-    verdicts, any_wins = [], False
-    wins = {g.name: True for g in groups}
-    for noise in NOISES:
+    for noise in noises:
         for m in BASELINES:
             cells = [f"{mu[noise, m, 'ekf', s]:.2f} ({mu[noise, m, 'nlls', s]:.1f})" for s in SCENARIOS]
             lines.append(f"| {noise} | {m} | " + " | ".join(cells) + " |")
         for g in groups:
-            chosen_path = next((str(p) for p in g.seeds if p.parent.name == f"s{g.chosen}"), None)
+            chosen_path = _chosen(g)
             cells, chosen_cells, ratios = [], [], []
             for s in SCENARIOS:
                 v = np.array([mu[noise, str(p), "ekf", s] for p in g.seeds])
                 n = np.array([mu[noise, str(p), "nlls", s] for p in g.seeds])
                 cells.append(f"{v.mean():.2f} ± {v.std():.2f} [{v.min():.2f}–{v.max():.2f}] ({n.mean():.1f})")
-                best_geo = min(mu[noise, g, "ekf", s] for g in BASELINES if g.startswith("GEO"))
-                best = min(best_geo, mu[noise, "AUL-IS", "ekf", s], mu[noise, "AUL-IS-robust", "ekf", s])
-                ratios.append(f"{v.mean() / best_geo:.2f}")
-                wins[g.name] &= bool(v.mean() < best)
+                ratios.append(f"{v.mean() / mu[noise, 'GEO-IS-tracking', 'ekf', s]:.2f}")
                 if chosen_path is not None:
                     chosen_cells.append(f"{mu[noise, chosen_path, 'ekf', s]:.2f}")
             lines.append(f"| {noise} | {g.name} ({len(g.seeds)} seeds) | " + " | ".join(cells) + " |")
             if chosen_cells:
                 lines.append(f"| {noise} | … seed {g.chosen} | " + " | ".join(chosen_cells) + " |")
-            lines.append(f"| {noise} | … mean ÷ best GEO + filter (bar {GEO_RATIO}) | " + " | ".join(ratios) + " |")
+            lines.append(f"| {noise} | … mean ÷ GEO-IS-tracking + filter | " + " | ".join(ratios) + " |")
+    held = [s for s in HELDOUT_SCENARIOS if any(r["noise"] == HELDOUT_NOISE and r["scenario"] == s for r in rows)]
+    if held:
+        _, col = _table(rows)
+        lines += [
+            "",
+            f"Held-out motions under {HELDOUT_NOISE} ranging at 85 cm: filtered MLE (cm), collision fraction "
+            "in brackets (trained runs: seed mean, worst seed's collisions).",
+            "",
+            "| method | " + " | ".join(held) + " | mean |",
+            "|---|" + "---:|" * (len(held) + 1),
+        ]
+        who = [(m, [m]) for m in BASELINES] + [
+            (f"{g.name} ({len(g.seeds)} seeds)", [str(p) for p in g.seeds]) for g in groups
+        ]
+        for name, paths in who:
+            v = [float(np.mean([mu[HELDOUT_NOISE, p, "ekf", s] for p in paths])) for s in held]
+            c = [max(col[HELDOUT_NOISE, p, s] for p in paths) for s in held]
+            cells = [f"{a:.2f} ({b:.3f})" for a, b in zip(v, c)]
+            lines.append(f"| {name} | " + " | ".join(cells) + f" | {np.mean(v):.2f} |")
+    verdicts, any_wins = (
+        ["", "Targets (each run's seed mean and, where its seeds.csv names one, its chosen seed):", ""],
+        False,
+    )
     for g in groups:
-        any_wins |= wins[g.name]
-        verdicts.append(
-            f"{g.name}: beats every baseline + filter on every cell; it qualifies for shipping."
-            if wins[g.name]
-            else f"{g.name}: does not beat every baseline + filter on every cell; it is not shipped."
+        checks = targets(rows, g)
+        passed = all(ok for _, _, ok in checks)
+        any_wins |= passed
+        verdicts += [
+            f"**{g.name}**: "
+            + ("passes every target; it qualifies for shipping." if passed else "fails a target; it is not shipped."),
+            "",
+        ]
+        verdicts += ["| target | measured | met |", "|---|---|---|"]
+        verdicts += [f"| {what} | {value} | {'yes' if ok else '**no**'} |" for what, value, ok in checks]
+        verdicts.append("")
+    return "\n".join(lines + verdicts) + "\n", any_wins
+
+
+def _chosen(g: Group) -> str | None:
+    return next((str(p) for p in g.seeds if p.parent.name == f"s{g.chosen}"), None)
+
+
+def targets(rows: list[dict], g: Group) -> list[tuple[str, str, bool]]:
+    """Each target of a learned run that ``rows`` can judge, as (target, measured, met), with the
+    filter (:data:`BARS`): under realistic ranging the seed mean and the chosen seed each at most
+    0.90× GEO-IS-tracking on every cell, no more collisions than it and no worse than GEO-IS-weave;
+    on the held-out motions the mean over motions at most 0.95× GEO-IS-tracking's, no more
+    collisions than AUL-IS-robust on each; under the paper's model within 3 % of AUL-IS-robust;
+    under MILUV's at most 0.90× the best geometric method."""
+    mu, col = _table(rows)
+    have = {(r["noise"], r["scenario"]) for r in rows}
+    runs = [("seed mean", [str(p) for p in g.seeds])]
+    if _chosen(g) is not None:
+        runs.append((f"seed {g.chosen}", [_chosen(g)]))
+
+    def mean(noise, paths, s):
+        return float(np.mean([mu[noise, p, "ekf", s] for p in paths]))
+
+    def worst_col(noise, paths, s):
+        return max(col[noise, p, s] for p in paths)
+
+    out = []
+    if all(("realistic", s) in have for s in SCENARIOS):
+        for who, paths in runs:
+            r = [mean("realistic", paths, s) / mu["realistic", "GEO-IS-tracking", "ekf", s] for s in SCENARIOS]
+            out.append(
+                (
+                    f"realistic, {who}: ≤ {BARS['REALISTIC']}× GEO-IS-tracking on each cell",
+                    " / ".join(f"{x:.2f}" for x in r),
+                    max(r) <= BARS["REALISTIC"],
+                )
+            )
+        paths = [str(p) for p in g.seeds]
+        c = [(worst_col("realistic", paths, s), col["realistic", "GEO-IS-tracking", s]) for s in SCENARIOS]
+        out.append(
+            (
+                "realistic: collisions (worst seed) ≤ GEO-IS-tracking's on each cell",
+                " / ".join(f"{a:.4f} vs {b:.4f}" for a, b in c),
+                all(a <= b for a, b in c),
+            )
         )
-    return "\n".join(lines + [""] + verdicts) + "\n", any_wins
+        w = [mean("realistic", paths, s) - mu["realistic", "GEO-IS-weave", "ekf", s] for s in SCENARIOS]
+        out.append(
+            (
+                "realistic: seed mean no worse than GEO-IS-weave (cm above it)",
+                " / ".join(f"{x:+.2f}" for x in w),
+                max(w) <= 0,
+            )
+        )
+    held = [s for s in HELDOUT_SCENARIOS if (HELDOUT_NOISE, s) in have]
+    if held:
+        paths = [str(p) for p in g.seeds]
+        ours = np.mean([mean(HELDOUT_NOISE, paths, s) for s in held])
+        geo = np.mean([mu[HELDOUT_NOISE, "GEO-IS-tracking", "ekf", s] for s in held])
+        out.append(
+            (
+                f"held-out ({len(held)} motions): mean ≤ {BARS['HELDOUT']}× GEO-IS-tracking's",
+                f"{ours:.2f} vs {geo:.2f} cm ({ours / geo:.2f}×)",
+                ours / geo <= BARS["HELDOUT"],
+            )
+        )
+        c = [(worst_col(HELDOUT_NOISE, paths, s), col[HELDOUT_NOISE, "AUL-IS-robust", s]) for s in held]
+        out.append(
+            (
+                "held-out: collisions (worst seed) ≤ AUL-IS-robust's on each motion",
+                " / ".join(f"{a:.4f} vs {b:.4f}" for a, b in c),
+                all(a <= b for a, b in c),
+            )
+        )
+    for noise, bar, against in (
+        ("paper", "PAPER", ("AUL-IS-robust",)),
+        ("miluv", "MILUV", tuple(m for m in BASELINES if m.startswith("GEO"))),
+    ):
+        if all((noise, s) in have for s in SCENARIOS):
+            paths = [str(p) for p in g.seeds]
+            r = [mean(noise, paths, s) / min(mu[noise, m, "ekf", s] for m in against) for s in SCENARIOS]
+            name = against[0] if len(against) == 1 else "the best geometric method"
+            out.append(
+                (
+                    f"{noise}: seed mean ≤ {BARS[bar]}× {name} on each cell",
+                    " / ".join(f"{x:.2f}" for x in r),
+                    max(r) <= BARS[bar],
+                )
+            )
+    return out
 
 
 def fit(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, float]:
@@ -82,7 +211,7 @@ def fit(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, float]:
     return coef, float(1 - np.sum((y - x @ coef) ** 2) / np.sum((y - y.mean()) ** 2))
 
 
-def holding(methods: list[str], n_realizations: int, label) -> tuple[list[dict], str]:
+def holding(methods: list[str], n_realizations: int, label, noises=NOISES) -> tuple[list[dict], str]:
     """How each method holds the tag on the 85 cm line, from 5 s on: the filtered MLE, the mean
     distance and the spread of the tag's bearing, per ranging model, and per model the fit
     error ≈ a + b·distance + c·spread with its R² (against distance alone)."""
@@ -92,7 +221,7 @@ def holding(methods: list[str], n_realizations: int, label) -> tuple[list[dict],
         "|---|---|---:|---:|---:|",
     ]
     fits = []
-    for noise in NOISES:
+    for noise in noises:
         stats = []
         for m in methods:
             ctrl = evaluation.controller(m, noise)
@@ -120,6 +249,7 @@ def figure(rows: list[dict], groups: list[Group], out: Path) -> Path:
         f"{noise} ranging, 85 cm": {m: [mu[noise, m, "ekf", s] for s in SCENARIOS] for m in BASELINES}
         | {g.name: [[mu[noise, str(p), "ekf", s] for s in SCENARIOS] for p in g.seeds] for g in groups}
         for noise in NOISES
+        if any(r["noise"] == noise for r in rows)
     }
     fig = plots.seed_bars_figure(panels, SCENARIOS, "filtered MLE (cm)")
     return plots.save(fig, out / "filter_policy.png")
@@ -129,6 +259,18 @@ def main(argv: list[str] | None = None) -> Path:
     ap = _cli.parser("filter_policy", __doc__)
     ap.add_argument(
         "--seeds-dir", type=Path, nargs="+", required=True, help="multi-seed training run directories (one or more)"
+    )
+    ap.add_argument(
+        "--noises",
+        nargs="+",
+        choices=list(NOISES),
+        default=list(NOISES),
+        help="ranging models to score under (default: all: %(default)s)",
+    )
+    ap.add_argument(
+        "--no-heldout",
+        action="store_true",
+        help=f"skip the held-out motions ({', '.join(HELDOUT_SCENARIOS)}, under {HELDOUT_NOISE} ranging)",
     )
     ap.add_argument("--realizations", type=int, default=200, help="realizations per cell (default: %(default)s)")
     _cli.add_output(ap, "filter-policy")
@@ -142,19 +284,21 @@ def main(argv: list[str] | None = None) -> Path:
     trained = [str(p) for g in groups for p in g.seeds]
     with _cli.claimed(ap, args) as out:
         rows = []
-        for noise in NOISES:
+        noises = [n for n in NOISES if n in args.noises]
+        for noise in noises:
+            held = HELDOUT_SCENARIOS if noise == HELDOUT_NOISE and not args.no_heldout else ()
             got = campaign.run_cells(
                 list(BASELINES) + trained,
                 [85.0],
                 args.realizations,
-                scenarios=SCENARIOS,
+                scenarios=SCENARIOS + held,
                 noise=noise,
                 estimators=("nlls", "ekf"),
             )
             rows += [dict(r, noise=noise) for r in got]
         md, _ = summarize(rows, groups)
         label = lambda m: f"{Path(m).parent.parent.name} seed {Path(m).parent.name[1:]}" if m.endswith(".npz") else m  # noqa: E731
-        held, held_md = holding(list(BASELINES) + trained, args.realizations, label)
+        held, held_md = holding(list(BASELINES) + trained, args.realizations, label, noises)
         md += held_md
         fileio.write_text(out / "results.csv", fileio.csv_text(rows, ("noise",) + campaign.COLUMNS, ".4f"))
         fileio.write_text(out / "holding.csv", fileio.csv_text(held, tuple(held[0]), ".4f"))

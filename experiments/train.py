@@ -794,7 +794,12 @@ def _run_seeds(configs: list, out: Path, label: str, args, name: str, robot) -> 
         writers[seeds[0]].announce()
         where = f"over {hosts.count()} processes, " if hosts.count() > 1 else ""
         print(
-            f"all {len(seeds)} seeds ({', '.join(map(str, seeds))}) train side by side in one vmapped program "
+            (
+                f"all {len(seeds)} seeds ({', '.join(map(str, seeds))}) train side by side"
+                if len(seeds) > 1
+                else f"seed {seeds[0]} trains"
+            )
+            + " in one vmapped program "
             f"({where}{len(jax.devices())} device{'s' if len(jax.devices()) > 1 else ''})",
             flush=True,
         )

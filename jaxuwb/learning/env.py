@@ -53,7 +53,9 @@ class UWBEnv(Env):
         )
         if es.track is not None:
             metrics["filter_error"] = jnp.linalg.norm(onboard.estimate(es.track)[0] - es.tag)
-        return State(pipeline_state=es, obs=dynamics.observe(es, self.config), reward=reward, done=done, metrics=metrics)
+        return State(
+            pipeline_state=es, obs=dynamics.observe(es, self.config), reward=reward, done=done, metrics=metrics
+        )
 
     def reset(self, rng: jax.Array) -> State:
         es = dynamics.reset(rng, self.config, self.params)

@@ -32,7 +32,6 @@ from brax.training.agents.sac import train as sac  # noqa: E402
 from jaxuwb.learning.env import UWBEnv, wrap_for_training  # noqa: E402
 from jaxuwb.learning.presets import TrainConfig  # noqa: E402
 
-
 #: the key of the env state's ``info`` that carries correlated exploration noise
 EXPLORE = "exploration_noise"
 
@@ -122,7 +121,9 @@ class Learner:
             env_state = env_state.replace(
                 info={  # stationary from the start: ε_0 standard normal, off the loop's keys
                     **env_state.info,
-                    EXPLORE: jax.random.normal(jax.random.fold_in(env_key, 1), (self.config.num_envs, self.env.action_size)),
+                    EXPLORE: jax.random.normal(
+                        jax.random.fold_in(env_key, 1), (self.config.num_envs, self.env.action_size)
+                    ),
                 }
             )
         buffer_state = self.buffer.init(jax.random.split(rb_key, 1)[0])

@@ -181,7 +181,9 @@ class EnvConfig:
         if self.actor_sees not in ACTOR_SEES:
             raise ValueError(f"unknown EnvConfig.actor_sees {self.actor_sees!r}; valid: {', '.join(ACTOR_SEES)}")
         if self.actor_sees == "filter" and not self.onboard_filter:
-            raise ValueError("EnvConfig.actor_sees='filter' shows the actor the onboard filter: set onboard_filter=True")
+            raise ValueError(
+                "EnvConfig.actor_sees='filter' shows the actor the onboard filter: set onboard_filter=True"
+            )
         object.__setattr__(
             self, "phase_steps", _checks.integer("EnvConfig.phase_steps", self.phase_steps, minimum=0, maximum=100_000)
         )

@@ -281,7 +281,10 @@ def _seeing_policy(tmp_path, phase_steps=0, **noise):
     from jaxuwb.sim.config import EnvConfig
 
     env = EnvConfig(
-        noise=RealisticNoise(dropout_prob=0.1, **noise), onboard_filter=True, actor_sees="filter", phase_steps=phase_steps
+        noise=RealisticNoise(dropout_prob=0.1, **noise),
+        onboard_filter=True,
+        actor_sees="filter",
+        phase_steps=phase_steps,
     )
     spec = policy.PolicySpec.from_env(env, (16, 16))
     params = policy.Policy(spec, None).init_params(jax.random.PRNGKey(4))
