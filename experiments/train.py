@@ -371,7 +371,7 @@ def seeds_report(records: list[dict], label: str, wall_seconds: float, side_by_s
     cols = [f"{s}_cm" for s in SCENARIOS]
     chosen = select_seed(records)
     md = [
-        f"# {label}: {len(records)} seeds, MLE (cm) at 85 cm",
+        f"# {label}: {_seeds(len(records))}, MLE (cm) at 85 cm",
         "",
         "| seed | final eval return | " + " | ".join(SCENARIOS) + " | max collision fraction | train time |",
         "|---:|---:|" + "---:|" * len(SCENARIOS) + "---:|---:|",
@@ -401,7 +401,8 @@ def seeds_report(records: list[dict], label: str, wall_seconds: float, side_by_s
         "",
         f"Selected for shipping: seed {chosen} — the median final training-env evaluation return "
         "(a rule that never looks at the evaluation scenarios).",
-        f"Wall-clock for all {len(records)} seeds: {fmt_time(wall_seconds)} (training, compile and the 85 cm "
+        f"Wall-clock for {'all ' if len(records) > 1 else ''}{_seeds(len(records))}: {fmt_time(wall_seconds)} "
+        "(training, compile and the 85 cm "
         + (
             f"summaries); training alone, all seeds side by side in one vmapped program: "
             f"{fmt_time(max(r['train_seconds'] for r in records))}."
@@ -820,6 +821,10 @@ def _run_seeds(configs: list, out: Path, label: str, args, name: str, robot) -> 
     if not hosts.is_main():
         return
     _seeds_files(records, out, label, name, time.perf_counter() - t0)
+
+
+def _seeds(n: int) -> str:
+    return f"{n} seed{'s' if n != 1 else ''}"
 
 
 def _seeds_files(records: list[dict], out: Path, label: str, name: str, wall: float, side_by_side: bool = True) -> None:

@@ -1,8 +1,13 @@
 """The screening of an actor that sees the onboard filter (docs/learning.md, "An actor that sees
-the filter"): one seed of each candidate on the robust env (randomised ranging and TagBot motion),
-each into ``OUT/<candidate>/s0/`` so that ``experiments.filter_policy`` scores them all at once.
+the filter"): one seed of each PPO and APG candidate on the robust env (randomised ranging and
+TagBot motion), each into ``OUT/<candidate>/s0/`` so that ``experiments.filter_policy`` scores
+them all at once. The SAC rows come from the command line:
 
     PYTHONPATH=. python docs/actor-sees/screen.py OUT [CANDIDATE ...]
+    python -m experiments.train --preset robust --reward blend --actor-sees filter --out OUT/sees-white/s0
+    python -m experiments.train --preset robust --reward blend --actor-sees filter --exploration-correlation 0.9 \
+        --out OUT/sees-x0.9
+    python -m experiments.train --preset robust --reward blend --exploration-correlation 0.9 --out OUT/x0.9
     python -m experiments.filter_policy --seeds-dir OUT/* --out OUT-scored
 """
 

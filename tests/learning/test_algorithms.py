@@ -89,14 +89,18 @@ def test_the_critic_sees_only_the_privileged_state_and_the_actor_only_its_slice(
 @pytest.mark.parametrize("algo", ["ppo", "apg"])
 def test_a_run_writes_the_run_directory_and_deploys(algo, tmp_path, capsys):
     """``--algo ppo|apg --smoke``: the run directory SAC's runs have, a policy.npz that
-    policy.load reads, and the numpy and ONNX runtimes give the JAX policy's actions."""
+    policy.load reads, and the numpy and ONNX runtimes give the JAX policy's actions; the APG
+    run's actor sees the onboard filter and a phase clock, and its numpy observation builder runs
+    the filter the checkpoint names."""
     from experiments import train as cli
     from jaxuwb.deploy import inference
 
     out = tmp_path / algo
-    cli.main(["--algo", algo, "--smoke", "--out", str(out), "--summary-realizations", "2"])
+    sees = ["--actor-sees", "filter", "--phase-steps", "20"] if algo == "apg" else []
+    cli.main(["--algo", algo, "--smoke", "--out", str(out), "--summary-realizations", "2", *sees])
     said = capsys.readouterr().out
-    assert f"({algo.upper()} default, seed 0)" in said and "ETA" in said
+    also = ", actor sees the filter, phase clock 20 steps" if sees else ""
+    assert f"({algo.upper()} default{also}, seed 0)" in said and "ETA" in said
     for name in ("config.json", "policy.npz", "metrics.jsonl", "metrics.csv", "training_curve.png", "summary.md"):
         assert (out / name).stat().st_size > 0, name
     assert not (out / "sac_state.npz").exists()
@@ -104,7 +108,8 @@ def test_a_run_writes_the_run_directory_and_deploys(algo, tmp_path, capsys):
     cfg = algorithms.config_class(algo)
     assert record["train"]["type"] == cfg.__name__
     rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
-    smoke = cfg.preset("default", **cli.SMOKES[algo], env=EnvConfig(episode_steps=50))
+    env = EnvConfig(episode_steps=50, onboard_filter=bool(sees), actor_sees="filter" if sees else "ranges")
+    smoke = cfg.preset("default", **cli.SMOKES[algo], env=env)
     assert [r["step"] for r in rows] == [0, smoke.total_steps()]
     assert all(np.isfinite(r["eval_return"]) for r in rows)
     assert json.loads((out / "status.json").read_text())["state"] == "complete"
@@ -112,7 +117,11 @@ def test_a_run_writes_the_run_directory_and_deploys(algo, tmp_path, capsys):
     jp = policy.load(out / "policy.npz")
     assert not jp.spec.env.smooth  # APG trained on the surrogate; the policy's env is the designed one
     x = np.random.default_rng(0).uniform(0.0, 3.0, (64, jp.spec.actor_size)).astype(np.float32)
-    np.testing.assert_allclose(inference.NumpyPolicy.load(out / "policy.npz")(x), np.asarray(jp(x)), atol=1e-5)
+    npol = inference.NumpyPolicy.load(out / "policy.npz")
+    np.testing.assert_allclose(npol(x), np.asarray(jp(x)), atol=1e-5)
+    inputs = npol.inputs()
+    inputs.push([0.8, 0.9, 1.0])
+    assert inputs.observation().shape == (jp.spec.actor_size,) == ((30 + 10 + 2 if sees else 30),)
     ort = pytest.importorskip("onnxruntime", reason="the [deploy] extra")
     from jaxuwb.deploy import onnx_export
 
@@ -130,6 +139,10 @@ def test_a_run_writes_the_run_directory_and_deploys(algo, tmp_path, capsys):
         (["--algo", "dqn"], "invalid choice"),
         (["--horizon", "64"], "--horizon is APG's"),
         (["--algo", "apg", "--horizon", "0"], "--horizon must be in"),
+        (["--algo", "ppo", "--exploration-correlation", "0.9"], "--exploration-correlation is SAC's"),
+        (["--exploration-correlation", "1.0"], "--exploration-correlation must be in [0, 1)"),
+        (["--phase-steps", "0"], "--phase-steps must be in"),
+        (["--actor-sees", "truth"], "invalid choice"),
     ],
 )
 def test_algo_cli_errors(argv, says, tmp_path, capsys):
