@@ -116,6 +116,11 @@ def summarize(rows: list[dict], groups: list[Group]) -> tuple[str, bool]:
     return "\n".join(lines + verdicts) + "\n", any_wins
 
 
+def _frac(x: float) -> str:
+    """A collision fraction, readable down to one step in a cell (≈ 2·10⁻⁵)."""
+    return "0" if x == 0 else f"{x:.1e}"
+
+
 def _chosen(g: Group) -> str | None:
     return next((str(p) for p in g.seeds if p.parent.name == f"s{g.chosen}"), None)
 
@@ -155,7 +160,7 @@ def targets(rows: list[dict], g: Group) -> list[tuple[str, str, bool]]:
         out.append(
             (
                 "realistic: collisions (worst seed) ≤ GEO-IS-tracking's on each cell",
-                " / ".join(f"{a:.4f} vs {b:.4f}" for a, b in c),
+                " / ".join(f"{_frac(a)} vs {_frac(b)}" for a, b in c),
                 all(a <= b for a, b in c),
             )
         )
@@ -183,7 +188,7 @@ def targets(rows: list[dict], g: Group) -> list[tuple[str, str, bool]]:
         out.append(
             (
                 "held-out: collisions (worst seed) ≤ AUL-IS-robust's on each motion",
-                " / ".join(f"{a:.4f} vs {b:.4f}" for a, b in c),
+                " / ".join(f"{_frac(a)} vs {_frac(b)}" for a, b in c),
                 all(a <= b for a, b in c),
             )
         )
@@ -300,7 +305,9 @@ def main(argv: list[str] | None = None) -> Path:
         label = lambda m: f"{Path(m).parent.parent.name} seed {Path(m).parent.name[1:]}" if m.endswith(".npz") else m  # noqa: E731
         held, held_md = holding(list(BASELINES) + trained, args.realizations, label, noises)
         md += held_md
-        fileio.write_text(out / "results.csv", fileio.csv_text(rows, ("noise",) + campaign.COLUMNS, ".4f"))
+        fileio.write_text(
+            out / "results.csv", fileio.csv_text(rows, ("noise",) + campaign.COLUMNS, ".6g")
+        )  # collisions to one step
         fileio.write_text(out / "holding.csv", fileio.csv_text(held, tuple(held[0]), ".4f"))
         fileio.write_text(out / "summary.md", md)
         print("\n" + md)

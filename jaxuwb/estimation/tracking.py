@@ -158,17 +158,22 @@ def update(
     ``only``: the one range to update with (an index, possibly traced; ``mask`` must be False
     elsewhere) — the sequential update skips the others' work. ``gate_width`` (structure; 0: the
     hard gate): the gate as a soft weight of this width (:attr:`Tracker.gate_width`)."""
-    p = state.mean[..., None, :2]  # (…, 1, 2)
-    diff = p - anchors  # (…, N, 2)
-    dist = xp.sqrt(xp.maximum(xp.sum(diff * diff, -1), 1e-12))
     n = z.shape[-1]
     _, n_off, _ = layout(state.mean.shape[-1], n)
+    offsets = state.mean[..., -n_off:] if n_off else None
+    eye = np.eye(n, dtype=np.float32)
+    if only is not None:  # one range: the work for that anchor alone (``only`` may be traced)
+        pick = lambda a: a[..., only][..., None]  # noqa: E731
+        z, mask, anchors = pick(z), pick(mask), anchors[only][None]
+        offsets = None if offsets is None else pick(offsets)
+        eye = xp.asarray(eye)[only][None]
+    p = state.mean[..., None, :2]  # (…, 1, 2)
+    diff = p - anchors  # (…, M, 2): M = N, or 1 with ``only``
+    dist = xp.sqrt(xp.maximum(xp.sum(diff * diff, -1), 1e-12))
     rest = xp.zeros(diff.shape[:-1] + (state.mean.shape[-1] - 2 - n_off,), diff.dtype)
-    parts = [diff / dist[..., None], rest] + (
-        [xp.zeros_like(rest[..., :1]) + np.eye(n, dtype=np.float32)] if n_off else []
-    )
-    h = xp.concatenate(parts, -1)  # (…, N, n_state): d‖p − a_i‖/dp, and 1 on anchor i's offset
-    y = z - params.range_bias - dist - (state.mean[..., -n_off:] if n_off else 0.0)
+    parts = [diff / dist[..., None], rest] + ([xp.zeros_like(rest[..., :1]) + eye] if n_off else [])
+    h = xp.concatenate(parts, -1)  # (…, M, n_state): d‖p − a_i‖/dp, and 1 on anchor i's offset
+    y = z - params.range_bias - dist - (offsets if n_off else 0.0)
     r2 = params.range_sigma * params.range_sigma + xp.zeros_like(y)
     if footprint is not None:
         blocked = shadow.line_of_sight_blocked(p + xp.zeros_like(diff), anchors, footprint, xp=xp)
@@ -189,7 +194,7 @@ def update(
     # the ranges one at a time, every one linearised at the prior: with independent range noise
     # this is the batch EKF update exactly, without inverting S
     mean, nis = state.mean, 0.0
-    for i in range(n) if only is None else (only,):
+    for i in range(z.shape[-1]):
         hi = h[..., i, :]
         yi = y[..., i] - xp.sum(hi * (mean - state.mean), -1)
         pi = mv(cov, hi)
