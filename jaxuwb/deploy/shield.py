@@ -252,9 +252,28 @@ def shield_all(action, beliefs, odometry, numbers: SafetyNumbers, v_max, omega_m
     right, and escaping one must not drive into another). Where no command keeps them all, the
     beliefs contradict each other, and belief number ``trust`` (an int, or one per command) is
     trusted: the most opening v for it, at the planned ω. Which to trust is
-    :func:`trusted`'s rule."""
-    a = xp.clip(action, -1.0, 1.0)
-    parts = [constraint(*b, odometry, numbers, v_max, omega_max, d_m, xp) for b in beliefs]
+    :func:`trusted`'s rule.
+
+    It fails safe: a non-finite ``action`` is shielded as the zero action, and a non-finite
+    belief, odometry or number — or a command that the arithmetic cannot make finite — gives the
+    zero command, a stop (the drive train brakes). In numpy, a number of the wrong sign or not
+    finite (``numbers``, ``v_max``, ``omega_max``, ``d_m``) is a ``ValueError``; ``beliefs`` must
+    hold at least one."""
+    if not beliefs:
+        raise ValueError("shield_all needs at least one belief (position, covariance, velocity) of the tag")
+    if xp is np:
+        _check_scalars(numbers, v_max, omega_max, d_m)
+    # fail safe: a non-finite action is the zero action; a non-finite belief, odometry or number
+    # (or arithmetic that overflows) stops the robot — the zero command — below
+    action = xp.asarray(action)
+    a = xp.clip(xp.where(xp.all(xp.isfinite(action), -1, keepdims=True), action, 0.0), -1.0, 1.0)
+    known = _finite(odometry, -1, xp) & _finite_numbers(numbers, v_max, omega_max, d_m, xp)
+    clean = []
+    for position, covariance, velocity in beliefs:
+        known = known & _finite(position, -1, xp) & _finite(covariance, (-2, -1), xp) & _finite(velocity, -1, xp)
+        clean.append(tuple(xp.where(xp.isfinite(x), x, 0.0) for x in (position, covariance, velocity)))
+    odometry = xp.where(xp.isfinite(odometry), odometry, 0.0)
+    parts = [constraint(*b, odometry, numbers, v_max, omega_max, d_m, xp) for b in clean]
     g = xp.stack([p[0] for p in parts], -2)
     bound = xp.stack([p[1] for p in parts], -1)
     x, ok = nearest_feasible(a, g, bound, xp)
@@ -262,4 +281,40 @@ def shield_all(action, beliefs, odometry, numbers: SafetyNumbers, v_max, omega_m
     for k in range(1, len(parts)):
         gx = xp.where(trust == k, parts[k][0][..., 0], gx)
     reverse = xp.stack([-xp.sign(gx), a[..., 1]], -1)
-    return xp.where(ok[..., None], x, reverse)
+    out = xp.where(ok[..., None], x, reverse)
+    known = known & xp.all(xp.isfinite(out), -1)
+    return xp.where(known[..., None], out, 0.0)
+
+
+def _finite(x, axes, xp):
+    """Whether every entry of ``x`` over ``axes`` is finite."""
+    return xp.all(xp.isfinite(xp.asarray(x)), axes)
+
+
+def _finite_numbers(numbers: SafetyNumbers, v_max, omega_max, d_m, xp):
+    """Whether the layer's numbers and the robot's limits are finite and of the right sign (traced
+    under JAX, where a bad number cannot raise: it stops the robot instead)."""
+    ok = True
+    for x in (*numbers, v_max, omega_max, d_m):
+        ok = ok & xp.isfinite(x)
+    positive = (numbers.rate, numbers.lookahead, numbers.decel, v_max, omega_max, d_m)
+    for x in positive:
+        ok = ok & (xp.asarray(x) > 0)
+    for x in (numbers.margin, numbers.sigmas, numbers.reaction):
+        ok = ok & (xp.asarray(x) >= 0)
+    return ok
+
+
+def _check_scalars(numbers: SafetyNumbers, v_max, omega_max, d_m) -> None:
+    """``ValueError`` naming the first of the layer's numbers or the robot's limits that is not
+    finite or of the wrong sign (the numpy path: the robot's own call; scalars or arrays)."""
+    named = [(f"SafetyNumbers.{k}", getattr(numbers, k), False) for k in ("margin", "sigmas", "reaction")]
+    named += [(f"SafetyNumbers.{k}", getattr(numbers, k), True) for k in ("rate", "lookahead", "decel")]
+    named += [("v_max", v_max, True), ("omega_max", omega_max, True), ("d_m", d_m, True)]
+    for name, x, strict in named:
+        try:
+            arr = np.asarray(x, np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"{name} must be a real number, got {x!r}") from None
+        if not np.all(np.isfinite(arr)) or np.any(arr <= 0 if strict else arr < 0):
+            raise ValueError(f"{name} must be finite and {'> 0' if strict else '≥ 0'}, got {x!r}")

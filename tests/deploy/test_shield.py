@@ -175,3 +175,105 @@ def test_bad_tuning_is_a_clear_error():
         SafetyLayer(sigmas=float("nan"))
     with pytest.raises(ValueError, match="unknown SafetyLayer.estimate 'truth'"):
         SafetyLayer(estimate="truth")
+
+
+# --- fail safe: non-finite and extreme inputs (numpy and JAX alike) -------------------------------
+
+#: a value as a robot's numbers might come: mostly plain, sometimes extreme, sometimes not a number
+_value = st.one_of(
+    st.floats(-3.0, 3.0),
+    st.floats(-3.0, 3.0),
+    st.floats(-1e30, 1e30),
+    st.sampled_from([np.nan, np.inf, -np.inf, 1e-30, -1e-30, 0.0]),
+)
+_pair = st.tuples(_value, _value)
+_inputs = st.tuples(_pair, _pair, _pair, _pair, _pair, _pair)  # action, position, cov diag, u, odometry, cov off
+
+
+def _arrays(drawn):
+    action, position, diag, velocity, odometry, off = (np.array(x, np.float64) for x in drawn)
+    cov = np.array([[diag[0], off[0]], [off[0], diag[1]]])
+    return action, position, cov, velocity, odometry
+
+
+def _check_fails_safe(out, zero_out, action, position, cov, velocity, odometry):
+    out = np.asarray(out)
+    assert out.shape == (2,) and np.all(np.isfinite(out)) and np.all(np.abs(out) <= 1.0)
+    if not all(np.all(np.isfinite(x)) for x in (position, cov, velocity, odometry)):
+        np.testing.assert_array_equal(out, [0.0, 0.0])  # a belief or odometry it cannot read: stop
+    elif not np.all(np.isfinite(action)):
+        np.testing.assert_array_equal(out, np.asarray(zero_out))  # shielded as the zero action
+
+
+@settings(max_examples=10_000, deadline=None, derandomize=True)
+@given(drawn=_inputs)
+def test_the_numpy_layer_fails_safe(drawn):
+    """Over non-finite and extreme inputs the numpy layer's command is finite and in the box; a
+    non-finite belief or odometry stops the robot, and a non-finite action is shielded as the zero
+    action, so the command is never faster towards the tag than the zero action's."""
+    action, position, cov, velocity, odometry = _arrays(drawn)
+    with np.errstate(all="ignore"):
+        out = shield(action, position, cov, velocity, odometry, NUM, V_MAX, W_MAX, D_M)
+        zero = shield(np.zeros(2), position, cov, velocity, odometry, NUM, V_MAX, W_MAX, D_M)
+    _check_fails_safe(out, zero, action, position, cov, velocity, odometry)
+
+
+_JAX_SHIELD = None
+
+
+def _jax_shield(*args):
+    global _JAX_SHIELD
+    if _JAX_SHIELD is None:
+        import jax
+
+        _JAX_SHIELD = jax.jit(
+            lambda a, p, c, u, o: shield_all(a, [(p, c, u), (p, c, 0.0 * u)], o, NUM, V_MAX, W_MAX, D_M, xp=jnp)
+        )
+    return _JAX_SHIELD(*(jnp.asarray(x, jnp.float32) for x in args))
+
+
+@settings(max_examples=10_000, deadline=None, derandomize=True)
+@given(drawn=_inputs)
+def test_the_jax_layer_fails_safe(drawn):
+    """The same property for the JAX layer the simulator runs (two beliefs, as ``estimate="both"``)."""
+    action, position, cov, velocity, odometry = (np.asarray(x, np.float32) for x in _arrays(drawn))
+    out = _jax_shield(action, position, cov, velocity, odometry)
+    zero = _jax_shield(np.zeros(2), position, cov, velocity, odometry)
+    _check_fails_safe(out, zero, action, position, cov, velocity, odometry)
+
+
+def test_the_reported_reproducers_fail_safe():
+    """A NaN action with the tag 5 m or 0.6 m ahead is the zero action's command, not a vertex of
+    the box; a NaN position, velocity, odometry or covariance stops the robot."""
+    for ahead in (5.0, 0.6):
+        nan_out = _shield([np.nan, 0.3], [ahead, 0.0])
+        np.testing.assert_array_equal(nan_out, _shield([0.0, 0.0], [ahead, 0.0]))
+    for kw in (
+        dict(position=[np.nan, 0.0]),
+        dict(velocity=np.array([np.inf, 0.0])),
+        dict(odometry=np.array([np.nan, 0.0])),
+    ):
+        args = dict(action=[1.0, 1.0], position=[5.0, 0.0]) | kw
+        np.testing.assert_array_equal(_shield(**args), [0.0, 0.0])
+    cov = np.full((2, 2), np.nan)
+    out = shield(np.array([1.0, 0.0]), np.array([0.6, 0.0]), cov, STILL, STILL, NUM, V_MAX, W_MAX, D_M)
+    np.testing.assert_array_equal(out, [0.0, 0.0])
+
+
+@pytest.mark.parametrize(
+    "kwargs, says",
+    [
+        (dict(d_m=-5.0), "d_m"),
+        (dict(v_max=np.nan), "v_max"),
+        (dict(omega_max=0.0), "omega_max"),
+        (dict(numbers=NUM._replace(margin=np.float32(-0.5))), "SafetyNumbers.margin"),
+        (dict(numbers=NUM._replace(decel=np.float32(np.inf))), "SafetyNumbers.decel"),
+        (dict(numbers=NUM._replace(rate="fast")), "SafetyNumbers.rate"),
+    ],
+)
+def test_bad_scalars_are_refused_on_the_robot(kwargs, says):
+    args = dict(numbers=NUM, v_max=V_MAX, omega_max=W_MAX, d_m=D_M) | kwargs
+    with pytest.raises(ValueError, match=says):
+        shield(np.array([1.0, 0.0]), np.array([0.6, 0.0]), _cov(0.05), STILL, STILL, **args)
+    with pytest.raises(ValueError, match="at least one belief"):
+        shield_all(np.zeros(2), [], STILL, NUM, V_MAX, W_MAX, D_M)
