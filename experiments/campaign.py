@@ -394,6 +394,7 @@ def main(argv: list[str] | None = None) -> Path:
     )
     ap.add_argument(
         "--noise",
+        type=str.lower,
         choices=list(NOISE_MODELS),
         default=None,
         help="ranging model every method is evaluated under (default: paper; with --robot, the robot's own)",

@@ -145,6 +145,7 @@ def main(argv: list[str] | None = None) -> Path:
         "--noise",
         nargs="+",
         default=["paper", "realistic"],
+        type=str.lower,
         choices=["paper", "realistic", "miluv"],
         help="ranging models (default: %(default)s; miluv: the model fitted to real ranges)",
     )

@@ -268,6 +268,7 @@ def main(argv: list[str] | None = None) -> Path:
     ap.add_argument(
         "--noises",
         nargs="+",
+        type=str.lower,
         choices=list(NOISES),
         default=list(NOISES),
         help="ranging models to score under (default: all: %(default)s)",

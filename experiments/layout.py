@@ -222,7 +222,13 @@ def main(argv: list[str] | None = None) -> Path:
     ap = _cli.parser("layout", __doc__)
     ap.add_argument("--anchors", type=int, default=3, choices=(3, 4), help="anchors to place (default: %(default)s)")
     ap.add_argument("--objective", choices=objectives.USES, default="active", help="(default: %(default)s)")
-    ap.add_argument("--noise", choices=objectives.DESIGN_NOISES, default="paper", help="(default: %(default)s)")
+    ap.add_argument(
+        "--noise",
+        type=str.lower,
+        choices=objectives.DESIGN_NOISES,
+        default="paper",
+        help="(default: %(default)s; any case)",
+    )
     ap.add_argument(
         "--robot",
         type=Path,

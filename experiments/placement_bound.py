@@ -104,6 +104,7 @@ def main(argv: list[str] | None = None) -> Path:
         "--noise",
         nargs="+",
         default=["paper", "realistic"],
+        type=str.lower,
         choices=list(NOISE_MODELS),
         help="ranging models (default: %(default)s)",
     )

@@ -140,10 +140,10 @@ TUNED_FOR: dict[str, dict[str, SafetyLayer]] = {
 
 
 def kind_of(kind: str) -> str:
-    """``kind`` checked against :data:`KINDS` (``ValueError`` listing them otherwise)."""
-    if kind not in KINDS:
-        raise ValueError(f"unknown ranging kind {kind!r}; valid: {', '.join(KINDS)}")
-    return kind
+    """``kind`` checked against :data:`KINDS`, in any case (``ValueError`` listing them otherwise)."""
+    if not isinstance(kind, str) or kind.lower() not in KINDS:
+        raise ValueError(f"unknown ranging kind {kind!r}; valid: {', '.join(KINDS)} (any case)")
+    return kind.lower()
 
 
 def checks_fixes(tracker) -> bool:
@@ -168,10 +168,11 @@ def trusted(tracker) -> int:
 
 def tuned(method: str, kind: str = "realistic") -> SafetyLayer:
     """The safety layer's tuning for controller ``method`` on a robot whose ranging is of ``kind``
-    (:data:`KINDS`): its own (:data:`TUNED_FOR`) where the rule
+    (:data:`KINDS`): its own (:data:`TUNED_FOR`; the method's name in any case) where the rule
     tuned one for it, else :data:`TUNED`."""
     kind = kind_of(kind)
-    return TUNED_FOR[kind].get(method, TUNED[kind])
+    own = {name.lower(): layer for name, layer in TUNED_FOR[kind].items()}
+    return own.get(str(method).lower(), TUNED[kind])
 
 
 def barrier(position, covariance, velocity, odometry, numbers: SafetyNumbers, d_m, xp: Any = np):

@@ -16,6 +16,7 @@ import dataclasses
 from typing import Callable, NamedTuple, Optional
 
 import jax
+import numpy as np
 
 from jaxuwb.registry import Registry
 
@@ -32,6 +33,10 @@ class Track(NamedTuple):
     t_s: jax.Array
 
 
+#: the kinds of ranging a robot's estimators know (``Sensing.kind``)
+KINDS: tuple[str, ...] = ("paper", "realistic")
+
+
 @dataclasses.dataclass(frozen=True)
 class Sensing:
     """What the robot knows of its ranging and its body (structure, hashable): ``kind`` —
@@ -45,6 +50,15 @@ class Sensing:
     sequential: bool = False
     footprint: tuple[float, float] = (0.28, 0.35)
     correlated: bool = False
+
+    def __post_init__(self):
+        if not isinstance(self.kind, str) or self.kind.lower() not in KINDS:
+            raise ValueError(f"unknown Sensing.kind {self.kind!r}; valid: {', '.join(KINDS)} (any case)")
+        object.__setattr__(self, "kind", self.kind.lower())
+        for name in ("sequential", "correlated"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise ValueError(f"Sensing.{name} must be a bool, got {getattr(self, name)!r}")
+            object.__setattr__(self, name, bool(getattr(self, name)))
 
     @property
     def tuning(self) -> str:

@@ -251,11 +251,12 @@ TUNED: dict[str, Tracker] = {
 
 def tuning_of(tuning: "Tracker | str", name: str = "tuning") -> Tracker:
     """``tuning`` as a :class:`Tracker`: a ranging kind's shipped one (:data:`TUNED`, ``"paper"``,
-    ``"realistic"``, ``"miluv"``) by name, or a ``Tracker`` as it is; ``ValueError`` (naming ``name``) otherwise."""
+    ``"realistic"``, ``"miluv"``) by name in any case, or a ``Tracker`` as it is; ``ValueError``
+    (naming ``name``) otherwise."""
     if isinstance(tuning, str):
-        if tuning not in TUNED:
-            raise ValueError(f"unknown filter tuning {tuning!r}; valid: {', '.join(TUNED)} or a Tracker")
-        return TUNED[tuning]
+        if tuning.lower() not in TUNED:
+            raise ValueError(f"unknown filter tuning {tuning!r}; valid: {', '.join(TUNED)} (any case) or a Tracker")
+        return TUNED[tuning.lower()]
     if not isinstance(tuning, Tracker):
         raise ValueError(f"{name} must be a Tracker or a ranging kind, got {type(tuning).__name__}")
     return tuning

@@ -277,3 +277,14 @@ def test_bad_scalars_are_refused_on_the_robot(kwargs, says):
         shield(np.array([1.0, 0.0]), np.array([0.6, 0.0]), _cov(0.05), STILL, STILL, **args)
     with pytest.raises(ValueError, match="at least one belief"):
         shield_all(np.zeros(2), [], STILL, NUM, V_MAX, W_MAX, D_M)
+
+
+def test_names_are_read_in_any_case():
+    """A controller's and a ranging kind's names are read in any case (GEO-IS's own tuning for
+    ``geo-is``), and an unknown kind lists the valid ones."""
+    from jaxuwb.deploy.shield import TUNED_FOR, tuned
+
+    assert tuned("geo-is", "Realistic") == TUNED_FOR["realistic"]["GEO-IS"]
+    assert tuned("aul-is-robust", "MILUV") == TUNED_FOR["miluv"]["AUL-IS-robust"]
+    with pytest.raises(ValueError, match="valid: paper, realistic, miluv"):
+        tuned("GEO-IS", "lab")

@@ -28,3 +28,21 @@ def test_unknown_estimator_lists_the_valid_ones():
     assert estimators.ESTIMATORS.names() == ("ekf", "nlls")
     with pytest.raises(ValueError, match=r"unknown estimator 'kalman'; valid: ekf, nlls$"):
         estimators.get("kalman")
+
+
+def test_sensing_and_tunings_are_named_in_any_case():
+    """``Sensing.kind`` and a filter tuning's name are read in any case; an unknown kind, or a
+    flag that is not a bool, is a ValueError naming the field."""
+    from jaxuwb.deploy.inference import TagTracker
+    from jaxuwb.estimation import tracking
+    from jaxuwb.geometry import anchors
+
+    assert estimators.Sensing("Realistic").kind == "realistic"
+    assert tracking.tuning_of("Realistic") == tracking.TUNED["realistic"] == tracking.tuning_of("REALISTIC")
+    assert TagTracker(anchors.IS, "MILUV").config == tracking.TUNED["miluv"]
+    with pytest.raises(ValueError, match="Sensing.kind"):
+        estimators.Sensing("bogus")
+    with pytest.raises(ValueError, match="Sensing.sequential"):
+        estimators.Sensing("paper", sequential="no")
+    with pytest.raises(ValueError, match="valid: paper, realistic, miluv"):
+        tracking.tuning_of("lab")

@@ -134,5 +134,5 @@ def test_correlated_ranging_gets_its_own_tuning():
         sens = onboard.sensing(C.EnvConfig(noise=noise))
         assert sens.tuning == name and ekf.tuned(sens) is tracking.TUNED[name]
     assert tracking.TUNED["miluv"].offset_tau > 0
-    with pytest.raises(ValueError, match="no filter tuning"):
+    with pytest.raises(ValueError, match="unknown Sensing.kind 'ideal'"):
         ekf.tuned(estimators.Sensing("ideal"))

@@ -90,6 +90,9 @@ def test_cli_errors(tmp_path, capsys):
     with pytest.raises(SystemExit) as e:
         fp.main(["--seeds-dir", str(tmp_path), "--noises", "lab"])
     assert e.value.code == 2 and "invalid choice" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as e:  # a ranging model in any case: refused for the empty run, not the name
+        fp.main(["--seeds-dir", str(tmp_path), "--noises", "MILUV", "--out", str(tmp_path / "o")])
+    assert e.value.code == 2 and "holds no s<seed>/policy.npz" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
 
 
