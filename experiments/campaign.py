@@ -87,7 +87,10 @@ def seed_policies(seeds_dir: Path) -> tuple[list[Path], int | None]:
     chosen = None
     if (seeds_dir / "seeds.csv").is_file():
         with open(seeds_dir / "seeds.csv") as f:
-            chosen = next((int(r["seed"]) for r in csv.DictReader(f) if r.get("selected") == "1"), None)
+            picked = [r.get("seed") for r in csv.DictReader(f) if r.get("selected") == "1"]
+        if picked and not (isinstance(picked[0], str) and picked[0].isdigit()):
+            raise ValueError(f"{seeds_dir / 'seeds.csv'} names its selected seed as {picked[0]!r}: not a seed number")
+        chosen = int(picked[0]) if picked else None
     return paths, chosen
 
 

@@ -285,9 +285,11 @@ def main(argv: list[str] | None = None) -> Path:
         ap.error(f"--realizations must be in [1, 10000], got {args.realizations}")
     try:
         groups = campaign.seed_groups(args.seeds_dir)
-    except ValueError as e:
+        trained = [str(p) for g in groups for p in g.seeds]
+        for m in trained:  # every checkpoint read and checked before --out is claimed
+            evaluation.controller(m, "paper")
+    except (ValueError, OSError) as e:
         ap.error(str(e))
-    trained = [str(p) for g in groups for p in g.seeds]
     with _cli.claimed(ap, args) as out:
         rows = []
         noises = [n for n in NOISES if n in args.noises]

@@ -100,3 +100,21 @@ def test_figure_draws_every_method_and_run(tmp_path):
     seeds = [tmp_path / f"s{s}" / "policy.npz" for s in (0, 1, 2)]
     path = fp.figure(_rows(seeds, 3.5), [fp.Group("filter-seeds", seeds, 1)], tmp_path)
     assert path == tmp_path / "filter_policy.png" and path.stat().st_size > 10_000
+
+
+def test_bad_seed_runs_are_refused_before_out_is_claimed(tmp_path, capsys):
+    """A corrupt seed checkpoint, or a seeds.csv whose selected row names no seed, is a one-line
+    exit 2 that names it, and ``--out`` is never created."""
+    run = tmp_path / "run"
+    (run / "s0").mkdir(parents=True)
+    (run / "s0" / "policy.npz").write_bytes(b"not a checkpoint")
+    out = tmp_path / "o"
+    with pytest.raises(SystemExit) as e:
+        fp.main(["--seeds-dir", str(run), "--out", str(out)])
+    assert e.value.code == 2 and "not a valid jaxuwb policy checkpoint" in capsys.readouterr().err
+    assert not out.exists()
+    (run / "seeds.csv").write_text("id,selected\n0,1\n")
+    with pytest.raises(SystemExit) as e:
+        fp.main(["--seeds-dir", str(run), "--out", str(out)])
+    assert e.value.code == 2 and "names its selected seed as None" in capsys.readouterr().err
+    assert not out.exists()
