@@ -51,7 +51,7 @@ def _table(rows: list[dict]) -> tuple[dict, dict]:
 
 def summarize(rows: list[dict], groups: list[Group]) -> tuple[str, bool]:
     """The comparison as Markdown, and whether some group passes every target (:func:`targets`)."""
-    mu, _ = _table(rows)
+    mu, col = _table(rows)
     noises = [n for n in NOISES if any(r["noise"] == n for r in rows)]
     lines = [
         "MLE μ (cm) at 85 cm, the tracking filter (the per-step NLLS in brackets); each trained run as "
@@ -80,7 +80,6 @@ def summarize(rows: list[dict], groups: list[Group]) -> tuple[str, bool]:
             lines.append(f"| {noise} | … mean ÷ GEO-IS-tracking + filter | " + " | ".join(ratios) + " |")
     held = [s for s in HELDOUT_SCENARIOS if any(r["noise"] == HELDOUT_NOISE and r["scenario"] == s for r in rows)]
     if held:
-        _, col = _table(rows)
         lines += [
             "",
             f"Held-out motions under {HELDOUT_NOISE} ranging at 85 cm: filtered MLE (cm), collision fraction "
@@ -134,7 +133,8 @@ def targets(rows: list[dict], g: Group) -> list[tuple[str, str, bool]]:
     under MILUV's at most 0.90× the best geometric method."""
     mu, col = _table(rows)
     have = {(r["noise"], r["scenario"]) for r in rows}
-    runs = [("seed mean", [str(p) for p in g.seeds])]
+    seeds = [str(p) for p in g.seeds]
+    runs = [("seed mean", seeds)]
     if _chosen(g) is not None:
         runs.append((f"seed {g.chosen}", [_chosen(g)]))
 
@@ -155,8 +155,7 @@ def targets(rows: list[dict], g: Group) -> list[tuple[str, str, bool]]:
                     max(r) <= BARS["REALISTIC"],
                 )
             )
-        paths = [str(p) for p in g.seeds]
-        c = [(worst_col("realistic", paths, s), col["realistic", "GEO-IS-tracking", s]) for s in SCENARIOS]
+        c = [(worst_col("realistic", seeds, s), col["realistic", "GEO-IS-tracking", s]) for s in SCENARIOS]
         out.append(
             (
                 "realistic: collisions (worst seed) ≤ GEO-IS-tracking's on each cell",
@@ -164,7 +163,7 @@ def targets(rows: list[dict], g: Group) -> list[tuple[str, str, bool]]:
                 all(a <= b for a, b in c),
             )
         )
-        w = [mean("realistic", paths, s) - mu["realistic", "GEO-IS-weave", "ekf", s] for s in SCENARIOS]
+        w = [mean("realistic", seeds, s) - mu["realistic", "GEO-IS-weave", "ekf", s] for s in SCENARIOS]
         out.append(
             (
                 "realistic: seed mean no worse than GEO-IS-weave (cm above it)",
@@ -174,8 +173,7 @@ def targets(rows: list[dict], g: Group) -> list[tuple[str, str, bool]]:
         )
     held = [s for s in HELDOUT_SCENARIOS if (HELDOUT_NOISE, s) in have]
     if held:
-        paths = [str(p) for p in g.seeds]
-        ours = np.mean([mean(HELDOUT_NOISE, paths, s) for s in held])
+        ours = np.mean([mean(HELDOUT_NOISE, seeds, s) for s in held])
         geo = np.mean([mu[HELDOUT_NOISE, "GEO-IS-tracking", "ekf", s] for s in held])
         out.append(
             (
@@ -184,7 +182,7 @@ def targets(rows: list[dict], g: Group) -> list[tuple[str, str, bool]]:
                 ours / geo <= BARS["HELDOUT"],
             )
         )
-        c = [(worst_col(HELDOUT_NOISE, paths, s), col[HELDOUT_NOISE, "AUL-IS-robust", s]) for s in held]
+        c = [(worst_col(HELDOUT_NOISE, seeds, s), col[HELDOUT_NOISE, "AUL-IS-robust", s]) for s in held]
         out.append(
             (
                 "held-out: collisions (worst seed) ≤ AUL-IS-robust's on each motion",
@@ -197,8 +195,7 @@ def targets(rows: list[dict], g: Group) -> list[tuple[str, str, bool]]:
         ("miluv", "MILUV", tuple(m for m in BASELINES if m.startswith("GEO"))),
     ):
         if all((noise, s) in have for s in SCENARIOS):
-            paths = [str(p) for p in g.seeds]
-            r = [mean(noise, paths, s) / min(mu[noise, m, "ekf", s] for m in against) for s in SCENARIOS]
+            r = [mean(noise, seeds, s) / min(mu[noise, m, "ekf", s] for m in against) for s in SCENARIOS]
             name = against[0] if len(against) == 1 else "the best geometric method"
             out.append(
                 (

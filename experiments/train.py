@@ -44,6 +44,7 @@ from experiments import _cli
 from jaxuwb import configio, fileio, hosts
 from jaxuwb.assessment import evaluation, plots
 from jaxuwb.control import policy
+from jaxuwb.estimation import belief
 from jaxuwb.geometry import anchors as anchor_layouts
 from jaxuwb.learning import algorithms, training
 from jaxuwb.learning.seeds import held_seeds, train_seeds
@@ -538,8 +539,8 @@ def _main(argv: list[str] | None = None) -> Path:
         ap.error("--evals must be in [1, 10000]")
     if args.command_history is not None and not 0 <= args.command_history <= 100:
         ap.error("--command-history must be in [0, 100] commands")
-    if args.phase_steps is not None and not 1 <= args.phase_steps <= 100_000:
-        ap.error("--phase-steps must be in [1, 100000] steps")
+    if args.phase_steps is not None and not 1 <= args.phase_steps <= belief.MAX_PHASE_STEPS:
+        ap.error(f"--phase-steps must be in [1, {belief.MAX_PHASE_STEPS}] steps")
     if args.resume is not None:
         if args.algo != "sac":
             ap.error("--resume continues a SAC run (drop --algo): Brax's PPO and APG trainers keep no resumable state")

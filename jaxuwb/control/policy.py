@@ -22,6 +22,7 @@ from jaxuwb.control import methods
 from jaxuwb.deploy import checkpoint
 from jaxuwb.deploy.checkpoint import FORMAT, READS, SHIPPED  # noqa: F401 — the file format is defined there
 from jaxuwb.deploy.inference import check_observation, mode_action
+from jaxuwb.estimation import belief
 from jaxuwb.sim import onboard
 from jaxuwb.sim.config import EnvConfig
 
@@ -135,8 +136,9 @@ class Policy:
 
     def __call__(self, actor_obs) -> jax.Array:
         obs = jnp.asarray(actor_obs, jnp.float32)
-        n, h, k = self.spec.env_config().n_anchors, self.spec.history, self.spec.command_history
-        check_observation(obs.shape, h, n, k, self.spec.actor_size - n * h - 2 * k)
+        n, spec = self.spec.env_config().n_anchors, self.spec
+        extra = belief.extra_inputs(n, spec.actor_sees, spec.phase_steps)
+        check_observation(obs.shape, spec.history, n, spec.command_history, extra)
         return self._call(self.params, obs)
 
 
@@ -157,15 +159,16 @@ def save(path: Union[str, Path], spec: PolicySpec, params: Any, extra: dict | No
     fields = {f.name: getattr(spec, f.name) for f in dataclasses.fields(spec) if f.name != "env"}
     env = spec.env if spec.env is not None else spec.env_config()
     if env.actor_sees == "filter":  # the filter the robot must run to build the actor's input
-        fields["filter"] = robot_filter(env)
+        fields["filter"] = filter_record(env)
     header = {"format": FORMAT, "spec": fields, "env": env.to_dict(), "extra": extra or {}}
     arrays = {f"leaf_{i:03d}": np.asarray(x) for i, x in enumerate(leaves)}
     blob = np.frombuffer(json.dumps(header).encode(), np.uint8)
     return fileio.atomic_write(path, lambda f: np.savez(f, header=blob, **arrays))
 
 
-def robot_filter(env: EnvConfig) -> dict:
-    """What a robot needs to run the onboard filter of ``env`` (as designed: the hard gate) for a
+def filter_record(env: EnvConfig) -> dict:
+    """The checkpoint's record of the onboard filter (:func:`jaxuwb.deploy.checkpoint.robot_filter`
+    reads it back): what a robot needs to run the onboard filter of ``env`` (as designed: the hard gate) for a
     policy that sees it: its tuning (configio form), whether ranging is sequential, the body."""
     sensing = onboard.sensing(env)
     return {

@@ -143,7 +143,7 @@ def check_spec(spec: dict, env) -> None:
     actor_sees = spec.get("actor_sees", "ranges")
     if not isinstance(actor_sees, str) or actor_sees not in belief.ACTOR_SEES:
         raise ValueError(f"spec.actor_sees must be one of {', '.join(belief.ACTOR_SEES)}, got {actor_sees!r}")
-    _checks.integer("spec.phase_steps", spec.get("phase_steps", 0), minimum=0, maximum=100_000)
+    _checks.integer("spec.phase_steps", spec.get("phase_steps", 0), minimum=0, maximum=belief.MAX_PHASE_STEPS)
     if actor_sees == "filter":
         robot_filter(spec)
     hidden = spec["hidden"]

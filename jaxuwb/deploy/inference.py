@@ -83,7 +83,7 @@ class NumpyPolicy:
         self.commands = checkpoint.commands(spec)
         self.actor_sees, self.phase_steps = checkpoint.sees(spec)
         self.input_size = checkpoint.actor_size(spec)
-        self.extra = self.input_size - self.n_anchors * self.history - 2 * self.commands
+        self.extra = belief.extra_inputs(self.n_anchors, self.actor_sees, self.phase_steps)
 
     @classmethod
     def load(cls, name_or_path: Union[str, Path]) -> "NumpyPolicy":
@@ -147,6 +147,7 @@ class RangeHistory:
         self.sent_buffer = np.zeros((self.commands, 2), np.float32)
         self.seen = np.zeros(self.n_anchors, bool)
         self.dropped = np.zeros(self.n_anchors, bool)
+        self.last_sent = np.zeros(2)  # the newest command sent, normalised (float64; zeros before the first)
 
     @property
     def ready(self) -> bool:
@@ -178,7 +179,8 @@ class RangeHistory:
             if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, float, np.integer, np.floating)):
                 raise ValueError(f"sent: {name} must be a real number (m/s, rad/s), got {x!r}")
         cmd = np.array([v, omega], np.float64)
-        a = np.where(np.isnan(cmd), 0.0, np.clip(cmd / self.limits, -1.0, 1.0)).astype(np.float32)
+        self.last_sent = np.where(np.isnan(cmd), 0.0, np.clip(cmd / self.limits, -1.0, 1.0))
+        a = self.last_sent.astype(np.float32)
         if self.commands:
             self.sent_buffer = np.concatenate([a[None], self.sent_buffer[:-1]])
 
@@ -210,9 +212,8 @@ class ActorInputs:
     def __init__(self, ranges: RangeHistory, tracker: "TagTracker | None" = None, phase_steps: int = 0):
         self.ranges = ranges
         self.tracker = tracker
-        self.phase_steps = _checks.integer("phase_steps", phase_steps, minimum=0, maximum=100_000)
+        self.phase_steps = _checks.integer("phase_steps", phase_steps, minimum=0, maximum=belief.MAX_PHASE_STEPS)
         self.step = -1  # readings since the observation became ready (−1: not yet)
-        self._odometry = np.zeros(2)
 
     @property
     def ready(self) -> bool:
@@ -232,7 +233,7 @@ class ActorInputs:
         command sent). Returns the dropped flags (N,)."""
         dropped = self.ranges.push(reading)
         if self.tracker is not None:
-            odo = self._odometry if odometry is None else odometry
+            odo = self.ranges.last_sent * self.ranges.limits.astype(np.float64) if odometry is None else odometry
             if self.tracker.ready or not dropped.any():  # the filter starts from a complete reading
                 self.tracker.step(reading, odo)
         if self.ready:
@@ -243,9 +244,6 @@ class ActorInputs:
         """Record the command the wheels were given this period (m/s, rad/s), as
         :meth:`RangeHistory.sent`; it is also the filter's next odometry."""
         self.ranges.sent(v, omega)
-        cmd = np.array([v, omega], np.float64)
-        limits = self.ranges.limits.astype(np.float64)
-        self._odometry = np.where(np.isnan(cmd), 0.0, np.clip(cmd / limits, -1.0, 1.0)) * limits
 
     def observation(self) -> np.ndarray:
         """The flat actor observation: readings, commands, belief features, phase clock."""

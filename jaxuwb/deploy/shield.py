@@ -292,27 +292,28 @@ def _finite(x, axes, xp):
     return xp.all(xp.isfinite(xp.asarray(x)), axes)
 
 
+def _scalars(numbers: SafetyNumbers, v_max, omega_max, d_m) -> list[tuple[str, Any, bool]]:
+    """The layer's numbers and the robot's limits as (name, value, strictly positive); the others
+    must be ≥ 0. Every one must be finite."""
+    named = [(f"SafetyNumbers.{k}", getattr(numbers, k), False) for k in ("margin", "sigmas", "reaction")]
+    named += [(f"SafetyNumbers.{k}", getattr(numbers, k), True) for k in ("rate", "lookahead", "decel")]
+    return named + [("v_max", v_max, True), ("omega_max", omega_max, True), ("d_m", d_m, True)]
+
+
 def _finite_numbers(numbers: SafetyNumbers, v_max, omega_max, d_m, xp):
     """Whether the layer's numbers and the robot's limits are finite and of the right sign (traced
     under JAX, where a bad number cannot raise: it stops the robot instead)."""
     ok = True
-    for x in (*numbers, v_max, omega_max, d_m):
-        ok = ok & xp.isfinite(x)
-    positive = (numbers.rate, numbers.lookahead, numbers.decel, v_max, omega_max, d_m)
-    for x in positive:
-        ok = ok & (xp.asarray(x) > 0)
-    for x in (numbers.margin, numbers.sigmas, numbers.reaction):
-        ok = ok & (xp.asarray(x) >= 0)
+    for _, x, strict in _scalars(numbers, v_max, omega_max, d_m):
+        x = xp.asarray(x)
+        ok = ok & xp.isfinite(x) & ((x > 0) if strict else (x >= 0))
     return ok
 
 
 def _check_scalars(numbers: SafetyNumbers, v_max, omega_max, d_m) -> None:
     """``ValueError`` naming the first of the layer's numbers or the robot's limits that is not
     finite or of the wrong sign (the numpy path: the robot's own call; scalars or arrays)."""
-    named = [(f"SafetyNumbers.{k}", getattr(numbers, k), False) for k in ("margin", "sigmas", "reaction")]
-    named += [(f"SafetyNumbers.{k}", getattr(numbers, k), True) for k in ("rate", "lookahead", "decel")]
-    named += [("v_max", v_max, True), ("omega_max", omega_max, True), ("d_m", d_m, True)]
-    for name, x, strict in named:
+    for name, x, strict in _scalars(numbers, v_max, omega_max, d_m):
         try:
             arr = np.asarray(x, np.float64)
         except (TypeError, ValueError):

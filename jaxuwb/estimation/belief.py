@@ -36,6 +36,8 @@ ACTOR_SEES: tuple[str, ...] = ("ranges", "filter")
 SIZE_FIXED = 7
 #: the position (m) and speed (m/s) the features clip to
 POSITION_LIMIT, SPEED_LIMIT = 5.0, 2.0
+#: the longest phase-clock period (control steps) a config or checkpoint may name
+MAX_PHASE_STEPS = 100_000
 #: the smallest std (m) the features resolve: log₁₀ of it is their floor, −4
 SD_FLOOR = 1e-4
 

@@ -185,7 +185,9 @@ class EnvConfig:
                 "EnvConfig.actor_sees='filter' shows the actor the onboard filter: set onboard_filter=True"
             )
         object.__setattr__(
-            self, "phase_steps", _checks.integer("EnvConfig.phase_steps", self.phase_steps, minimum=0, maximum=100_000)
+            self,
+            "phase_steps",
+            _checks.integer("EnvConfig.phase_steps", self.phase_steps, minimum=0, maximum=belief.MAX_PHASE_STEPS),
         )
         object.__setattr__(
             self, "filter_fix_gate", _checks.number("EnvConfig.filter_fix_gate", self.filter_fix_gate, minimum=0.0)
