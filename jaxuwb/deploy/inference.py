@@ -28,13 +28,13 @@ import numpy as np
 
 from jaxuwb import _checks
 from jaxuwb.deploy import checkpoint
-from jaxuwb.estimation import belief, tracking
+from jaxuwb.estimation import belief, bounds, tracking
 from jaxuwb.estimation.trilateration import DEFAULT_DAMPING, DEFAULT_ITERATIONS, solve_components
 from jaxuwb.geometry import anchors as _anchors
 
-#: Largest range accepted (m): the library's float32-safe bound (``jaxuwb._checks.MAX_COORDINATE``);
-#: a reading beyond it is treated as lost, like NaN.
-MAX_RANGE = 1e6
+#: Largest range accepted (m, :data:`jaxuwb.estimation.bounds.MAX_RANGE`): a reading beyond it is
+#: treated as lost, like NaN.
+MAX_RANGE = bounds.MAX_RANGE
 
 
 def mode_action(params: Any, actor_obs: Any, xp: Any = np) -> Any:
@@ -162,7 +162,7 @@ class RangeHistory:
         """Add one reading (N values, metres; lost ones as NaN/inf/negative/None). Returns the
         dropped flags (N,)."""
         r = reading_array(reading, self.n_anchors)
-        valid = np.isfinite(r) & (r >= 0) & (r <= MAX_RANGE)
+        valid = bounds.usable(r)
         first = valid & ~self.seen
         self.buffer[:, first] = r[first]
         self.seen |= valid
@@ -298,7 +298,7 @@ def trilaterate(
     d = np.asarray(ranges, np.float64)
     if d.ndim < 1 or d.shape[-1] != a.shape[0]:
         raise ValueError(f"ranges must have shape (..., {a.shape[0]}), got {d.shape}")
-    valid = np.all(np.isfinite(d) & (d >= 0) & (d <= MAX_RANGE), axis=-1)
+    valid = np.all(bounds.usable(d), axis=-1)
     d = np.where(np.isfinite(d) & (d <= MAX_RANGE), np.maximum(d, 0.0), 0.0)
     with np.errstate(all="ignore"):  # a singular geometry gives inf/NaN, flagged and replaced below
         x, y, ok = solve_components(tuple(d[..., i] for i in range(a.shape[0])), a, iterations, damping, xp=np)
@@ -339,6 +339,8 @@ class TagTracker:
         self.t_s = _checks.robot_number("t_s", t_s, owner="TagTracker")
         footprint = _checks.footprint(footprint)
         body = tuning.shadow_bias > 0 or tuning.shadow_sigma > 0
+        if not isinstance(sequential, (bool, np.bool_)):
+            raise ValueError(f"TagTracker: sequential must be a bool, got {sequential!r}")
         self._static = dict(
             sequential=bool(sequential),
             resets=tuning.reset_after > 0,
@@ -364,11 +366,11 @@ class TagTracker:
         (2,) m in the body frame and its covariance (2, 2) m². The filter starts at the first
         reading with every range valid; until then ``ValueError``."""
         r = reading_array(reading, self.anchors.shape[0])
-        valid = np.isfinite(r) & (r >= 0) & (r <= MAX_RANGE)
+        valid = bounds.usable(r)
         z = np.where(valid, r, 0.0)
-        cmd = np.asarray(command, np.float64)
-        if cmd.shape != (2,) or not np.all(np.isfinite(cmd)):
-            raise ValueError(f"command must be finite (v, ω), got {command!r}")
+        cmd = bounds.odometry(command, "command")
+        if cmd.shape != (2,):
+            raise ValueError(f"command must be one (v m/s, ω rad/s), got shape {cmd.shape}")
         if self.state is None:
             if not valid.all():
                 raise ValueError("the filter starts from a reading with every range valid")

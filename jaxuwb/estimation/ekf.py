@@ -102,17 +102,15 @@ def structure(config: Tracker, sensing: estimators.Sensing) -> dict:
 def run(track: estimators.Track, anchors, config: Tracker | str, sensing: estimators.Sensing | None = None) -> TrackRun:
     """The filter ``config`` (a :class:`Tracker`, or a ranging kind of :data:`TUNED`: ``"paper"``,
     ``"realistic"``, ``"miluv"``) over ``track`` (leading axes batched; the first reading starts it) to
-    ``anchors`` (N, 2) m, for a robot whose ranging and body are ``sensing`` (default: the paper's)."""
+    ``anchors`` (N, 2) m, for a robot whose ranging and body are ``sensing`` (default: the paper's).
+    ``ValueError`` for a malformed track, odometry or a period beyond a robot's bounds, or a first
+    reading that lacks a range (:func:`~jaxuwb.estimation.estimators.checked_track`); a later range
+    that no radio reports counts as lost (:mod:`~jaxuwb.estimation.bounds`)."""
     config = tracking.tuning_of(config, "config")
     a = _anchors.checked(anchors)
-    if track.ranges.ndim < 2 or track.ranges.shape[-1] != a.shape[0]:
-        raise ValueError(f"track ranges must be (..., T, {a.shape[0]}), got {track.ranges.shape}")
-    f32 = estimators.Track(
-        jnp.asarray(track.ranges, jnp.float32),
-        jnp.asarray(track.valid, bool),
-        jnp.asarray(track.command, jnp.float32),
-        jnp.asarray(track.t_s, jnp.float32),
-    )
+    if sensing is not None and not isinstance(sensing, estimators.Sensing):
+        raise ValueError(f"sensing must be an estimators.Sensing, got {type(sensing).__name__}")
+    f32 = estimators.checked_track(track, a.shape[0])
     return _run(f32, a, config.params(), **structure(config, sensing or estimators.Sensing()))
 
 

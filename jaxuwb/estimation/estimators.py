@@ -18,6 +18,8 @@ from typing import Callable, NamedTuple, Optional
 import jax
 import numpy as np
 
+from jaxuwb import _checks
+from jaxuwb.estimation import bounds
 from jaxuwb.registry import Registry
 
 
@@ -31,6 +33,50 @@ class Track(NamedTuple):
     valid: jax.Array
     command: jax.Array
     t_s: jax.Array
+
+
+def checked_track(track: Track, n_anchors: int) -> Track:
+    """``track`` for ``n_anchors`` anchors as float32 arrays, checked: a :class:`Track` whose ranges
+    are (…, T ≥ 1, N), ``valid`` the same shape, ``command`` (…, T, 2) and ``t_s`` broadcasting to the
+    leading axes; where concrete, the odometry and periods inside a robot's bounds
+    (:func:`~jaxuwb.estimation.bounds.odometry`, :func:`~jaxuwb.estimation.bounds.periods`) and the
+    first reading usable (it starts the filter). Later ranges that no radio reports count as lost
+    (:func:`~jaxuwb.estimation.bounds.usable`). ``ValueError`` naming the field otherwise."""
+    import jax.numpy as jnp
+
+    if not isinstance(track, Track):
+        raise ValueError(f"track must be an estimators.Track(ranges, valid, command, t_s), got {type(track).__name__}")
+    shape = np.shape(track.ranges)
+    if len(shape) < 2 or shape[-1] != n_anchors or shape[-2] < 1:
+        raise ValueError(f"track.ranges must be (..., T >= 1, {n_anchors}) metres, got {shape}")
+    if np.shape(track.valid) != shape:
+        raise ValueError(f"track.valid must have the ranges' shape {shape}, got {np.shape(track.valid)}")
+    if np.shape(track.command) != shape[:-1] + (2,):
+        raise ValueError(
+            f"track.command must be {shape[:-1] + (2,)} = (v m/s, ω rad/s) per step, got {np.shape(track.command)}"
+        )
+    lead = shape[:-2]
+    try:
+        fits = np.broadcast_shapes(np.shape(track.t_s), lead) == lead
+    except ValueError:
+        fits = False
+    if not fits:
+        raise ValueError(f"track.t_s must broadcast to the leading axes {lead}, got {np.shape(track.t_s)}")
+    if _checks.is_concrete(track.command):
+        bounds.odometry(np.asarray(track.command), "track.command")
+    if _checks.is_concrete(track.t_s):
+        bounds.periods(np.asarray(track.t_s), "track.t_s")
+    if _checks.is_concrete(track.ranges) and not np.all(bounds.usable(np.asarray(track.ranges)[..., 0, :])):
+        raise ValueError(
+            "track.ranges: the first reading starts the filter and must hold every range (finite, >= 0, "
+            f"<= {bounds.MAX_RANGE:g} m)"
+        )
+    return Track(
+        jnp.asarray(track.ranges, jnp.float32),
+        jnp.asarray(track.valid, bool),
+        jnp.asarray(track.command, jnp.float32),
+        jnp.asarray(track.t_s, jnp.float32),
+    )
 
 
 #: the kinds of ranging a robot's estimators know (``Sensing.kind``)
@@ -59,6 +105,7 @@ class Sensing:
             if not isinstance(getattr(self, name), (bool, np.bool_)):
                 raise ValueError(f"Sensing.{name} must be a bool, got {getattr(self, name)!r}")
             object.__setattr__(self, name, bool(getattr(self, name)))
+        object.__setattr__(self, "footprint", _checks.footprint(self.footprint, "Sensing.footprint"))
 
     @property
     def tuning(self) -> str:

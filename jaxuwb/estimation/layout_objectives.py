@@ -253,6 +253,7 @@ def objective_fn(
     uniforms for layouts of ``n_anchors`` come from ``key`` once and are shared by every layout
     it is asked about."""
     footprint = _checks.footprint(footprint)
+    n_anchors = _checks.integer("n_anchors", n_anchors, minimum=3, maximum=_checks.MAX_ANCHORS)
     region = objective.region()
     pts, w = jnp.asarray(region.points), jnp.asarray(region.weights)
     u = _uniforms(objective, pts.shape[0], n_anchors, key)

@@ -10,6 +10,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from jaxuwb import _checks, configio
+from jaxuwb.estimation import bounds
 
 #: motion models by name → order: the highest derivative of the tag's position in the state
 #: (cv: velocity, white acceleration; ca: acceleration, white jerk; ct: velocity and the tag's
@@ -36,6 +37,9 @@ FALLBACK_VAR = 1.0
 @dataclasses.dataclass(frozen=True)
 class Tracker:
     """The tracking filter's tuning (its numbers: :class:`TrackerParams`, from :meth:`params`).
+    Every number is at most :data:`~jaxuwb.estimation.bounds.MAX_TUNING` and a std that must be
+    positive at least :data:`~jaxuwb.estimation.bounds.MIN_SIGMA`, so that the float32 filter never
+    squares one into inf or 0; ``ValueError`` otherwise.
 
     motion: ``"cv"`` (constant velocity), ``"ca"`` (constant acceleration), ``"ct"``
     (coordinated turn: the state also holds the tag's turn rate, a random walk of density
@@ -114,18 +118,24 @@ class Tracker:
             "gate_long",
             "gate_width",
         ):
-            object.__setattr__(self, name, _checks.number(f"Tracker.{name}", getattr(self, name), minimum=0.0))
+            value = _checks.number(f"Tracker.{name}", getattr(self, name), minimum=0.0, maximum=bounds.MAX_TUNING)
+            object.__setattr__(self, name, value)
         for name in ("range_sigma", "init_speed", "init_accel", "init_turn"):
-            object.__setattr__(
-                self, name, _checks.number(f"Tracker.{name}", getattr(self, name), minimum=0.0, strict=True)
+            value = _checks.number(
+                f"Tracker.{name}", getattr(self, name), minimum=bounds.MIN_SIGMA, maximum=bounds.MAX_TUNING
             )
+            object.__setattr__(self, name, value)
         object.__setattr__(
             self, "range_bias", _checks.number("Tracker.range_bias", self.range_bias, minimum=-1.0, maximum=1.0)
         )
-        object.__setattr__(self, "reset_after", _checks.integer("Tracker.reset_after", self.reset_after, minimum=0))
-        object.__setattr__(
-            self, "imm_stay", _checks.number("Tracker.imm_stay", self.imm_stay, minimum=0.0, maximum=1.0, strict=True)
+        reset_after = _checks.integer(
+            "Tracker.reset_after", self.reset_after, minimum=0, maximum=int(bounds.MAX_TUNING)
         )
+        object.__setattr__(self, "reset_after", reset_after)
+        stay = _checks.number("Tracker.imm_stay", self.imm_stay, minimum=0.0, maximum=1.0, strict=True)
+        if not 0.0 < np.float32(stay) < 1.0:  # what runs: a probability that float32 rounds to 0 or 1 is one
+            raise ValueError(f"Tracker.imm_stay must be in (0, 1) in float32, got {self.imm_stay!r}")
+        object.__setattr__(self, "imm_stay", stay)
 
     @property
     def order(self) -> int:

@@ -38,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from jaxuwb.estimation import bounds
 from jaxuwb.estimation.motion import (  # noqa: F401 — the motion models, used and re-exported
     blockdiag,
     blocks,
@@ -350,7 +351,11 @@ def step(
     robot's body for the shadow model (``None``: no body model); ``loop``: how the sequential
     sub-steps run (``jax.lax.fori_loop`` under JAX); ``gate_width`` (structure): the gate as a soft
     weight (:attr:`Tracker.gate_width`; 0: the hard gate). An IMM state (``probs`` set) runs the IMM;
-    its report is the combined estimate and the prior-weighted NIS."""
+    its report is the combined estimate and the prior-weighted NIS. A range no radio reports
+    (NaN, ±inf, negative, beyond :data:`~jaxuwb.estimation.bounds.MAX_RANGE`) is skipped as a dropped
+    one, whatever ``valid`` says, and the filter does not restart from a reading that holds one."""
+    usable = bounds.usable(z, xp)
+    z, valid = xp.where(usable, z, 0.0), valid & usable
     imm = state.probs is not None
     before = state.lost
     if imm:
@@ -370,7 +375,7 @@ def step(
     far = fix_distance(mean, cov, *((fresh.mean[0], fresh.cov[0]) if imm else (fresh.mean, fresh.cov)), xp)
     far = (params.fix_gate > 0) & (far > params.fix_gate) & xp.all(valid, -1)  # a full reading's fix only
     lost = xp.where(far, before + 1.0, state.lost)
-    reset = (params.reset_after > 0) & (lost >= params.reset_after)
+    reset = (params.reset_after > 0) & (lost >= params.reset_after) & xp.all(usable, -1)
 
     def pick(new, old):  # the fresh start where the filter resets (entries of a model axis too)
         flag = reset[None] if imm else reset

@@ -21,6 +21,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from jaxuwb import _checks
+
 if TYPE_CHECKING:
     import jax
 
@@ -36,11 +38,12 @@ def layout(points, *, name: str = "layout") -> np.ndarray:
     """Validate an anchor layout and return it as a read-only ``(N, 2)`` float64 array.
 
     Args:
-      points: ``(N, 2)`` anchor positions in metres, N ≥ 3.
+      points: ``(N, 2)`` anchor positions in metres, 3 ≤ N ≤ :data:`jaxuwb._checks.MAX_ANCHORS`.
       name: used in error messages.
 
     Raises:
-      ValueError: wrong shape, fewer than 3 anchors, non-finite values, duplicate
+      ValueError: wrong shape, fewer than 3 or more than ``MAX_ANCHORS`` anchors (what one robot
+        carries; every cost in the library grows with N), non-finite values, duplicate
         anchors, or all anchors on one line (no 2-D fix is possible).
     """
     try:
@@ -52,6 +55,8 @@ def layout(points, *, name: str = "layout") -> np.ndarray:
     n = a.shape[0]
     if n < 3:
         raise ValueError(f"{name}: need at least 3 anchors for a 2-D fix, got {n}")
+    if n > _checks.MAX_ANCHORS:
+        raise ValueError(f"{name}: at most {_checks.MAX_ANCHORS} anchors (what one robot carries), got {n}")
     if not np.all(np.isfinite(a)):
         raise ValueError(f"{name}: anchor positions must be finite, got {a.tolist()}")
     gaps = np.linalg.norm(a[:, None, :] - a[None, :, :], axis=-1)
@@ -75,8 +80,8 @@ def checked(anchors, dtype=None) -> jax.Array:
     import jax.numpy as jnp
 
     shape = np.shape(anchors)
-    if len(shape) != 2 or shape[1] != 2 or shape[0] < 3:
-        raise ValueError(f"anchors must have shape (N >= 3, 2), got {shape}")
+    if len(shape) != 2 or shape[1] != 2 or not 3 <= shape[0] <= _checks.MAX_ANCHORS:
+        raise ValueError(f"anchors must have shape (N, 2) with 3 <= N <= {_checks.MAX_ANCHORS}, got {shape}")
     if not isinstance(anchors, jax.core.Tracer):
         layout(np.asarray(anchors))
     return jnp.asarray(anchors, jnp.float32 if dtype is None else dtype)

@@ -240,7 +240,7 @@ def optimise(
     on a cosine, each step followed by :meth:`Mount.project`; spacing is a quadratic penalty.
     Starts that end up too close (> 1 mm short of ``min_spacing``) or with a non-finite value
     are never picked. ``ValueError`` when none is left."""
-    n_anchors = _checks.integer("n_anchors", n_anchors, minimum=3, maximum=64)
+    n_anchors = _checks.integer("n_anchors", n_anchors, minimum=3, maximum=_checks.MAX_ANCHORS)
     n_starts = _checks.integer("n_starts", n_starts, minimum=1, maximum=4096)
     steps = _checks.integer("steps", steps, minimum=1, maximum=100_000)
     learning_rate = _checks.number("learning_rate (m)", learning_rate, minimum=0.0, maximum=1.0, strict=True)
@@ -326,7 +326,7 @@ MAX_GRID_LAYOUTS = 200_000
 def grid_layouts(mount: Mount, n_anchors: int, step: float) -> np.ndarray:
     """Every layout of ``n_anchors`` distinct points of :func:`mount_points` (``step`` m) that
     keeps ``min_spacing`` and is not collinear, (K, N, 2) m: a global search's candidates."""
-    n_anchors = _checks.integer("n_anchors", n_anchors, minimum=3, maximum=64)
+    n_anchors = _checks.integer("n_anchors", n_anchors, minimum=3, maximum=_checks.MAX_ANCHORS)
     pts = mount_points(mount, step)
     n_combos = math.comb(len(pts), n_anchors)
     if n_combos > MAX_GRID_LAYOUTS:

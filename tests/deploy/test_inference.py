@@ -188,12 +188,12 @@ def test_numpy_policy_rejects_bad_observations():
 
 
 def test_numpy_range_bound_is_the_library_bound():
-    from jaxuwb import _checks
+    from jaxuwb.estimation import bounds
 
-    assert inference.MAX_RANGE == _checks.MAX_COORDINATE
+    assert inference.MAX_RANGE == bounds.MAX_RANGE == 1e3
     h = inference.RangeHistory(3, 2)
     h.push([1.0, 1.0, 1.0])
-    assert h.push([1e40, 2.0, 3e6]).tolist() == [True, False, True]
+    assert h.push([1e40, 2.0, 1.001e3]).tolist() == [True, False, True]
     np.testing.assert_allclose(h.latest, [1.0, 2.0, 1.0])
 
 
@@ -259,7 +259,7 @@ def test_tag_tracker_bad_input():
     with pytest.raises(ValueError, match="a reading has 3 ranges"):
         t.step([0.8, 0.9])
     t.step([0.8, 0.85, 1.1])
-    with pytest.raises(ValueError, match="command must be finite"):
+    with pytest.raises(ValueError, match=r"command\[0\] must be a finite number"):
         t.step([0.8, 0.85, 1.1], (np.nan, 0.0))
     with pytest.raises(ValueError, match="unknown filter tuning 'sonar'"):
         inference.TagTracker(ju.anchors.IS, "sonar")

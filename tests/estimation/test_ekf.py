@@ -228,7 +228,7 @@ def test_bad_input_is_a_clear_error():
         ekf.run(track, ANCHORS, 0.05)
     with pytest.raises(ValueError, match="collinear"):
         ekf.run(track, [[0.0, 0.0], [0.1, 0.0], [0.2, 0.0]], UNGATED)
-    with pytest.raises(ValueError, match=r"track ranges must be \(\.\.\., T, 3\)"):
+    with pytest.raises(ValueError, match=r"track.ranges must be \(\.\.\., T >= 1, 3\)"):
         ekf.run(estimators.Track(np.zeros((2, 4)), np.ones((2, 4), bool), np.zeros((2, 2)), 0.1), ANCHORS, UNGATED)
     with pytest.raises(ValueError, match="unknown Sensing.kind 'sonar'"):  # refused where it is named
         ekf.tuned(estimators.Sensing("sonar"))
