@@ -43,12 +43,42 @@ def add_output(ap: argparse.ArgumentParser, default: str) -> None:
 @contextlib.contextmanager
 def claimed(ap: argparse.ArgumentParser, args) -> Iterator[Path]:
     """``args.out`` claimed for this run (:func:`jaxuwb.fileio.claim_dir`, ``--overwrite``); a
-    directory that cannot be claimed is a usage error (exit 2), not a traceback."""
+    directory that cannot be claimed is a usage error (exit 2), not a traceback.
+
+    A run never leaves a silent half behind. A ``ValueError`` (bad input the checks before the
+    claim could not see) or an ``OSError`` (a disk that refuses a write) inside the block removes
+    everything the run wrote — the claim guarantees that the directory held nothing else — and
+    the directory itself if the claim made it, then is one usage-error line (exit 2). Anything
+    else (an interrupt, a bug) leaves the files with :data:`INCOMPLETE` beside them, naming the
+    error, and is raised as it is."""
+    made = not args.out.exists()
+    failure = None
     try:
         with fileio.claim_dir(args.out, overwrite=args.overwrite):
-            yield args.out
+            try:
+                yield args.out
+            except (ValueError, OSError) as e:
+                failure = e
+                with contextlib.suppress(OSError):
+                    fileio.clear_dir(args.out)
+            except SystemExit:
+                raise
+            except BaseException as e:
+                with contextlib.suppress(OSError):
+                    fileio.write_text(args.out / INCOMPLETE, f"this run stopped before it finished: {e!r}\n")
+                raise
     except fileio.RunDirError as e:
         ap.error(str(e))
+    if failure is not None:
+        if made:
+            with contextlib.suppress(OSError):
+                args.out.rmdir()
+        reason = str(failure).strip().splitlines()[0] if str(failure).strip() else type(failure).__name__
+        ap.error(f"{reason[:500]} (nothing was kept in {args.out})")
+
+
+#: the file a run that stopped half-way leaves beside its partial results (:func:`claimed`)
+INCOMPLETE = "INCOMPLETE.txt"
 
 
 def write_tables(out: Path, name: str, rows: list[dict], columns, md: str) -> None:

@@ -161,7 +161,7 @@ def main(argv: list[str] | None = None) -> Path:
     try:
         for m in args.starts:
             controller(m, "paper")
-    except ValueError as e:
+    except (ValueError, OSError) as e:
         ap.error(str(e))
     config = trajopt.FloorConfig(iterations=args.iterations)
     args.duration = evaluation.DURATION_S

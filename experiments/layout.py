@@ -272,8 +272,16 @@ def main(argv: list[str] | None = None) -> Path:
     try:
         robot = robot_file.load(args.robot) if args.robot else robot_file.Robot(name="gopigo3-dwm1001-isosceles")
         objectives.LayoutObjective(hold_distance=args.hold_distance)
+        mount = layout_design.Mount(robot.footprint, placement=args.placement, min_spacing=args.min_spacing)
+        layout_design.check_design(mount, args.anchors, args.grid if args.form == "monte_carlo" else None)
     except (FileNotFoundError, ValueError) as e:
         ap.error(str(e))
+    reach = 0.5 * float(np.hypot(*robot.footprint))
+    if not reach < robot.d_m:  # a layout on the footprint could put an anchor outside the body
+        ap.error(
+            f"{robot.name}: its footprint reaches {reach:.3f} m from the centre, beyond its collision distance "
+            f"d_m = {robot.d_m} m, so an anchor on it would lie outside the body; give the robot a d_m past its corners"
+        )
     with _cli.claimed(ap, args):
         found = design(args, robot)
         layouts = {"optimised": found["anchors"], **_baselines(args.anchors, robot)}
@@ -287,7 +295,7 @@ def main(argv: list[str] | None = None) -> Path:
                 anchors=tuple(map(tuple, found["anchors"].tolist())),
             )
         except ValueError as e:
-            raise SystemExit(f"the optimised layout is not a valid robot: {e}") from None
+            raise ValueError(f"the optimised layout is not a valid robot: {e}") from None
         fileio.write_text(
             args.out / "layout.toml",
             robot_file.to_toml(

@@ -17,8 +17,11 @@ every tick. JAX is never imported (checked at the end).
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -196,25 +199,30 @@ def main(argv: list[str] | None = None) -> dict:
         ap.error(f"--seconds {args.seconds} is shorter than one control period ({pol.t_s} s)")
     if args.log is not None and (args.log.exists() or not args.log.parent.is_dir()):
         ap.error(f"--log {args.log}: give a new CSV file in an existing directory (it is never overwritten)")
+    if args.log is not None and not os.access(args.log.parent, os.W_OK | os.X_OK):
+        ap.error(f"--log {args.log}: its directory is not writable")
     if args.onnx is not None and (args.backend != "onnx" or not args.onnx.is_file()):
         ap.error(f"--onnx {args.onnx}: an existing model file, with --backend onnx")
-    onnx_path = args.onnx
-    if args.backend == "onnx":
-        try:
-            import onnxruntime  # noqa: F401
-        except ImportError:
-            ap.error("--backend onnx needs onnxruntime: pip install -e '.[deploy]'")
-        if onnx_path is None:
-            import tempfile
+    with contextlib.ExitStack() as scratch:  # a model exported for this run is removed with it
+        onnx_path = args.onnx
+        if args.backend == "onnx":
+            try:
+                import onnxruntime  # noqa: F401
+            except ImportError:
+                ap.error("--backend onnx needs onnxruntime: pip install -e '.[deploy]'")
+            if onnx_path is None:
+                from jaxuwb.deploy import onnx_export
 
-            from jaxuwb.deploy import onnx_export
-
-            onnx_path = onnx_export.export(args.policy, Path(tempfile.mkdtemp()) / "policy.onnx")
+                folder = Path(scratch.enter_context(tempfile.TemporaryDirectory(prefix="jaxuwb-realtime-")))
+                onnx_path = onnx_export.export(args.policy, folder / "policy.onnx")
+            try:
+                OnnxPolicy(onnx_path, pol)
+            except ValueError as e:
+                ap.error(f"--onnx: {e}")
         try:
-            OnnxPolicy(onnx_path, pol)
-        except ValueError as e:
-            ap.error(f"--onnx: {e}")
-    stats = run(args.policy, args.backend, args.seconds, not args.no_sleep, args.seed, args.log, onnx_path)
+            stats = run(args.policy, args.backend, args.seconds, not args.no_sleep, args.seed, args.log, onnx_path)
+        except OSError as e:  # the --log write: one line, not a traceback after the whole loop
+            ap.error(f"--log {args.log}: {e.strerror or e}")
     pace = "back to back" if args.no_sleep else "paced at 10 Hz"
     print(
         f"{stats['ticks']} ticks ({pace}), {args.backend} backend: per-tick compute "

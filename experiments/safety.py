@@ -223,7 +223,7 @@ def main(argv: list[str] | None = None):
     check_cell_arguments(ap, args)
     try:
         methods = [evaluation.controller(m).name for m in args.methods]
-    except ValueError as e:
+    except (ValueError, OSError) as e:
         ap.error(str(e))
     with _cli.claimed(ap, args) as out:
         rows = run(methods, args.realizations, args.seed, conditions=MILUV_CONDITIONS if args.miluv else CONDITIONS)

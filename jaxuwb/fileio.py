@@ -111,6 +111,13 @@ def _lock(lock: Path) -> int:
     raise RunDirError(f"could not lock {lock}")
 
 
+def clear_dir(path: Path, entries=None) -> None:
+    """Remove ``entries`` of the directory ``path`` (default: everything in it but its ``.lock``)."""
+    entries = [p for p in Path(path).iterdir() if p.name != ".lock"] if entries is None else entries
+    for p in entries:
+        shutil.rmtree(p) if p.is_dir() and not p.is_symlink() else p.unlink()
+
+
 @contextlib.contextmanager
 def claim_dir(path: Union[str, Path], overwrite: bool = False, resume: bool = False) -> Iterator[Path]:
     """Hold ``path`` as this process's output directory for the ``with`` block.
@@ -145,8 +152,7 @@ def claim_dir(path: Union[str, Path], overwrite: bool = False, resume: bool = Fa
                 f"{path} already holds results ({', '.join(sorted(p.name for p in others)[:4])}, …); "
                 "pass --overwrite to replace them or choose a new --out"
             )
-        for p in others:
-            shutil.rmtree(p) if p.is_dir() and not p.is_symlink() else p.unlink()
+        clear_dir(path, others)
         yield path
     finally:
         lock.unlink(missing_ok=True)

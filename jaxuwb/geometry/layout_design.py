@@ -240,7 +240,7 @@ def optimise(
     on a cosine, each step followed by :meth:`Mount.project`; spacing is a quadratic penalty.
     Starts that end up too close (> 1 mm short of ``min_spacing``) or with a non-finite value
     are never picked. ``ValueError`` when none is left."""
-    n_anchors = _checks.integer("n_anchors", n_anchors, minimum=3, maximum=_checks.MAX_ANCHORS)
+    check_design(mount, n_anchors)
     n_starts = _checks.integer("n_starts", n_starts, minimum=1, maximum=4096)
     steps = _checks.integer("steps", steps, minimum=1, maximum=100_000)
     learning_rate = _checks.number("learning_rate (m)", learning_rate, minimum=0.0, maximum=1.0, strict=True)
@@ -248,7 +248,10 @@ def optimise(
     if a0.ndim != 3 or a0.shape[-1] != 2 or a0.shape[1] < 3:
         raise ValueError(f"init must have shape (starts, N >= 3, 2), got {a0.shape}")
     layouts, values, curves, short = (np.asarray(x) for x in _run(objective, mount, a0, steps, learning_rate))
-    ok = np.isfinite(values) & (short <= 1e-3)
+    finite, spaced = np.isfinite(values), short <= 1e-3
+    ok = finite & spaced
+    if not finite.any():
+        raise ValueError("the objective is NaN or infinite at every start's final layout: check the objective")
     if not ok.any():
         raise ValueError(f"no start ended on a feasible layout (spacing {mount.min_spacing} m on {mount})")
     best = int(np.flatnonzero(ok)[np.argmin(values[ok])])
@@ -323,16 +326,40 @@ def mount_points(mount: Mount, step: float) -> np.ndarray:
 MAX_GRID_LAYOUTS = 200_000
 
 
-def grid_layouts(mount: Mount, n_anchors: int, step: float) -> np.ndarray:
-    """Every layout of ``n_anchors`` distinct points of :func:`mount_points` (``step`` m) that
-    keeps ``min_spacing`` and is not collinear, (K, N, 2) m: a global search's candidates."""
+def check_design(mount: Mount, n_anchors: int, grid_step: Optional[float] = None) -> np.ndarray | None:
+    """What a design of ``n_anchors`` on ``mount`` needs, checked before anything runs:
+    ``min_spacing`` that ``n_anchors`` can keep on the mount (below its largest extent and, on an
+    outline, with ``n_anchors`` gaps of it fitting round the perimeter, since each gap's chord is
+    no longer than its arc) and, given ``grid_step``, a grid of at most :data:`MAX_GRID_LAYOUTS`
+    layouts. Returns the grid's points (:func:`mount_points`) or ``None``; ``ValueError`` saying which."""
     n_anchors = _checks.integer("n_anchors", n_anchors, minimum=3, maximum=_checks.MAX_ANCHORS)
-    pts = mount_points(mount, step)
+    if mount.radius is not None:
+        perimeter = 2 * math.pi * mount.radius
+    else:
+        perimeter = 2 * sum(mount.footprint)
+    if mount.min_spacing >= mount.size or (
+        mount.placement == "outline" and n_anchors * mount.min_spacing > perimeter + 1e-9
+    ):
+        raise ValueError(
+            f"Mount.min_spacing = {mount.min_spacing:g} m: {n_anchors} anchors that far apart do not fit on the "
+            f"mount (largest extent {mount.size:.3f} m, outline {perimeter:.3f} m)"
+        )
+    if grid_step is None:
+        return None
+    pts = mount_points(mount, grid_step)
     n_combos = math.comb(len(pts), n_anchors)
     if n_combos > MAX_GRID_LAYOUTS:
         raise ValueError(
-            f"{n_combos:,} layouts of {n_anchors} on a {step} m grid; at most {MAX_GRID_LAYOUTS:,} (raise the step)"
+            f"{n_combos:,} layouts of {n_anchors} on a {grid_step} m grid; at most {MAX_GRID_LAYOUTS:,} (raise the step)"
         )
+    return pts
+
+
+def grid_layouts(mount: Mount, n_anchors: int, step: float) -> np.ndarray:
+    """Every layout of ``n_anchors`` distinct points of :func:`mount_points` (``step`` m) that
+    keeps ``min_spacing`` and is not collinear, (K, N, 2) m: a global search's candidates
+    (:func:`check_design` first)."""
+    pts = check_design(mount, n_anchors, step)
     idx = np.fromiter(itertools.chain.from_iterable(itertools.combinations(range(len(pts)), n_anchors)), np.int64)
     lay = pts[idx.reshape(-1, n_anchors)]
     i, j = np.triu_indices(n_anchors, 1)

@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import itertools
 import math
 
 import jax
@@ -49,6 +50,7 @@ import numpy as np
 from jax.scipy.optimize import minimize
 from jax.scipy.special import log_ndtr
 
+from jaxuwb import _checks
 from jaxuwb.sensing import ranging
 from jaxuwb.sensing.noise import CORRELATED_DRAWS, EXTENDED_FIELDS, RealisticNoise
 
@@ -164,22 +166,41 @@ def fit_variogram(lags: np.ndarray, gammas: np.ndarray) -> tuple[float, float, f
     return best[1], best[2], best[3]
 
 
-def fit(log: "RangeLog", max_lag: int = 10, bootstrap: int = 2000, seed: int = 0, replicas: int = 100) -> RangeFit:
-    """Fit the model of the module docstring to a :class:`RangeLog`, with variogram lags of up
-    to ``max_lag`` samples, ``bootstrap`` resamples for the slopes' intervals and ``replicas``
-    simulated logs per step-5 candidate. Deterministic for a ``seed``."""
+#: The most rows a log may hold: the fit and its simulated replicas grow with it (a log of 315 000
+#: rows ran past 300 s and 4.4 GB); split a longer log into sessions.
+MAX_LOG_ROWS = 50_000
+
+
+def check_log(log: "RangeLog", max_lag: int = 10) -> None:
+    """What :func:`fit` needs of a log, checked before anything runs: 1-D columns of one length, at
+    most :data:`MAX_LOG_ROWS` rows, finite times, ranges and powers, positive true ranges, and at
+    least 3 links with ``max_lag`` + 2 ranges each. ``ValueError`` saying which."""
+    max_lag = _checks.integer("max_lag", max_lag, minimum=1, maximum=1000)
     t, error, power, true = (np.asarray(x, np.float64) for x in (log.t, log.error, log.power, log.true))
-    initiator, responder = log.initiator, log.responder
-    if len({np.shape(x) for x in (t, error, power, true, initiator, responder)}) != 1 or t.ndim != 1:
+    if len({np.shape(x) for x in (t, error, power, true, log.initiator, log.responder)}) != 1 or t.ndim != 1:
         raise ValueError("a RangeLog's columns must be 1-D and of one length")
+    if t.size > MAX_LOG_ROWS:
+        raise ValueError(f"a RangeLog holds at most {MAX_LOG_ROWS} rows, got {t.size}: split the log into sessions")
     if not all(np.all(np.isfinite(x)) for x in (t, error, power, true)):
         raise ValueError("a RangeLog's times, ranges and powers must be finite")
     if np.any(true <= 0):
         raise ValueError("a RangeLog's true ranges must be positive")
-    link = link_ids(np.asarray(initiator), np.asarray(responder))
-    names, inverse, counts = np.unique(link, return_inverse=True, return_counts=True)
+    names, counts = np.unique(link_ids(np.asarray(log.initiator), np.asarray(log.responder)), return_counts=True)
     if len(names) < 3 or counts.min() < max_lag + 2:
-        raise ValueError(f"need >= 3 links with >= {max_lag + 2} ranges each, got {len(names)} links")
+        raise ValueError(
+            f"need >= 3 links with >= {max_lag + 2} ranges each, got {len(names)} links"
+            + (f" (the fewest ranges on one: {counts.min()})" if len(names) else "")
+        )
+
+
+def fit(log: "RangeLog", max_lag: int = 10, bootstrap: int = 2000, seed: int = 0, replicas: int = 100) -> RangeFit:
+    """Fit the model of the module docstring to a :class:`RangeLog`, with variogram lags of up
+    to ``max_lag`` samples, ``bootstrap`` resamples for the slopes' intervals and ``replicas``
+    simulated logs per step-5 candidate. Deterministic for a ``seed``."""
+    check_log(log, max_lag)
+    t, error, power, true = (np.asarray(x, np.float64) for x in (log.t, log.error, log.power, log.true))
+    link = link_ids(np.asarray(log.initiator), np.asarray(log.responder))
+    names, inverse, counts = np.unique(link, return_inverse=True, return_counts=True)
     medians = np.array([np.median(error[inverse == i]) for i in range(len(names))])
     r = error - medians[inverse]
     mu, s_core, q, m = fit_marginal(r)
@@ -281,9 +302,13 @@ class RangeLog:
 def load_log(path, column: str = "range_raw") -> RangeLog:
     """A :class:`RangeLog` from a CSV with columns timestamp, from_id, to_id, gt_range, fpp1,
     fpp2 and the measured ``column`` (the fixture ``data/miluv/range_data.csv``: ``range_raw``
-    uncalibrated, ``range`` after the dataset's own calibration)."""
+    uncalibrated, ``range`` after the dataset's own calibration), checked as :func:`fit` needs it
+    (:func:`check_log`): ``ValueError`` saying what is wrong, before anything is fitted."""
     with open(path, encoding="utf-8") as f:
         header = f.readline().strip().split(",")
+        rows = sum(1 for _ in itertools.islice(f, MAX_LOG_ROWS + 1))
+    if rows > MAX_LOG_ROWS:
+        raise ValueError(f"{path}: a log holds at most {MAX_LOG_ROWS} rows: split it into sessions")
     need = ["timestamp", "from_id", "to_id", "gt_range", "fpp1", "fpp2", column]
     missing = [c for c in need if c not in header]
     if missing:
@@ -292,7 +317,9 @@ def load_log(path, column: str = "range_raw") -> RangeLog:
     if data.shape[1] != len(header):
         raise ValueError(f"{path}: rows have {data.shape[1]} values for {len(header)} columns")
     col = {c: data[:, header.index(c)] for c in need}
-    return RangeLog(
+    if not all(np.all(np.isfinite(col[c])) for c in ("timestamp", "from_id", "to_id")):
+        raise ValueError(f"{path}: timestamps and ids must be finite")
+    log = RangeLog(
         col["timestamp"] - col["timestamp"].min(),
         col["from_id"].astype(np.int64),
         col["to_id"].astype(np.int64),
@@ -300,6 +327,11 @@ def load_log(path, column: str = "range_raw") -> RangeLog:
         col[column],
         0.5 * (col["fpp1"] + col["fpp2"]),
     )
+    try:
+        check_log(log)
+    except ValueError as e:
+        raise ValueError(f"{path}: {e}") from None
+    return log
 
 
 def simulate_log(log: RangeLog, noise, key: jax.Array, replicas: int) -> np.ndarray:

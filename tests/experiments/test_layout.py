@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -66,3 +67,27 @@ def test_bad_arguments_are_usage_errors(tmp_path, argv):
     with pytest.raises(SystemExit) as e:
         layout.main([*argv, "--out", str(tmp_path / "c")])
     assert e.value.code == 2
+
+
+@pytest.mark.parametrize(
+    "argv, says",
+    [
+        (["--grid", "0.005", "--objective", "active"], "layouts of 3 on a 0.005 m grid"),
+        (["--min-spacing", "5"], "do not fit on the mount"),
+        (["--min-spacing", "0.4", "--anchors", "4"], "do not fit on the mount"),
+    ],
+)
+def test_a_design_that_cannot_run_is_refused_before_out_is_claimed(tmp_path, argv, says, capsys):
+    """Inside the CLI's own ranges, but impossible on this mount: exit 2, one line, nothing written."""
+    with pytest.raises(SystemExit) as e:
+        layout.main([*argv, "--out", str(tmp_path / "c")])
+    assert e.value.code == 2 and says in capsys.readouterr().err and not (tmp_path / "c").exists()
+
+
+def test_a_robot_whose_footprint_passes_its_collision_distance_is_refused_first(tmp_path, capsys):
+    wide = dataclasses.replace(robot_file.Robot(name="wide"), footprint=(0.8, 0.6))
+    (tmp_path / "wide.toml").write_text(robot_file.to_toml(wide, "a footprint past d_m"))
+    with pytest.raises(SystemExit) as e:
+        layout.main(["--robot", str(tmp_path / "wide.toml"), "--out", str(tmp_path / "c")])
+    assert e.value.code == 2 and "beyond its collision distance" in capsys.readouterr().err
+    assert not (tmp_path / "c").exists()

@@ -27,12 +27,18 @@ def test_realtime_loop(tmp_path):
     assert long["mle_filter_cm"] < 0.9 * long["mle_cm"]  # the filter beats the per-step fix on the robot too
 
 
-def test_onnx_backend_drives_the_robot_as_numpy_does(tmp_path):
+def test_onnx_backend_drives_the_robot_as_numpy_does(tmp_path, monkeypatch):
     pytest.importorskip("onnxruntime", reason="the [deploy] extra")
+    import tempfile
+
     from experiments import realtime
 
+    scratch = tmp_path / "scratch"
+    scratch.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))
     realtime.main(["--seconds", "3", "--no-sleep", "--log", str(tmp_path / "np.csv")])
     realtime.main(["--seconds", "3", "--no-sleep", "--backend", "onnx", "--log", str(tmp_path / "onnx.csv")])
+    assert list(scratch.iterdir()) == []  # the model it exported for the run is gone with it
     a, b = _log(tmp_path / "np.csv"), _log(tmp_path / "onnx.csv")
     for col in ("v_mps", "omega_radps", "x_m", "y_m"):
         np.testing.assert_allclose(a[col], b[col], atol=1e-4)
@@ -55,6 +61,16 @@ def test_realtime_cli_errors(argv, says, capsys):
     with pytest.raises(SystemExit) as e:
         realtime.main(argv)
     assert e.value.code == 2 and says in capsys.readouterr().err
+
+
+def test_a_log_the_disk_refuses_is_one_line_not_a_traceback(capsys):
+    """/proc takes no new files, even from root: the write at the end fails and says so."""
+    from experiments import realtime
+
+    with pytest.raises(SystemExit) as e:
+        realtime.main(["--seconds", "0.3", "--no-sleep", "--log", "/proc/jaxuwb-ticks.csv"])
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and "--log /proc/jaxuwb-ticks.csv" in err and "Traceback" not in err
 
 
 def test_realtime_refuses_to_overwrite_a_log_or_run_a_wrong_model(tmp_path, capsys):

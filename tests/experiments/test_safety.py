@@ -64,3 +64,10 @@ def test_bad_arguments_are_usage_errors():
         safety.main(["--realizations", "0"])
     with pytest.raises(SystemExit):
         safety.main(["--methods", "nope"])
+
+
+def test_a_missing_checkpoint_is_a_usage_error_before_out_is_claimed(tmp_path, capsys):
+    with pytest.raises(SystemExit) as e:
+        safety.main(["--methods", str(tmp_path / "missing" / "policy.npz"), "--out", str(tmp_path / "o")])
+    assert e.value.code == 2 and "no policy checkpoint" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()

@@ -171,8 +171,14 @@ def test_bad_mounts_and_settings_are_clear_errors():
         L.optimise(f, L.Mount(), key=jax.random.key(0), n_anchors=2)
     with pytest.raises(ValueError, match="init"):
         L.optimise(f, L.Mount(), key=jax.random.key(0), init=jnp.zeros((2, 2)))
-    with pytest.raises(ValueError, match="feasible"):  # four anchors 1 m apart do not fit the box
+    with pytest.raises(ValueError, match="do not fit on the mount"):  # anchors 1 m apart do not fit the box
         L.optimise(f, L.Mount(min_spacing=1.0), key=jax.random.key(0), n_starts=2, steps=2)
+    with pytest.raises(ValueError, match="do not fit on the mount"):  # 4 × 0.4 m is more than the 1.26 m outline
+        L.check_design(L.Mount(min_spacing=0.4), 4)
+    with pytest.raises(ValueError, match="feasible"):  # 3 × 0.4 m fits the outline; two tiny steps do not reach it
+        L.optimise(f, L.Mount(min_spacing=0.4), key=jax.random.key(0), n_starts=2, steps=2, learning_rate=1e-6)
+    with pytest.raises(ValueError, match="objective is NaN or infinite"):  # not the spacing's fault
+        L.optimise(lambda a: jnp.sum(a) * jnp.nan, L.Mount(), key=jax.random.key(0), n_starts=2, steps=2)
     for bad in ([[np.nan, 0.0], [0.0, 0.1], [0.1, 0.0]], np.zeros((3, 3))):
         with pytest.raises(ValueError, match="finite"):
             L.Mount().violation(bad)

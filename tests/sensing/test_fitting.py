@@ -152,3 +152,51 @@ def test_bad_logs_get_clear_errors(tmp_path, log, capsys):
     with pytest.raises(SystemExit) as e:
         fit_ranging.main(["--data", str(tmp_path / "absent.csv"), "--out", str(tmp_path / "o")])
     assert e.value.code == 2 and "--data" in capsys.readouterr().err and not (tmp_path / "o").exists()
+
+
+def _damaged(tmp_path, name: str, edit):
+    """The fixture log with ``edit`` applied to its data rows (a list of lists of strings)."""
+    lines = DATA.read_text().splitlines()
+    header, rows = lines[0], [r.split(",") for r in lines[1:]]
+    rows = edit(header.split(","), rows)
+    path = tmp_path / f"{name}.csv"
+    path.write_text("\n".join([header, *(",".join(r) for r in rows)]) + "\n")
+    return path
+
+
+def _set(column: str, value: str, row: int = 5):
+    def edit(header, rows):
+        rows[row][header.index(column)] = value
+        return rows
+
+    return edit
+
+
+@pytest.mark.parametrize(
+    "name, edit, says",
+    [
+        ("nan", _set("range_raw", "nan"), "finite"),
+        ("inf", _set("fpp1", "inf"), "finite"),
+        ("negative", _set("gt_range", "-1.0"), "positive"),
+        ("two-rows", lambda h, rows: rows[:2], "links"),
+        (
+            "one-link",
+            lambda h, rows: [
+                r
+                for r in rows
+                if r[h.index("from_id")] == rows[0][h.index("from_id")]
+                and r[h.index("to_id")] == rows[0][h.index("to_id")]
+            ],
+            "links",
+        ),
+        ("huge", lambda h, rows: rows * (fitting.MAX_LOG_ROWS // len(rows) + 1), "at most"),
+    ],
+)
+def test_a_log_the_fit_cannot_use_is_refused_before_out_is_claimed(tmp_path, name, edit, says, capsys):
+    data = _damaged(tmp_path, name, edit)
+    with pytest.raises(SystemExit) as e:
+        fit_ranging.main(["--data", str(data), "--replicas", "2", "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    last = err.strip().splitlines()[-1]  # argparse's usage, then one error line
+    assert e.value.code == 2 and "fit_ranging: error:" in last and says in last and "Traceback" not in err
+    assert not (tmp_path / "o").exists()
