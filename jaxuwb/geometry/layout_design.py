@@ -350,7 +350,8 @@ def check_design(mount: Mount, n_anchors: int, grid_step: Optional[float] = None
     n_combos = math.comb(len(pts), n_anchors)
     if n_combos > MAX_GRID_LAYOUTS:
         raise ValueError(
-            f"{n_combos:,} layouts of {n_anchors} on a {grid_step} m grid; at most {MAX_GRID_LAYOUTS:,} (raise the step)"
+            f"{n_combos:,} layouts of {n_anchors} on a {grid_step} m grid; "
+            f"at most {MAX_GRID_LAYOUTS:,} (raise the step)"
         )
     return pts
 
