@@ -32,6 +32,9 @@ FOOTPRINT = (0.28, 0.35)
 
 #: Relative tolerance for collinearity, scaled by the layout's size.
 COLLINEAR_RTOL = 1e-6
+#: The closest two anchors may sit (m): two UWB modules are never nearer than this, and a layout
+#: whose anchors are has no geometry to fix a tag by (its GDOP is astronomical).
+MIN_ANCHOR_GAP = 1e-3
 
 
 def layout(points, *, name: str = "layout") -> np.ndarray:
@@ -44,7 +47,8 @@ def layout(points, *, name: str = "layout") -> np.ndarray:
     Raises:
       ValueError: wrong shape, fewer than 3 or more than ``MAX_ANCHORS`` anchors (what one robot
         carries; every cost in the library grows with N), non-finite values, duplicate
-        anchors, or all anchors on one line (no 2-D fix is possible).
+        anchors or two closer than :data:`MIN_ANCHOR_GAP`, or all anchors on one line (no 2-D
+        fix is possible).
     """
     try:
         a = np.array(points, dtype=np.float64)
@@ -64,6 +68,10 @@ def layout(points, *, name: str = "layout") -> np.ndarray:
     i, j = np.triu_indices(n, 1)
     if np.any(gaps[i, j] <= COLLINEAR_RTOL * max(size, 1e-12)):
         raise ValueError(f"{name}: duplicate anchors in {a.tolist()}")
+    if np.any(gaps[i, j] < MIN_ANCHOR_GAP):
+        raise ValueError(
+            f"{name}: anchors {a.tolist()} lie closer than {1000 * MIN_ANCHOR_GAP:g} mm apart (no two modules do)"
+        )
     centred = a - a.mean(axis=0)
     sv = np.linalg.svd(centred, compute_uv=False)
     if sv[1] <= COLLINEAR_RTOL * size * np.sqrt(n):

@@ -40,6 +40,10 @@ REDUCTIONS = ("mean", "worst")
 WORST_POWER = 16.0
 
 
+#: The smallest mount (m across) that holds three anchors apart: below it every layout is a point.
+MIN_MOUNT = 0.01
+
+
 @configio.register()
 @dataclasses.dataclass(frozen=True)
 class Mount:
@@ -61,6 +65,8 @@ class Mount:
             )
         if self.placement not in PLACEMENTS:
             raise ValueError(f"unknown placement {self.placement!r}; valid: {', '.join(PLACEMENTS)}")
+        if self.size < MIN_MOUNT:
+            raise ValueError(f"Mount: at most {self.size:.3g} m across; a mount holds anchors apart from {MIN_MOUNT} m")
         object.__setattr__(
             self, "min_spacing", _checks.number("Mount.min_spacing (m)", self.min_spacing, minimum=0.0, maximum=100.0)
         )

@@ -54,3 +54,16 @@ def test_bad_layout_rejected_by_functions():
         ju.gdop([1.0, 1.0], [(0, 0), (1, 0), (2, 0)])
     with pytest.raises(ValueError, match="shape"):
         ju.nlls([1.0, 1.0], [(0, 0), (1, 0)])
+
+
+def test_anchors_a_nanometre_apart_and_a_nanometre_mount_are_refused():
+    """A layout, or a robot file, whose anchors lie 1 nm apart has no geometry: refused, not loaded."""
+    from jaxuwb.geometry import layout_design
+
+    with pytest.raises(ValueError, match="closer than 1 mm"):
+        ju.anchors.layout(1e-9 * np.asarray(ju.anchors.IS) / 0.3)
+    with pytest.raises(ValueError, match="closer than 1 mm"):
+        ju.anchors.layout([(0.1, 0.0), (0.1, 0.0005), (-0.1, 0.1)])
+    ju.anchors.layout([(0.1, 0.0), (0.1, 0.001), (-0.1, 0.1)])  # 1 mm is allowed
+    with pytest.raises(ValueError, match="Mount"):
+        layout_design.Mount(footprint=(1e-9, 1e-9))
