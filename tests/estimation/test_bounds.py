@@ -233,3 +233,22 @@ def test_fuzz_ekf_run_is_finite_or_a_named_error(value, odometry, period, flag):
         names_one_of(e, "track.command", "track.t_s")
         return
     assert np.all(np.isfinite(np.asarray(run.mean))) and np.all(np.isfinite(np.asarray(run.cov)))
+
+
+@FUZZ
+@given(
+    reading=st.lists(mostly(st.floats(0.2, 3.0), any_float), min_size=3, max_size=3),
+    v=mostly(st.floats(-0.5, 0.5)),
+    w=mostly(st.floats(-2.0, 2.0)),
+)
+def test_fuzz_tag_tracker_is_finite_or_a_named_error(reading, v, w):
+    """The robot's filter, started on a good reading, then fed one drawn reading and odometry: a
+    finite estimate, or an error that names what was wrong."""
+    robot = inference.TagTracker(ANCHORS, "realistic")
+    robot.step(TRUE)
+    try:
+        p, cov = robot.step(reading, (v, w))
+    except ValueError as e:
+        names_one_of(e, "command", "range")
+        return
+    assert np.all(np.isfinite(p)) and np.all(np.isfinite(cov))
