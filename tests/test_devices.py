@@ -45,6 +45,7 @@ json.dump({str(s): [h[2]["eval/episode_reward"] for h in r.history] for s, r in 
 """
 
 
+@pytest.mark.slow
 def test_two_host_devices_match_one(tmp_path):
     assert len(jax.devices()) == 1
     pts = np.random.default_rng(0).uniform(-2.0, 2.0, (101, 2)).astype(np.float32)

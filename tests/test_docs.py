@@ -63,6 +63,7 @@ def test_the_pages_have_code_to_check():
     assert sum(len(commands(p)) for p in PAGES) >= 10
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("page", [p for p in PAGES if blocks(p, "python")], ids=_id)
 def test_python_blocks_run(page, monkeypatch, capsys):
     monkeypatch.chdir(REPO)

@@ -62,6 +62,7 @@ def _launch(args_for, timeout: float = 600) -> list[subprocess.CompletedProcess]
     return outs
 
 
+@pytest.mark.slow
 def test_monte_carlo_map_shards_across_two_processes(tmp_path):
     pts = np.random.default_rng(1).uniform(-2.0, 2.0, (77, 2)).astype(np.float32)
     np.save(tmp_path / "pts.npy", pts)
@@ -74,6 +75,7 @@ def test_monte_carlo_map_shards_across_two_processes(tmp_path):
         np.testing.assert_allclose(np.load(tmp_path / f"mc{i}.npy"), one, rtol=1e-5, atol=1e-7)
 
 
+@pytest.mark.slow
 def test_train_seeds_split_across_two_processes_gather_one_report(tmp_path):
     out = tmp_path / "run"
     addr = f"localhost:{_port()}"

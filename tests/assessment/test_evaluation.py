@@ -17,6 +17,7 @@ from jaxuwb.sim.scenarios import scenario
 from tests.helpers import ROOT
 
 
+@pytest.mark.slow
 def test_static_rows_follow_from_geometry():
     """A static AnchorBot with a static tag: the MLE is the Monte-Carlo MLE of that point."""
 
@@ -93,6 +94,7 @@ def test_actuation_by_name_and_in_evaluation():
     assert np.isfinite(r.mu_cm) and r.collision_fraction == 0.0
 
 
+@pytest.mark.slow
 def test_evaluate_is_chunked_and_bounded(monkeypatch):
     from jaxuwb.assessment import evaluation as E
 
@@ -124,6 +126,7 @@ def test_shipped_policies_never_collide_on_heldout_motions(name):
         assert r.mu_cm < 0.7 * evaluation.evaluate(f"SUL-{layout}", name, 0.85, n_realizations=50).mu_cm
 
 
+@pytest.mark.slow
 def test_odometry_is_what_the_wheels_executed_and_the_filter_propagates_with_it():
     ideal = E.controller("AUL-IS")
     r = E.rollout(ideal, scenario("square", 0.85), 4, duration=5.0)

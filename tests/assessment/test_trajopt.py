@@ -59,6 +59,7 @@ def test_holding_is_the_mean_distance_and_the_bearing_spread():
         evaluation.holding(tag, 0.1, 12.0)
 
 
+@pytest.mark.slow
 def test_the_floor_command_optimises_and_scores_on_the_same_realizations(tmp_path, capsys):
     out = floor_cli.main(["--smoke", "--noises", "paper", "--scenarios", "line", "--out", str(tmp_path / "floor")])
     printed = capsys.readouterr().out
@@ -80,6 +81,7 @@ def test_the_floor_command_optimises_and_scores_on_the_same_realizations(tmp_pat
     assert again.stats.mu_cm == pytest.approx(float(rows[0]["mu_cm"]), rel=1e-4)
 
 
+@pytest.mark.slow
 def test_optimise_keeps_the_best_iterate_of_a_falling_objective():
     env = controller("GEO-IS-tracking", "realistic").env
     motion = scenario("line", 0.85, 2.0)

@@ -12,6 +12,7 @@ from jaxuwb.control import geometric
 from jaxuwb.sim import config as C
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "variant, tuned", [("", geometric.TUNED_TARGET_X), ("filter", geometric.TUNED_TARGET_X_FILTER)]
 )
@@ -25,6 +26,7 @@ def test_geo_tuning_rule_reproduces_the_tuned_target(variant, tuned):
     assert trials[1].collision_fraction == 0.0
 
 
+@pytest.mark.slow
 def test_filter_tuning_rule_reproduces_the_stored_tuning():
     """On the rule's own tracks (training-distribution motions, the evaluation scenarios unused) the
     stored paper tuning beats its neighbours in the grid of ``experiments.tune_filter``."""
@@ -48,6 +50,7 @@ def test_filter_tuning_rule_reproduces_the_stored_tuning():
         tuning.tune_filter([], tracks)
 
 
+@pytest.mark.slow
 def test_filter_tuning_rule_reproduces_the_stored_tuning_for_correlated_ranging():
     """Under the ranging fitted to real DW1000 ranges (``miluv``), on the rule's own tracks, the
     stored tuning beats the same filter with constant offsets, without the known bias, without
@@ -68,6 +71,7 @@ def test_filter_tuning_rule_reproduces_the_stored_tuning_for_correlated_ranging(
     assert trials[4].mean_mle_cm > 1.2 * trials[0].mean_mle_cm  # the realistic tuning: over 20 % worse
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("noise", ["paper", "realistic"])
 def test_gain_tuning_rule_reproduces_the_stored_gain(noise):
     """On training-distribution episodes under each ranging kind, the rule picks the stored turn
@@ -124,6 +128,7 @@ def test_flybys_cross_the_robots_start_at_the_stated_speeds():
     assert np.all(np.linalg.norm(path[:, 0], axis=-1) >= 1.5)
 
 
+@pytest.mark.slow
 def test_safety_rule_mechanics():
     """The rule on a handful of episodes: the unshielded controllers first, one trial per
     candidate, fewest collisions chosen — overall and for each controller on its own runs; no

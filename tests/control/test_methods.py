@@ -43,6 +43,7 @@ def test_bad_names():
         E.evaluate(E.controller("SUL-IS"), "line", 0.85, n_realizations=2)
 
 
+@pytest.mark.slow
 def test_checkpoint_stores_its_env_and_evaluation_uses_it(tmp_path):
     env = C.EnvConfig(t_s=0.2, v_max=0.3, history=5).with_reward("aligned")
     spec = policy.PolicySpec.from_env(env, (8, 8))

@@ -76,6 +76,7 @@ def test_wrong_observation_size():
     assert pol(np.zeros((5, 30))).shape == (5, 2)
 
 
+@pytest.mark.slow
 def test_a_policy_trained_with_domain_randomisation_can_be_scored(tmp_path):
     from jaxuwb.assessment import evaluation
     from jaxuwb.sim.actuation import Actuation

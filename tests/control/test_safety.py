@@ -55,6 +55,7 @@ def test_shielded_wraps_any_controller_once():
         safety.shielded(ctrl, {"margin": 0.1})
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("estimate", ["nlls", "both"])  # both reads the filter and the fix
 def test_the_guard_never_reads_the_truth(estimate):
     """The true tag, the robot's true pose and the TagBot's path changed: the same action."""
@@ -82,6 +83,7 @@ def test_the_guard_acts_on_a_tag_close_ahead():
     assert float(a[0]) < 0.0  # 0.5 m ahead is inside d_m + margin + 2σ + ℓ: back off
 
 
+@pytest.mark.slow
 def test_the_shield_stops_the_realistic_drive_trains_collisions():
     """AUL-IS-robust under realistic ranging and drive train, a tag coming head-on: the shield cuts
     the steps in collision, on the very same noise."""

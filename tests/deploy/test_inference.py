@@ -127,6 +127,7 @@ def _commanding_policy(tmp_path, k=3):
     return env, policy.save(tmp_path / "k.npz", spec, policy.Policy(spec, None).init_params(jax.random.PRNGKey(3)))
 
 
+@pytest.mark.slow
 def test_the_observation_builder_is_the_simulators(tmp_path):
     """Fed an episode's readings (lost ones as NaN) and the commands sent, a policy's RangeHistory
     builds exactly the simulator's actor observation, ranges and commands, step by step, and the
@@ -234,6 +235,7 @@ def test_range_history_sizes_are_integers():
             inference.RangeHistory(*bad)
 
 
+@pytest.mark.slow
 def test_tag_tracker_is_the_simulators_filter():
     """The robot's numpy filter, stepped reading by reading, is the JAX filter over the whole track."""
 

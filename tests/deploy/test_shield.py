@@ -144,6 +144,7 @@ def test_the_output_keeps_the_barrier_where_the_box_allows(position, action, sd,
         assert out[0] == -np.sign(g[0])
 
 
+@pytest.mark.slow
 def test_numpy_and_jax_agree():
     rng = np.random.default_rng(0)
     p, a = rng.uniform(-1, 1, (64, 2)), rng.uniform(-1, 1, (64, 2))
@@ -205,6 +206,7 @@ def _check_fails_safe(out, zero_out, action, position, cov, velocity, odometry):
         np.testing.assert_array_equal(out, np.asarray(zero_out))  # shielded as the zero action
 
 
+@pytest.mark.slow
 @settings(max_examples=10_000, deadline=None, derandomize=True)
 @given(drawn=_inputs)
 def test_the_numpy_layer_fails_safe(drawn):
@@ -232,6 +234,7 @@ def _jax_shield(*args):
     return _JAX_SHIELD(*(jnp.asarray(x, jnp.float32) for x in args))
 
 
+@pytest.mark.slow
 @settings(max_examples=10_000, deadline=None, derandomize=True)
 @given(drawn=_inputs)
 def test_the_jax_layer_fails_safe(drawn):

@@ -67,6 +67,7 @@ def test_a_lost_range_blocks_the_restart_until_a_usable_reading():
     assert not reset[:8].any() and reset[8:].any()  # restarted at the first full reading after
 
 
+@pytest.mark.slow
 def test_the_onboard_filter_step_skips_a_bad_range():
     """``tracking.step`` under jax.numpy (the simulator's onboard filter) skips it too."""
     config = tracking.TUNED["realistic"]

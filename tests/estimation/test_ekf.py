@@ -75,6 +75,7 @@ def test_ungated_filter_matches_filterpy_over_whole_episodes(tracks):
             assert err[:, 2:].max() <= 1e-3  # m/s
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "config, sensing",
     [
@@ -125,6 +126,7 @@ def test_numpy_filter_is_the_jax_filter(tracks, config, sensing):
     np.testing.assert_allclose(np.stack(means, 1)[..., :2], np.asarray(run.mean[..., :2]), atol=1e-4)
 
 
+@pytest.mark.slow
 def test_filter_beats_the_per_step_fix_and_reports_a_covariance():
     ctrl = evaluation.controller("AUL-IS")
     nl = evaluation.rollout(ctrl, scenario("line", 0.85), 32, seed=1)
@@ -234,6 +236,7 @@ def test_bad_input_is_a_clear_error():
         ekf.tuned(estimators.Sensing("sonar"))
 
 
+@pytest.mark.slow
 def test_four_anchors_with_offset_states_and_a_body():
     """N = 4 anchors (the square robot file's layout), offset states, the body model and sequential
     ranging: the numpy and JAX filters agree, and the filter beats the per-step fix."""

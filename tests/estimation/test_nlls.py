@@ -24,6 +24,7 @@ def test_nlls_clear_error_or_finite(r):
     assert np.all(np.isfinite(np.asarray(res.position)))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name, seed", [("IS", 11), ("EQ", 12), ("SQ", 14)])
 def test_agrees_with_scipy_least_squares(name, seed):
     a = ju.anchors.LAYOUTS[name]

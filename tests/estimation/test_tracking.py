@@ -77,6 +77,7 @@ def test_without_the_turn_it_is_the_constant_velocity_model():
     assert out[4] == mean[4] and np.all(f[:4, 4] == 0)
 
 
+@pytest.mark.slow
 def test_the_turn_model_tracks_a_steady_turn():
     """A static robot, a tag circling it at 0.3 rad/s (1 m radius): the IMM with the coordinated
     turn follows it with less error than the constant-velocity pair, and learns the turn rate."""

@@ -10,6 +10,7 @@ from experiments import campaign
 from jaxuwb.assessment import evaluation
 
 
+@pytest.mark.slow
 def test_reduced_campaign_writes_schema_and_figures(tmp_path):
     methods = ["SUL-IS", "AUL-IS", "GEO-IS"]
     argv = ["--realizations", "8", "--distances", "70", "150", "--methods", *methods]
@@ -40,6 +41,7 @@ def test_reduced_campaign_writes_schema_and_figures(tmp_path):
         assert (out / name).stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_campaign_cell_equals_evaluate():
     rows = campaign.run_cells(["SUL-EQ"], [70.0, 100.0], 16, log=lambda *_: None, estimators=("nlls", "ekf"))
     for est in ("nlls", "ekf"):

@@ -9,6 +9,7 @@ from tests.helpers import run_python
 onnx = pytest.importorskip("onnx", reason="the [deploy] extra")
 
 
+@pytest.mark.slow
 def test_export_cli(tmp_path):
     out = tmp_path / "aul_is.onnx"
     r = run_python("-m", "experiments.export", "AUL-IS", "--onnx", str(out))
@@ -21,6 +22,7 @@ def test_export_cli(tmp_path):
     assert not (tmp_path / "x.onnx").exists()
 
 
+@pytest.mark.slow
 def test_export_cli_unwritable_target(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("x")

@@ -7,6 +7,7 @@ import pytest
 from experiments import gdop_maps
 
 
+@pytest.mark.slow
 def test_gdop_maps_writes_all_figures(tmp_path):
     written = gdop_maps.main(["--out", str(tmp_path), "--resolution", "0.1", "--bearings", "24", "--samples", "50"])
     assert set(written) == {"maps_IS", "maps_EQ", "mc_vs_analytic"}

@@ -15,6 +15,7 @@ from tests.helpers import ROOT
 SMALL = ["--starts", "4", "--steps", "30", "--samples", "16", "--grid", "0.07"]
 
 
+@pytest.mark.slow
 def test_layout_writes_a_robot_file_tables_and_maps(tmp_path):
     out = layout.main(["--objective", "active", "--out", str(tmp_path / "a"), *SMALL])
     names = {p.name for p in out.iterdir()}
@@ -30,6 +31,7 @@ def test_layout_writes_a_robot_file_tables_and_maps(tmp_path):
         assert name in md
 
 
+@pytest.mark.slow
 def test_layout_four_anchors_on_a_robot_file(tmp_path):
     out = layout.main(
         [

@@ -9,6 +9,7 @@ import pytest
 from experiments import placement_bound
 
 
+@pytest.mark.slow
 def test_floor_table_has_both_estimators(tmp_path):
     out = placement_bound.main(["--noise", "paper", "--realizations", "3", "--out", str(tmp_path / "b")])
     with open(out / "bound.csv") as f:

@@ -7,6 +7,7 @@ import csv
 import pytest
 
 
+@pytest.mark.slow
 def test_robustness_experiment_writes_its_table_and_figure(tmp_path):
     from experiments import robustness
 

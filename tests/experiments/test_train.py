@@ -132,6 +132,7 @@ def _damaged_copies_are_not_resumed(out, tmp_path, capsys):
     fuzz()
 
 
+@pytest.mark.slow
 def test_sigterm_leaves_a_consistent_run_directory(tmp_path, capsys):
     import signal
     import time
@@ -235,6 +236,7 @@ def test_resume_cli_errors(argv, says, capsys):
     assert e.value.code == 2 and says in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_train_runs_in_one_process_write_their_own_directories_and_report_their_own_policies(tmp_path):
     """Two seeds in one process (each its own directory and summary, and a seed report), then a
     third run into one seed's directory (--overwrite): each summary is its own policy's, not a
@@ -281,6 +283,7 @@ def test_train_runs_in_one_process_write_their_own_directories_and_report_their_
     assert next(r for r in third if r["scenario"] == "line")["policy_mu_cm"] == pytest.approx(again.mu_cm)
 
 
+@pytest.mark.slow
 def test_train_and_campaign_take_a_robot_file(tmp_path, capsys):
     from experiments import campaign
     from experiments import train as cli
@@ -310,6 +313,7 @@ def test_shipping_rule_is_the_median_training_return():
     assert select_seed(recs[:1]) == 0
 
 
+@pytest.mark.slow
 def test_a_run_that_diverges_stops_with_one_line_and_keeps_its_last_finite_state(tmp_path, monkeypatch, capsys):
     """Parameters that turn NaN after the first evaluation (made so here, as a too-high learning
     rate would): exit 1 with one line, status 'diverged', and the step-0 policy and metrics kept."""

@@ -23,6 +23,7 @@ def _sides(a):
     return np.sort(np.linalg.norm(a[i] - a[j], axis=-1))
 
 
+@pytest.mark.slow
 def test_known_optimum_is_the_equilateral_triangle():
     """Anchors anywhere in a disk, the static objective (σ·GDOP over 0.7–2 m, every bearing): the
     optimiser finds the equilateral triangle inscribed in the disk, to 1 mm, from random starts."""
@@ -206,6 +207,7 @@ def test_penetration_depth_agrees_with_the_hard_shadow_test(a, p):
     assert dj == pytest.approx(depth, abs=1e-5)
 
 
+@pytest.mark.slow
 def test_shadow_weight_tends_to_the_hard_test_and_has_a_gradient():
     rng = np.random.default_rng(0)
     a, p = rng.uniform(-0.3, 0.3, (4000, 1, 2)), rng.uniform(-1.5, 1.5, (4000, 1, 2))

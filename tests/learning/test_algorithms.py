@@ -63,6 +63,7 @@ def test_step_counts_round_as_brax_rounds_them():
     assert a.policy_updates == 49 and a.updates_per_epoch == 12 and a.total_steps() == 4 * 12 * 2048
 
 
+@pytest.mark.slow
 def test_the_critic_sees_only_the_privileged_state_and_the_actor_only_its_slice():
     env = EnvConfig()
     n, k = env.observation_size, env.actor_observation_size
@@ -86,6 +87,7 @@ def test_the_critic_sees_only_the_privileged_state_and_the_actor_only_its_slice(
         make_ppo_networks(n, 2, actor_size=n)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algo", ["ppo", "apg"])
 def test_a_run_writes_the_run_directory_and_deploys(algo, tmp_path, capsys):
     """``--algo ppo|apg --smoke``: the run directory SAC's runs have, a policy.npz that
@@ -154,6 +156,7 @@ def test_algo_cli_errors(argv, says, tmp_path, capsys):
     assert not (tmp_path / "run").exists()
 
 
+@pytest.mark.slow
 def test_the_preset_sweep_writes_its_table(tmp_path, capsys):
     from experiments import tune_trainers
 

@@ -18,12 +18,14 @@ from tests.helpers import brax_rollout
 CFG = C.EnvConfig()
 
 
+@pytest.mark.slow
 def test_no_termination_in_evaluation_mode():
     env = UWBEnv(dataclasses.replace(CFG, motion=S.Scenario("front", 0.36), terminate_on_collision=False))
     s = env.step(env.reset(jax.random.PRNGKey(0)), jnp.array([1.0, 0.0]))
     assert float(s.done) == 0.0 and float(s.metrics["collision"]) == 1.0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("n", [64, 256])  # ≤ GATHER_ABOVE: reset-all-and-select; above: gather in a loop
 def test_fresh_auto_resets(n):
     env = wrap_for_training(UWBEnv(dataclasses.replace(CFG, episode_steps=20)))
@@ -41,6 +43,7 @@ def test_fresh_auto_resets(n):
     np.testing.assert_allclose(origin[18][alive], first[alive], atol=1e-6)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("n", [64, 256])
 def test_fresh_auto_resets_few_at_a_time(n):
     """Collisions end single envs: exactly those are reset, on both paths."""
@@ -65,6 +68,7 @@ def test_wrapper_arguments():
         wrap_for_training(UWBEnv(), randomization_fn=lambda sys: sys)
 
 
+@pytest.mark.slow
 def test_vary_trains_through_the_brax_wrapper():
     from jaxuwb.learning.env import UWBEnv, wrap_for_training
 

@@ -16,6 +16,7 @@ from jaxuwb.sim.config import EnvConfig
 SHORT = dataclasses.replace(EnvConfig(), episode_steps=4, terminate_on_collision=False)
 
 
+@pytest.mark.slow
 def test_reset_and_step_are_the_envs_own():
     view, env = GymnaxView(SHORT), UWBEnv(SHORT)
     key = jax.random.PRNGKey(3)
@@ -47,6 +48,7 @@ def test_the_clock_ends_an_episode_and_step_starts_a_fresh_one():
     np.testing.assert_array_equal(obs, fresh_obs)
 
 
+@pytest.mark.slow
 def test_vmaps_over_envs():
     view = GymnaxView(SHORT)
     keys = jax.random.split(jax.random.PRNGKey(1), 8)

@@ -19,6 +19,7 @@ def test_normalized_observations_are_rejected_with_sliced_networks():
         make_networks(33, 2, running_statistics.normalize, actor_size=30)
 
 
+@pytest.mark.slow
 def test_factory_isolates_slices():
     nets = make_networks(33, 2, actor_size=30)
     kp, kq, ko = jax.random.split(jax.random.PRNGKey(0), 3)

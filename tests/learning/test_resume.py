@@ -13,6 +13,7 @@ from jaxuwb.sim.config import EnvConfig
 from tests.helpers import FUZZ, junk
 
 
+@pytest.mark.slow
 def test_resume_restores_the_whole_learner():
     """A run resumed from the state after epoch 1 goes on from it: gradient steps and the replay
     buffer continue (not a fresh init), and the step count ends where the full run's does."""

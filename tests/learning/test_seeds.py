@@ -36,6 +36,7 @@ def together():
     return res, states, calls
 
 
+@pytest.mark.slow
 def test_each_seed_is_the_one_seed_trainers_run(together):
     res, _, calls = together
     assert sorted(res) == sorted(SEEDS)
@@ -54,6 +55,7 @@ def test_each_seed_is_the_one_seed_trainers_run(together):
     assert {c[0] for c in calls} == set(SEEDS) and all("eval/episode_reward" in c[2] for c in calls)
 
 
+@pytest.mark.slow
 def test_a_rerun_is_bit_identical(together):
     again = seeds_mod.train_seeds(CFG, SEEDS)
     for s in SEEDS:
@@ -61,6 +63,7 @@ def test_a_rerun_is_bit_identical(together):
             np.testing.assert_array_equal(a, b)
 
 
+@pytest.mark.slow
 def test_its_learner_state_resumes_in_the_one_seed_trainer(together):
     """The captured state has Brax's own layout: ``train`` resumes from it."""
     _, states, _ = together
@@ -81,6 +84,7 @@ def test_held_seeds_with_one_process_are_all_of_them():
     assert seeds_mod.held_seeds([5, 2, 9]) == [5, 2, 9]
 
 
+@pytest.mark.slow
 def test_correlated_exploration_is_an_ar1_process_through_the_tanh():
     """With ``exploration_correlation`` β the acting noise carried per env is
     ε_t = β·ε_{t−1} + √(1 − β²)·ξ_t (ξ from the step's key), and the actions stored are

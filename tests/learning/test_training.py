@@ -37,12 +37,14 @@ def short_runs(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_short_default_runs_reach_a_high_return(short_runs):
     for seed, (result, _) in zip(SEEDS, short_runs):
         final = result.history[-1][2]["eval/episode_reward"]
         assert final > MIN_RETURN, (seed, result.history)
 
 
+@pytest.mark.slow
 def test_short_default_runs_localize_far_better_than_static(short_runs):
     static = evaluation.evaluate("SUL-IS", "line", 0.85, n_realizations=50)
     for seed, (_, path) in zip(SEEDS, short_runs):
@@ -54,6 +56,7 @@ def test_short_default_runs_localize_far_better_than_static(short_runs):
 TINY = dict(SMOKE, env=EnvConfig(episode_steps=50))
 
 
+@pytest.mark.slow
 def test_evaluator_compiles_once():
     """Brax's first eval state is uncommitted; ours is committed, so later evals reuse the program."""
     from brax.training import acting
@@ -82,6 +85,7 @@ def test_evaluator_compiles_once():
     assert ev._generate_eval_unroll._cache_size() == 1
 
 
+@pytest.mark.slow
 def test_same_seed_same_parameters():
     cfg = TrainConfig(**TINY)
     a, b = train(cfg), train(cfg)

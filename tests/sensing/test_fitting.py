@@ -32,6 +32,7 @@ def test_fixture_is_the_trimmed_log_with_its_licence(log):
     assert "MIT License" in (DATA.parent / "LICENSE").read_text()
 
 
+@pytest.mark.slow
 def test_shipped_model_is_the_fit_of_the_fixture(fit):
     assert fit_ranging.shipped_mismatches(fit) == []
     assert fit.links == 12 and fit.rows == 1052
@@ -42,6 +43,7 @@ def test_shipped_model_is_the_fit_of_the_fixture(fit):
     assert not fit.distance_term  # the model gets no distance-dependent bias: the data support none
 
 
+@pytest.mark.slow
 def test_fit_recovers_known_numbers_from_a_long_synthetic_log():
     rng = np.random.default_rng(5)
     links, per = 30, 200
@@ -74,6 +76,7 @@ def test_fit_recovers_known_numbers_from_a_long_synthetic_log():
     assert not got.power_term and not got.distance_term  # neither is in the synthetic errors
 
 
+@pytest.mark.slow
 def test_fitted_model_reproduces_the_data_and_realistic_does_not(log, fit):
     rows, _ = fit_ranging.compare(log, fit, replicas=60, seed=0)
     data, miluv, realistic = rows

@@ -46,6 +46,7 @@ def test_models_by_name():
     assert C.EnvConfig.from_dict(env.to_dict()) == env
 
 
+@pytest.mark.slow
 def test_randomized_noise_draws_numbers_per_episode_within_bounds():
     from jaxuwb.sensing.noise import REALISTIC_FIELDS, RandomizedNoise
 

@@ -19,6 +19,7 @@ from jaxuwb.sim import scenarios as S
 CFG = C.EnvConfig()
 
 
+@pytest.mark.slow
 def test_nlos_bias_is_positive_with_given_rate():
     noise = RangeNoise(sigma=0.0, nlos_prob=0.2, nlos_bias=0.5)
     d = np.asarray(measure(jax.random.PRNGKey(0), jnp.ones(3), noise, (20000, 3))) - 1.0
@@ -57,6 +58,7 @@ def test_paper_model_is_the_published_formula():
     np.testing.assert_array_equal(np.asarray(s2.history[0]), np.asarray(jnp.maximum(true + 0.05 * gauss(u), 0.0)))
 
 
+@pytest.mark.slow
 def test_bias_and_sigma_follow_distance():
     d = jnp.full((200_000,), 0.5, jnp.float32)
     u = jax.random.uniform(jax.random.PRNGKey(0), (6, d.shape[0]))

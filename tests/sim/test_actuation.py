@@ -21,6 +21,7 @@ def test_nan_action_is_executed_as_zero():
     assert np.all(np.isfinite(np.asarray(s2.history))) and np.isfinite(float(r))
 
 
+@pytest.mark.slow
 def test_ideal_actuation_is_the_unicycle_and_realistic_adds_latency_lag_and_slip():
     ideal = C.EnvConfig()
     s = D.reset(jax.random.PRNGKey(0), ideal)

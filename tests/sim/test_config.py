@@ -57,6 +57,7 @@ def test_invalid_noise_and_scenario_rejected():
         C.EnvConfig(motion=S.Scenario("nowhere", 1.0))
 
 
+@pytest.mark.slow
 def test_custom_layout_config():
     cfg = C.EnvConfig(anchors=((0.2, 0.2), (0.2, -0.2), (-0.2, -0.2), (-0.2, 0.2)), history=4)
     env = UWBEnv(cfg)

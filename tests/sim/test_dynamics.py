@@ -82,6 +82,7 @@ def test_unicycle_matches_hand_computed_trajectory():
     np.testing.assert_allclose(D.unicycle(jnp.zeros(3), jnp.array([5.0, -7.0]), CFG), [0.05, 0.0, -0.2], atol=1e-6)
 
 
+@pytest.mark.slow
 def test_long_random_rollout_is_finite_and_reproducible():
     env = wrap_for_training(UWBEnv())
     out1 = brax_rollout(env, jax.random.PRNGKey(7), 100, 1000)  # 10^5 steps
@@ -118,6 +119,7 @@ QUIET = RealisticNoise(
 )
 
 
+@pytest.mark.slow
 def test_dropped_ranges_hold_the_last_valid_value():
     env = C.EnvConfig(noise=RealisticNoise(dropout_prob=0.3))
     s = D.reset(jax.random.PRNGKey(2), env)

@@ -20,6 +20,7 @@ from jaxuwb.sim.reward import reward
 from jaxuwb.sim.scenarios import scenario
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "noise, actuation, fix_gate",
     [("paper", "ideal", 0.0), ("realistic", "realistic", 0.0), ("realistic", "ideal", 9.21)],
@@ -82,6 +83,7 @@ def test_objectives_need_the_onboard_filter_and_are_structure():
     assert env.skeleton().objective == "filter" and env.skeleton().onboard_filter
 
 
+@pytest.mark.slow
 def test_filter_objective_scores_the_filter_error():
     env = C.EnvConfig().with_reward("filter")
     blend = C.EnvConfig().with_reward("blend")
@@ -111,6 +113,7 @@ def test_filter_objective_scores_the_filter_error():
     np.testing.assert_allclose(obs[-2:], np.sqrt(np.diagonal(cov)), atol=1e-6)
 
 
+@pytest.mark.slow
 def test_geo_steered_by_the_filter():
     ctrl = evaluation.controller("geo-is-FILTER")
     assert ctrl.name == "GEO-IS-filter" and ctrl.sees_filter and ctrl.env.onboard_filter

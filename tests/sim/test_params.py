@@ -80,6 +80,7 @@ def test_step_rejects_loss_bounds_for_params():
         D.step(s, jnp.zeros(2), env, env.loss_bounds())
 
 
+@pytest.mark.slow
 @settings(max_examples=12, deadline=None)
 @given(
     kind=_NOISES,
@@ -108,6 +109,7 @@ def test_skeleton_with_params_is_the_config(kind, sigma, v_max, k_u, lag, slip, 
             np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
 
 
+@pytest.mark.slow
 def test_one_program_serves_every_number():
     """Changing σ, NLOS rates, limits or weights reuses the compiled rollout; only a new structure compiles."""
     motions = [scenario("circle", 0.85)]
@@ -121,6 +123,7 @@ def test_one_program_serves_every_number():
     assert evaluation._rollout._cache_size() == before + 1  # NLOS draws more uniforms: a new structure
 
 
+@pytest.mark.slow
 def test_batched_sweep_matches_one_at_a_time():
     """A σ sweep in one program (params batched along the realizations) equals separate runs, and
     the error grows with σ."""
@@ -154,6 +157,7 @@ def test_sweep_params_are_checked():
         evaluation.rollout_batch(ctrl, motion, keys, 1.0, env_params=params.stack([ctrl.env.params()] * 3))
 
 
+@pytest.mark.slow
 def test_vary_draws_every_number_per_episode():
     """Domain randomisation through the params pytree: each episode draws its own numbers
     between the config's and ``vary``'s; the step uses them."""
@@ -187,6 +191,7 @@ def test_vary_checks_structure_and_round_trips():
     assert D.reset(jax.random.PRNGKey(0), C.EnvConfig()).params is None  # no vary: nothing drawn, nothing stored
 
 
+@pytest.mark.slow
 def test_vary_over_the_period_keeps_each_episodes_lag_and_limits_physical():
     """An episode that draws its own t_s executes the lag and acceleration limit it drew at
     that t_s: one period's speed change is at most accel_max·t_s, whatever t_s was drawn."""

@@ -41,6 +41,7 @@ def _state(cfg: EnvConfig, seed: int, warm: int = 20):
     return jax.lax.scan(lambda s, a: (dynamics.step(s, a, cfg)[0], None), s, pre)[0]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["paper", "realistic"])
 def test_gradient_matches_central_differences(kind):
     """d/dh of a 32-step return along a random direction of the action sequence: ``jax.grad``
@@ -64,6 +65,7 @@ def test_gradient_matches_central_differences(kind):
     assert checked >= 3  # most directions carry a real slope, not only the effort term's
 
 
+@pytest.mark.slow
 def test_gradient_finite_over_an_episode():
     """The gradient of a whole 300-step return under realistic ranging and the filter is finite
     and not all zero, from the reset on (the filter's first fix included)."""

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 
+@pytest.mark.slow
 def test_threefry_bits_equal_jax_random_bits():
     from jaxuwb.sim.threefry import bits
 
