@@ -170,3 +170,18 @@ def test_core_import_does_not_pull_training_stack():
     )
     r = run_python("-c", code)
     assert r.returncode == 0, r.stderr
+
+
+def test_every_module_has_its_test_file():
+    """``jaxuwb/<layer>/<name>.py`` is tested in ``tests/<layer>/test_<name>.py`` (a leading underscore
+    dropped), a top-level module in ``tests/test_<name>.py``."""
+    tests = ROOT.parent / "tests"
+    missing = []
+    for module, path in MODULES.items():
+        if path.name == "__init__.py":
+            continue
+        parts = module.split(".")[1:]
+        where = tests.joinpath(*parts[:-1], f"test_{parts[-1].lstrip('_')}.py")
+        if not where.is_file():
+            missing.append(f"{module} → {where.relative_to(ROOT.parent)}")
+    assert not missing, missing
