@@ -28,3 +28,14 @@ def test_export_cli_unwritable_target(tmp_path):
     blocker.write_text("x")
     r = run_python("-m", "experiments.export", "aul-is", "--onnx", str(blocker / "p.onnx"))
     assert r.returncode == 2 and "could not write" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_a_directory_or_an_existing_file_is_refused_in_process(tmp_path, capsys):
+    from experiments import export
+
+    (tmp_path / "taken.onnx").write_text("x")
+    for target, says in ((tmp_path, "is a directory"), (tmp_path / "taken.onnx", "--overwrite")):
+        with pytest.raises(SystemExit) as e:
+            export.main(["aul-is", "--onnx", str(target)])
+        assert e.value.code == 2 and says in capsys.readouterr().err
+    assert (tmp_path / "taken.onnx").read_text() == "x"

@@ -30,3 +30,12 @@ def test_robustness_experiment_writes_its_table_and_figure(tmp_path):
         and "one perturbation at a time" in (out / "robustness.md").read_text()
         and "estimator: ekf" in (out / "robustness.md").read_text()
     )
+
+
+@pytest.mark.parametrize("argv", [["--realizations", "0"], ["--methods", "no-such-method"], ["--seed", "-1"]])
+def test_bad_arguments_are_usage_errors_before_anything_is_written(tmp_path, argv):
+    from experiments import robustness
+
+    with pytest.raises(SystemExit) as e:
+        robustness.main([*argv, "--out", str(tmp_path / "o")])
+    assert e.value.code == 2 and not (tmp_path / "o").exists()

@@ -93,3 +93,9 @@ def test_same_seed_same_parameters():
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
     # another seed giving other parameters: tests/experiments/test_train.py (two runs, two summaries)
     assert all(np.isfinite(m["eval/episode_reward"]) for _, _, m in a.history)
+
+
+def test_correlated_exploration_is_refused_before_anything_compiles():
+    """Brax's one-seed ``sac.train`` draws white noise: rather than ignore β it refuses, at once."""
+    with pytest.raises(ValueError, match="train_seeds"):
+        train(TrainConfig(**SMOKE, exploration_correlation=0.9))

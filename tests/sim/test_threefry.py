@@ -22,3 +22,13 @@ def test_threefry_bits_equal_jax_random_bits():
     )
     with pytest.raises(ValueError, match="raw threefry key"):
         bits(jnp.zeros(3, jnp.uint32), 4)
+
+
+def test_one_key_and_a_bad_key():
+    """The quick half of the check above: one key, an odd count, and the refusal of a bad key."""
+    from jaxuwb.sim.threefry import bits
+
+    key = jax.random.PRNGKey(7)
+    np.testing.assert_array_equal(np.asarray(bits(key, 3)), np.asarray(jax.random.bits(key, (3,))))
+    with pytest.raises(ValueError, match="raw threefry key"):
+        bits(jnp.zeros(3, jnp.uint32), 4)
