@@ -1,0 +1,154 @@
+"""A collision monitor on the proximity ring (:mod:`jaxuwb.sensing.proximity`), in the sense of ROS 2
+Nav2's ``collision_monitor``: a filter on the commanded (v, ω) that reads the raw short-range
+returns, not the UWB belief, so that a common-cause failure of the UWB channel (seconds of ranging
+gone wrong, during which the filter and the per-step fix are wrong together) cannot steer the robot
+into the tag. It is composed after the UWB barrier (:mod:`jaxuwb.deploy.shield`) and serves every
+controller. Written once over an array namespace ``xp``; this module imports numpy only.
+
+Each sensor's last valid return, if it saw something, is a point in B: its mounting position plus
+the range along its heading. The monitor holds every sensor's last valid reading and its age in
+readings (:class:`MonitorState`, :func:`observe`), and drops a return older than
+``timeout_steps``. Its zones, the most restrictive winning (:func:`limit`):
+
+- **stop**: a point within ``stop`` m of the robot's collision disk (``d_m``): command (0, 0);
+- **approach** (Nav2's ``time_before_collision``): the robot driving the command for
+  ``approach_time`` s — plus its ``reaction`` time at the present command, then braking at
+  ``decel`` — would bring a point, held still, inside the stop zone: the command is scaled by the
+  fraction of ``approach_time`` it has left, so that the robot slows as it nears;
+- **slowdown**: a point within ``slowdown`` m of the collision disk: the forward speed is at most
+  ``slowdown_ratio`` of its limit;
+- **timeout**: no sensor of the ring has given a valid reading for ``timeout_steps`` readings (the
+  source went quiet): command (0, 0).
+
+A dead sensor is a blind sector, not a timeout; the monitor then sees the tag only from its
+neighbours. Non-finite commands or readings stop the robot, as the barrier does.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from jaxuwb import _checks, configio
+
+#: what :func:`limit` did, per command: nothing, slowed it, scaled it for an approaching return,
+#: stopped for a return in the stop zone, stopped because the ring went quiet, stopped because the
+#: command itself was not finite
+ZONES = ("none", "slowdown", "approach", "stop", "timeout", "invalid")
+#: samples of the approach horizon at which a point is checked against the stop zone
+APPROACH_SAMPLES = 16
+
+
+@configio.register()
+@dataclasses.dataclass(frozen=True)
+class CollisionMonitor:
+    """The monitor's zones (m beyond the collision distance d_m, s), ``reaction`` (s) and ``decel``
+    (m/s²) as the barrier has them, and ``timeout_steps``: readings with none valid after which
+    the robot stops (see the module docstring)."""
+
+    stop: float = 0.05
+    slowdown: float = 0.30
+    slowdown_ratio: float = 0.3
+    approach_time: float = 1.0
+    reaction: float = 0.2
+    decel: float = 1.0
+    timeout_steps: int = 3
+
+    def __post_init__(self):
+        for name, hi in (("stop", 10.0), ("slowdown", 10.0), ("approach_time", 60.0), ("reaction", 10.0)):
+            object.__setattr__(
+                self, name, _checks.number(f"CollisionMonitor.{name}", getattr(self, name), minimum=0.0, maximum=hi)
+            )
+        if self.slowdown < self.stop:
+            raise ValueError(f"CollisionMonitor.slowdown ({self.slowdown}) must be at least stop ({self.stop})")
+        ratio = _checks.number("CollisionMonitor.slowdown_ratio", self.slowdown_ratio, minimum=0.0, maximum=1.0)
+        object.__setattr__(self, "slowdown_ratio", ratio)
+        decel = _checks.number("CollisionMonitor.decel (m/s²)", self.decel, minimum=0.0, maximum=100.0, strict=True)
+        object.__setattr__(self, "decel", decel)
+        steps = _checks.integer("CollisionMonitor.timeout_steps", self.timeout_steps, minimum=1, maximum=1000)
+        object.__setattr__(self, "timeout_steps", steps)
+
+
+class MonitorState(NamedTuple):
+    """Each sensor's last valid ``ranges`` (…, n) m and ``hit`` (…, n), and ``age`` (…, n): readings
+    since it was valid (0: this one)."""
+
+    ranges: Any
+    hit: Any
+    age: Any
+
+
+def start(n: int, xp: Any = np) -> MonitorState:
+    """The state before any reading: nothing seen, every sensor as old as a timeout can count."""
+    return MonitorState(xp.zeros(n), xp.zeros(n, bool), xp.full(n, 10_000.0))
+
+
+def observe(state: MonitorState, reading, xp: Any = np) -> MonitorState:
+    """The state after one ring reading (:class:`~jaxuwb.sensing.proximity.ProximityReading`): a valid
+    sensor's reading replaces its last one, a lost one ages it. A non-finite range counts as lost."""
+    valid = reading.valid & xp.isfinite(reading.ranges)
+    return MonitorState(
+        xp.where(valid, reading.ranges, state.ranges),
+        xp.where(valid, reading.hit, state.hit),
+        xp.where(valid, 0.0, xp.minimum(state.age + 1.0, 10_000.0)),
+    )
+
+
+def points(state: MonitorState, mounts, timeout_steps: int, xp: Any = np):
+    """The returns as points (…, n, 2) m in B and whether each counts (…, n): a return (``hit``) no
+    older than ``timeout_steps`` readings."""
+    m = xp.asarray(mounts)
+    p = m[:, :2] + state.ranges[..., None] * xp.stack([xp.cos(m[:, 2]), xp.sin(m[:, 2])], -1)
+    return p, state.hit & (state.age < timeout_steps)
+
+
+def limit(config: CollisionMonitor, state: MonitorState, mounts, command, d_m: float, v_max: float, xp: Any = np):
+    """The command (…, 2) = (v m/s, ω rad/s) the monitor lets through, and its zone (…) as an index of
+    :data:`ZONES`, for the ring's ``state`` on a robot whose sensors sit at ``mounts`` (n, 3), whose
+    collision distance is ``d_m`` (m) and top speed ``v_max`` (m/s)."""
+    p, counts = points(state, mounts, config.timeout_steps, xp)
+    gap = xp.where(counts, xp.sqrt(xp.sum(p * p, -1)) - d_m, xp.inf)  # (…, n) m beyond the collision disk
+    nearest = xp.min(gap, axis=-1)
+    v, w = command[..., 0], command[..., 1]
+    finite = xp.isfinite(v) & xp.isfinite(w)
+    v, w = xp.where(finite, v, 0.0), xp.where(finite, w, 0.0)
+    # approach: the robot keeps the command for the reaction time and t more, then brakes straight
+    # ahead at decel; is a point, held still, then inside the stop zone?
+    t = np.linspace(0.0, 1.0, APPROACH_SAMPLES + 1)[1:] * config.approach_time  # (K,)
+    tau = config.reaction + t
+    vk, wk = v[..., None], w[..., None]
+    turning = xp.abs(wk) > 1e-6
+    safe_w = xp.where(turning, wk, 1.0)
+    heading = wk * tau
+    x = xp.where(turning, vk * xp.sin(heading) / safe_w, vk * tau)
+    y = xp.where(turning, vk * (1.0 - xp.cos(heading)) / safe_w, 0.0)
+    brake = vk * xp.abs(vk) / (2.0 * config.decel)  # signed: along the heading, backwards when reversing
+    x, y = x + brake * xp.cos(heading), y + brake * xp.sin(heading)
+    dx, dy = p[..., None, :, 0] - x[..., :, None], p[..., None, :, 1] - y[..., :, None]  # (…, K, n)
+    inside = counts[..., None, :] & (xp.sqrt(dx * dx + dy * dy) - d_m < config.stop)
+    first = xp.min(xp.where(xp.any(inside, -1), t, xp.inf), axis=-1)  # the first sampled time it would be
+    approach = xp.isfinite(first) & (nearest >= config.stop)
+    scale = xp.where(approach, xp.clip(first / config.approach_time, 0.0, 1.0), 1.0)
+    slow = (nearest < config.slowdown) & (nearest >= config.stop)
+    cap = config.slowdown_ratio * v_max
+    v_out = xp.where(slow, xp.clip(v * scale, -cap, cap), v * scale)
+    w_out = w * scale
+    quiet = xp.min(state.age, axis=-1) >= config.timeout_steps
+    stop = (nearest < config.stop) | quiet | ~finite
+    v_out, w_out = xp.where(stop, 0.0, v_out), xp.where(stop, 0.0, w_out)
+    zone = xp.where(
+        ~finite,
+        5,
+        xp.where(
+            quiet,
+            4,
+            xp.where(
+                nearest < config.stop,
+                3,
+                xp.where(approach & (scale < 1.0), 2, xp.where(slow & (xp.abs(v * scale) > cap), 1, 0)),
+            ),
+        ),
+    )
+    return xp.stack([v_out, w_out], -1), zone
