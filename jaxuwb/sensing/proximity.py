@@ -35,9 +35,8 @@ class ProximityRing:
     facing forward, each facing outward (or ``poses``: explicit (x m, y m, heading rad) per sensor),
     with a cone of full angle ``fov`` (rad), returns within ``[min_range, max_range]`` (m), range
     noise ``sigma`` (m), and per reading the probabilities of a missed detection, a spurious return
-    and a lost reading; the TagBot's body is a disk of ``tag_radius`` (m). ``period_steps``: one
-    reading every that many control periods; ``latency_steps``: a reading reaches the monitor that
-    many periods after it was taken."""
+    and a lost reading; the TagBot's body is a disk of ``tag_radius`` (m). The ring reads once per
+    control period."""
 
     n: int = 8
     mount_radius: float = 0.20
@@ -50,8 +49,6 @@ class ProximityRing:
     spurious_prob: float = 0.001
     dropout_prob: float = 0.0
     tag_radius: float = 0.10
-    period_steps: int = 1
-    latency_steps: int = 0
 
     def __post_init__(self):
         if not self.poses:
@@ -87,10 +84,6 @@ class ProximityRing:
             object.__setattr__(self, name, value)
         radius = _checks.number("ProximityRing.tag_radius (m)", self.tag_radius, minimum=0.0, maximum=5.0, strict=True)
         object.__setattr__(self, "tag_radius", radius)
-        period = _checks.integer("ProximityRing.period_steps", self.period_steps, minimum=1, maximum=100)
-        object.__setattr__(self, "period_steps", period)
-        latency = _checks.integer("ProximityRing.latency_steps", self.latency_steps, minimum=0, maximum=100)
-        object.__setattr__(self, "latency_steps", latency)
 
     def mounts(self) -> np.ndarray:
         """Each sensor's pose (n, 3): x, y (m, in B) and heading (rad)."""

@@ -98,7 +98,6 @@ def test_explicit_poses_and_bad_configs():
         (dict(miss_prob=1.5), "miss_prob"),
         (dict(poses=((0.0, 0.0),)), r"poses\[0\]"),
         (dict(tag_radius=float("nan")), "tag_radius"),
-        (dict(latency_steps=-1), "latency_steps"),
     ]:
         with pytest.raises(ValueError, match=says):
             ProximityRing(**fields)
