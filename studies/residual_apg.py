@@ -122,7 +122,12 @@ def main(argv=None) -> Path:
     def make_env(config):
         return Guided(config, guide, args.scale, args.reward == "error")
 
-    t0 = time.perf_counter()
+    t0, returns = time.perf_counter(), []
+
+    def progress(step, metrics):
+        returns.append(float(metrics["eval/episode_reward"]))
+        print(f"{time.perf_counter() - t0:6.0f} s, step {step}: return {returns[-1]:.2f}", flush=True)
+
     with one_eval_program():
         _, params, _ = brax_apg.train(
             environment=make_env(dataclasses.replace(cfg.env, smooth=True)),
@@ -140,10 +145,7 @@ def main(argv=None) -> Path:
             seed=cfg.seed,
             deterministic_eval=True,
             network_factory=factory,
-            progress_fn=lambda step, m: print(
-                f"{time.perf_counter() - t0:6.0f} s, step {step}: return {float(m['eval/episode_reward']):.2f}",
-                flush=True,
-            ),
+            progress_fn=progress,
         )
     trained = time.perf_counter() - t0
     norm, policy = jax.device_get(params)
@@ -173,7 +175,8 @@ def main(argv=None) -> Path:
         cols = ("method", "scenario", "mu_cm", "collision_fraction", "hold_m", "bearing_sd_deg")
         fileio.write_text(args.out / "results.csv", fileio.csv_text(rows, cols, ".4f"))
         md = [
-            f"Residual on {BASE}: {vars(args)}; trained in {trained:.0f} s",
+            f"Residual on {BASE}: {vars(args)}; trained in {trained:.0f} s; training-env evaluation return "
+            f"{returns[0]:.2f} at the start (the guide alone), {returns[-1]:.2f} at the end",
             "",
             "| method | motion | filtered MLE (cm) | collisions | hold (m) | bearing spread (°) |",
             "|---|---|---:|---:|---:|---:|",
