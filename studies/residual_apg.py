@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import time
 from pathlib import Path
 
 import jax
@@ -31,10 +30,10 @@ import jax.numpy as jnp
 from jaxuwb import fileio
 from jaxuwb.assessment import evaluation
 from jaxuwb.control import geometric, methods
-from jaxuwb.learning.apg import APGConfig, brax_apg  # Brax's apg.train, imported quietly
-from jaxuwb.learning.env import UWBEnv, wrap_for_training
+from jaxuwb.learning import apg
+from jaxuwb.learning.apg import APGConfig
+from jaxuwb.learning.env import UWBEnv
 from jaxuwb.learning.networks import make_apg_networks
-from jaxuwb.learning.training import one_eval_program
 from jaxuwb.sim import dynamics, onboard
 from jaxuwb.sim.reward import safe_norm, sigmoid
 from jaxuwb.sim.scenarios import scenario
@@ -113,43 +112,21 @@ def main(argv=None) -> Path:
     guide = geometric.default_params(cfg.env, args.guide)
     if args.hold is not None:
         guide = dataclasses.replace(guide, target=(args.hold, 0.0))
-    factory = zero_last_layer(
-        lambda *a, **k: make_apg_networks(
-            *a, actor_size=cfg.env.actor_observation_size, policy_hidden=cfg.policy_hidden, var_scale=cfg.var_scale
-        )
-    )
 
     def make_env(config):
         return Guided(config, guide, args.scale, args.reward == "error")
 
-    t0, returns = time.perf_counter(), []
+    def progress(step, seconds, metrics):
+        print(f"{seconds:6.0f} s, step {step}: return {metrics['eval/episode_reward']:.2f}", flush=True)
 
-    def progress(step, metrics):
-        returns.append(float(metrics["eval/episode_reward"]))
-        print(f"{time.perf_counter() - t0:6.0f} s, step {step}: return {returns[-1]:.2f}", flush=True)
-
-    with one_eval_program():
-        _, params, _ = brax_apg.train(
-            environment=make_env(dataclasses.replace(cfg.env, smooth=True)),
-            eval_env=make_env(cfg.env),
-            episode_length=cfg.env.episode_steps,
-            policy_updates=cfg.updates_per_epoch * (cfg.num_evals - 1),
-            wrap_env_fn=wrap_for_training,
-            horizon_length=cfg.horizon_length,
-            num_envs=cfg.num_envs,
-            num_evals=cfg.num_evals,
-            num_eval_envs=cfg.num_eval_envs,
-            learning_rate=cfg.learning_rate,
-            schedule_decay=cfg.schedule_decay,
-            max_gradient_norm=cfg.max_gradient_norm,
-            seed=cfg.seed,
-            deterministic_eval=True,
-            network_factory=factory,
-            progress_fn=progress,
+    result = apg.train(cfg, progress, make_env=make_env, networks=zero_last_layer)
+    returns = [m["eval/episode_reward"] for _, _, m in result.history]
+    trained, (norm, policy) = result.seconds, result.params
+    nets = zero_last_layer(
+        lambda *a, **k: make_apg_networks(
+            *a, actor_size=cfg.env.actor_observation_size, policy_hidden=cfg.policy_hidden, var_scale=cfg.var_scale
         )
-    trained = time.perf_counter() - t0
-    norm, policy = jax.device_get(params)
-    nets = factory(cfg.env.observation_size, 2)
+    )(cfg.env.observation_size, 2)
     ref = evaluation.controller(BASE, "realistic")
     sees = dict(onboard_filter=True, actor_sees="filter") if args.actor_sees == "filter" else {}
     law, numbers = geometric._law(ref.env, guide.smooth, False), geometric.numbers(guide)

@@ -118,10 +118,15 @@ def train(
     config: APGConfig,
     progress: Optional[Callable[[int, float, dict], None]] = None,
     checkpoint: Optional[Callable[[int, Any], None]] = None,
+    *,
+    make_env: Callable[[EnvConfig], UWBEnv] = UWBEnv,
+    networks: Optional[Callable] = None,
 ) -> TrainResult:
     """Train with Brax APG on ``config.env``'s smooth surrogate, evaluated on ``config.env``. The
     callbacks are :func:`jaxuwb.learning.ppo.train`'s (steps in env steps); ``TrainResult.params``
-    is Brax's (normalizer, policy)."""
+    is Brax's (normalizer, policy). ``make_env`` builds the env from an :class:`EnvConfig` (a
+    study's variant of :class:`UWBEnv`); ``networks`` wraps the network factory (``factory →
+    factory``: a study's own initialisation)."""
     if config.updates_per_epoch < 1:
         raise ValueError("APGConfig: no policy update per evaluation interval")
     t0 = time.perf_counter()
@@ -135,11 +140,13 @@ def train(
         policy_hidden=tuple(config.policy_hidden),
         var_scale=config.var_scale,
     )
+    if networks is not None:
+        factory = networks(factory)
     smooth = dataclasses.replace(config.env, smooth=True)
     with one_eval_program():
         _, params, _ = brax_apg.train(
-            environment=UWBEnv(smooth),
-            eval_env=UWBEnv(config.env),
+            environment=make_env(smooth),
+            eval_env=make_env(config.env),
             episode_length=config.env.episode_steps,
             policy_updates=config.updates_per_epoch * max(config.num_evals - 1, 1),
             wrap_env_fn=wrap_for_training,
