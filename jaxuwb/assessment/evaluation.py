@@ -22,6 +22,7 @@ import numpy as np
 from jaxuwb import _checks
 from jaxuwb.control import safety as _safety
 from jaxuwb.control.methods import Act, Controller, controller
+from jaxuwb.deploy import monitor
 from jaxuwb.estimation import estimators
 from jaxuwb.sim import dynamics, onboard
 from jaxuwb.sim import params as params_mod
@@ -107,7 +108,10 @@ def _rollout(
         s0 = dynamics.reset_with_motion(key, motion, env, p)
         p0 = dynamics.numbers(s0, env, p)
 
-        def body(s, fixed):
+        ring = shield is not None and env.proximity is not None  # the monitor follows the barrier
+
+        def body(carry, fixed):
+            s, watch = carry
             if act is None:  # open loop: params are the action sequence (steps, 2)
                 a = fixed
             else:
@@ -115,13 +119,17 @@ def _rollout(
                 a = act(params, obs, onboard.estimate(s.track)[0]) if sees_filter else act(params, obs)
             if shield is not None:
                 a = _safety.guard(shield, shield_numbers, a, s, env, dynamics.numbers(s, env, p))
+            if ring:
+                watch = monitor.observe(watch, s.proximity, jnp)
+                a = _safety.monitored(a, watch, env, dynamics.numbers(s, env, p))
             cmd = command(a, dynamics.numbers(s, env, p))
             s, _, col = dynamics.step(s, a, env, p)
             odometry = s.velocity if env.actuated else cmd  # the wheels' (v, ω) this step, before slip
-            return s, (s.tag, s.history[0], s.dropped, s.pose, col, cmd, odometry)
+            return (s, watch), (s.tag, s.history[0], s.dropped, s.pose, col, cmd, odometry)
 
         xs = params if act is None else None
-        _, (tag, ranges, dropped, pose, col, cmd, odo) = jax.lax.scan(body, s0, xs, length=steps)
+        watch0 = monitor.start(env.proximity.n, jnp) if ring else None
+        _, (tag, ranges, dropped, pose, col, cmd, odo) = jax.lax.scan(body, (s0, watch0), xs, length=steps)
         cat = lambda first, rest: jnp.concatenate([first[None], rest])  # noqa: E731
         return (
             cat(s0.tag, tag),

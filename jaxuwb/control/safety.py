@@ -1,7 +1,9 @@
 """The safety layer on any controller (:mod:`jaxuwb.deploy.shield`, run in JAX): :func:`shielded`
 wraps a :class:`~jaxuwb.control.methods.Controller` so that every command it issues passes the
 barrier filter first, and :func:`guard` is that filter at one step, fed only what the robot knows
-at that step — the onboard tracking filter's belief, or the per-step fix of its latest reading."""
+at that step — the onboard tracking filter's belief, or the per-step fix of its latest reading.
+On a robot with a proximity ring (``EnvConfig.proximity``) the collision monitor on the ring's
+raw returns (:mod:`jaxuwb.deploy.monitor`) follows the barrier (:func:`monitored`)."""
 
 from __future__ import annotations
 
@@ -11,6 +13,7 @@ import jax
 import jax.numpy as jnp
 
 from jaxuwb.control.methods import Controller
+from jaxuwb.deploy import monitor
 from jaxuwb.deploy.shield import (  # noqa: F401 — re-exported
     ESTIMATES,
     KINDS,
@@ -64,3 +67,17 @@ def guard(estimate: str, numbers: SafetyNumbers, action: jax.Array, state, env: 
         beliefs.append((mean[:2], cov[:2, :2], mean[2:4]))
     trust = trusted(tracker) if estimate == "both" else 0
     return shield_all(action, beliefs, odometry, numbers, p.v_max, p.omega_max, p.d_m, xp=jnp, trust=trust)
+
+
+#: the collision monitor the safety layer runs after the barrier on a robot with a proximity ring
+#: (its zones and timeout; a tuning rule for it on training episodes is still to come)
+MONITOR = monitor.CollisionMonitor()
+
+
+def monitored(action: jax.Array, state: monitor.MonitorState, env: EnvConfig, p) -> jax.Array:
+    """The normalised action (2,) the collision monitor :data:`MONITOR` lets through, given the
+    ring's state (:func:`jaxuwb.deploy.monitor.observe` of its readings so far), on ``env``'s robot
+    (its ring, collision distance and limits, ``p``: the env's numbers)."""
+    limits = jnp.stack([p.v_max, p.omega_max])
+    cmd, _ = monitor.limit(MONITOR, state, env.proximity.mounts(), action * limits, p.d_m, p.v_max, xp=jnp)
+    return cmd / limits

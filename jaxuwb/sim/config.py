@@ -21,6 +21,7 @@ from jaxuwb.estimation.belief import ACTOR_SEES
 from jaxuwb.geometry import anchors as _anchors
 from jaxuwb.geometry.loss import AdmissibleRegion, LossBounds, LossWeights, alpha_for_minimum, loss_bounds
 from jaxuwb.sensing.noise import RandomizedNoise, RangeNoise, RealisticNoise, noise_model
+from jaxuwb.sensing.proximity import ProximityRing
 from jaxuwb.sim.actuation import ACTUATIONS, Actuation, actuation_model
 from jaxuwb.sim.params import EnvParams
 from jaxuwb.sim.scenarios import Scenario, TrainingMotion
@@ -99,7 +100,8 @@ class EnvConfig:
     (and commands); ``"filter"``, also the onboard filter's belief
     (:mod:`jaxuwb.estimation.belief`: estimate, covariance, offset uncertainties; needs
     ``onboard_filter``). phase_steps: P > 0 adds a phase clock, (sin, cos) of 2π·step/P, to the
-    actor's observation (0: none). Both structure.
+    actor's observation (0: none). Both structure. proximity: the robot's proximity ring
+    (:class:`~jaxuwb.sensing.proximity.ProximityRing`, structure; ``None``: none, the paper's robot).
     vary: domain randomisation of the numbers — every episode draws each number of
     :meth:`params` independently and uniformly between its value here and in ``vary`` (an
     EnvConfig of the same layout, H, episode length, footprint and ranging-model kind; a number
@@ -132,6 +134,7 @@ class EnvConfig:
     smooth: bool = False
     actor_sees: str = "ranges"
     phase_steps: int = 0
+    proximity: Optional[ProximityRing] = None
 
     def __post_init__(self):
         for name in ("t_s", "v_max", "omega_max", "d_m"):
@@ -165,6 +168,7 @@ class EnvConfig:
             ("loss", LossWeights),
             ("motion", (TrainingMotion, Scenario)),
             ("actuation", Actuation),
+            ("proximity", (ProximityRing, type(None))),
         ):
             if not isinstance(getattr(self, name), kind):
                 valid = " or ".join(k.__name__ for k in (kind if isinstance(kind, tuple) else (kind,)))
@@ -232,6 +236,7 @@ class EnvConfig:
             "smooth",
             "actor_sees",
             "phase_steps",
+            "proximity",
         ):
             if getattr(v, name) != getattr(self, name):
                 raise ValueError(

@@ -43,7 +43,8 @@ import numpy as np
 
 from jaxuwb.estimation import belief
 from jaxuwb.estimation.tracker import TrackState
-from jaxuwb.sensing import ranging
+from jaxuwb.sensing import proximity, ranging
+from jaxuwb.sensing.proximity import ProximityReading
 from jaxuwb.sim import onboard, threefry
 from jaxuwb.sim.actuation import SLIP_DRAWS, actuate, clean_action, command, integrate
 from jaxuwb.sim.config import EnvConfig
@@ -69,7 +70,9 @@ class EnvState:
     link_error (2, N): each anchor's correlated range error, its drift and its burst excess (m;
     0 unless the ranging model's errors are correlated, :attr:`~jaxuwb.sensing.noise.RealisticNoise.correlated`);
     track: the onboard tracking filter under ``EnvConfig.onboard_filter`` (:mod:`jaxuwb.sim.onboard`;
-    ``None`` otherwise)."""
+    ``None`` otherwise); proximity: the newest reading of ``EnvConfig.proximity``'s ring
+    (:class:`~jaxuwb.sensing.proximity.ProximityReading`, drawn from a stream of its own, apart
+    from the UWB draws; ``None`` without a ring)."""
 
     pose: jax.Array
     step: jax.Array
@@ -86,6 +89,7 @@ class EnvState:
     link_error: jax.Array
     params: Optional[EnvParams] = None
     track: Optional[TrackState] = None
+    proximity: Optional[ProximityReading] = None
 
 
 def wrap_angle(theta: jax.Array) -> jax.Array:
@@ -212,6 +216,7 @@ def _start(key: jax.Array, motion: TagMotion, u: jax.Array, config: EnvConfig, p
     history = jnp.broadcast_to(first, (config.history, first.shape[0]))
     track = onboard.start(config, first) if config.onboard_filter else None
     zero2 = jnp.zeros(2, jnp.float32)
+    ring = _proximity(key, tag, config)
     return EnvState(
         pose,
         jnp.int32(0),
@@ -228,7 +233,22 @@ def _start(key: jax.Array, motion: TagMotion, u: jax.Array, config: EnvConfig, p
         link_error,
         drawn,
         track,
+        ring,
     )
+
+
+#: the stream the proximity ring draws from: its faults are independent of the UWB draws
+PROXIMITY_STREAM = 0x52494E47
+
+
+def _proximity(key: jax.Array, tag: jax.Array, config: EnvConfig) -> ProximityReading | None:
+    """The ring's reading of the TagBot at ``tag`` (B) with the step's key folded into its own
+    stream (``None`` without a ring)."""
+    if config.proximity is None:
+        return None
+    ring = config.proximity
+    u = jax.random.uniform(jax.random.fold_in(key, PROXIMITY_STREAM), (ring.n, proximity.DRAWS))
+    return proximity.read(ring, tag, u, xp=jnp)
 
 
 def reset_with_motion(
@@ -313,6 +333,7 @@ def step(
             link_error,
             state.params,
             track,
+            _proximity(key, tag, config),
         ),
         r,
         collision,

@@ -98,3 +98,22 @@ def test_the_shield_stops_the_realistic_drive_trains_collisions():
         "AUL-IS-robust", "approach", 0.85, 64, noise="realistic", actuation="realistic", safety=True
     )
     assert r.collision_fraction < 0.5 * before, (before, r.collision_fraction)
+
+
+@pytest.mark.slow
+def test_the_monitor_on_a_proximity_ring_catches_a_common_cause_uwb_failure():
+    """Every range 0.6 m long: the UWB belief and the per-step fix are wrong together, and GEO drives
+    into the tag with or without the barrier. The ring's monitor, reading raw returns, keeps it off."""
+    from jaxuwb.sensing.noise import RealisticNoise
+    from jaxuwb.sensing.proximity import ProximityRing
+
+    ctrl = evaluation.controller("GEO-IS", RealisticNoise(bias=0.6))
+    ringed = ctrl._replace(env=dataclasses.replace(ctrl.env, proximity=ProximityRing()))
+    motion = evaluation.scenario("line", 0.85)
+    blind = evaluation.rollout(safety.shielded(ctrl), motion, 4)
+    seen = evaluation.rollout(safety.shielded(ringed), motion, 4)
+    assert np.mean(np.asarray(blind.collision)) > 0.3
+    assert not np.any(np.asarray(seen.collision))
+    assert np.linalg.norm(np.asarray(seen.tag), axis=-1).min() > ctrl.env.d_m + safety.MONITOR.stop
+    plain = evaluation.rollout(ringed, motion, 4)  # no safety layer: the ring alone changes nothing
+    np.testing.assert_array_equal(np.asarray(plain.tag), np.asarray(evaluation.rollout(ctrl, motion, 4).tag))

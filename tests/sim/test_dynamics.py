@@ -210,3 +210,23 @@ def test_correlated_ranging_carries_its_state_through_the_steps():
     assert white.link_error.shape == (2, 3) and not np.any(
         np.asarray(D.step(white, jnp.zeros(2), C.EnvConfig(noise=RealisticNoise()))[0].link_error)
     )
+
+
+def test_a_proximity_ring_draws_apart_from_the_uwb_ranges():
+    """The ring's reading comes from a stream of its own: the same key and actions give the same
+    UWB ranges and poses with it or without it, and without it the state carries none."""
+    from jaxuwb.sensing.proximity import ProximityRing
+
+    ring = ProximityRing(sigma=0.0, miss_prob=0.0, spurious_prob=0.0)
+    plain, ringed = C.EnvConfig(noise="realistic"), C.EnvConfig(noise="realistic", proximity=ring)
+    a, b = D.reset(jax.random.PRNGKey(5), plain), D.reset(jax.random.PRNGKey(5), ringed)
+    assert a.proximity is None and b.proximity.ranges.shape == (ring.n,)
+    for _ in range(3):
+        a, _, _ = D.step(a, jnp.array([0.3, 0.5]), plain)
+        b, _, _ = D.step(b, jnp.array([0.3, 0.5]), ringed)
+    np.testing.assert_array_equal(np.asarray(a.history), np.asarray(b.history))
+    np.testing.assert_array_equal(np.asarray(a.pose), np.asarray(b.pose))
+    from jaxuwb.sensing import proximity
+
+    d, seen = proximity.surface_distance(ring, np.asarray(b.tag, np.float64))
+    np.testing.assert_allclose(np.asarray(b.proximity.ranges), d, atol=1e-5)
