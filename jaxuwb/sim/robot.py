@@ -16,6 +16,9 @@
     [actuation_params]               # optional: fields of jaxuwb.sim.actuation.Actuation
     latency = 1
 
+    [proximity]                      # optional: a proximity ring, fields of jaxuwb.sensing.proximity.ProximityRing
+    n = 8                            # (an empty table: the ring's defaults; no table: no ring)
+
 Every key but ``name`` is optional (the paper's robot by default) and every value is checked:
 an unknown key, a wrong type, a collinear or too small layout, a non-positive limit all raise
 ``ValueError`` naming the file and the key. ``python -m experiments.train --robot FILE``,
@@ -29,11 +32,12 @@ from __future__ import annotations
 import dataclasses
 import tomllib
 from pathlib import Path
-from typing import Any, Union
+from typing import Any, Optional, Union
 
 from jaxuwb import configio
 from jaxuwb.geometry import anchors as _anchors
 from jaxuwb.sensing.noise import NOISE_MODELS, RandomizedNoise, RangeNoise, RealisticNoise
+from jaxuwb.sensing.proximity import ProximityRing
 from jaxuwb.sim.actuation import ACTUATIONS, Actuation
 from jaxuwb.sim.config import EnvConfig
 
@@ -49,6 +53,7 @@ KEYS = (
     "actuation",
     "noise_params",
     "actuation_params",
+    "proximity",
 )
 _NUMBERS = ("d_m", "v_max", "omega_max", "t_s")
 
@@ -68,6 +73,7 @@ class Robot:
     t_s: float = 0.1
     noise: Union[RangeNoise, RealisticNoise, RandomizedNoise] = RangeNoise()
     actuation: Actuation = Actuation()
+    proximity: Optional[ProximityRing] = None
 
     def __post_init__(self):
         self.env_config()  # every check EnvConfig makes, once
@@ -173,11 +179,36 @@ def from_dict(data: dict, where: str = "robot") -> Robot:
     unknown = sorted(set(opts) - {f.name for f in dataclasses.fields(Actuation)})
     if unknown:
         raise _fail(where, f"[actuation_params] has unknown keys {unknown}")
+    if "proximity" in data:
+        kw["proximity"] = _ring(data["proximity"], where)
     try:
         kw["actuation"] = dataclasses.replace(base, **opts)
         return Robot(**kw)
     except (TypeError, ValueError) as e:
         raise _fail(where, str(e)) from None
+
+
+def _ring(table, where: str) -> ProximityRing:
+    """The ``[proximity]`` table as a :class:`ProximityRing` (its fields; ``poses`` as [x, y, heading] lists)."""
+    if not isinstance(table, dict):
+        raise _fail(where, "[proximity] must be a table")
+    names = {f.name for f in dataclasses.fields(ProximityRing)}
+    unknown = sorted(set(table) - names)
+    if unknown:
+        raise _fail(where, f"[proximity] has unknown keys {unknown}; valid: {sorted(names)}")
+    opts = dict(table)
+    if "poses" in opts:
+        poses = opts["poses"]
+        if not isinstance(poses, list) or any(not isinstance(p, list) for p in poses):
+            raise _fail(where, f"[proximity] poses must be a list of [x, y, heading] (m, m, rad), got {poses!r:.80}")
+        opts["poses"] = tuple(tuple(p) for p in poses)
+    for k, v in opts.items():
+        if k != "poses" and (isinstance(v, bool) or not isinstance(v, (int, float))):
+            raise _fail(where, f"[proximity] {k} must be a number, got {v!r}")
+    try:
+        return ProximityRing(**opts)
+    except (TypeError, ValueError) as e:
+        raise _fail(where, f"[proximity]: {e}") from None
 
 
 def load(path: Union[str, Path]) -> Robot:
@@ -258,4 +289,14 @@ def to_toml(robot: Robot, comment: str = "") -> str:
     for table, opts in (("noise_params", noise_opts), ("actuation_params", actuation_opts)):
         if opts:
             lines += ["", f"[{table}]"] + [f"{k} = {_toml_value(v)}" for k, v in opts.items()]
+    if robot.proximity is not None:
+        ring, default = robot.proximity, ProximityRing()
+        lines += ["", "[proximity]   # the proximity ring: metres, radians"]
+        if ring.poses:
+            lines.append("poses = [" + ", ".join(f"[{x!r}, {y!r}, {h!r}]" for x, y, h in ring.poses) + "]")
+        else:
+            lines.append(f"n = {ring.n}")
+        for f in dataclasses.fields(ring):
+            if f.name not in ("n", "poses") and getattr(ring, f.name) != getattr(default, f.name):
+                lines.append(f"{f.name} = {_toml_value(getattr(ring, f.name))}")
     return "\n".join(lines) + "\n"

@@ -126,3 +126,28 @@ def test_to_toml_reads_back_as_the_same_robot(tmp_path):
     noisy = dataclasses.replace(custom, anchors=((0.14, 0.17500000000000002), (0.14, -0.175), (-0.1234567891, 0.0)))
     text = robot.to_toml(noisy)
     assert "[0.14, 0.175]" in text and "-0.123457" in text and "0.17500000000000002" not in text
+
+
+def test_a_robot_file_carries_a_proximity_ring_and_writes_it_back(tmp_path):
+    import dataclasses
+    import tomllib
+
+    from jaxuwb.sensing.proximity import ProximityRing
+
+    bot = robot.load(ROOT / "robots" / "anchorbot-tof.toml")
+    assert bot.proximity == ProximityRing() and bot.env_config().proximity == bot.proximity
+    assert robot.load(ROOT / "robots" / "paper.toml").proximity is None  # the paper's robot keeps none
+    posed = dataclasses.replace(bot, proximity=ProximityRing(poses=((0.14, 0.0, 0.0), (-0.14, 0.0, 3.0)), sigma=0.02))
+    for b in (bot, posed):
+        assert robot.from_dict(tomllib.loads(robot.to_toml(b))) == b
+    base = {"name": "x"}
+    for table, says in [
+        ("bogus", "must be a table"),
+        ({"n": 0}, "ProximityRing.n"),
+        ({"colour": 1}, "unknown keys"),
+        ({"fov": "wide"}, "fov must be a number"),
+        ({"poses": [[0.1, 0.0]]}, r"poses\[0\]"),
+        ({"poses": "ring"}, "poses must be a list"),
+    ]:
+        with pytest.raises(ValueError, match=says):
+            robot.from_dict({**base, "proximity": table}, "x.toml")
