@@ -28,11 +28,12 @@ from experiments import _cli, campaign
 from experiments.campaign import Group
 from jaxuwb import fileio
 from jaxuwb.assessment import evaluation, plots
+from jaxuwb.estimation import tracker
 from jaxuwb.sim.scenarios import HELDOUT_SCENARIOS, scenario
 
 BASELINES = ("AUL-IS", "AUL-IS-robust", "GEO-IS", "GEO-IS-filter", "GEO-IS-tracking", "GEO-IS-weave")
 SCENARIOS = ("line", "circle", "square")
-NOISES = ("paper", "realistic", "miluv")
+NOISES = tracker.KINDS  # every ranging kind
 #: the ranging model the held-out motions are scored under
 HELDOUT_NOISE = "realistic"
 #: the bars a learned policy + filter must pass (:func:`targets`): under realistic ranging at most

@@ -259,6 +259,12 @@ TUNED: dict[str, Tracker] = {
 }
 
 
+#: The ranging kinds, one list for every caller: the robot's ranging hardware as its estimators,
+#: its safety layer and a layout design know it — white ranges, realistic ones, and realistic ones
+#: whose errors drift and burst (``miluv``) — each with the filter's tuning above
+KINDS: tuple[str, ...] = tuple(TUNED)
+
+
 def tuning_of(tuning: "Tracker | str", name: str = "tuning") -> Tracker:
     """``tuning`` as a :class:`Tracker`: a ranging kind's shipped one (:data:`TUNED`, ``"paper"``,
     ``"realistic"``, ``"miluv"``) by name in any case, or a ``Tracker`` as it is; ``ValueError``
