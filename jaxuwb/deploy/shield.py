@@ -30,7 +30,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from jaxuwb import _checks, configio
-from jaxuwb.estimation import tracker
+from jaxuwb.estimation import tracker as _tracker
 
 #: where the safety layer reads the tag: the tracking filter's estimate, covariance and velocity,
 #: the per-step NLLS fix with its covariance σ²(HᵀH)⁻¹ (the tag taken as still), or ``both``:
@@ -105,7 +105,7 @@ class SafetyNumbers(NamedTuple):
 
 #: The ranging kinds the safety layer has a tuning for: the library's one list
 #: (:data:`jaxuwb.estimation.tracker.KINDS`), as the tracking filter's tuning is per kind
-KINDS = tracker.KINDS
+KINDS = _tracker.KINDS
 
 #: The safety layer's tuning for any controller, per ranging kind, chosen by
 #: :func:`jaxuwb.assessment.tuning.tune_safety` over all its tuning controllers on
