@@ -1,10 +1,10 @@
 """Training over drive trains, measured: does seeing its own last commands make the actor safer?
 
-    python -m experiments.drive_trains [--runs DIR [DIR ...]] [--baseline NAME] [--realizations 200] [--out DIR]
+    python -m experiments.drive_trains --runs DIR [DIR ...] [--baseline NAME] [--realizations 200] [--out DIR]
 
 Every seed of every multi-seed run directory in ``--runs`` (``DIR/s<seed>/policy.npz``, written by
-``python -m experiments.train --seeds …``; default: the ``drive`` preset with its K = 3 commands and
-the same preset with K = 0, in ``docs/runs``) and the ``--baseline`` policy (default
+``python -m experiments.train --seeds …``; docs/training.md measured the ``drive`` preset with its K
+= 3 commands against the same preset with K = 0) and the ``--baseline`` policy (default
 ``aul-is-robust``, trained on ranging alone with the ideal drive train) go through the safety table's
 cells and conditions (``experiments.safety``: every Table-I and held-out cell; the paper's ranging
 with the ideal drive train, realistic ranging with the ideal, the realistic and the 2×-lag drive
@@ -24,7 +24,6 @@ import numpy as np
 from experiments import _cli, safety
 from jaxuwb.assessment import evaluation
 
-DEFAULT_RUNS = (Path("docs/runs/IS-drive-seeds"), Path("docs/runs/IS-drive-k0-seeds"))
 COLUMNS = ("recipe", "seed", "selected", *safety.COLUMNS)
 
 
@@ -132,7 +131,7 @@ def figure(rows: list[dict], path: Path) -> None:
 
 def main(argv: list[str] | None = None) -> Path:
     ap = _cli.parser("drive_trains", __doc__)
-    ap.add_argument("--runs", type=Path, nargs="+", default=list(DEFAULT_RUNS), help="multi-seed run directories")
+    ap.add_argument("--runs", type=Path, nargs="+", required=True, help="multi-seed run directories")
     ap.add_argument("--baseline", default="aul-is-robust", help="a policy to compare with ('' for none)")
     safety.add_cell_arguments(ap, 200)
     _cli.add_output(ap, "drive-trains")
