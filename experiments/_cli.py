@@ -7,7 +7,7 @@ import contextlib
 from pathlib import Path
 from typing import Iterator
 
-from jaxuwb import _checks, fileio, hosts
+from jaxuwb import _checks, fileio
 
 
 def parser(name: str, doc: str | None) -> argparse.ArgumentParser:
@@ -107,6 +107,8 @@ def join_hosts(ap: argparse.ArgumentParser, args) -> None:
     if not all(given):
         ap.error("--coordinator, --num-processes and --process-id go together")
     try:
+        from jaxuwb import hosts  # here, not at the top: the robot's commands (realtime) import no JAX
+
         hosts.initialize(args.coordinator, args.num_processes, args.process_id)
     except ValueError as e:
         ap.error(str(e))

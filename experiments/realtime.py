@@ -1,6 +1,6 @@
 """The on-robot loop at 10 Hz, with numpy alone: ranges in, estimate and wheel command out.
 
-    python -m experiments.realtime [--policy aul-is] [--backend numpy|onnx] [--seconds 30] [--no-sleep]
+    python -m experiments.realtime [--policy aul-is] [--backend numpy|onnx] [--seconds 30] [--no-sleep] [--ring]
 
 Each tick: read one range vector, push it into :class:`~jaxuwb.deploy.inference.RangeHistory`
 (a lost range is held and flagged), run the policy (numpy, or ONNX Runtime on a model written
@@ -12,7 +12,9 @@ away, σ = 5 cm, 3 % of ranges lost, 1 % outliers of +0.5 m — and the robot fo
 as an ideal unicycle; on a robot, replace :class:`SimulatedRanging` with the serial reader and
 the unicycle with the wheel driver. Prints the per-tick compute latency (median, 99th
 percentile, max), deadline misses and the error of both estimates; ``--log FILE.csv`` keeps
-every tick. JAX is never imported (checked at the end).
+every tick. ``--ring`` also reads a proximity ring on the robot (the stand-in's TagBot seen as a
+10 cm disk) and runs its collision monitor after the policy (:mod:`jaxuwb.deploy.monitor`). JAX is
+never imported (checked at the end).
 """
 
 from __future__ import annotations
@@ -29,7 +31,11 @@ import numpy as np
 
 from experiments import _cli
 from jaxuwb import fileio
+from jaxuwb.deploy import monitor
 from jaxuwb.deploy.inference import NumpyPolicy, TagTracker, trilaterate
+from jaxuwb.deploy.monitor import CollisionMonitor
+from jaxuwb.sensing import proximity
+from jaxuwb.sensing.proximity import ProximityRing
 
 
 class SimulatedRanging:
@@ -95,6 +101,11 @@ class OnnxPolicy:
         return float(a[0]) * self.ref.v_max, float(a[1]) * self.ref.omega_max
 
 
+#: ``--ring``: the proximity ring the stand-in reads (``robots/anchorbot-tof.toml``'s) and the
+#: collision monitor that follows the policy on it, on the paper's robot (its collision distance)
+RING, MONITOR, D_M = ProximityRing(), CollisionMonitor(), 0.35
+
+
 def run(
     policy_name: str,
     backend: str,
@@ -103,9 +114,12 @@ def run(
     seed: int = 0,
     log: Path | None = None,
     onnx_path: Path | None = None,
+    ring: bool = False,
 ) -> dict:
-    """Run the loop for ``seconds`` of robot time; returns the latency and error statistics."""
+    """Run the loop for ``seconds`` of robot time; returns the latency and error statistics
+    (``ring``: with the proximity ring's collision monitor after the policy, and how often it acted)."""
     pol = NumpyPolicy.load(policy_name)
+    watch, ring_rng, acted = monitor.start(RING.n), np.random.default_rng(seed + 1), 0
     driver = pol if backend == "numpy" else OnnxPolicy(onnx_path, pol)
     source = SimulatedRanging(pol.anchors, seed=seed)
     history = pol.inputs()
@@ -126,6 +140,13 @@ def run(
         if history.ready:
             v, w = driver.command(history.observation())
             est, ok = trilaterate(history.latest, pol.anchors)
+        if ring:  # the ring reads the TagBot where it is now; the monitor may slow or stop the command
+            watch = monitor.observe(
+                watch, proximity.read(RING, source.tag_body(pose, t), ring_rng.random((RING.n, proximity.DRAWS)))
+            )
+            cmd = np.array([v, w])
+            (v, w), zone = monitor.limit(MONITOR, watch, RING.mounts(), cmd, D_M, pol.v_max, RING.tag_radius)
+            v, w, acted = float(v), float(w), acted + int(zone != 0)
         history.sent(v, w)  # what the wheels get this period (0 before the first full reading)
         if tracker.ready or np.all(np.isfinite(reading)):
             filt, _ = tracker.step(reading, last)
@@ -169,6 +190,7 @@ def run(
         mle_cm=float(100 * e.mean()),
         mle_filter_cm=float(100 * f.mean()),
         final_distance_m=float(np.linalg.norm(source.tag_body(pose, ticks * pol.t_s))),
+        monitor_acted=acted,
         jax_imported="jax" in sys.modules,
     )
 
@@ -188,6 +210,9 @@ def main(argv: list[str] | None = None) -> dict:
     )
     ap.add_argument("--seed", type=_cli.seed, default=0, help="seed of the simulated ranging (default: %(default)s)")
     ap.add_argument("--log", type=Path, default=None, help="write every tick to this CSV")
+    ap.add_argument(
+        "--ring", action="store_true", help="read a proximity ring and run its collision monitor after the policy"
+    )
     args = ap.parse_args(argv)
     if not (np.isfinite(args.seconds) and 0 < args.seconds <= 3600):
         ap.error("--seconds must be in (0, 3600]")
@@ -220,7 +245,9 @@ def main(argv: list[str] | None = None) -> dict:
             except ValueError as e:
                 ap.error(f"--onnx: {e}")
         try:
-            stats = run(args.policy, args.backend, args.seconds, not args.no_sleep, args.seed, args.log, onnx_path)
+            stats = run(
+                args.policy, args.backend, args.seconds, not args.no_sleep, args.seed, args.log, onnx_path, args.ring
+            )
         except OSError as e:  # the --log write: one line, not a traceback after the whole loop
             ap.error(f"--log {args.log}: {e.strerror or e}")
     pace = "back to back" if args.no_sleep else "paced at 10 Hz"
@@ -231,6 +258,7 @@ def main(argv: list[str] | None = None) -> dict:
         f"{stats['dropped']} ranges lost and held; error: per-step NLLS {stats['mle_cm']:.1f} cm, "
         f"tracking filter {stats['mle_filter_cm']:.1f} cm; tag "
         f"{stats['final_distance_m']:.2f} m away at the end; JAX imported: {stats['jax_imported']}"
+        + (f"; the ring's monitor acted on {stats['monitor_acted']} ticks" if args.ring else "")
     )
     return stats
 

@@ -79,5 +79,6 @@ def monitored(action: jax.Array, state: monitor.MonitorState, env: EnvConfig, p)
     ring's state (:func:`jaxuwb.deploy.monitor.observe` of its readings so far), on ``env``'s robot
     (its ring, collision distance and limits, ``p``: the env's numbers)."""
     limits = jnp.stack([p.v_max, p.omega_max])
-    cmd, _ = monitor.limit(MONITOR, state, env.proximity.mounts(), action * limits, p.d_m, p.v_max, xp=jnp)
+    ring = env.proximity
+    cmd, _ = monitor.limit(MONITOR, state, ring.mounts(), action * limits, p.d_m, p.v_max, ring.tag_radius, xp=jnp)
     return cmd / limits

@@ -10,12 +10,13 @@ the range along its heading. The monitor holds every sensor's last valid reading
 readings (:class:`MonitorState`, :func:`observe`), and drops a return older than
 ``timeout_steps``. Its zones, the most restrictive winning (:func:`limit`):
 
-- **stop**: a point within ``stop`` m of the robot's collision disk (``d_m``): command (0, 0);
+- **stop**: a return that puts the TagBot (its centre, a ``body`` radius beyond the surface seen)
+  within ``stop`` m of the collision distance ``d_m``: command (0, 0);
 - **approach** (Nav2's ``time_before_collision``): the robot driving the command for
   ``approach_time`` s — plus its ``reaction`` time at the present command, then braking at
   ``decel`` — would bring a point, held still, inside the stop zone: the command is scaled by the
   fraction of ``approach_time`` it has left, so that the robot slows as it nears;
-- **slowdown**: a point within ``slowdown`` m of the collision disk: the forward speed is at most
+- **slowdown**: a return within ``slowdown`` m of it: the speed is at most
   ``slowdown_ratio`` of its limit;
 - **timeout**: no sensor of the ring has given a valid reading for ``timeout_steps`` readings (the
   source went quiet): command (0, 0).
@@ -49,9 +50,9 @@ class CollisionMonitor:
     the robot stops (see the module docstring)."""
 
     stop: float = 0.05
-    slowdown: float = 0.30
+    slowdown: float = 0.15
     slowdown_ratio: float = 0.3
-    approach_time: float = 1.0
+    approach_time: float = 0.5
     reaction: float = 0.2
     decel: float = 1.0
     timeout_steps: int = 3
@@ -104,12 +105,23 @@ def points(state: MonitorState, mounts, timeout_steps: int, xp: Any = np):
     return p, state.hit & (state.age < timeout_steps)
 
 
-def limit(config: CollisionMonitor, state: MonitorState, mounts, command, d_m: float, v_max: float, xp: Any = np):
+def limit(
+    config: CollisionMonitor,
+    state: MonitorState,
+    mounts,
+    command,
+    d_m: float,
+    v_max: float,
+    body: float = 0.0,
+    xp: Any = np,
+):
     """The command (…, 2) = (v m/s, ω rad/s) the monitor lets through, and its zone (…) as an index of
     :data:`ZONES`, for the ring's ``state`` on a robot whose sensors sit at ``mounts`` (n, 3), whose
-    collision distance is ``d_m`` (m) and top speed ``v_max`` (m/s)."""
+    collision distance is ``d_m`` (m, robot centre to tag) and top speed ``v_max`` (m/s). ``body``
+    (m): the TagBot's radius, by which its centre lies beyond the surface a sensor sees."""
     p, counts = points(state, mounts, config.timeout_steps, xp)
-    gap = xp.where(counts, xp.sqrt(xp.sum(p * p, -1)) - d_m, xp.inf)  # (…, n) m beyond the collision disk
+    reach = d_m - body  # a surface point this close to the origin puts the tag's centre at d_m
+    gap = xp.where(counts, xp.sqrt(xp.sum(p * p, -1)) - reach, xp.inf)  # (…, n) m beyond the collision disk
     nearest = xp.min(gap, axis=-1)
     v, w = command[..., 0], command[..., 1]
     finite = xp.isfinite(v) & xp.isfinite(w)
@@ -127,7 +139,7 @@ def limit(config: CollisionMonitor, state: MonitorState, mounts, command, d_m: f
     brake = vk * xp.abs(vk) / (2.0 * config.decel)  # signed: along the heading, backwards when reversing
     x, y = x + brake * xp.cos(heading), y + brake * xp.sin(heading)
     dx, dy = p[..., None, :, 0] - x[..., :, None], p[..., None, :, 1] - y[..., :, None]  # (…, K, n)
-    inside = counts[..., None, :] & (xp.sqrt(dx * dx + dy * dy) - d_m < config.stop)
+    inside = counts[..., None, :] & (xp.sqrt(dx * dx + dy * dy) - reach < config.stop)
     first = xp.min(xp.where(xp.any(inside, -1), t, xp.inf), axis=-1)  # the first sampled time it would be
     approach = xp.isfinite(first) & (nearest >= config.stop)
     scale = xp.where(approach, xp.clip(first / config.approach_time, 0.0, 1.0), 1.0)

@@ -47,7 +47,7 @@ def test_the_zones_from_far_to_near():
 
 
 def test_backing_away_or_turning_in_place_is_let_through():
-    near = _state(0.15 + D_M - RING.mount_radius)  # 15 cm beyond the disk, ahead: slowdown, no stop
+    near = _state(0.10 + D_M - RING.mount_radius)  # 10 cm beyond the disk, ahead: slowdown, no stop
     out, zone = _limit(near, -0.5, 0.0)
     assert out[0] == pytest.approx(-MON.slowdown_ratio * V_MAX) and zone == "slowdown"
     out, _ = _limit(near, 0.0, 1.5)

@@ -140,3 +140,12 @@ def test_fuzzed_realtime_command_lines_run_or_name_the_flag(seconds, seed, polic
         assert all(np.isfinite(stats[k]) for k in ("median_us", "mle_cm", "mle_filter_cm", "final_distance_m"))
         if path is not None:
             assert len(_log(path)) == stats["ticks"] >= 1
+
+
+def test_the_loop_imports_no_jax_and_runs_a_proximity_ring():
+    """As the robot runs it, in a fresh process: numpy alone, with the ring's monitor after the policy."""
+    from tests.helpers import run_python
+
+    r = run_python("-m", "experiments.realtime", "--seconds", "3", "--no-sleep", "--ring")
+    assert r.returncode == 0, r.stderr
+    assert "JAX imported: False" in r.stdout and "the ring's monitor acted on" in r.stdout
