@@ -183,6 +183,9 @@ def from_dict(data: dict, where: str = "robot") -> Robot:
         kw["proximity"] = _ring(data["proximity"], where)
     try:
         kw["actuation"] = dataclasses.replace(base, **opts)
+    except (TypeError, ValueError) as e:
+        raise _fail(where, f"[actuation_params]: {e}") from None
+    try:
         return Robot(**kw)
     except (TypeError, ValueError) as e:
         raise _fail(where, str(e)) from None
