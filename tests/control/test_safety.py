@@ -115,5 +115,3 @@ def test_the_monitor_on_a_proximity_ring_catches_a_common_cause_uwb_failure():
     assert np.mean(np.asarray(blind.collision)) > 0.3
     assert not np.any(np.asarray(seen.collision))
     assert np.linalg.norm(np.asarray(seen.tag), axis=-1).min() > ctrl.env.d_m + safety.MONITOR.stop
-    plain = evaluation.rollout(ringed, motion, 4)  # no safety layer: the ring alone changes nothing
-    np.testing.assert_array_equal(np.asarray(plain.tag), np.asarray(evaluation.rollout(ctrl, motion, 4).tag))

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import time
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -75,11 +76,10 @@ def test_the_onboard_filter_step_skips_a_bad_range():
     a = jnp.asarray(ANCHORS, jnp.float32)
     state = tracking.begin(jnp.asarray(TRUE, jnp.float32), a, params, **config.shape, xp=jnp)
     static = dict(sequential=False, resets=True, footprint=None, xp=jnp, loop=ekf.fori)
+    step = jax.jit(lambda z, valid: tracking.step(state, z, valid, jnp.zeros(2), 0.1, a, params, **static)[1])
     z = jnp.asarray([TRUE[0], np.nan, 1e9], jnp.float32)
-    _, out = tracking.step(state, z, jnp.ones(3, bool), jnp.zeros(2), 0.1, a, params, **static)
-    _, ref = tracking.step(
-        state, z.at[1:].set(0.0), jnp.array([True, False, False]), jnp.zeros(2), 0.1, a, params, **static
-    )
+    out = step(z, jnp.ones(3, bool))
+    ref = step(z.at[1:].set(0.0), jnp.array([True, False, False]))
     np.testing.assert_array_equal(np.asarray(out.mean), np.asarray(ref.mean))
     assert np.all(np.isfinite(np.asarray(out.cov))) and int(out.used) == 1
 

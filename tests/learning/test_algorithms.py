@@ -91,14 +91,14 @@ def test_the_critic_sees_only_the_privileged_state_and_the_actor_only_its_slice(
 @pytest.mark.parametrize("algo", ["ppo", "apg"])
 def test_a_run_writes_the_run_directory_and_deploys(algo, tmp_path, capsys):
     """``--algo ppo|apg --smoke``: the run directory SAC's runs have, a policy.npz that
-    policy.load reads, and the numpy and ONNX runtimes give the JAX policy's actions; the APG
+    policy.load reads, and the numpy and ONNX runtimes give the JAX policy's actions; the PPO
     run's actor sees the onboard filter and a phase clock, and its numpy observation builder runs
-    the filter the checkpoint names."""
+    the filter the checkpoint names (APG's gradient through the filter: tests/sim/test_smooth.py)."""
     from experiments import train as cli
     from jaxuwb.deploy import inference
 
     out = tmp_path / algo
-    sees = ["--actor-sees", "filter", "--phase-steps", "20"] if algo == "apg" else []
+    sees = ["--actor-sees", "filter", "--phase-steps", "20"] if algo == "ppo" else []
     cli.main(["--algo", algo, "--smoke", "--out", str(out), "--summary-realizations", "2", *sees])
     said = capsys.readouterr().out
     also = ", actor sees the filter, phase clock 20 steps" if sees else ""
