@@ -117,12 +117,13 @@ def _rollout(
             else:
                 obs = dynamics.actor_observation(s, env)
                 a = act(params, obs, onboard.estimate(s.track)[0]) if sees_filter else act(params, obs)
+            now = dynamics.numbers(s, env, p)  # this step's numbers: the layers' and the command's
             if shield is not None:
-                a = _safety.guard(shield, shield_numbers, a, s, env, dynamics.numbers(s, env, p))
+                a = _safety.guard(shield, shield_numbers, a, s, env, now)
             if ring:
                 watch = monitor.observe(watch, s.proximity, jnp)
-                a = _safety.monitored(a, watch, env, dynamics.numbers(s, env, p))
-            cmd = command(a, dynamics.numbers(s, env, p))
+                a = _safety.monitored(a, watch, env, now)
+            cmd = command(a, now)
             s, _, col = dynamics.step(s, a, env, p)
             odometry = s.velocity if env.actuated else cmd  # the wheels' (v, ω) this step, before slip
             return (s, watch), (s.tag, s.history[0], s.dropped, s.pose, col, cmd, odometry)

@@ -40,6 +40,8 @@ from jaxuwb import _checks, configio
 ZONES = ("none", "slowdown", "approach", "stop", "timeout", "invalid")
 #: samples of the approach horizon at which a point is checked against the stop zone
 APPROACH_SAMPLES = 16
+#: the age (readings) a sensor's last reading stops counting at: "never valid"
+NEVER = 10_000.0
 
 
 @configio.register()
@@ -83,7 +85,7 @@ class MonitorState(NamedTuple):
 
 def start(n: int, xp: Any = np) -> MonitorState:
     """The state before any reading: nothing seen, every sensor as old as a timeout can count."""
-    return MonitorState(xp.zeros(n), xp.zeros(n, bool), xp.full(n, 10_000.0))
+    return MonitorState(xp.zeros(n), xp.zeros(n, bool), xp.full(n, NEVER))
 
 
 def observe(state: MonitorState, reading, xp: Any = np) -> MonitorState:
@@ -93,7 +95,7 @@ def observe(state: MonitorState, reading, xp: Any = np) -> MonitorState:
     return MonitorState(
         xp.where(valid, reading.ranges, state.ranges),
         xp.where(valid, reading.hit, state.hit),
-        xp.where(valid, 0.0, xp.minimum(state.age + 1.0, 10_000.0)),
+        xp.where(valid, 0.0, xp.minimum(state.age + 1.0, NEVER)),
     )
 
 
