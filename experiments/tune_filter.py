@@ -11,7 +11,7 @@ the robust preset's) driven by SUL-IS, GEO-IS and AUL-IS-robust; the candidate w
 mean MLE over the three is the tuning (``jaxuwb.assessment.tuning.tune_filter``), which
 ``jaxuwb.estimation.ekf.TUNED`` holds. Writes ``tuning.csv`` (every trial) and ``tuning.md``
 (the best ten per model, the choice). The shipped tunings come from two runs: ``--noise paper
-realistic --out docs/filter-tuning`` and ``--noise miluv --out docs/filter-tuning-miluv``.
+realistic --out results/filter-tuning`` and ``--noise miluv --out results/filter-tuning-miluv``.
 """
 
 from __future__ import annotations

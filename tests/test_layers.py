@@ -14,7 +14,7 @@ from tests.helpers import run_python
 ROOT = Path(__file__).resolve().parents[1] / "jaxuwb"
 #: top to bottom: a module may import its own layer and the layers before it
 LAYERS = ("plumbing", "geometry", "sensing", "estimation", "sim", "deploy", "control", "learning", "assessment")
-PLUMBING = {"_checks", "configio", "fileio", "hosts", "registry"}
+PLUMBING = {"_checks", "configio", "fileio", "hosts", "registry", "tuned"}
 TRAINING_STACK = ("brax", "flax", "optax", "mujoco")
 
 

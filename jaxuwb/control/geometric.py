@@ -28,6 +28,7 @@ import functools
 import jax
 import jax.numpy as jnp
 
+from jaxuwb import tuned
 from jaxuwb.control import methods
 from jaxuwb.estimation.nlls import nlls
 from jaxuwb.geometry.anchors import LAYOUTS
@@ -73,7 +74,7 @@ GAINS = (2.5, 5.0, 7.5, 10.0)
 #: assessment tests re-run the rule). Under biased ranging the high gain pays: with the 1 s moving
 #: average's delay it makes GEO weave, and a view of the tag that moves lets the filter calibrate
 #: the anchors' offsets (docs/tracking.md); under the paper's white noise it does not.
-TUNED_TURN_GAIN = {"paper": 2.5, "realistic": 10.0}
+TUNED_TURN_GAIN: dict[str, float] = tuned.values("geo")["turn_gain"]
 #: Candidate turn gains k_ω (1/s) and hold targets x (m) for :func:`~jaxuwb.assessment.tuning.tune_weave`:
 #: :data:`GAINS` continued past the end its rule picked, and targets either side of the tuned one.
 WEAVE_GAINS = (2.5, 5.0, 7.5, 10.0, 12.5, 15.0, 20.0, 25.0, 30.0)
@@ -84,7 +85,7 @@ WEAVE_TARGETS = (0.45, 0.50, 0.55, 0.60, 0.65)
 #: gain, but above 15 s⁻¹ the turn command sits at ω_max for nearly any bearing error, so the
 #: trials there are a plateau (7.92–7.95 cm against 7.97 at 10 s⁻¹), not a slope
 #: (docs/learning.md, "The strongest geometric baseline").
-TUNED_WEAVE = {"paper": (2.5, 0.55), "realistic": (30.0, 0.60)}
+TUNED_WEAVE: dict[str, tuple[float, float]] = {k: tuple(v) for k, v in tuned.values("geo")["weave"].items()}
 
 
 def default_params(env: EnvConfig, variant: str = "") -> GeoConfig:

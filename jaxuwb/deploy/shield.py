@@ -29,7 +29,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from jaxuwb import _checks, configio
+from jaxuwb import _checks, configio, tuned
 from jaxuwb.estimation import tracker as _tracker
 
 #: where the safety layer reads the tag: the tracking filter's estimate, covariance and velocity,
@@ -111,31 +111,14 @@ KINDS = _tracker.KINDS
 #: :func:`jaxuwb.assessment.tuning.tune_safety` over all its tuning controllers on
 #: training-distribution episodes and random fly-bys under that ranging and the realistic drive
 #: train at twice its lag — never on the evaluation scenarios (``python -m experiments.tune_safety``;
-#: docs/safety-tuning/tuning.md)
-TUNED: dict[str, SafetyLayer] = {
-    "paper": SafetyLayer(margin=0.15, sigmas=1.0, rate=2.0, reaction=0.0, estimate="ekf"),
-    "realistic": SafetyLayer(margin=0.15, sigmas=2.0, rate=1.0, reaction=0.4, estimate="both"),
-    "miluv": SafetyLayer(margin=0.25, sigmas=2.0, rate=1.0, reaction=0.0, estimate="both"),
-}
+#: the package's ``tunings/safety.json``, with each run's command, commit and inputs)
+_RECORD = tuned.values("safety")
+TUNED: dict[str, SafetyLayer] = {kind: SafetyLayer(**v["any"]) for kind, v in _RECORD.items()}
 #: Each tuning controller's own tuning per ranging kind, by the same rule on its own runs: a
 #: controller that holds the tag farther off or reacts faster needs less margin, and pays less
 #: error for it
 TUNED_FOR: dict[str, dict[str, SafetyLayer]] = {
-    "paper": {
-        "AUL-IS-drive": SafetyLayer(margin=0.15, sigmas=1.0, rate=2.0, reaction=0.0, estimate="ekf"),
-        "AUL-IS-robust": SafetyLayer(margin=0.15, sigmas=1.0, rate=2.0, reaction=0.0, estimate="ekf"),
-        "GEO-IS": SafetyLayer(margin=0.15, sigmas=1.0, rate=2.0, reaction=0.0, estimate="ekf"),
-    },
-    "realistic": {
-        "AUL-IS-drive": SafetyLayer(margin=0.15, sigmas=2.0, rate=1.0, reaction=0.0, estimate="both"),
-        "AUL-IS-robust": SafetyLayer(margin=0.15, sigmas=1.0, rate=2.0, reaction=0.2, estimate="both"),
-        "GEO-IS": SafetyLayer(margin=0.15, sigmas=2.0, rate=2.0, reaction=0.2, estimate="ekf"),
-    },
-    "miluv": {
-        "AUL-IS-drive": SafetyLayer(margin=0.15, sigmas=2.0, rate=1.0, reaction=0.0, estimate="both"),
-        "AUL-IS-robust": SafetyLayer(margin=0.35, sigmas=1.0, rate=1.0, reaction=0.0, estimate="both"),
-        "GEO-IS": SafetyLayer(margin=0.35, sigmas=2.0, rate=2.0, reaction=0.0, estimate="ekf"),
-    },
+    kind: {method: SafetyLayer(**fields) for method, fields in v["own"].items()} for kind, v in _RECORD.items()
 }
 
 

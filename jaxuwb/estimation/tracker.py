@@ -9,7 +9,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from jaxuwb import _checks, configio
+from jaxuwb import _checks, configio, tuned
 from jaxuwb.estimation import bounds
 
 #: motion models by name → order: the highest derivative of the tag's position in the state
@@ -227,36 +227,11 @@ class TrackStep(NamedTuple):
 #: The filter's one tuning per ranging kind (:class:`~jaxuwb.estimation.estimators.Sensing`), chosen by
 #: :func:`jaxuwb.assessment.tuning.tune_filter` on training-distribution tracks — the lowest mean
 #: MLE over a static robot, GEO-IS and AUL-IS-robust — never on the evaluation scenarios
-#: (``python -m experiments.tune_filter``; docs/filter-tuning/tuning.md).
-TUNED: dict[str, Tracker] = {
-    "paper": Tracker(motion="imm", process_sigma=0.02, maneuver_sigma=0.1, imm_stay=0.99, range_sigma=0.05),
-    "realistic": Tracker(
-        motion="imm",
-        process_sigma=0.03,
-        maneuver_sigma=0.3,
-        imm_stay=0.99,
-        range_sigma=0.08,
-        gate=GATE_99,
-        offset_sigma=0.03,
-        reset_after=5,
-    ),
-    # realistic ranging whose errors drift and burst (the model fitted to DW1000 ranges): offsets
-    # that drift, the 4.2 cm by which those ranges read long (``jaxuwb.sensing.noise.MILUV.bias``),
-    # and a tight gate on ranges that read long, where the bursts' excess shows
-    "miluv": Tracker(
-        motion="imm",
-        process_sigma=0.03,
-        maneuver_sigma=0.3,
-        imm_stay=0.99,
-        range_sigma=0.15,
-        gate=GATE_99,
-        gate_long=1.0,
-        offset_sigma=0.06,
-        offset_tau=3.0,
-        range_bias=0.042,
-        reset_after=5,
-    ),
-}
+#: (``python -m experiments.tune_filter``): the package's ``tunings/filter.json``, with each
+#: run's command, commit and inputs. ``miluv`` is realistic ranging whose errors drift and burst (the
+#: model fitted to DW1000 ranges): offsets that drift, the 4.2 cm by which those ranges read long
+#: (``jaxuwb.sensing.noise.MILUV.bias``), and a tight gate on ranges that read long.
+TUNED: dict[str, Tracker] = {kind: Tracker(**fields) for kind, fields in tuned.values("filter").items()}
 
 
 #: The ranging kinds, one list for every caller: the robot's ranging hardware as its estimators,

@@ -15,7 +15,7 @@ from typing import Optional, Union
 import jax
 import numpy as np
 
-from jaxuwb import _checks, configio
+from jaxuwb import _checks, configio, tuned
 from jaxuwb.estimation import belief
 from jaxuwb.estimation.belief import ACTOR_SEES
 from jaxuwb.geometry import anchors as _anchors
@@ -34,8 +34,9 @@ Motion = Union[TrainingMotion, Scenario]
 REWARDS: tuple[str, ...] = ("aligned", "paper", "filter", "blend")
 #: Where the ``aligned`` reward's ℓ has its minimum: metres in front of the AnchorBot.
 #: The closest 5 cm grid point that a controller holding the tag there keeps ≥ 5 cm clear of
-#: the collision disk over 256 training-distribution episodes (experiments.choose_objective).
-ALIGNED_HOLD_DISTANCE = 0.60
+#: the collision disk over 256 training-distribution episodes (experiments.choose_objective;
+#: recorded with its provenance in the package's ``tunings/geo.json``).
+ALIGNED_HOLD_DISTANCE: float = tuned.values("geo")["target_x"]
 #: Outer radius (m) of the region the ``aligned`` reward normalises ℓ over.
 ALIGNED_R_MAX = 1.5
 #: The ``aligned`` reward's p in r_l = max(0, 1 − ℓ_s^p).

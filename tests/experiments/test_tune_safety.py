@@ -1,35 +1,26 @@
-"""Tests of ``experiments.tune_safety``: the grid, and that the stored tunings are the rule's
-recorded choices for every ranging kind (the rule itself runs in tests/assessment; the full run
-takes 14 minutes)."""
+"""Tests of ``experiments.tune_safety``: the grid, and that the shipped tunings (the package's
+``tunings/safety.json``) are members of it and name the run that chose them, for every ranging kind
+(the rule itself runs on a small case in tests/assessment; the full run takes 14 minutes)."""
 
 from __future__ import annotations
-
-import re
 
 import pytest
 
 from experiments import tune_safety
+from jaxuwb import tuned
 from jaxuwb.deploy import shield
-from tests.helpers import ROOT
 
 
 @pytest.mark.parametrize("kind", shield.KINDS)
-def test_the_stored_tuning_is_the_grid_member_the_rule_chose(kind):
+def test_the_stored_tuning_is_a_grid_member_and_names_its_run(kind):
     assert set(shield.TUNED) == set(shield.TUNED_FOR) == set(shield.KINDS)
-    sections = {}
-    for out in ("safety-tuning", "safety-tuning-miluv"):  # the white and realistic kinds' run, and miluv's
-        text = (ROOT / "docs" / out / "tuning.md").read_text()
-        sections.update(re.findall(r"^## (\w+) ranging\n(.*?)(?=^## |\Z)", text, flags=re.S | re.M))
-    assert set(sections) == set(shield.KINDS)
-    section = sections[kind]
+    record = tuned.record("safety")
+    runs = [run for run in record["runs"] if kind in run["kinds"]]
+    assert len(runs) == 1 and "experiments.tune_safety" in runs[0]["command"] and runs[0]["commit"]
     assert shield.TUNED[kind] in tune_safety.candidates(kind)
-    chosen = re.search(r"Chosen: `(SafetyLayer\([^`]*\))`", section).group(1)
-    assert chosen == repr(shield.TUNED[kind])
-    assert section.count("**(chosen)**") == 1
+    assert shield.TUNED[kind] == shield.SafetyLayer(**record["values"][kind]["any"])
     for method, layer in shield.TUNED_FOR[kind].items():
         assert layer in tune_safety.candidates(kind) and shield.tuned(method, kind) == layer
-        own = re.search(rf"- {re.escape(method)}'s own: `(SafetyLayer\([^`]*\))`", section).group(1)
-        assert own == repr(layer) and section.count(f"({method}'s own)") == 1
     assert shield.tuned("a policy the rule never saw", kind) == shield.TUNED[kind]
 
 
