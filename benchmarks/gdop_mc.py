@@ -31,8 +31,8 @@ import numpy as np  # noqa: E402
 import jaxuwb as ju  # noqa: E402
 from benchmarks.baselines import numpy_monte_carlo, numpy_nlls, numpy_nlls_components, scipy_solve  # noqa: E402
 from benchmarks.timing import best_time  # noqa: E402
-from experiments._cli import add_hosts, join_hosts  # noqa: E402
 from jaxuwb import hosts  # noqa: E402
+from jaxuwb.commands._cli import add_hosts, join_hosts  # noqa: E402
 
 
 def grid_points(n: int, extent: float = 2.0, d_min: float = 0.35) -> np.ndarray:

@@ -72,7 +72,7 @@ MUTANTS = (
         "experiments/train.py",
         "if saved.identity is not None and saved.identity != want:",
         "if False:",
-        ("tests/experiments/test_train.py::test_sigterm_leaves_a_consistent_run_directory",),
+        ("tests/commands/test_train.py::test_sigterm_leaves_a_consistent_run_directory",),
     ),
     Mutant(
         "GEO-filter follows a filter that has lost the tag",

@@ -3,6 +3,6 @@
 Every entry point uses JAX's persistent compilation cache, keyed to this machine
 (:mod:`experiments._cache`; ``JAXUWB_COMPILE_CACHE=off`` turns it off)."""
 
-from experiments import _cache
+from jaxuwb.commands import _cache
 
 _cache.enable()

@@ -23,9 +23,9 @@ import jax
 import numpy as np
 
 import jaxuwb as ju
-from experiments import _cli
 from jaxuwb import fileio
 from jaxuwb.assessment import tuning
+from jaxuwb.commands import _cli
 from jaxuwb.control import geometric
 from jaxuwb.geometry.loss import alpha_for_minimum
 from jaxuwb.sim.config import ALIGNED_HOLD_DISTANCE, EnvConfig

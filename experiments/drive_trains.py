@@ -21,8 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments import _cli, safety
 from jaxuwb.assessment import evaluation
+from jaxuwb.commands import _cli, safety
 
 COLUMNS = ("recipe", "seed", "selected", *safety.COLUMNS)
 

@@ -21,8 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments import _cli
 from jaxuwb.assessment import consistency, evaluation, tuning
+from jaxuwb.commands import _cli
 from jaxuwb.estimation import ekf
 from jaxuwb.estimation.tracking import Tracker
 from jaxuwb.sim.scenarios import scenario

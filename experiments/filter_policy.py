@@ -24,10 +24,10 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments import _cli, campaign
-from experiments.campaign import Group
 from jaxuwb import fileio
 from jaxuwb.assessment import evaluation, plots
+from jaxuwb.commands import _cli, campaign
+from jaxuwb.commands.campaign import Group
 from jaxuwb.estimation import tracker
 from jaxuwb.sim.scenarios import HELDOUT_SCENARIOS, scenario
 

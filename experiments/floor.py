@@ -25,9 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments import _cli
 from jaxuwb import fileio
 from jaxuwb.assessment import evaluation, plots, trajopt
+from jaxuwb.commands import _cli
 from jaxuwb.control.methods import controller
 from jaxuwb.sim.scenarios import DYNAMIC_SCENARIOS, scenario
 

@@ -20,8 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments import _cli
 from jaxuwb.assessment import evaluation, plots
+from jaxuwb.commands import _cli
 from jaxuwb.sensing.noise import NOISE_MODELS
 from jaxuwb.sim.scenarios import custom
 

@@ -18,8 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments import _cli
 from jaxuwb.assessment import evaluation, plots
+from jaxuwb.commands import _cli
 from jaxuwb.sensing.noise import RangeNoise, RealisticNoise
 from jaxuwb.sim.actuation import ACTUATIONS, Actuation
 from jaxuwb.sim.scenarios import scenario

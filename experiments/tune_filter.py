@@ -20,9 +20,9 @@ import itertools
 import time
 from pathlib import Path
 
-from experiments import _cli
 from jaxuwb import fileio
 from jaxuwb.assessment import tuning
+from jaxuwb.commands import _cli
 from jaxuwb.estimation.tracking import GATE2_99, GATE2_999, GATE_95, GATE_99, Tracker
 from jaxuwb.sensing.noise import MILUV
 

@@ -21,9 +21,9 @@ from __future__ import annotations
 import itertools
 import time
 
-from experiments import _cli
 from jaxuwb.assessment import tuning
 from jaxuwb.assessment.tuning import SAFETY_TUNING_EPISODES
+from jaxuwb.commands import _cli
 from jaxuwb.control.safety import ESTIMATES, KINDS, SafetyLayer
 
 #: the candidates: every combination of these values

@@ -15,8 +15,8 @@ import itertools
 import time
 from pathlib import Path
 
-from experiments import _cli
 from jaxuwb import fileio
+from jaxuwb.commands import _cli
 from jaxuwb.learning import algorithms
 from jaxuwb.sim.config import REWARDS, EnvConfig
 

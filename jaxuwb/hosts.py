@@ -19,8 +19,20 @@ from __future__ import annotations
 
 from typing import Any
 
-import jax
 import numpy as np
+
+
+class _LazyJax:
+    """``jax``, imported on first use: a command that imports this module but never runs several
+    processes (``jaxuwb realtime``, which runs on a robot without JAX) imports no JAX."""
+
+    def __getattr__(self, name: str) -> Any:
+        import jax as _jax
+
+        return getattr(_jax, name)
+
+
+jax = _LazyJax()
 
 
 def initialize(coordinator: str, num_processes: int, process_id: int) -> None:

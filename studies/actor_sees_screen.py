@@ -15,7 +15,7 @@ import dataclasses
 import sys
 from pathlib import Path
 
-from experiments import train
+from jaxuwb.commands import train
 from jaxuwb.learning.apg import APGConfig
 from jaxuwb.learning.ppo import PPOConfig
 from jaxuwb.sim.config import EnvConfig

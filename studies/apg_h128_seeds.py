@@ -8,7 +8,7 @@
 import sys
 from pathlib import Path
 
-from experiments import train
+from jaxuwb.commands import train
 from jaxuwb.learning.apg import APGConfig
 
 if __name__ == "__main__":

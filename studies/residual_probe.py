@@ -27,8 +27,8 @@ from brax.envs.wrappers.training import EvalWrapper
 from brax.training import acting
 from brax.training.agents.sac import losses as sac_losses
 
-from experiments import train
 from jaxuwb import evaluation
+from jaxuwb.commands import train
 from jaxuwb.control import geometric, methods, policy
 from jaxuwb.learning import learner, presets
 from jaxuwb.learning.env import UWBEnv, wrap_for_training

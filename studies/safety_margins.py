@@ -21,9 +21,9 @@ import json
 import sys
 import time
 
-from experiments.safety import cell_metrics, cell_runs, summary
 from jaxuwb.assessment import evaluation
 from jaxuwb.assessment.tuning import SAFETY_TUNING_ACTUATION
+from jaxuwb.commands.safety import cell_metrics, cell_runs, summary
 from jaxuwb.control import safety
 
 DRIVES = {"realistic": "realistic", "2x lag": SAFETY_TUNING_ACTUATION}

@@ -28,7 +28,7 @@ def test_seed_helper_takes_what_jax_and_numpy_both_take():
 def test_bad_seeds_are_usage_errors_before_anything_is_written(tmp_path):
     import argparse
 
-    from experiments import _cli
+    from jaxuwb.commands import _cli
 
     assert _cli.seed("7") == 7
     for bad in ("-1", str(2**70), "1.5", "x"):

@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 import jaxuwb as ju
-from experiments.train import SMOKE
 from jaxuwb.assessment import evaluation
+from jaxuwb.learning.presets import SMOKE
 from jaxuwb.learning.training import TrainConfig, train
 from jaxuwb.sim.config import EnvConfig
 from tests.helpers import ROOT

@@ -119,7 +119,7 @@ def test_bad_launch_arguments_are_refused(args, says):
     ],
 )
 def test_train_cli_refuses_a_bad_launch(extra, says, capsys):
-    from experiments import train as cli
+    from jaxuwb.commands import train as cli
 
     with pytest.raises(SystemExit) as e:
         cli.main(["--smoke", "--seeds", "1", "2"] + extra)

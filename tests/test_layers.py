@@ -13,7 +13,18 @@ from tests.helpers import run_python
 
 ROOT = Path(__file__).resolve().parents[1] / "jaxuwb"
 #: top to bottom: a module may import its own layer and the layers before it
-LAYERS = ("plumbing", "geometry", "sensing", "estimation", "sim", "deploy", "control", "learning", "assessment")
+LAYERS = (
+    "plumbing",
+    "geometry",
+    "sensing",
+    "estimation",
+    "sim",
+    "deploy",
+    "control",
+    "learning",
+    "assessment",
+    "commands",
+)
 PLUMBING = {"_checks", "configio", "fileio", "hosts", "registry", "tuned"}
 TRAINING_STACK = ("brax", "flax", "optax", "mujoco")
 
@@ -32,7 +43,7 @@ MODULES = _modules()
 
 def layer(module: str) -> str:
     parts = module.split(".")
-    if len(parts) == 1:
+    if len(parts) == 1 or parts[1] == "__main__":
         return "face"
     if parts[1] in PLUMBING:
         return "plumbing"
@@ -178,7 +189,7 @@ def test_every_module_has_its_test_file():
     tests = ROOT.parent / "tests"
     missing = []
     for module, path in MODULES.items():
-        if path.name == "__init__.py":
+        if path.name in ("__init__.py", "__main__.py"):
             continue
         parts = module.split(".")[1:]
         where = tests.joinpath(*parts[:-1], f"test_{parts[-1].lstrip('_')}.py")

@@ -272,3 +272,24 @@ def total_steps(config: TrainConfig) -> int:
     """Env steps the run does in all: the warm-up plus whole epochs, so ``config.num_timesteps``
     rounded up as Brax SAC rounds it."""
     return prefill_steps(config) + max(config.num_evals - 1, 1) * epoch_steps(config)
+
+
+#: ``--smoke`` (``jaxuwb train --smoke``): SAC's smallest run that exercises every stage
+SMOKE = dict(
+    num_timesteps=600,
+    num_envs=4,
+    batch_size=16,
+    min_replay_size=64,
+    max_replay_size=2000,
+    grad_updates_per_step=2,
+    num_evals=2,
+    num_eval_envs=4,
+)
+#: ``--smoke`` for each trainer (``--algo``)
+SMOKES = {
+    "sac": SMOKE,
+    "ppo": dict(
+        num_timesteps=400, num_envs=4, batch_size=4, num_minibatches=2, unroll_length=10, num_evals=2, num_eval_envs=4
+    ),
+    "apg": dict(num_timesteps=400, num_envs=4, horizon_length=8, num_evals=2, num_eval_envs=4),
+}

@@ -9,9 +9,9 @@ import jax
 import numpy as np
 import pytest
 
-from experiments import campaign
 from jaxuwb.assessment import evaluation
 from jaxuwb.assessment import evaluation as E
+from jaxuwb.commands import campaign
 from jaxuwb.control import policy
 from jaxuwb.deploy import checkpoint
 from jaxuwb.sim import config as C

@@ -191,39 +191,53 @@ _pair = st.tuples(_value, _value)
 _inputs = st.tuples(_pair, _pair, _pair, _pair, _pair, _pair)  # action, position, cov diag, u, odometry, cov off
 
 
+#: the examples per property run, each a batch of :data:`_BATCH` rows, and the rows of the seeded
+#: fuzz beside them (the layer broadcasts over leading axes, row by row, so a batch is that many cases)
+_BATCH = 16
+
+
 def _arrays(drawn):
-    action, position, diag, velocity, odometry, off = (np.array(x, np.float64) for x in drawn)
-    cov = np.array([[diag[0], off[0]], [off[0], diag[1]]])
+    """Hypothesis's rows (B, 6, 2) as the layer's batched inputs: action, position, cov (B, 2, 2), u, odometry."""
+    x = np.asarray(drawn, np.float64).reshape(-1, 6, 2)
+    action, position, diag, velocity, odometry, off = (x[:, i] for i in range(6))
+    cov = np.stack([np.stack([diag[:, 0], off[:, 0]], -1), np.stack([off[:, 0], diag[:, 1]], -1)], -2)
     return action, position, cov, velocity, odometry
 
 
+def _fuzz(n: int, seed: int):
+    """``n`` rows of the same mixture as :data:`_value`, drawn by numpy: plain values, values of any
+    magnitude up to 10³⁰, and non-numbers, tiny numbers and zeros."""
+    rng = np.random.default_rng(seed)
+    kind = rng.integers(0, 4, (n, 12))
+    plain = rng.uniform(-3.0, 3.0, (n, 12))
+    wide = rng.choice([-1.0, 1.0], (n, 12)) * 10.0 ** rng.uniform(-30.0, 30.0, (n, 12))
+    special = rng.choice(np.array([np.nan, np.inf, -np.inf, 1e-30, -1e-30, 0.0]), (n, 12))
+    return _arrays(np.select([kind < 2, kind == 2], [plain, wide], special))
+
+
 def _check_fails_safe(out, zero_out, action, position, cov, velocity, odometry):
-    out = np.asarray(out)
-    assert out.shape == (2,) and np.all(np.isfinite(out)) and np.all(np.abs(out) <= 1.0)
-    if not all(np.all(np.isfinite(x)) for x in (position, cov, velocity, odometry)):
-        np.testing.assert_array_equal(out, [0.0, 0.0])  # a belief or odometry it cannot read: stop
-    elif not np.all(np.isfinite(action)):
-        np.testing.assert_array_equal(out, np.asarray(zero_out))  # shielded as the zero action
+    """Row by row: the command is finite and in the box; a belief or odometry the layer cannot read
+    stops the robot; a non-finite action is shielded as the zero action."""
+    out, zero_out = np.asarray(out), np.asarray(zero_out)
+    assert out.shape == action.shape and np.all(np.isfinite(out)) and np.all(np.abs(out) <= 1.0)
+    rows = lambda x: np.isfinite(x).reshape(len(x), -1).all(-1)  # noqa: E731
+    unreadable = ~(rows(position) & rows(cov) & rows(velocity) & rows(odometry))
+    np.testing.assert_array_equal(out[unreadable], 0.0)
+    bad_action = ~rows(action) & ~unreadable
+    np.testing.assert_array_equal(out[bad_action], zero_out[bad_action])
 
 
-@pytest.mark.slow
-@settings(max_examples=10_000, deadline=None, derandomize=True)
-@given(drawn=_inputs)
-def test_the_numpy_layer_fails_safe(drawn):
-    """Over non-finite and extreme inputs the numpy layer's command is finite and in the box; a
-    non-finite belief or odometry stops the robot, and a non-finite action is shielded as the zero
-    action, so the command is never faster towards the tag than the zero action's."""
-    action, position, cov, velocity, odometry = _arrays(drawn)
+def _numpy_layer(action, position, cov, velocity, odometry):
     with np.errstate(all="ignore"):
         out = shield(action, position, cov, velocity, odometry, NUM, V_MAX, W_MAX, D_M)
-        zero = shield(np.zeros(2), position, cov, velocity, odometry, NUM, V_MAX, W_MAX, D_M)
-    _check_fails_safe(out, zero, action, position, cov, velocity, odometry)
+        zero = shield(np.zeros_like(action), position, cov, velocity, odometry, NUM, V_MAX, W_MAX, D_M)
+    return out, zero
 
 
 _JAX_SHIELD = None
 
 
-def _jax_shield(*args):
+def _jax_layer(action, position, cov, velocity, odometry):
     global _JAX_SHIELD
     if _JAX_SHIELD is None:
         import jax
@@ -231,18 +245,51 @@ def _jax_shield(*args):
         _JAX_SHIELD = jax.jit(
             lambda a, p, c, u, o: shield_all(a, [(p, c, u), (p, c, 0.0 * u)], o, NUM, V_MAX, W_MAX, D_M, xp=jnp)
         )
-    return _JAX_SHIELD(*(jnp.asarray(x, jnp.float32) for x in args))
+    args = [jnp.asarray(x, jnp.float32) for x in (position, cov, velocity, odometry)]
+    return _JAX_SHIELD(jnp.asarray(action, jnp.float32), *args), _JAX_SHIELD(
+        jnp.zeros(action.shape, jnp.float32), *args
+    )
+
+
+def test_a_batch_is_its_rows_one_by_one():
+    """The property tests run the layers on batches: each row's command is the one it gets alone."""
+    inputs = _fuzz(64, 1)
+    for layer in (_numpy_layer, _jax_layer):
+        out, _ = layer(*inputs)
+        alone = np.concatenate([np.asarray(layer(*(x[i : i + 1] for x in inputs))[0]) for i in range(64)])
+        np.testing.assert_array_equal(np.asarray(out), alone)
 
 
 @pytest.mark.slow
-@settings(max_examples=10_000, deadline=None, derandomize=True)
-@given(drawn=_inputs)
+@settings(max_examples=300, deadline=None, derandomize=True)
+@given(drawn=st.lists(_inputs, min_size=_BATCH, max_size=_BATCH))
+def test_the_numpy_layer_fails_safe(drawn):
+    """Over non-finite and extreme inputs the numpy layer's command is finite and in the box; a
+    non-finite belief or odometry stops the robot, and a non-finite action is shielded as the zero
+    action, so the command is never faster towards the tag than the zero action's (300 examples of
+    16 rows, 4 800 cases; the seeded fuzz below adds 10⁵)."""
+    inputs = _arrays(drawn)
+    _check_fails_safe(*_numpy_layer(*inputs), *inputs)
+
+
+@pytest.mark.slow
+@settings(max_examples=300, deadline=None, derandomize=True)
+@given(drawn=st.lists(_inputs, min_size=_BATCH, max_size=_BATCH))
 def test_the_jax_layer_fails_safe(drawn):
     """The same property for the JAX layer the simulator runs (two beliefs, as ``estimate="both"``)."""
-    action, position, cov, velocity, odometry = (np.asarray(x, np.float32) for x in _arrays(drawn))
-    out = _jax_shield(action, position, cov, velocity, odometry)
-    zero = _jax_shield(np.zeros(2), position, cov, velocity, odometry)
-    _check_fails_safe(out, zero, action, position, cov, velocity, odometry)
+    inputs = _arrays(drawn)
+    inputs = tuple(np.asarray(x, np.float32) for x in inputs)
+    _check_fails_safe(*_jax_layer(*inputs), *inputs)
+
+
+@pytest.mark.parametrize("layer", ["numpy", "jax"])
+def test_a_seeded_fuzz_of_100000_rows_fails_safe(layer):
+    """The same property over 10⁵ rows of the same mixture in one batch per layer."""
+    inputs = _fuzz(100_000, 0)
+    if layer == "jax":
+        inputs = tuple(np.asarray(x, np.float32) for x in inputs)
+    run = _numpy_layer if layer == "numpy" else _jax_layer
+    _check_fails_safe(*run(*inputs), *inputs)
 
 
 def test_the_reported_reproducers_fail_safe():

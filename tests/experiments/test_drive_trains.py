@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from experiments import drive_trains, safety
-from tests.experiments.test_safety import _rows as safety_rows
+from experiments import drive_trains
+from jaxuwb.commands import safety
+from tests.commands.test_safety import _rows as safety_rows
 
 
 def _rows(recipe, seeds, hit_seed):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from experiments import filter_policy as fp
-from experiments.campaign import seed_policies
+from jaxuwb.commands.campaign import seed_policies
 
 
 def _rows(seeds, trained_mu, other=(), heldout=False, collides=0.0):

@@ -94,7 +94,7 @@ def test_a_run_writes_the_run_directory_and_deploys(algo, tmp_path, capsys):
     policy.load reads, and the numpy and ONNX runtimes give the JAX policy's actions; the PPO
     run's actor sees the onboard filter and a phase clock, and its numpy observation builder runs
     the filter the checkpoint names (APG's gradient through the filter: tests/sim/test_smooth.py)."""
-    from experiments import train as cli
+    from jaxuwb.commands import train as cli
     from jaxuwb.deploy import inference
 
     out = tmp_path / algo
@@ -148,7 +148,7 @@ def test_a_run_writes_the_run_directory_and_deploys(algo, tmp_path, capsys):
     ],
 )
 def test_algo_cli_errors(argv, says, tmp_path, capsys):
-    from experiments import train as cli
+    from jaxuwb.commands import train as cli
 
     with pytest.raises(SystemExit) as e:
         cli.main(argv + ([] if "--resume" in argv else ["--out", str(tmp_path / "run")]))

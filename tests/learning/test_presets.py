@@ -67,7 +67,7 @@ def test_presets():
 
 
 def test_paper_reward_stays_available():
-    from experiments import train as cli
+    from jaxuwb.commands import train as cli
 
     cfg = TrainConfig.preset("default", reward="paper")
     assert cfg.env == EnvConfig() and cfg.env.loss.alpha == 10.0 and cfg.env.r_max == 3.0

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from experiments.train import SMOKE
+from jaxuwb.learning.presets import SMOKE
 from jaxuwb.learning.training import TrainConfig, train
 from jaxuwb.sim.config import EnvConfig
 from tests.helpers import FUZZ, junk

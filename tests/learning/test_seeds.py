@@ -8,8 +8,8 @@ import jax
 import numpy as np
 import pytest
 
-from experiments.train import SMOKE
 from jaxuwb.learning import seeds as seeds_mod
+from jaxuwb.learning.presets import SMOKE
 from jaxuwb.learning.training import TrainConfig, train
 from jaxuwb.sim.config import EnvConfig
 

@@ -8,9 +8,9 @@ import jax
 import numpy as np
 import pytest
 
-from experiments.train import SMOKE
 from jaxuwb.assessment import evaluation
 from jaxuwb.control import policy
+from jaxuwb.learning.presets import SMOKE
 from jaxuwb.learning.training import TrainConfig, make_networks, train
 from jaxuwb.sim.config import EnvConfig
 
@@ -91,7 +91,7 @@ def test_same_seed_same_parameters():
     a, b = train(cfg), train(cfg)
     for x, y in zip(jax.tree.leaves(a.params), jax.tree.leaves(b.params)):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
-    # another seed giving other parameters: tests/experiments/test_train.py (two runs, two summaries)
+    # another seed giving other parameters: tests/commands/test_train.py (two runs, two summaries)
     assert all(np.isfinite(m["eval/episode_reward"]) for _, _, m in a.history)
 
 

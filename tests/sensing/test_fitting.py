@@ -7,7 +7,7 @@ import jax
 import numpy as np
 import pytest
 
-from experiments import fit_ranging
+from jaxuwb.commands import fit_ranging
 from jaxuwb.sensing import fitting
 from jaxuwb.sensing.noise import MILUV, NOISE_MODELS, RealisticNoise
 from tests.helpers import ROOT

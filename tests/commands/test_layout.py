@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from experiments import layout
+from jaxuwb.commands import layout
 from jaxuwb.sim import robot as robot_file
 from tests.helpers import ROOT
 

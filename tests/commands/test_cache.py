@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from experiments import _cache
+from jaxuwb.commands import _cache
 
 
 def test_the_cache_is_keyed_to_the_machine_and_can_be_moved_or_turned_off(tmp_path):

@@ -7,7 +7,7 @@ import errno
 
 import pytest
 
-from experiments import _cli
+from jaxuwb.commands import _cli
 
 
 def _args(out, overwrite=False):

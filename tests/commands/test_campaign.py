@@ -6,8 +6,8 @@ import csv
 
 import pytest
 
-from experiments import campaign
 from jaxuwb.assessment import evaluation
+from jaxuwb.commands import campaign
 
 
 @pytest.mark.slow
@@ -67,7 +67,7 @@ def test_bad_arguments(argv, tmp_path):
 
 @pytest.mark.parametrize("distance", ["0.85", "1e30", "35", "nan"])
 def test_campaign_rejects_distances_outside_the_valid_range(distance, tmp_path, capsys):
-    from experiments import campaign
+    from jaxuwb.commands import campaign
 
     with pytest.raises(SystemExit) as e:
         campaign.main(["--distances", distance, "--out", str(tmp_path / "c"), "--realizations", "2"])

@@ -31,7 +31,7 @@ def test_export_cli_unwritable_target(tmp_path):
 
 
 def test_a_directory_or_an_existing_file_is_refused_in_process(tmp_path, capsys):
-    from experiments import export
+    from jaxuwb.commands import export
 
     (tmp_path / "taken.onnx").write_text("x")
     for target, says in ((tmp_path, "is a directory"), (tmp_path / "taken.onnx", "--overwrite")):

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from experiments import safety
+from jaxuwb.commands import safety
 
 
 def _rows(conditions=safety.CONDITIONS):

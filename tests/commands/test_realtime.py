@@ -15,7 +15,7 @@ def _log(path) -> np.ndarray:
 
 
 def test_realtime_loop(tmp_path):
-    from experiments import realtime
+    from jaxuwb.commands import realtime
 
     log = tmp_path / "ticks.csv"
     stats = realtime.main(["--seconds", "3", "--no-sleep", "--log", str(log)])
@@ -31,7 +31,7 @@ def test_onnx_backend_drives_the_robot_as_numpy_does(tmp_path, monkeypatch):
     pytest.importorskip("onnxruntime", reason="the [deploy] extra")
     import tempfile
 
-    from experiments import realtime
+    from jaxuwb.commands import realtime
 
     scratch = tmp_path / "scratch"
     scratch.mkdir()
@@ -56,7 +56,7 @@ def test_onnx_backend_drives_the_robot_as_numpy_does(tmp_path, monkeypatch):
     ],
 )
 def test_realtime_cli_errors(argv, says, capsys):
-    from experiments import realtime
+    from jaxuwb.commands import realtime
 
     with pytest.raises(SystemExit) as e:
         realtime.main(argv)
@@ -65,7 +65,7 @@ def test_realtime_cli_errors(argv, says, capsys):
 
 def test_a_log_the_disk_refuses_is_one_line_not_a_traceback(capsys):
     """/proc takes no new files, even from root: the write at the end fails and says so."""
-    from experiments import realtime
+    from jaxuwb.commands import realtime
 
     with pytest.raises(SystemExit) as e:
         realtime.main(["--seconds", "0.3", "--no-sleep", "--log", "/proc/jaxuwb-ticks.csv"])
@@ -75,7 +75,7 @@ def test_a_log_the_disk_refuses_is_one_line_not_a_traceback(capsys):
 
 def test_realtime_refuses_to_overwrite_a_log_or_run_a_wrong_model(tmp_path, capsys):
     pytest.importorskip("onnxruntime", reason="the [deploy] extra")
-    from experiments import realtime
+    from jaxuwb.commands import realtime
     from jaxuwb.deploy import onnx_export
 
     kept = tmp_path / "model.onnx"
@@ -114,7 +114,7 @@ def test_fuzzed_realtime_command_lines_run_or_name_the_flag(seconds, seed, polic
     import tempfile
     from pathlib import Path
 
-    from experiments import realtime
+    from jaxuwb.commands import realtime
 
     with tempfile.TemporaryDirectory() as d:
         path = {"new": Path(d) / "t.csv", "exists": Path(d) / "old.csv", "no-dir": Path(d) / "x" / "t.csv"}.get(log)

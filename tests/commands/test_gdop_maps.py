@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from experiments import gdop_maps
+from jaxuwb.commands import gdop_maps
 
 
 @pytest.mark.slow

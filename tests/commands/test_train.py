@@ -21,7 +21,7 @@ def _damaged_copies_are_not_resumed(out, tmp_path, capsys):
     """Each damage to a copy of the interrupted run ``out`` is a usage error naming it; the copy is left as it was."""
     import shutil
 
-    from experiments import train
+    from jaxuwb.commands import train
     from jaxuwb.learning import training
 
     def nan_state(d):
@@ -179,7 +179,7 @@ def test_sigterm_leaves_a_consistent_run_directory(tmp_path, capsys):
     _damaged_copies_are_not_resumed(out, tmp_path, capsys)
 
     # ... and --resume finishes the run in the same directory
-    from experiments import train
+    from jaxuwb.commands import train
 
     capsys.readouterr()
     assert train.main(["--resume", str(out), "--summary-realizations", "2"]) == out
@@ -212,7 +212,7 @@ def test_sigterm_leaves_a_consistent_run_directory(tmp_path, capsys):
     ],
 )
 def test_train_cli_validates_before_writing_anything(argv, says, tmp_path, capsys):
-    from experiments import train as cli
+    from jaxuwb.commands import train as cli
 
     with pytest.raises(SystemExit) as e:
         cli.main(argv + ["--out", str(tmp_path / "run")])
@@ -229,7 +229,7 @@ def test_train_cli_validates_before_writing_anything(argv, says, tmp_path, capsy
     ],
 )
 def test_resume_cli_errors(argv, says, capsys):
-    from experiments import train as cli
+    from jaxuwb.commands import train as cli
 
     with pytest.raises(SystemExit) as e:
         cli.main(argv)
@@ -243,7 +243,7 @@ def test_train_runs_in_one_process_write_their_own_directories_and_report_their_
     cached earlier run's."""
     import csv
 
-    from experiments import train as cli
+    from jaxuwb.commands import train as cli
 
     many = cli.main(["--smoke", "--seeds", "3", "1", "--out", str(tmp_path / "many"), "--summary-realizations", "2"])
     with open(many / "seeds.csv") as f:
@@ -285,8 +285,8 @@ def test_train_runs_in_one_process_write_their_own_directories_and_report_their_
 
 @pytest.mark.slow
 def test_train_and_campaign_take_a_robot_file(tmp_path, capsys):
-    from experiments import campaign
-    from experiments import train as cli
+    from jaxuwb.commands import campaign
+    from jaxuwb.commands import train as cli
 
     out = tmp_path / "run"
     cli.main(["--smoke", "--robot", "robots/square4.toml", "--out", str(out), "--summary-realizations", "2"])
@@ -301,23 +301,11 @@ def test_train_and_campaign_take_a_robot_file(tmp_path, capsys):
     assert "GEO-square-4-anchors vs SUL-square-4-anchors" in md and "Robot: square-4-anchors" in md
 
 
-def test_shipping_rule_is_the_median_training_return():
-    from experiments.train import select_seed
-
-    recs = [
-        dict(seed=s, final_eval_return=r, line_cm=m)
-        for s, r, m in [(0, 280.0, 9.0), (1, 290.0, 12.0), (2, 285.0, 8.0), (3, 270.0, 7.0), (4, 288.0, 11.0)]
-    ]
-    assert select_seed(recs) == 2  # median return, whatever the evaluation numbers say
-    assert select_seed(recs[:4]) == 0  # even count: the lower median (270, **280**, 285, 290)
-    assert select_seed(recs[:1]) == 0
-
-
 @pytest.mark.slow
 def test_a_run_that_diverges_stops_with_one_line_and_keeps_its_last_finite_state(tmp_path, monkeypatch, capsys):
     """Parameters that turn NaN after the first evaluation (made so here, as a too-high learning
     rate would): exit 1 with one line, status 'diverged', and the step-0 policy and metrics kept."""
-    from experiments import train as cli
+    from jaxuwb.commands import train as cli
 
     calls = []
 
