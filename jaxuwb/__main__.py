@@ -1,6 +1,6 @@
 """``python -m jaxuwb <command> …``: the ``jaxuwb`` command (:mod:`jaxuwb.commands`)."""
 
-from jaxuwb.commands import main
+from jaxuwb.commands import console
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(console())

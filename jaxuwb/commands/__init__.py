@@ -56,3 +56,10 @@ def main(argv: list[str] | None = None):
     _cli.PROG = f"jaxuwb {name}"
     module = importlib.import_module(f"jaxuwb.commands.{COMMANDS[name][0]}")
     return module.main(rest)
+
+
+def console() -> int:
+    """The installed ``jaxuwb`` script: :func:`main` on the process's arguments, exit status 0 when it
+    returns (a command's result — a run directory, a cell — is for callers of :func:`main`)."""
+    main()
+    return 0

@@ -41,12 +41,13 @@ def test_a_command_usage_names_the_installed_program(capsys):
 
 @pytest.mark.slow
 def test_an_installed_copy_outside_the_checkout_trains(tmp_path):
-    """``pip install .`` (here without its dependencies, which this venv has) into a folder of its
-    own, then ``jaxuwb train --smoke`` from a folder with no checkout: the package, its shipped
-    policies and tunings, and the console script are all in the install."""
+    """``pip install .`` (its build backend fetched as pip does; the dependencies left out: this
+    venv has them) into a folder of its own, then ``jaxuwb train --smoke`` from a folder with no
+    checkout: the package, its shipped policies and tunings, and the console script are all in the
+    install."""
     wheels, site = tmp_path / "wheels", tmp_path / "site"
     pip = [sys.executable, "-m", "pip", "-q", "--disable-pip-version-check"]
-    subprocess.run([*pip, "wheel", "--no-deps", "--no-build-isolation", "-w", str(wheels), str(ROOT)], check=True)
+    subprocess.run([*pip, "wheel", "--no-deps", "-w", str(wheels), str(ROOT)], check=True)
     (wheel,) = wheels.glob("jaxuwb-*.whl")
     subprocess.run([*pip, "install", "--no-deps", "--target", str(site), str(wheel)], check=True)
     assert {p.name for p in (site / "jaxuwb" / "tunings").glob("*.json")} == {"filter.json", "geo.json", "safety.json"}
@@ -65,5 +66,5 @@ def test_an_installed_copy_outside_the_checkout_trains(tmp_path):
         [*argv, "train", "--smoke", "--out", "run", "--summary-realizations", "2"], cwd=elsewhere, env=env,
         capture_output=True, text=True, timeout=900,
     )  # fmt: skip
-    assert run.returncode == 0, run.stderr[-2000:]
+    assert run.returncode == 0 and not run.stderr.strip().endswith("run"), run.stderr[-2000:]
     assert "ETA" in run.stdout and (elsewhere / "run" / "policy.npz").stat().st_size > 0
