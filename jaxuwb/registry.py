@@ -1,15 +1,15 @@
 """Named registries: methods, estimators and the like are registered where they are defined
 and looked up by name, in any case (brax's ``register_environment``, rejax's ``get_algo``).
 
-A registry may name a package to *discover*: on the first lookup it imports every module of
-that package, so each module's own registrations run and adding an entry is one registration
-in the module that defines it. This module imports no other jaxuwb module.
+A registry names its *providers*, the modules whose registrations fill it: on the first lookup it
+imports each of them, so their own registrations run (an entry is registered in the module that
+defines it, and the list says where to look: no package is scanned). The layer test reads these
+lists. This module imports no other jaxuwb module.
 """
 
 from __future__ import annotations
 
 import importlib
-import pkgutil
 from typing import Generic, Iterator, TypeVar
 
 T = TypeVar("T")
@@ -18,9 +18,12 @@ T = TypeVar("T")
 class Registry(Generic[T]):
     """Entries of one ``kind`` by name (unique without regard to case)."""
 
-    def __init__(self, kind: str, discover: str | None = None):
+    def __init__(self, kind: str, providers: tuple[str, ...] = ()):
+        if isinstance(providers, str) or not all(isinstance(p, str) and p for p in providers):
+            raise ValueError(f"a {kind} registry's providers are module names, got {providers!r}")
         self.kind = kind
-        self._discover = discover
+        self.providers = tuple(providers)
+        self._pending = self.providers
         self._entries: dict[str, tuple[str, T]] = {}
 
     def register(self, name: str, entry: T) -> T:
@@ -34,10 +37,9 @@ class Registry(Generic[T]):
         return entry
 
     def _load(self) -> None:
-        if self._discover is not None:
-            package, self._discover = self._discover, None
-            for info in pkgutil.iter_modules(importlib.import_module(package).__path__):
-                importlib.import_module(f"{package}.{info.name}")
+        pending, self._pending = self._pending, ()
+        for module in pending:
+            importlib.import_module(module)
 
     def names(self) -> tuple[str, ...]:
         """Every registered name, in its own case, once each, sorted (whatever order modules loaded in)."""

@@ -68,11 +68,15 @@ def _imports(path: Path, source: str | None = None) -> list[tuple[str, bool, int
             continue
         if isinstance(node, ast.Import):
             out += [(a.name, id(node) in module_level, node.lineno) for a in node.names]
-        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            names = [f"{node.module}.{a.name}" for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and (node.module or node.level):
+            base = node.module or ""
+            if node.level:  # `from . import x`, `from ..y import z`: resolved against this file's package
+                package = list(path.relative_to(ROOT.parent).with_suffix("").parts)[:-1]
+                base = ".".join(package[: len(package) - (node.level - 1)] + ([base] if base else []))
+            names = [f"{base}.{a.name}" for a in node.names]
             # `from jaxuwb.x import y`: y may be a module or a name; count the deepest module that exists
             for full in names:
-                target = full if full in MODULES else node.module
+                target = full if full in MODULES else base
                 out.append((target, id(node) in module_level, node.lineno))
     return out
 
@@ -196,3 +200,32 @@ def test_every_module_has_its_test_file():
         if not where.is_file():
             missing.append(f"{module} → {where.relative_to(ROOT.parent)}")
     assert not missing, missing
+
+
+def _providers(path: Path) -> list[tuple[str, int]]:
+    """(provider module, line) for every ``Registry(..., providers=(...))`` in a file."""
+    out = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Call) and getattr(node.func, "id", None) == "Registry":
+            for kw in node.keywords:
+                if kw.arg == "providers":
+                    out += [(e.value, node.lineno) for e in kw.value.elts]
+    return out
+
+
+def test_registry_providers_are_modules_no_higher_than_their_registry():
+    """A registry's providers are imported on its first lookup: each must exist and sit in the
+    registry's layer or below, as an import there would."""
+    found = 0
+    for m, path in MODULES.items():
+        for provider, line in _providers(path):
+            found += 1
+            assert provider in MODULES, f"{path}:{line}: no module {provider}"
+            assert LAYERS.index(layer(provider)) <= LAYERS.index(layer(m)), f"{path}:{line}: {provider}"
+    assert found == 5  # methods' three, estimators' two
+
+
+def test_relative_imports_are_resolved():
+    source = "from . import gdop\nfrom .anchors import LAYOUTS\n"
+    path = ROOT / "geometry" / "loss.py"
+    assert [t for t, _, _ in _imports(path, source)] == ["jaxuwb.geometry.gdop", "jaxuwb.geometry.anchors"]

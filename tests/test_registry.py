@@ -1,4 +1,4 @@
-"""Tests of ``jaxuwb.registry``: names in any case, each listed once, discovery of a package."""
+"""Tests of ``jaxuwb.registry``: names in any case, each listed once, the providers a registry names."""
 
 from __future__ import annotations
 
@@ -25,9 +25,25 @@ def test_lookup_in_any_case_and_clear_errors():
         r.register("", a)
 
 
-def test_discovery_registers_every_method_and_estimator_once():
+def test_the_providers_register_every_method_and_estimator_once():
     names = METHODS.names()
     assert len(names) == len({n.upper() for n in names})
     for m in ("SUL-IS", "SUL-EQ", "SUL-SQ", "GEO-IS", "GEO-RT", "AUL-IS", "AUL-EQ", "AUL-IS-robust", "SUL", "GEO"):
         assert m in names
-    assert "nlls" in ESTIMATORS.names()
+    assert ESTIMATORS.names() == ("ekf", "nlls")
+
+
+def test_a_registry_imports_only_the_providers_it_names(monkeypatch):
+    import sys
+    import types
+
+    mod = types.ModuleType("jaxuwb_test_provider")
+    r = Registry("gadget", providers=("jaxuwb_test_provider",))
+    mod.__dict__["_"] = r.register("made-here", 1)
+    monkeypatch.setitem(sys.modules, "jaxuwb_test_provider", mod)
+    assert r.names() == ("made-here",) and r.providers == ("jaxuwb_test_provider",)
+    with pytest.raises(ValueError, match="providers are module names"):
+        Registry("gadget", providers="jaxuwb.control")  # a package name as a string: refused, not scanned
+    missing = Registry("gizmo", providers=("jaxuwb.no_such_module",))
+    with pytest.raises(ModuleNotFoundError):
+        missing.names()

@@ -56,7 +56,9 @@ class Rollout(NamedTuple):
     covariance (R, T+1, 2, 2) m² (``None`` otherwise), and the robot's **odometry**: the (v, ω)
     its wheels executed in each step, lag, acceleration limits and latency included but not the
     slip, which wheel encoders cannot see (the command itself for an ideal robot; ``None``: the
-    command). The filter propagates with the odometry (:meth:`track`)."""
+    command). The filter propagates with the odometry (:meth:`track`). On a robot whose collision
+    monitor runs, ``zone`` (R, T+1) is what the monitor did at each step, an index of
+    :data:`jaxuwb.deploy.monitor.ZONES` (0 at t = 0; ``None`` without one)."""
 
     tag: jax.Array
     estimate: jax.Array
@@ -68,6 +70,7 @@ class Rollout(NamedTuple):
     valid: jax.Array
     covariance: jax.Array | None = None
     odometry: jax.Array | None = None
+    zone: jax.Array | None = None
 
     @property
     def error(self) -> jax.Array:
@@ -81,7 +84,9 @@ class Rollout(NamedTuple):
         return estimators.Track(self.ranges, self.valid, odometry, t_s)
 
 
-@functools.partial(jax.jit, static_argnames=("env", "act", "steps", "batched", "estimator", "sees_filter", "shield"))
+@functools.partial(
+    jax.jit, static_argnames=("env", "act", "steps", "batched", "estimator", "sees_filter", "shield", "monitor_config")
+)
 def _rollout(
     params,
     env_params: EnvParams,
@@ -96,12 +101,14 @@ def _rollout(
     sees_filter: bool = False,
     shield: str | None = None,
     shield_numbers: _safety.SafetyNumbers | None = None,
+    monitor_config: monitor.CollisionMonitor = _safety.MONITOR,
 ) -> Rollout:
     """Realizations batched over a leading axis of ``motions`` and ``keys`` (and of
     ``env_params`` where ``batched``); ``act`` ``None``: open loop, ``params`` the actions
     (``steps``, 2) every realization executes. ``env`` is a skeleton: one program per structure;
     ``shield``: the estimate of the safety layer every command passes (``None``: none), with its
-    traced ``shield_numbers``."""
+    traced ``shield_numbers``; on a robot with a proximity ring the collision monitor
+    ``monitor_config`` follows the layer."""
     anchors = jnp.asarray(env.anchor_array, jnp.float32)
 
     def one(motion, key, p):
@@ -120,17 +127,18 @@ def _rollout(
             now = dynamics.numbers(s, env, p)  # this step's numbers: the layers' and the command's
             if shield is not None:
                 a = _safety.guard(shield, shield_numbers, a, s, env, now)
+            zone = None
             if ring:
-                watch = monitor.observe(watch, s.proximity, jnp)
-                a = _safety.monitored(a, watch, env, now)
+                watch = monitor.observe(watch, dynamics.ring_reading(s, env), jnp)
+                a, zone = _safety.monitored(a, watch, env, now, monitor_config)
             cmd = command(a, now)
             s, _, col = dynamics.step(s, a, env, p)
             odometry = s.velocity if env.actuated else cmd  # the wheels' (v, ω) this step, before slip
-            return (s, watch), (s.tag, s.history[0], s.dropped, s.pose, col, cmd, odometry)
+            return (s, watch), (s.tag, s.history[0], s.dropped, s.pose, col, cmd, odometry, zone)
 
         xs = params if act is None else None
         watch0 = monitor.start(env.proximity.n, jnp) if ring else None
-        _, (tag, ranges, dropped, pose, col, cmd, odo) = jax.lax.scan(body, (s0, watch0), xs, length=steps)
+        _, (tag, ranges, dropped, pose, col, cmd, odo, zone) = jax.lax.scan(body, (s0, watch0), xs, length=steps)
         cat = lambda first, rest: jnp.concatenate([first[None], rest])  # noqa: E731
         return (
             cat(s0.tag, tag),
@@ -141,14 +149,15 @@ def _rollout(
             cat(jnp.zeros(2, jnp.float32), cmd),
             cat(jnp.zeros(2, jnp.float32), odo),
             p0.t_s,
+            None if zone is None else cat(jnp.zeros((), zone.dtype), zone),
         )
 
-    tag, ranges, dropped, pose, col, cmd, odo, t_s = jax.vmap(one, in_axes=(0, 0, 0 if batched else None))(
+    tag, ranges, dropped, pose, col, cmd, odo, t_s, zone = jax.vmap(one, in_axes=(0, 0, 0 if batched else None))(
         motions, keys, env_params
     )
     track = estimators.Track(ranges, ~dropped, odo, t_s)
     est = estimators.get(estimator)[1](track, anchors, sensing(env))
-    return Rollout(tag, est.position, pose, col, est.converged, cmd, ranges, ~dropped, est.covariance, odo)
+    return Rollout(tag, est.position, pose, col, est.converged, cmd, ranges, ~dropped, est.covariance, odo, zone)
 
 
 def steps_for(duration: float, t_s: float) -> int:
@@ -269,6 +278,7 @@ def rollout_batch(
         sees_filter=ctrl.sees_filter,
         shield=None if ctrl.shield is None else ctrl.shield.estimate,
         shield_numbers=None if ctrl.shield is None else ctrl.shield.numbers(),
+        monitor_config=_safety.MONITOR if ctrl.monitor is None else ctrl.monitor,
     )
 
 

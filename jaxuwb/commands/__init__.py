@@ -53,9 +53,12 @@ def main(argv: list[str] | None = None):
     if name not in COMMANDS:
         print(f"jaxuwb: unknown command {name!r}; valid: {', '.join(COMMANDS)}\n\n{usage()}", file=sys.stderr)
         raise SystemExit(2)
-    _cli.PROG = f"jaxuwb {name}"
     module = importlib.import_module(f"jaxuwb.commands.{COMMANDS[name][0]}")
-    return module.main(rest)
+    before, _cli.PROG = _cli.PROG, f"jaxuwb {name}"  # the command's usage names the installed program
+    try:
+        return module.main(rest)
+    finally:
+        _cli.PROG = before
 
 
 def console() -> int:

@@ -31,7 +31,9 @@ class Controller(NamedTuple):
     :func:`jaxuwb.assessment.trajopt.open_loop`);
     ``sees_filter``: ``act`` also reads the onboard filter's estimate (``env.onboard_filter``);
     ``shield``: the :class:`~jaxuwb.deploy.shield.SafetyLayer` its commands pass through
-    (``None``: none; :func:`jaxuwb.control.safety.shielded`)."""
+    (``None``: none; :func:`jaxuwb.control.safety.shielded`); ``monitor``: the
+    :class:`~jaxuwb.deploy.monitor.CollisionMonitor` they pass after it where the robot has a
+    proximity ring (``None``: :data:`jaxuwb.control.safety.MONITOR`)."""
 
     name: str
     env: EnvConfig
@@ -39,6 +41,7 @@ class Controller(NamedTuple):
     params: Any
     sees_filter: bool = False
     shield: Any = None
+    monitor: Any = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -53,8 +56,10 @@ class Method:
     for_robot: bool = False
 
 
-#: every method, by name (the control package's modules register theirs on first lookup)
-METHODS: Registry[Method] = Registry("method", discover="jaxuwb.control")
+#: the modules that register methods: the static baselines, GEO, the learned policies (shipped and checkpoints)
+METHODS: Registry[Method] = Registry(
+    "method", providers=("jaxuwb.control.static", "jaxuwb.control.geometric", "jaxuwb.control.policy")
+)
 #: how a checkpoint file becomes a controller: set by the policy module (:func:`register_checkpoints`)
 _CHECKPOINTS: list[Callable[[Path, dict, Any], Controller]] = []
 
@@ -137,7 +142,7 @@ def _controller(method: str, identity, overrides: tuple, robot) -> Controller:
     env_fields = dict(terminate_on_collision=False, vary=None, onboard_filter=False, objective="geometry")
     env_fields |= dict(overrides)
     if is_checkpoint(method):
-        METHODS.names()  # discovery registers the checkpoint loader
+        METHODS.names()  # loading the providers registers the checkpoint loader
         if not _CHECKPOINTS:
             raise ValueError("no checkpoint loader is registered")
         return _CHECKPOINTS[0](Path(method), env_fields, robot)

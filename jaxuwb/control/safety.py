@@ -34,19 +34,25 @@ from jaxuwb.sim import onboard
 from jaxuwb.sim.config import EnvConfig
 
 
-def shielded(ctrl: Controller, layer: SafetyLayer | None = None) -> Controller:
+def shielded(
+    ctrl: Controller, layer: SafetyLayer | None = None, monitor_config: monitor.CollisionMonitor | None = None
+) -> Controller:
     """``ctrl`` with the safety layer ``layer`` (default: the controller's own tuning for its
-    ranging kind, :func:`~jaxuwb.deploy.shield.tuned`) between its commands and the wheels; with
-    the filter's estimate, the robot runs the filter onboard. Its name gains ``+shield``."""
+    ranging kind, :func:`~jaxuwb.deploy.shield.tuned`) between its commands and the wheels, and on a
+    robot with a proximity ring the collision monitor ``monitor_config`` after it (default
+    :data:`MONITOR`); with the filter's estimate, the robot runs the filter onboard. Its name gains
+    ``+shield``."""
     layer = tuned(ctrl.name, onboard.sensing(ctrl.env).tuning) if layer is None else layer
     if not isinstance(layer, SafetyLayer):
         raise ValueError(f"layer must be a SafetyLayer, got {type(layer).__name__}")
+    if monitor_config is not None and not isinstance(monitor_config, monitor.CollisionMonitor):
+        raise ValueError(f"monitor_config must be a CollisionMonitor, got {type(monitor_config).__name__}")
     if ctrl.shield is not None:
         raise ValueError(f"{ctrl.name} is already shielded")
     env = ctrl.env
     if layer.estimate != "nlls":  # the layer's filter: the estimator's, with the layer's fix check
         env = dataclasses.replace(env, onboard_filter=True, filter_fix_gate=layer.fix_gate)
-    return ctrl._replace(name=f"{ctrl.name}+shield", env=env, shield=layer)
+    return ctrl._replace(name=f"{ctrl.name}+shield", env=env, shield=layer, monitor=monitor_config)
 
 
 def guard(estimate: str, numbers: SafetyNumbers, action: jax.Array, state, env: EnvConfig, p) -> jax.Array:
@@ -74,11 +80,14 @@ def guard(estimate: str, numbers: SafetyNumbers, action: jax.Array, state, env: 
 MONITOR = monitor.CollisionMonitor()
 
 
-def monitored(action: jax.Array, state: monitor.MonitorState, env: EnvConfig, p) -> jax.Array:
-    """The normalised action (2,) the collision monitor :data:`MONITOR` lets through, given the
-    ring's state (:func:`jaxuwb.deploy.monitor.observe` of its readings so far), on ``env``'s robot
-    (its ring, collision distance and limits, ``p``: the env's numbers)."""
+def monitored(
+    action: jax.Array, state: monitor.MonitorState, env: EnvConfig, p, config: monitor.CollisionMonitor = MONITOR
+) -> tuple[jax.Array, jax.Array]:
+    """The normalised action (2,) the collision monitor ``config`` lets through, and its zone (an
+    index of :data:`jaxuwb.deploy.monitor.ZONES`), given the ring's state
+    (:func:`jaxuwb.deploy.monitor.observe` of its readings so far), on ``env``'s robot (its ring,
+    collision distance and limits, ``p``: the env's numbers)."""
     limits = jnp.stack([p.v_max, p.omega_max])
     ring = env.proximity
-    cmd, _ = monitor.limit(MONITOR, state, ring.mounts(), action * limits, p.d_m, p.v_max, ring.tag_radius, xp=jnp)
-    return cmd / limits
+    cmd, zone = monitor.limit(config, state, ring.mounts(), action * limits, p.d_m, p.v_max, ring.tag_radius, xp=jnp)
+    return cmd / limits, zone

@@ -127,8 +127,8 @@ class Estimate(NamedTuple):
 #: estimate(track, anchors (N, 2), sensing) → Estimate
 Estimator = Callable[[Track, jax.Array, Sensing], Estimate]
 
-#: every estimator, by name (the estimation package's modules register theirs on first lookup)
-ESTIMATORS: Registry[Estimator] = Registry("estimator", discover="jaxuwb.estimation")
+#: the modules that register estimators: the per-step NLLS fix and the tracking filter
+ESTIMATORS: Registry[Estimator] = Registry("estimator", providers=("jaxuwb.estimation.nlls", "jaxuwb.estimation.ekf"))
 
 
 def register(name: str, estimator: Estimator) -> Estimator:

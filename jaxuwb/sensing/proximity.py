@@ -10,8 +10,10 @@ disk's rim reaches into it — if that lies within ``[min_range, max_range]``. I
 own, drawn from uniforms that are not the UWB draws: Gaussian range noise of ``sigma``, a missed
 detection (``miss_prob``, the target in view but no return), a spurious return (``spurious_prob``,
 a return at a uniform range whatever is in view) and a lost reading (``dropout_prob``: no reading
-at all this period, which a monitor counts towards its source timeout). A reading with no return
-reads ``max_range``, as a ``sensor_msgs/Range`` does.
+at all this period, which a monitor counts towards its source timeout). A sensor listed ``dead``
+never gives a reading. A reading with no return reads ``max_range``, as a ``sensor_msgs/Range``
+does. A reading reaches the monitor ``latency_steps`` control periods after it was taken (the
+simulator's delay line: :func:`jaxuwb.sim.dynamics.ring_reading`).
 """
 
 from __future__ import annotations
@@ -35,8 +37,9 @@ class ProximityRing:
     facing forward, each facing outward (or ``poses``: explicit (x m, y m, heading rad) per sensor),
     with a cone of full angle ``fov`` (rad), returns within ``[min_range, max_range]`` (m), range
     noise ``sigma`` (m), and per reading the probabilities of a missed detection, a spurious return
-    and a lost reading; the TagBot's body is a disk of ``tag_radius`` (m). The ring reads once per
-    control period."""
+    and a lost reading; the TagBot's body is a disk of ``tag_radius`` (m); ``dead``: the indices of
+    sensors that never give a reading (a fault); ``latency_steps``: how many control periods a
+    reading takes to reach the monitor (structure). The ring reads once per control period."""
 
     n: int = 8
     mount_radius: float = 0.20
@@ -49,6 +52,8 @@ class ProximityRing:
     spurious_prob: float = 0.001
     dropout_prob: float = 0.0
     tag_radius: float = 0.10
+    dead: tuple[int, ...] = ()
+    latency_steps: int = 0
 
     def __post_init__(self):
         if not self.poses:
@@ -84,6 +89,14 @@ class ProximityRing:
             object.__setattr__(self, name, value)
         radius = _checks.number("ProximityRing.tag_radius (m)", self.tag_radius, minimum=0.0, maximum=5.0, strict=True)
         object.__setattr__(self, "tag_radius", radius)
+        if isinstance(self.dead, (str, bytes)) or not isinstance(self.dead, (tuple, list)):
+            raise ValueError(f"ProximityRing.dead must be a list of sensor indices, got {self.dead!r:.80}")
+        dead = tuple(
+            sorted({_checks.integer("ProximityRing.dead[]", i, minimum=0, maximum=self.n - 1) for i in self.dead})
+        )
+        object.__setattr__(self, "dead", dead)
+        latency = _checks.integer("ProximityRing.latency_steps", self.latency_steps, minimum=0, maximum=50)
+        object.__setattr__(self, "latency_steps", latency)
 
     def mounts(self) -> np.ndarray:
         """Each sensor's pose (n, 3): x, y (m, in B) and heading (rad)."""
@@ -146,7 +159,9 @@ def read(ring: ProximityRing, tag, u, xp: Any = np) -> ProximityReading:
     ranges = xp.where(
         detected, xp.where(spurious, xp.minimum(true, ghost), true), xp.where(spurious, ghost, ring.max_range)
     )
-    return ProximityReading(ranges, hit, u[..., 4] >= ring.dropout_prob)
+    alive = np.ones(ring.n, bool)
+    alive[list(ring.dead)] = False
+    return ProximityReading(ranges, hit, (u[..., 4] >= ring.dropout_prob) & alive)
 
 
 def _erfinv(x, xp):

@@ -72,7 +72,8 @@ class EnvState:
     track: the onboard tracking filter under ``EnvConfig.onboard_filter`` (:mod:`jaxuwb.sim.onboard`;
     ``None`` otherwise); proximity: the newest reading of ``EnvConfig.proximity``'s ring
     (:class:`~jaxuwb.sensing.proximity.ProximityReading`, drawn from a stream of its own, apart
-    from the UWB draws; ``None`` without a ring)."""
+    from the UWB draws; ``None`` without a ring), or for a ring with ``latency_steps`` L > 0 its
+    delay line, L + 1 readings newest first (:func:`ring_reading`: the one the monitor has)."""
 
     pose: jax.Array
     step: jax.Array
@@ -216,7 +217,7 @@ def _start(key: jax.Array, motion: TagMotion, u: jax.Array, config: EnvConfig, p
     history = jnp.broadcast_to(first, (config.history, first.shape[0]))
     track = onboard.start(config, first) if config.onboard_filter else None
     zero2 = jnp.zeros(2, jnp.float32)
-    ring = _proximity(key, tag, config)
+    ring = _delay_start(_proximity(key, tag, config), config)
     return EnvState(
         pose,
         jnp.int32(0),
@@ -249,6 +250,31 @@ def _proximity(key: jax.Array, tag: jax.Array, config: EnvConfig) -> ProximityRe
     ring = config.proximity
     u = jax.random.uniform(jax.random.fold_in(key, PROXIMITY_STREAM), (ring.n, proximity.DRAWS))
     return proximity.read(ring, tag, u, xp=jnp)
+
+
+def _delay_start(reading: ProximityReading | None, config: EnvConfig) -> ProximityReading | None:
+    """The ring's delay line at reset: the first reading, and ``latency_steps`` older slots with
+    nothing yet delivered (no reading). Without latency the state holds the reading itself."""
+    if reading is None or config.proximity.latency_steps == 0:
+        return reading
+    lag = config.proximity.latency_steps
+    lost = ProximityReading(reading.ranges, jnp.zeros_like(reading.hit), jnp.zeros_like(reading.valid))
+    return jax.tree.map(lambda a, b: jnp.concatenate([a[None], jnp.broadcast_to(b, (lag,) + b.shape)]), reading, lost)
+
+
+def _delay(line: ProximityReading | None, reading: ProximityReading | None, config: EnvConfig):
+    """The delay line after one reading: the newest first, the oldest dropped."""
+    if reading is None or config.proximity.latency_steps == 0:
+        return reading
+    return jax.tree.map(lambda q, r: jnp.concatenate([r[None], q[:-1]]), line, reading)
+
+
+def ring_reading(state: EnvState, config: EnvConfig) -> ProximityReading | None:
+    """The ring's reading the monitor has at ``state``: the one taken ``latency_steps`` periods
+    ago (``None`` without a ring)."""
+    if config.proximity is None or config.proximity.latency_steps == 0:
+        return state.proximity
+    return jax.tree.map(lambda q: q[-1], state.proximity)
 
 
 def reset_with_motion(
@@ -333,7 +359,7 @@ def step(
             link_error,
             state.params,
             track,
-            _proximity(key, tag, config),
+            _delay(state.proximity, _proximity(key, tag, config), config),
         ),
         r,
         collision,

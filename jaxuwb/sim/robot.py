@@ -205,8 +205,13 @@ def _ring(table, where: str) -> ProximityRing:
         if not isinstance(poses, list) or any(not isinstance(p, list) for p in poses):
             raise _fail(where, f"[proximity] poses must be a list of [x, y, heading] (m, m, rad), got {poses!r:.80}")
         opts["poses"] = tuple(tuple(p) for p in poses)
+    if "dead" in opts:
+        dead = opts["dead"]
+        if not isinstance(dead, list) or any(isinstance(i, bool) or not isinstance(i, int) for i in dead):
+            raise _fail(where, f"[proximity] dead must be a list of sensor indices, got {dead!r:.80}")
+        opts["dead"] = tuple(dead)
     for k, v in opts.items():
-        if k != "poses" and (isinstance(v, bool) or not isinstance(v, (int, float))):
+        if k not in ("poses", "dead") and (isinstance(v, bool) or not isinstance(v, (int, float))):
             raise _fail(where, f"[proximity] {k} must be a number, got {v!r}")
     try:
         return ProximityRing(**opts)
@@ -268,6 +273,8 @@ def _toml_value(v) -> str:
         return repr(float(v)) if isinstance(v, float) else str(v)
     if isinstance(v, str):
         return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, tuple) and all(isinstance(i, int) and not isinstance(i, bool) for i in v):
+        return "[" + ", ".join(map(str, v)) + "]"
     raise ValueError(f"a robot file cannot hold {v!r}")
 
 

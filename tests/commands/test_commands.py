@@ -37,6 +37,9 @@ def test_a_command_usage_names_the_installed_program(capsys):
     with pytest.raises(SystemExit):
         commands.main(["export", "--help"])
     assert capsys.readouterr().out.startswith("usage: jaxuwb export")
+    from jaxuwb.commands import _cli
+
+    assert _cli.PROG is None  # restored: the same command run in-process afterwards reads its module's name
 
 
 @pytest.mark.slow

@@ -313,7 +313,7 @@ def test_a_run_that_diverges_stops_with_one_line_and_keeps_its_last_finite_state
         calls.append(1)
         return len(calls) <= 2
 
-    monkeypatch.setattr(cli.policy, "finite", finite_once)
+    monkeypatch.setattr(policy, "finite", finite_once)  # the module the run directory checks with
     out = tmp_path / "run"
     with pytest.raises(SystemExit) as e:
         cli.main(["--smoke", "--out", str(out), "--summary-realizations", "2"])

@@ -98,6 +98,17 @@ def test_explicit_poses_and_bad_configs():
         (dict(miss_prob=1.5), "miss_prob"),
         (dict(poses=((0.0, 0.0),)), r"poses\[0\]"),
         (dict(tag_radius=float("nan")), "tag_radius"),
+        (dict(dead=(8,)), r"ProximityRing.dead\[\]"),
+        (dict(dead="front"), "list of sensor indices"),
+        (dict(latency_steps=-1), "latency_steps"),
     ]:
         with pytest.raises(ValueError, match=says):
             ProximityRing(**fields)
+
+
+def test_a_dead_sensor_never_gives_a_reading():
+    ring = ProximityRing(dead=(2, 0, 2), miss_prob=0.0, spurious_prob=0.0)
+    assert ring.dead == (0, 2)
+    u = np.random.default_rng(0).uniform(size=(100, ring.n, proximity.DRAWS))
+    valid = np.asarray(proximity.read(ring, np.array([0.5, 0.0]), u).valid)
+    assert not valid[:, [0, 2]].any() and valid[:, [1, 3, 4, 5, 6, 7]].all()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -230,3 +232,24 @@ def test_a_proximity_ring_draws_apart_from_the_uwb_ranges():
 
     d, seen = proximity.surface_distance(ring, np.asarray(b.tag, np.float64))
     np.testing.assert_allclose(np.asarray(b.proximity.ranges), d, atol=1e-5)
+
+
+def test_a_ring_with_latency_delivers_the_reading_taken_that_many_periods_before():
+    """With ``latency_steps`` L the monitor's reading at step t is the one taken at t − L (nothing
+    before the episode starts); the readings themselves are those of the ring without latency."""
+    from jaxuwb.sensing.proximity import ProximityRing
+
+    ring = ProximityRing(sigma=0.0, miss_prob=0.0, spurious_prob=0.0)
+    fresh, late = C.EnvConfig(proximity=ring), C.EnvConfig(proximity=dataclasses.replace(ring, latency_steps=2))
+    a, b = D.reset(jax.random.PRNGKey(3), fresh), D.reset(jax.random.PRNGKey(3), late)
+    taken = [D.ring_reading(a, fresh)]
+    assert not np.asarray(D.ring_reading(b, late).valid).any()
+    for t in range(1, 6):
+        a, _, _ = D.step(a, jnp.array([0.4, 1.0]), fresh)
+        b, _, _ = D.step(b, jnp.array([0.4, 1.0]), late)
+        taken.append(D.ring_reading(a, fresh))
+        got = D.ring_reading(b, late)
+        if t >= 2:
+            np.testing.assert_array_equal(np.asarray(got.ranges), np.asarray(taken[t - 2].ranges))
+        else:
+            assert not np.asarray(got.valid).any()
