@@ -84,9 +84,7 @@ class Rollout(NamedTuple):
         return estimators.Track(self.ranges, self.valid, odometry, t_s)
 
 
-@functools.partial(
-    jax.jit, static_argnames=("env", "act", "steps", "batched", "estimator", "sees_filter", "shield", "monitor_config")
-)
+@functools.partial(jax.jit, static_argnames=("env", "act", "steps", "batched", "estimator", "sees_filter", "shield"))
 def _rollout(
     params,
     env_params: EnvParams,
@@ -101,14 +99,14 @@ def _rollout(
     sees_filter: bool = False,
     shield: str | None = None,
     shield_numbers: _safety.SafetyNumbers | None = None,
-    monitor_config: monitor.CollisionMonitor = _safety.MONITOR,
+    monitor_numbers: monitor.MonitorNumbers | None = None,
 ) -> Rollout:
     """Realizations batched over a leading axis of ``motions`` and ``keys`` (and of
     ``env_params`` where ``batched``); ``act`` ``None``: open loop, ``params`` the actions
     (``steps``, 2) every realization executes. ``env`` is a skeleton: one program per structure;
     ``shield``: the estimate of the safety layer every command passes (``None``: none), with its
-    traced ``shield_numbers``; on a robot with a proximity ring the collision monitor
-    ``monitor_config`` follows the layer."""
+    traced ``shield_numbers``; on a robot with a proximity ring the collision monitor follows the
+    layer, with its traced ``monitor_numbers``."""
     anchors = jnp.asarray(env.anchor_array, jnp.float32)
 
     def one(motion, key, p):
@@ -130,7 +128,7 @@ def _rollout(
             zone = None
             if ring:
                 watch = monitor.observe(watch, dynamics.ring_reading(s, env), jnp)
-                a, zone = _safety.monitored(a, watch, env, now, monitor_config)
+                a, zone = _safety.monitored(a, watch, env, now, monitor_numbers)
             cmd = command(a, now)
             s, _, col = dynamics.step(s, a, env, p)
             odometry = s.velocity if env.actuated else cmd  # the wheels' (v, ω) this step, before slip
@@ -278,7 +276,9 @@ def rollout_batch(
         sees_filter=ctrl.sees_filter,
         shield=None if ctrl.shield is None else ctrl.shield.estimate,
         shield_numbers=None if ctrl.shield is None else ctrl.shield.numbers(),
-        monitor_config=_safety.MONITOR if ctrl.monitor is None else ctrl.monitor,
+        monitor_numbers=None
+        if ctrl.shield is None or ctrl.env.proximity is None
+        else (_safety.MONITOR if ctrl.monitor is None else ctrl.monitor).numbers(jnp),
     )
 
 

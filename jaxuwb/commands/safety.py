@@ -36,6 +36,7 @@ from collections.abc import Iterator
 import numpy as np
 
 from jaxuwb.assessment import evaluation
+from jaxuwb.assessment.monitor_tuning import FALSE_STOP_M, STOP_ZONES
 from jaxuwb.assessment.tuning import SAFETY_TUNING_ACTUATION
 from jaxuwb.commands import _cli
 from jaxuwb.commands.campaign import DISTANCES_CM
@@ -66,10 +67,6 @@ RING_CONDITIONS = {
 }
 #: the faults of the ring ``--fault`` applies (see the module docstring)
 FAULTS = ("none", "dropout", "dead", "latency")
-#: a stop by the monitor while the tag is farther than this (m, centre to centre) is a false stop
-FALSE_STOP_M = 0.6
-#: the monitor's zones that hold the robot stopped (indices of ``jaxuwb.deploy.monitor.ZONES``)
-STOP_ZONES = (3, 4, 5)
 HELDOUT_DISTANCES_CM = (85, 150)
 COLUMNS = (
     "condition",

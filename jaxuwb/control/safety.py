@@ -81,10 +81,14 @@ MONITOR = monitor.CollisionMonitor()
 
 
 def monitored(
-    action: jax.Array, state: monitor.MonitorState, env: EnvConfig, p, config: monitor.CollisionMonitor = MONITOR
+    action: jax.Array,
+    state: monitor.MonitorState,
+    env: EnvConfig,
+    p,
+    config: monitor.CollisionMonitor | monitor.MonitorNumbers = MONITOR,
 ) -> tuple[jax.Array, jax.Array]:
-    """The normalised action (2,) the collision monitor ``config`` lets through, and its zone (an
-    index of :data:`jaxuwb.deploy.monitor.ZONES`), given the ring's state
+    """The normalised action (2,) the collision monitor ``config`` (or its traced numbers) lets
+    through, and its zone (an index of :data:`jaxuwb.deploy.monitor.ZONES`), given the ring's state
     (:func:`jaxuwb.deploy.monitor.observe` of its readings so far), on ``env``'s robot (its ring,
     collision distance and limits, ``p``: the env's numbers)."""
     limits = jnp.stack([p.v_max, p.omega_max])

@@ -11,13 +11,16 @@ readings (:class:`MonitorState`, :func:`observe`), and drops a return older than
 ``timeout_steps``. Its zones, the most restrictive winning (:func:`limit`):
 
 - **stop**: a return that puts the TagBot (its centre, a ``body`` radius beyond the surface seen)
-  within ``stop`` m of the collision distance ``d_m``: command (0, 0);
+  within ``stop`` m of the collision distance ``d_m``: no motion towards the nearest return (the
+  forward speed set to 0 where it closes on it; turning in place and backing away pass), and with
+  ``retreat`` > 0 the robot backs away from it at least at that fraction of its top speed — the
+  TagBot moves, so a robot that only stands still can still be run into;
 - **approach** (Nav2's ``time_before_collision``): the robot driving the command for
   ``approach_time`` s — plus its ``reaction`` time at the present command, then braking at
   ``decel`` — would bring a point, held still, inside the stop zone: the command is scaled by the
   fraction of ``approach_time`` it has left, so that the robot slows as it nears;
-- **slowdown**: a return within ``slowdown`` m of it: the speed is at most
-  ``slowdown_ratio`` of its limit;
+- **slowdown**: a return within ``slowdown`` m of it: the speed towards the nearest return is at
+  most ``slowdown_ratio`` of its limit (backing away is not slowed);
 - **timeout**: no sensor of the ring has given a valid reading for ``timeout_steps`` readings (the
   source went quiet): command (0, 0).
 
@@ -42,14 +45,18 @@ ZONES = ("none", "slowdown", "approach", "stop", "timeout", "invalid")
 APPROACH_SAMPLES = 16
 #: the age (readings) a sensor's last reading stops counting at: "never valid"
 NEVER = 10_000.0
+#: a return within this (m) of the robot's lateral axis is beside it: driving along the heading
+#: neither nears it nor backs away from it
+SIDE = 1e-3
 
 
 @configio.register()
 @dataclasses.dataclass(frozen=True)
 class CollisionMonitor:
     """The monitor's zones (m beyond the collision distance d_m, s), ``reaction`` (s) and ``decel``
-    (m/s²) as the barrier has them, and ``timeout_steps``: readings with none valid after which
-    the robot stops (see the module docstring)."""
+    (m/s²) as the barrier has them, ``timeout_steps``: readings with none valid after which the
+    robot stops, and ``retreat``: the fraction of its top speed at which it backs away from a return
+    in the stop zone (0: it only stops closing; see the module docstring)."""
 
     stop: float = 0.05
     slowdown: float = 0.15
@@ -58,6 +65,7 @@ class CollisionMonitor:
     reaction: float = 0.2
     decel: float = 1.0
     timeout_steps: int = 3
+    retreat: float = 0.0
 
     def __post_init__(self):
         for name, hi in (("stop", 10.0), ("slowdown", 10.0), ("approach_time", 60.0), ("reaction", 10.0)):
@@ -72,6 +80,27 @@ class CollisionMonitor:
         object.__setattr__(self, "decel", decel)
         steps = _checks.integer("CollisionMonitor.timeout_steps", self.timeout_steps, minimum=1, maximum=1000)
         object.__setattr__(self, "timeout_steps", steps)
+        back = _checks.number("CollisionMonitor.retreat", self.retreat, minimum=0.0, maximum=1.0)
+        object.__setattr__(self, "retreat", back)
+
+    def numbers(self, xp: Any = np) -> "MonitorNumbers":
+        """The monitor's numbers as arrays of ``xp`` (float32): what :func:`limit` reads, as traced
+        params in the simulator, so that every candidate of a tuning grid runs in one program."""
+        return MonitorNumbers(*(xp.asarray(getattr(self, f), dtype=np.float32) for f in MonitorNumbers._fields))
+
+
+class MonitorNumbers(NamedTuple):
+    """:class:`CollisionMonitor`'s numbers as arrays (:meth:`CollisionMonitor.numbers`); :func:`limit`
+    reads either."""
+
+    stop: Any
+    slowdown: Any
+    slowdown_ratio: Any
+    approach_time: Any
+    reaction: Any
+    decel: Any
+    timeout_steps: Any
+    retreat: Any
 
 
 class MonitorState(NamedTuple):
@@ -108,7 +137,7 @@ def points(state: MonitorState, mounts, timeout_steps: int, xp: Any = np):
 
 
 def limit(
-    config: CollisionMonitor,
+    config: CollisionMonitor | MonitorNumbers,
     state: MonitorState,
     mounts,
     command,
@@ -125,6 +154,12 @@ def limit(
     reach = d_m - body  # a surface point this close to the origin puts the tag's centre at d_m
     gap = xp.where(counts, xp.sqrt(xp.sum(p * p, -1)) - reach, xp.inf)  # (…, n) m beyond the collision disk
     nearest = xp.min(gap, axis=-1)
+    # the nearest return's x in B: motion along the heading closes on it where v·x > 0
+    first = xp.argmin(gap, axis=-1)[..., None]
+    ahead = xp.take_along_axis(p[..., 0], first, axis=-1)[..., 0]
+    # the sign of a forward speed that backs away from it; 0 for a return beside the robot
+    # (within SIDE m of its lateral axis), which motion along the heading neither nears nor leaves
+    away = xp.where(ahead > SIDE, -1.0, xp.where(ahead < -SIDE, 1.0, 0.0))
     v, w = command[..., 0], command[..., 1]
     finite = xp.isfinite(v) & xp.isfinite(w)
     v, w = xp.where(finite, v, 0.0), xp.where(finite, w, 0.0)
@@ -147,10 +182,16 @@ def limit(
     scale = xp.where(approach, xp.clip(first / config.approach_time, 0.0, 1.0), 1.0)
     slow = (nearest < config.slowdown) & (nearest >= config.stop)
     cap = config.slowdown_ratio * v_max
-    v_out = xp.where(slow, xp.clip(v * scale, -cap, cap), v * scale)
+    closing = v * away < 0
+    v_out = xp.where(slow & closing, xp.clip(v * scale, -cap, cap), v * scale)
     w_out = w * scale
+    # the stop zone: nothing towards the nearest return; backing away at least at `retreat`·v_max
+    near = nearest < config.stop
+    backing = xp.maximum(xp.where(closing, 0.0, xp.abs(v)), config.retreat * v_max)
+    v_out = xp.where(near, xp.where(away == 0.0, v_out, away * backing), v_out)
+    w_out = xp.where(near, w, w_out)
     quiet = xp.min(state.age, axis=-1) >= config.timeout_steps
-    stop = (nearest < config.stop) | quiet | ~finite
+    stop = quiet | ~finite
     v_out, w_out = xp.where(stop, 0.0, v_out), xp.where(stop, 0.0, w_out)
     zone = xp.where(
         ~finite,
@@ -161,7 +202,7 @@ def limit(
             xp.where(
                 nearest < config.stop,
                 3,
-                xp.where(approach & (scale < 1.0), 2, xp.where(slow & (xp.abs(v * scale) > cap), 1, 0)),
+                xp.where(approach & (scale < 1.0), 2, xp.where(slow & closing & (xp.abs(v * scale) > cap), 1, 0)),
             ),
         ),
     )

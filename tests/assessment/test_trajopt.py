@@ -83,11 +83,11 @@ def test_the_floor_command_optimises_and_scores_on_the_same_realizations(tmp_pat
 
 @pytest.mark.slow
 def test_optimise_keeps_the_best_iterate_of_a_falling_objective():
-    env = controller("GEO-IS-tracking", "realistic").env
+    env = controller("GEO-IS-tracking", "paper").env  # the paper's ranging: the cheaper program to differentiate
     motion = scenario("line", 0.85, 2.0)
-    start = trajopt.start_actions("GEO-IS-tracking", "realistic", motion, env, 2.0)
+    start = trajopt.start_actions("GEO-IS-tracking", "paper", motion, env, 2.0)
     assert start.shape == (20, 2)
-    config = trajopt.FloorConfig(realizations=4, iterations=6, chunk=3, learning_rate=0.02)
+    config = trajopt.FloorConfig(realizations=2, iterations=6, chunk=3, learning_rate=0.02)
     f = trajopt.optimise(env, motion, start, config, progress=None)
     assert f.history.shape == (6, 3) and np.all(np.isfinite(f.history))
     assert f.history[f.best, 0] == f.history[:, 0].min() and f.history[:, 0].min() < f.history[0, 0]

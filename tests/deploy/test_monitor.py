@@ -3,6 +3,8 @@ property that it never lets through a faster command than it was given."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -43,13 +45,20 @@ def test_the_zones_from_far_to_near():
     assert zone == "approach" and 0 < out[0] < 0.5
     out, zone = _limit(_state(gap(0.2)), 0.5, 0.0)
     assert zone in ("approach", "slowdown") and out[0] <= MON.slowdown_ratio * V_MAX + 1e-12
-    assert _limit(_state(gap(0.02)), 0.5, 1.0) == (pytest.approx([0.0, 0.0]), "stop")
+    # the stop zone: nothing towards the return; turning in place and backing away pass
+    assert _limit(_state(gap(0.02)), 0.5, 1.0) == (pytest.approx([0.0, 1.0]), "stop")
+    assert _limit(_state(gap(0.02)), -0.3, 0.0) == (pytest.approx([-0.3, 0.0]), "stop")
+    back = dataclasses.replace(MON, retreat=0.8)  # and with a retreat the robot backs off on its own
+    out, zone = monitor.limit(back, _state(gap(0.02)), MOUNTS, np.asarray([0.5, 1.0]), D_M, V_MAX)
+    assert zone == 3 and out == pytest.approx([-0.8 * V_MAX, 1.0])
 
 
 def test_backing_away_or_turning_in_place_is_let_through():
     near = _state(0.10 + D_M - RING.mount_radius)  # 10 cm beyond the disk, ahead: slowdown, no stop
-    out, zone = _limit(near, -0.5, 0.0)
-    assert out[0] == pytest.approx(-MON.slowdown_ratio * V_MAX) and zone == "slowdown"
+    out, zone = _limit(near, -0.5, 0.0)  # backing away from a return is not slowed
+    assert out[0] == pytest.approx(-0.5) and zone == "none"
+    out, zone = _limit(near, 0.5, 0.0)  # driving at it is
+    assert out[0] <= MON.slowdown_ratio * V_MAX + 1e-12 and zone in ("approach", "slowdown")
     out, _ = _limit(near, 0.0, 1.5)
     assert out == pytest.approx([0.0, 1.5])
 
@@ -83,6 +92,12 @@ def test_numpy_and_jax_agree():
         )
         np.testing.assert_allclose(np.asarray(b), a, atol=1e-5)
         assert int(za) == int(zb)
+        # the numbers as traced params (the simulator's, so a tuning grid shares one program) act alike
+        c, zc = monitor.limit(
+            MON.numbers(jnp), js, jnp.asarray(MOUNTS, jnp.float32), jnp.asarray(cmd, jnp.float32), D_M, V_MAX, xp=jnp
+        )
+        np.testing.assert_allclose(np.asarray(c), a, atol=1e-5)
+        assert int(zc) == int(za)
 
 
 @FUZZ

@@ -1,0 +1,43 @@
+"""Tests of ``experiments.tune_monitor``: its grid, a small run's tables, and its errors (the rule
+itself: tests/assessment/test_monitor_tuning.py)."""
+
+from __future__ import annotations
+
+import pytest
+
+from experiments import tune_monitor
+from jaxuwb.deploy import shield
+from tests.helpers import ROOT
+
+
+def test_the_grid_lowers_the_margin_and_varies_the_monitor():
+    for kind in ("realistic", "miluv"):
+        cands = tune_monitor.candidates(kind)
+        assert len(cands) == 3 * 3 * 2
+        margins = sorted({layer.margin for layer, _ in cands})
+        assert (
+            margins == sorted(tune_monitor.MARGINS[kind])
+            and margins[0] < shield.TUNED[kind].margin
+            or kind == "realistic"
+        )
+        assert all(layer.estimate == shield.TUNED[kind].estimate for layer, _ in cands)
+
+
+@pytest.mark.slow
+def test_a_small_run_writes_its_tables(tmp_path, capsys):
+    chosen = tune_monitor.main(
+        ["--robot", str(ROOT / "robots" / "anchorbot-tof.toml"), "--episodes", "2", "--kinds", "realistic",
+         "--out", str(tmp_path / "t")]
+    )  # fmt: skip
+    assert set(chosen) == {"realistic"} and chosen["realistic"] in tune_monitor.candidates("realistic")
+    md = (tmp_path / "t" / "tuning.md").read_text()
+    assert md.count("**(chosen)**") == 1 and "ETA" in capsys.readouterr().out
+    assert len((tmp_path / "t" / "tuning.csv").read_text().splitlines()) == 1 + 18 * 3
+
+
+def test_a_robot_without_a_ring_is_a_usage_error(tmp_path, capsys):
+    path = tmp_path / "bare.toml"
+    path.write_text((ROOT / "robots" / "anchorbot-tof.toml").read_text().split("[proximity]")[0])
+    with pytest.raises(SystemExit) as e:
+        tune_monitor.main(["--robot", str(path), "--out", str(tmp_path / "o")])
+    assert e.value.code == 2 and "no [proximity] table" in capsys.readouterr().err
