@@ -229,3 +229,32 @@ def test_relative_imports_are_resolved():
     source = "from . import gdop\nfrom .anchors import LAYOUTS\n"
     path = ROOT / "geometry" / "loss.py"
     assert [t for t, _, _ in _imports(path, source)] == ["jaxuwb.geometry.gdop", "jaxuwb.geometry.anchors"]
+
+
+def test_no_code_or_test_reads_the_results_or_the_guides():
+    """``results/`` and ``docs/`` are outputs and prose: no module of the library, the commands or
+    the tests names them in a string that code uses (docstrings aside), except the test that runs
+    the guides' code blocks."""
+    repo = ROOT.parent
+    files = [*sorted((repo / "jaxuwb").rglob("*.py")), *sorted((repo / "experiments").rglob("*.py"))]
+    files += [p for p in sorted((repo / "tests").rglob("*.py")) if p.name not in ("test_docs.py", "test_layers.py")]
+    bad = []
+    for path in files:
+        tree = ast.parse(path.read_text())
+        docs = {
+            id(n.body[0].value)
+            for n in ast.walk(tree)
+            if isinstance(n, (ast.Module, ast.FunctionDef, ast.ClassDef, ast.AsyncFunctionDef))
+            and n.body
+            and isinstance(n.body[0], ast.Expr)
+            and isinstance(n.body[0].value, ast.Constant)
+        }
+        joined = {  # `ROOT / "docs"`: a folder named in a path join
+            id(n.right) for n in ast.walk(tree) if isinstance(n, ast.BinOp) and isinstance(n.op, ast.Div)
+        }
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Constant) and isinstance(node.value, str) and id(node) not in docs:
+                text = node.value.strip()
+                if text.startswith(("docs/", "results/")) or (id(node) in joined and text in ("docs", "results")):
+                    bad.append(f"{path.relative_to(repo)}:{node.lineno}: {text[:60]!r}")
+    assert not bad, bad
