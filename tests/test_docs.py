@@ -17,6 +17,8 @@ from pathlib import Path
 
 import pytest
 
+from jaxuwb import commands as jaxuwb_commands
+
 REPO = Path(__file__).resolve().parents[1]
 PAGES = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
 FENCE = re.compile(r"^```(\w*)\n(.*?)^```", re.S | re.M)
@@ -35,7 +37,7 @@ def _inline(page: Path) -> list[tuple[int, str]]:
     text = FENCE.sub(lambda m: "\n" * m.group(0).count("\n"), page.read_text())
     return [
         (text[: m.start()].count("\n") + 1, m.group(1))
-        for m in re.finditer(r"`(python -m (?:experiments|benchmarks)\.[^`]+)`", text)
+        for m in re.finditer(r"`(python -m (?:experiments\.|benchmarks\.|jaxuwb )[^`]+)`", text)
         if not SYNOPSIS.search(m.group(1))
     ]
 
@@ -51,6 +53,9 @@ def commands(page: Path) -> list[tuple[int, str, list[str]]]:
                     i = words.index("-m")
                     if words[i + 1].startswith(("experiments.", "benchmarks.")):
                         out.append((line, words[i + 1], words[i + 2 :]))
+                    elif words[i + 1] == "jaxuwb" and len(words) > i + 2:  # python -m jaxuwb <command> …
+                        module = jaxuwb_commands.COMMANDS[words[i + 2]][0]
+                        out.append((line, f"jaxuwb.commands.{module}", words[i + 3 :]))
     return out
 
 

@@ -93,5 +93,6 @@ def monitored(
     collision distance and limits, ``p``: the env's numbers)."""
     limits = jnp.stack([p.v_max, p.omega_max])
     ring = env.proximity
-    cmd, zone = monitor.limit(config, state, ring.mounts(), action * limits, p.d_m, p.v_max, ring.tag_radius, xp=jnp)
+    body = p.proximity.tag_radius  # the TagBot's radius: the episode's, as the ring sees it
+    cmd, zone = monitor.limit(config, state, ring.mounts(), action * limits, p.d_m, p.v_max, body, xp=jnp)
     return cmd / limits, zone

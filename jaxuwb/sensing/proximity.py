@@ -98,12 +98,38 @@ class ProximityRing:
         latency = _checks.integer("ProximityRing.latency_steps", self.latency_steps, minimum=0, maximum=50)
         object.__setattr__(self, "latency_steps", latency)
 
+    def params(self) -> "ProximityParams":
+        """The ring's numbers as float32 arrays (:class:`ProximityParams`): what the simulator reads as
+        traced params, so that ``EnvConfig.vary`` can draw them per episode."""
+        return ProximityParams(*(np.float32(getattr(self, f)) for f in ProximityParams._fields))
+
+    def skeleton(self) -> "ProximityRing":
+        """The ring's structure alone — its sensors' poses, its dead sensors and its latency — with
+        the default numbers: rings that differ only in numbers compile to one program."""
+        return ProximityRing(
+            n=self.n, mount_radius=self.mount_radius, poses=self.poses, dead=self.dead, latency_steps=self.latency_steps
+        )
+
     def mounts(self) -> np.ndarray:
         """Each sensor's pose (n, 3): x, y (m, in B) and heading (rad)."""
         if self.poses:
             return np.asarray(self.poses, np.float64)
         th = 2.0 * np.pi * np.arange(self.n) / self.n
         return np.stack([self.mount_radius * np.cos(th), self.mount_radius * np.sin(th), th], -1)
+
+
+class ProximityParams(NamedTuple):
+    """:class:`ProximityRing`'s numbers as arrays (rad, m, probabilities): the cone, the range
+    limits, the noise, the three faults' rates and the TagBot's radius."""
+
+    fov: Any
+    min_range: Any
+    max_range: Any
+    sigma: Any
+    miss_prob: Any
+    spurious_prob: Any
+    dropout_prob: Any
+    tag_radius: Any
 
 
 class ProximityReading(NamedTuple):
@@ -120,15 +146,17 @@ def _wrap(a, xp):
     return xp.arctan2(xp.sin(a), xp.cos(a))
 
 
-def surface_distance(ring: ProximityRing, tag, xp: Any = np):
+def surface_distance(ring: ProximityRing, tag, xp: Any = np, numbers: ProximityParams | None = None):
     """The noiseless return of each sensor for a TagBot centred at ``tag`` (…, 2) m in B: the
     distance (…, n) m from the sensor to the nearest point of the TagBot's disk inside its cone,
-    and whether that point exists within ``[min_range, max_range]`` (…, n)."""
+    and whether that point exists within ``[min_range, max_range]`` (…, n). ``numbers``: the ring's
+    numbers (default: its own), traced in the simulator."""
+    nb = ring if numbers is None else numbers
     m = xp.asarray(ring.mounts(), dtype=xp.asarray(tag).dtype)
     c = tag[..., None, :] - m[:, :2]  # (…, n, 2) sensor → tag centre
     dist = xp.sqrt(xp.sum(c * c, -1))
     off = xp.abs(_wrap(xp.arctan2(c[..., 1], c[..., 0]) - m[:, 2], xp))  # angle off the sensor's axis
-    half, r = ring.fov / 2.0, ring.tag_radius
+    half, r = nb.fov / 2.0, nb.tag_radius
     inside = dist <= r  # the sensor is inside the TagBot: touching
     # the centre inside the cone: the nearest point is straight at it
     axial = dist - r
@@ -140,28 +168,30 @@ def surface_distance(ring: ProximityRing, tag, xp: Any = np):
     d = xp.where(off <= half, axial, edge)
     seen = (off <= half) | ((across < r) & (along > 0))
     d = xp.where(inside, 0.0, d)
-    seen = (seen | inside) & (d >= ring.min_range) & (d <= ring.max_range)
-    return xp.where(seen, d, ring.max_range), seen
+    seen = (seen | inside) & (d >= nb.min_range) & (d <= nb.max_range)
+    return xp.where(seen, d, nb.max_range), seen
 
 
-def read(ring: ProximityRing, tag, u, xp: Any = np) -> ProximityReading:
+def read(ring: ProximityRing, tag, u, xp: Any = np, numbers: ProximityParams | None = None) -> ProximityReading:
     """One reading of the ring for a TagBot at ``tag`` (…, 2) m in B, from uniforms ``u`` (…, n,
     :data:`DRAWS`) in [0, 1): the noiseless return with its noise, a missed detection, a spurious
-    return and a lost reading drawn per sensor (see the module docstring)."""
-    d, seen = surface_distance(ring, tag, xp)
+    return and a lost reading drawn per sensor (see the module docstring). ``numbers``: the ring's
+    numbers (default: its own), traced in the simulator."""
+    nb = ring if numbers is None else numbers
+    d, seen = surface_distance(ring, tag, xp, numbers)
     lo = np.float32(1e-7)
     noise = np.sqrt(2.0) * _erfinv(2.0 * xp.clip(u[..., 0], lo, 1.0 - lo) - 1.0, xp)
-    detected = seen & (u[..., 1] >= ring.miss_prob)
-    spurious = u[..., 2] < ring.spurious_prob
-    ghost = ring.min_range + u[..., 3] * (ring.max_range - ring.min_range)
-    true = xp.clip(d + ring.sigma * noise, ring.min_range, ring.max_range)
+    detected = seen & (u[..., 1] >= nb.miss_prob)
+    spurious = u[..., 2] < nb.spurious_prob
+    ghost = nb.min_range + u[..., 3] * (nb.max_range - nb.min_range)
+    true = xp.clip(d + nb.sigma * noise, nb.min_range, nb.max_range)
     hit = detected | spurious
     ranges = xp.where(
-        detected, xp.where(spurious, xp.minimum(true, ghost), true), xp.where(spurious, ghost, ring.max_range)
+        detected, xp.where(spurious, xp.minimum(true, ghost), true), xp.where(spurious, ghost, nb.max_range)
     )
     alive = np.ones(ring.n, bool)
     alive[list(ring.dead)] = False
-    return ProximityReading(ranges, hit, (u[..., 4] >= ring.dropout_prob) & alive)
+    return ProximityReading(ranges, hit, (u[..., 4] >= nb.dropout_prob) & alive)
 
 
 def _erfinv(x, xp):

@@ -237,13 +237,18 @@ class EnvConfig:
             "smooth",
             "actor_sees",
             "phase_steps",
-            "proximity",
         ):
             if getattr(v, name) != getattr(self, name):
                 raise ValueError(
                     f"EnvConfig.vary must keep the structure: its {name} {getattr(v, name)!r} differs "
                     f"from {getattr(self, name)!r}"
                 )
+        ring, other = self.proximity, v.proximity
+        if (ring is None) != (other is None) or (ring is not None and ring.skeleton() != other.skeleton()):
+            raise ValueError(
+                "EnvConfig.vary must keep the proximity ring's structure (its sensors' poses, dead sensors "
+                f"and latency); only its numbers may vary: {other!r} vs {ring!r}"
+            )
         if v.noise.skeleton() != self.noise.skeleton():
             raise ValueError(
                 "EnvConfig.vary must keep the kind of ranging model (paper with or without NLOS, "
@@ -308,6 +313,7 @@ class EnvConfig:
             ell_max=f(b.max),
             noise=self.noise.params(),
             actuation=self.actuation.params(self.t_s),
+            proximity=None if self.proximity is None else self.proximity.params(),
         )
 
     def skeleton(self, with_motion: bool = True) -> "EnvConfig":
@@ -322,6 +328,7 @@ class EnvConfig:
         for name in NUMBER_FIELDS:
             object.__setattr__(sk, name, None)
         object.__setattr__(sk, "noise", self.noise.skeleton())
+        object.__setattr__(sk, "proximity", None if self.proximity is None else self.proximity.skeleton())
         if self.actuated:
             canonical = ACTUATIONS["realistic"]
             object.__setattr__(

@@ -217,7 +217,7 @@ def _start(key: jax.Array, motion: TagMotion, u: jax.Array, config: EnvConfig, p
     history = jnp.broadcast_to(first, (config.history, first.shape[0]))
     track = onboard.start(config, first) if config.onboard_filter else None
     zero2 = jnp.zeros(2, jnp.float32)
-    ring = _delay_start(_proximity(key, tag, config), config)
+    ring = _delay_start(_proximity(key, tag, config, params), config)
     return EnvState(
         pose,
         jnp.int32(0),
@@ -242,14 +242,14 @@ def _start(key: jax.Array, motion: TagMotion, u: jax.Array, config: EnvConfig, p
 PROXIMITY_STREAM = 0x52494E47
 
 
-def _proximity(key: jax.Array, tag: jax.Array, config: EnvConfig) -> ProximityReading | None:
+def _proximity(key: jax.Array, tag: jax.Array, config: EnvConfig, params: EnvParams) -> ProximityReading | None:
     """The ring's reading of the TagBot at ``tag`` (B) with the step's key folded into its own
-    stream (``None`` without a ring)."""
+    stream, with the episode's ring numbers ``params.proximity`` (``None`` without a ring)."""
     if config.proximity is None:
         return None
     ring = config.proximity
     u = jax.random.uniform(jax.random.fold_in(key, PROXIMITY_STREAM), (ring.n, proximity.DRAWS))
-    return proximity.read(ring, tag, u, xp=jnp)
+    return proximity.read(ring, tag, u, xp=jnp, numbers=params.proximity)
 
 
 def _delay_start(reading: ProximityReading | None, config: EnvConfig) -> ProximityReading | None:
@@ -359,7 +359,7 @@ def step(
             link_error,
             state.params,
             track,
-            _delay(state.proximity, _proximity(key, tag, config), config),
+            _delay(state.proximity, _proximity(key, tag, config, p), config),
         ),
         r,
         collision,

@@ -17,7 +17,7 @@ episode. Units: metres, seconds, radians; probabilities in [0, 1].
 from __future__ import annotations
 
 import dataclasses
-from typing import Union
+from typing import Optional, Union
 
 import jax
 import jax.numpy as jnp
@@ -26,6 +26,7 @@ import numpy as np
 from jaxuwb import _checks
 from jaxuwb.geometry.loss import LossWeightsParams
 from jaxuwb.sensing.noise import RandomizedNoiseParams, RangeNoiseParams, RealisticNoiseParams
+from jaxuwb.sensing.proximity import ProximityParams
 from jaxuwb.sim.actuation import ActuationParams
 
 NoiseParams = Union[RangeNoiseParams, RealisticNoiseParams, RandomizedNoiseParams]
@@ -38,7 +39,8 @@ class EnvParams:
 
     t_s (s) · v_max (m/s) · omega_max (rad/s) · k_u, k_c (reward weights) · d_m (m) ·
     reward_power · loss (ℓ's weights) · ell_min, ell_max (ℓ's bounds on the admissible region) ·
-    noise (the ranging model's numbers) · actuation (the robot's).
+    noise (the ranging model's numbers) · actuation (the robot's) · proximity (its proximity
+    ring's, :class:`~jaxuwb.sensing.proximity.ProximityParams`; ``None`` without a ring).
     """
 
     t_s: jax.Array
@@ -53,6 +55,7 @@ class EnvParams:
     ell_max: jax.Array
     noise: NoiseParams
     actuation: ActuationParams
+    proximity: Optional[ProximityParams] = None
 
 
 def stack(params: list[EnvParams], repeat: int = 1) -> EnvParams:
@@ -84,7 +87,7 @@ def check(params: EnvParams) -> None:
             bad |= (v < lo) | (v > hi)
         elif field.endswith("_prob") or field == "latency":
             bad |= (v < 0) | (v > 1)
-        elif name.startswith((".noise", ".actuation")) and field != "bias":
+        elif name.startswith((".noise", ".actuation", ".proximity")) and field != "bias":
             bad |= v < 0
         if np.any(bad):
             raise ValueError(f"env_params{name} holds {v[bad].ravel()[:3].tolist()}: not a number a robot can have")

@@ -253,3 +253,22 @@ def test_a_ring_with_latency_delivers_the_reading_taken_that_many_periods_before
             np.testing.assert_array_equal(np.asarray(got.ranges), np.asarray(taken[t - 2].ranges))
         else:
             assert not np.asarray(got.valid).any()
+
+
+def test_vary_draws_the_ring_numbers_per_episode_and_keeps_its_structure():
+    """The ring's numbers are the episode's: ``vary`` draws each between its two rings (here the
+    TagBot's radius and the range noise), and the ring's structure may not vary."""
+    from jaxuwb.sensing.proximity import ProximityRing
+
+    lo, hi = ProximityRing(sigma=0.0, tag_radius=0.05), ProximityRing(sigma=0.05, tag_radius=0.20)
+    cfg = C.EnvConfig(proximity=lo, vary=C.EnvConfig(proximity=hi))
+    drawn = [D.reset(jax.random.PRNGKey(k), cfg).params.proximity for k in range(8)]
+    radii = np.array([float(d.tag_radius) for d in drawn])
+    sigmas = np.array([float(d.sigma) for d in drawn])
+    assert np.all((radii >= 0.05) & (radii <= 0.20)) and np.ptp(radii) > 0.02
+    assert np.all((sigmas >= 0.0) & (sigmas <= 0.05)) and np.ptp(sigmas) > 0.005
+    assert C.EnvConfig(proximity=lo).skeleton() == C.EnvConfig(proximity=hi).skeleton()
+    with pytest.raises(ValueError, match="proximity ring's structure"):
+        C.EnvConfig(proximity=lo, vary=C.EnvConfig(proximity=dataclasses.replace(hi, n=6)))
+    with pytest.raises(ValueError, match="proximity ring's structure"):
+        C.EnvConfig(proximity=lo, vary=C.EnvConfig())
