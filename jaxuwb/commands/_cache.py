@@ -20,11 +20,16 @@ from pathlib import Path
 
 #: programs that compile faster than this (s) are not written to the cache
 MIN_COMPILE_SECONDS = "0.5"
+#: the ``/proc/cpuinfo`` lines the key hashes: the vendor, family, model (number and name), stepping
+#: and flags — XLA tunes its code to the model as well as to the flags (``+prefer-no-gather``), so
+#: two processors with the same flags may not share compiled programs
+CPUINFO_KEYS = ("vendor_id", "cpu family", "model", "stepping", "flags")
 
 
 def machine_key() -> str:
-    """A short hash of what makes compiled CPU code valid here: the architecture, the CPU's model
-    and flags (``/proc/cpuinfo`` where there is one), and the Python and jax versions."""
+    """A short hash of what makes compiled CPU code valid here: the architecture, the CPU's vendor,
+    family, model, stepping and flags (``/proc/cpuinfo`` where there is one, :data:`CPUINFO_KEYS`),
+    and the Python and jax versions."""
     parts = [platform.machine(), platform.processor(), sys.version.split()[0]]
     try:
         parts.append(metadata.version("jaxlib"))
@@ -32,7 +37,7 @@ def machine_key() -> str:
         parts.append("no-jaxlib")
     try:
         info = Path("/proc/cpuinfo").read_text()
-        parts += sorted({line for line in info.splitlines() if line.startswith(("model name", "flags"))})
+        parts += sorted({line for line in info.splitlines() if line.startswith(CPUINFO_KEYS)})
     except OSError:
         pass
     return hashlib.sha256("\n".join(parts).encode()).hexdigest()[:16]
