@@ -43,13 +43,18 @@ def candidates(kind: str) -> list:
     ]
 
 
-def markdown(kind: str, best, trials, episodes: int, seconds: float) -> str:
+def markdown(kind: str, best, own: dict, trials, episodes: int, seconds: float) -> str:
     names = SAFETY_TUNING_METHODS
     lines = [
         f"## {kind} ranging",
         "",
         f"{episodes} training episodes and {episodes // 2} fly-bys per controller, the realistic drive train at "
         f"twice its lag; {seconds:.0f} s. Chosen: `{best[0]!r}` then `{best[1]!r}`.",
+        "",
+        *[
+            f"- {m}'s own: margin {lay.margin:g} m, stop {mon.stop:g} m, approach {mon.approach_time:g} s"
+            for m, (lay, mon) in own.items()
+        ],
         "",
         "| margin (m) | stop (m) | approach (s) | "
         + " | ".join(f"{m}: collision (training / fly-bys) · false stops · stopped · MLE (cm)" for m in names)
@@ -64,6 +69,7 @@ def markdown(kind: str, best, trials, episodes: int, seconds: float) -> str:
             )
         )
         mark = " **(chosen)**" if (t.layer, t.monitor) == best else ""
+        mark += "".join(f" ({m}'s own)" for m, pair in own.items() if (t.layer, t.monitor) == pair)
         head = f"| {t.layer.margin:g} | {t.monitor.stop:g} | {t.monitor.approach_time:g} | "
         lines.append(head + cells + f" | {sum(t.mle_cm) / len(names):.2f}{mark} |")
     return "\n".join(lines) + "\n"
@@ -95,7 +101,7 @@ def main(argv: list[str] | None = None):
                     f"[{el:5.0f} s] {kind}: {done}/{total} trials, ETA {el / done * (total - done):4.0f} s", flush=True
                 )
 
-            best, trials = monitor_tuning.tune_monitor(
+            best, own, trials = monitor_tuning.tune_monitor(
                 ring, candidates(kind), args.episodes, kind=kind, progress=progress
             )
             chosen[kind] = best
@@ -106,7 +112,7 @@ def main(argv: list[str] | None = None):
                                       flyby_collision_fraction=t.flyby_collision_fraction[i],
                                       false_stop_fraction=t.false_stop_fraction[i],
                                       stopped_fraction=t.stopped_fraction[i], mle_cm=t.mle_cm[i]))  # fmt: skip
-            sections.append(markdown(kind, best, trials, args.episodes, time.perf_counter() - t0))
+            sections.append(markdown(kind, best, own, trials, args.episodes, time.perf_counter() - t0))
             print(f"{kind}: chosen {best[0]!r} then {best[1]!r}", flush=True)
         title = "# The collision monitor's tuning, by the rule (training-distribution episodes only)\n\n"
         _cli.write_tables(out, "tuning", table, COLUMNS, title + "\n".join(sections))

@@ -80,10 +80,12 @@ def tune_monitor(
     methods: tuple[str, ...] = SAFETY_TUNING_METHODS,
     kind: str = "realistic",
     progress: Callable[[int, int], None] | None = None,
-) -> tuple[tuple[SafetyLayer, CollisionMonitor], list[MonitorTrial]]:
+) -> tuple[tuple[SafetyLayer, CollisionMonitor], dict[str, tuple[SafetyLayer, CollisionMonitor]], list[MonitorTrial]]:
     """The monitor's rule (module docstring) for ranging of ``kind`` on a robot with ``ring``: the
     first of ``candidates`` ((barrier, monitor) pairs) in the order of :func:`monitor_key` over
-    every tuning controller, and every trial. ``progress(done, total)`` after each trial."""
+    every tuning controller (the tuning for any controller), each controller's own by the same rule
+    on its own runs (as the barrier's rule has them), and every trial. ``progress(done, total)``
+    after each trial."""
     if not candidates:
         raise ValueError("tune_monitor needs at least one candidate")
     if not isinstance(ring, ProximityRing):
@@ -111,4 +113,8 @@ def tune_monitor(
         if progress is not None:
             progress(len(trials), len(candidates))
     best = min(trials, key=monitor_key)
-    return (best.layer, best.monitor), trials
+    own = {}
+    for i, ctrl in enumerate(ctrls):
+        t = min(trials, key=lambda t: monitor_key(t, i))
+        own[ctrl.name] = (t.layer, t.monitor)
+    return (best.layer, best.monitor), own, trials

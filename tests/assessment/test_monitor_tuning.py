@@ -29,8 +29,8 @@ def test_the_rule_prefers_fewer_collisions_then_few_false_stops_then_accuracy():
 def test_the_rule_runs_every_candidate_on_the_same_episodes():
     ring = ProximityRing()
     cands = [(SafetyLayer(margin=m), CollisionMonitor(stop=s)) for m, s in ((0.0, 0.05), (0.15, 0.10))]
-    best, trials = mt.tune_monitor(ring, cands, n_episodes=2, methods=("GEO-IS",))
-    assert best in cands and len(trials) == 2
+    best, own, trials = mt.tune_monitor(ring, cands, n_episodes=2, methods=("GEO-IS",))
+    assert best in cands and len(trials) == 2 and own == {"GEO-IS": best}  # one controller: its own is the best
     for t in trials:
         assert all(0.0 <= x <= 1.0 for x in (*t.collision_fraction, *t.false_stop_fraction, *t.stopped_fraction))
         assert t.false_stop_fraction[0] <= t.stopped_fraction[0] and np.isfinite(t.mle_cm[0])
