@@ -33,9 +33,8 @@ Motion = Union[TrainingMotion, Scenario]
 #: Named reward objectives for :meth:`EnvConfig.with_reward`.
 REWARDS: tuple[str, ...] = ("aligned", "paper", "filter", "blend")
 #: Where the ``aligned`` reward's ℓ has its minimum: metres in front of the AnchorBot.
-#: The closest 5 cm grid point that a controller holding the tag there keeps ≥ 5 cm clear of
-#: the collision disk over 256 training-distribution episodes (experiments.choose_objective;
-#: recorded with its provenance in the package's ``tunings/geo.json``).
+#: The closest 5 cm grid point that a controller holding the tag there keeps ≥ 5 cm clear of the
+#: collision disk over 256 training episodes (experiments.choose_objective; ``tunings/geo.json``).
 ALIGNED_HOLD_DISTANCE: float = tuned.values("geo")["target_x"]
 #: Outer radius (m) of the region the ``aligned`` reward normalises ℓ over.
 ALIGNED_R_MAX = 1.5
@@ -243,12 +242,8 @@ class EnvConfig:
                     f"EnvConfig.vary must keep the structure: its {name} {getattr(v, name)!r} differs "
                     f"from {getattr(self, name)!r}"
                 )
-        ring, other = self.proximity, v.proximity
-        if (ring is None) != (other is None) or (ring is not None and ring.skeleton() != other.skeleton()):
-            raise ValueError(
-                "EnvConfig.vary must keep the proximity ring's structure (its sensors' poses, dead sensors "
-                f"and latency); only its numbers may vary: {other!r} vs {ring!r}"
-            )
+        if (self.proximity and self.proximity.skeleton()) != (v.proximity and v.proximity.skeleton()):
+            raise ValueError("EnvConfig.vary must keep the proximity ring's structure (poses, dead sensors, latency)")
         if v.noise.skeleton() != self.noise.skeleton():
             raise ValueError(
                 "EnvConfig.vary must keep the kind of ranging model (paper with or without NLOS, "
