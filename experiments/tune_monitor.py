@@ -1,7 +1,7 @@
 """Tune the collision monitor, and the barrier before it, by a rule that never sees the evaluation.
 
     python -m experiments.tune_monitor --robot robots/anchorbot-tof.toml [--episodes 1024]
-        [--kinds realistic miluv] [--out DIR]
+        [--kinds realistic miluv] [--methods AUL-IS-drive AUL-IS-robust GEO-IS] [--out DIR]
 
 On the robot file's proximity ring (its body must be the paper's robot), for each ranging kind,
 every candidate of a grid — the UWB barrier's margin (the kind's shipped barrier otherwise,
@@ -19,7 +19,7 @@ import dataclasses
 import itertools
 import time
 
-from jaxuwb.assessment import monitor_tuning
+from jaxuwb.assessment import evaluation, monitor_tuning
 from jaxuwb.assessment.tuning import SAFETY_TUNING_EPISODES, SAFETY_TUNING_METHODS
 from jaxuwb.commands import _cli
 from jaxuwb.commands.safety import ring_of
@@ -44,7 +44,7 @@ def candidates(kind: str) -> list:
 
 
 def markdown(kind: str, best, own: dict, trials, episodes: int, seconds: float) -> str:
-    names = SAFETY_TUNING_METHODS
+    names = list(own)
     lines = [
         f"## {kind} ranging",
         "",
@@ -82,12 +82,14 @@ def main(argv: list[str] | None = None):
         "--episodes", type=int, default=SAFETY_TUNING_EPISODES, help="tuning episodes (default: %(default)s)"
     )
     ap.add_argument("--kinds", nargs="+", choices=("realistic", "miluv"), default=["realistic", "miluv"])
+    ap.add_argument("--methods", nargs="+", default=list(SAFETY_TUNING_METHODS), help="the tuning controllers")
     _cli.add_output(ap, "monitor-tuning")
     args = ap.parse_args(argv)
     if not 2 <= args.episodes <= 4096:
         ap.error("--episodes must be in [2, 4096]")
     try:
         ring = ring_of(args.robot)
+        methods = tuple(evaluation.controller(m).name for m in dict.fromkeys(args.methods))
     except (ValueError, OSError) as e:
         ap.error(str(e))
     chosen, table, sections = {}, [], []
@@ -102,11 +104,11 @@ def main(argv: list[str] | None = None):
                 )
 
             best, own, trials = monitor_tuning.tune_monitor(
-                ring, candidates(kind), args.episodes, kind=kind, progress=progress
+                ring, candidates(kind), args.episodes, methods=methods, kind=kind, progress=progress
             )
             chosen[kind] = best
             for t in trials:
-                for i, m in enumerate(SAFETY_TUNING_METHODS):
+                for i, m in enumerate(methods):
                     table.append(dict(method=m, ranging=kind, margin=t.layer.margin, stop=t.monitor.stop,
                                       approach_time=t.monitor.approach_time, collision_fraction=t.collision_fraction[i],
                                       flyby_collision_fraction=t.flyby_collision_fraction[i],

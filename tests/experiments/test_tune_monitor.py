@@ -27,12 +27,13 @@ def test_the_grid_lowers_the_margin_and_varies_the_monitor():
 def test_a_small_run_writes_its_tables(tmp_path, capsys):
     chosen = tune_monitor.main(
         ["--robot", str(ROOT / "robots" / "anchorbot-tof.toml"), "--episodes", "2", "--kinds", "realistic",
-         "--out", str(tmp_path / "t")]
+         "--methods", "GEO-IS", "--out", str(tmp_path / "t")]
     )  # fmt: skip
     assert set(chosen) == {"realistic"} and chosen["realistic"] in tune_monitor.candidates("realistic")
     md = (tmp_path / "t" / "tuning.md").read_text()
     assert md.count("**(chosen)**") == 1 and "ETA" in capsys.readouterr().out
-    assert len((tmp_path / "t" / "tuning.csv").read_text().splitlines()) == 1 + 18 * 3
+    assert len((tmp_path / "t" / "tuning.csv").read_text().splitlines()) == 1 + 18  # one controller: a row a trial
+    assert "GEO-IS's own" in md
 
 
 def test_a_robot_without_a_ring_is_a_usage_error(tmp_path, capsys):
@@ -41,3 +42,10 @@ def test_a_robot_without_a_ring_is_a_usage_error(tmp_path, capsys):
     with pytest.raises(SystemExit) as e:
         tune_monitor.main(["--robot", str(path), "--out", str(tmp_path / "o")])
     assert e.value.code == 2 and "no [proximity] table" in capsys.readouterr().err
+
+
+def test_an_unknown_tuning_controller_is_a_usage_error(tmp_path, capsys):
+    with pytest.raises(SystemExit) as e:
+        tune_monitor.main(["--robot", str(ROOT / "robots" / "anchorbot-tof.toml"), "--methods", "NOPE",
+                           "--out", str(tmp_path / "o")])  # fmt: skip
+    assert e.value.code == 2 and "unknown method 'NOPE'" in capsys.readouterr().err and not (tmp_path / "o").exists()
