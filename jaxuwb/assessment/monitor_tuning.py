@@ -16,8 +16,6 @@ from __future__ import annotations
 import dataclasses
 from typing import Callable, NamedTuple
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 
 from jaxuwb import _checks
@@ -26,8 +24,7 @@ from jaxuwb.assessment.tuning import (
     SAFETY_TUNING_ACTUATION,
     SAFETY_TUNING_EPISODES,
     SAFETY_TUNING_METHODS,
-    _tuning_motions,
-    flyby_motions,
+    safety_episodes,
 )
 from jaxuwb.control import safety
 from jaxuwb.control.safety import SafetyLayer
@@ -63,13 +60,18 @@ def monitor_key(trial: MonitorTrial, index: int | None = None) -> tuple:
     return (collisions, pick(trial.false_stop_fraction) > MAX_FALSE_STOPS, pick(trial.mle_cm))
 
 
+def stop_steps(zone, dist) -> tuple[np.ndarray, np.ndarray]:
+    """Per step, from the monitor's ``zone`` and the tag's distance ``dist`` (m): whether it held the
+    robot stopped, and whether that stop was false (the tag beyond :data:`FALSE_STOP_M`)."""
+    stopped = np.isin(np.asarray(zone), STOP_ZONES)
+    return stopped, stopped & (np.asarray(dist) > FALSE_STOP_M)
+
+
 def stop_stats(r, n_train: int) -> tuple[float, float]:
     """(false stops, stopped time) of a rollout with the monitor, as fractions of its first
     ``n_train`` realizations' steps."""
-    zone = np.asarray(r.zone)[:n_train]
-    stopped = np.isin(zone, STOP_ZONES)
-    far = np.linalg.norm(np.asarray(r.tag)[:n_train], axis=-1) > FALSE_STOP_M
-    return float((stopped & far).mean()), float(stopped.mean())
+    stopped, false = stop_steps(np.asarray(r.zone)[:n_train], np.linalg.norm(np.asarray(r.tag)[:n_train], axis=-1))
+    return float(false.mean()), float(stopped.mean())
 
 
 def tune_monitor(
@@ -92,10 +94,7 @@ def tune_monitor(
         raise ValueError(f"ring must be a ProximityRing, got {type(ring).__name__}")
     safety.kind_of(kind)
     n_episodes = _checks.integer("n_episodes", n_episodes, minimum=1)
-    motions, noise_keys = _tuning_motions(n_episodes, seed)
-    n_fly = max(n_episodes // 2, 1)
-    motions = jax.tree.map(lambda a, b: jnp.concatenate([a, b]), motions, flyby_motions(n_fly, seed + 1))
-    noise_keys = jnp.concatenate([noise_keys, jax.random.split(jax.random.PRNGKey(_checks.seed(seed + 2)), n_fly)])
+    motions, noise_keys = safety_episodes(n_episodes, seed)
     ctrls = []
     for m in methods:
         c = controller(m, kind, SAFETY_TUNING_ACTUATION)

@@ -229,6 +229,16 @@ def flyby_motions(n_episodes: int, seed: int, duration: float = 30.0):
     return jax.tree.map(lambda *xs: jnp.stack(xs), *out)
 
 
+def safety_episodes(n_episodes: int, seed: int):
+    """The safety rules' runs: ``n_episodes`` training-distribution episodes, then half as many
+    random fly-bys (:func:`flyby_motions`), as stacked motions and their noise keys."""
+    motions, noise_keys = _tuning_motions(n_episodes, seed)
+    n_fly = max(n_episodes // 2, 1)
+    motions = jax.tree.map(lambda a, b: jnp.concatenate([a, b]), motions, flyby_motions(n_fly, seed + 1))
+    noise_keys = jnp.concatenate([noise_keys, jax.random.split(jax.random.PRNGKey(_checks.seed(seed + 2)), n_fly)])
+    return motions, noise_keys
+
+
 class SafetyTrial(NamedTuple):
     """One candidate of :func:`tune_safety` (``layer`` ``None``: no safety layer), per tuning
     controller: the fraction of steps in collision on the training episodes and on the fly-bys,
@@ -277,10 +287,7 @@ def tune_safety(
     if not candidates:
         raise ValueError("tune_safety needs at least one candidate")
     safety.kind_of(kind)
-    motions, noise_keys = _tuning_motions(n_episodes, seed)
-    n_fly = max(n_episodes // 2, 1)
-    motions = jax.tree.map(lambda a, b: jnp.concatenate([a, b]), motions, flyby_motions(n_fly, seed + 1))
-    noise_keys = jnp.concatenate([noise_keys, jax.random.split(jax.random.PRNGKey(_checks.seed(seed + 2)), n_fly)])
+    motions, noise_keys = safety_episodes(n_episodes, seed)
     ctrls = [controller(m, kind, SAFETY_TUNING_ACTUATION) for m in methods]
     trials = []
     for layer in [None, *candidates]:

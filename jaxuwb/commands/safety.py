@@ -36,7 +36,7 @@ from collections.abc import Iterator
 import numpy as np
 
 from jaxuwb.assessment import evaluation
-from jaxuwb.assessment.monitor_tuning import FALSE_STOP_M, STOP_ZONES
+from jaxuwb.assessment.monitor_tuning import FALSE_STOP_M, stop_steps
 from jaxuwb.assessment.tuning import SAFETY_TUNING_ACTUATION
 from jaxuwb.commands import _cli
 from jaxuwb.commands.campaign import DISTANCES_CM
@@ -108,8 +108,7 @@ def cell_metrics(name: str, d: float, col: np.ndarray, err: np.ndarray, zone=Non
     """One cell's entry of a row (see :data:`COLUMNS`) from :func:`cell_runs`: its steps in
     collision, their fraction and the NLLS MLE (cm); with the monitor, its false stops (their count
     and fraction of the steps) and the fraction of steps it held the robot stopped (0 without it)."""
-    stopped = np.zeros(col.shape, bool) if zone is None else np.isin(zone, STOP_ZONES)
-    false = stopped & (dist > FALSE_STOP_M) if zone is not None else stopped
+    stopped, false = (np.zeros(col.shape, bool),) * 2 if zone is None else stop_steps(zone, dist)
     return dict(
         scenario=name,
         distance_cm=d,
