@@ -137,10 +137,24 @@ def test_sigterm_leaves_a_consistent_run_directory(tmp_path, capsys):
     import signal
     import time
 
+    # long enough that the evaluations after the first (≈ 1 s apart here) outlast the poll and the
+    # signal's delivery: at 12 000 steps they were 0.2 s apart and a warm run could finish first
+    STEPS = 48_000
     out = tmp_path / "run"
     log = open(tmp_path / "train.log", "w")  # the run's own output, shown if it does not exit as asked
     proc = subprocess.Popen(
-        [sys.executable, "-m", "experiments.train", "--smoke", "--steps", "12000", "--evals", "9", "--out", str(out)],
+        [
+            sys.executable,
+            "-m",
+            "experiments.train",
+            "--smoke",
+            "--steps",
+            str(STEPS),
+            "--evals",
+            "9",
+            "--out",
+            str(out),
+        ],
         cwd=ROOT,
         stdout=log,
         stderr=subprocess.STDOUT,
@@ -162,7 +176,7 @@ def test_sigterm_leaves_a_consistent_run_directory(tmp_path, capsys):
         proc.kill()
         log.close()
     status = json.loads((out / "status.json").read_text())
-    assert status["state"] == "interrupted" and 0 < status["step"] < 12000
+    assert status["state"] == "interrupted" and 0 < status["step"] < STEPS
     rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
     assert rows[-1]["step"] == status["step"]
     spec, _, extra = policy.read(out / "policy.npz")
@@ -186,10 +200,10 @@ def test_sigterm_leaves_a_consistent_run_directory(tmp_path, capsys):
     said = capsys.readouterr().out
     assert f"from step {status['step']:,}" in said and "replay buffer restored" in said
     final = json.loads((out / "status.json").read_text())
-    assert final["state"] == "complete" and final["step"] == 12000
+    assert final["state"] == "complete" and final["step"] == STEPS
     steps = [json.loads(line)["step"] for line in (out / "metrics.jsonl").read_text().splitlines()]
-    assert steps == sorted(set(steps)) and steps[-1] == 12000 and status["step"] in steps
-    assert policy.read(out / "policy.npz")[2]["steps"] == 12000
+    assert steps == sorted(set(steps)) and steps[-1] == STEPS and status["step"] in steps
+    assert policy.read(out / "policy.npz")[2]["steps"] == STEPS
     with pytest.raises(SystemExit) as again:
         train.main(["--resume", str(out)])
     assert again.value.code == 2 and "already finished" in capsys.readouterr().err
