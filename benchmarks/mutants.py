@@ -69,7 +69,7 @@ MUTANTS = (
     ),
     Mutant(
         "resume ignores the learner's identity",
-        "experiments/train.py",
+        "jaxuwb/commands/train.py",
         "if saved.identity is not None and saved.identity != want:",
         "if False:",
         ("tests/commands/test_train.py::test_sigterm_leaves_a_consistent_run_directory",),
@@ -79,14 +79,14 @@ MUTANTS = (
         "jaxuwb/control/geometric.py",
         "FILTER_FALLBACK_M = 0.30",
         "FILTER_FALLBACK_M = 1e9",
-        ("tests/sim/test_onboard.py::test_geo_steered_by_the_filter",),
+        ("tests/estimation/tracking/test_onboard.py::test_geo_steered_by_the_filter",),
     ),
     Mutant(
         "the filter objective scores the geometry",
         "jaxuwb/sim/reward.py",
         'r_l = r_f if config.objective == "filter" else 0.5 * (r_l + r_f)',
         'r_l = r_l if config.objective == "filter" else 0.5 * (r_l + r_f)',
-        ("tests/sim/test_onboard.py::test_filter_objective_scores_the_filter_error",),
+        ("tests/estimation/tracking/test_onboard.py::test_filter_objective_scores_the_filter_error",),
     ),
     Mutant(
         "physical bounds let any period through",

@@ -33,7 +33,8 @@ import numpy as np
 import jaxuwb as ju
 from benchmarks.timing import best_time
 from jaxuwb.assessment import evaluation
-from jaxuwb.estimation import ekf, estimators, tracking
+from jaxuwb.estimation import estimators, tracking
+from jaxuwb.estimation.tracking import runner
 from jaxuwb.sim.scenarios import scenario
 
 #: the constant-velocity EKF every library here implements (the shipped tuning's quiet model, alone)
@@ -149,9 +150,9 @@ def main(argv: list[str] | None = None) -> dict:
         jnp.full(z.shape[0], 0.1, jnp.float32),
     )
     t_compile = time.perf_counter()
-    jax.block_until_ready(ekf.run(track, anchors, CONFIG).mean)
+    jax.block_until_ready(runner.run(track, anchors, CONFIG).mean)
     t_compile = time.perf_counter() - t_compile
-    t_jax = best_time(lambda: ekf.run(track, anchors, CONFIG).mean)
+    t_jax = best_time(lambda: runner.run(track, anchors, CONFIG).mean)
     z32 = jnp.asarray(z, jnp.float32)
     t_nlls = best_time(lambda: ju.nlls(z32, anchors).position, warmup=True)
     p64 = tracking.TrackerParams(*(float(v) for v in CONFIG.params()))
@@ -162,7 +163,9 @@ def main(argv: list[str] | None = None) -> dict:
     t_np = best_time(lambda: numpy_filter(z, cmd, anchors), repeats=1)
     m = args.filterpy_tracks
     t_fp = best_time(lambda: filterpy_filter(z[:m], cmd[:m], anchors), repeats=1)
-    mle = 100 * float(np.linalg.norm(np.asarray(ekf.run(track, anchors, CONFIG).mean[..., :2]) - tag, axis=-1).mean())
+    mle = 100 * float(
+        np.linalg.norm(np.asarray(runner.run(track, anchors, CONFIG).mean[..., :2]) - tag, axis=-1).mean()
+    )
     res = dict(
         tracks=args.tracks,
         steps_per_track=z.shape[1] - 1,

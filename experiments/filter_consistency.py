@@ -23,8 +23,7 @@ import numpy as np
 
 from jaxuwb.assessment import consistency, evaluation, tuning
 from jaxuwb.commands import _cli
-from jaxuwb.estimation import ekf
-from jaxuwb.estimation.tracking import Tracker
+from jaxuwb.estimation.tracking import Tracker, runner
 from jaxuwb.sim.scenarios import scenario
 
 METHODS = ("SUL-IS", "GEO-IS", "AUL-IS-robust")
@@ -51,7 +50,7 @@ def stats(r, ctrl, runs: int, tracker: Tracker | None = None) -> dict:
     over the rollout ``r`` (runs, T)."""
     sens = evaluation.sensing(ctrl.env)
     track = r.track(ctrl.env.t_s)
-    run = ekf.run(track, ctrl.env.anchor_array, ekf.tuned(sens) if tracker is None else tracker, sens)
+    run = runner.run(track, ctrl.env.anchor_array, runner.tuned(sens) if tracker is None else tracker, sens)
     err = np.asarray(run.mean[..., :2]) - np.asarray(r.tag)
     c = consistency.check(consistency.nees(err, np.asarray(run.cov[..., :2, :2])), 2, SKIP)
     used = np.asarray(run.used)[:, SKIP:]

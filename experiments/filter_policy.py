@@ -28,12 +28,12 @@ from jaxuwb import fileio
 from jaxuwb.assessment import evaluation, plots
 from jaxuwb.commands import _cli, campaign
 from jaxuwb.commands.campaign import Group
-from jaxuwb.estimation import tracker
+from jaxuwb.estimation import tracking
 from jaxuwb.sim.scenarios import HELDOUT_SCENARIOS, scenario
 
 BASELINES = ("AUL-IS", "AUL-IS-robust", "GEO-IS", "GEO-IS-filter", "GEO-IS-tracking", "GEO-IS-weave")
 SCENARIOS = ("line", "circle", "square")
-NOISES = tracker.KINDS  # every ranging kind
+NOISES = tracking.KINDS  # every ranging kind
 #: the ranging model the held-out motions are scored under
 HELDOUT_NOISE = "realistic"
 #: the bars a learned policy + filter must pass (:func:`targets`): under realistic ranging at most

@@ -9,7 +9,7 @@ their drift, the ranges' known bias, restart rule and its check of each reading'
 over the tracks of 256 training-distribution episodes (half the default training TagBot, half
 the robust preset's) driven by SUL-IS, GEO-IS and AUL-IS-robust; the candidate with the lowest
 mean MLE over the three is the tuning (``jaxuwb.assessment.tuning.tune_filter``), which
-``jaxuwb.estimation.ekf.TUNED`` holds. Writes ``tuning.csv`` (every trial) and ``tuning.md``
+``jaxuwb.estimation.tracking.runner.TUNED`` holds. Writes ``tuning.csv`` (every trial) and ``tuning.md``
 (the best ten per model, the choice). The shipped tunings come from two runs: ``--noise paper
 realistic --out results/filter-tuning`` and ``--noise miluv --out results/filter-tuning-miluv``.
 """

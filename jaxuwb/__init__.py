@@ -49,7 +49,7 @@ _MODULES = {
     "estimators": "jaxuwb.estimation.estimators",
     "layout_objectives": "jaxuwb.estimation.layout_objectives",
     "tracking": "jaxuwb.estimation.tracking",
-    "ekf": "jaxuwb.estimation.ekf",
+    "ekf": "jaxuwb.estimation.tracking.runner",
     "config": "jaxuwb.sim.config",
     "dynamics": "jaxuwb.sim.dynamics",
     "params": "jaxuwb.sim.params",

@@ -30,11 +30,12 @@ import jax.numpy as jnp
 from jaxuwb import fileio
 from jaxuwb.assessment import evaluation
 from jaxuwb.control import geometric, methods
+from jaxuwb.estimation.tracking import onboard
 from jaxuwb.learning import apg
 from jaxuwb.learning.apg import APGConfig
 from jaxuwb.learning.env import UWBEnv
 from jaxuwb.learning.networks import make_apg_networks
-from jaxuwb.sim import dynamics, onboard
+from jaxuwb.sim import dynamics
 from jaxuwb.sim.reward import safe_norm, sigmoid
 from jaxuwb.sim.scenarios import scenario
 

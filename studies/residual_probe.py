@@ -30,11 +30,12 @@ from brax.training.agents.sac import losses as sac_losses
 from jaxuwb import evaluation
 from jaxuwb.commands import train
 from jaxuwb.control import geometric, methods, policy
+from jaxuwb.estimation.tracking import onboard
 from jaxuwb.learning import learner, presets
 from jaxuwb.learning.env import UWBEnv, wrap_for_training
 from jaxuwb.learning.training import TrainConfig
 from jaxuwb.sensing.noise import RealisticNoise
-from jaxuwb.sim import dynamics, onboard
+from jaxuwb.sim import dynamics
 from jaxuwb.sim.config import FILTER_ERROR_SCALE, EnvConfig
 from jaxuwb.sim.reward import effort, score
 from jaxuwb.sim.scenarios import scenario

@@ -9,7 +9,7 @@ import pytest
 from jaxuwb import tuned
 from jaxuwb.control import geometric
 from jaxuwb.deploy import shield
-from jaxuwb.estimation import tracker
+from jaxuwb.estimation import tracking
 
 
 def test_every_tuning_records_its_rule_runs_and_values():
@@ -26,11 +26,11 @@ def test_each_kind_is_chosen_by_exactly_one_run():
     for name in ("filter", "safety"):
         record = tuned.record(name)
         kinds = [k for run in record["runs"] for k in run["kinds"]]
-        assert sorted(kinds) == sorted(record["values"]) == sorted(tracker.KINDS)
+        assert sorted(kinds) == sorted(record["values"]) == sorted(tracking.KINDS)
 
 
 def test_the_modules_constants_are_the_files_values():
-    assert tracker.TUNED == {k: tracker.Tracker(**v) for k, v in tuned.values("filter").items()}
+    assert tracking.TUNED == {k: tracking.Tracker(**v) for k, v in tuned.values("filter").items()}
     assert shield.TUNED == {k: shield.SafetyLayer(**v["any"]) for k, v in tuned.values("safety").items()}
     geo = tuned.values("geo")
     assert geometric.TUNED_TURN_GAIN == geo["turn_gain"]

@@ -24,11 +24,12 @@ from jaxuwb.control import safety as _safety
 from jaxuwb.control.methods import Act, Controller, controller
 from jaxuwb.deploy import monitor
 from jaxuwb.estimation import estimators
-from jaxuwb.sim import dynamics, onboard
+from jaxuwb.estimation.tracking import onboard
+from jaxuwb.estimation.tracking.onboard import sensing  # noqa: F401 — what a robot knows of its ranging, used and re-exported
+from jaxuwb.sim import dynamics
 from jaxuwb.sim import params as params_mod
 from jaxuwb.sim.actuation import command
 from jaxuwb.sim.config import EnvConfig
-from jaxuwb.sim.onboard import sensing  # noqa: F401 — what a robot knows of its ranging, used and re-exported
 from jaxuwb.sim.params import EnvParams
 from jaxuwb.sim.reward import in_collision
 from jaxuwb.sim.scenarios import HELDOUT_SCENARIOS, SCENARIOS, TagMotion, scenario

@@ -35,7 +35,8 @@ import numpy as np
 from jaxuwb import _checks
 from jaxuwb.assessment import evaluation
 from jaxuwb.control.methods import Controller, controller
-from jaxuwb.sim import dynamics, onboard
+from jaxuwb.estimation.tracking import onboard
+from jaxuwb.sim import dynamics
 from jaxuwb.sim.config import EnvConfig
 from jaxuwb.sim.reward import safe_norm, sigmoid
 from jaxuwb.sim.scenarios import TagMotion

@@ -21,9 +21,8 @@ from jaxuwb import _checks
 from jaxuwb.assessment.evaluation import Rollout, controller, holding, rollout_batch, sensing
 from jaxuwb.control import geometric, safety
 from jaxuwb.control.safety import SafetyLayer
-from jaxuwb.estimation import ekf
 from jaxuwb.estimation.estimators import Sensing
-from jaxuwb.estimation.tracking import Tracker
+from jaxuwb.estimation.tracking import Tracker, runner
 from jaxuwb.sim.actuation import ACTUATIONS
 from jaxuwb.sim.config import EnvConfig
 from jaxuwb.sim.scenarios import ROBUST_MOTION, TrainingMotion, custom
@@ -185,7 +184,7 @@ def score_filter(tracker: Tracker, tracks) -> FilterTrial:
     mle, nees = [], []
     for r, sens, anchors, t_s in tracks:
         track = r.track(t_s)
-        run = ekf.run(track, anchors, tracker, sens)
+        run = runner.run(track, anchors, tracker, sens)
         err = np.asarray(run.mean[..., :2]) - np.asarray(r.tag)
         mle.append(100 * float(np.linalg.norm(err, axis=-1).mean()))
         p = np.asarray(run.cov[..., :2, :2], np.float64)

@@ -57,12 +57,12 @@ from jaxuwb.commands.seed_report import (  # noqa: F401 (train.select_seed, …)
     seeds_report,
     select_seed,
 )
-from jaxuwb.estimation import belief
+from jaxuwb.estimation.tracking import belief
 from jaxuwb.geometry import anchors as anchor_layouts
 from jaxuwb.learning import algorithms, training
 from jaxuwb.learning.presets import SMOKE, SMOKES  # noqa: F401
 from jaxuwb.sim import robot as robot_file
-from jaxuwb.sim.config import ACTOR_SEES, REWARDS, EnvConfig
+from jaxuwb.sim.config import REWARDS, EnvConfig
 
 #: the longest run the CLI takes, env steps (the aligned preset's converged run is 400 000)
 MAX_STEPS = 10**9
@@ -108,7 +108,7 @@ def _main(argv: list[str] | None = None) -> Path:
     )
     ap.add_argument(
         "--actor-sees",
-        choices=list(ACTOR_SEES),
+        choices=list(belief.ACTOR_SEES),
         default=None,
         help="what the actor observes: its ranges (and commands), or also the onboard filter's belief — estimate, "
         "covariance, offset uncertainties (default: ranges)",

@@ -6,7 +6,7 @@ using only what the policy sees, the last H range triplets:
 1. estimate: the NLLS fix of each of the last ``smooth`` readings, averaged (a 1 s moving
    average at the defaults; the readings' frames differ by the robot's motion over that
    window, which is small at these speeds) — or, for ``GEO-<layout>-filter``, the onboard
-   tracking filter's estimate (:mod:`jaxuwb.sim.onboard`: the ``ekf`` estimator run online)
+   tracking filter's estimate (:mod:`jaxuwb.estimation.tracking.onboard`: the ``ekf`` estimator run online)
    wherever it agrees with that average to :data:`FILTER_FALLBACK_M`;
 2. control: drive the estimate to a target p* in front, on the x axis, with a proportional
    unicycle law: γ = atan2(ŷ − y*, x̂), v = k_v·(x̂ − x*)·max(cos γ, 0),
@@ -31,8 +31,8 @@ import jax.numpy as jnp
 from jaxuwb import tuned
 from jaxuwb.control import methods
 from jaxuwb.estimation.nlls import nlls
+from jaxuwb.estimation.tracking import onboard
 from jaxuwb.geometry.anchors import LAYOUTS
-from jaxuwb.sim import onboard
 from jaxuwb.sim.config import ALIGNED_HOLD_DISTANCE, EnvConfig
 
 

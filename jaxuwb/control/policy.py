@@ -22,8 +22,7 @@ from jaxuwb.control import methods
 from jaxuwb.deploy import checkpoint
 from jaxuwb.deploy.checkpoint import FORMAT, READS, SHIPPED  # noqa: F401 — the file format is defined there
 from jaxuwb.deploy.inference import check_observation, mode_action
-from jaxuwb.estimation import belief
-from jaxuwb.sim import onboard
+from jaxuwb.estimation.tracking import belief, onboard
 from jaxuwb.sim.config import EnvConfig
 
 

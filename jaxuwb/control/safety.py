@@ -30,7 +30,7 @@ from jaxuwb.deploy.shield import (  # noqa: F401 — re-exported
     tuned,
 )
 from jaxuwb.estimation import tracking
-from jaxuwb.sim import onboard
+from jaxuwb.estimation.tracking import onboard
 from jaxuwb.sim.config import EnvConfig
 
 

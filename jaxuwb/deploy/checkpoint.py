@@ -22,8 +22,8 @@ from typing import Iterator, Union
 import numpy as np
 
 from jaxuwb import _checks, configio
-from jaxuwb.estimation import belief
-from jaxuwb.estimation.tracker import Tracker
+from jaxuwb.estimation.tracking import belief
+from jaxuwb.estimation.tracking.config import Tracker
 from jaxuwb.geometry import anchors as _anchors
 
 FORMAT = "jaxuwb-policy-v2"
@@ -72,7 +72,7 @@ def sees(spec: dict) -> tuple[str, int]:
 
 def actor_size(spec: dict) -> int:
     """The actor's input size for a header ``spec``: N·H + 2K, plus the filter's belief features
-    and the phase clock where it sees them (:func:`jaxuwb.estimation.belief.extra_inputs`)."""
+    and the phase clock where it sees them (:func:`jaxuwb.estimation.tracking.belief.extra_inputs`)."""
     n = len(anchor_array(spec))
     return n * int(spec["history"]) + 2 * commands(spec) + belief.extra_inputs(n, *sees(spec))
 

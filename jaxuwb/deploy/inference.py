@@ -28,7 +28,9 @@ import numpy as np
 
 from jaxuwb import _checks
 from jaxuwb.deploy import checkpoint
-from jaxuwb.estimation import belief, bounds, tracking
+from jaxuwb.estimation import bounds, tracking
+from jaxuwb.estimation.tracking import belief
+from jaxuwb.estimation.tracking.robot import TagTracker, reading_array  # noqa: F401 — TagTracker re-exported
 from jaxuwb.estimation.trilateration import DEFAULT_DAMPING, DEFAULT_ITERATIONS, solve_components
 from jaxuwb.geometry import anchors as _anchors
 
@@ -54,7 +56,7 @@ def mode_action(params: Any, actor_obs: Any, xp: Any = np) -> Any:
 def check_observation(shape: tuple[int, ...], history: int, n_anchors: int, commands: int = 0, extra: int = 0) -> None:
     """``ValueError`` unless ``shape`` is (…, N·H + 2K + E): ``history`` readings of ``n_anchors``
     ranges, then ``commands`` (v, ω) commands, then ``extra`` inputs (the filter's belief and the
-    phase clock, :func:`jaxuwb.estimation.belief.extra_inputs`)."""
+    phase clock, :func:`jaxuwb.estimation.tracking.belief.extra_inputs`)."""
     size = history * n_anchors + 2 * commands + extra
     if len(shape) < 1 or shape[-1] != size:
         also = f", then {commands} commands (v, ω), newest first" if commands else ""
@@ -111,7 +113,7 @@ class NumpyPolicy:
         limits to normalise the commands it is told were sent — a :class:`RangeHistory`, or for
         a policy that sees the filter or a phase clock an :class:`ActorInputs`, whose filter has
         the policy's training tuning unless ``tuning`` names another (a ranging kind of
-        :data:`~jaxuwb.estimation.tracker.TUNED` or a ``Tracker``)."""
+        :data:`~jaxuwb.estimation.tracking.config.TUNED` or a ``Tracker``)."""
         ranges = RangeHistory(self.n_anchors, self.history, self.commands, self.v_max, self.omega_max)
         if self.actor_sees == "ranges" and not self.phase_steps:
             if tuning is not None:
@@ -194,7 +196,7 @@ class RangeHistory:
 class ActorInputs:
     """The observation of an actor that sees more than its readings: a :class:`RangeHistory`
     (``ranges``), then — with a ``tracker`` (:class:`TagTracker`) — the filter's belief
-    (:func:`jaxuwb.estimation.belief.features`), then — with ``phase_steps`` P > 0 — the phase
+    (:func:`jaxuwb.estimation.tracking.belief.features`), then — with ``phase_steps`` P > 0 — the phase
     clock, (sin, cos) of 2π·k/P at the k-th reading since the observation became ready: the
     simulator's layout (:func:`jaxuwb.sim.dynamics.actor_observation`). :meth:`NumpyPolicy.inputs`
     builds one; the loop is :class:`RangeHistory`'s, the filter stepping at each :meth:`push`:
@@ -257,31 +259,6 @@ class ActorInputs:
         return np.concatenate(parts).astype(np.float32)
 
 
-def reading_array(reading, n: int) -> np.ndarray:
-    """One reading as (n,) float64 metres: a list, tuple or 1-D array of ``n`` ranges, each a
-    real number or ``None`` (lost: NaN). ``ValueError`` for anything else — another length, a
-    nested or non-sequence value, a string, a bool or a complex number."""
-    if isinstance(reading, np.ndarray):
-        if reading.ndim != 1:
-            raise ValueError(f"a reading is a 1-D sequence of {n} ranges, got an array of shape {reading.shape}")
-        values = list(reading)
-    elif isinstance(reading, (list, tuple)):
-        values = list(reading)
-    else:
-        raise ValueError(f"a reading is a sequence of {n} ranges (m), got {type(reading).__name__}")
-    if len(values) != n:
-        raise ValueError(f"a reading has {n} ranges, got {len(values)}")
-    out = np.empty(n, np.float64)
-    for i, v in enumerate(values):
-        if v is None:
-            out[i] = np.nan
-        elif isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)):
-            raise ValueError(f"range {i} of a reading must be a number of metres or None, got {v!r}")
-        else:
-            out[i] = float(v)
-    return out
-
-
 def trilaterate(
     ranges, anchors, iterations: int = DEFAULT_ITERATIONS, damping: float = DEFAULT_DAMPING
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -305,79 +282,3 @@ def trilaterate(
     p = np.stack([x, y], axis=-1)
     finite = np.all(np.isfinite(p), axis=-1)
     return np.where(finite[..., None], p, 0.0), valid & ok & finite
-
-
-class TagTracker:
-    """The tracking filter on the robot, in numpy (float64): the simulator's own algorithm
-    (:mod:`jaxuwb.estimation.tracking`) stepped once per reading.
-
-    ``anchors`` (N, 2) m; ``tuning``: a ranging kind of :data:`~jaxuwb.estimation.tracker.TUNED`
-    (``"paper"``, ``"realistic"``, ``"miluv"``) or a :class:`~jaxuwb.estimation.tracker.Tracker`; ``t_s`` (s):
-    the control period; ``sequential``: the anchors range one after another within a period;
-    ``footprint`` (length, width m): the robot's body, for the tuning's shadow model.
-
-        tracker = TagTracker(policy.anchors, "realistic", policy.t_s, sequential=True)
-        every t_s seconds:
-            position, cov = tracker.step(reading, (v, omega))   # the period just ended's odometry
-
-    ``(v, omega)`` is the robot's odometry over the period just ended: its wheel encoders' (v, ω)
-    where it has them (they see the drive train's lag and latency, not the slip), else the command.
-    """
-
-    def __init__(
-        self,
-        anchors,
-        tuning: Union[str, tracking.Tracker] = "paper",
-        t_s: float = 0.1,
-        sequential: bool = False,
-        footprint: tuple[float, float] = (0.28, 0.35),
-    ):
-        self.anchors = np.array(_anchors.layout(anchors, name="TagTracker"))
-        tuning = tracking.tuning_of(tuning)
-        self.config = tuning
-        self.params = tracking.TrackerParams(*(float(v) for v in tuning.params()))
-        self.t_s = _checks.robot_number("t_s", t_s, owner="TagTracker")
-        footprint = _checks.footprint(footprint)
-        body = tuning.shadow_bias > 0 or tuning.shadow_sigma > 0
-        if not isinstance(sequential, (bool, np.bool_)):
-            raise ValueError(f"TagTracker: sequential must be a bool, got {sequential!r}")
-        self._static = dict(
-            sequential=bool(sequential),
-            resets=tuning.reset_after > 0,
-            footprint=tuple(footprint) if body else None,
-        )
-        self.state: tracking.TrackState | None = None
-        self.last: tracking.TrackStep | None = None
-
-    @property
-    def ready(self) -> bool:
-        return self.state is not None
-
-    @property
-    def velocity(self) -> np.ndarray:
-        """The tag's estimated velocity (2,) m/s in the body frame (zeros until the filter has
-        stepped once): what the safety layer (:mod:`jaxuwb.deploy.shield`) reads with the position."""
-        return np.zeros(2) if self.last is None else self.last.mean[2:4].copy()
-
-    def step(self, reading, command=(0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
-        """One period: ``reading`` (N,) m — lost ranges as NaN, inf, negative or None — and the
-        odometry ``command`` (v m/s, ω rad/s) of the period just ended (the wheels' where known,
-        else the command). Returns the tag's position
-        (2,) m in the body frame and its covariance (2, 2) m². The filter starts at the first
-        reading with every range valid; until then ``ValueError``."""
-        r = reading_array(reading, self.anchors.shape[0])
-        valid = bounds.usable(r)
-        z = np.where(valid, r, 0.0)
-        cmd = bounds.odometry(command, "command")
-        if cmd.shape != (2,):
-            raise ValueError(f"command must be one (v m/s, ω rad/s), got shape {cmd.shape}")
-        if self.state is None:
-            if not valid.all():
-                raise ValueError("the filter starts from a reading with every range valid")
-            self.state = tracking.begin(z, self.anchors, self.params, **self.config.shape, xp=np)
-            mean, cov = tracking.combine(self.state)
-            return mean[:2].copy(), cov[:2, :2].copy()
-        self.state, self.last = tracking.step(
-            self.state, z, valid, cmd, self.t_s, self.anchors, self.params, **self._static
-        )
-        return self.last.mean[:2].copy(), self.last.cov[:2, :2].copy()

@@ -30,7 +30,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from jaxuwb import _checks, configio, tuned
-from jaxuwb.estimation import tracker as _tracker
+from jaxuwb.estimation import tracking
 
 #: where the safety layer reads the tag: the tracking filter's estimate, covariance and velocity,
 #: the per-step NLLS fix with its covariance σ²(HᵀH)⁻¹ (the tag taken as still), or ``both``:
@@ -57,7 +57,7 @@ class SafetyLayer:
     fix_gate: the filter the layer reads checks each reading's own fix against its estimate at
     this χ²(2) gate and restarts on the fixes once they disagree for its tuning's ``reset_after``
     readings in a row (``Tracker.fix_gate``), and is then the belief trusted in a contradiction
-    (:func:`trusted`; the simulator's filter with it: :func:`jaxuwb.sim.onboard.tuning`); 0 (the
+    (:func:`trusted`; the simulator's filter with it: :func:`jaxuwb.estimation.tracking.onboard.tuning`); 0 (the
     default, what every tuning here uses): the estimator's filter as tuned. Measured with
     χ²₀.₉₉₉(2) and not adopted: it moved the rare collisions to other cells rather than removing
     them (docs/safety.md).
@@ -104,8 +104,8 @@ class SafetyNumbers(NamedTuple):
 
 
 #: The ranging kinds the safety layer has a tuning for: the library's one list
-#: (:data:`jaxuwb.estimation.tracker.KINDS`), as the tracking filter's tuning is per kind
-KINDS = _tracker.KINDS
+#: (:data:`jaxuwb.estimation.tracking.config.KINDS`), as the tracking filter's tuning is per kind
+KINDS = tracking.KINDS
 
 #: The safety layer's tuning for any controller, per ranging kind, chosen by
 #: :func:`jaxuwb.assessment.tuning.tune_safety` over all its tuning controllers on
@@ -131,7 +131,7 @@ def kind_of(kind: str) -> str:
 
 def checks_fixes(tracker) -> bool:
     """Whether a tracking filter tuned as ``tracker`` (a
-    :class:`~jaxuwb.estimation.tracker.Tracker`) checks every reading's own fix against its
+    :class:`~jaxuwb.estimation.tracking.config.Tracker`) checks every reading's own fix against its
     estimate and restarts on the fix once they disagree for ``reset_after`` readings in a row."""
     return tracker.fix_gate > 0 and tracker.reset_after > 0
 

@@ -1,13 +1,13 @@
 """Physical bounds on what the tracking filter takes, one check for every entry point.
 
-The filter runs in four places — :func:`jaxuwb.estimation.ekf.run` over whole tracks, the robot's
+The filter runs in four places — :func:`jaxuwb.estimation.tracking.runner.run` over whole tracks, the robot's
 numpy :class:`~jaxuwb.deploy.inference.TagTracker`, the simulator's onboard filter
-(:mod:`jaxuwb.sim.onboard`) and the estimator ``"ekf"`` — and all of them step
+(:mod:`jaxuwb.estimation.tracking.onboard`) and the estimator ``"ekf"`` — and all of them step
 :func:`jaxuwb.estimation.tracking.step`, which reads its ranges through :func:`usable`: a range
 that no UWB radio reports (NaN, ±inf, negative, beyond :data:`MAX_RANGE`) counts as lost, as a
 dropped one does, whatever its valid flag says. What is configuration rather than a reading is
 refused with a ``ValueError`` where it enters: the odometry (:func:`odometry`), the control period
-(:func:`periods`), the tuning's numbers (:class:`~jaxuwb.estimation.tracker.Tracker`, checked so
+(:func:`periods`), the tuning's numbers (:class:`~jaxuwb.estimation.tracking.config.Tracker`, checked so
 that they and their squares stay finite and normal in the float32 that runs) and the anchors
 (at most :data:`jaxuwb._checks.MAX_ANCHORS`, :func:`jaxuwb.geometry.anchors.layout`).
 
@@ -29,7 +29,7 @@ MAX_RANGE = 1e3
 #: the tops of :data:`jaxuwb._checks.ROBOT_BOUNDS`' ``v_max`` and ``omega_max``.
 MAX_SPEED = _checks.ROBOT_BOUNDS["v_max"][1]
 MAX_TURN_RATE = _checks.ROBOT_BOUNDS["omega_max"][1]
-#: Bounds on a tuning's numbers (:class:`~jaxuwb.estimation.tracker.Tracker`): a strictly positive
+#: Bounds on a tuning's numbers (:class:`~jaxuwb.estimation.tracking.config.Tracker`): a strictly positive
 #: std at least :data:`MIN_SIGMA`, every number at most :data:`MAX_TUNING`, so that each one and its
 #: square are finite, normal float32 numbers (float32 is what the filter runs in).
 MIN_SIGMA = 1e-6

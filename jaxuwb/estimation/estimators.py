@@ -6,7 +6,7 @@ anchors (N, 2), and :class:`Sensing`, what the robot knows of its own ranging ha
 model kind its tuning is for, and whether the N ranges of a step are taken one after another).
 It returns an :class:`Estimate` per step and sees nothing a robot could not know. Each
 estimator registers itself where it is defined (the per-step NLLS in
-:mod:`~jaxuwb.estimation.nlls`, the tracking filter in :mod:`~jaxuwb.estimation.ekf`); :func:`get`
+:mod:`~jaxuwb.estimation.nlls`, the tracking filter in :mod:`~jaxuwb.estimation.tracking.runner`); :func:`get`
 looks one up in any case.
 """
 
@@ -110,7 +110,7 @@ class Sensing:
     @property
     def tuning(self) -> str:
         """The name of the tracking filter's tuning for this hardware
-        (:data:`jaxuwb.estimation.tracker.TUNED`): ``"miluv"`` for realistic ranging with
+        (:data:`jaxuwb.estimation.tracking.config.TUNED`): ``"miluv"`` for realistic ranging with
         correlated errors, else the kind."""
         return "miluv" if self.kind == "realistic" and self.correlated else self.kind
 
@@ -128,7 +128,9 @@ class Estimate(NamedTuple):
 Estimator = Callable[[Track, jax.Array, Sensing], Estimate]
 
 #: the modules that register estimators: the per-step NLLS fix and the tracking filter
-ESTIMATORS: Registry[Estimator] = Registry("estimator", providers=("jaxuwb.estimation.nlls", "jaxuwb.estimation.ekf"))
+ESTIMATORS: Registry[Estimator] = Registry(
+    "estimator", providers=("jaxuwb.estimation.nlls", "jaxuwb.estimation.tracking.runner")
+)
 
 
 def register(name: str, estimator: Estimator) -> Estimator:

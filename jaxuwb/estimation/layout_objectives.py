@@ -45,7 +45,7 @@ import jax
 import jax.numpy as jnp
 
 from jaxuwb import _checks, configio
-from jaxuwb.estimation import tracker
+from jaxuwb.estimation import tracking
 from jaxuwb.estimation.nlls import solve_components
 from jaxuwb.geometry import anchors as anchor_checks
 from jaxuwb.geometry import layout_design, shadow
@@ -61,7 +61,7 @@ USES = ("static", "active")
 FORMS = ("analytic", "monte_carlo")
 #: The ranging models a layout can be designed under (the randomised one is a training
 #: distribution, not a model to design for).
-DESIGN_NOISES = tracker.KINDS
+DESIGN_NOISES = tracking.KINDS
 #: The ``active`` use's default hold distance (m): the aligned reward's
 #: (``jaxuwb.sim.config.ALIGNED_HOLD_DISTANCE``; a test keeps the two equal).
 HOLD_DISTANCE = 0.60

@@ -19,7 +19,8 @@ import_brax()
 from brax.envs.base import Env, State, Wrapper  # noqa: E402
 from brax.envs.wrappers.training import EpisodeWrapper, VmapWrapper  # noqa: E402
 
-from jaxuwb.sim import dynamics, onboard  # noqa: E402
+from jaxuwb.estimation.tracking import onboard  # noqa: E402
+from jaxuwb.sim import dynamics  # noqa: E402
 from jaxuwb.sim.config import EnvConfig  # noqa: E402
 
 

@@ -16,8 +16,8 @@ import jax
 import numpy as np
 
 from jaxuwb import _checks, configio, tuned
-from jaxuwb.estimation import belief
-from jaxuwb.estimation.belief import ACTOR_SEES
+from jaxuwb.estimation.tracking import belief
+from jaxuwb.estimation.tracking.config import SMOOTH_GATE_WIDTH
 from jaxuwb.geometry import anchors as _anchors
 from jaxuwb.geometry.loss import AdmissibleRegion, LossBounds, LossWeights, alpha_for_minimum, loss_bounds
 from jaxuwb.sensing.noise import RandomizedNoise, RangeNoise, RealisticNoise, noise_model
@@ -59,7 +59,7 @@ class SmoothWidths:
     collision: float = 0.02
     front: float = 0.05
     power: float = 1e-3
-    gate: float = 0.5
+    gate: float = SMOOTH_GATE_WIDTH
 
 
 #: The widths ``EnvConfig.smooth`` uses (docs/learning.md, "A differentiable step").
@@ -96,9 +96,9 @@ class EnvConfig:
     the tag's distance and bearing, the power in r_l is smoothed at 0, body shadowing is a soft
     indicator and the onboard filter's gate a soft weight (:data:`SMOOTH_WIDTHS`); ``False``: the
     step as designed, bit for bit. The collision flag and metrics stay exact.
-    actor_sees: what the actor observes (:data:`ACTOR_SEES`): ``"ranges"``, its range history
+    actor_sees: what the actor observes (``belief.ACTOR_SEES``): ``"ranges"``, its range history
     (and commands); ``"filter"``, also the onboard filter's belief
-    (:mod:`jaxuwb.estimation.belief`: estimate, covariance, offset uncertainties; needs
+    (:mod:`jaxuwb.estimation.tracking.belief`: estimate, covariance, offset uncertainties; needs
     ``onboard_filter``). phase_steps: P > 0 adds a phase clock, (sin, cos) of 2π·step/P, to the
     actor's observation (0: none). Both structure. proximity: the robot's proximity ring
     (:class:`~jaxuwb.sensing.proximity.ProximityRing`, structure; ``None``: none, the paper's robot).
@@ -182,8 +182,8 @@ class EnvConfig:
         if not isinstance(self.smooth, (bool, np.bool_)):
             raise ValueError(f"EnvConfig.smooth must be a bool, got {self.smooth!r}")
         object.__setattr__(self, "smooth", bool(self.smooth))
-        if self.actor_sees not in ACTOR_SEES:
-            raise ValueError(f"unknown EnvConfig.actor_sees {self.actor_sees!r}; valid: {', '.join(ACTOR_SEES)}")
+        if self.actor_sees not in belief.ACTOR_SEES:
+            raise ValueError(f"unknown EnvConfig.actor_sees {self.actor_sees!r}; valid: {', '.join(belief.ACTOR_SEES)}")
         if self.actor_sees == "filter" and not self.onboard_filter:
             raise ValueError(
                 "EnvConfig.actor_sees='filter' shows the actor the onboard filter: set onboard_filter=True"

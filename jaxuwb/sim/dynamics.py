@@ -17,7 +17,7 @@ entries                 meaning
 ``[3H + 2j : 3H+2j+2]`` the action the actor issued j + 1 steps ago, j = 0..K−1, clipped to
                         [−1, 1] (NaN as 0: what the robot executes); zeros at reset
 ``[3H + 2K : A]``       with ``actor_sees="filter"``: the onboard filter's belief
-                        (:func:`jaxuwb.estimation.belief.features`, 7 + N values); then, with
+                        (:func:`jaxuwb.estimation.tracking.belief.features`, 7 + N values); then, with
                         ``phase_steps`` P: sin, cos of 2π·step/P
 ``[A]``, ``[A + 1]``    x_t, y_t: the true tag position in B (m)  — privileged
 ``[A + 2]``             θ: the AnchorBot heading in W, wrapped to (−π, π] (rad) — privileged
@@ -41,11 +41,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxuwb.estimation import belief
-from jaxuwb.estimation.tracker import TrackState
+from jaxuwb.estimation.tracking import belief, onboard
+from jaxuwb.estimation.tracking.config import TrackState
 from jaxuwb.sensing import proximity, ranging
 from jaxuwb.sensing.proximity import ProximityReading
-from jaxuwb.sim import onboard, threefry
+from jaxuwb.sim import threefry
 from jaxuwb.sim.actuation import SLIP_DRAWS, actuate, clean_action, command, integrate
 from jaxuwb.sim.config import EnvConfig
 from jaxuwb.sim.params import EnvParams, resolve
@@ -69,7 +69,7 @@ class EnvState:
     episode's ranging numbers under :class:`~jaxuwb.sensing.noise.RandomizedNoise` (K = 0 otherwise);
     link_error (2, N): each anchor's correlated range error, its drift and its burst excess (m;
     0 unless the ranging model's errors are correlated, :attr:`~jaxuwb.sensing.noise.RealisticNoise.correlated`);
-    track: the onboard tracking filter under ``EnvConfig.onboard_filter`` (:mod:`jaxuwb.sim.onboard`;
+    track: the onboard tracking filter under ``EnvConfig.onboard_filter`` (:mod:`jaxuwb.estimation.tracking.onboard`;
     ``None`` otherwise); proximity: the newest reading of ``EnvConfig.proximity``'s ring
     (:class:`~jaxuwb.sensing.proximity.ProximityReading`, drawn from a stream of its own, apart
     from the UWB draws; ``None`` without a ring), or for a ring with ``latency_steps`` L > 0 its

@@ -77,7 +77,7 @@ def test_gain_tuning_rule_reproduces_the_stored_gain(noise):
     """On training-distribution episodes under each ranging kind, the rule picks the stored turn
     gain of GEO-<layout>-tracking over its neighbour in :data:`geometric.GAINS`; under realistic
     ranging the higher gain makes the tag's bearing wander more, and that is what pays."""
-    from jaxuwb.sim import onboard
+    from jaxuwb.estimation.tracking import onboard
 
     env = C.EnvConfig(noise=noise)
     stored = geometric.TUNED_TURN_GAIN[onboard.sensing(env).kind]
@@ -95,7 +95,7 @@ def test_weave_tuning_rule_reproduces_the_stored_gain_and_target(noise):
     """The 2-D rule, on the stored (k_ω, x) of GEO-<layout>-weave and its neighbours in
     :data:`geometric.WEAVE_GAINS` × :data:`geometric.WEAVE_TARGETS`, picks the stored pair; the
     closer target collides more often than GEO's own and is refused, though its error is lower."""
-    from jaxuwb.sim import onboard
+    from jaxuwb.estimation.tracking import onboard
 
     env = C.EnvConfig(noise=noise)
     k_w, x = geometric.TUNED_WEAVE[onboard.sensing(env).kind]

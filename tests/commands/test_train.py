@@ -309,7 +309,7 @@ def test_train_and_campaign_take_a_robot_file(tmp_path, capsys):
     assert "under square-4-anchors's own ranging model" in (out / "summary.md").read_text()
     argv = ["--robot", "robots/square4.toml", "--methods", "SUL", "GEO", str(out / "policy.npz")]
     argv += ["--realizations", "2", "--distances", "85", "--scenarios", "front", "circle", "--no-figures"]
-    argv += ["--estimators", "nlls"]  # the filter on a 4-anchor robot: tests/estimation/test_ekf.py
+    argv += ["--estimators", "nlls"]  # the filter on a 4-anchor robot: tests/estimation/tracking/test_runner.py
     campaign.main(argv + ["--out", str(tmp_path / "c")])
     md = (tmp_path / "c" / "results.md").read_text()
     assert "GEO-square-4-anchors vs SUL-square-4-anchors" in md and "Robot: square-4-anchors" in md

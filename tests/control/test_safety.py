@@ -13,9 +13,9 @@ import pytest
 from jaxuwb import evaluation
 from jaxuwb.control import safety
 from jaxuwb.control.safety import SafetyLayer
-from jaxuwb.estimation import ekf
-from jaxuwb.estimation.tracker import GATE2_999
-from jaxuwb.sim import dynamics, onboard
+from jaxuwb.estimation.tracking import onboard, runner
+from jaxuwb.estimation.tracking.config import GATE2_999
+from jaxuwb.sim import dynamics
 from jaxuwb.sim.config import EnvConfig
 from jaxuwb.sim.scenarios import Scenario, scenario
 
@@ -43,7 +43,7 @@ def test_shielded_wraps_any_controller_once():
     assert checked.filter_fix_gate == GATE2_999 and onboard.tuning(checked).fix_gate == GATE2_999
     assert safety.trusted(onboard.tuning(checked)) == 1
     plain = safety.shielded(realistic, SafetyLayer(estimate="both")).env  # the default: no check
-    assert onboard.tuning(plain) == ekf.tuned(onboard.sensing(plain)) and safety.trusted(onboard.tuning(plain)) == 0
+    assert onboard.tuning(plain) == runner.tuned(onboard.sensing(plain)) and safety.trusted(onboard.tuning(plain)) == 0
     assert safety.trusted(onboard.tuning(safety.shielded(ctrl, SafetyLayer(estimate="both")).env)) == 0  # paper
     with pytest.raises(ValueError, match="SafetyLayer.fix_gate"):
         SafetyLayer(fix_gate=-1.0)

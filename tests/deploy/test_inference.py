@@ -10,11 +10,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import jaxuwb as ju
-from jaxuwb.assessment import evaluation
 from jaxuwb.control import policy
 from jaxuwb.deploy import checkpoint, inference
-from jaxuwb.estimation import ekf, estimators, tracking
-from jaxuwb.sim.scenarios import scenario
+from jaxuwb.estimation import tracking
 from tests.helpers import FUZZ, any_float, run_python
 
 SHIPPED = sorted(checkpoint.SHIPPED)
@@ -235,47 +233,6 @@ def test_range_history_sizes_are_integers():
             inference.RangeHistory(*bad)
 
 
-@pytest.mark.slow
-def test_tag_tracker_is_the_simulators_filter():
-    """The robot's numpy filter, stepped reading by reading, is the JAX filter over the whole track."""
-
-    ctrl = evaluation.controller("GEO-IS", "realistic")
-    r = evaluation.rollout(ctrl, scenario("circle", 0.85), 1, seed=5)
-    sens = evaluation.sensing(ctrl.env)
-    track = estimators.Track(r.ranges, r.valid, r.command, jnp.full(1, 0.1))
-    ref = ekf.run(track, ctrl.env.anchor_array, tracking.TUNED["realistic"], sens)
-    z, valid = np.asarray(r.ranges, np.float64), np.asarray(r.valid)
-    for i in range(1):
-        robot = inference.TagTracker(ctrl.env.anchor_array, "realistic", 0.1, sens.sequential, sens.footprint)
-        got = []
-        for k in range(150):  # half an episode, reading by reading
-            reading = np.where(valid[i, k], z[i, k], np.nan)  # a lost range arrives as NaN
-            got.append(robot.step(reading, np.asarray(r.command[i, k]))[0])
-        np.testing.assert_allclose(np.array(got), np.asarray(ref.mean[i, :150, :2]), atol=1e-4)
-
-
-def test_tag_tracker_bad_input():
-    t = inference.TagTracker(ju.anchors.IS)
-    with pytest.raises(ValueError, match="every range valid"):
-        t.step([0.8, np.nan, 0.9])
-    with pytest.raises(ValueError, match="a reading has 3 ranges"):
-        t.step([0.8, 0.9])
-    t.step([0.8, 0.85, 1.1])
-    with pytest.raises(ValueError, match=r"command\[0\] must be a finite number"):
-        t.step([0.8, 0.85, 1.1], (np.nan, 0.0))
-    with pytest.raises(ValueError, match="unknown filter tuning 'sonar'"):
-        inference.TagTracker(ju.anchors.IS, "sonar")
-    with pytest.raises(ValueError, match="need at least 3 anchors"):
-        inference.TagTracker(np.zeros((2, 2)))
-    with pytest.raises(ValueError, match="collinear"):
-        inference.TagTracker([[0.0, 0.0], [0.1, 0.0], [0.2, 0.0]])
-    for t_s in (0.0, -0.1, float("nan")):
-        with pytest.raises(ValueError, match="TagTracker.t_s"):
-            inference.TagTracker(ju.anchors.IS, t_s=t_s)
-    with pytest.raises(ValueError, match="footprint"):
-        inference.TagTracker(ju.anchors.IS, footprint=(0.28, -1.0))
-
-
 def _seeing_policy(tmp_path, phase_steps=0, **noise):
     """A random-weight checkpoint of an actor that sees the onboard filter (and a phase clock of
     ``phase_steps``), under realistic ranging that loses 10 % of the ranges."""
@@ -299,7 +256,7 @@ def test_a_filter_seeing_actor_reads_on_the_robot_what_it_trained_on(tmp_path, p
     commands sent, ActorInputs runs the numpy filter and builds the simulator's actor
     observation — ranges exactly, the float64 filter's belief features within float32 rounding,
     the phase clock — step by step, and the numpy policy acts on it as the JAX policy does."""
-    from jaxuwb.estimation import belief
+    from jaxuwb.estimation.tracking import belief
     from jaxuwb.sim import dynamics
 
     env, path = _seeing_policy(tmp_path, phase_steps)

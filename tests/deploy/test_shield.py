@@ -17,7 +17,7 @@ from jaxuwb.deploy.shield import (
     shield_all,
     trusted,
 )
-from jaxuwb.estimation.tracker import GATE2_999, TUNED, Tracker
+from jaxuwb.estimation.tracking.config import GATE2_999, TUNED, Tracker
 
 NUM = SafetyLayer().numbers()
 V_MAX, W_MAX, D_M = 0.5, 2.0, 0.35

@@ -1,4 +1,4 @@
-"""Tests of ``jaxuwb.estimation.bounds``: every entry point of the tracking filter — ``ekf.run``, the
+"""Tests of ``jaxuwb.estimation.bounds``: every entry point of the tracking filter — ``runner.run``, the
 robot's ``TagTracker``, ``Tracker``, ``Sensing`` and the onboard filter's ``tracking.step`` — takes
 the same physical bounds: a range no radio reports counts as lost, odometry and periods beyond a
 robot's are a ``ValueError``, and a tuning never overflows the float32 that runs it."""
@@ -16,8 +16,8 @@ from hypothesis import strategies as st
 
 import jaxuwb as ju
 from jaxuwb.deploy import inference
-from jaxuwb.estimation import bounds, ekf, estimators, layout_objectives, tracking
-from jaxuwb.estimation.tracking import Tracker
+from jaxuwb.estimation import bounds, estimators, layout_objectives, tracking
+from jaxuwb.estimation.tracking import Tracker, runner
 from tests.helpers import FUZZ, any_float, mostly, names_one_of
 
 ANCHORS = np.asarray(ju.anchors.IS, np.float64)
@@ -42,10 +42,10 @@ def test_a_range_no_radio_reports_counts_as_lost_in_every_filter(bad):
     the numpy tracker both equal the run where that range is flagged lost."""
     z = np.tile(TRUE, (1, T, 1))
     z[0, 3, 1] = bad
-    run = ekf.run(_track(z), ANCHORS, NO_RESETS)
+    run = runner.run(_track(z), ANCHORS, NO_RESETS)
     lost = np.ones(z.shape, bool)
     lost[0, 3, 1] = False
-    ref = ekf.run(_track(np.where(lost, z, 0.0), lost), ANCHORS, NO_RESETS)
+    ref = runner.run(_track(np.where(lost, z, 0.0), lost), ANCHORS, NO_RESETS)
     assert np.all(np.isfinite(np.asarray(run.mean))) and np.all(np.isfinite(np.asarray(run.cov)))
     np.testing.assert_array_equal(np.asarray(run.mean), np.asarray(ref.mean))
     assert int(run.used[0, 3]) == 2
@@ -62,7 +62,7 @@ def test_a_lost_range_blocks_the_restart_until_a_usable_reading():
     z = np.tile(TRUE, (1, 12, 1))
     z[0, 1:, :] = np.linalg.norm(np.array([2.0, -1.0]) - ANCHORS, axis=-1)  # the tag jumps: readings gated
     z[0, 5:8, 0] = np.nan  # the fifth rejected reading and two more lack a range
-    run = ekf.run(_track(z), ANCHORS, tuned)
+    run = runner.run(_track(z), ANCHORS, tuned)
     reset = np.asarray(run.reset[0])
     assert np.all(np.isfinite(np.asarray(run.mean)))
     assert not reset[:8].any() and reset[8:].any()  # restarted at the first full reading after
@@ -75,7 +75,7 @@ def test_the_onboard_filter_step_skips_a_bad_range():
     params = config.params()
     a = jnp.asarray(ANCHORS, jnp.float32)
     state = tracking.begin(jnp.asarray(TRUE, jnp.float32), a, params, **config.shape, xp=jnp)
-    static = dict(sequential=False, resets=True, footprint=None, xp=jnp, loop=ekf.fori)
+    static = dict(sequential=False, resets=True, footprint=None, xp=jnp, loop=runner.fori)
     step = jax.jit(lambda z, valid: tracking.step(state, z, valid, jnp.zeros(2), 0.1, a, params, **static)[1])
     z = jnp.asarray([TRUE[0], np.nan, 1e9], jnp.float32)
     out = step(z, jnp.ones(3, bool))
@@ -87,7 +87,7 @@ def test_the_onboard_filter_step_skips_a_bad_range():
 @pytest.mark.parametrize("t_s", [0.0, -0.1, np.nan, np.inf, 1e-4, 100.0])
 def test_a_period_no_robot_runs_is_refused(t_s):
     with pytest.raises(ValueError, match=r"track.t_s \(the control period\)"):
-        ekf.run(_track(t_s=t_s), ANCHORS, "paper")
+        runner.run(_track(t_s=t_s), ANCHORS, "paper")
     with pytest.raises(ValueError, match="TagTracker.t_s"):
         inference.TagTracker(ANCHORS, t_s=t_s)
 
@@ -98,7 +98,7 @@ def test_odometry_no_robot_produces_is_refused_by_both_filters(odometry):
     command = np.zeros((1, T, 2))
     command[0, 2] = odometry
     with pytest.raises(ValueError, match="track.command"):
-        ekf.run(_track(command=command), ANCHORS, "realistic")
+        runner.run(_track(command=command), ANCHORS, "realistic")
     robot = inference.TagTracker(ANCHORS, "realistic")
     robot.step(TRUE)
     with pytest.raises(ValueError, match="command"):
@@ -124,7 +124,7 @@ def test_a_first_reading_without_every_range_is_refused():
     z = np.tile(TRUE, (1, T, 1))
     z[0, 0, 2] = np.inf
     with pytest.raises(ValueError, match="first reading starts the filter"):
-        ekf.run(_track(z), ANCHORS, "paper")
+        runner.run(_track(z), ANCHORS, "paper")
 
 
 def test_a_malformed_track_is_a_clear_error():
@@ -138,9 +138,9 @@ def test_a_malformed_track_is_a_clear_error():
     }
     for message, (track,) in cases.items():
         with pytest.raises(ValueError, match=message):
-            ekf.run(track, ANCHORS, "paper")
+            runner.run(track, ANCHORS, "paper")
     with pytest.raises(ValueError, match="sensing must be an estimators.Sensing"):
-        ekf.run(good, ANCHORS, "paper", "realistic")
+        runner.run(good, ANCHORS, "paper", "realistic")
 
 
 @pytest.mark.parametrize(
@@ -229,7 +229,7 @@ def test_fuzz_ekf_run_is_finite_or_a_named_error(value, odometry, period, flag):
     command = np.zeros((1, T, 2))
     command[0, 3, 1] = odometry
     try:
-        run = ekf.run(_track(z, valid, command, period), ANCHORS, "realistic")
+        run = runner.run(_track(z, valid, command, period), ANCHORS, "realistic")
     except ValueError as e:
         names_one_of(e, "track.command", "track.t_s")
         return

@@ -12,10 +12,9 @@ import scipy.linalg
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from jaxuwb.estimation import ekf, estimators, tracking
-from jaxuwb.estimation.tracking import Tracker
+from jaxuwb.estimation import estimators, tracking
+from jaxuwb.estimation.tracking import Tracker, onboard, runner
 from jaxuwb.sim import config as C
-from jaxuwb.sim import onboard
 
 ANCHORS = np.array([(0.14, 0.175), (0.14, -0.175), (-0.14, 0.0)])
 
@@ -101,10 +100,10 @@ def test_a_known_range_bias_is_the_filter_on_corrected_ranges():
     cmd = np.zeros((8, 120, 2))
     config = Tracker(motion="imm", gate=tracking.GATE_99, offset_sigma=0.03, offset_tau=2.0, reset_after=3)
     biased = dataclasses.replace(config, range_bias=0.042)
-    plain = ekf.run(estimators.Track(z, np.ones(z.shape, bool), cmd, np.float32(0.1)), ANCHORS, config)
-    told = ekf.run(estimators.Track(z + 0.042, np.ones(z.shape, bool), cmd, np.float32(0.1)), ANCHORS, biased)
+    plain = runner.run(estimators.Track(z, np.ones(z.shape, bool), cmd, np.float32(0.1)), ANCHORS, config)
+    told = runner.run(estimators.Track(z + 0.042, np.ones(z.shape, bool), cmd, np.float32(0.1)), ANCHORS, biased)
     np.testing.assert_allclose(np.asarray(told.mean[..., :2]), np.asarray(plain.mean[..., :2]), atol=2e-5)
-    untold = ekf.run(estimators.Track(z + 0.042, np.ones(z.shape, bool), cmd, np.float32(0.1)), ANCHORS, config)
+    untold = runner.run(estimators.Track(z + 0.042, np.ones(z.shape, bool), cmd, np.float32(0.1)), ANCHORS, config)
     assert np.abs(np.asarray(untold.mean[..., :2]) - np.asarray(plain.mean[..., :2])).max() > 1e-3
 
 
@@ -132,7 +131,7 @@ def test_correlated_ranging_gets_its_own_tuning():
         ("paper", "paper"),
     ):
         sens = onboard.sensing(C.EnvConfig(noise=noise))
-        assert sens.tuning == name and ekf.tuned(sens) is tracking.TUNED[name]
+        assert sens.tuning == name and runner.tuned(sens) is tracking.TUNED[name]
     assert tracking.TUNED["miluv"].offset_tau > 0
     with pytest.raises(ValueError, match="unknown Sensing.kind 'ideal'"):
-        ekf.tuned(estimators.Sensing("ideal"))
+        runner.tuned(estimators.Sensing("ideal"))

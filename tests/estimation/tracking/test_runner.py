@@ -1,4 +1,4 @@
-"""Tests of ``jaxuwb.estimation.ekf``: the tracking filter against filterpy's EKF (float64), the
+"""Tests of ``jaxuwb.estimation.tracking.runner``: the tracking filter against filterpy's EKF (float64), the
 numpy path against the JAX one, and the estimator over the simulator's own tracks."""
 
 from __future__ import annotations
@@ -10,8 +10,8 @@ from filterpy.kalman import ExtendedKalmanFilter
 
 import jaxuwb as ju
 from jaxuwb import evaluation
-from jaxuwb.estimation import ekf, estimators, tracking
-from jaxuwb.estimation.tracking import Tracker
+from jaxuwb.estimation import estimators, tracking
+from jaxuwb.estimation.tracking import Tracker, runner
 from jaxuwb.sim.scenarios import scenario
 
 ANCHORS = np.asarray(ju.anchors.IS, np.float64)
@@ -66,7 +66,7 @@ def filterpy_run(z, command, t_s, config: Tracker) -> np.ndarray:
 
 def test_ungated_filter_matches_filterpy_over_whole_episodes(tracks):
     for r in tracks:
-        run = ekf.run(_track(r), ANCHORS, UNGATED)
+        run = runner.run(_track(r), ANCHORS, UNGATED)
         z, cmd = np.asarray(r.ranges, np.float64), np.asarray(r.command, np.float64)
         for i in range(z.shape[0]):
             ref = filterpy_run(z[i], cmd[i], 0.1, UNGATED)
@@ -80,7 +80,7 @@ def test_ungated_filter_matches_filterpy_over_whole_episodes(tracks):
     "config, sensing",
     [
         (UNGATED, estimators.Sensing()),
-        (ekf.TUNED["realistic"], estimators.Sensing("realistic", True)),
+        (runner.TUNED["realistic"], estimators.Sensing("realistic", True)),
         (Tracker(motion="imm", gate=6.635, reset_after=3), estimators.Sensing("realistic", True)),
         (Tracker(motion="imm", gate=6.635, reset_after=3, fix_gate=tracking.GATE2_99), estimators.Sensing()),
         (Tracker(motion="ca", shadow_bias=0.1, shadow_sigma=0.1), estimators.Sensing("realistic", False)),
@@ -105,8 +105,8 @@ def test_ungated_filter_matches_filterpy_over_whole_episodes(tracks):
 )
 def test_numpy_filter_is_the_jax_filter(tracks, config, sensing):
     r = tracks[0]
-    run = ekf.run(_track(r), ANCHORS, config, sensing)
-    static = ekf.structure(config, sensing)
+    run = runner.run(_track(r), ANCHORS, config, sensing)
+    static = runner.structure(config, sensing)
     z, valid, cmd = np.asarray(r.ranges, np.float64), np.asarray(r.valid), np.asarray(r.command, np.float64)
     p64 = tracking.TrackerParams(*(float(v) for v in config.params()))
     state = tracking.begin(z[:, 0], ANCHORS, p64, **config.shape, xp=np)
@@ -136,7 +136,7 @@ def test_filter_beats_the_per_step_fix_and_reports_a_covariance():
     cov = np.asarray(kf.covariance)
     assert cov.shape == (32, 301, 2, 2) and nl.covariance is None
     assert np.all(np.linalg.eigvalsh(cov) > 0)
-    by_kind = ekf.run(nl.track(ctrl.env.t_s), ctrl.env.anchor_array, "paper")  # a kind names its tuning
+    by_kind = runner.run(nl.track(ctrl.env.t_s), ctrl.env.anchor_array, "paper")  # a kind names its tuning
     np.testing.assert_array_equal(np.asarray(by_kind.mean[..., :2]), np.asarray(kf.estimate))
 
 
@@ -151,8 +151,8 @@ def test_dropped_ranges_are_skipped_not_used():
     valid[0, 10:, 2] = False  # … and is flagged as dropped
     track = estimators.Track(bad, valid, np.zeros((1, t, 2)), np.float32(0.1))
     good = estimators.Track(z, np.ones((1, t, 3), bool), np.zeros((1, t, 2)), np.float32(0.1))
-    a = ekf.run(track, ANCHORS, UNGATED)
-    b = ekf.run(good, ANCHORS, UNGATED)
+    a = runner.run(track, ANCHORS, UNGATED)
+    b = runner.run(good, ANCHORS, UNGATED)
     np.testing.assert_allclose(np.asarray(a.mean[0, :10]), np.asarray(b.mean[0, :10]), atol=1e-6)
     assert np.linalg.norm(np.asarray(a.mean[0, -1, :2]) - [0.8, 0.2]) < 0.1
     assert np.all(np.asarray(a.used[0, 10:]) == 2)
@@ -162,8 +162,8 @@ def test_gate_rejects_an_outlier():
     z = np.tile(np.linalg.norm(np.array([0.8, 0.0]) - ANCHORS, axis=-1), (1, 40, 1)).astype(np.float32)
     z[0, 30, 1] += 2.0  # a 2 m NLOS excess on one range
     track = estimators.Track(z, np.ones((1, 40, 3), bool), np.zeros((1, 40, 2)), np.float32(0.1))
-    gated = ekf.run(track, ANCHORS, Tracker(process_sigma=0.2, gate=tracking.GATE_99))
-    plain = ekf.run(track, ANCHORS, UNGATED)
+    gated = runner.run(track, ANCHORS, Tracker(process_sigma=0.2, gate=tracking.GATE_99))
+    plain = runner.run(track, ANCHORS, UNGATED)
     assert int(gated.used[0, 30]) == 2 and int(plain.used[0, 30]) == 3
     assert np.linalg.norm(np.asarray(gated.mean[0, 30, :2]) - [0.8, 0.0]) < 0.01
     assert np.linalg.norm(np.asarray(plain.mean[0, 30, :2]) - [0.8, 0.0]) > 0.05
@@ -177,12 +177,12 @@ def test_the_long_gate_rejects_only_ranges_that_read_long(sign):
     z = np.tile(np.linalg.norm(np.array([0.8, 0.0]) - ANCHORS, axis=-1), (1, 40, 1)).astype(np.float32)
     two_sided = Tracker(process_sigma=0.2, gate=tracking.GATE_99)
     track = estimators.Track(z, np.ones((1, 40, 3), bool), np.zeros((1, 40, 2)), np.float32(0.1))
-    s = float(np.sqrt(ekf.run(track, ANCHORS, two_sided).cov[0, 29, 0, 0] + 0.05**2))  # about the innovation's σ
+    s = float(np.sqrt(runner.run(track, ANCHORS, two_sided).cov[0, 29, 0, 0] + 0.05**2))  # about the innovation's σ
     z[0, 30, 1] += sign * 1.8 * s
     track = estimators.Track(z, np.ones((1, 40, 3), bool), np.zeros((1, 40, 2)), np.float32(0.1))
     one_sided = Tracker(process_sigma=0.2, gate=tracking.GATE_99, gate_long=1.0)
-    assert int(ekf.run(track, ANCHORS, two_sided).used[0, 30]) == 3
-    assert int(ekf.run(track, ANCHORS, one_sided).used[0, 30]) == (2 if sign > 0 else 3)
+    assert int(runner.run(track, ANCHORS, two_sided).used[0, 30]) == 3
+    assert int(runner.run(track, ANCHORS, one_sided).used[0, 30]) == (2 if sign > 0 else 3)
 
 
 def _started_wrong(t: int = 12, drop: int | None = None) -> estimators.Track:
@@ -203,13 +203,13 @@ def test_a_filter_started_wrong_restarts_once_the_fixes_disagree_with_it():
     ungated filter keeps its wrong start's trace, and never restarts."""
     checked = Tracker(process_sigma=0.02, range_sigma=0.01, reset_after=3, fix_gate=tracking.GATE2_999)
     plain = Tracker(process_sigma=0.02, range_sigma=0.01, reset_after=3)
-    a, b = (ekf.run(_started_wrong(), ANCHORS, c) for c in (checked, plain))
+    a, b = (runner.run(_started_wrong(), ANCHORS, c) for c in (checked, plain))
     np.testing.assert_array_equal(np.nonzero(np.asarray(a.reset[0]))[0], [3])
     assert not np.asarray(b.reset).any()
     assert np.linalg.norm(np.asarray(a.mean[0, 3, :2]) - [0.8, 0.2]) < 0.03  # restarted on the fix
     assert np.linalg.norm(np.asarray(b.mean[0, 3, :2]) - [0.8, 0.2]) > 0.1
     # a reading with a dropped range holds a stale value: its fix is not a witness
-    c = ekf.run(_started_wrong(drop=1), ANCHORS, checked)
+    c = runner.run(_started_wrong(drop=1), ANCHORS, checked)
     assert not np.asarray(c.reset).any()
     # the distance is the χ²(2) statistic: identity covariances halve the squared offset
     d2 = tracking.fix_distance(np.array([0.0, 0.0]), np.eye(2), np.array([1.0, 2.0]), np.eye(2))
@@ -225,15 +225,15 @@ def test_bad_input_is_a_clear_error():
         Tracker(fix_gate=float("nan"))
     track = estimators.Track(np.zeros((2, 3)), np.ones((2, 3), bool), np.zeros((2, 2)), 0.1)
     with pytest.raises(ValueError, match="unknown filter tuning 'ekf'"):
-        ekf.run(track, ANCHORS, "ekf")
+        runner.run(track, ANCHORS, "ekf")
     with pytest.raises(ValueError, match="config must be a Tracker or a ranging kind"):
-        ekf.run(track, ANCHORS, 0.05)
+        runner.run(track, ANCHORS, 0.05)
     with pytest.raises(ValueError, match="collinear"):
-        ekf.run(track, [[0.0, 0.0], [0.1, 0.0], [0.2, 0.0]], UNGATED)
+        runner.run(track, [[0.0, 0.0], [0.1, 0.0], [0.2, 0.0]], UNGATED)
     with pytest.raises(ValueError, match=r"track.ranges must be \(\.\.\., T >= 1, 3\)"):
-        ekf.run(estimators.Track(np.zeros((2, 4)), np.ones((2, 4), bool), np.zeros((2, 2)), 0.1), ANCHORS, UNGATED)
+        runner.run(estimators.Track(np.zeros((2, 4)), np.ones((2, 4), bool), np.zeros((2, 2)), 0.1), ANCHORS, UNGATED)
     with pytest.raises(ValueError, match="unknown Sensing.kind 'sonar'"):  # refused where it is named
-        ekf.tuned(estimators.Sensing("sonar"))
+        runner.tuned(estimators.Sensing("sonar"))
 
 
 @pytest.mark.slow
@@ -245,11 +245,11 @@ def test_four_anchors_with_offset_states_and_a_body():
     sens = evaluation.sensing(ctrl.env)
     config = Tracker(motion="imm", gate=tracking.GATE_99, offset_sigma=0.03, shadow_bias=0.05, shadow_sigma=0.1)
     a = np.asarray(ctrl.env.anchor_array)
-    run = ekf.run(_track(r), a, config, sens)
+    run = runner.run(_track(r), a, config, sens)
     assert run.mean.shape == (2, 301, 4 + 4)  # position, velocity, one offset per anchor
     p64 = tracking.TrackerParams(*(float(v) for v in config.params()))
     state = tracking.initial_imm(np.asarray(r.ranges[:, 0], np.float64), a, p64, np, True)
-    static = {k: v for k, v in ekf.structure(config, sens).items() if k not in config.shape}
+    static = {k: v for k, v in runner.structure(config, sens).items() if k not in config.shape}
     for k in range(1, 151):  # the first half of the episode: every structure is exercised by then
         state, out = tracking.step(
             state,
@@ -277,5 +277,5 @@ def test_the_benchmarks_bare_floor_is_the_same_filter():
     f32 = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
     bare = np.asarray(bench.bare_filter(f32(z), f32(cmd), f32(ANCHORS), m0, p0))
     track = estimators.Track(f32(z), np.ones(z.shape, bool), f32(cmd), np.float32(0.1))
-    ours = np.asarray(ekf.run(track, ANCHORS, bench.CONFIG).mean[..., :2])
+    ours = np.asarray(runner.run(track, ANCHORS, bench.CONFIG).mean[..., :2])
     assert np.median(np.abs(bare - ours)) < 1e-4 and np.abs(bare - ours).max() < 5e-3

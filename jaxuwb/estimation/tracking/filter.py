@@ -1,7 +1,7 @@
 """A range-domain tracking filter (EKF) over an array namespace ``xp``: one implementation for the
-simulator (``jax.numpy``, in :mod:`~jaxuwb.estimation.ekf`) and the robot (``numpy``, in
-:mod:`jaxuwb.deploy.inference`); its motion models are :mod:`~jaxuwb.estimation.motion`. This
-module imports numpy only.
+simulator (``jax.numpy``, in :mod:`~jaxuwb.estimation.tracking.runner`) and the robot (``numpy``, in
+:mod:`~jaxuwb.estimation.tracking.robot`); its motion models are :mod:`~jaxuwb.estimation.tracking.motion`.
+This module imports numpy only.
 
 **State**: the tag relative to the AnchorBot, in its body frame B at the filter's time: its
 position p (m), its own (world) velocity u expressed in B (m/s) and — with the constant-
@@ -39,31 +39,18 @@ from typing import Any
 import numpy as np
 
 from jaxuwb.estimation import bounds
-from jaxuwb.estimation.motion import (  # noqa: F401 — the motion models, used and re-exported
-    blockdiag,
-    blocks,
-    mm,
-    motion_shape,
-    mv,
-    predict,
-    process_noise,
-    transition,
-    turn_transition,
-)
-from jaxuwb.estimation.tracker import (  # noqa: F401 — the filter's config, state and tunings, used and re-exported
+from jaxuwb.estimation.tracking.config import (
     FALLBACK_VAR,
-    GATE2_99,
-    GATE2_999,
-    GATE_95,
-    GATE_99,
     IMM_MODELS,
-    MOTIONS,
-    TUNED,
-    Tracker,
     TrackerParams,
     TrackState,
     TrackStep,
-    tuning_of,
+)
+from jaxuwb.estimation.tracking.motion import (
+    blocks,
+    motion_shape,
+    mv,
+    predict,
 )
 from jaxuwb.estimation.trilateration import python_loop, solve_components
 from jaxuwb.geometry import shadow

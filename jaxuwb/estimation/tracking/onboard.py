@@ -1,12 +1,12 @@
 """The robot's tracking filter run online, inside the simulator's step.
 
-The estimator ``ekf`` (:mod:`jaxuwb.estimation.ekf`) scores a finished rollout offline. A
+The estimator ``ekf`` (:mod:`jaxuwb.estimation.tracking.runner`) scores a finished rollout offline. A
 controller that steers by the filter's estimate, or a reward on the filter's error, needs it
 while the episode runs: with ``EnvConfig.onboard_filter`` the env state carries the filter
-(:class:`~jaxuwb.estimation.tracker.TrackState`), started from the first reading at reset and
+(:class:`~jaxuwb.estimation.tracking.config.TrackState`), started from the first reading at reset and
 advanced at every step with that step's ranges, their valid flags and the odometry — the very
 inputs the offline estimator reads from the rollout, so the two give the same estimates. The
-tuning is the estimator's, one per ranging kind (:func:`jaxuwb.estimation.ekf.tuned`), with the
+tuning is the estimator's, one per ranging kind (:func:`jaxuwb.estimation.tracking.runner.tuned`), with the
 safety layer's check of each reading's own fix where it sets one (:func:`tuning`).
 """
 
@@ -17,10 +17,10 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
-from jaxuwb.estimation import ekf, estimators, tracking
-from jaxuwb.estimation.tracker import Tracker, TrackState
+from jaxuwb.estimation import estimators, tracking
+from jaxuwb.estimation.tracking import runner
+from jaxuwb.estimation.tracking.config import SMOOTH_GATE_WIDTH, Tracker, TrackState
 from jaxuwb.sensing import ranging
-from jaxuwb.sim.config import SMOOTH_WIDTHS
 
 
 def sensing(env) -> estimators.Sensing:
@@ -38,19 +38,19 @@ def sensing(env) -> estimators.Sensing:
 
 def tuning(env) -> Tracker:
     """The filter the robot runs: the estimator's tuning for its ranging kind
-    (:func:`jaxuwb.estimation.ekf.tuned`), with ``env.filter_fix_gate``'s check of each reading's
+    (:func:`jaxuwb.estimation.tracking.runner.tuned`), with ``env.filter_fix_gate``'s check of each reading's
     own fix where that is set (the safety layer's filter)."""
-    config = ekf.tuned(sensing(env))
+    config = runner.tuned(sensing(env))
     if env.filter_fix_gate > 0:
         config = dataclasses.replace(config, fix_gate=env.filter_fix_gate)
     if env.smooth:  # a differentiable step: the gate as a soft weight
-        config = dataclasses.replace(config, gate_width=SMOOTH_WIDTHS.gate)
+        config = dataclasses.replace(config, gate_width=SMOOTH_GATE_WIDTH)
     return config
 
 
 def _setup(env):
     config = tuning(env)
-    return config, config.params(), ekf.structure(config, sensing(env)), jnp.asarray(env.anchor_array, jnp.float32)
+    return config, config.params(), runner.structure(config, sensing(env)), jnp.asarray(env.anchor_array, jnp.float32)
 
 
 def start(env, ranges: jax.Array) -> TrackState:
@@ -78,7 +78,7 @@ def advance(
         resets=s["resets"],
         footprint=s["footprint"],
         xp=jnp,
-        loop=ekf.fori,
+        loop=runner.fori,
         gate_width=s["gate_width"],
     )
     return state
@@ -86,7 +86,7 @@ def advance(
 
 def belief(state: TrackState) -> tuple[jax.Array, jax.Array]:
     """The filter's whole mean (n,) and covariance (n, n) (the IMM's combined estimate): position
-    (m), the tag's velocity (m/s), … as :class:`~jaxuwb.estimation.tracker.TrackState` lays them out."""
+    (m), the tag's velocity (m/s), … as :class:`~jaxuwb.estimation.tracking.config.TrackState` lays them out."""
     return tracking.combine(state, jnp)
 
 

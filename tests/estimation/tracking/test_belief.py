@@ -1,4 +1,4 @@
-"""Tests of ``jaxuwb.estimation.belief``: what a policy sees of the tracking filter."""
+"""Tests of ``jaxuwb.estimation.tracking.belief``: what a policy sees of the tracking filter."""
 
 from __future__ import annotations
 
@@ -8,7 +8,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from jaxuwb.estimation import belief, tracking
+from jaxuwb.estimation import tracking
+from jaxuwb.estimation.tracking import belief
 from jaxuwb.geometry import anchors as _anchors
 
 ANCHORS = _anchors.get("IS").astype(np.float64)

@@ -1,4 +1,4 @@
-"""Tests of ``jaxuwb.sim.onboard``: the tracking filter run inside the simulator's step, the
+"""Tests of ``jaxuwb.estimation.tracking.onboard``: the tracking filter run inside the simulator's step, the
 objectives that score it, and GEO steered by it."""
 
 from __future__ import annotations
@@ -12,9 +12,10 @@ import pytest
 
 from jaxuwb.assessment import evaluation
 from jaxuwb.control import policy
-from jaxuwb.estimation import ekf, estimators
+from jaxuwb.estimation import estimators
+from jaxuwb.estimation.tracking import onboard, runner
 from jaxuwb.sim import config as C
-from jaxuwb.sim import dynamics, onboard
+from jaxuwb.sim import dynamics
 from jaxuwb.sim.actuation import command
 from jaxuwb.sim.reward import reward
 from jaxuwb.sim.scenarios import scenario
@@ -54,10 +55,10 @@ def test_the_onboard_filter_is_the_offline_estimator(noise, actuation, fix_gate)
     anchors = jnp.asarray(env.anchor_array, jnp.float32)
     if fix_gate:
         config = onboard.tuning(env)
-        assert config == dataclasses.replace(ekf.tuned(onboard.sensing(env)), fix_gate=fix_gate)
-        offline = ekf.run(track, anchors, config, onboard.sensing(env)).mean[..., :2]
+        assert config == dataclasses.replace(runner.tuned(onboard.sensing(env)), fix_gate=fix_gate)
+        offline = runner.run(track, anchors, config, onboard.sensing(env)).mean[..., :2]
     else:
-        assert onboard.tuning(env) == ekf.tuned(onboard.sensing(env))
+        assert onboard.tuning(env) == runner.tuned(onboard.sensing(env))
         offline = estimators.get("ekf")[1](track, anchors, onboard.sensing(env)).position
     np.testing.assert_allclose(np.asarray(online), np.asarray(offline), atol=1e-5)
 

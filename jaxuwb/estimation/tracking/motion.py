@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from jaxuwb.estimation.tracker import TrackerParams, TrackState
+from jaxuwb.estimation.tracking.config import TrackerParams, TrackState
 
 _EYE2 = np.eye(2, dtype=np.float32)
 

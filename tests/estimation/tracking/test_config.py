@@ -1,4 +1,4 @@
-"""``jaxuwb.estimation.tracker``: the filter's config, its numbers and the one tuning per ranging kind."""
+"""``jaxuwb.estimation.tracking.config``: the filter's config, its numbers and the one tuning per ranging kind."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from jaxuwb.estimation import tracker
-from jaxuwb.estimation.tracker import TUNED, Tracker, TrackerParams, tuning_of
+from jaxuwb.estimation import tracking
+from jaxuwb.estimation.tracking.config import TUNED, Tracker, TrackerParams, tuning_of
 
 
 def test_params_are_float32_in_field_order_and_structure_is_read_from_the_config():
@@ -41,4 +41,4 @@ def test_a_bad_config_names_its_field():
         Tracker(reset_after=1.5)
     with pytest.raises(dataclasses.FrozenInstanceError):
         TUNED["paper"].gate = 1.0  # the shipped tunings cannot be changed in place
-    assert tracker.GATE_95 < tracker.GATE_99 and tracker.GATE2_99 < tracker.GATE2_999
+    assert tracking.GATE_95 < tracking.GATE_99 and tracking.GATE2_99 < tracking.GATE2_999

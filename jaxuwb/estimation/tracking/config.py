@@ -1,6 +1,6 @@
 """The tracking filter's config (:class:`Tracker`) and numbers (:class:`TrackerParams`), its state
 and report, and the one tuning per ranging kind the estimator uses (:data:`TUNED`). The filter
-itself is :mod:`jaxuwb.estimation.tracking`. This module imports numpy only."""
+itself is :mod:`jaxuwb.estimation.tracking.filter`. This module imports numpy only."""
 
 from __future__ import annotations
 
@@ -31,6 +31,9 @@ GATE2_99 = 9.210
 GATE2_999 = 13.816
 #: position variance (m²) the filter starts with where the first fix's geometry is singular
 FALLBACK_VAR = 1.0
+#: ``Tracker.gate_width`` (χ²(1) units) of a differentiable step (``EnvConfig.smooth``): the gate as a
+#: sigmoid of this width instead of a step
+SMOOTH_GATE_WIDTH = 0.5
 
 
 @configio.register()

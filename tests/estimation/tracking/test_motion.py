@@ -1,4 +1,4 @@
-"""``jaxuwb.estimation.motion``: the filter's motion models against the kinematics they stand for."""
+"""``jaxuwb.estimation.tracking.motion``: the filter's motion models against the kinematics they stand for."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from jaxuwb.estimation import motion
+from jaxuwb.estimation.tracking import motion
 
 
 def _rot(a: float) -> np.ndarray:

@@ -2,7 +2,7 @@
 ``lax.scan`` (jitted, batched over any leading axes), registered as the estimator ``"ekf"``.
 
 The estimator uses one fixed tuning per kind of ranging hardware
-(:data:`jaxuwb.estimation.tracker.TUNED`).
+(:data:`jaxuwb.estimation.tracking.config.TUNED`).
 """
 
 from __future__ import annotations

@@ -27,8 +27,8 @@ from typing import Any
 
 import numpy as np
 
-from jaxuwb.estimation.tracker import TrackState
-from jaxuwb.estimation.tracking import combine, layout
+from jaxuwb.estimation.tracking.config import TrackState
+from jaxuwb.estimation.tracking.filter import combine, layout
 
 #: what an actor may observe (``EnvConfig.actor_sees``): its ranges (and commands), or also the filter's belief
 ACTOR_SEES: tuple[str, ...] = ("ranges", "filter")

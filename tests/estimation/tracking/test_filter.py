@@ -1,4 +1,4 @@
-"""Tests of ``jaxuwb.estimation.tracking``'s coordinated-turn model (numpy, float64): its
+"""Tests of ``jaxuwb.estimation.tracking.filter``'s coordinated-turn model (numpy, float64): its
 propagation is exact for a turning tag seen from a moving robot, its Jacobian is the propagation's
 derivative, and with the turn switched off it is the constant-velocity model."""
 
@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from jaxuwb.estimation import ekf, estimators, tracking
-from jaxuwb.estimation.tracking import Tracker
+from jaxuwb.estimation import estimators, tracking
+from jaxuwb.estimation.tracking import Tracker, runner
 
 
 def _rot(a: float) -> np.ndarray:
@@ -90,7 +90,7 @@ def test_the_turn_model_tracks_a_steady_turn():
     base = dict(process_sigma=0.01, maneuver_sigma=0.1, imm_stay=0.99, turn_sigma=0.01)
     errors = {}
     for motion in ("imm", "imm-ct"):
-        run = ekf.run(track, anchors, Tracker(motion=motion, **base))
+        run = runner.run(track, anchors, Tracker(motion=motion, **base))
         errors[motion] = np.linalg.norm(np.asarray(run.mean[:, 100:, :2]) - tag[100:], axis=-1).mean()
     assert errors["imm-ct"] < 0.8 * errors["imm"], errors
     assert run.mean.shape == (64, 301, 5)
