@@ -5,10 +5,10 @@
 
 On the robot file's proximity ring (its body must be the paper's robot), for each ranging kind,
 every candidate of a grid — the UWB barrier's margin (the kind's shipped barrier otherwise,
-``jaxuwb.deploy.shield.TUNED``; with the monitor behind it the margin may come down), the monitor's
+``jaxuwb.safety.barrier.TUNED``; with the monitor behind it the margin may come down), the monitor's
 stop zone and its approach time — runs over training-distribution episodes and half as many random
 fly-bys under that ranging and the realistic drive train at twice its lag, driven by AUL-IS-drive,
-AUL-IS-robust and GEO-IS. The rule (``jaxuwb.assessment.monitor_tuning.tune_monitor``) takes the
+AUL-IS-robust and GEO-IS. The rule (``jaxuwb.safety.tuning.tune_monitor``) takes the
 candidate with the fewest steps in collision, then false stops on at most 1 % of the steps, then
 the lowest NLLS MLE. Writes ``tuning.csv`` (every trial) and ``tuning.md``.
 """
@@ -19,12 +19,13 @@ import dataclasses
 import itertools
 import time
 
-from jaxuwb.assessment import evaluation, monitor_tuning
-from jaxuwb.assessment.tuning import SAFETY_TUNING_EPISODES, SAFETY_TUNING_METHODS
+from jaxuwb.assessment import evaluation
 from jaxuwb.commands import _cli
 from jaxuwb.commands.safety import ring_of
-from jaxuwb.deploy import shield
-from jaxuwb.deploy.monitor import CollisionMonitor
+from jaxuwb.safety import barrier
+from jaxuwb.safety import tuning as safety_tuning
+from jaxuwb.safety.monitor import CollisionMonitor
+from jaxuwb.safety.tuning import SAFETY_TUNING_EPISODES, SAFETY_TUNING_METHODS
 
 #: the grid: the barrier's margin (m) per kind, and the monitor's stop zone (m) and approach time (s)
 MARGINS = {"paper": (0.0, 0.05, 0.15), "realistic": (0.0, 0.05, 0.15), "miluv": (0.05, 0.15, 0.25)}
@@ -36,7 +37,7 @@ COLUMNS = ("method", "ranging", "margin", "stop", "approach_time", "collision_fr
 
 def candidates(kind: str) -> list:
     """The grid for ranging of ``kind``: (barrier, monitor) pairs."""
-    base = shield.TUNED[kind]
+    base = barrier.TUNED[kind]
     return [
         (dataclasses.replace(base, margin=m), CollisionMonitor(stop=s, approach_time=a))
         for m, s, a in itertools.product(MARGINS[kind], STOPS, APPROACH_TIMES)
@@ -103,7 +104,7 @@ def main(argv: list[str] | None = None):
                     f"[{el:5.0f} s] {kind}: {done}/{total} trials, ETA {el / done * (total - done):4.0f} s", flush=True
                 )
 
-            best, own, trials = monitor_tuning.tune_monitor(
+            best, own, trials = safety_tuning.tune_monitor(
                 ring, candidates(kind), args.episodes, methods=methods, kind=kind, progress=progress
             )
             chosen[kind] = best

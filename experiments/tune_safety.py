@@ -9,11 +9,11 @@ many σ the margin grows by, the barrier's rate) runs over 1024 training-distrib
 (half the default training TagBot, half the robust preset's) and 512 random fly-bys of the tag
 past the robot under that ranging and the realistic drive train with twice its lag, driven
 by AUL-IS-drive, AUL-IS-robust and GEO-IS (``SAFETY_TUNING_METHODS``); the rule
-(``jaxuwb.assessment.tuning.tune_safety``) takes the candidate with the fewest steps in collision,
+(``jaxuwb.safety.tuning.tune_safety``) takes the candidate with the fewest steps in collision,
 then one that keeps 5 cm clear of the collision distance over every episode, then the lowest NLLS
 MLE on the training episodes — for each controller on its own runs (its tuning,
-``jaxuwb.deploy.shield.TUNED_FOR``) and over all of them (the tuning for any other controller,
-``jaxuwb.deploy.shield.TUNED``), per kind. Writes ``tuning.csv`` (every trial) and ``tuning.md``.
+``jaxuwb.safety.barrier.TUNED_FOR``) and over all of them (the tuning for any other controller,
+``jaxuwb.safety.barrier.TUNED``), per kind. Writes ``tuning.csv`` (every trial) and ``tuning.md``.
 """
 
 from __future__ import annotations
@@ -21,10 +21,10 @@ from __future__ import annotations
 import itertools
 import time
 
-from jaxuwb.assessment import tuning
-from jaxuwb.assessment.tuning import SAFETY_TUNING_EPISODES
 from jaxuwb.commands import _cli
-from jaxuwb.control.safety import ESTIMATES, KINDS, SafetyLayer
+from jaxuwb.safety import tuning as safety_tuning
+from jaxuwb.safety.barrier import ESTIMATES, KINDS, SafetyLayer
+from jaxuwb.safety.tuning import SAFETY_TUNING_EPISODES
 
 #: the candidates: every combination of these values
 GRID = dict(
@@ -43,12 +43,12 @@ def candidates(kind: str = "realistic") -> list[SafetyLayer]:
     return [SafetyLayer(**dict(zip(grid, values))) for values in itertools.product(*grid.values())]
 
 
-def rows(kind: str, trials: list[tuning.SafetyTrial]) -> list[dict]:
+def rows(kind: str, trials: list[safety_tuning.SafetyTrial]) -> list[dict]:
     """One row per trial and tuning controller, for ranging of ``kind``."""
     out = []
     for t in trials:
         layer = {k: getattr(t.layer, k) if t.layer else "" for k in FIELDS}
-        for i, m in enumerate(tuning.SAFETY_TUNING_METHODS):
+        for i, m in enumerate(safety_tuning.SAFETY_TUNING_METHODS):
             out.append(
                 dict(
                     method=m,
@@ -67,12 +67,12 @@ def markdown(
     kind: str,
     best: SafetyLayer,
     own: dict[str, SafetyLayer],
-    trials: list[tuning.SafetyTrial],
+    trials: list[safety_tuning.SafetyTrial],
     episodes: int,
     seconds: float,
 ) -> str:
     """The section of ``tuning.md`` for ranging of ``kind``: the choices, then every trial."""
-    names = tuning.SAFETY_TUNING_METHODS
+    names = safety_tuning.SAFETY_TUNING_METHODS
     lines = [
         f"## {kind} ranging",
         "",
@@ -130,7 +130,7 @@ def main(argv: list[str] | None = None) -> dict[str, SafetyLayer]:
                     eta = el / done * (total - done)
                     print(f"[{el:5.0f} s] {kind}: {done}/{total} trials, ETA {eta:4.0f} s", flush=True)
 
-            best, own, trials = tuning.tune_safety(candidates(kind), args.episodes, kind=kind, progress=progress)
+            best, own, trials = safety_tuning.tune_safety(candidates(kind), args.episodes, kind=kind, progress=progress)
             chosen[kind] = best
             table += rows(kind, trials)
             sections.append(markdown(kind, best, own, trials, args.episodes, time.perf_counter() - t0))

@@ -1,7 +1,7 @@
 """The shipped tunings as package data: one small JSON file per tuning in ``jaxuwb/tunings/``,
 each recording where it came from (the rule, the command and commit that ran it, its inputs)
 beside its values. The modules that ship a tuning build their constants from it
-(:data:`jaxuwb.estimation.tracking.config.TUNED`, :data:`jaxuwb.deploy.shield.TUNED`,
+(:data:`jaxuwb.estimation.tracking.config.TUNED`, :data:`jaxuwb.safety.barrier.TUNED`,
 :data:`jaxuwb.control.geometric.TUNED_WEAVE`, …), and a test re-runs each rule on a small case.
 This module imports the standard library only."""
 

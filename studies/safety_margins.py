@@ -4,7 +4,7 @@
         --margins 0 0.05 0.15 0.25 0.35 --seeds 0 1 > results/safety-margins/margins.jsonl
 
 A measurement, not a tuning: each controller keeps its shipped realistic-ranging layer
-(``jaxuwb.deploy.shield.tuned``) with only its margin replaced, and runs the 40 cells of
+(``jaxuwb.safety.barrier.tuned``) with only its margin replaced, and runs the 40 cells of
 ``python -m experiments.safety`` (Table-I at 70–200 cm, held-out at 85 and 150 cm) under realistic
 ranging with the realistic drive train and with twice its lag, ``--realizations`` per cell, with
 the table's noise keys for each ``--seeds`` entry. One JSON line per (seed, method, drive train,
@@ -22,9 +22,9 @@ import sys
 import time
 
 from jaxuwb.assessment import evaluation
-from jaxuwb.assessment.tuning import SAFETY_TUNING_ACTUATION
 from jaxuwb.commands.safety import cell_metrics, cell_runs, summary
-from jaxuwb.control import safety
+from jaxuwb.safety import barrier, shielding
+from jaxuwb.safety.tuning import SAFETY_TUNING_ACTUATION
 
 DRIVES = {"realistic": "realistic", "2x lag": SAFETY_TUNING_ACTUATION}
 
@@ -32,7 +32,7 @@ DRIVES = {"realistic": "realistic", "2x lag": SAFETY_TUNING_ACTUATION}
 def measure(method: str, drive: str, margin: float, n: int, seed: int) -> dict:
     """One controller with its shipped layer at ``margin`` (m) over the 40 cells."""
     plain = evaluation.controller(method, "realistic", DRIVES[drive])
-    ctrl = safety.shielded(plain, dataclasses.replace(safety.tuned(plain.name, "realistic"), margin=margin))
+    ctrl = shielding.shielded(plain, dataclasses.replace(barrier.tuned(plain.name, "realistic"), margin=margin))
     rows, runs = [], 0
     for cell in cell_runs(ctrl, n, seed):
         rows.append(cell_metrics(*cell))

@@ -1,6 +1,7 @@
 """The package's layering, read from the code's imports (``ast``): each layer imports only the
-layers above it, only ``learning`` imports brax/flax/optax, ``deploy`` needs no JAX, no
-function-local import of a jaxuwb module hides a circle, and there is no circle at all."""
+layers above it (a concept folder's files each from their own layer), only ``learning`` imports
+brax/flax/optax, every module that says it imports numpy only (all of ``deploy`` must) reaches no
+JAX, no function-local import of a jaxuwb module hides a circle, and there is no circle at all."""
 
 from __future__ import annotations
 
@@ -26,6 +27,18 @@ LAYERS = (
     "commands",
 )
 PLUMBING = {"_checks", "configio", "fileio", "hosts", "registry", "tuned"}
+#: concept folders: one idea in one folder whose files sit in different layers (docs/design.md)
+CONCEPTS = {
+    "safety": {
+        "__init__": "plumbing",  # its docstring alone: importing a file of it imports nothing else
+        "barrier": "deploy",
+        "monitor": "deploy",
+        "shielding": "control",
+        "tuning": "assessment",
+    },
+}
+#: the phrase by which a module promises the robot's path: it, and all it imports, runs without JAX
+NUMPY_ONLY = "This module imports numpy only"
 TRAINING_STACK = ("brax", "flax", "optax", "mujoco")
 
 
@@ -47,6 +60,10 @@ def layer(module: str) -> str:
         return "face"
     if parts[1] in PLUMBING:
         return "plumbing"
+    if parts[1] in CONCEPTS:
+        files = CONCEPTS[parts[1]]
+        assert len(parts) == 2 or parts[2] in files, f"{module}: name its layer in CONCEPTS"
+        return files["__init__" if len(parts) == 2 else parts[2]]
     assert parts[1] in LAYERS, f"{module} is in no layer"
     return parts[1]
 
@@ -152,23 +169,35 @@ def test_no_import_circle():
             visit(m, [m])
 
 
-def test_deploy_needs_no_jax():
-    """Every jaxuwb module ``deploy`` reaches at import time imports no JAX at module level."""
+def _numpy_only() -> set[str]:
+    said = {m: (ast.get_docstring(ast.parse(p.read_text())) or "").lower() for m, p in MODULES.items()}
+    return {m for m, doc in said.items() if NUMPY_ONLY.lower() in " ".join(doc.split())}
+
+
+def test_the_robots_path_needs_no_jax():
+    """A per-file rule: every module that says it imports numpy only — and every module of
+    ``deploy``, which must say so — reaches no JAX (or training stack) at import time."""
+    promised = _numpy_only()
+    unsaid = sorted(m for m in MODULES if layer(m) == "deploy" and m not in promised)
+    assert not unsaid, f"deploy modules must say {NUMPY_ONLY!r}: {unsaid}"
     edges = _jaxuwb_edges()
-    reach = {m for m in MODULES if layer(m) == "deploy"}
-    todo = list(reach)
-    while todo:
-        for t in edges[todo.pop()]:
-            if t not in reach:
-                reach.add(t)
-                todo.append(t)
-    bad = [
-        f"{m} (reached from deploy) imports {t}"
-        for m in sorted(reach)
-        for t, top, _ in _imports(MODULES[m])
-        if top and t.split(".")[0] in ("jax", "jaxlib", *TRAINING_STACK)
-    ]
+    bad = []
+    for start in sorted(promised):
+        reach, todo = {start}, [start]
+        while todo:
+            for t in edges[todo.pop()]:
+                if t not in reach:
+                    reach.add(t)
+                    todo.append(t)
+        bad += [
+            f"{start} says it imports numpy only, but {m} imports {t}"
+            for m in sorted(reach)
+            for t, top, _ in _imports(MODULES[m])
+            if top and t.split(".")[0] in ("jax", "jaxlib", *TRAINING_STACK)
+        ]
     assert not bad, bad
+    for m in ("jaxuwb.safety.barrier", "jaxuwb.safety.monitor", "jaxuwb.estimation.tracking.robot"):
+        assert m in promised, m  # the robot runs these
 
 
 def test_largest_module_is_at_most_400_lines():

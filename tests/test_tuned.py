@@ -8,8 +8,8 @@ import pytest
 
 from jaxuwb import tuned
 from jaxuwb.control import geometric
-from jaxuwb.deploy import shield
 from jaxuwb.estimation import tracking
+from jaxuwb.safety import barrier
 
 
 def test_every_tuning_records_its_rule_runs_and_values():
@@ -31,7 +31,7 @@ def test_each_kind_is_chosen_by_exactly_one_run():
 
 def test_the_modules_constants_are_the_files_values():
     assert tracking.TUNED == {k: tracking.Tracker(**v) for k, v in tuned.values("filter").items()}
-    assert shield.TUNED == {k: shield.SafetyLayer(**v["any"]) for k, v in tuned.values("safety").items()}
+    assert barrier.TUNED == {k: barrier.SafetyLayer(**v["any"]) for k, v in tuned.values("safety").items()}
     geo = tuned.values("geo")
     assert geometric.TUNED_TURN_GAIN == geo["turn_gain"]
     assert geometric.TUNED_WEAVE == {k: tuple(v) for k, v in geo["weave"].items()}

@@ -20,12 +20,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxuwb import _checks
-from jaxuwb.control import safety as _safety
 from jaxuwb.control.methods import Act, Controller, controller
-from jaxuwb.deploy import monitor
 from jaxuwb.estimation import estimators
 from jaxuwb.estimation.tracking import onboard
 from jaxuwb.estimation.tracking.onboard import sensing  # noqa: F401 — what a robot knows of its ranging, used and re-exported
+from jaxuwb.safety import barrier, monitor, shielding
 from jaxuwb.sim import dynamics
 from jaxuwb.sim import params as params_mod
 from jaxuwb.sim.actuation import command
@@ -59,7 +58,7 @@ class Rollout(NamedTuple):
     slip, which wheel encoders cannot see (the command itself for an ideal robot; ``None``: the
     command). The filter propagates with the odometry (:meth:`track`). On a robot whose collision
     monitor runs, ``zone`` (R, T+1) is what the monitor did at each step, an index of
-    :data:`jaxuwb.deploy.monitor.ZONES` (0 at t = 0; ``None`` without one)."""
+    :data:`jaxuwb.safety.monitor.ZONES` (0 at t = 0; ``None`` without one)."""
 
     tag: jax.Array
     estimate: jax.Array
@@ -99,7 +98,7 @@ def _rollout(
     estimator: str,
     sees_filter: bool = False,
     shield: str | None = None,
-    shield_numbers: _safety.SafetyNumbers | None = None,
+    shield_numbers: barrier.SafetyNumbers | None = None,
     monitor_numbers: monitor.MonitorNumbers | None = None,
 ) -> Rollout:
     """Realizations batched over a leading axis of ``motions`` and ``keys`` (and of
@@ -125,11 +124,11 @@ def _rollout(
                 a = act(params, obs, onboard.estimate(s.track)[0]) if sees_filter else act(params, obs)
             now = dynamics.numbers(s, env, p)  # this step's numbers: the layers' and the command's
             if shield is not None:
-                a = _safety.guard(shield, shield_numbers, a, s, env, now)
+                a = shielding.guard(shield, shield_numbers, a, s, env, now)
             zone = None
             if ring:
                 watch = monitor.observe(watch, dynamics.ring_reading(s, env), jnp)
-                a, zone = _safety.monitored(a, watch, env, now, monitor_numbers)
+                a, zone = shielding.monitored(a, watch, env, now, monitor_numbers)
             cmd = command(a, now)
             s, _, col = dynamics.step(s, a, env, p)
             odometry = s.velocity if env.actuated else cmd  # the wheels' (v, ω) this step, before slip
@@ -279,7 +278,7 @@ def rollout_batch(
         shield_numbers=None if ctrl.shield is None else ctrl.shield.numbers(),
         monitor_numbers=None
         if ctrl.shield is None or ctrl.env.proximity is None
-        else (_safety.MONITOR if ctrl.monitor is None else ctrl.monitor).numbers(jnp),
+        else (shielding.MONITOR if ctrl.monitor is None else ctrl.monitor).numbers(jnp),
     )
 
 
@@ -354,15 +353,15 @@ def evaluate(
     actuation=None,
     robot=None,
     estimator: str = "nlls",
-    safety: _safety.SafetyLayer | bool | None = None,
+    safety: barrier.SafetyLayer | bool | None = None,
 ) -> EvalResult:
     """MLE of ``method`` on scenario ``scenario_name`` at spawn ``distance`` metres over
     ``duration`` seconds (design §5, §8), under ranging model ``noise`` (default the paper's) and
     robot model ``actuation`` (default the method's own), on ``robot`` if given (see :func:`controller`),
     with the tag estimated by ``estimator`` (a name of :data:`jaxuwb.estimation.estimators.ESTIMATORS`;
     ``"nlls"``, the paper's per-step fix, by default), and its commands through the safety layer
-    ``safety`` where given (:func:`jaxuwb.control.safety.shielded`; ``True``: the method's own
-    tuning for the ranging kind of ``noise``, :func:`jaxuwb.deploy.shield.tuned`)."""
+    ``safety`` where given (:func:`jaxuwb.safety.shielding.shielded`; ``True``: the method's own
+    tuning for the ranging kind of ``noise``, :func:`jaxuwb.safety.barrier.tuned`)."""
     if scenario_name not in SCENARIOS + HELDOUT_SCENARIOS:
         raise ValueError(f"unknown scenario {scenario_name!r}; valid: {', '.join(SCENARIOS + HELDOUT_SCENARIOS)}")
     n_realizations = _checks.integer("n_realizations", n_realizations, minimum=1)
@@ -373,9 +372,9 @@ def evaluate(
         )
     ctrl = controller(method, noise, actuation, robot)
     if safety is True:
-        ctrl = _safety.shielded(ctrl)
+        ctrl = shielding.shielded(ctrl)
     elif safety is not None and safety is not False:
-        ctrl = _safety.shielded(ctrl, safety)
+        ctrl = shielding.shielded(ctrl, safety)
     estimator = estimators.get(estimator)[0]
     motion = scenario(scenario_name, distance, duration)
     keys = jax.random.split(jax.random.PRNGKey(_checks.seed(seed)), n_realizations)

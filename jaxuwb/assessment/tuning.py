@@ -11,7 +11,7 @@ the same kind of episodes under the hardest drive train it is measured with.
 from __future__ import annotations
 
 import dataclasses
-from typing import Callable, NamedTuple
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -19,13 +19,11 @@ import numpy as np
 
 from jaxuwb import _checks
 from jaxuwb.assessment.evaluation import Rollout, controller, holding, rollout_batch, sensing
-from jaxuwb.control import geometric, safety
-from jaxuwb.control.safety import SafetyLayer
+from jaxuwb.control import geometric
 from jaxuwb.estimation.estimators import Sensing
 from jaxuwb.estimation.tracking import Tracker, runner
-from jaxuwb.sim.actuation import ACTUATIONS
 from jaxuwb.sim.config import EnvConfig
-from jaxuwb.sim.scenarios import ROBUST_MOTION, TrainingMotion, custom
+from jaxuwb.sim.scenarios import ROBUST_MOTION, TrainingMotion
 
 
 class TargetTrial(NamedTuple):
@@ -151,7 +149,7 @@ class FilterTrial(NamedTuple):
     nees: float
 
 
-def _tuning_motions(n_episodes: int, seed: int):
+def tuning_motions(n_episodes: int, seed: int):
     """``n_episodes`` training-distribution TagBot motions — half the default training TagBot's,
     half the robust preset's — and a noise key for each."""
     motion_keys, noise_keys = jnp.split(jax.random.split(jax.random.PRNGKey(_checks.seed(seed)), 2 * n_episodes), 2)
@@ -170,7 +168,7 @@ def filter_tracks(
     """Tracks to tune the filter on: ``n_episodes`` training-distribution episodes (half the
     default training TagBot, half the robust preset's) under each of ``methods`` (default
     :data:`FILTER_TUNING_METHODS`), ranging model ``noise``; the evaluation scenarios are not used."""
-    motions, noise_keys = _tuning_motions(n_episodes, seed)
+    motions, noise_keys = tuning_motions(n_episodes, seed)
     out = []
     for method in methods:
         ctrl = controller(method, noise)
@@ -199,108 +197,3 @@ def tune_filter(candidates: list[Tracker], tracks) -> tuple[Tracker, list[Filter
         raise ValueError("tune_filter needs at least one candidate")
     trials = [score_filter(c, tracks) for c in candidates]
     return min(trials, key=lambda t: t.mean_mle_cm).tracker, trials
-
-
-#: The controllers the safety layer is tuned on — the learned and the geometric kind of active
-#: motion — and the drive train it is tuned under: the realistic one with twice its lag, the
-#: hardest of those the safety table measures, under each ranging kind.
-SAFETY_TUNING_METHODS = ("AUL-IS-drive", "AUL-IS-robust", "GEO-IS")
-SAFETY_TUNING_ACTUATION = dataclasses.replace(ACTUATIONS["realistic"], lag=2 * ACTUATIONS["realistic"].lag)
-#: training-distribution episodes per controller and candidate (and half as many fly-bys): with 256
-#: every candidate of a light layer had no collision, while the safety table's runs collide about
-#: once in a thousand; four times as many give the rule a chance to see such runs
-SAFETY_TUNING_EPISODES = 1024
-
-
-def flyby_motions(n_episodes: int, seed: int, duration: float = 30.0):
-    """``n_episodes`` random fly-bys — the hazard a safety layer exists for, which the training
-    TagBot's slow sinusoids seldom pose: the tag crosses the robot's start on a straight line at a
-    uniform bearing, passing it at an offset uniform in ±0.5 m, at 0.1–0.4 m/s, from 1.5–2.5 m
-    away; none of them is an evaluation motion. Returns the stacked motions."""
-    rng = np.random.default_rng(_checks.seed(seed))
-    out = []
-    for _ in range(n_episodes):
-        psi, offset = rng.uniform(-np.pi, np.pi), rng.uniform(-0.5, 0.5)
-        speed, lead = rng.uniform(0.1, 0.4), rng.uniform(1.5, 2.5)
-        heading, normal = np.array([np.cos(psi), np.sin(psi)]), np.array([-np.sin(psi), np.cos(psi)])
-        start = offset * normal - lead * heading
-        out.append(custom(start, waypoints=[(0.0, 0.0), tuple(speed * duration * heading)], times=[0.0, duration]))
-    return jax.tree.map(lambda *xs: jnp.stack(xs), *out)
-
-
-def safety_episodes(n_episodes: int, seed: int):
-    """The safety rules' runs: ``n_episodes`` training-distribution episodes, then half as many
-    random fly-bys (:func:`flyby_motions`), as stacked motions and their noise keys."""
-    motions, noise_keys = _tuning_motions(n_episodes, seed)
-    n_fly = max(n_episodes // 2, 1)
-    motions = jax.tree.map(lambda a, b: jnp.concatenate([a, b]), motions, flyby_motions(n_fly, seed + 1))
-    noise_keys = jnp.concatenate([noise_keys, jax.random.split(jax.random.PRNGKey(_checks.seed(seed + 2)), n_fly)])
-    return motions, noise_keys
-
-
-class SafetyTrial(NamedTuple):
-    """One candidate of :func:`tune_safety` (``layer`` ``None``: no safety layer), per tuning
-    controller: the fraction of steps in collision on the training episodes and on the fly-bys,
-    the closest approach over both (m) and the NLLS MLE on the training episodes (cm)."""
-
-    layer: SafetyLayer | None
-    collision_fraction: tuple[float, ...]
-    flyby_collision_fraction: tuple[float, ...]
-    closest_m: tuple[float, ...]
-    mle_cm: tuple[float, ...]
-
-
-#: the clearance (m) beyond d_m that the safety rule prefers a tuning to keep over every tuning episode
-SAFETY_CLEARANCE = 0.05
-
-
-def safety_key(trial: SafetyTrial, index: int | None, d_m: float = 0.35) -> tuple:
-    """The safety rule's order of trials, for tuning controller ``index`` (``None``: all of them,
-    averaged): fewest steps in collision over the training episodes and the fly-bys; then, among
-    those, keeping the closest approach ≥ d_m + :data:`SAFETY_CLEARANCE` (a margin that a rare
-    collision count alone cannot show) before not keeping it; then the lowest NLLS MLE."""
-    pick = (lambda x: float(np.mean(x))) if index is None else (lambda x: float(x[index]))
-    closest = min(trial.closest_m) if index is None else trial.closest_m[index]
-    collisions = pick(trial.collision_fraction) + pick(trial.flyby_collision_fraction)
-    return (collisions, closest < d_m + SAFETY_CLEARANCE, pick(trial.mle_cm))
-
-
-def tune_safety(
-    candidates: list[SafetyLayer],
-    n_episodes: int = SAFETY_TUNING_EPISODES,
-    seed: int = 654,
-    methods: tuple[str, ...] = SAFETY_TUNING_METHODS,
-    kind: str = "realistic",
-    progress: Callable[[int, int], None] | None = None,
-) -> tuple[SafetyLayer, dict[str, SafetyLayer], list[SafetyTrial]]:
-    """The safety layer's rule for ranging of ``kind`` (``"paper"``, ``"realistic"`` or ``"miluv"``,
-    :data:`jaxuwb.deploy.shield.KINDS`: the robot's ranging hardware, as the filter's tuning is
-    per kind): over ``n_episodes`` training-distribution episodes and half as many
-    random fly-bys (:func:`flyby_motions`) under that ranging and
-    :data:`SAFETY_TUNING_ACTUATION`, driven by each of ``methods`` (default
-    :data:`SAFETY_TUNING_METHODS`), the first candidate in the order of :func:`safety_key` — for
-    each controller on its own runs (its tuning), and over all of them (the tuning for any other
-    controller). Returns ``(overall, {method: its tuning}, trials)``, the unshielded controllers'
-    trial first. The evaluation scenarios are not used. ``progress(done, total)`` is called after
-    each trial."""
-    if not candidates:
-        raise ValueError("tune_safety needs at least one candidate")
-    safety.kind_of(kind)
-    motions, noise_keys = safety_episodes(n_episodes, seed)
-    ctrls = [controller(m, kind, SAFETY_TUNING_ACTUATION) for m in methods]
-    trials = []
-    for layer in [None, *candidates]:
-        stats = []
-        for ctrl in ctrls:
-            r = rollout_batch(ctrl if layer is None else safety.shielded(ctrl, layer), motions, noise_keys)
-            col = np.asarray(r.collision)
-            closest = float(np.linalg.norm(np.asarray(r.tag), axis=-1).min())
-            mle = 100 * float(np.asarray(r.error)[:n_episodes].mean())
-            stats.append((float(col[:n_episodes].mean()), float(col[n_episodes:].mean()), closest, mle))
-        trials.append(SafetyTrial(layer, *(tuple(x) for x in zip(*stats))))
-        if progress is not None:
-            progress(len(trials), len(candidates) + 1)
-    d_m = float(ctrls[0].env.d_m)
-    best = min(trials[1:], key=lambda t: safety_key(t, None, d_m))
-    own = {ctrl.name: min(trials[1:], key=lambda t: safety_key(t, i, d_m)).layer for i, ctrl in enumerate(ctrls)}
-    return best.layer, own, trials

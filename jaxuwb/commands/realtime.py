@@ -13,7 +13,7 @@ as an ideal unicycle; on a robot, replace :class:`SimulatedRanging` with the ser
 the unicycle with the wheel driver. Prints the per-tick compute latency (median, 99th
 percentile, max), deadline misses and the error of both estimates; ``--log FILE.csv`` keeps
 every tick. ``--ring`` also reads a proximity ring on the robot (the stand-in's TagBot seen as a
-10 cm disk) and runs its collision monitor after the policy (:mod:`jaxuwb.deploy.monitor`). JAX is
+10 cm disk) and runs its collision monitor after the policy (:mod:`jaxuwb.safety.monitor`). JAX is
 never imported (checked at the end).
 """
 
@@ -31,9 +31,10 @@ import numpy as np
 
 from jaxuwb import fileio
 from jaxuwb.commands import _cli
-from jaxuwb.deploy import monitor, onnx_export
+from jaxuwb.deploy import onnx_export
 from jaxuwb.deploy.inference import NumpyPolicy, TagTracker, trilaterate
-from jaxuwb.deploy.monitor import CollisionMonitor
+from jaxuwb.safety import monitor
+from jaxuwb.safety.monitor import CollisionMonitor
 from jaxuwb.sensing import proximity
 from jaxuwb.sensing.proximity import ProximityRing
 

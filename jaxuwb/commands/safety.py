@@ -6,7 +6,7 @@
 
 Every method (default: the shipped policies and GEO-IS), without and with the safety layer (the
 tuning for the condition's ranging kind: each tuned controller's own,
-``jaxuwb.deploy.shield.TUNED_FOR``, the others ``TUNED``; chosen by ``experiments.tune_safety``'s
+``jaxuwb.safety.barrier.TUNED_FOR``, the others ``TUNED``; chosen by ``experiments.tune_safety``'s
 rule), on every Table-I
 scenario at every campaign distance and every held-out motion at 85 and 150 cm, under four
 conditions: the paper's ranging with the ideal drive train, realistic ranging with the ideal one,
@@ -14,13 +14,13 @@ with the realistic one, and with the realistic one at twice its lag (``--miluv``
 fitted to real ranges with those three drive trains instead). Each cell is
 ``--realizations`` noisy realizations of 30 s. Writes ``results.csv`` (every cell: steps in
 collision, collision fraction, NLLS MLE), ``results.md`` (per method and condition: cells with any step in collision,
-the largest fraction, the MLE) and ``safety.png``.
+the largest fraction, the MLE) and ``shielding.png``.
 
 ``--robot FILE``: a robot file of the paper's body (its anchors, limits and collision distance)
 with a proximity ring (``[proximity]``); every method then runs on that body with the ring, under
 realistic and ``miluv`` ranging with the realistic drive train and twice its lag, at each of
 ``--seeds``, in three states: no safety layer, the UWB barrier alone, and the barrier followed by
-the collision monitor on the ring (``jaxuwb.deploy.monitor``). Each cell also reports the monitor's
+the collision monitor on the ring (``jaxuwb.safety.monitor``). Each cell also reports the monitor's
 **false stops** (steps it stopped the robot while the tag was more than :data:`FALSE_STOP_M` away)
 and the fraction of steps it held the robot stopped. ``--fault`` degrades the ring: ``dropout`` (1 %
 of its readings lost), ``dead`` (its forward sensor dead) or ``latency`` (its readings a period
@@ -36,12 +36,11 @@ from collections.abc import Iterator
 import numpy as np
 
 from jaxuwb.assessment import evaluation
-from jaxuwb.assessment.monitor_tuning import FALSE_STOP_M, stop_steps
-from jaxuwb.assessment.tuning import SAFETY_TUNING_ACTUATION
 from jaxuwb.commands import _cli
 from jaxuwb.commands.campaign import DISTANCES_CM
-from jaxuwb.control import safety
 from jaxuwb.deploy.checkpoint import SHIPPED
+from jaxuwb.safety import shielding
+from jaxuwb.safety.tuning import FALSE_STOP_M, SAFETY_TUNING_ACTUATION, stop_steps
 from jaxuwb.sim import robot as robot_file
 from jaxuwb.sim.config import EnvConfig
 from jaxuwb.sim.scenarios import HELDOUT_SCENARIOS, SCENARIOS, scenario
@@ -139,9 +138,9 @@ def states(plain, ring) -> list[tuple[str, object]]:
     """The safety states a table row runs ``plain`` in: without a ring, off and on (the barrier);
     with ``ring``, off, the barrier alone, and the barrier followed by the collision monitor."""
     if ring is None:
-        return [("off", plain), ("on", safety.shielded(plain))]
+        return [("off", plain), ("on", shielding.shielded(plain))]
     ringed = plain._replace(env=dataclasses.replace(plain.env, proximity=ring))
-    return [("off", ringed), ("barrier", safety.shielded(plain)), ("barrier+monitor", safety.shielded(ringed))]
+    return [("off", ringed), ("barrier", shielding.shielded(plain)), ("barrier+monitor", shielding.shielded(ringed))]
 
 
 def run(
@@ -361,7 +360,7 @@ def main(argv: list[str] | None = None):
         rows = run(methods, args.realizations, args.seed, conditions=conditions, ring=ring, seeds=args.seeds,
                    fault=args.fault)  # fmt: skip
         _cli.write_tables(out, "results", rows, COLUMNS, markdown(rows, methods))
-        figure(rows, out / "safety.png")
+        figure(rows, out / "shielding.png")
     return out
 
 

@@ -30,10 +30,10 @@ class Controller(NamedTuple):
     (``act`` ``None``: open loop, ``params`` the normalised actions (T, 2) it executes in turn,
     :func:`jaxuwb.assessment.trajopt.open_loop`);
     ``sees_filter``: ``act`` also reads the onboard filter's estimate (``env.onboard_filter``);
-    ``shield``: the :class:`~jaxuwb.deploy.shield.SafetyLayer` its commands pass through
-    (``None``: none; :func:`jaxuwb.control.safety.shielded`); ``monitor``: the
-    :class:`~jaxuwb.deploy.monitor.CollisionMonitor` they pass after it where the robot has a
-    proximity ring (``None``: :data:`jaxuwb.control.safety.MONITOR`)."""
+    ``shield``: the :class:`~jaxuwb.safety.barrier.SafetyLayer` its commands pass through
+    (``None``: none; :func:`jaxuwb.safety.shielding.shielded`); ``monitor``: the
+    :class:`~jaxuwb.safety.monitor.CollisionMonitor` they pass after it where the robot has a
+    proximity ring (``None``: :data:`jaxuwb.safety.shielding.MONITOR`)."""
 
     name: str
     env: EnvConfig

@@ -7,7 +7,7 @@ its own commands — ``command_history`` K, 0 when absent; where it sees more, `
 config and free-form ``extra`` metadata — and ``leaf_000`` … the network's parameters in the
 order of :func:`param_names`. :func:`read_raw` validates a file before it trusts it: sizes and
 dtypes from the zip and .npy headers before anything is decompressed, then finite float
-parameters of the shapes the spec implies.
+parameters of the shapes the spec implies. This module imports numpy only.
 """
 
 from __future__ import annotations

@@ -16,7 +16,8 @@ last valid value and flag it — and, for a policy that sees its own commands (K
 ``command_history`` > 0), the K newest commands sent, normalised as in training. ``sent`` is
 harmless for a ranges-only policy. :func:`trilaterate` is the per-step NLLS fix, the
 simulator's own algorithm run in numpy. ``experiments/realtime.py`` runs the loop at 10 Hz and
-measures its latency; ``experiments/export.py`` writes the same network as ONNX.
+measures its latency; ``experiments/export.py`` writes the same network as ONNX. This module
+imports numpy only.
 """
 
 from __future__ import annotations

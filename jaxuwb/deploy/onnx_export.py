@@ -10,7 +10,8 @@ Add, the first two outputs (the tanh-normal's loc) and Tanh: output ``action`` (
 [−1, 1], the deterministic action; v = action[0]·v_max (m/s), ω = action[1]·ω_max (rad/s).
 The model's metadata carries the spec (anchors, H, K, t_s, v_max, ω_max, what else the actor
 sees and the filter it needs) as JSON. The weights
-come from the numpy checkpoint reader, so exporting needs neither JAX nor brax.
+come from the numpy checkpoint reader, so exporting needs neither JAX nor brax: this module imports numpy only
+(and onnx).
 
 Written by hand rather than through a converter: jax2onnx-style exporters trace JAX at pinned
 versions this project does not use, and the network is five operators.

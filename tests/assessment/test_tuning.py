@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -113,42 +111,3 @@ def test_weave_tuning_rule_reproduces_the_stored_gain_and_target(noise):
     ctrl = geometric.controller(env, geometric.default_params(env, "weave"))
     np.testing.assert_allclose(np.asarray(ctrl.params), [x, 0.0, geometric.GeoConfig.k_v, k_w])
     assert ctrl.act is geometric.controller(env).act
-
-
-def test_flybys_cross_the_robots_start_at_the_stated_speeds():
-    from jaxuwb.sim.scenarios import tag_position
-
-    motions = tuning.flyby_motions(32, seed=1)
-    t = jnp.linspace(0.0, 30.0, 301)
-    path = np.asarray(jax.vmap(lambda m: jax.vmap(lambda s: tag_position(m, s))(t))(motions))  # (32, 301, 2)
-    speed = np.linalg.norm(np.diff(path, axis=1), axis=-1) / 0.1
-    assert np.all((speed > 0.1 - 1e-3) & (speed < 0.4 + 1e-3))
-    closest = np.linalg.norm(path, axis=-1).min(1)
-    assert np.all(closest <= 0.5 + 1e-3)  # each passes the start within its offset
-    assert np.all(np.linalg.norm(path[:, 0], axis=-1) >= 1.5)
-
-
-@pytest.mark.slow
-def test_safety_rule_mechanics():
-    """The rule on a handful of episodes: the unshielded controllers first, one trial per
-    candidate, fewest collisions chosen — overall and for each controller on its own runs; no
-    candidate is an error. The order: collisions, then keeping 5 cm clear of d_m, then the MLE."""
-    from jaxuwb.control.safety import SafetyLayer
-
-    cands = [SafetyLayer(estimate="nlls", margin=0.05), SafetyLayer(estimate="nlls", margin=0.15)]
-    best, own, trials = tuning.tune_safety(cands, n_episodes=4, methods=("GEO-IS",))
-    assert [t.layer for t in trials] == [None, *cands] and best in cands and list(own) == ["GEO-IS"]
-    for t in trials:
-        assert len(t.collision_fraction) == len(t.flyby_collision_fraction) == 1
-    for index, chosen in ((None, best), (0, own["GEO-IS"])):
-        keys = [tuning.safety_key(t, index) for t in trials[1:]]
-        assert keys[[t.layer for t in trials[1:]].index(chosen)] == min(keys)
-    near = tuning.SafetyTrial(cands[0], (0.0, 0.0), (0.0, 0.0), (0.37, 0.5), (20.0, 20.0))
-    clear = near._replace(closest_m=(0.41, 0.5), mle_cm=(22.0, 22.0))
-    hit = clear._replace(collision_fraction=(0.001, 0.0), mle_cm=(1.0, 1.0))
-    assert sorted([hit, near, clear], key=lambda t: tuning.safety_key(t, 0)) == [clear, near, hit]
-    assert tuning.safety_key(near, 1) < tuning.safety_key(clear, 1)  # both kept clear for controller 1: MLE decides
-    with pytest.raises(ValueError, match="at least one candidate"):
-        tuning.tune_safety([], n_episodes=4)
-    with pytest.raises(ValueError, match="unknown ranging kind 'ideal'"):
-        tuning.tune_safety(cands, n_episodes=4, kind="ideal")

@@ -1,5 +1,5 @@
 """Tests of ``experiments.safety``'s table (the runs themselves are evaluation rollouts, tested
-in tests/control/test_safety.py)."""
+in tests/safety/test_shielding.py)."""
 
 from __future__ import annotations
 

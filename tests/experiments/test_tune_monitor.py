@@ -1,12 +1,12 @@
 """Tests of ``experiments.tune_monitor``: its grid, a small run's tables, and its errors (the rule
-itself: tests/assessment/test_monitor_tuning.py)."""
+itself: tests/safety/test_tuning.py)."""
 
 from __future__ import annotations
 
 import pytest
 
 from experiments import tune_monitor
-from jaxuwb.deploy import shield
+from jaxuwb.safety import barrier
 from tests.helpers import ROOT
 
 
@@ -17,10 +17,10 @@ def test_the_grid_lowers_the_margin_and_varies_the_monitor():
         margins = sorted({layer.margin for layer, _ in cands})
         assert (
             margins == sorted(tune_monitor.MARGINS[kind])
-            and margins[0] < shield.TUNED[kind].margin
+            and margins[0] < barrier.TUNED[kind].margin
             or kind == "realistic"
         )
-        assert all(layer.estimate == shield.TUNED[kind].estimate for layer, _ in cands)
+        assert all(layer.estimate == barrier.TUNED[kind].estimate for layer, _ in cands)
 
 
 @pytest.mark.slow

@@ -8,24 +8,24 @@ import pytest
 
 from experiments import tune_safety
 from jaxuwb import tuned
-from jaxuwb.deploy import shield
+from jaxuwb.safety import barrier
 
 
-@pytest.mark.parametrize("kind", shield.KINDS)
+@pytest.mark.parametrize("kind", barrier.KINDS)
 def test_the_stored_tuning_is_a_grid_member_and_names_its_run(kind):
-    assert set(shield.TUNED) == set(shield.TUNED_FOR) == set(shield.KINDS)
+    assert set(barrier.TUNED) == set(barrier.TUNED_FOR) == set(barrier.KINDS)
     record = tuned.record("safety")
     runs = [run for run in record["runs"] if kind in run["kinds"]]
     assert len(runs) == 1 and "experiments.tune_safety" in runs[0]["command"] and runs[0]["commit"]
-    assert shield.TUNED[kind] in tune_safety.candidates(kind)
-    assert shield.TUNED[kind] == shield.SafetyLayer(**record["values"][kind]["any"])
-    for method, layer in shield.TUNED_FOR[kind].items():
-        assert layer in tune_safety.candidates(kind) and shield.tuned(method, kind) == layer
-    assert shield.tuned("a policy the rule never saw", kind) == shield.TUNED[kind]
+    assert barrier.TUNED[kind] in tune_safety.candidates(kind)
+    assert barrier.TUNED[kind] == barrier.SafetyLayer(**record["values"][kind]["any"])
+    for method, layer in barrier.TUNED_FOR[kind].items():
+        assert layer in tune_safety.candidates(kind) and barrier.tuned(method, kind) == layer
+    assert barrier.tuned("a policy the rule never saw", kind) == barrier.TUNED[kind]
 
 
 def test_an_unknown_ranging_kind_is_an_error():
     with pytest.raises(ValueError, match="unknown ranging kind 'ideal'; valid: paper, realistic, miluv"):
-        shield.tuned("GEO-IS", "ideal")
+        barrier.tuned("GEO-IS", "ideal")
     with pytest.raises(SystemExit):
         tune_safety.main(["--kinds", "ideal", "--out", "unused"])

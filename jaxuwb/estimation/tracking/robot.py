@@ -88,7 +88,7 @@ class TagTracker:
     @property
     def velocity(self) -> np.ndarray:
         """The tag's estimated velocity (2,) m/s in the body frame (zeros until the filter has
-        stepped once): what the safety layer (:mod:`jaxuwb.deploy.shield`) reads with the position."""
+        stepped once): what the safety layer (:mod:`jaxuwb.safety.barrier`) reads with the position."""
         return np.zeros(2) if self.last is None else self.last.mean[2:4].copy()
 
     def step(self, reading, command=(0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:

@@ -2,7 +2,7 @@
 Nav2's ``collision_monitor``: a filter on the commanded (v, ω) that reads the raw short-range
 returns, not the UWB belief, so that a common-cause failure of the UWB channel (seconds of ranging
 gone wrong, during which the filter and the per-step fix are wrong together) cannot steer the robot
-into the tag. It is composed after the UWB barrier (:mod:`jaxuwb.deploy.shield`) and serves every
+into the tag. It is composed after the UWB barrier (:mod:`jaxuwb.safety.barrier`) and serves every
 controller. Written once over an array namespace ``xp``; this module imports numpy only.
 
 Each sensor's last valid return, if it saw something, is a point in B: its mounting position plus

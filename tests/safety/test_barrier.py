@@ -1,4 +1,4 @@
-"""Tests of ``jaxuwb.deploy.shield``, the safety layer's barrier filter (numpy; JAX agrees)."""
+"""Tests of ``jaxuwb.safety.barrier``, the safety layer's barrier filter (numpy; JAX agrees)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from jaxuwb.deploy.shield import (
+from jaxuwb.estimation.tracking.config import GATE2_999, TUNED, Tracker
+from jaxuwb.safety.barrier import (
     SafetyLayer,
     barrier,
     constraint,
@@ -17,7 +18,6 @@ from jaxuwb.deploy.shield import (
     shield_all,
     trusted,
 )
-from jaxuwb.estimation.tracking.config import GATE2_999, TUNED, Tracker
 
 NUM = SafetyLayer().numbers()
 V_MAX, W_MAX, D_M = 0.5, 2.0, 0.35
@@ -332,7 +332,7 @@ def test_bad_scalars_are_refused_on_the_robot(kwargs, says):
 def test_names_are_read_in_any_case():
     """A controller's and a ranging kind's names are read in any case (GEO-IS's own tuning for
     ``geo-is``), and an unknown kind lists the valid ones."""
-    from jaxuwb.deploy.shield import TUNED_FOR, tuned
+    from jaxuwb.safety.barrier import TUNED_FOR, tuned
 
     assert tuned("geo-is", "Realistic") == TUNED_FOR["realistic"]["GEO-IS"]
     assert tuned("aul-is-robust", "MILUV") == TUNED_FOR["miluv"]["AUL-IS-robust"]

@@ -1,6 +1,6 @@
 """The safety layer: a control-barrier-function filter on the commanded (v, ω), shared by every
 controller, learned or geometric. Written once over an array namespace ``xp``: the simulator runs
-it in JAX (:mod:`jaxuwb.control.safety`), the robot in numpy (this module imports numpy only).
+it in JAX (:mod:`jaxuwb.safety.shielding`), the robot in numpy (this module imports numpy only).
 
 It sees only what the robot knows: the tag's estimated position p̂ in the body frame B (m), that
 estimate's covariance P (m²), where a tracking filter gives one the tag's estimated velocity u
@@ -108,7 +108,7 @@ class SafetyNumbers(NamedTuple):
 KINDS = tracking.KINDS
 
 #: The safety layer's tuning for any controller, per ranging kind, chosen by
-#: :func:`jaxuwb.assessment.tuning.tune_safety` over all its tuning controllers on
+#: :func:`jaxuwb.safety.tuning.tune_safety` over all its tuning controllers on
 #: training-distribution episodes and random fly-bys under that ranging and the realistic drive
 #: train at twice its lag — never on the evaluation scenarios (``python -m experiments.tune_safety``;
 #: the package's ``tunings/safety.json``, with each run's command, commit and inputs)

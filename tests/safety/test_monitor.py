@@ -1,4 +1,4 @@
-"""``jaxuwb.deploy.monitor``: the collision monitor's zones, its timeout, numpy against JAX, and the
+"""``jaxuwb.safety.monitor``: the collision monitor's zones, its timeout, numpy against JAX, and the
 property that it never lets through a faster command than it was given."""
 
 from __future__ import annotations
@@ -11,8 +11,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from jaxuwb.deploy import monitor
-from jaxuwb.deploy.monitor import ZONES, CollisionMonitor
+from jaxuwb.safety import monitor
+from jaxuwb.safety.monitor import ZONES, CollisionMonitor
 from jaxuwb.sensing.proximity import ProximityReading, ProximityRing
 from tests.helpers import FUZZ, any_float, mostly
 

@@ -1,9 +1,9 @@
-"""The safety layer on any controller (:mod:`jaxuwb.deploy.shield`, run in JAX): :func:`shielded`
+"""The safety layer on any controller (:mod:`jaxuwb.safety.barrier`, run in JAX): :func:`shielded`
 wraps a :class:`~jaxuwb.control.methods.Controller` so that every command it issues passes the
 barrier filter first, and :func:`guard` is that filter at one step, fed only what the robot knows
 at that step — the onboard tracking filter's belief, or the per-step fix of its latest reading.
 On a robot with a proximity ring (``EnvConfig.proximity``) the collision monitor on the ring's
-raw returns (:mod:`jaxuwb.deploy.monitor`) follows the barrier (:func:`monitored`)."""
+raw returns (:mod:`jaxuwb.safety.monitor`) follows the barrier (:func:`monitored`)."""
 
 from __future__ import annotations
 
@@ -13,24 +13,16 @@ import jax
 import jax.numpy as jnp
 
 from jaxuwb.control.methods import Controller
-from jaxuwb.deploy import monitor
-from jaxuwb.deploy.shield import (  # noqa: F401 — re-exported
-    ESTIMATES,
-    KINDS,
-    TUNED,
-    TUNED_FOR,
+from jaxuwb.estimation import tracking
+from jaxuwb.estimation.tracking import onboard
+from jaxuwb.safety import monitor
+from jaxuwb.safety.barrier import (
     SafetyLayer,
     SafetyNumbers,
-    barrier,
-    checks_fixes,
-    kind_of,
-    shield,
     shield_all,
     trusted,
     tuned,
 )
-from jaxuwb.estimation import tracking
-from jaxuwb.estimation.tracking import onboard
 from jaxuwb.sim.config import EnvConfig
 
 
@@ -38,7 +30,7 @@ def shielded(
     ctrl: Controller, layer: SafetyLayer | None = None, monitor_config: monitor.CollisionMonitor | None = None
 ) -> Controller:
     """``ctrl`` with the safety layer ``layer`` (default: the controller's own tuning for its
-    ranging kind, :func:`~jaxuwb.deploy.shield.tuned`) between its commands and the wheels, and on a
+    ranging kind, :func:`~jaxuwb.safety.barrier.tuned`) between its commands and the wheels, and on a
     robot with a proximity ring the collision monitor ``monitor_config`` after it (default
     :data:`MONITOR`); with the filter's estimate, the robot runs the filter onboard. Its name gains
     ``+shield``."""
@@ -88,8 +80,8 @@ def monitored(
     config: monitor.CollisionMonitor | monitor.MonitorNumbers = MONITOR,
 ) -> tuple[jax.Array, jax.Array]:
     """The normalised action (2,) the collision monitor ``config`` (or its traced numbers) lets
-    through, and its zone (an index of :data:`jaxuwb.deploy.monitor.ZONES`), given the ring's state
-    (:func:`jaxuwb.deploy.monitor.observe` of its readings so far), on ``env``'s robot (its ring,
+    through, and its zone (an index of :data:`jaxuwb.safety.monitor.ZONES`), given the ring's state
+    (:func:`jaxuwb.safety.monitor.observe` of its readings so far), on ``env``'s robot (its ring,
     collision distance and limits, ``p``: the env's numbers)."""
     limits = jnp.stack([p.v_max, p.omega_max])
     ring = env.proximity
