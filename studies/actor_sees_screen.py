@@ -1,6 +1,6 @@
 """The screening of an actor that sees the onboard filter (docs/learning.md, "An actor that sees
 the filter"): one seed of each PPO and APG candidate on the robust env (randomised ranging and
-TagBot motion), each into ``OUT/<candidate>/s0/`` so that ``experiments.filter_policy`` scores
+TagBot motion), each into ``OUT/<candidate>/s0/`` so that ``studies.filter_policy`` scores
 them all at once. The SAC rows come from the command line:
 
     PYTHONPATH=. python studies/actor_sees_screen.py OUT [CANDIDATE ...]
@@ -8,7 +8,7 @@ them all at once. The SAC rows come from the command line:
     python -m experiments.train --preset robust --reward blend --actor-sees filter --exploration-correlation 0.9 \
         --out OUT/sees-x0.9
     python -m experiments.train --preset robust --reward blend --exploration-correlation 0.9 --out OUT/x0.9
-    python -m experiments.filter_policy --seeds-dir OUT/* --out OUT-scored
+    python -m studies.filter_policy --seeds-dir OUT/* --out OUT-scored
 """
 
 import dataclasses

@@ -2,7 +2,7 @@
 1 M env steps: the screening's setting (docs/learning.md). Each seed trains into ``OUT/s<seed>/``.
 
     PYTHONPATH=. python studies/apg_h128_seeds.py OUT
-    python -m experiments.filter_policy --seeds-dir OUT --out OUT-scored
+    python -m studies.filter_policy --seeds-dir OUT --out OUT-scored
 """
 
 import sys

@@ -2,7 +2,7 @@
 
 Python blocks are executed, each page's blocks in order in one namespace (a later block may use
 an earlier one's names), from the repository root. Shell blocks and inline commands are long jobs
-(a training run, a campaign), so each ``python -m experiments.…`` / ``python -m benchmarks.…``
+(a training run, a campaign), so each ``python -m experiments.…`` / ``studies.…`` / ``benchmarks.…``
 command in them is checked against the entry point's own argument parser: the module imports, and the command line
 parses (flags, choices and types as the user would type them).
 """
@@ -37,7 +37,7 @@ def _inline(page: Path) -> list[tuple[int, str]]:
     text = FENCE.sub(lambda m: "\n" * m.group(0).count("\n"), page.read_text())
     return [
         (text[: m.start()].count("\n") + 1, m.group(1))
-        for m in re.finditer(r"`(python -m (?:experiments\.|benchmarks\.|jaxuwb )[^`]+)`", text)
+        for m in re.finditer(r"`(python -m (?:experiments\.|studies\.|benchmarks\.|jaxuwb )[^`]+)`", text)
         if not SYNOPSIS.search(m.group(1))
     ]
 
@@ -51,7 +51,7 @@ def commands(page: Path) -> list[tuple[int, str, list[str]]]:
                 words = shlex.split(part.split("#")[0])
                 if "-m" in words:
                     i = words.index("-m")
-                    if words[i + 1].startswith(("experiments.", "benchmarks.")):
+                    if words[i + 1].startswith(("experiments.", "studies.", "benchmarks.")):
                         out.append((line, words[i + 1], words[i + 2 :]))
                     elif words[i + 1] == "jaxuwb" and len(words) > i + 2:  # python -m jaxuwb <command> …
                         module = jaxuwb_commands.COMMANDS[words[i + 2]][0]

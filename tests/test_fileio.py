@@ -101,8 +101,8 @@ def test_unusable_output_directories_are_run_dir_errors(tmp_path, name):
 
 
 def test_cli_reports_an_unusable_out_as_a_usage_error(tmp_path, capsys):
-    from experiments import placement_bound
     from jaxuwb.commands import train
+    from studies import placement_bound
 
     (tmp_path / "f").write_text("")
     for main, args in ((placement_bound.main, []), (train.main, ["--smoke"])):

@@ -265,7 +265,8 @@ def test_no_code_or_test_reads_the_results_or_the_guides():
     the tests names them in a string that code uses (docstrings aside), except the test that runs
     the guides' code blocks."""
     repo = ROOT.parent
-    files = [*sorted((repo / "jaxuwb").rglob("*.py")), *sorted((repo / "experiments").rglob("*.py"))]
+    files = [*sorted((repo / "jaxuwb").rglob("*.py"))]
+    files += [*sorted((repo / "experiments").rglob("*.py")), *sorted((repo / "studies").rglob("*.py"))]
     files += [p for p in sorted((repo / "tests").rglob("*.py")) if p.name not in ("test_docs.py", "test_layers.py")]
     bad = []
     for path in files:

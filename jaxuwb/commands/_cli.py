@@ -16,9 +16,10 @@ PROG: str | None = None
 
 def parser(name: str, doc: str | None) -> argparse.ArgumentParser:
     """An argument parser whose usage reads :data:`PROG` (``python -m experiments.<name>`` unless the
-    ``jaxuwb`` command set it) and whose help is the module docstring."""
+    ``jaxuwb`` command set it; a dotted ``name`` such as ``studies.floor`` is the module itself) and
+    whose help is the module docstring."""
     return argparse.ArgumentParser(
-        prog=PROG or f"python -m experiments.{name}",
+        prog=PROG or f"python -m {name if '.' in name else 'experiments.' + name}",
         description=doc,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )

@@ -6,7 +6,7 @@
 
 Every method (default: the shipped policies and GEO-IS), without and with the safety layer (the
 tuning for the condition's ranging kind: each tuned controller's own,
-``jaxuwb.safety.barrier.TUNED_FOR``, the others ``TUNED``; chosen by ``experiments.tune_safety``'s
+``jaxuwb.safety.barrier.TUNED_FOR``, the others ``TUNED``; chosen by ``studies.tune_safety``'s
 rule), on every Table-I
 scenario at every campaign distance and every held-out motion at 85 and 150 cm, under four
 conditions: the paper's ranging with the ideal drive train, realistic ranging with the ideal one,

@@ -82,7 +82,7 @@ class APGConfig(EnvPresets):
     def preset(
         cls, name: str = "default", reward: Optional[str] = None, command_history: Optional[int] = None, **overrides
     ) -> "APGConfig":
-        """``default``: sized for a 2-core CPU by a small sweep (``python -m experiments.tune_trainers
+        """``default``: sized for a 2-core CPU by a small sweep (``python -m studies.tune_trainers
         --algo apg``, docs/learning.md, "The presets' sweep"): 64 envs, 32-step horizons (3.2 s),
         Adam 3e-3 decayed 0.999 per update, gradients clipped to norm 1, 2×64 ReLU, 1 996 800 env
         steps (15 intervals of 65 updates). ``robust`` and ``drive``: the same on SAC's robust and

@@ -91,7 +91,7 @@ class PPOConfig(EnvPresets):
     def preset(
         cls, name: str = "default", reward: Optional[str] = None, command_history: Optional[int] = None, **overrides
     ) -> "PPOConfig":
-        """``default``: sized for a 2-core CPU by a small sweep (``python -m experiments.tune_trainers
+        """``default``: sized for a 2-core CPU by a small sweep (``python -m studies.tune_trainers
         --algo ppo``, docs/learning.md, "The presets' sweep"): 64 envs, 20-step unrolls, 4
         minibatches of 64 × 20 steps, 4 passes, Adam 1e-3, γ 0.99, λ 0.95, 2×64 ReLU networks,
         2 048 000 env steps (10 intervals of 40 training steps). ``robust`` and ``drive``: the same

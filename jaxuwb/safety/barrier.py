@@ -110,7 +110,7 @@ KINDS = tracking.KINDS
 #: The safety layer's tuning for any controller, per ranging kind, chosen by
 #: :func:`jaxuwb.safety.tuning.tune_safety` over all its tuning controllers on
 #: training-distribution episodes and random fly-bys under that ranging and the realistic drive
-#: train at twice its lag — never on the evaluation scenarios (``python -m experiments.tune_safety``;
+#: train at twice its lag — never on the evaluation scenarios (``python -m studies.tune_safety``;
 #: the package's ``tunings/safety.json``, with each run's command, commit and inputs)
 _RECORD = tuned.values("safety")
 TUNED: dict[str, SafetyLayer] = {kind: SafetyLayer(**v["any"]) for kind, v in _RECORD.items()}

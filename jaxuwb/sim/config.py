@@ -34,7 +34,7 @@ Motion = Union[TrainingMotion, Scenario]
 REWARDS: tuple[str, ...] = ("aligned", "paper", "filter", "blend")
 #: Where the ``aligned`` reward's ℓ has its minimum: metres in front of the AnchorBot.
 #: The closest 5 cm grid point that a controller holding the tag there keeps ≥ 5 cm clear of the
-#: collision disk over 256 training episodes (experiments.choose_objective; ``tunings/geo.json``).
+#: collision disk over 256 training episodes (studies.choose_objective; ``tunings/geo.json``).
 ALIGNED_HOLD_DISTANCE: float = tuned.values("geo")["target_x"]
 #: Outer radius (m) of the region the ``aligned`` reward normalises ℓ over.
 ALIGNED_R_MAX = 1.5

@@ -1,4 +1,4 @@
-"""The open-loop floor (``jaxuwb.assessment.trajopt``) and ``python -m experiments.floor``."""
+"""The open-loop floor (``jaxuwb.assessment.trajopt``) and ``python -m studies.floor``."""
 
 from __future__ import annotations
 
@@ -8,11 +8,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from experiments import floor as floor_cli
 from jaxuwb.assessment import evaluation, trajopt
 from jaxuwb.control.methods import controller
 from jaxuwb.sim.actuation import ACTUATIONS
 from jaxuwb.sim.scenarios import scenario
+from studies import floor as floor_cli
 
 
 def test_an_open_loop_controller_executes_its_actions_in_turn():

@@ -27,7 +27,7 @@ def test_geo_tuning_rule_reproduces_the_tuned_target(variant, tuned):
 @pytest.mark.slow
 def test_filter_tuning_rule_reproduces_the_stored_tuning():
     """On the rule's own tracks (training-distribution motions, the evaluation scenarios unused) the
-    stored paper tuning beats its neighbours in the grid of ``experiments.tune_filter``."""
+    stored paper tuning beats its neighbours in the grid of ``studies.tune_filter``."""
     import dataclasses
 
     from jaxuwb.estimation.tracking import TUNED

@@ -36,7 +36,7 @@ def test_gdop_maps_rejects_bad_arguments_up_front(argv, says, tmp_path, capsys):
 
 
 def test_figure_commands_never_write_over_results(tmp_path, capsys):
-    from experiments import choose_objective
+    from studies import choose_objective
 
     (tmp_path / "old.png").write_text("an earlier run's figure")
     for main in (gdop_maps.main, choose_objective.main):

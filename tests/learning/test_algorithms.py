@@ -158,7 +158,7 @@ def test_algo_cli_errors(argv, says, tmp_path, capsys):
 
 @pytest.mark.slow
 def test_the_preset_sweep_writes_its_table(tmp_path, capsys):
-    from experiments import tune_trainers
+    from studies import tune_trainers
 
     out = tune_trainers.main(["--algo", "ppo", "--smoke", "--out", str(tmp_path / "sweep")])
     text = (out / "sweep.md").read_text()

@@ -230,7 +230,7 @@ class TrackStep(NamedTuple):
 #: The filter's one tuning per ranging kind (:class:`~jaxuwb.estimation.estimators.Sensing`), chosen by
 #: :func:`jaxuwb.assessment.tuning.tune_filter` on training-distribution tracks — the lowest mean
 #: MLE over a static robot, GEO-IS and AUL-IS-robust — never on the evaluation scenarios
-#: (``python -m experiments.tune_filter``): the package's ``tunings/filter.json``, with each
+#: (``python -m studies.tune_filter``): the package's ``tunings/filter.json``, with each
 #: run's command, commit and inputs. ``miluv`` is realistic ranging whose errors drift and burst (the
 #: model fitted to DW1000 ranges): offsets that drift, the 4.2 cm by which those ranges read long
 #: (``jaxuwb.sensing.noise.MILUV.bias``), and a tight gate on ranges that read long.

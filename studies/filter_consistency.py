@@ -1,6 +1,6 @@
 """Is the tracking filter consistent? NEES and NIS over Monte-Carlo runs against their χ² bounds.
 
-    python -m experiments.filter_consistency [--noise paper realistic] [--runs 100] [--out DIR]
+    python -m studies.filter_consistency [--noise paper realistic] [--runs 100] [--out DIR]
 
 For each ranging model, each method (SUL-IS, GEO-IS, AUL-IS-robust) and each scenario at 85 cm,
 ``--runs`` realizations are filtered with the estimator's own tuning; at every step the position
@@ -139,7 +139,7 @@ def markdown(rows: list[dict]) -> str:
 
 
 def main(argv: list[str] | None = None) -> Path:
-    ap = _cli.parser("filter_consistency", __doc__)
+    ap = _cli.parser("studies.filter_consistency", __doc__)
     ap.add_argument(
         "--noise",
         nargs="+",

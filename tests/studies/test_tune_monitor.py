@@ -1,12 +1,12 @@
-"""Tests of ``experiments.tune_monitor``: its grid, a small run's tables, and its errors (the rule
+"""Tests of ``studies.tune_monitor``: its grid, a small run's tables, and its errors (the rule
 itself: tests/safety/test_tuning.py)."""
 
 from __future__ import annotations
 
 import pytest
 
-from experiments import tune_monitor
 from jaxuwb.safety import barrier
+from studies import tune_monitor
 from tests.helpers import ROOT
 
 

@@ -1,6 +1,6 @@
 """Tune the safety layer by a rule that never sees the evaluation scenarios.
 
-    python -m experiments.tune_safety [--episodes 1024] [--kinds paper realistic miluv] [--out DIR]
+    python -m studies.tune_safety [--episodes 1024] [--kinds paper realistic miluv] [--out DIR]
 
 For each ranging kind (the robot's ranging hardware: ``paper``, white ranges, ``realistic``, or
 ``miluv``, realistic ranges whose errors drift and burst; its margins go wider: ``GRIDS``),
@@ -104,7 +104,7 @@ def markdown(
 
 
 def main(argv: list[str] | None = None) -> dict[str, SafetyLayer]:
-    ap = _cli.parser("tune_safety", __doc__)
+    ap = _cli.parser("studies.tune_safety", __doc__)
     ap.add_argument(
         "--episodes",
         type=int,

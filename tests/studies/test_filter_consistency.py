@@ -1,10 +1,10 @@
-"""``python -m experiments.filter_consistency --sweep``: its table counts the cells inside the bounds."""
+"""``python -m studies.filter_consistency --sweep``: its table counts the cells inside the bounds."""
 
 from __future__ import annotations
 
-from experiments import filter_consistency as fc
 from jaxuwb.assessment import consistency
 from jaxuwb.estimation.tracking import Tracker
+from studies import filter_consistency as fc
 
 
 def test_sweep_table_counts_the_cells_inside_the_bounds():

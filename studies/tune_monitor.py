@@ -1,6 +1,6 @@
 """Tune the collision monitor, and the barrier before it, by a rule that never sees the evaluation.
 
-    python -m experiments.tune_monitor --robot robots/anchorbot-tof.toml [--episodes 1024]
+    python -m studies.tune_monitor --robot robots/anchorbot-tof.toml [--episodes 1024]
         [--kinds realistic miluv] [--methods AUL-IS-drive AUL-IS-robust GEO-IS] [--out DIR]
 
 On the robot file's proximity ring (its body must be the paper's robot), for each ranging kind,
@@ -77,7 +77,7 @@ def markdown(kind: str, best, own: dict, trials, episodes: int, seconds: float) 
 
 
 def main(argv: list[str] | None = None):
-    ap = _cli.parser("tune_monitor", __doc__)
+    ap = _cli.parser("studies.tune_monitor", __doc__)
     ap.add_argument("--robot", required=True, help="a robot file of the paper's body with a proximity ring")
     ap.add_argument(
         "--episodes", type=int, default=SAFETY_TUNING_EPISODES, help="tuning episodes (default: %(default)s)"

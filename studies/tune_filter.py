@@ -1,7 +1,7 @@
 """Tune the tracking filter: one tuning per ranging kind, by a rule that never sees the
 evaluation scenarios.
 
-    python -m experiments.tune_filter [--noise paper realistic miluv] [--episodes 256] [--out DIR]
+    python -m studies.tune_filter [--noise paper realistic miluv] [--episodes 256] [--out DIR]
 
 For each ranging model, every candidate of a grid (motion model, process noise, range σ,
 gating and a one-sided gate for ranges that read long, body-shadow model, offset states and
@@ -120,7 +120,7 @@ def _row(kind: str, trial: tuning.FilterTrial) -> dict:
 
 
 def main(argv: list[str] | None = None) -> Path:
-    ap = _cli.parser("tune_filter", __doc__)
+    ap = _cli.parser("studies.tune_filter", __doc__)
     ap.add_argument("--noise", nargs="+", default=list(GRIDS), choices=list(GRIDS), help="ranging kinds")
     ap.add_argument("--episodes", type=int, default=256, help="tuning episodes per controller (default: %(default)s)")
     _cli.add_output(ap, "filter-tuning")

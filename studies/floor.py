@@ -1,6 +1,6 @@
 """The open-loop floor: how well any controller could do on each evaluation motion.
 
-    python -m experiments.floor [--noises paper realistic] [--scenarios line circle square]
+    python -m studies.floor [--noises paper realistic] [--scenarios line circle square]
                                 [--distance 0.85] [--realizations 200] [--iterations 200]
                                 [--starts METHOD …] [--out runs/floor] [--overwrite] [--smoke]
 
@@ -134,7 +134,7 @@ def figures(floors: dict, rollouts: dict, out: Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> Path:
-    ap = _cli.parser("floor", __doc__)
+    ap = _cli.parser("studies.floor", __doc__)
     ap.add_argument("--noises", nargs="+", choices=NOISES, default=list(NOISES))
     ap.add_argument("--scenarios", nargs="+", choices=DYNAMIC_SCENARIOS, default=list(DYNAMIC_SCENARIOS))
     ap.add_argument(

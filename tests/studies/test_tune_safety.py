@@ -1,4 +1,4 @@
-"""Tests of ``experiments.tune_safety``: the grid, and that the shipped tunings (the package's
+"""Tests of ``studies.tune_safety``: the grid, and that the shipped tunings (the package's
 ``tunings/safety.json``) are members of it and name the run that chose them, for every ranging kind
 (the rule itself runs on a small case in tests/assessment; the full run takes 14 minutes)."""
 
@@ -6,9 +6,9 @@ from __future__ import annotations
 
 import pytest
 
-from experiments import tune_safety
 from jaxuwb import tuned
 from jaxuwb.safety import barrier
+from studies import tune_safety
 
 
 @pytest.mark.parametrize("kind", barrier.KINDS)
@@ -16,7 +16,7 @@ def test_the_stored_tuning_is_a_grid_member_and_names_its_run(kind):
     assert set(barrier.TUNED) == set(barrier.TUNED_FOR) == set(barrier.KINDS)
     record = tuned.record("safety")
     runs = [run for run in record["runs"] if kind in run["kinds"]]
-    assert len(runs) == 1 and "experiments.tune_safety" in runs[0]["command"] and runs[0]["commit"]
+    assert len(runs) == 1 and ".tune_safety " in runs[0]["command"] and runs[0]["commit"]  # as run at its commit
     assert barrier.TUNED[kind] in tune_safety.candidates(kind)
     assert barrier.TUNED[kind] == barrier.SafetyLayer(**record["values"][kind]["any"])
     for method, layer in barrier.TUNED_FOR[kind].items():

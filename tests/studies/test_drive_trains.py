@@ -1,11 +1,11 @@
-"""Tests of ``experiments.drive_trains``'s summary (its rollouts are the safety table's, tested there)."""
+"""Tests of ``studies.drive_trains``'s summary (its rollouts are the safety table's, tested there)."""
 
 from __future__ import annotations
 
 import pytest
 
-from experiments import drive_trains
 from jaxuwb.commands import safety
+from studies import drive_trains
 from tests.commands.test_safety import _rows as safety_rows
 
 

@@ -1,6 +1,6 @@
 """Training over drive trains, measured: does seeing its own last commands make the actor safer?
 
-    python -m experiments.drive_trains --runs DIR [DIR ...] [--baseline NAME] [--realizations 200] [--out DIR]
+    python -m studies.drive_trains --runs DIR [DIR ...] [--baseline NAME] [--realizations 200] [--out DIR]
 
 Every seed of every multi-seed run directory in ``--runs`` (``DIR/s<seed>/policy.npz``, written by
 ``python -m experiments.train --seeds …``; docs/training.md measured the ``drive`` preset with its K
@@ -130,7 +130,7 @@ def figure(rows: list[dict], path: Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> Path:
-    ap = _cli.parser("drive_trains", __doc__)
+    ap = _cli.parser("studies.drive_trains", __doc__)
     ap.add_argument("--runs", type=Path, nargs="+", required=True, help="multi-seed run directories")
     ap.add_argument("--baseline", default="aul-is-robust", help="a policy to compare with ('' for none)")
     safety.add_cell_arguments(ap, 200)

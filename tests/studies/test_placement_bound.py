@@ -1,4 +1,4 @@
-"""Tests of ``python -m experiments.placement_bound``."""
+"""Tests of ``python -m studies.placement_bound``."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import csv
 
 import pytest
 
-from experiments import placement_bound
+from studies import placement_bound
 
 
 @pytest.mark.slow

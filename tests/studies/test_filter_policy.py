@@ -1,11 +1,11 @@
-"""Tests of ``python -m experiments.filter_policy``."""
+"""Tests of ``python -m studies.filter_policy``."""
 
 from __future__ import annotations
 
 import pytest
 
-from experiments import filter_policy as fp
 from jaxuwb.commands.campaign import seed_policies
+from studies import filter_policy as fp
 
 
 def _rows(seeds, trained_mu, other=(), heldout=False, collides=0.0):

@@ -1,6 +1,6 @@
 """How each method holds up when one thing about the robot or its ranging is not ideal.
 
-    python -m experiments.robustness [--methods SUL-IS GEO-IS AUL-IS AUL-IS-robust] [--realizations 500] [--out DIR]
+    python -m studies.robustness [--methods SUL-IS GEO-IS AUL-IS AUL-IS-robust] [--realizations 500] [--out DIR]
 
 Every method runs the 85 cm `line`, `circle` and `square` scenarios under the paper's model
 with ONE perturbation at a time (:data:`PERTURBATIONS`), plus the full realistic model
@@ -139,7 +139,7 @@ def figure(rows: list[dict], methods: list[str]):
 
 
 def main(argv: list[str] | None = None) -> Path:
-    ap = _cli.parser("robustness", __doc__)
+    ap = _cli.parser("studies.robustness", __doc__)
     ap.add_argument(
         "--methods",
         nargs="+",

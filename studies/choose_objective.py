@@ -1,6 +1,6 @@
 """How the ``aligned`` reward's numbers were chosen, measured again in one command.
 
-    python -m experiments.choose_objective [--episodes 256] [--samples 20000] [--out DIR]
+    python -m studies.choose_objective [--episodes 256] [--samples 20000] [--out DIR]
 
 1. The simulated error profile in front of the layout (Monte-Carlo NLLS, σ = 5 cm): the
    closer the tag, the lower the error, down to the collision disk.
@@ -42,7 +42,7 @@ def reward_band(env: EnvConfig, within: float, xs: np.ndarray) -> tuple[float, f
 
 
 def main(argv: list[str] | None = None) -> Path:
-    ap = _cli.parser("choose_objective", __doc__)
+    ap = _cli.parser("studies.choose_objective", __doc__)
     ap.add_argument(
         "--episodes", type=int, default=256, help="training-distribution episodes per target (default: %(default)s)"
     )

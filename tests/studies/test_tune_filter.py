@@ -1,10 +1,10 @@
-"""Tests of ``experiments.tune_filter``'s grid (the rule itself is tested in tests/assessment)."""
+"""Tests of ``studies.tune_filter``'s grid (the rule itself is tested in tests/assessment)."""
 
 from __future__ import annotations
 
 from collections import Counter
 
-from experiments import tune_filter
+from studies import tune_filter
 
 
 def test_grid_varies_each_axis_only_where_it_is_read():

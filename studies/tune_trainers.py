@@ -1,7 +1,7 @@
 """The sweep behind PPO's and APG's presets: a small grid of each trainer's sizes, scored by the
 final training-env evaluation return only (never the evaluation scenarios), with wall-clock.
 
-    python -m experiments.tune_trainers --algo ppo|apg [--preset default|robust|drive]
+    python -m studies.tune_trainers --algo ppo|apg [--preset default|robust|drive]
                                         [--reward aligned|paper|filter|blend] [--seed S] [--out DIR] [--smoke]
 
 Every grid point trains one run with ``jaxuwb.learning.algorithms.train`` (no run directory)
@@ -54,7 +54,7 @@ def sweep(algo: str, preset: str, reward: str | None, seed: int, grid: dict, env
 
 
 def main(argv: list[str] | None = None) -> Path:
-    ap = _cli.parser("tune_trainers", __doc__)
+    ap = _cli.parser("studies.tune_trainers", __doc__)
     ap.add_argument("--algo", choices=list(GRIDS), required=True)
     ap.add_argument("--preset", choices=["default", "robust", "drive"], default="default")
     ap.add_argument("--reward", choices=list(REWARDS), default=None)

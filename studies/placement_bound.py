@@ -1,7 +1,7 @@
 """How low can any controller's error go? The per-step NLLS error with the tag held still at
 each relative position, under a ranging model.
 
-    python -m experiments.placement_bound [--noise paper realistic] [--realizations 200] [--out DIR]
+    python -m studies.placement_bound [--noise paper realistic] [--realizations 200] [--out DIR]
 
 A controller only chooses where the tag sits relative to the AnchorBot; if it kept the tag
 exactly at one point p of the body frame for the whole episode (a perfect tracker), every step
@@ -99,7 +99,7 @@ def figure(rows: list[dict], noises: list[str]):
 
 
 def main(argv: list[str] | None = None) -> Path:
-    ap = _cli.parser("placement_bound", __doc__)
+    ap = _cli.parser("studies.placement_bound", __doc__)
     ap.add_argument(
         "--noise",
         nargs="+",

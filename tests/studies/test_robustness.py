@@ -1,4 +1,4 @@
-"""Tests of ``python -m experiments.robustness``."""
+"""Tests of ``python -m studies.robustness``."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import pytest
 
 @pytest.mark.slow
 def test_robustness_experiment_writes_its_table_and_figure(tmp_path):
-    from experiments import robustness
+    from studies import robustness
 
     chosen = ["nominal", "σ × 2", "latency 1 step", "realistic (all)"]
     argv = ["--methods", "SUL-IS", "AUL-IS", "--realizations", "4", "--perturbations", *chosen]
@@ -34,7 +34,7 @@ def test_robustness_experiment_writes_its_table_and_figure(tmp_path):
 
 @pytest.mark.parametrize("argv", [["--realizations", "0"], ["--methods", "no-such-method"], ["--seed", "-1"]])
 def test_bad_arguments_are_usage_errors_before_anything_is_written(tmp_path, argv):
-    from experiments import robustness
+    from studies import robustness
 
     with pytest.raises(SystemExit) as e:
         robustness.main([*argv, "--out", str(tmp_path / "o")])

@@ -1,6 +1,6 @@
 """Does a policy trained for the tracking filter beat the methods it would replace?
 
-    python -m experiments.filter_policy --seeds-dir DIR [DIR ...] [--noises paper realistic miluv]
+    python -m studies.filter_policy --seeds-dir DIR [DIR ...] [--noises paper realistic miluv]
                                         [--no-heldout] [--realizations 200] [--out DIR] [--overwrite]
 
 Each ``DIR`` is a multi-seed training run (``python -m experiments.train --seeds …``): every
@@ -259,7 +259,7 @@ def figure(rows: list[dict], groups: list[Group], out: Path) -> Path:
 
 
 def main(argv: list[str] | None = None) -> Path:
-    ap = _cli.parser("filter_policy", __doc__)
+    ap = _cli.parser("studies.filter_policy", __doc__)
     ap.add_argument(
         "--seeds-dir", type=Path, nargs="+", required=True, help="multi-seed training run directories (one or more)"
     )
