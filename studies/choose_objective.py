@@ -23,7 +23,7 @@ import jax
 import numpy as np
 
 import jaxuwb as ju
-from jaxuwb import fileio
+from jaxuwb import fileio, tables
 from jaxuwb.assessment import tuning
 from jaxuwb.commands import _cli
 from jaxuwb.control import geometric
@@ -70,9 +70,9 @@ def measure(args) -> str:
     lines += [
         "## 1. Simulated NLLS error straight ahead (σ = 5 cm)",
         "",
-        "| x (m) | " + " | ".join(f"{x:.2f}" for x in xs) + " |",
-        "|---|" + "---:|" * len(xs),
-        "| MLE (cm) | " + " | ".join(f"{100 * v:.1f}" for v in np.asarray(mc.mle)) + " |",
+        *tables.markdown(
+            ["x (m)", *(f"{x:.2f}" for x in xs)], [["MLE (cm)", *(f"{100 * v:.1f}" for v in np.asarray(mc.mle))]]
+        ),
         "",
     ]
 
@@ -82,10 +82,12 @@ def measure(args) -> str:
         f"## 2. Hold distance: closest target kept ≥ 5 cm clear of d_m = {env.d_m} m ({args.episodes} training "
         "episodes)",
         "",
-        "| target x (m) | MLE (cm) | closest approach (m) | steps in collision |",
-        "|---:|---:|---:|---:|",
+        *tables.markdown(
+            ["target x (m)", "MLE (cm)", "closest approach (m)", "steps in collision"],
+            [[f"{t.x:.2f}", f"{t.mle_cm:.2f}", f"{t.closest_m:.3f}", f"{t.collision_fraction:.5f}"] for t in trials],
+            align="rrrr",
+        ),
     ]
-    lines += [f"| {t.x:.2f} | {t.mle_cm:.2f} | {t.closest_m:.3f} | {t.collision_fraction:.5f} |" for t in trials]
     lines += [
         "",
         f"Chosen: **{chosen:.2f} m** (shipped constant: {ALIGNED_HOLD_DISTANCE:.2f} m; GEO-IS target: "
@@ -94,21 +96,17 @@ def measure(args) -> str:
     ]
 
     fine = np.round(np.arange(0.36, 3.0, 0.01), 2)
-    lines += [
-        "## 3. α and reward flatness",
-        "",
-        "| reward | layout | α | r_max (m) | p | ℓ minimum at (m) | r_l within 1 % of max | within 5 % |",
-        "|---|---|---:|---:|---:|---:|---:|---:|",
-    ]
+    rows = []
     for name in ("paper", "aligned"):
         for layout in ("IS", "EQ"):
             e = EnvConfig(anchors=layout).with_reward(name)
             b1, b5 = reward_band(e, 0.01, fine), reward_band(e, 0.05, fine)
-            lines.append(
-                f"| {name} | {layout} | {e.loss.alpha:.3f} | {e.r_max:g} | {e.reward_power:g} | "
-                f"{e.loss_bounds().argmin[0]:.2f} "
-                f"| {b1[0]:.2f}–{b1[1]:.2f} | {b5[0]:.2f}–{b5[1]:.2f} |"
+            rows.append(
+                [name, layout, f"{e.loss.alpha:.3f}", f"{e.r_max:g}", f"{e.reward_power:g}"]
+                + [f"{e.loss_bounds().argmin[0]:.2f}", f"{b1[0]:.2f}–{b1[1]:.2f}", f"{b5[0]:.2f}–{b5[1]:.2f}"]
             )
+    head = ["reward", "layout", "α", "r_max (m)", "p", "ℓ minimum at (m)", "r_l within 1 % of max", "within 5 %"]
+    lines += ["## 3. α and reward flatness", "", *tables.markdown(head, rows, align="llrrrrrr")]
     lines += [
         "",
         f"α for the chosen distance, solved: IS {alpha_for_minimum(ju.anchors.IS, chosen):.4f}, EQ "

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from jaxuwb import tables
 from jaxuwb.assessment import evaluation
 from jaxuwb.commands import _cli, safety
 
@@ -65,9 +66,8 @@ def markdown(rows: list[dict]) -> str:
         f"step in collision (of {sum(len(d) for _, d in safety.cells())}), the largest collision fraction, "
         f"and the NLLS MLE (cm) on the Table-I cells at 70 and 85 cm; {n} realizations per cell.",
         "",
-        "| recipe | seeds | safety layer | " + " | ".join(safety.CONDITIONS) + " |",
-        "|---|---:|---|" + "---|" * len(safety.CONDITIONS),
     ]
+    rows_all, rows_chosen = [], []
     for recipe in dict.fromkeys(r["recipe"] for r in rows):
         mine = [r for r in rows if r["recipe"] == recipe]
         seeds = sorted({r["seed"] for r in mine})
@@ -80,10 +80,7 @@ def markdown(rows: list[dict]) -> str:
                 ]
                 hit, worst, mle = zip(*per_seed)
                 out.append(f"{_stat(hit, '.1f')} · {_stat(worst, '.4f')} · {_stat(mle, '.2f')}")
-            lines.append(f"| {recipe} | {len(seeds)} | {shield} | " + " | ".join(out) + " |")
-    lines += ["", "The seed each recipe ships by the median-return rule, alone:", ""]
-    lines += ["| recipe | seed | safety layer | " + " | ".join(safety.CONDITIONS) + " |"]
-    lines += ["|---|---:|---|" + "---|" * len(safety.CONDITIONS)]
+            rows_all.append([recipe, len(seeds), shield, *out])
     for recipe in dict.fromkeys(r["recipe"] for r in rows):
         chosen = [r for r in rows if r["recipe"] == recipe and r["selected"]]
         if not chosen:
@@ -95,7 +92,11 @@ def markdown(rows: list[dict]) -> str:
                     [r for r in chosen if (r["shield"], r["condition"]) == (shield, cond)]
                 )
                 out.append(f"{hits} · {worst:.4f} · {mle:.2f}")
-            lines.append(f"| {recipe} | {chosen[0]['seed']} | {shield} | " + " | ".join(out) + " |")
+            rows_chosen.append([recipe, chosen[0]["seed"], shield, *out])
+    align = "lrl" + "l" * len(safety.CONDITIONS)
+    lines += tables.markdown(["recipe", "seeds", "safety layer", *safety.CONDITIONS], rows_all, align)
+    lines += ["", "The seed each recipe ships by the median-return rule, alone:", ""]
+    lines += tables.markdown(["recipe", "seed", "safety layer", *safety.CONDITIONS], rows_chosen, align)
     return "\n".join(lines) + "\n"
 
 

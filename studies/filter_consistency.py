@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from jaxuwb import tables
 from jaxuwb.assessment import consistency, evaluation, tuning
 from jaxuwb.commands import _cli
 from jaxuwb.estimation.tracking import Tracker, runner
@@ -82,17 +83,13 @@ def sweep_markdown(rows: list[dict]) -> str:
         f"## AUL-IS-robust, paper ranging, 85 cm: position NEES (consistent: {lo:.2f}–{hi:.2f} for "
         f"{rows[0]['runs']} runs) · filtered MLE (cm), from 5 s on, for each filter tuning",
         "",
-        "| tuning | " + " | ".join(cells) + " | cells inside |",
-        "|---|" + "---|" * (len(cells) + 1),
     ]
+    table = []
     for name in dict.fromkeys(r["tuning"] for r in rows):
         mine = [r for r in rows if r["tuning"] == name]
         inside = sum(lo <= r["nees"] <= hi for r in mine)
-        lines.append(
-            f"| {name} | "
-            + " | ".join(f"{r['nees']:.2f} · {r['mle_cm']:.2f}" for r in mine)
-            + f" | {inside} of {len(mine)} |"
-        )
+        table.append([name, *(f"{r['nees']:.2f} · {r['mle_cm']:.2f}" for r in mine), f"{inside} of {len(mine)}"])
+    lines += tables.markdown(["tuning", *cells, "cells inside"], table, align="l" * (len(cells) + 2))
     return "\n".join(lines) + "\n"
 
 
@@ -124,17 +121,17 @@ def markdown(rows: list[dict]) -> str:
         "(consistent: 1), time-averaged from 5 s on; in parentheses the fraction of steps whose run-averaged NEES "
         "is inside the 95 % bounds",
         "",
-        "| noise | method | " + " | ".join((*SCENARIOS, "training motions")) + " |",
-        "|---|---|" + "---|" * (len(SCENARIOS) + 1),
     ]
+    columns, table = (*SCENARIOS, "training motions"), []
     cell = {(r["noise"], r["method"], r["scenario"]): r for r in rows}
     for noise in dict.fromkeys(r["noise"] for r in rows):
         for m in METHODS:
             parts = []
-            for s in (*SCENARIOS, "training motions"):
+            for s in columns:
                 c = cell[(noise, m, s)]
                 parts.append(f"{c['nees']:.2f} ({100 * c['nees_inside']:.0f} %) · NIS {c['nis_per_range']:.2f}")
-            lines.append(f"| {noise} | {m} | " + " | ".join(parts) + " |")
+            table.append([noise, m, *parts])
+    lines += tables.markdown(["noise", "method", *columns], table, align="l" * (len(columns) + 2))
     return "\n".join(lines) + "\n"
 
 

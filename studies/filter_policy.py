@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from jaxuwb import fileio
+from jaxuwb import fileio, tables
 from jaxuwb.assessment import evaluation, plots
 from jaxuwb.commands import _cli, campaign
 from jaxuwb.commands.campaign import Group
@@ -58,13 +58,12 @@ def summarize(rows: list[dict], groups: list[Group]) -> tuple[str, bool]:
         "MLE μ (cm) at 85 cm, the tracking filter (the per-step NLLS in brackets); each trained run as "
         "mean ± std and min–max over its seeds, and the seed its shipping rule picks.",
         "",
-        "| ranging | method | " + " | ".join(SCENARIOS) + " |",
-        "|---|---|" + "---:|" * len(SCENARIOS),
     ]
+    table = []
     for noise in noises:
         for m in BASELINES:
             cells = [f"{mu[noise, m, 'ekf', s]:.2f} ({mu[noise, m, 'nlls', s]:.1f})" for s in SCENARIOS]
-            lines.append(f"| {noise} | {m} | " + " | ".join(cells) + " |")
+            table.append([noise, m, *cells])
         for g in groups:
             chosen_path = _chosen(g)
             cells, chosen_cells, ratios = [], [], []
@@ -75,10 +74,11 @@ def summarize(rows: list[dict], groups: list[Group]) -> tuple[str, bool]:
                 ratios.append(f"{v.mean() / mu[noise, 'GEO-IS-tracking', 'ekf', s]:.2f}")
                 if chosen_path is not None:
                     chosen_cells.append(f"{mu[noise, chosen_path, 'ekf', s]:.2f}")
-            lines.append(f"| {noise} | {g.name} ({len(g.seeds)} seeds) | " + " | ".join(cells) + " |")
+            table.append([noise, f"{g.name} ({len(g.seeds)} seeds)", *cells])
             if chosen_cells:
-                lines.append(f"| {noise} | … seed {g.chosen} | " + " | ".join(chosen_cells) + " |")
-            lines.append(f"| {noise} | … mean ÷ GEO-IS-tracking + filter | " + " | ".join(ratios) + " |")
+                table.append([noise, f"… seed {g.chosen}", *chosen_cells])
+            table.append([noise, "… mean ÷ GEO-IS-tracking + filter", *ratios])
+    lines += tables.markdown(["ranging", "method", *SCENARIOS], table, align="ll" + "r" * len(SCENARIOS))
     held = [s for s in HELDOUT_SCENARIOS if any(r["noise"] == HELDOUT_NOISE and r["scenario"] == s for r in rows)]
     if held:
         lines += [
@@ -86,9 +86,8 @@ def summarize(rows: list[dict], groups: list[Group]) -> tuple[str, bool]:
             f"Held-out motions under {HELDOUT_NOISE} ranging at 85 cm: filtered MLE (cm), collision fraction "
             "in brackets (trained runs: seed mean, worst seed's collisions).",
             "",
-            "| method | " + " | ".join(held) + " | mean |",
-            "|---|" + "---:|" * (len(held) + 1),
         ]
+        table = []
         who = [(m, [m]) for m in BASELINES] + [
             (f"{g.name} ({len(g.seeds)} seeds)", [str(p) for p in g.seeds]) for g in groups
         ]
@@ -96,7 +95,8 @@ def summarize(rows: list[dict], groups: list[Group]) -> tuple[str, bool]:
             v = [float(np.mean([mu[HELDOUT_NOISE, p, "ekf", s] for p in paths])) for s in held]
             c = [max(col[HELDOUT_NOISE, p, s] for p in paths) for s in held]
             cells = [f"{a:.2f} ({b:.3f})" for a, b in zip(v, c)]
-            lines.append(f"| {name} | " + " | ".join(cells) + f" | {np.mean(v):.2f} |")
+            table.append([name, *cells, f"{np.mean(v):.2f}"])
+        lines += tables.markdown(["method", *held, "mean"], table)
     verdicts, any_wins = (
         ["", "Targets (each run's seed mean and, where its seeds.csv names one, its chosen seed):", ""],
         False,
@@ -110,8 +110,9 @@ def summarize(rows: list[dict], groups: list[Group]) -> tuple[str, bool]:
             + ("passes every target; it qualifies for shipping." if passed else "fails a target; it is not shipped."),
             "",
         ]
-        verdicts += ["| target | measured | met |", "|---|---|---|"]
-        verdicts += [f"| {what} | {value} | {'yes' if ok else '**no**'} |" for what, value, ok in checks]
+        verdicts += tables.markdown(
+            ["target", "measured", "met"], [[w, v, "yes" if ok else "**no**"] for w, v, ok in checks], align="lll"
+        )
         verdicts.append("")
     return "\n".join(lines + verdicts) + "\n", any_wins
 
@@ -218,12 +219,7 @@ def holding(methods: list[str], n_realizations: int, label, noises=NOISES) -> tu
     """How each method holds the tag on the 85 cm line, from 5 s on: the filtered MLE, the mean
     distance and the spread of the tag's bearing, per ranging model, and per model the fit
     error ≈ a + b·distance + c·spread with its R² (against distance alone)."""
-    rows, lines = [], ["", "How each controller holds the tag on the 85 cm line (from 5 s on):", ""]
-    lines += [
-        "| ranging | method | filtered MLE (cm) | distance (m) | bearing spread (°) |",
-        "|---|---|---:|---:|---:|",
-    ]
-    fits = []
+    rows, table, fits = [], [], []
     for noise in noises:
         stats = []
         for m in methods:
@@ -234,7 +230,7 @@ def holding(methods: list[str], n_realizations: int, label, noises=NOISES) -> tu
             d, spread = evaluation.holding(r.tag, ctrl.env.t_s, 5.0)
             rows.append(dict(noise=noise, method=m, mle_cm=err, distance_m=d, bearing_sd_deg=spread))
             stats.append((err, d, spread))
-            lines.append(f"| {noise} | {label(m)} | {err:.2f} | {d:.3f} | {spread:.1f} |")
+            table.append([noise, label(m), f"{err:.2f}", f"{d:.3f}", f"{spread:.1f}"])
         e, d, sp = (np.array(x) for x in zip(*stats))
         both = np.c_[np.ones_like(d), d, sp]
         coef, r2 = fit(both, e)
@@ -242,6 +238,9 @@ def holding(methods: list[str], n_realizations: int, label, noises=NOISES) -> tu
             f"- {noise}: error ≈ {coef[0]:.1f} {coef[1]:+.1f}·distance {coef[2]:+.2f}·spread cm "
             f"(R² {r2:.2f}; distance alone {fit(both[:, :2], e)[1]:.2f})"
         )
+    head = ["ranging", "method", "filtered MLE (cm)", "distance (m)", "bearing spread (°)"]
+    lines = ["", "How each controller holds the tag on the 85 cm line (from 5 s on):", ""]
+    lines += tables.markdown(head, table, align="llrrr")
     return rows, "\n".join(lines + ["", "Fit over the controllers above:", *fits]) + "\n"
 
 

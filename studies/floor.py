@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from jaxuwb import fileio
+from jaxuwb import fileio, tables
 from jaxuwb.assessment import evaluation, plots, trajopt
 from jaxuwb.commands import _cli
 from jaxuwb.control.methods import controller
@@ -100,23 +100,18 @@ def summarize(rows: list[dict], noises, scenarios) -> str:
         "",
     ]
     for noise in noises:
-        lines += [
-            f"## {noise} ranging",
-            "",
-            "| method | " + " | ".join(scenarios) + " |",
-            "|---|" + "---:|" * len(scenarios),
-        ]
+        table = []
         for method in ("floor",) + BASELINES:
             cells = []
             for s in scenarios:
                 r = at[noise, s, method]
                 col = f", collisions {r['collision_fraction']:.1g}" if r["collision_fraction"] > 0 else ""
                 cells.append(f"{r['mu_cm']:.2f} ({r['distance_m']:.2f} m, {r['bearing_sd_deg']:.0f}°{col})")
-            lines.append(f"| {method} | " + " | ".join(cells) + " |")
+            table.append([method, *cells])
         ratio = [at[noise, s, "floor"]["mu_cm"] / at[noise, s, BASELINES[0]]["mu_cm"] for s in scenarios]
-        lines.append(f"| floor ÷ {BASELINES[0]} | " + " | ".join(f"{x:.2f}" for x in ratio) + " |")
-        lines.append("| the floor's start | " + " | ".join(at[noise, s, "floor"]["start"] for s in scenarios) + " |")
-        lines.append("")
+        table.append([f"floor ÷ {BASELINES[0]}", *(f"{x:.2f}" for x in ratio)])
+        table.append(["the floor's start", *(at[noise, s, "floor"]["start"] for s in scenarios)])
+        lines += [f"## {noise} ranging", "", *tables.markdown(["method", *scenarios], table), ""]
     return "\n".join(lines)
 
 

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from jaxuwb import tables
 from jaxuwb.assessment import evaluation, plots
 from jaxuwb.commands import _cli
 from jaxuwb.sensing.noise import NOISE_MODELS
@@ -54,20 +55,23 @@ def markdown(rows: list[dict], noises: list[str]) -> str:
         "## MLE (cm) with the tag held still at a relative position: the per-step NLLS (a floor for every",
         "## method that fixes the tag from one step's ranges) and the tracking filter",
         "",
-        "| noise | estimator | lowest MLE | at (x, y) m | on the x axis: "
-        + " | ".join(f"{x:.2f}" for x in XS[::2])
-        + " |",
-        "|---|---|---:|---|" + "---:|" * len(XS[::2]),
     ]
+    xs = XS[::2]
+    head = [
+        "noise",
+        "estimator",
+        "lowest MLE",
+        "at (x, y) m",
+        *(("on the x axis: " * (i == 0)) + f"{x:.2f}" for i, x in enumerate(xs)),
+    ]
+    table = []
     for noise, est in ((n, e) for n in noises for e in ESTIMATORS):
         mine = [r for r in rows if r["noise"] == noise and r["estimator"] == est]
         best = min(mine, key=lambda r: r["mu_cm"])
         axis = {r["x_m"]: r["mu_cm"] for r in mine if r["y_m"] == 0.0}
-        lines.append(
-            f"| {noise} | {est} | **{best['mu_cm']:.1f}** | ({best['x_m']:.2f}, {best['y_m']:.2f}) | "
-            + " | ".join(f"{axis[x]:.1f}" for x in XS[::2])
-            + " |"
-        )
+        where = f"({best['x_m']:.2f}, {best['y_m']:.2f})"
+        table.append([noise, est, f"**{best['mu_cm']:.1f}**", where, *(f"{axis[x]:.1f}" for x in xs)])
+    lines += tables.markdown(head, table, align="llrl" + "r" * len(xs))
     return "\n".join(lines) + "\n"
 
 

@@ -27,7 +27,7 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 
-from jaxuwb import fileio
+from jaxuwb import fileio, tables
 from jaxuwb.assessment import evaluation
 from jaxuwb.control import geometric, methods
 from jaxuwb.estimation.tracking import onboard
@@ -156,14 +156,17 @@ def main(argv=None) -> Path:
             f"Residual on {BASE}: {vars(args)}; trained in {trained:.0f} s; training-env evaluation return "
             f"{returns[0]:.2f} at the start (the guide alone), {returns[-1]:.2f} at the end",
             "",
-            "| method | motion | filtered MLE (cm) | collisions | hold (m) | bearing spread (°) |",
-            "|---|---|---:|---:|---:|---:|",
         ]
-        md += [
-            f"| {r['method']} | {r['scenario']} | {r['mu_cm']:.2f} | {r['collision_fraction']:.4f} | "
-            f"{r['hold_m']:.2f} | {r['bearing_sd_deg']:.1f} |"
-            for r in rows
-        ]
+        head = ["method", "motion", "filtered MLE (cm)", "collisions", "hold (m)", "bearing spread (°)"]
+        md += tables.markdown(
+            head,
+            [
+                [r["method"], r["scenario"], f"{r['mu_cm']:.2f}", f"{r['collision_fraction']:.4f}"]
+                + [f"{r['hold_m']:.2f}", f"{r['bearing_sd_deg']:.1f}"]
+                for r in rows
+            ],
+            "llrrrr",
+        )
         fileio.write_text(args.out / "results.md", "\n".join(md) + "\n")
         print("\n".join(md))
     return args.out

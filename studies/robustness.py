@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from jaxuwb import tables
 from jaxuwb.assessment import evaluation, plots
 from jaxuwb.commands import _cli
 from jaxuwb.sensing.noise import RangeNoise, RealisticNoise
@@ -96,23 +97,14 @@ def markdown(rows: list[dict], methods: list[str]) -> str:
 
 def _table(rows: list[dict], methods: list[str], estimator: str) -> str:
     cell = {(r["method"], r["perturbation"], r["scenario"]): r for r in rows}
-    head = (
-        "| perturbation | "
-        + " | ".join(f"{m} {s}" for m in methods for s in SCENARIOS)
-        + " | "
-        + " | ".join(f"{m} mean" for m in methods)
-        + " |"
-    )
-    lines = [
-        f"## MLE μ (cm) at 85 cm, one perturbation at a time — estimator: {estimator}",
-        "",
-        head,
-        "|---|" + "---:|" * (len(methods) * (len(SCENARIOS) + 1)),
-    ]
+    head = ["perturbation", *(f"{m} {s}" for m in methods for s in SCENARIOS), *(f"{m} mean" for m in methods)]
+    table = []
     for p in dict.fromkeys(r["perturbation"] for r in rows):
         vals = [f"{cell[(m, p, s)]['mu_cm']:.1f}" for m in methods for s in SCENARIOS]
         means = [f"**{np.mean([cell[(m, p, s)]['mu_cm'] for s in SCENARIOS]):.1f}**" for m in methods]
-        lines.append(f"| {p} | " + " | ".join(vals + means) + " |")
+        table.append([p, *vals, *means])
+    lines = [f"## MLE μ (cm) at 85 cm, one perturbation at a time — estimator: {estimator}", ""]
+    lines += tables.markdown(head, table)
     coll = max(r["collision_fraction"] for r in rows)
     lines += ["", f"Largest fraction of steps in collision over all cells: {coll:.4f}."]
     return "\n".join(lines) + "\n"

@@ -20,7 +20,7 @@ import itertools
 import time
 from pathlib import Path
 
-from jaxuwb import fileio
+from jaxuwb import fileio, tables
 from jaxuwb.assessment import tuning
 from jaxuwb.commands import _cli
 from jaxuwb.estimation.tracking import GATE2_99, GATE2_999, GATE_95, GATE_99, Tracker
@@ -140,27 +140,23 @@ def main(argv: list[str] | None = None) -> Path:
                 best, trials = tuning.tune_filter(cands, tracks)
                 rows += [_row(kind, t) for t in trials]
                 print(f"[{time.perf_counter() - t0:5.0f} s] {kind}: {len(cands)} candidates; chosen {best!r}")
+                head = ["motion", "σ_q", "σ_man", "stay", "σ_ω", "σ_r", "gate", "long gate", "fix gate"]
+                head += ["shadow bias / σ", "offset σ", "offset τ", "range bias"]
+                head += [*(f"{m} (cm)" for m in tuning.FILTER_TUNING_METHODS), "mean (cm)", "NEES"]
+                table = []
+                for t in sorted(trials, key=lambda t: t.mean_mle_cm)[:10]:
+                    r = _row(kind, t)
+                    cells = [r["motion"], f"{r['process_sigma']:g}", r["maneuver_sigma"], r["imm_stay"]]
+                    cells += [r["turn_sigma"], f"{r['range_sigma']:g}", f"{r['gate']:g}", f"{r['gate_long']:g}"]
+                    cells += [f"{r['fix_gate']:g}", f"{r['shadow_bias']:g} / {r['shadow_sigma']:g}"]
+                    cells += [f"{r['offset_sigma']:g}", r["offset_tau"], f"{r['range_bias']:g}"]
+                    cells += [*(f"{v:.2f}" for v in t.mle_cm), f"**{t.mean_mle_cm:.2f}**", f"{t.nees:.2f}"]
+                    table.append(cells)
                 md += [
                     f"## {kind} ranging: chosen `{best!r}`",
                     "",
-                    "| motion | σ_q | σ_man | stay | σ_ω | σ_r | gate | long gate | fix gate | shadow bias / σ | "
-                    "offset σ | offset τ | range bias | "
-                    + " | ".join(f"{m} (cm)" for m in tuning.FILTER_TUNING_METHODS)
-                    + " | mean (cm) | NEES |",
-                    "|---|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|"
-                    + "---:|" * (len(tuning.FILTER_TUNING_METHODS) + 2),
+                    *tables.markdown(head, table, "lrrrrrlrrrrrr" + "r" * (len(tuning.FILTER_TUNING_METHODS) + 2)),
                 ]
-                for t in sorted(trials, key=lambda t: t.mean_mle_cm)[:10]:
-                    r = _row(kind, t)
-                    md.append(
-                        f"| {r['motion']} | {r['process_sigma']:g} | {r['maneuver_sigma']} | {r['imm_stay']} | "
-                        f"{r['turn_sigma']} | "
-                        f"{r['range_sigma']:g} | {r['gate']:g} | {r['gate_long']:g} | {r['fix_gate']:g} | "
-                        f"{r['shadow_bias']:g} / {r['shadow_sigma']:g} | "
-                        f"{r['offset_sigma']:g} | {r['offset_tau']} | {r['range_bias']:g} | "
-                        + " | ".join(f"{v:.2f}" for v in t.mle_cm)
-                        + f" | **{t.mean_mle_cm:.2f}** | {t.nees:.2f} |"
-                    )
                 md.append("")
             md.append(f"{args.episodes} episodes per controller; {time.perf_counter() - t0:.0f} s.")
             fileio.write_text(args.out / "tuning.csv", fileio.csv_text(rows, list(rows[0]), ".4f"))

@@ -19,6 +19,7 @@ import dataclasses
 import itertools
 import time
 
+from jaxuwb import tables
 from jaxuwb.assessment import evaluation
 from jaxuwb.commands import _cli
 from jaxuwb.commands.safety import ring_of
@@ -57,22 +58,24 @@ def markdown(kind: str, best, own: dict, trials, episodes: int, seconds: float) 
             for m, (lay, mon) in own.items()
         ],
         "",
-        "| margin (m) | stop (m) | approach (s) | "
-        + " | ".join(f"{m}: collision (training / fly-bys) · false stops · stopped · MLE (cm)" for m in names)
-        + " | mean MLE (cm) |",
-        "|---:|---:|---:|" + "---|" * len(names) + "---:|",
     ]
+    head = ["margin (m)", "stop (m)", "approach (s)"]
+    head += [f"{m}: collision (training / fly-bys) · false stops · stopped · MLE (cm)" for m in names] + [
+        "mean MLE (cm)"
+    ]
+    table = []
     for t in trials:
-        cells = " | ".join(
+        cells = [
             f"{c:.5f} / {f:.5f} · {fs:.4f} · {st:.4f} · {e:.2f}"
             for c, f, fs, st, e in zip(
                 t.collision_fraction, t.flyby_collision_fraction, t.false_stop_fraction, t.stopped_fraction, t.mle_cm
             )
-        )
+        ]
         mark = " **(chosen)**" if (t.layer, t.monitor) == best else ""
         mark += "".join(f" ({m}'s own)" for m, pair in own.items() if (t.layer, t.monitor) == pair)
-        head = f"| {t.layer.margin:g} | {t.monitor.stop:g} | {t.monitor.approach_time:g} | "
-        lines.append(head + cells + f" | {sum(t.mle_cm) / len(names):.2f}{mark} |")
+        left = [f"{t.layer.margin:g}", f"{t.monitor.stop:g}", f"{t.monitor.approach_time:g}"]
+        table.append([*left, *cells, f"{sum(t.mle_cm) / len(names):.2f}{mark}"])
+    lines += tables.markdown(head, table, "rrr" + "l" * len(names) + "r")
     return "\n".join(lines) + "\n"
 
 

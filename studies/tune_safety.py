@@ -21,6 +21,7 @@ from __future__ import annotations
 import itertools
 import time
 
+from jaxuwb import tables
 from jaxuwb.commands import _cli
 from jaxuwb.safety import tuning as safety_tuning
 from jaxuwb.safety.barrier import ESTIMATES, KINDS, SafetyLayer
@@ -81,25 +82,25 @@ def markdown(
         "",
         *[f"- {m}'s own: `{layer!r}`" for m, layer in own.items()],
         "",
-        "| estimate | reaction (s) | margin (m) | σ | rate (1/s) | "
-        + " | ".join(f"{m}: collision (training / fly-bys) · closest (m) · MLE (cm)" for m in names)
-        + " | mean MLE (cm) |",
-        "|---|---:|---:|---:|---:|" + "---|" * len(names) + "---:|",
     ]
+    head = ["estimate", "reaction (s)", "margin (m)", "σ", "rate (1/s)"]
+    head += [f"{m}: collision (training / fly-bys) · closest (m) · MLE (cm)" for m in names] + ["mean MLE (cm)"]
+    table = []
     for t in trials:
         lay = t.layer
-        head = (
-            "none | | | | "
+        left = (
+            ["none", "", "", "", ""]
             if lay is None
-            else f"{lay.estimate} | {lay.reaction:g} | {lay.margin:g} | {lay.sigmas:g} | {lay.rate:g} "
+            else [lay.estimate, *(f"{v:g}" for v in (lay.reaction, lay.margin, lay.sigmas, lay.rate))]
         )
-        cells = " | ".join(
+        cells = [
             f"{c:.5f} / {f:.5f} · {d:.3f} · {e:.2f}"
             for c, f, d, e in zip(t.collision_fraction, t.flyby_collision_fraction, t.closest_m, t.mle_cm)
-        )
+        ]
         mark = " **(chosen)**" if t.layer == best else ""
         mark += "".join(f" ({m}'s own)" for m, layer in own.items() if t.layer == layer)
-        lines.append(f"| {head}| {cells} | {sum(t.mle_cm) / len(names):.2f}{mark} |")
+        table.append([*left, *cells, f"{sum(t.mle_cm) / len(names):.2f}{mark}"])
+    lines += tables.markdown(head, table, "lrrrr" + "l" * len(names) + "r")
     return "\n".join(lines) + "\n"
 
 

@@ -15,7 +15,7 @@ import itertools
 import time
 from pathlib import Path
 
-from jaxuwb import fileio
+from jaxuwb import fileio, tables
 from jaxuwb.commands import _cli
 from jaxuwb.learning import algorithms
 from jaxuwb.sim.config import REWARDS, EnvConfig
@@ -75,10 +75,10 @@ def main(argv: list[str] | None = None) -> Path:
             f"# {args.algo.upper()} sweep, {args.preset} preset, seed {args.seed}: "
             "final training-env evaluation return",
             "",
-            "| " + " | ".join(fields) + " |",
-            "|" + "---:|" * len(fields),
+            *tables.markdown(
+                fields, [[f"**{r[k]}**" if r is best else r[k] for k in fields] for r in rows], "r" * len(fields)
+            ),
         ]
-        md += ["| " + " | ".join(f"**{r[k]}**" if r is best else str(r[k]) for k in fields) + " |" for r in rows]
         fileio.write_text(out / "sweep.md", "\n".join(md) + "\n")
     print("\n".join(md), flush=True)
     return out

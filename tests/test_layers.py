@@ -26,7 +26,7 @@ LAYERS = (
     "assessment",
     "commands",
 )
-PLUMBING = {"_checks", "configio", "fileio", "hosts", "registry", "tuned"}
+PLUMBING = {"_checks", "configio", "fileio", "hosts", "registry", "tables", "tuned"}
 #: concept folders: one idea in one folder whose files sit in different layers (docs/design.md)
 CONCEPTS = {
     "safety": {

@@ -23,3 +23,17 @@ def test_sweep_tunings_are_trackers_and_the_shipped_one_is_first():
     first, *rest = fc.SWEEP.items()
     assert first[1] is None and "shipped" in first[0]
     assert all(isinstance(t, Tracker) for _, t in rest)
+
+
+def test_the_consistency_table_has_a_row_per_ranging_and_method():
+    lo, hi = consistency.bounds(10, 2)
+    rows = [
+        dict(noise=n, method=m, scenario=s, runs=10, nees=2.0, nees_inside=0.9, nees_low=lo, nees_high=hi)
+        | dict(nis_per_range=1.0)
+        for n in ("paper", "realistic")
+        for m in fc.METHODS
+        for s in (*fc.SCENARIOS, "training motions")
+    ]
+    lines = [line for line in fc.markdown(rows).splitlines() if line.startswith("| ")]
+    assert len(lines) == 1 + 2 * len(fc.METHODS)
+    assert lines[1] == "| paper | SUL-IS | " + " | ".join(["2.00 (90 %) · NIS 1.00"] * (len(fc.SCENARIOS) + 1)) + " |"
