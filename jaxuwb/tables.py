@@ -8,13 +8,16 @@ from typing import Iterable, Sequence
 
 #: a column's alignment → its separator cell: left, right, centre, or the renderer's default
 ALIGN = {"l": "---", "r": "---:", "c": ":---:", "-": "---"}
+#: a ``|`` inside a cell, escaped
+PIPE = "\\|"
 
 
 def markdown(header: Sequence[str], rows: Iterable[Sequence[object]], align: str | None = None) -> list[str]:
     """The lines of a markdown table: ``header`` the column titles, ``rows`` each a sequence of one
     cell per column (a string as it is, anything else through ``str``), ``align`` one letter per
     column from :data:`ALIGN` (default: the first column left, the others right, as numbers are).
-    A ``|`` inside a cell is escaped. ``ValueError`` for a row or an alignment of another width."""
+    A ``|`` inside a cell is escaped; an empty cell reads ``| |``. ``ValueError`` for a row or an
+    alignment of another width."""
     header = [str(h) for h in header]
     n = len(header)
     if n == 0:
@@ -32,4 +35,5 @@ def markdown(header: Sequence[str], rows: Iterable[Sequence[object]], align: str
 
 
 def _row(cells: Sequence[str]) -> str:
-    return "| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |"
+    """``| a | b |``; an empty cell is ``| |``."""
+    return "|" + "|".join(f" {c.replace('|', PIPE)} " if c else " " for c in cells) + "|"

@@ -18,6 +18,7 @@ def test_a_table_reads_as_markdown():
         "| AUL | 10.5 | 10.8 |",
     ]
     assert tables.markdown(["a", "b"], [], align="lc")[1] == "|---|:---:|"
+    assert tables.markdown(["a", "b", "c"], [["x", "", "y"]])[2] == "| x | | y |"
 
 
 @given(st.lists(st.lists(st.text(max_size=5), min_size=3, max_size=3), max_size=5))
@@ -26,7 +27,7 @@ def test_every_row_has_the_headers_columns_and_pipes_are_escaped(rows):
     assert len(lines) == len(rows) + 2
     for line, row in zip(lines[2:], rows):
         assert line.replace("\\|", "").count("|") == 4
-        assert line == "| " + " | ".join(c.replace("|", "\\|") for c in row) + " |"
+        assert line == "|" + "|".join(f" {c.replace('|', tables.PIPE)} " if c else " " for c in row) + "|"
 
 
 def test_bad_tables_are_clear_errors():

@@ -10,7 +10,7 @@ from typing import NamedTuple, Optional
 import numpy as np
 
 import jaxuwb as ju
-from jaxuwb import fileio
+from jaxuwb import fileio, tables
 from jaxuwb.assessment import evaluation, plots
 from jaxuwb.control import static as static_methods
 from jaxuwb.sim.scenarios import STATIC_SCENARIOS, scenario
@@ -60,7 +60,6 @@ def seeds_markdown(rows, named: list[str], groups: list[Group], distances_cm) ->
     mu = {(r["method"], r["estimator"], r["scenario"], r["distance_cm"]): r["mu_cm"] for r in rows}
     scen = list(dict.fromkeys(r["scenario"] for r in rows))
     ests = list(dict.fromkeys(r.get("estimator", "nlls") for r in rows))
-    head = "| D (cm) | method | " + " | ".join(scen) + " |"
     lines = [
         "## Trained runs over their seeds: MLE μ (cm), mean ± std [min–max] over the seeds",
         "",
@@ -68,23 +67,23 @@ def seeds_markdown(rows, named: list[str], groups: list[Group], distances_cm) ->
         "(below 1: the run is better).",
     ]
     for e in ests:
-        lines += ["", f"### Estimator: {e}", "", head, "|---|---|" + "---:|" * len(scen)]
+        table = []
         for d in distances_cm:
             for m in named:
-                lines.append(f"| {d:g} | {m} | " + " | ".join(f"{mu[m, e, s, d]:.2f}" for s in scen) + " |")
+                table.append([f"{d:g}", m, *(f"{mu[m, e, s, d]:.2f}" for s in scen)])
             # each run's per-seed μ by scenario, (seeds,)
             runs = {g.name: {s: np.array([mu[str(p), e, s, d] for p in g.seeds]) for s in scen} for g in groups}
             for g in groups:
                 v = runs[g.name]
                 cells = [f"{x.mean():.2f} ± {x.std():.2f} [{x.min():.2f}–{x.max():.2f}]" for x in v.values()]
-                lines.append(f"| {d:g} | {g.name} ({len(g.seeds)} seeds) | " + " | ".join(cells) + " |")
+                table.append([f"{d:g}", f"{g.name} ({len(g.seeds)} seeds)", *cells])
                 for m in named:
-                    ratio = [f"{v[s].mean() / mu[m, e, s, d]:.3f}" for s in scen]
-                    lines.append(f"| {d:g} | … ÷ {m} | " + " | ".join(ratio) + " |")
+                    table.append([f"{d:g}", f"… ÷ {m}", *(f"{v[s].mean() / mu[m, e, s, d]:.3f}" for s in scen)])
                 for o in groups:
                     if o is not g:
                         ratio = [f"{v[s].mean() / runs[o.name][s].mean():.3f}" for s in scen]
-                        lines.append(f"| {d:g} | … ÷ {o.name}'s mean | " + " | ".join(ratio) + " |")
+                        table.append([f"{d:g}", f"… ÷ {o.name}'s mean", *ratio])
+        lines += ["", f"### Estimator: {e}", "", *_cells_table(scen, table)]
     return "\n".join(lines) + "\n"
 
 
@@ -116,12 +115,12 @@ def markdown(rows, methods, distances_cm, pairs: list[tuple[str, str]] | None = 
     cell = {(r["method"], r["estimator"], r["scenario"], r["distance_cm"]): r for r in rows}
     scen = list(dict.fromkeys(r["scenario"] for r in rows))
     arrow = " → ".join(ests)
-    lines = [f"## MLE μ (cm) by estimator: {arrow}", "", "| D (cm) | method | " + " | ".join(scen) + " |"]
-    lines.append("|---|---|" + "---:|" * len(scen))
-    for d in distances_cm:
-        for m in methods:
-            parts = [" → ".join(f"{cell[(m, e, s, d)]['mu_cm']:.1f}" for e in ests) for s in scen]
-            lines.append(f"| {d:g} | {m} | " + " | ".join(parts) + " |")
+    table = [
+        [f"{d:g}", m, *(" → ".join(f"{cell[(m, e, s, d)]['mu_cm']:.1f}" for e in ests) for s in scen)]
+        for d in distances_cm
+        for m in methods
+    ]
+    lines = [f"## MLE μ (cm) by estimator: {arrow}", "", *_cells_table(scen, table)]
     out = "\n".join(lines) + "\n"
     for e in ests:
         mine = [r for r in rows if r["estimator"] == e]
@@ -133,8 +132,7 @@ def markdown(rows, methods, distances_cm, pairs: list[tuple[str, str]] | None = 
 def _markdown(rows, methods, distances_cm, pairs: list[tuple[str, str]] | None = None) -> str:
     cell = {(r["method"], r["scenario"], r["distance_cm"]): r for r in rows}
     scen = list(dict.fromkeys(r["scenario"] for r in rows))  # the scenarios run, in order
-    head = "| D (cm) | method | " + " | ".join(scen) + " |"
-    lines = ["## MLE μ / σ (cm); best μ per distance and scenario in bold", "", head, "|---|---|" + "---:|" * len(scen)]
+    table = []
     for d in distances_cm:
         best = {s: min(cell[(m, s, d)]["mu_cm"] for m in methods) for s in scen}
         for m in methods:
@@ -143,35 +141,32 @@ def _markdown(rows, methods, distances_cm, pairs: list[tuple[str, str]] | None =
                 r = cell[(m, s, d)]
                 txt = f"{r['mu_cm']:.1f} / {r['sigma_cm']:.1f}"
                 parts.append(f"**{txt}**" if r["mu_cm"] == best[s] else txt)
-            lines.append(f"| {d:g} | {m} | " + " | ".join(parts) + " |")
-    lines += ["", "## Error median / 95th percentile (cm)", "", head, "|---|---|" + "---:|" * len(scen)]
-    for d in distances_cm:
-        for m in methods:
-            parts = [f"{cell[(m, s, d)]['median_cm']:.1f} / {cell[(m, s, d)]['p95_cm']:.1f}" for s in scen]
-            lines.append(f"| {d:g} | {m} | " + " | ".join(parts) + " |")
+            table.append([f"{d:g}", m, *parts])
+    lines = ["## MLE μ / σ (cm); best μ per distance and scenario in bold", "", *_cells_table(scen, table)]
+    table = [
+        [f"{d:g}", m, *(f"{cell[(m, s, d)]['median_cm']:.1f} / {cell[(m, s, d)]['p95_cm']:.1f}" for s in scen)]
+        for d in distances_cm
+        for m in methods
+    ]
+    lines += ["", "## Error median / 95th percentile (cm)", "", *_cells_table(scen, table)]
     pairs = twin_pairs(methods) if pairs is None else pairs
     if pairs:
+        table = []
+        for d in distances_cm:
+            for a, st in pairs:
+                red = [100 * (1 - cell[(a, s, d)]["mu_cm"] / cell[(st, s, d)]["mu_cm"]) for s in scen]
+                table.append([f"{d:g}", f"{a} vs {st}", *(f"{v:.0f}" for v in red)])
         lines += [
             "",
             "## Error reduction of each active method over its static twin (%)",
             "",
-            "| D (cm) | method | " + " | ".join(scen) + " |",
-            "|---|---|" + "---:|" * len(scen),
+            *_cells_table(scen, table),
         ]
-        for d in distances_cm:
-            for a, st in pairs:
-                red = [100 * (1 - cell[(a, s, d)]["mu_cm"] / cell[(st, s, d)]["mu_cm"]) for s in scen]
-                lines.append(f"| {d:g} | {a} vs {st} | " + " | ".join(f"{v:.0f}" for v in red) + " |")
-    lines += [
-        "",
-        "## Fraction of steps in collision (‖p_t‖ < 35 cm), the largest over the distances run",
-        "",
-        "| method | " + " | ".join(scen) + " |",
-        "|---|" + "---:|" * len(scen),
+    table = [
+        [m, *(f"{max(cell[(m, s, d)]['collision_fraction'] for d in distances_cm):.4f}" for s in scen)] for m in methods
     ]
-    for m in methods:
-        worst = [max(cell[(m, s, d)]["collision_fraction"] for d in distances_cm) for s in scen]
-        lines.append(f"| {m} | " + " | ".join(f"{v:.4f}" for v in worst) + " |")
+    lines += ["", "## Fraction of steps in collision (‖p_t‖ < 35 cm), the largest over the distances run", ""]
+    lines += tables.markdown(["method", *scen], table)
     coll = max(r["collision_fraction"] for r in rows)
     nonconv = max(r["nonconverged_fraction"] for r in rows)
     lines += [
@@ -266,3 +261,8 @@ def filter_trajectory(methods, d85: float, out: Path, seed=0, noise="paper", rob
     )
     plots.save(fig, out / "filter_trajectory.png", dpi=110)
     return out / "filter_trajectory.png"
+
+
+def _cells_table(scen: list[str], table: list[list[str]]) -> list[str]:
+    """A table of the campaign's cells: one row per (distance, method), one column per scenario."""
+    return tables.markdown(["D (cm)", "method", *scen], table, "ll" + "r" * len(scen))

@@ -27,7 +27,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from jaxuwb import fileio  # noqa: E402
+from jaxuwb import fileio, tables  # noqa: E402
 from jaxuwb.commands import _cli  # noqa: E402
 from jaxuwb.sensing import fitting  # noqa: E402
 from jaxuwb.sensing.noise import MILUV, NOISE_MODELS  # noqa: E402
@@ -134,12 +134,10 @@ def markdown(fit: fitting.RangeFit, rows: list[dict], mismatches: list[str]) -> 
     lines = [
         f"## Fitted to {f.rows} ranges on {f.links} links",
         "",
-        "| number | fit | shipped `miluv` |",
-        "|---|---:|---:|",
     ]
     units = {"drift_tau": " (s)", "burst_tau": " (s)", "burst_prob": ""}
-    for name in SHIPPED:
-        lines.append(f"| {name}{units.get(name, ' (m)')} | {getattr(f, name):.4g} | {getattr(MILUV, name):g} |")
+    numbers = [[f"{n}{units.get(n, ' (m)')}", f"{getattr(f, n):.4g}", f"{getattr(MILUV, n):g}"] for n in SHIPPED]
+    lines += tables.markdown(["number", "fit", "shipped `miluv`"], numbers)
     lines += [
         "",
         f"Core: location {100 * f.core_location:+.1f} cm about the link medians, σ {100 * f.core_sigma:.1f} cm "
@@ -154,16 +152,16 @@ def markdown(fit: fitting.RangeFit, rows: list[dict], mismatches: list[str]) -> 
         "",
         "## The data against both models, simulated at the log's times, links and distances (line of sight)",
         "",
-        "| source | robust σ (cm) | above +30 cm (%) | 95th pct (cm) | beyond 2 m (%) | P(tail next \\| tail) "
-        "| γ at 1 lag (cm²) | γ at 10 lags (cm²) |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
-    for r in rows:
-        lines.append(
-            f"| {r['source']} | {r['robust_sigma_cm']:.1f} | {r['above_30cm_pct']:.1f} | {r['p95_cm']:.1f} "
-            f"| {r['beyond_2m_pct']:.2f} | {r['tail_persistence']:.2f} | {r['lag1_gamma_cm2']:.1f} "
-            f"| {r['lag10_gamma_cm2']:.1f} |"
-        )
+    head = ["source", "robust σ (cm)", "above +30 cm (%)", "95th pct (cm)", "beyond 2 m (%)", "P(tail next | tail)"]
+    head += ["γ at 1 lag (cm²)", "γ at 10 lags (cm²)"]
+    table = [
+        [r["source"], f"{r['robust_sigma_cm']:.1f}", f"{r['above_30cm_pct']:.1f}", f"{r['p95_cm']:.1f}"]
+        + [f"{r['beyond_2m_pct']:.2f}", f"{r['tail_persistence']:.2f}", f"{r['lag1_gamma_cm2']:.1f}"]
+        + [f"{r['lag10_gamma_cm2']:.1f}"]
+        for r in rows
+    ]
+    lines += tables.markdown(head, table)
     lines += [
         "",
         "Shipped numbers: " + ("the fit's, rounded." if not mismatches else "DIFFER: " + "; ".join(mismatches)),

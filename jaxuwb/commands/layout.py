@@ -33,7 +33,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxuwb as ju
-from jaxuwb import fileio
+from jaxuwb import fileio, tables
 from jaxuwb.assessment import plots
 from jaxuwb.commands import _cli
 from jaxuwb.estimation import layout_objectives as objectives
@@ -167,12 +167,16 @@ def markdown(rows: list[dict], layouts: dict, args, found: dict) -> str:
         f"## Layout design: {args.anchors} anchors, {args.objective} objective ({args.reduction}), "
         f"designed under the {args.noise} ranging model",
         "",
-        "| layout | anchors (m) | on the footprint |",
-        "|---|---|---|",
     ]
-    for n in names:
-        fits = next(r["fits"] for r in rows if r["layout"] == n)
-        lines.append(f"| {n} | {', '.join(f'({x:+.3f}, {y:+.3f})' for x, y in np.asarray(layouts[n]))} | {fits} |")
+    table = [
+        [
+            n,
+            ", ".join(f"({x:+.3f}, {y:+.3f})" for x, y in np.asarray(layouts[n])),
+            next(r["fits"] for r in rows if r["layout"] == n),
+        ]
+        for n in names
+    ]
+    lines += tables.markdown(["layout", "anchors (m)", "on the footprint"], table, "lll")
     lines += [
         "",
         f"Objective values (cm, the {'largest' if args.reduction == 'worst' else 'mean'} over the region): "
@@ -182,7 +186,7 @@ def markdown(rows: list[dict], layouts: dict, args, found: dict) -> str:
     ]
     for noise in dict.fromkeys(("paper", args.noise)):
         head = [f"{u} {f}" for u in objectives.USES for f in ("analytic", "MC RMSE", "MC MLE")]
-        lines += [f"**{noise} ranging**", "", "| layout | " + " | ".join(head) + " |", "|---|" + "---:|" * len(head)]
+        table = []
         for n in names:
             cells = []
             for u in objectives.USES:
@@ -198,8 +202,8 @@ def markdown(rows: list[dict], layouts: dict, args, found: dict) -> str:
                     cells += [f"{a['worst_cm']:.2f}", f"{m['worst_cm']:.2f}", f"{m['mle_worst_cm']:.2f}"]
                 else:
                     cells += [f"{a['mean_cm']:.2f}", f"{m['mean_cm']:.2f}", f"{m['mle_cm']:.2f}"]
-            lines.append(f"| {n} | " + " | ".join(cells) + " |")
-        lines.append("")
+            table.append([n, *cells])
+        lines += [f"**{noise} ranging**", "", *tables.markdown(["layout", *head], table), ""]
     lines.append(
         f"Picked: the {found['picked']} (the lowest Monte-Carlo value on fresh draws among "
         + ", ".join(f"{k}: {v['mc_cm']:.2f} cm" for k, v in found["candidates"].items())

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from jaxuwb import configio, fileio
+from jaxuwb import configio, fileio, tables
 from jaxuwb.assessment import evaluation, plots
 from jaxuwb.control import policy
 from jaxuwb.geometry import anchors as anchor_layouts
@@ -231,15 +231,15 @@ class RunWriter:
             f"# AUL-{name} ({self.label}, seed {cfg.seed}): MLE at 85 cm under {noise_label}, {summary_realizations} "
             "realizations",
             "",
-            f"| scenario | AUL-{name} μ ± σ (cm) | SUL static twin μ ± σ (cm) | reduction |",
-            "|---|---:|---:|---:|",
         ]
-        for r in summary:
-            red = 100 * (1 - r["policy_mu_cm"] / r["static_mu_cm"])
-            lines.append(
-                f"| {r['scenario']} | {r['policy_mu_cm']:.1f} ± {r['policy_sigma_cm']:.1f} | {r['static_mu_cm']:.1f} ± "
-                f"{r['static_sigma_cm']:.1f} | {red:.0f} % |"
-            )
+        table = [
+            [r["scenario"], f"{r['policy_mu_cm']:.1f} ± {r['policy_sigma_cm']:.1f}"]
+            + [f"{r['static_mu_cm']:.1f} ± {r['static_sigma_cm']:.1f}"]
+            + [f"{100 * (1 - r['policy_mu_cm'] / r['static_mu_cm']):.0f} %"]
+            for r in summary
+        ]
+        head = ["scenario", f"AUL-{name} μ ± σ (cm)", "SUL static twin μ ± σ (cm)", "reduction"]
+        lines += tables.markdown(head, table)
         text = "\n".join(lines) + f"\n\ntraining time {fmt_time(seconds)} (compile included)\n"
         fileio.write_text(out / "summary.md", text)
         fileio.write_text(out / "summary.json", json.dumps(summary, indent=2))

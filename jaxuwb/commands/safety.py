@@ -35,6 +35,7 @@ from collections.abc import Iterator
 
 import numpy as np
 
+from jaxuwb import tables
 from jaxuwb.assessment import evaluation
 from jaxuwb.commands import _cli
 from jaxuwb.commands.campaign import DISTANCES_CM
@@ -228,9 +229,8 @@ def markdown(rows: list[dict], methods: list[str]) -> str:
         + (f"; ring fault: {rows[0]['fault']}" if rows[0].get("fault", "none") != "none" else "")
         + ".",
         "",
-        "| method | safety layer | " + " | ".join(conditions) + " |",
-        "|---|---|" + "---|" * len(conditions),
     ]
+    table = []
     for m in dict.fromkeys(r["method"] for r in rows):
         for shield in shields:
             out = []
@@ -242,7 +242,8 @@ def markdown(rows: list[dict], methods: list[str]) -> str:
                     false, stopped = stops(sel)
                     cell += f" · {false:.4f} · {stopped:.4f}"
                 out.append(cell)
-            lines.append(f"| {m} | {shield} | " + " | ".join(out) + " |")
+            table.append([m, shield, *out])
+    lines += tables.markdown(["method", "safety layer", *conditions], table, "l" * (len(conditions) + 2))
     last = shields[-1]
     lines += ["", f"Cells with a collision, with the layer on ({last}):", ""]
     hits = [r for r in rows if r["shield"] == last and r["collision_fraction"] > 0]

@@ -14,7 +14,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from jaxuwb import fileio, hosts
+from jaxuwb import fileio, hosts, tables
 from jaxuwb.assessment import plots
 from jaxuwb.commands.run_dir import (
     RunWriter,
@@ -42,30 +42,18 @@ def seeds_report(records: list[dict], label: str, wall_seconds: float, side_by_s
     md = [
         f"# {label}: {_seeds(len(records))}, MLE (cm) at 85 cm",
         "",
-        "| seed | final eval return | " + " | ".join(SCENARIOS) + " | max collision fraction | train time |",
-        "|---:|---:|" + "---:|" * len(SCENARIOS) + "---:|---:|",
     ]
+    table = []
     for r in records:
         mark = " (selected)" if r["seed"] == chosen else ""
-        md.append(
-            f"| {r['seed']}{mark} | {r['final_eval_return']:.1f} | "
-            + " | ".join(f"{r[c]:.2f}" for c in cols)
-            + f" | {r['max_collision_fraction']:.4f} | {fmt_time(r['train_seconds'])} |"
-        )
+        table.append([f"{r['seed']}{mark}", f"{r['final_eval_return']:.1f}", *(f"{r[c]:.2f}" for c in cols)])
+        table[-1] += [f"{r['max_collision_fraction']:.4f}", fmt_time(r["train_seconds"])]
     vals = np.array([[r[c] for c in cols] for r in records])
-    md.append(
-        "| **mean ± std** | | "
-        + " | ".join(f"**{m:.2f} ± {s:.2f}**" for m, s in zip(vals.mean(0), vals.std(0)))
-        + " | | |"
-    )
-    md.append(
-        "| min – max | | " + " | ".join(f"{lo:.2f} – {hi:.2f}" for lo, hi in zip(vals.min(0), vals.max(0))) + " | | |"
-    )
-    md.append(
-        "| spread (max − min) | | "
-        + " | ".join(f"{hi - lo:.2f}" for lo, hi in zip(vals.min(0), vals.max(0)))
-        + " | | |"
-    )
+    table.append(["**mean ± std**", "", *(f"**{m:.2f} ± {s:.2f}**" for m, s in zip(vals.mean(0), vals.std(0))), "", ""])
+    table.append(["min – max", "", *(f"{lo:.2f} – {hi:.2f}" for lo, hi in zip(vals.min(0), vals.max(0))), "", ""])
+    table.append(["spread (max − min)", "", *(f"{hi - lo:.2f}" for lo, hi in zip(vals.min(0), vals.max(0))), "", ""])
+    head = ["seed", "final eval return", *SCENARIOS, "max collision fraction", "train time"]
+    md += tables.markdown(head, table, "r" * len(head))
     md += [
         "",
         f"Selected for shipping: seed {chosen} — the median final training-env evaluation return "

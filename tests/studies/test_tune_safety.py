@@ -42,5 +42,5 @@ def test_the_tuning_page_lists_every_trial_and_marks_the_choices():
     md = tune_safety.markdown("paper", layers[0], own, trials, episodes=8, seconds=1.0)
     rows = [line for line in md.splitlines() if line.startswith("| ")]
     assert len(rows) == 1 + len(trials) and rows[1].startswith("| none |")
-    assert all(row.count(" | ") == 5 + n for row in rows)  # 5 layer columns, one per controller, the mean
+    assert all(row.count("|") == 5 + n + 2 for row in rows)  # 5 layer columns, one per controller, the mean
     assert "**(chosen)**" in rows[2] and "(GEO-IS's own)" in rows[3]
