@@ -4,7 +4,7 @@
 
 The sweep: AUL-IS on the 85 cm ``line`` under the paper's model with σ from 2 to 16 cm,
 ``--realizations`` noisy realizations per value. Both columns run the same rollout code
-(``jaxuwb.assessment.evaluation._rollout``'s function) on the same keys, and each starts from nothing
+(``jaxuwb.assessment.rollouts._rollout``'s function) on the same keys, and each starts from nothing
 compiled, so compile time counts:
 
 - **jaxuwb** — the numbers as a traced ``EnvParams`` pytree: every σ batched into one call of
@@ -28,7 +28,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxuwb.assessment import evaluation
+from jaxuwb.assessment import evaluation, rollouts
 from jaxuwb.sensing.noise import RangeNoise
 from jaxuwb.sim import params
 from jaxuwb.sim.scenarios import scenario
@@ -51,7 +51,7 @@ def main(argv: list[str] | None = None) -> dict:
     one = jax.tree.map(lambda x: jnp.repeat(x[None], r, axis=0), scenario("line", 0.85, args.seconds))
     steps = evaluation.steps_for(args.seconds, ctrl.env.t_s)
     skeleton = ctrl.env.skeleton(with_motion=False)
-    rollout = evaluation._rollout.__wrapped__  # the function both columns run
+    rollout = rollouts._rollout.__wrapped__  # the function both columns run
 
     def ours():
         batch = params.stack([c.params() for c in configs], repeat=r)

@@ -42,10 +42,8 @@ def run(noises: list[str], n_realizations: int, seed: int = 0, log=print) -> lis
     rows, t0 = [], time.perf_counter()
     for noise in noises:
         ctrl = evaluation.controller("SUL-IS", noise)
-        r = evaluation.rollout_cells(ctrl, motions, n_realizations, seed, DURATION_S)
-        for est in ESTIMATORS:
-            re = r if est == "nlls" else evaluation.reestimate(ctrl, r, est)
-            rows += evaluation.cell_rows(re, [dict(noise=noise, estimator=est, x_m=x, y_m=y) for x, y in points])
+        labels = [dict(noise=noise, estimator=None, x_m=x, y_m=y) for x, y in points]
+        rows += evaluation.score(ctrl, motions, labels, n_realizations, seed, ESTIMATORS, DURATION_S)
         log(f"[{time.perf_counter() - t0:5.0f} s] {noise}: {len(points)} positions × {n_realizations} realizations")
     return rows
 

@@ -79,11 +79,8 @@ def run(
     for i, (name, (noise, actuation)) in enumerate(chosen.items()):
         for m in methods:
             ctrl = evaluation.controller(m, noise, actuation)
-            r = evaluation.rollout_cells(ctrl, motions, n_realizations, seed)
-            for est in ESTIMATORS:
-                re = r if est == "nlls" else evaluation.reestimate(ctrl, r, est)
-                labels = [dict(method=m, estimator=est, perturbation=name, scenario=s) for s in SCENARIOS]
-                rows += evaluation.cell_rows(re, labels)
+            labels = [dict(method=m, estimator=None, perturbation=name, scenario=s) for s in SCENARIOS]
+            rows += evaluation.score(ctrl, motions, labels, n_realizations, seed, ESTIMATORS)
         el = time.perf_counter() - t0
         log(f"[{el:5.0f} s] {name} done ({i + 1}/{len(chosen)}, ETA {el / (i + 1) * (len(chosen) - i - 1):4.0f} s)")
     return rows

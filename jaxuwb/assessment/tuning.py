@@ -18,8 +18,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxuwb import _checks
-from jaxuwb.assessment.evaluation import Rollout, controller, holding, rollout_batch, sensing
+from jaxuwb.assessment.rollouts import Rollout, holding, rollout_batch, sensing
 from jaxuwb.control import geometric
+from jaxuwb.control.methods import controller
 from jaxuwb.estimation.estimators import Sensing
 from jaxuwb.estimation.tracking import Tracker, runner
 from jaxuwb.sim.config import EnvConfig

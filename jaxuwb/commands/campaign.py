@@ -113,14 +113,12 @@ def run_cells(
     for m in methods:
         ctrl = evaluation.controller(m, noise, robot=robot)
         for name in scenarios:
-            r = evaluation.rollout_cells(ctrl, [scenario(name, d / 100) for d in distances_cm], n_realizations, seed)
-            for est in estimators:
-                re = r if est == "nlls" else evaluation.reestimate(ctrl, r, est)
-                labels = [
-                    dict(method=m, estimator=est, scenario=name, distance_cm=d, n_realizations=n_realizations)
-                    for d in distances_cm
-                ]
-                rows += evaluation.cell_rows(re, labels)
+            motions = [scenario(name, d / 100) for d in distances_cm]
+            labels = [
+                dict(method=m, estimator=None, scenario=name, distance_cm=d, n_realizations=n_realizations)
+                for d in distances_cm
+            ]
+            rows += evaluation.score(ctrl, motions, labels, n_realizations, seed, tuple(estimators))
             done += 1
             el = time.perf_counter() - t0
             log(f"[{el:6.1f} s] {m:7s} {name:7s} done ({done}/{total}, ETA {el / done * (total - done):5.0f} s)")

@@ -96,12 +96,10 @@ def cell_runs(ctrl, n_realizations: int, seed: int = 0) -> Iterator[tuple]:
     monitor ran its zone and the tag's distance (runs, steps), else ``None, None``) of the controller
     ``ctrl`` on every cell of :func:`cells`, with the table's noise keys for ``seed``."""
     for name, distances in cells():
-        r = evaluation.rollout_cells(ctrl, [scenario(name, d / 100) for d in distances], n_realizations, seed)
-        col, err = np.asarray(r.collision), np.asarray(r.error)
-        zone = None if r.zone is None else np.asarray(r.zone)
-        dist = None if r.zone is None else np.linalg.norm(np.asarray(r.tag), axis=-1)
+        ((_, c),) = evaluation.runs(ctrl, [scenario(name, d / 100) for d in distances], n_realizations, seed).items()
         for i, d in enumerate(distances):
-            yield name, d, col[i], err[i], None if zone is None else zone[i], None if dist is None else dist[i]
+            zone, dist = (None, None) if c.zone is None else (c.zone[i], c.distance[i])
+            yield name, d, c.collision[i], c.error[i], zone, dist
 
 
 def cell_metrics(name: str, d: float, col: np.ndarray, err: np.ndarray, zone=None, dist=None) -> dict:

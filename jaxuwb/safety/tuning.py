@@ -23,8 +23,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxuwb import _checks
-from jaxuwb.assessment.evaluation import controller, rollout_batch
+from jaxuwb.assessment.rollouts import rollout_batch
 from jaxuwb.assessment.tuning import tuning_motions
+from jaxuwb.control.methods import controller
 from jaxuwb.safety import barrier, shielding
 from jaxuwb.safety.barrier import SafetyLayer
 from jaxuwb.safety.monitor import CollisionMonitor

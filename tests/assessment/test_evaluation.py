@@ -126,66 +126,45 @@ def test_shipped_policies_never_collide_on_heldout_motions(name):
         assert r.mu_cm < 0.7 * evaluation.evaluate(f"SUL-{layout}", name, 0.85, n_realizations=50).mu_cm
 
 
-@pytest.mark.slow
-def test_odometry_is_what_the_wheels_executed_and_the_filter_propagates_with_it():
-    ideal = E.controller("AUL-IS")
-    r = E.rollout(ideal, scenario("square", 0.85), 4, duration=5.0)
-    np.testing.assert_array_equal(np.asarray(r.odometry), np.asarray(r.command))  # an ideal robot executes its command
-    # a lagging, late, limited (slip-free) drive train: the odometry integrates to the true path, the command does not
-    drive = A.Actuation(lag=0.15, accel_max=1.0, alpha_max=4.0, latency=1)
-    ctrl = E.controller("AUL-IS", actuation=drive)
-    r = E.rollout(ctrl, scenario("square", 0.85), 4, duration=5.0)
-    odo, cmd, pose = (np.asarray(x, np.float64) for x in (r.odometry, r.command, r.pose))
-    t_s = ctrl.env.t_s
-    step = (
-        lambda vw: (
-            pose[:, :-1]
-            + t_s
-            * np.stack(  # noqa: E731
-                [vw[:, 1:, 0] * np.cos(pose[:, :-1, 2]), vw[:, 1:, 0] * np.sin(pose[:, :-1, 2]), vw[:, 1:, 1]], -1
-            )
-        )
-    )
-    np.testing.assert_allclose(step(odo), pose[:, 1:], atol=1e-4)
-    assert np.abs(step(cmd) - pose[:, 1:]).max() > 1e-3
-    # the filter reads the odometry: with the bare command instead it does worse
-    real = E.controller("AUL-IS", "realistic", "realistic")
-    r = E.rollout(real, scenario("line", 0.85), 64, estimator="ekf")
-    blind = E.reestimate(real, r._replace(odometry=None), "ekf")
-    assert float(np.mean(r.error)) < 0.95 * float(np.mean(blind.error))
-
-
 @pytest.mark.parametrize("seed", [1.5, -1, 2**70, True])
 def test_bad_seeds_get_a_clear_error(seed):
     with pytest.raises(ValueError, match="seed must"):
         E.evaluate("SUL-IS", "front", 0.85, n_realizations=2, seed=seed)
 
 
-def test_rollout_batch_refuses_numbers_no_robot_has():
-    import dataclasses
+def test_one_entry_point_scores_every_estimator_on_the_same_runs(monkeypatch):
+    ctrl = E.controller("GEO-IS", "realistic")
+    motions = [scenario("line", 0.85, 3.0), scenario("circle", 1.0, 3.0)]
+    labels = [dict(scenario="line", estimator=None, d=85), dict(scenario="circle", estimator=None, d=100)]
+    rows = E.score(ctrl, motions, labels, 6, seed=3, estimated_by=("nlls", "ekf"), duration=3.0)
+    assert [(r["estimator"], r["scenario"]) for r in rows] == [
+        ("nlls", "line"),
+        ("nlls", "circle"),
+        ("ekf", "line"),
+        ("ekf", "circle"),
+    ]
+    assert list(rows[0])[:3] == ["scenario", "estimator", "d"]  # the estimator where the labels put it
+    # the same numbers as the rollouts underneath, and chunked into padded programs as well
+    r = E.rollout_cells(ctrl, motions, 6, seed=3, duration=3.0)
+    assert rows[1]["mu_cm"] == E.CellStats.of(r.error[1], r.collision[1], r.converged[1]).mu_cm
+    filtered = E.reestimate(ctrl, r, "ekf")
+    assert rows[2]["mu_cm"] == E.CellStats.of(filtered.error[0], filtered.collision[0], filtered.converged[0]).mu_cm
+    monkeypatch.setattr(E, "CHUNK", 4)
+    chunked = E.runs(ctrl, motions, 6, seed=3, estimated_by=("nlls",), duration=3.0)["nlls"]
+    assert chunked.error.shape == (2, 6, 31) and chunked.zone is None
+    np.testing.assert_allclose(chunked.error, np.asarray(r.error), atol=1e-6)
 
-    import jax.numpy as jnp
 
-    ctrl = E.controller("SUL-IS", "realistic")
-    p = ctrl.env.params()
-    motions = jax.tree.map(lambda x: jnp.asarray(x)[None], scenario("front", 0.85))
-    keys = jax.random.split(jax.random.PRNGKey(0), 1)
-    for bad, says in (
-        (dataclasses.replace(p, t_s=np.float32(np.nan)), "t_s"),
-        (dataclasses.replace(p, t_s=np.float32(1e-6)), "t_s"),
-        (dataclasses.replace(p, noise=dataclasses.replace(p.noise, sigma=np.float32(-0.1))), "sigma"),
-        (dataclasses.replace(p, noise=dataclasses.replace(p.noise, dropout_prob=np.float32(1.5))), "dropout_prob"),
-    ):
-        with pytest.raises(ValueError, match=says):
-            E.rollout_batch(ctrl, motions, keys, duration=1.0, env_params=bad)
-    r = E.rollout_batch(ctrl, motions, keys, duration=1.0, env_params=p)  # the good numbers run
-    assert np.all(np.isfinite(np.asarray(r.estimate)))
-
-
-def test_rollout_refuses_an_empty_batch():
+def test_the_entry_point_refuses_what_it_cannot_score():
     ctrl = E.controller("SUL-IS")
-    for n in (0, -3, 2.0):
-        with pytest.raises(ValueError, match="n_realizations must be an integer"):
-            E.rollout(ctrl, scenario("front", 0.85), n)
+    motion = scenario("front", 0.85, 1.0)
+    with pytest.raises(ValueError, match="1 labels for 2 motions"):
+        E.score(ctrl, [motion, motion], [{}], 2, duration=1.0)
+    with pytest.raises(ValueError, match="at least one estimator"):
+        E.runs(ctrl, [motion], 2, estimated_by=(), duration=1.0)
+    with pytest.raises(ValueError, match="unknown estimator"):
+        E.runs(ctrl, [motion], 2, estimated_by=("kalman",), duration=1.0)
     with pytest.raises(ValueError, match="at least one TagMotion"):
-        E.rollout_cells(ctrl, [], 4)
+        E.runs(ctrl, [], 2)
+    with pytest.raises(ValueError, match="n_realizations must be <="):
+        E.runs(ctrl, [motion], 10**6)

@@ -11,7 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from jaxuwb.assessment import evaluation
+from jaxuwb.assessment import evaluation, rollouts
 from jaxuwb.sensing.noise import RandomizedNoise, RangeNoise, RealisticNoise
 from jaxuwb.sim import actuation as A
 from jaxuwb.sim import config as C
@@ -115,12 +115,12 @@ def test_one_program_serves_every_number():
     motions = [scenario("circle", 0.85)]
     ctrl = evaluation.controller("SUL-IS")
     evaluation.rollout_cells(ctrl, motions, 4, duration=1.0)
-    before = evaluation._rollout._cache_size()
+    before = rollouts._rollout._cache_size()
     for noise in (RangeNoise(sigma=0.1), RangeNoise(sigma=0.01)):
         evaluation.rollout_cells(evaluation.controller("SUL-IS", noise), motions, 4, duration=1.0)
-    assert evaluation._rollout._cache_size() == before
+    assert rollouts._rollout._cache_size() == before
     evaluation.rollout_cells(evaluation.controller("SUL-IS", RangeNoise(nlos_prob=0.1)), motions, 4, duration=1.0)
-    assert evaluation._rollout._cache_size() == before + 1  # NLOS draws more uniforms: a new structure
+    assert rollouts._rollout._cache_size() == before + 1  # NLOS draws more uniforms: a new structure
 
 
 @pytest.mark.slow
