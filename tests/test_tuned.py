@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib
 import json
 
 import pytest
@@ -9,15 +10,17 @@ import pytest
 from jaxuwb import tuned
 from jaxuwb.control import geometric
 from jaxuwb.estimation import tracking
-from jaxuwb.safety import barrier
+from jaxuwb.safety import barrier, monitor
 
 
 def test_every_tuning_records_its_rule_runs_and_values():
-    assert tuned.names() == ("filter", "geo", "safety")
+    assert tuned.names() == ("filter", "geo", "ring", "safety")
     for name in tuned.names():
         record = tuned.record(name)
         assert all(record[k] for k in tuned.KEYS)
-        assert record["rule"].startswith("jaxuwb.assessment.tuning.")
+        rule = record["rule"].split(":")[0].split(" ")[0]  # the rule: a function of the library, named in full
+        module, _, function = rule.rpartition(".")
+        assert callable(getattr(importlib.import_module(module), function)), rule
         for run in record["runs"]:
             assert all(run[k] for k in tuned.RUN_KEYS)
 
@@ -32,6 +35,12 @@ def test_each_kind_is_chosen_by_exactly_one_run():
 def test_the_modules_constants_are_the_files_values():
     assert tracking.TUNED == {k: tracking.Tracker(**v) for k, v in tuned.values("filter").items()}
     assert barrier.TUNED == {k: barrier.SafetyLayer(**v["any"]) for k, v in tuned.values("safety").items()}
+    ring = tuned.values("ring")
+    assert monitor.TUNED == {
+        k: (barrier.SafetyLayer(**v["any"]["barrier"]), monitor.CollisionMonitor(**v["any"]["monitor"]))
+        for k, v in ring.items()
+    }
+    assert set(ring) <= set(tracking.KINDS)
     geo = tuned.values("geo")
     assert geometric.TUNED_TURN_GAIN == geo["turn_gain"]
     assert geometric.TUNED_WEAVE == {k: tuple(v) for k, v in geo["weave"].items()}
@@ -44,7 +53,7 @@ def test_a_record_is_a_copy():
 
 
 def test_an_unknown_or_malformed_tuning_is_a_clear_error(tmp_path, monkeypatch):
-    with pytest.raises(ValueError, match="unknown tuning 'gdop'; valid: filter, geo, safety"):
+    with pytest.raises(ValueError, match="unknown tuning 'gdop'; valid: filter, geo, ring, safety"):
         tuned.values("gdop")
     monkeypatch.setattr(tuned, "FOLDER", tmp_path)
     tuned._read.cache_clear()

@@ -35,7 +35,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from jaxuwb import _checks, configio
+from jaxuwb import _checks, configio, tuned
+from jaxuwb.safety import barrier
 
 #: what :func:`limit` did, per command: nothing, slowed it, scaled it for an approaching return,
 #: stopped for a return in the stop zone, stopped because the ring went quiet, stopped because the
@@ -101,6 +102,36 @@ class MonitorNumbers(NamedTuple):
     decel: Any
     timeout_steps: Any
     retreat: Any
+
+
+def _pair(fields: dict) -> tuple[barrier.SafetyLayer, CollisionMonitor]:
+    return barrier.SafetyLayer(**fields["barrier"]), CollisionMonitor(**fields["monitor"])
+
+
+#: The safety layer on a robot with a proximity ring, per ranging kind: the UWB barrier and the
+#: monitor after it, chosen together by :func:`jaxuwb.safety.tuning.tune_monitor` on
+#: training-distribution episodes and random fly-bys (``python -m studies.tune_monitor``; the
+#: package's ``tunings/ring.json``, with its command, commit and inputs) — for any controller …
+_RING = tuned.values("ring")
+TUNED: dict[str, tuple[barrier.SafetyLayer, CollisionMonitor]] = {k: _pair(v["any"]) for k, v in _RING.items()}
+#: … and each tuning controller's own (the learned policies' own keep no barrier margin at all:
+#: the monitor catches what the barrier would, at less cost in accuracy)
+TUNED_FOR: dict[str, dict[str, tuple[barrier.SafetyLayer, CollisionMonitor]]] = {
+    k: {m: _pair(f) for m, f in v["own"].items()} for k, v in _RING.items()
+}
+
+
+def tuned_pair(method: str, kind: str = "realistic") -> tuple[barrier.SafetyLayer, CollisionMonitor]:
+    """The barrier and the monitor for ``method`` on a ring robot with ranging of ``kind``: the
+    method's own pair (its name in any case) where the rule tuned one, else the pair for any
+    controller; for a kind the
+    ring's rule has not run (:data:`TUNED`'s keys), the barrier's own tuning
+    (:func:`jaxuwb.safety.barrier.tuned`) and the default :class:`CollisionMonitor`."""
+    kind = barrier.kind_of(kind)
+    if kind not in TUNED:
+        return barrier.tuned(method, kind), CollisionMonitor()
+    own = {name.lower(): pair for name, pair in TUNED_FOR[kind].items()}
+    return own.get(str(method).lower(), TUNED[kind])
 
 
 class MonitorState(NamedTuple):

@@ -29,12 +29,18 @@ from jaxuwb.sim.config import EnvConfig
 def shielded(
     ctrl: Controller, layer: SafetyLayer | None = None, monitor_config: monitor.CollisionMonitor | None = None
 ) -> Controller:
-    """``ctrl`` with the safety layer ``layer`` (default: the controller's own tuning for its
-    ranging kind, :func:`~jaxuwb.safety.barrier.tuned`) between its commands and the wheels, and on a
-    robot with a proximity ring the collision monitor ``monitor_config`` after it (default
-    :data:`MONITOR`); with the filter's estimate, the robot runs the filter onboard. Its name gains
-    ``+shield``."""
-    layer = tuned(ctrl.name, onboard.sensing(ctrl.env).tuning) if layer is None else layer
+    """``ctrl`` with the safety layer ``layer`` between its commands and the wheels, and on a robot
+    with a proximity ring the collision monitor ``monitor_config`` after it; with the filter's
+    estimate, the robot runs the filter onboard. Its name gains ``+shield``. The defaults are the
+    controller's own tunings for its ranging kind: :func:`~jaxuwb.safety.barrier.tuned` on a robot
+    without a ring, and on a ring robot the barrier and the monitor tuned together,
+    :func:`~jaxuwb.safety.monitor.tuned_pair`."""
+    kind = onboard.sensing(ctrl.env).tuning
+    if ctrl.env.proximity is not None:
+        pair = monitor.tuned_pair(ctrl.name, kind)
+        layer = pair[0] if layer is None else layer
+        monitor_config = pair[1] if monitor_config is None else monitor_config
+    layer = tuned(ctrl.name, kind) if layer is None else layer
     if not isinstance(layer, SafetyLayer):
         raise ValueError(f"layer must be a SafetyLayer, got {type(layer).__name__}")
     if monitor_config is not None and not isinstance(monitor_config, monitor.CollisionMonitor):
@@ -67,8 +73,8 @@ def guard(estimate: str, numbers: SafetyNumbers, action: jax.Array, state, env: 
     return shield_all(action, beliefs, odometry, numbers, p.v_max, p.omega_max, p.d_m, xp=jnp, trust=trust)
 
 
-#: the collision monitor the safety layer runs after the barrier on a robot with a proximity ring
-#: (its zones and timeout; a tuning rule for it on training episodes is still to come)
+#: the collision monitor a rollout runs after the barrier on a ring robot whose controller names
+#: none (:func:`shielded` names the tuned one, :func:`jaxuwb.safety.monitor.tuned_pair`)
 MONITOR = monitor.CollisionMonitor()
 
 

@@ -58,6 +58,24 @@ def test_shielded_wraps_any_controller_once():
         shielding.shielded(ctrl, {"margin": 0.1})
 
 
+def test_a_ring_robot_gets_the_barrier_and_the_monitor_tuned_together():
+    import dataclasses
+
+    from jaxuwb.safety import monitor
+    from jaxuwb.sensing.proximity import ProximityRing
+
+    ctrl = evaluation.controller("AUL-IS-robust", "realistic")
+    ringed = ctrl._replace(env=dataclasses.replace(ctrl.env, proximity=ProximityRing()))
+    layer, watch = monitor.TUNED_FOR["realistic"]["AUL-IS-robust"]
+    got = shielding.shielded(ringed)
+    assert (got.shield, got.monitor) == (layer, watch) and layer.margin < barrier.tuned(ctrl.name, "realistic").margin
+    assert shielding.shielded(ctrl).monitor is None  # no ring: the barrier's own tuning, no monitor
+    mine = monitor.CollisionMonitor(stop=0.1)
+    assert shielding.shielded(ringed, monitor_config=mine).monitor == mine  # what is given wins
+    assert shielding.shielded(ringed, monitor_config=mine).shield == layer
+    assert shielding.shielded(ringed, SafetyLayer()).monitor == watch
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("estimate", ["nlls", "both"])  # both reads the filter and the fix
 def test_the_guard_never_reads_the_truth(estimate):

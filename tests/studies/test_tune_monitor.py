@@ -49,3 +49,22 @@ def test_an_unknown_tuning_controller_is_a_usage_error(tmp_path, capsys):
         tune_monitor.main(["--robot", str(ROOT / "robots" / "anchorbot-tof.toml"), "--methods", "NOPE",
                            "--out", str(tmp_path / "o")])  # fmt: skip
     assert e.value.code == 2 and "unknown method 'NOPE'" in capsys.readouterr().err and not (tmp_path / "o").exists()
+
+
+def test_the_shipped_ring_tunings_are_grid_members_and_name_their_run():
+    from jaxuwb import tuned
+    from jaxuwb.safety import monitor
+
+    record = tuned.record("ring")
+    (run,) = record["runs"]
+    assert ".tune_monitor " in run["command"] and "anchorbot-tof.toml" in run["command"] and run["commit"]
+    assert sorted(run["kinds"]) == sorted(monitor.TUNED) == ["miluv", "realistic"]
+    for kind, pair in monitor.TUNED.items():
+        grid = tune_monitor.candidates(kind)
+        assert pair in grid and all(own in grid for own in monitor.TUNED_FOR[kind].values())
+        assert monitor.tuned_pair("a policy the rule never saw", kind) == pair
+        assert monitor.tuned_pair("aul-is-robust", kind) == monitor.TUNED_FOR[kind]["AUL-IS-robust"]
+    # a kind the ring's rule has not run: the barrier's own tuning and the default monitor
+    assert monitor.tuned_pair("GEO-IS", "paper") == (barrier.tuned("GEO-IS", "paper"), monitor.CollisionMonitor())
+    with pytest.raises(ValueError, match="unknown ranging kind"):
+        monitor.tuned_pair("GEO-IS", "ideal")
