@@ -137,21 +137,14 @@ def markdown(rows: list[dict]) -> str:
 
 def main(argv: list[str] | None = None) -> Path:
     ap = _cli.parser("studies.filter_consistency", __doc__)
+    _cli.add_noises(ap, ["paper", "realistic"], ["paper", "realistic", "miluv"], what="ranging models (miluv: fitted)")
     ap.add_argument(
-        "--noise",
-        nargs="+",
-        default=["paper", "realistic"],
-        type=str.lower,
-        choices=["paper", "realistic", "miluv"],
-        help="ranging models (default: %(default)s; miluv: the model fitted to real ranges)",
+        "--runs", type=_cli.count(2, 4096), default=100, help="Monte-Carlo runs per cell (default: %(default)s)"
     )
-    ap.add_argument("--runs", type=int, default=100, help="Monte-Carlo runs per cell (default: %(default)s)")
     ap.add_argument("--seed", type=_cli.seed, default=0, help="noise seed (default: %(default)s)")
     ap.add_argument("--sweep", action="store_true", help="also sweep.md: AUL-IS-robust under other filter tunings")
     _cli.add_output(ap, "filter-consistency")
     args = ap.parse_args(argv)
-    if not 2 <= args.runs <= 4096:
-        ap.error("--runs must be in [2, 4096]")
     with _cli.claimed(ap, args):
         t0 = time.perf_counter()
         rows = run(args.noise, args.runs, args.seed)

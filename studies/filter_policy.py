@@ -262,24 +262,17 @@ def main(argv: list[str] | None = None) -> Path:
     ap.add_argument(
         "--seeds-dir", type=Path, nargs="+", required=True, help="multi-seed training run directories (one or more)"
     )
-    ap.add_argument(
-        "--noises",
-        nargs="+",
-        type=str.lower,
-        choices=list(NOISES),
-        default=list(NOISES),
-        help="ranging models to score under (default: all: %(default)s)",
-    )
+    _cli.add_noises(ap, NOISES, NOISES, flag="--noises", what="ranging models to score under")
     ap.add_argument(
         "--no-heldout",
         action="store_true",
         help=f"skip the held-out motions ({', '.join(HELDOUT_SCENARIOS)}, under {HELDOUT_NOISE} ranging)",
     )
-    ap.add_argument("--realizations", type=int, default=200, help="realizations per cell (default: %(default)s)")
+    ap.add_argument(
+        "--realizations", type=_cli.count(1, 10_000), default=200, help="realizations per cell (default: %(default)s)"
+    )
     _cli.add_output(ap, "filter-policy")
     args = ap.parse_args(argv)
-    if not 1 <= args.realizations <= 10_000:
-        ap.error(f"--realizations must be in [1, 10000], got {args.realizations}")
     try:
         groups = campaign.seed_groups(args.seeds_dir)
         trained = [str(p) for g in groups for p in g.seeds]

@@ -136,9 +136,12 @@ def main(argv: list[str] | None = None) -> Path:
         "--distance", type=float, default=0.85, help="the TagBot's spawn distance, m (default: %(default)s)"
     )
     ap.add_argument(
-        "--realizations", type=int, default=200, help="scoring realizations per cell (default: %(default)s)"
+        "--realizations",
+        type=_cli.count(1, 10_000),
+        default=200,
+        help="scoring realizations per cell (default: %(default)s)",
     )
-    ap.add_argument("--iterations", type=int, default=trajopt.FloorConfig.iterations)
+    ap.add_argument("--iterations", type=_cli.count(1, 100_000), default=trajopt.FloorConfig.iterations)
     ap.add_argument(
         "--starts",
         nargs="+",
@@ -149,10 +152,6 @@ def main(argv: list[str] | None = None) -> Path:
     ap.add_argument("--smoke", action="store_true", help="a 3 s episode, 2 iterations, 4 realizations (CI)")
     _cli.add_output(ap, "runs/floor")
     args = ap.parse_args(argv)
-    if not 1 <= args.realizations <= 10_000:
-        ap.error(f"--realizations must be in [1, 10000], got {args.realizations}")
-    if args.iterations < 1:
-        ap.error(f"--iterations must be at least 1, got {args.iterations}")
     try:
         for m in args.starts:
             controller(m, "paper")

@@ -102,20 +102,13 @@ def figure(rows: list[dict], noises: list[str]):
 
 def main(argv: list[str] | None = None) -> Path:
     ap = _cli.parser("studies.placement_bound", __doc__)
+    _cli.add_noises(ap, ["paper", "realistic"], NOISE_MODELS)
     ap.add_argument(
-        "--noise",
-        nargs="+",
-        default=["paper", "realistic"],
-        type=str.lower,
-        choices=list(NOISE_MODELS),
-        help="ranging models (default: %(default)s)",
+        "--realizations", type=_cli.count(1, 2000), default=200, help="realizations per position (default: %(default)s)"
     )
-    ap.add_argument("--realizations", type=int, default=200, help="realizations per position (default: %(default)s)")
     ap.add_argument("--seed", type=_cli.seed, default=0, help="noise seed (default: %(default)s)")
     _cli.add_output(ap, "placement-bound")
     args = ap.parse_args(argv)
-    if not 1 <= args.realizations <= 2000:
-        ap.error("--realizations must be in [1, 2000]")
     with _cli.claimed(ap, args):
         t0 = time.perf_counter()
         rows = run(args.noise, args.realizations, args.seed)

@@ -135,7 +135,10 @@ def main(argv: list[str] | None = None) -> Path:
         default=["SUL-IS", "GEO-IS", "AUL-IS", "AUL-IS-robust"],
         help="method names or policy checkpoints (default: %(default)s)",
     )
-    ap.add_argument("--realizations", type=int, default=500, help="realizations per cell (default: %(default)s)")
+    most = evaluation.MAX_REALIZATIONS // len(SCENARIOS)
+    ap.add_argument(
+        "--realizations", type=_cli.count(1, most), default=500, help="realizations per cell (default: %(default)s)"
+    )
     _cli.add_output(ap, "robustness")
     ap.add_argument("--seed", type=_cli.seed, default=0, help="noise seed (default: %(default)s)")
     ap.add_argument(
@@ -147,8 +150,6 @@ def main(argv: list[str] | None = None) -> Path:
         help="which perturbations (default: all of " + ", ".join(PERTURBATIONS) + ")",
     )
     args = ap.parse_args(argv)
-    if not 1 <= args.realizations <= evaluation.MAX_REALIZATIONS // len(SCENARIOS):
-        ap.error(f"--realizations must be in [1, {evaluation.MAX_REALIZATIONS // len(SCENARIOS):,}]")
     try:
         methods = [evaluation.controller(m).name for m in args.methods]
     except (ValueError, OSError) as e:

@@ -122,11 +122,14 @@ def _row(kind: str, trial: tuning.FilterTrial) -> dict:
 def main(argv: list[str] | None = None) -> Path:
     ap = _cli.parser("studies.tune_filter", __doc__)
     ap.add_argument("--noise", nargs="+", default=list(GRIDS), choices=list(GRIDS), help="ranging kinds")
-    ap.add_argument("--episodes", type=int, default=256, help="tuning episodes per controller (default: %(default)s)")
+    ap.add_argument(
+        "--episodes",
+        type=_cli.count(2, 4096),
+        default=256,
+        help="tuning episodes per controller (default: %(default)s)",
+    )
     _cli.add_output(ap, "filter-tuning")
     args = ap.parse_args(argv)
-    if not 2 <= args.episodes <= 4096:
-        ap.error("--episodes must be in [2, 4096]")
     try:
         with fileio.claim_dir(args.out, overwrite=args.overwrite):
             rows, md, t0 = (

@@ -83,14 +83,15 @@ def main(argv: list[str] | None = None):
     ap = _cli.parser("studies.tune_monitor", __doc__)
     ap.add_argument("--robot", required=True, help="a robot file of the paper's body with a proximity ring")
     ap.add_argument(
-        "--episodes", type=int, default=SAFETY_TUNING_EPISODES, help="tuning episodes (default: %(default)s)"
+        "--episodes",
+        type=_cli.count(2, 4096),
+        default=SAFETY_TUNING_EPISODES,
+        help="tuning episodes (default: %(default)s)",
     )
     ap.add_argument("--kinds", nargs="+", choices=("realistic", "miluv"), default=["realistic", "miluv"])
     ap.add_argument("--methods", nargs="+", default=list(SAFETY_TUNING_METHODS), help="the tuning controllers")
     _cli.add_output(ap, "monitor-tuning")
     args = ap.parse_args(argv)
-    if not 2 <= args.episodes <= 4096:
-        ap.error("--episodes must be in [2, 4096]")
     try:
         ring = ring_of(args.robot)
         methods = tuple(evaluation.controller(m).name for m in dict.fromkeys(args.methods))

@@ -108,7 +108,7 @@ def main(argv: list[str] | None = None) -> dict[str, SafetyLayer]:
     ap = _cli.parser("studies.tune_safety", __doc__)
     ap.add_argument(
         "--episodes",
-        type=int,
+        type=_cli.count(2, 4096),
         default=SAFETY_TUNING_EPISODES,
         help="tuning episodes per controller (default: %(default)s)",
     )
@@ -117,8 +117,6 @@ def main(argv: list[str] | None = None) -> dict[str, SafetyLayer]:
     )
     _cli.add_output(ap, "safety-tuning")
     args = ap.parse_args(argv)
-    if not 2 <= args.episodes <= 4096:
-        ap.error("--episodes must be in [2, 4096]")
     kinds = list(dict.fromkeys(args.kinds))
     with _cli.claimed(ap, args) as out:
         chosen, table, sections = {}, [], []

@@ -37,6 +37,36 @@ def seed(text: str) -> int:
         raise argparse.ArgumentTypeError(str(e)) from None
 
 
+def count(lo: int, hi: int):
+    """An argparse ``type``: an integer in [``lo``, ``hi``], else a usage error (exit 2) naming the bounds."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+        if not lo <= value <= hi:
+            raise argparse.ArgumentTypeError(f"must be in [{lo}, {hi}], got {value}")
+        return value
+
+    parse.__name__ = f"integer in [{lo}, {hi}]"  # what argparse names in its error
+    return parse
+
+
+def add_noises(
+    ap: argparse.ArgumentParser, default: list[str], choices, flag: str = "--noise", what: str = "ranging models"
+) -> None:
+    """``flag NAME …``: one or more ranging models (or kinds) of ``choices``, in any case."""
+    ap.add_argument(
+        flag,
+        nargs="+",
+        default=list(default),
+        type=str.lower,
+        choices=list(choices),
+        help=f"{what} (default: %(default)s)",
+    )
+
+
 def add_output(ap: argparse.ArgumentParser, default: str) -> None:
     """``--out DIR`` (new or empty unless ``--overwrite``; see :func:`jaxuwb.fileio.claim_dir`) and ``--overwrite``."""
     ap.add_argument(

@@ -127,7 +127,12 @@ def run_cells(
 
 def main(argv: list[str] | None = None) -> Path:
     ap = _cli.parser("campaign", __doc__)
-    ap.add_argument("--realizations", type=int, default=1000, help="noisy realizations per cell (default: %(default)s)")
+    ap.add_argument(
+        "--realizations",
+        type=_cli.count(1, evaluation.MAX_REALIZATIONS // 5),
+        default=1000,
+        help="noisy realizations per cell (default: %(default)s)",
+    )
     _cli.add_output(ap, "campaign")
     ap.add_argument(
         "--methods",
@@ -190,8 +195,6 @@ def main(argv: list[str] | None = None) -> Path:
         help="skip the rollout figures (seeds.png, drawn from the table, is still written)",
     )
     args = ap.parse_args(argv)
-    if not 1 <= args.realizations <= evaluation.MAX_REALIZATIONS // 5:
-        ap.error(f"--realizations must be in [1, {evaluation.MAX_REALIZATIONS // 5:,}], got {args.realizations}")
     args.robot_model = None
     try:
         if args.robot is not None:

@@ -299,15 +299,16 @@ def figure(rows: list[dict], path) -> None:
 def add_cell_arguments(ap, realizations: int) -> None:
     """``--realizations`` (default ``realizations``) and ``--seed`` of the table's cells."""
     ap.add_argument(
-        "--realizations", type=int, default=realizations, help="noisy realizations per cell (default: %(default)s)"
+        "--realizations",
+        type=_cli.count(1, evaluation.MAX_REALIZATIONS // 5),
+        default=realizations,
+        help="noisy realizations per cell (default: %(default)s)",
     )
     ap.add_argument("--seed", type=_cli.seed, default=0, help="noise seed (default: %(default)s)")
 
 
 def check_cell_arguments(ap, args) -> None:
     """A usage error for a number of realizations the cells cannot hold (five distances share a batch)."""
-    if not 1 <= args.realizations <= evaluation.MAX_REALIZATIONS // 5:
-        ap.error(f"--realizations must be in [1, {evaluation.MAX_REALIZATIONS // 5:,}]")
 
 
 def ring_of(robot_path) -> object:

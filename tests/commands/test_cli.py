@@ -47,3 +47,19 @@ def test_a_run_that_finishes_keeps_its_files(tmp_path):
     with _cli.claimed(ap, _args(tmp_path / "ok")) as out:
         (out / "results.csv").write_text("a\n")
     assert sorted(p.name for p in out.iterdir()) == ["results.csv"]
+
+
+def test_counts_and_ranging_lists_are_checked_where_they_are_parsed(capsys):
+    import argparse
+
+    from jaxuwb.commands import _cli
+
+    ap = argparse.ArgumentParser(prog="x")
+    ap.add_argument("--n", type=_cli.count(2, 10), default=3)
+    _cli.add_noises(ap, ["paper"], ["paper", "realistic"])
+    assert ap.parse_args(["--n", "10", "--noise", "REALISTIC", "paper"]).noise == ["realistic", "paper"]
+    for argv, says in ((["--n", "1"], "must be in [2, 10], got 1"), (["--n", "x"], "not an integer"),
+                       (["--noise", "lab"], "invalid choice")):  # fmt: skip
+        with pytest.raises(SystemExit) as e:
+            ap.parse_args(argv)
+        assert e.value.code == 2 and says in capsys.readouterr().err

@@ -13,8 +13,9 @@ import pytest
 from jaxuwb import evaluation
 from jaxuwb.estimation.tracking import onboard, runner
 from jaxuwb.estimation.tracking.config import GATE2_999
-from jaxuwb.safety import barrier, shielding
+from jaxuwb.safety import barrier, monitor, shielding
 from jaxuwb.safety.barrier import SafetyLayer
+from jaxuwb.sensing.proximity import ProximityRing
 from jaxuwb.sim import dynamics
 from jaxuwb.sim.config import EnvConfig
 from jaxuwb.sim.scenarios import Scenario, scenario
@@ -59,11 +60,6 @@ def test_shielded_wraps_any_controller_once():
 
 
 def test_a_ring_robot_gets_the_barrier_and_the_monitor_tuned_together():
-    import dataclasses
-
-    from jaxuwb.safety import monitor
-    from jaxuwb.sensing.proximity import ProximityRing
-
     ctrl = evaluation.controller("AUL-IS-robust", "realistic")
     ringed = ctrl._replace(env=dataclasses.replace(ctrl.env, proximity=ProximityRing()))
     layer, watch = monitor.TUNED_FOR["realistic"]["AUL-IS-robust"]

@@ -86,7 +86,7 @@ def test_cli_errors(tmp_path, capsys):
     assert e.value.code == 2 and "holds no s<seed>/policy.npz" in capsys.readouterr().err
     with pytest.raises(SystemExit) as e:
         fp.main(["--seeds-dir", str(tmp_path), "--realizations", "0"])
-    assert e.value.code == 2 and "--realizations must be in" in capsys.readouterr().err
+    assert e.value.code == 2 and "--realizations: must be in" in capsys.readouterr().err
     with pytest.raises(SystemExit) as e:
         fp.main(["--seeds-dir", str(tmp_path), "--noises", "lab"])
     assert e.value.code == 2 and "invalid choice" in capsys.readouterr().err
