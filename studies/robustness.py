@@ -26,16 +26,7 @@ from jaxuwb.sim.actuation import ACTUATIONS, Actuation
 from jaxuwb.sim.scenarios import scenario
 
 #: each of the realistic model's effects alone, everything else off
-_OFF = RealisticNoise(
-    sigma=0.05,
-    sigma_short=0.0,
-    bias_scale=0.0,
-    offset_sigma=0.0,
-    shadow_prob=0.0,
-    outlier_prob=0.0,
-    dropout_prob=0.0,
-    sequential=False,
-)
+_OFF = RealisticNoise.white(0.05, sequential=False)
 #: name → (ranging model, actuation model)
 PERTURBATIONS: dict[str, tuple] = {
     "nominal": (RangeNoise(), Actuation()),

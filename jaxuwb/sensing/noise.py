@@ -170,6 +170,13 @@ class RealisticNoise:
     #: dropout (and, with correlated errors, :data:`CORRELATED_DRAWS` more: :attr:`step_draws`)
     draws = 6
 
+    @classmethod
+    def white(cls, sigma: float, **fields) -> "RealisticNoise":
+        """The model with only its white noise ``sigma`` (m) on: no short-range growth, bias,
+        offsets, shadowing, outliers or dropped ranges (``fields`` may set any of them again)."""
+        off = dict(sigma_short=0.0, bias_scale=0.0, offset_sigma=0.0, shadow_prob=0.0, outlier_prob=0.0)
+        return cls(sigma=sigma, **{**off, "dropout_prob": 0.0, **fields})
+
     @property
     def correlated(self) -> bool:
         """Structure, not a number: whether the errors carry a state from step to step (a drift
@@ -271,15 +278,7 @@ class RandomizedNoise:
     (σ 3 cm, every other effect off) to a harsher-than-realistic one (about 1.5–2× the
     :class:`RealisticNoise` defaults), so one policy meets both."""
 
-    low: RealisticNoise = RealisticNoise(
-        sigma=0.03,
-        sigma_short=0.0,
-        bias_scale=0.0,
-        offset_sigma=0.0,
-        shadow_prob=0.0,
-        outlier_prob=0.0,
-        dropout_prob=0.0,
-    )
+    low: RealisticNoise = RealisticNoise.white(0.03)
     high: RealisticNoise = RealisticNoise(
         sigma=0.10,
         sigma_short=0.15,

@@ -67,3 +67,14 @@ def test_randomized_noise_draws_numbers_per_episode_within_bounds():
     with pytest.raises(ValueError, match="low <= high"):
         RandomizedNoise(low=RealisticNoise(sigma=0.2), high=RealisticNoise(sigma=0.1))
     assert C.EnvConfig.from_dict(env.to_dict()) == env
+
+
+def test_white_is_the_realistic_model_with_every_effect_but_white_noise_off():
+    from jaxuwb.sensing.noise import RealisticNoise
+
+    w = RealisticNoise.white(0.04)
+    assert w.sigma == 0.04 and w.sequential
+    assert (w.sigma_short, w.bias_scale, w.offset_sigma, w.shadow_prob, w.outlier_prob, w.dropout_prob) == (0,) * 6
+    assert RealisticNoise.white(0.04, dropout_prob=0.1, sequential=False).dropout_prob == 0.1
+    with pytest.raises(ValueError):
+        RealisticNoise.white(-0.01)
