@@ -2,7 +2,8 @@
 
     python -m studies.filter_consistency [--noise paper realistic] [--runs 100] [--out DIR]
 
-For each ranging model, each method (SUL-IS, GEO-IS, AUL-IS-robust) and each scenario at 85 cm,
+For each ranging model, each method (SUL-IS, GEO-IS, AUL-IS-robust) and each scenario at 85 cm
+(the Table-I ones and the manoeuvring motions held out of every tuning),
 ``--runs`` realizations are filtered with the estimator's own tuning; at every step the position
 NEES (n = 2) and the NIS per range used are averaged over the runs, and held to the two-sided
 95 % bounds χ²_{N·n}(0.025)/N … χ²_{N·n}(0.975)/N (Bar-Shalom et al. §5.4). The first 5 s are
@@ -25,10 +26,12 @@ from jaxuwb import tables
 from jaxuwb.assessment import consistency, evaluation, tuning
 from jaxuwb.commands import _cli
 from jaxuwb.estimation.tracking import Tracker, runner
-from jaxuwb.sim.scenarios import scenario
+from jaxuwb.sim.scenarios import HELDOUT_SCENARIOS, scenario
 
 METHODS = ("SUL-IS", "GEO-IS", "AUL-IS-robust")
 SCENARIOS = ("front", "line", "circle", "square")
+#: the manoeuvring motions, held out of every tuning: turns, speed changes, a tag that comes close
+MANOEUVRES = HELDOUT_SCENARIOS
 #: steps left out at the start (the filter starts from one NLLS fix)
 SKIP = 50
 COLUMNS = ("noise", "method", "scenario", "runs", "nees", "nees_inside", "nees_low", "nees_high", "nis_per_range")
@@ -98,7 +101,7 @@ def run(noises: list[str], runs: int, seed: int = 0, log=print) -> list[dict]:
     for noise in noises:
         for m in METHODS:
             ctrl = evaluation.controller(m, noise)
-            for s in SCENARIOS:
+            for s in (*SCENARIOS, *MANOEUVRES):
                 r = evaluation.rollout(ctrl, scenario(s, 0.85), runs, seed)
                 rows.append(dict(noise=noise, method=m, scenario=s, **stats(r, ctrl, runs)))
         for (r, _, _, _), m in zip(tuning.filter_tracks(noise, runs), tuning.FILTER_TUNING_METHODS):
@@ -122,16 +125,21 @@ def markdown(rows: list[dict]) -> str:
         "is inside the 95 % bounds",
         "",
     ]
-    columns, table = (*SCENARIOS, "training motions"), []
     cell = {(r["noise"], r["method"], r["scenario"]): r for r in rows}
-    for noise in dict.fromkeys(r["noise"] for r in rows):
-        for m in METHODS:
-            parts = []
-            for s in columns:
-                c = cell[(noise, m, s)]
-                parts.append(f"{c['nees']:.2f} ({100 * c['nees_inside']:.0f} %) · NIS {c['nis_per_range']:.2f}")
-            table.append([noise, m, *parts])
-    lines += tables.markdown(["noise", "method", *columns], table, align="l" * (len(columns) + 2))
+    held = [s for s in MANOEUVRES if any(r["scenario"] == s for r in rows)]
+    for title, columns in (("", (*SCENARIOS, "training motions")), ("The manoeuvring motions", held)):
+        if not columns:
+            continue
+        table = []
+        for noise in dict.fromkeys(r["noise"] for r in rows):
+            for m in METHODS:
+                parts = []
+                for s in columns:
+                    c = cell[(noise, m, s)]
+                    parts.append(f"{c['nees']:.2f} ({100 * c['nees_inside']:.0f} %) · NIS {c['nis_per_range']:.2f}")
+                table.append([noise, m, *parts])
+        lines += [f"### {title} (held out of every tuning), at 85 cm", ""] if title else []
+        lines += [*tables.markdown(["noise", "method", *columns], table, align="l" * (len(columns) + 2)), ""]
     return "\n".join(lines) + "\n"
 
 

@@ -37,3 +37,16 @@ def test_the_consistency_table_has_a_row_per_ranging_and_method():
     lines = [line for line in fc.markdown(rows).splitlines() if line.startswith("| ")]
     assert len(lines) == 1 + 2 * len(fc.METHODS)
     assert lines[1] == "| paper | SUL-IS | " + " | ".join(["2.00 (90 %) · NIS 1.00"] * (len(fc.SCENARIOS) + 1)) + " |"
+
+
+def test_the_manoeuvring_motions_get_their_own_table():
+    lo, hi = consistency.bounds(10, 2)
+    rows = [
+        dict(noise="paper", method=m, scenario=s, runs=10, nees=2.0, nees_inside=0.9, nees_low=lo, nees_high=hi)
+        | dict(nis_per_range=1.0)
+        for m in fc.METHODS
+        for s in (*fc.SCENARIOS, "training motions", "figure8")
+    ]
+    md = fc.markdown(rows)
+    assert "### The manoeuvring motions" in md and "| noise | method | figure8 |" in md
+    assert sum(line.startswith("| paper |") for line in md.splitlines()) == 2 * len(fc.METHODS)
