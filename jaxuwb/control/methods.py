@@ -33,7 +33,9 @@ class Controller(NamedTuple):
     ``shield``: the :class:`~jaxuwb.safety.barrier.SafetyLayer` its commands pass through
     (``None``: none; :func:`jaxuwb.safety.shielding.shielded`); ``monitor``: the
     :class:`~jaxuwb.safety.monitor.CollisionMonitor` they pass after it where the robot has a
-    proximity ring (``None``: :data:`jaxuwb.safety.shielding.MONITOR`)."""
+    proximity ring (``None``: :data:`jaxuwb.safety.shielding.MONITOR`); ``tuned_as``: the registered
+    method whose shipped safety tunings it takes, resolved once by :func:`controller` (``None``: a
+    checkpoint or a hand-built controller, which take the tunings for any controller)."""
 
     name: str
     env: EnvConfig
@@ -42,6 +44,7 @@ class Controller(NamedTuple):
     sees_filter: bool = False
     shield: Any = None
     monitor: Any = None
+    tuned_as: str | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -146,7 +149,8 @@ def _controller(method: str, identity, overrides: tuple, robot) -> Controller:
         if not _CHECKPOINTS:
             raise ValueError("no checkpoint loader is registered")
         return _CHECKPOINTS[0](Path(method), env_fields, robot)
-    return METHODS.get(method)[1].build(env_fields, robot)
+    name, found = METHODS.get(method)
+    return found.build(env_fields, robot)._replace(tuned_as=name)
 
 
 def layout_env(layout: str, env_fields: dict, robot) -> tuple[str, EnvConfig]:

@@ -32,15 +32,17 @@ def shielded(
     """``ctrl`` with the safety layer ``layer`` between its commands and the wheels, and on a robot
     with a proximity ring the collision monitor ``monitor_config`` after it; with the filter's
     estimate, the robot runs the filter onboard. Its name gains ``+shield``. The defaults are the
-    controller's own tunings for its ranging kind: :func:`~jaxuwb.safety.barrier.tuned` on a robot
+    tunings of the method the controller was resolved from (``ctrl.tuned_as``, never its name) for
+    its ranging kind: :func:`~jaxuwb.safety.barrier.tuned` on a robot
     without a ring, and on a ring robot the barrier and the monitor tuned together,
     :func:`~jaxuwb.safety.monitor.tuned_pair`."""
     kind = onboard.sensing(ctrl.env).tuning
+    method = "" if ctrl.tuned_as is None else ctrl.tuned_as  # "": no method's own, the tuning for any
     if ctrl.env.proximity is not None:
-        pair = monitor.tuned_pair(ctrl.name, kind)
+        pair = monitor.tuned_pair(method, kind)
         layer = pair[0] if layer is None else layer
         monitor_config = pair[1] if monitor_config is None else monitor_config
-    layer = tuned(ctrl.name, kind) if layer is None else layer
+    layer = tuned(method, kind) if layer is None else layer
     if not isinstance(layer, SafetyLayer):
         raise ValueError(f"layer must be a SafetyLayer, got {type(layer).__name__}")
     if monitor_config is not None and not isinstance(monitor_config, monitor.CollisionMonitor):

@@ -12,7 +12,7 @@ import pytest
 from jaxuwb.assessment import evaluation
 from jaxuwb.assessment import evaluation as E
 from jaxuwb.commands import campaign
-from jaxuwb.control import policy
+from jaxuwb.control import methods, policy
 from jaxuwb.deploy import checkpoint
 from jaxuwb.sim import config as C
 from jaxuwb.sim import robot
@@ -91,3 +91,14 @@ def test_controller_on_a_robot(tmp_path):
         shutil.copy(shipped, tmp_path / "is.npz")
     with pytest.raises(ValueError, match="another robot"):
         evaluation.controller(tmp_path / "is.npz", robot=square)
+
+
+def test_a_controller_carries_the_method_its_tunings_are_filed_under():
+    from jaxuwb.safety import barrier, shielding
+
+    ctrl = methods.controller("aul-is-robust", "realistic")
+    assert ctrl.tuned_as == "AUL-IS-robust"
+    renamed = ctrl._replace(name="my policy")  # a name is a label: the tuning follows the method
+    assert shielding.shielded(renamed).shield == barrier.TUNED_FOR["realistic"]["AUL-IS-robust"]
+    hand_built = methods.Controller("AUL-IS-robust", ctrl.env, ctrl.act, ctrl.params)
+    assert shielding.shielded(hand_built).shield == barrier.TUNED["realistic"]  # no method: the tuning for any
