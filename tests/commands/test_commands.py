@@ -9,7 +9,7 @@ import sys
 
 import pytest
 
-from jaxuwb import commands
+from jaxuwb import commands, tuned
 from tests.helpers import ROOT
 
 
@@ -53,7 +53,9 @@ def test_an_installed_copy_outside_the_checkout_trains(tmp_path):
     subprocess.run([*pip, "wheel", "--no-deps", "-w", str(wheels), str(ROOT)], check=True)
     (wheel,) = wheels.glob("jaxuwb-*.whl")
     subprocess.run([*pip, "install", "--no-deps", "--target", str(site), str(wheel)], check=True)
-    assert {p.name for p in (site / "jaxuwb" / "tunings").glob("*.json")} == {"filter.json", "geo.json", "safety.json"}
+    assert {p.name for p in (site / "jaxuwb" / "tunings").glob("*.json")} == {f"{n}.json" for n in tuned.names()}
+    for folder in ("safety", "estimation/tracking"):  # the concept folders are packages of the install
+        assert (site / "jaxuwb" / folder / "__init__.py").is_file(), folder
     assert not (site / "experiments").exists() and not (site / "studies").exists()
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
