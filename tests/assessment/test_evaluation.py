@@ -168,3 +168,20 @@ def test_the_entry_point_refuses_what_it_cannot_score():
         E.runs(ctrl, [], 2)
     with pytest.raises(ValueError, match="n_realizations must be <="):
         E.runs(ctrl, [motion], 10**6)
+
+
+@pytest.mark.slow
+def test_cells_seeds_and_estimators_reuse_one_program_per_shape():
+    """Brax-style: changing the scenario, the distance or the seed changes only traced inputs, so the
+    evaluation compiles one rollout program per (controller structure, batch shape)."""
+    from jaxuwb.assessment import rollouts
+
+    ctrl = E.controller("GEO-IS", "realistic")
+    cells = lambda name, d: [scenario(name, d, 1.0), scenario(name, d + 0.15, 1.0)]  # noqa: E731
+    E.score(ctrl, cells("line", 0.85), [{}, {}], 3, seed=0, estimated_by=("nlls", "ekf"), duration=1.0)
+    before = rollouts._rollout._cache_size()
+    for name, d, seed in (("circle", 0.70, 1), ("square", 1.0, 2), ("front", 1.5, 3)):
+        E.score(ctrl, cells(name, d), [{}, {}], 3, seed=seed, estimated_by=("nlls", "ekf"), duration=1.0)
+    assert rollouts._rollout._cache_size() == before
+    E.score(ctrl, cells("line", 0.85), [{}, {}], 4, duration=1.0)  # another batch shape: one more program
+    assert rollouts._rollout._cache_size() == before + 1
