@@ -31,6 +31,7 @@ from jaxuwb.assessment.rollouts import (  # the rollouts, the evaluation's own f
     rollout,
     rollout_batch,
     rollout_cells,
+    rollout_keyed,
     steps_for,
 )
 from jaxuwb.control.methods import Controller, controller
@@ -58,6 +59,7 @@ __all__ = [
     "rollout",
     "rollout_batch",
     "rollout_cells",
+    "rollout_keyed",
     "runs",
     "score",
     "sensing",
@@ -103,8 +105,9 @@ class CellStats:
         )
 
 
-def cell_rows(r: Rollout, labels: list[dict]) -> list[dict]:
-    """One row per cell of a :func:`rollout_cells` result (leading axis: the cells): ``labels[i]``
+def cell_rows(r: Rollout | CellRuns, labels: list[dict]) -> list[dict]:
+    """One row per cell of a :func:`rollout_cells` result or a :class:`CellRuns` (leading axis: the
+    cells; what either records of ``error``, ``collision`` and ``converged``): ``labels[i]``
     followed by cell i's :class:`CellStats` fields — what every results table is made of."""
     err, col, conv = np.asarray(r.error), np.asarray(r.collision), np.asarray(r.converged)
     if len(labels) != err.shape[0]:
@@ -138,8 +141,7 @@ def runs(
     estimated by each of ``estimated_by`` on the very same runs (the first in the program, the
     others from what it recorded, :func:`reestimate`). Returns ``{estimator: CellRuns}`` in that
     order. :func:`score`, :func:`evaluate`, the campaign, the safety table and the studies call it."""
-    m = len(motions)
-    if m < 1:
+    if len(motions) < 1:
         raise ValueError("motions must hold at least one TagMotion")
     n_realizations = _checks.integer("n_realizations", n_realizations, minimum=1)
     if n_realizations > MAX_REALIZATIONS:
@@ -156,10 +158,7 @@ def runs(
         k = keys[lo : lo + CHUNK]
         n = k.shape[0]
         k = jnp.concatenate([k, jnp.repeat(k[-1:], CHUNK - n, axis=0)]) if n_realizations > CHUNK else k
-        size = k.shape[0]
-        stacked = jax.tree.map(lambda *xs, size=size: jnp.repeat(jnp.stack(xs), size, axis=0), *motions)
-        r = rollout_batch(ctrl, stacked, jnp.tile(k, (m, 1)), duration, estimator=names[0])
-        r = Rollout(*(None if x is None else x.reshape((m, size) + x.shape[1:]) for x in r))
+        r = rollout_keyed(ctrl, motions, k, duration, names[0])
         zone = None if r.zone is None else np.asarray(r.zone)[:, :n]
         distance = None if r.zone is None else np.linalg.norm(np.asarray(r.tag), axis=-1)[:, :n]
         for e in names:
@@ -188,9 +187,7 @@ def score(
         raise ValueError(f"{len(labels)} labels for {len(motions)} motions")
     out = []
     for e, c in runs(ctrl, motions, n_realizations, seed, estimated_by, duration).items():
-        for i, lab in enumerate(labels):
-            stats = CellStats.of(c.error[i], c.collision[i], c.converged[i])
-            out.append({**lab, "estimator": e, **dataclasses.asdict(stats)})
+        out += cell_rows(c, [{**lab, "estimator": e} for lab in labels])
     return out
 
 

@@ -196,14 +196,27 @@ def rollout_cells(
     Every cell uses the same noise keys, ``split(PRNGKey(seed), n_realizations)`` (common
     random numbers), so a cell's numbers do not depend on which other cells run with it.
     """
+    n_realizations = _checks.integer("n_realizations", n_realizations, minimum=1)
+    keys = jax.random.split(jax.random.PRNGKey(_checks.seed(seed)), n_realizations)
+    return rollout_keyed(ctrl, motions, keys, duration, estimator)
+
+
+def rollout_keyed(
+    ctrl: Controller,
+    motions: list[TagMotion],
+    keys: jax.Array,
+    duration: float = DURATION_S,
+    estimator: str = "nlls",
+) -> Rollout:
+    """Each of ``motions`` under every one of the raw noise ``keys`` (R, 2) in one program →
+    fields shaped (len(motions), R, T+1, …): :func:`rollout_cells` with its keys given."""
     m = len(motions)
     if m < 1:
         raise ValueError("motions must hold at least one TagMotion")
-    n_realizations = _checks.integer("n_realizations", n_realizations, minimum=1)
-    keys = jax.random.split(jax.random.PRNGKey(_checks.seed(seed)), n_realizations)
-    stacked = jax.tree.map(lambda *xs: jnp.repeat(jnp.stack(xs), n_realizations, axis=0), *motions)
+    size = keys.shape[0]
+    stacked = jax.tree.map(lambda *xs: jnp.repeat(jnp.stack(xs), size, axis=0), *motions)
     r = rollout_batch(ctrl, stacked, jnp.tile(keys, (m, 1)), duration, estimator=estimator)
-    return Rollout(*(None if x is None else x.reshape((m, n_realizations) + x.shape[1:]) for x in r))
+    return Rollout(*(None if x is None else x.reshape((m, size) + x.shape[1:]) for x in r))
 
 
 def rollout_batch(
