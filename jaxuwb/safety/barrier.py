@@ -149,13 +149,19 @@ def trusted(tracker) -> int:
     return 1 if checks_fixes(tracker) else 0
 
 
-def tuned(method: str, kind: str = "realistic") -> SafetyLayer:
+def own_or_any(own: dict[str, Any], method: str | None, default: Any) -> Any:
+    """``own[method]`` (the method's name in any case) where the rule tuned one for it, else
+    ``default``, the tuning for any controller; ``method`` ``None``: no method of its own."""
+    mine = {name.lower(): value for name, value in own.items()}
+    return default if method is None else mine.get(str(method).lower(), default)
+
+
+def tuned(method: str | None, kind: str = "realistic") -> SafetyLayer:
     """The safety layer's tuning for controller ``method`` on a robot whose ranging is of ``kind``
-    (:data:`KINDS`): its own (:data:`TUNED_FOR`; the method's name in any case) where the rule
-    tuned one for it, else :data:`TUNED`."""
+    (:data:`KINDS`): its own (:data:`TUNED_FOR`) where the rule tuned one for it, else — and for
+    ``method`` ``None`` — :data:`TUNED` (:func:`own_or_any`)."""
     kind = kind_of(kind)
-    own = {name.lower(): layer for name, layer in TUNED_FOR[kind].items()}
-    return own.get(str(method).lower(), TUNED[kind])
+    return own_or_any(TUNED_FOR[kind], method, TUNED[kind])
 
 
 def barrier(position, covariance, velocity, odometry, numbers: SafetyNumbers, d_m, xp: Any = np):

@@ -121,17 +121,16 @@ TUNED_FOR: dict[str, dict[str, tuple[barrier.SafetyLayer, CollisionMonitor]]] = 
 }
 
 
-def tuned_pair(method: str, kind: str = "realistic") -> tuple[barrier.SafetyLayer, CollisionMonitor]:
+def tuned_pair(method: str | None, kind: str = "realistic") -> tuple[barrier.SafetyLayer, CollisionMonitor]:
     """The barrier and the monitor for ``method`` on a ring robot with ranging of ``kind``: the
-    method's own pair (its name in any case) where the rule tuned one, else the pair for any
-    controller; for a kind the
-    ring's rule has not run (:data:`TUNED`'s keys), the barrier's own tuning
-    (:func:`jaxuwb.safety.barrier.tuned`) and the default :class:`CollisionMonitor`."""
+    method's own pair where the rule tuned one, else (and for ``method`` ``None``) the pair for any
+    controller (:func:`jaxuwb.safety.barrier.own_or_any`); for a kind the ring's rule has not run
+    (:data:`TUNED`'s keys), the barrier's own tuning (:func:`jaxuwb.safety.barrier.tuned`) and the
+    default :class:`CollisionMonitor`."""
     kind = barrier.kind_of(kind)
     if kind not in TUNED:
         return barrier.tuned(method, kind), CollisionMonitor()
-    own = {name.lower(): pair for name, pair in TUNED_FOR[kind].items()}
-    return own.get(str(method).lower(), TUNED[kind])
+    return barrier.own_or_any(TUNED_FOR[kind], method, TUNED[kind])
 
 
 class MonitorState(NamedTuple):

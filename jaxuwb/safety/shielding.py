@@ -37,12 +37,11 @@ def shielded(
     without a ring, and on a ring robot the barrier and the monitor tuned together,
     :func:`~jaxuwb.safety.monitor.tuned_pair`."""
     kind = onboard.sensing(ctrl.env).tuning
-    method = "" if ctrl.tuned_as is None else ctrl.tuned_as  # "": no method's own, the tuning for any
     if ctrl.env.proximity is not None:
-        pair = monitor.tuned_pair(method, kind)
+        pair = monitor.tuned_pair(ctrl.tuned_as, kind)
         layer = pair[0] if layer is None else layer
         monitor_config = pair[1] if monitor_config is None else monitor_config
-    layer = tuned(method, kind) if layer is None else layer
+    layer = tuned(ctrl.tuned_as, kind) if layer is None else layer
     if not isinstance(layer, SafetyLayer):
         raise ValueError(f"layer must be a SafetyLayer, got {type(layer).__name__}")
     if monitor_config is not None and not isinstance(monitor_config, monitor.CollisionMonitor):

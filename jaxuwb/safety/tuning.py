@@ -86,12 +86,17 @@ class SafetyTrial(NamedTuple):
 SAFETY_CLEARANCE = 0.05
 
 
+def _pick(index: int | None) -> Callable[[tuple[float, ...]], float]:
+    """A trial's per-controller statistic for tuning controller ``index``, or averaged (``None``)."""
+    return (lambda x: float(np.mean(x))) if index is None else (lambda x: float(x[index]))
+
+
 def safety_key(trial: SafetyTrial, index: int | None, d_m: float = 0.35) -> tuple:
     """The safety rule's order of trials, for tuning controller ``index`` (``None``: all of them,
     averaged): fewest steps in collision over the training episodes and the fly-bys; then, among
     those, keeping the closest approach ≥ d_m + :data:`SAFETY_CLEARANCE` (a margin that a rare
     collision count alone cannot show) before not keeping it; then the lowest NLLS MLE."""
-    pick = (lambda x: float(np.mean(x))) if index is None else (lambda x: float(x[index]))
+    pick = _pick(index)
     closest = min(trial.closest_m) if index is None else trial.closest_m[index]
     collisions = pick(trial.collision_fraction) + pick(trial.flyby_collision_fraction)
     return (collisions, closest < d_m + SAFETY_CLEARANCE, pick(trial.mle_cm))
@@ -134,7 +139,7 @@ def tune_safety(
             progress(len(trials), len(candidates) + 1)
     d_m = float(ctrls[0].env.d_m)
     best = min(trials[1:], key=lambda t: safety_key(t, None, d_m))
-    own = {ctrl.name: min(trials[1:], key=lambda t: safety_key(t, i, d_m)).layer for i, ctrl in enumerate(ctrls)}
+    own = {ctrl.tuned_as: min(trials[1:], key=lambda t: safety_key(t, i, d_m)).layer for i, ctrl in enumerate(ctrls)}
     return best.layer, own, trials
 
 
@@ -162,7 +167,7 @@ class MonitorTrial(NamedTuple):
 
 def monitor_key(trial: MonitorTrial, index: int | None = None) -> tuple:
     """The rule's order of trials for tuning controller ``index`` (``None``: all of them, averaged)."""
-    pick = (lambda x: float(np.mean(x))) if index is None else (lambda x: float(x[index]))
+    pick = _pick(index)
     collisions = pick(trial.collision_fraction) + pick(trial.flyby_collision_fraction)
     return (collisions, pick(trial.false_stop_fraction) > MAX_FALSE_STOPS, pick(trial.mle_cm))
 
@@ -222,5 +227,5 @@ def tune_monitor(
     own = {}
     for i, ctrl in enumerate(ctrls):
         t = min(trials, key=lambda t: monitor_key(t, i))
-        own[ctrl.name] = (t.layer, t.monitor)
+        own[ctrl.tuned_as] = (t.layer, t.monitor)  # filed as shielded() reads them
     return (best.layer, best.monitor), own, trials

@@ -336,5 +336,11 @@ def test_names_are_read_in_any_case():
 
     assert tuned("geo-is", "Realistic") == TUNED_FOR["realistic"]["GEO-IS"]
     assert tuned("aul-is-robust", "MILUV") == TUNED_FOR["miluv"]["AUL-IS-robust"]
+    from jaxuwb.safety import monitor
+    from jaxuwb.safety.barrier import TUNED
+
+    # no method (a checkpoint or a hand-built controller): the tuning for any controller
+    assert tuned(None, "realistic") == TUNED["realistic"]
+    assert monitor.tuned_pair(None, "miluv") == monitor.TUNED["miluv"]
     with pytest.raises(ValueError, match="valid: paper, realistic, miluv"):
         tuned("GEO-IS", "lab")
