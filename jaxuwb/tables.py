@@ -6,8 +6,8 @@ from __future__ import annotations
 
 from typing import Iterable, Sequence
 
-#: a column's alignment → its separator cell: left, right, centre, or the renderer's default
-ALIGN = {"l": "---", "r": "---:", "c": ":---:", "-": "---"}
+#: a column's alignment → its separator cell: left, right or centre
+ALIGN = {"l": "---", "r": "---:", "c": ":---:"}
 #: a ``|`` inside a cell, escaped
 PIPE = "\\|"
 
